@@ -1,0 +1,1 @@
+"""Co-simulation: the master algorithm coupling the MPC and the plant FMU."""

@@ -1,0 +1,475 @@
+/*
+ * Generic FMI 2.0 co-simulation layer.
+ *
+ * Knows the model only through model.h: a variable table (value reference,
+ * type, causality, accepted range, offset into ModelData) and the functions
+ * model_initialize, model_event, model_derivatives and model_outputs. The
+ * continuous states are advanced by the generic solver in solver.c.
+ *
+ * Errors never crash the host: every failure returns fmi2Error with a log
+ * message saying what was wrong; a failed step leaves the instance in an
+ * error state from which fmi2SetFMUstate or fmi2Reset recover.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "model.h"
+#include "solver.h"
+
+typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_FAILED, ST_TERMINATED } Phase;
+
+/* Everything that defines the instance's evolution: copied for FMU states. */
+typedef struct {
+    ModelData m;
+    Solver solver;
+    double time;
+    Phase phase;
+} Snapshot;
+
+typedef struct {
+    Snapshot now;
+    fmi2CallbackFunctions cb;
+    char name[128];
+    int logging;
+} Instance;
+
+#define SNAPSHOT_MAGIC 0x444d5043u /* "DMPC" */
+
+typedef struct {
+    unsigned magic;
+    unsigned size;
+    Snapshot snap;
+} Serialized;
+
+static void logf_(Instance *c, fmi2Status status, const char *category, const char *fmt, ...) {
+    char buf[1024];
+    va_list ap;
+    size_t i;
+    if (!c || !c->cb.logger) return;
+    if (status == fmi2OK && !c->logging) return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    for (i = 0; buf[i]; i++)  /* the message is a format string for some loggers */
+        if (buf[i] == '%') buf[i] = ' ';
+    c->cb.logger(c->cb.componentEnvironment, c->name, status, category, buf);
+}
+
+static const VarInfo *find(unsigned vr, VarType type) {
+    size_t i;
+    for (i = 0; i < model_n_variables; i++)
+        if (model_variables[i].vr == vr && model_variables[i].type == type)
+            return &model_variables[i];
+    return NULL;
+}
+
+static const char *type_name(VarType t) {
+    return t == T_REAL ? "Real" : (t == T_BOOLEAN ? "Boolean" : "Integer");
+}
+
+static fmi2Status bad_vr(Instance *c, const char *fn, unsigned vr, VarType t) {
+    logf_(c, fmi2Error, "logStatusError", "%s: unknown %s value reference %u", fn,
+          type_name(t), vr);
+    return fmi2Error;
+}
+
+static fmi2Status check_phase(Instance *c, const char *fn, int allowed_mask) {
+    if (!c) return fmi2Error;
+    if (!((1 << c->now.phase) & allowed_mask)) {
+        logf_(c, fmi2Error, "logStatusError", "%s is not allowed in the current state", fn);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+#define ANY ((1 << ST_INSTANTIATED) | (1 << ST_INIT) | (1 << ST_STEP) | (1 << ST_FAILED) | (1 << ST_TERMINATED))
+#define SETTABLE ((1 << ST_INSTANTIATED) | (1 << ST_INIT) | (1 << ST_STEP))
+
+/* ---- common functions ---------------------------------------------------- */
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean on, size_t n, const fmi2String cats[]) {
+    Instance *c = (Instance *)comp;
+    (void)n; (void)cats;
+    if (!c) return fmi2Error;
+    c->logging = on ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
+                              fmi2String location, const fmi2CallbackFunctions *cb,
+                              fmi2Boolean visible, fmi2Boolean logging) {
+    Instance *c;
+    (void)location; (void)visible;
+    if (!cb || !cb->allocateMemory || !cb->freeMemory) return NULL;
+    c = (Instance *)cb->allocateMemory(1, sizeof(Instance));
+    if (!c) return NULL;
+    c->cb = *cb;
+    snprintf(c->name, sizeof c->name, "%s", name ? name : "instance");
+    c->logging = logging ? 1 : 0;
+    if (type != fmi2CoSimulation) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2Instantiate: only co-simulation is supported");
+        cb->freeMemory(c);
+        return NULL;
+    }
+    if (!guid || strcmp(guid, MODEL_GUID) != 0) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2Instantiate: GUID mismatch (got %s, expected %s)",
+              guid ? guid : "NULL", MODEL_GUID);
+        cb->freeMemory(c);
+        return NULL;
+    }
+    model_set_defaults(&c->now.m);
+    c->now.time = 0.0;
+    c->now.phase = ST_INSTANTIATED;
+    return c;
+}
+
+void fmi2FreeInstance(fmi2Component comp) {
+    Instance *c = (Instance *)comp;
+    if (c) c->cb.freeMemory(c);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tol_defined, fmi2Real tol,
+                               fmi2Real t0, fmi2Boolean stop_defined, fmi2Real t_stop) {
+    Instance *c = (Instance *)comp;
+    (void)stop_defined; (void)t_stop;
+    if (check_phase(c, "fmi2SetupExperiment", 1 << ST_INSTANTIATED)) return fmi2Error;
+    if (tol_defined && tol > 0.0) c->now.m.rtol = tol;
+    c->now.time = t0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
+    Instance *c = (Instance *)comp;
+    if (check_phase(c, "fmi2EnterInitializationMode", 1 << ST_INSTANTIATED)) return fmi2Error;
+    c->now.phase = ST_INIT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
+    Instance *c = (Instance *)comp;
+    char msg[512];
+    if (check_phase(c, "fmi2ExitInitializationMode", 1 << ST_INIT)) return fmi2Error;
+    if (model_initialize(&c->now.m, msg, sizeof msg) != MODEL_OK) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2ExitInitializationMode: %s", msg);
+        c->now.phase = ST_FAILED;
+        return fmi2Error;
+    }
+    solver_init(&c->now.solver, N_STATES, c->now.m.rtol, c->now.m.atol, c->now.m.h_max,
+                model_error_weights);
+    c->now.phase = ST_STEP;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component comp) {
+    Instance *c = (Instance *)comp;
+    if (check_phase(c, "fmi2Terminate", (1 << ST_STEP) | (1 << ST_FAILED))) return fmi2Error;
+    c->now.phase = ST_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component comp) {
+    Instance *c = (Instance *)comp;
+    if (!c) return fmi2Error;
+    memset(&c->now, 0, sizeof c->now);
+    model_set_defaults(&c->now.m);
+    c->now.phase = ST_INSTANTIATED;
+    return fmi2OK;
+}
+
+/* ---- getters and setters -------------------------------------------------- */
+
+fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (check_phase(c, "fmi2GetReal", ANY)) return fmi2Error;
+    for (i = 0; i < n; i++) {
+        const VarInfo *v = find(vr[i], T_REAL);
+        if (!v) return bad_vr(c, "fmi2GetReal", vr[i], T_REAL);
+        value[i] = *(const double *)((const char *)&c->now.m + v->offset);
+    }
+    return fmi2OK;
+}
+
+static fmi2Status get_int(Instance *c, const char *fn, VarType t, const fmi2ValueReference vr[],
+                          size_t n, int value[]) {
+    size_t i;
+    if (check_phase(c, fn, ANY)) return fmi2Error;
+    for (i = 0; i < n; i++) {
+        const VarInfo *v = find(vr[i], t);
+        if (!v) return bad_vr(c, fn, vr[i], t);
+        value[i] = *(const int *)((const char *)&c->now.m + v->offset);
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Integer value[]) {
+    return get_int((Instance *)comp, "fmi2GetInteger", T_INTEGER, vr, n, value);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[]) {
+    return get_int((Instance *)comp, "fmi2GetBoolean", T_BOOLEAN, vr, n, value);
+}
+
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
+    Instance *c = (Instance *)comp;
+    (void)value;
+    if (n == 0) return fmi2OK;
+    return bad_vr(c, "fmi2GetString", vr[0], T_REAL);
+}
+
+/* Whether a variable may be set now: inputs after instantiation, parameters
+ * only before the end of initialization, outputs never. */
+static fmi2Status check_settable(Instance *c, const char *fn, const VarInfo *v) {
+    if (v->kind == K_OUTPUT) {
+        logf_(c, fmi2Error, "logStatusError", "%s: %s is an output and cannot be set", fn, v->name);
+        return fmi2Error;
+    }
+    if (v->kind == K_PARAMETER && c->now.phase == ST_STEP) {
+        logf_(c, fmi2Error, "logStatusError",
+              "%s: parameter %s is fixed after initialization", fn, v->name);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
+    Instance *c = (Instance *)comp;
+    size_t i;
+    if (check_phase(c, "fmi2SetReal", SETTABLE)) return fmi2Error;
+    /* validate all first, so a rejected call changes nothing */
+    for (i = 0; i < n; i++) {
+        const VarInfo *v = find(vr[i], T_REAL);
+        if (!v) return bad_vr(c, "fmi2SetReal", vr[i], T_REAL);
+        if (check_settable(c, "fmi2SetReal", v)) return fmi2Error;
+        if (!isfinite(value[i])) {
+            logf_(c, fmi2Error, "logStatusError", "fmi2SetReal: %s = %g is not a finite number",
+                  v->name, value[i]);
+            return fmi2Error;
+        }
+        if (value[i] < v->min || value[i] > v->max) {
+            logf_(c, fmi2Error, "logStatusError", "fmi2SetReal: %s = %g is outside [%g, %g]",
+                  v->name, value[i], v->min, v->max);
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < n; i++) {
+        const VarInfo *v = find(vr[i], T_REAL);
+        *(double *)((char *)&c->now.m + v->offset) = value[i];
+    }
+    return fmi2OK;
+}
+
+static fmi2Status set_int(Instance *c, const char *fn, VarType t, const fmi2ValueReference vr[],
+                          size_t n, const int value[]) {
+    size_t i;
+    if (check_phase(c, fn, SETTABLE)) return fmi2Error;
+    for (i = 0; i < n; i++) {
+        const VarInfo *v = find(vr[i], t);
+        if (!v) return bad_vr(c, fn, vr[i], t);
+        if (check_settable(c, fn, v)) return fmi2Error;
+    }
+    for (i = 0; i < n; i++) {
+        const VarInfo *v = find(vr[i], t);
+        *(int *)((char *)&c->now.m + v->offset) = t == T_BOOLEAN ? (value[i] != 0) : value[i];
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]) {
+    return set_int((Instance *)comp, "fmi2SetInteger", T_INTEGER, vr, n, value);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[]) {
+    return set_int((Instance *)comp, "fmi2SetBoolean", T_BOOLEAN, vr, n, value);
+}
+
+fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2String value[]) {
+    Instance *c = (Instance *)comp;
+    (void)value;
+    if (n == 0) return fmi2OK;
+    return bad_vr(c, "fmi2SetString", vr[0], T_REAL);
+}
+
+/* ---- FMU states ----------------------------------------------------------- */
+
+fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
+    Instance *c = (Instance *)comp;
+    if (check_phase(c, "fmi2GetFMUstate", ANY)) return fmi2Error;
+    if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
+    if (!*state) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
+        return fmi2Error;
+    }
+    memcpy(*state, &c->now, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
+    Instance *c = (Instance *)comp;
+    if (check_phase(c, "fmi2SetFMUstate", ANY)) return fmi2Error;
+    if (!state) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SetFMUstate: NULL state");
+        return fmi2Error;
+    }
+    memcpy(&c->now, state, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
+    Instance *c = (Instance *)comp;
+    if (!c || !state) return fmi2Error;
+    if (*state) c->cb.freeMemory(*state);
+    *state = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size) {
+    (void)comp; (void)state;
+    *size = sizeof(Serialized);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
+    Instance *c = (Instance *)comp;
+    Serialized s;
+    if (!c || !state) return fmi2Error;
+    if (size < sizeof(Serialized)) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer of %lu bytes is too small",
+              (unsigned long)size);
+        return fmi2Error;
+    }
+    s.magic = SNAPSHOT_MAGIC;
+    s.size = (unsigned)sizeof(Snapshot);
+    memcpy(&s.snap, state, sizeof(Snapshot));
+    memcpy(bytes, &s, sizeof s);
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
+    Instance *c = (Instance *)comp;
+    Serialized s;
+    if (!c || !state) return fmi2Error;
+    if (size != sizeof(Serialized)) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DeSerializeFMUstate: %lu bytes given, a state of this FMU has %lu",
+              (unsigned long)size, (unsigned long)sizeof(Serialized));
+        return fmi2Error;
+    }
+    memcpy(&s, bytes, sizeof s);
+    if (s.magic != SNAPSHOT_MAGIC || s.size != sizeof(Snapshot)) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: not a state of this FMU");
+        return fmi2Error;
+    }
+    if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
+    if (!*state) return fmi2Error;
+    memcpy(*state, &s.snap, sizeof(Snapshot));
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz,
+                                        const fmi2Real dv[], fmi2Real dz[]) {
+    (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
+    logf_((Instance *)comp, fmi2Error, "logStatusError",
+          "fmi2GetDirectionalDerivative is not provided by this FMU");
+    return fmi2Error;
+}
+
+/* ---- co-simulation -------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    (void)vr; (void)n; (void)order; (void)value;
+    logf_((Instance *)comp, fmi2Error, "logStatusError", "input derivatives are not supported");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real value[]) {
+    (void)vr; (void)n; (void)order; (void)value;
+    logf_((Instance *)comp, fmi2Error, "logStatusError", "output derivatives are not supported");
+    return fmi2Error;
+}
+
+fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
+    Instance *c = (Instance *)comp;
+    Snapshot *s;
+    char msg[768];
+    int status;
+    (void)no_prior;
+    if (!c) return fmi2Error;
+    s = &c->now;
+    if (s->phase == ST_FAILED) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DoStep: an earlier step failed; restore a state (fmi2SetFMUstate) or reset");
+        return fmi2Error;
+    }
+    if (check_phase(c, "fmi2DoStep", 1 << ST_STEP)) return fmi2Error;
+    if (!(h > 0.0) || !isfinite(h)) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: communication step size %g must be positive", h);
+        return fmi2Error;
+    }
+    if (fabs(t - s->time) > 1e-9 * fmax(1.0, fabs(s->time))) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DoStep: communication point %.17g does not match the FMU time %.17g", t, s->time);
+        return fmi2Error;
+    }
+    model_event(&s->m);
+    status = solver_integrate(&s->solver, model_derivatives, &s->m, s->time, s->time + h, s->m.s);
+    if (status == 0) status = model_outputs(&s->m, s->time + h, msg, sizeof msg);
+    else if (status > 0) model_explain(&s->m, s->solver.t, s->solver.y_new, msg, sizeof msg);
+    else snprintf(msg, sizeof msg, "step size underflow at t = %.9g s", s->solver.t);
+    s->m.n_steps = (int)(s->solver.n_steps & 0x7fffffff);
+    if (status != 0) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DoStep from t = %.9g s, h = %g s: %s", t, h, msg);
+        s->phase = ST_FAILED;
+        return fmi2Error;
+    }
+    s->time += h;
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component comp) {
+    (void)comp;
+    return fmi2Error;  /* doStep is synchronous */
+}
+
+fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Status *value) {
+    Instance *c = (Instance *)comp;
+    (void)k;
+    if (!c) return fmi2Error;
+    *value = c->now.phase == ST_FAILED ? fmi2Error : fmi2OK;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Real *value) {
+    Instance *c = (Instance *)comp;
+    if (!c) return fmi2Error;
+    if (k == fmi2LastSuccessfulTime) {
+        *value = c->now.time;
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Integer *value) {
+    (void)comp; (void)k; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Boolean *value) {
+    (void)comp; (void)k; (void)value;
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind k, fmi2String *value) {
+    (void)comp; (void)k; (void)value;
+    return fmi2Discard;
+}

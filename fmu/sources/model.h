@@ -1,0 +1,102 @@
+/*
+ * Droop-controlled standalone microgrid: model interface.
+ *
+ * This header and model.c hold the physics only: the value-reference enum,
+ * the model data, the variable table and the equations. The FMI 2.0 layer
+ * (fmi2.c) and the ODE solver (solver.c) are generic and know nothing of
+ * microgrids; they reach the model only through the functions declared here.
+ *
+ * Units: powers in pu (10 kW base), angles in rad, frequencies in rad/s,
+ * droop gains in rad/(s pu), energies in pu h, time in s.
+ */
+#ifndef DROOP_MODEL_H
+#define DROOP_MODEL_H
+
+#include <stddef.h>
+
+#define MODEL_GUID "{6d0f4f0e-3b1a-4c55-9a57-4d4750440002}"
+#define MODEL_NAME "DroopMicrogrid"
+
+/* Value references. Inputs 1.., parameters 100.., outputs 200.. */
+typedef enum {
+    /* inputs */
+    vr_u_F = 1, vr_u_B = 2, vr_u_PV = 3, vr_chi_F = 4, vr_chi_B = 5,
+    vr_w_PV = 6, vr_w_L = 7, vr_delta_F = 8,
+    /* parameters */
+    vr_tau_F = 100, vr_tau_B = 101, vr_tau_PV = 102, vr_X_F = 103, vr_X_B = 104,
+    vr_V_F = 105, vr_V_B = 106, vr_V_0 = 107, vr_x_0 = 108, vr_x_min = 109,
+    vr_x_max = 110, vr_x_band = 111, vr_p_F_min = 112, vr_p_F_max = 113,
+    vr_p_B_min = 114, vr_p_B_max = 115, vr_k_lim = 116, vr_rtol = 117,
+    vr_atol = 118, vr_h_max = 119,
+    /* outputs */
+    vr_p_F = 200, vr_p_B = 201, vr_p_PV = 202, vr_pm_F = 203, vr_pm_B = 204,
+    vr_mu = 205, vr_mu_F = 206, vr_mu_B = 207, vr_x = 208, vr_E_F = 209,
+    vr_E_B = 210, vr_E_PV = 211, vr_E_L = 212, vr_E_shed = 213, vr_E_curt = 214,
+    vr_p_shed = 215, vr_p_curt = 216, vr_theta_0 = 217,
+    vr_lim_F = 230, vr_lim_B = 231, vr_lim_soc = 232, vr_shedding = 233,
+    vr_n_steps = 240
+} ValueReference;
+
+/* Continuous states, in this order. S_PHI_F is the FC angle relative to the
+ * battery, theta_F - theta_B: only angle differences set the powers, so the
+ * error control sees them directly instead of two drifting absolute angles. */
+enum {
+    S_PHI_F, S_THETA_B, S_PM_F, S_PM_B, S_PV, S_X,
+    S_XI_F_UP, S_XI_F_LO, S_XI_B_UP, S_XI_B_LO,
+    S_E_F, S_E_B, S_E_PV, S_E_L, S_E_SHED, S_E_CURT,
+    N_STATES
+};
+
+typedef struct {
+    /* parameters */
+    double tau_F, tau_B, tau_PV, X_F, X_B, V_F, V_B, V_0;
+    double x_0, x_min, x_max, x_band;
+    double p_F_min, p_F_max, p_B_min, p_B_max, k_lim;
+    double rtol, atol, h_max;
+    /* inputs */
+    double u_F, u_B, u_PV, chi_F, chi_B, w_PV, w_L;
+    int delta_F;
+    /* discrete state: FC connected to the PCC */
+    int fc_on;
+    /* continuous states */
+    double s[N_STATES];
+    /* outputs (algebraic, evaluated after every step) */
+    double p_F, p_B, p_PV, mu, mu_F, mu_B, p_shed, p_curt, theta_0;
+    double x, pm_F, pm_B, E_F, E_B, E_PV, E_L, E_shed, E_curt;
+    int lim_F, lim_B, lim_soc, shedding, n_steps;
+} ModelData;
+
+typedef enum { T_REAL, T_BOOLEAN, T_INTEGER } VarType;
+typedef enum { K_INPUT, K_PARAMETER, K_OUTPUT } VarKind;
+
+typedef struct {
+    unsigned vr;
+    const char *name;
+    VarType type;
+    VarKind kind;
+    size_t offset;     /* into ModelData */
+    double min, max;   /* accepted range for inputs and parameters */
+} VarInfo;
+
+/* Error weights for the solver, per state (theta_B does not feed back). */
+extern const double model_error_weights[N_STATES];
+
+extern const VarInfo model_variables[];
+extern const size_t model_n_variables;
+
+/* Error codes returned by the model functions (0 is success). */
+enum { MODEL_OK = 0, MODEL_LOSS_OF_SYNC = 1, MODEL_BAD_PARAMETERS = 2 };
+
+void model_set_defaults(ModelData *m);
+/* Check parameters and start in the synchronized steady state of the inputs. */
+int model_initialize(ModelData *m, char *msg, size_t len);
+/* Discrete changes at a communication point (FC connection), before a step. */
+void model_event(ModelData *m);
+/* State derivatives; the solver's right-hand side. */
+int model_derivatives(void *m, double t, const double *s, double *ds);
+/* Why the model cannot be evaluated at state s (0 if it can). */
+int model_explain(const ModelData *m, double t, const double *s, char *msg, size_t len);
+/* Algebraic outputs from the current states; explains a failure in msg. */
+int model_outputs(ModelData *m, double t, char *msg, size_t len);
+
+#endif

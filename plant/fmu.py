@@ -1,0 +1,245 @@
+"""Load and step the plant FMU with named signals.
+
+:class:`Plant` wraps one persistent :class:`fmpy.fmi2.FMU2Slave`. Value
+references are looked up once from the model description; callers use names
+(``plant.set(u_F=1.2)``, ``plant.get("p_F", "mu")``). FMI errors become
+:class:`PlantError` carrying the FMU's own log messages.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import tempfile
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (
+    FMU2Slave,
+    calloc,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    free,
+)
+
+from .build import build_fmu
+
+INPUTS = ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "w_PV", "w_L", "delta_F")
+
+
+class PlantError(RuntimeError):
+    """An FMI call failed; ``messages`` holds what the FMU logged."""
+
+    def __init__(self, message: str, messages: list[str] | None = None):
+        self.messages = list(messages or [])
+        detail = ("\n  " + "\n  ".join(self.messages)) if self.messages else ""
+        super().__init__(message + detail)
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str
+    vr: int
+    type: str          # "Real", "Boolean", "Integer"
+    causality: str     # "input", "parameter", "output"
+    unit: str | None
+    start: str | None
+    description: str
+
+
+class Plant:
+    """One instance of the plant FMU, from initialisation to termination.
+
+    Parameters
+    ----------
+    fmu_path:
+        The ``.fmu`` file; built (and cached) from ``fmu/`` when omitted.
+    parameters:
+        Parameter values by name (``tau_F``, ``X_B``, ...), set before initialisation.
+    inputs:
+        Initial inputs. The FMU starts in the synchronized steady state of these
+        inputs (eq. (8)-(9)), with the battery at ``x_0``.
+    """
+
+    def __init__(self, fmu_path: str | Path | None = None,
+                 parameters: Mapping[str, float] | None = None,
+                 inputs: Mapping[str, float] | None = None, start_time: float = 0.0,
+                 instance_name: str = "plant"):
+        self.fmu_path = Path(fmu_path) if fmu_path else build_fmu()
+        md = read_model_description(str(self.fmu_path))
+        self.model_description = md
+        self.variables: dict[str, Variable] = {
+            v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.unit, v.start,
+                             v.description or "")
+            for v in md.modelVariables
+        }
+        self.outputs = tuple(n for n, v in self.variables.items() if v.causality == "output")
+        self.parameters = tuple(n for n, v in self.variables.items() if v.causality == "parameter")
+        self._messages: list[str] = []
+        self._tmp = tempfile.mkdtemp(prefix="droopmpc-plant-")
+        unzipdir = extract(str(self.fmu_path), unzipdir=self._tmp)
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
+                              modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=instance_name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._open = False
+        self.time = float(start_time)
+        try:
+            self._call("fmi2Instantiate", self._fmu.instantiate, callbacks=self._callbacks)
+            self._open = True
+            self._call("fmi2SetupExperiment", self._fmu.setupExperiment, startTime=self.time)
+            self._call("fmi2EnterInitializationMode", self._fmu.enterInitializationMode)
+            if parameters:
+                self._set(parameters, allowed=("parameter",))
+            if inputs:
+                self._set(inputs, allowed=("input",))
+            self._call("fmi2ExitInitializationMode", self._fmu.exitInitializationMode)
+        except BaseException:
+            self.close()
+            raise
+
+    # -- FMI plumbing -----------------------------------------------------------
+    def _log(self, env, instance, status, category, message) -> None:
+        self._messages.append(message.decode("utf-8", "replace") if message else "")
+
+    def _call(self, name: str, fn, *args, **kwargs):
+        start = len(self._messages)
+        try:
+            return fn(*args, **kwargs)
+        except FMICallException:
+            raise PlantError(f"{name} failed at t = {self.time:g} s",
+                             self._messages[start:]) from None
+        except Exception as exc:  # fmpy raises plain Exception from fmi2Instantiate
+            raise PlantError(f"{name} failed: {exc}", self._messages[start:]) from None
+
+    def _lookup(self, name: str, allowed: Iterable[str]) -> Variable:
+        var = self.variables.get(name)
+        if var is None:
+            raise PlantError(f"the plant has no variable {name!r}; "
+                             f"inputs are {', '.join(INPUTS)}")
+        if var.causality not in allowed:
+            raise PlantError(f"{name!r} is a {var.causality} and cannot be set here "
+                             f"(allowed: {', '.join(allowed)})")
+        return var
+
+    def _set(self, values: Mapping[str, float], allowed: tuple[str, ...]) -> None:
+        by_type: dict[str, tuple[list[int], list]] = {}
+        for name, value in values.items():
+            var = self._lookup(name, allowed)
+            vrs, vals = by_type.setdefault(var.type, ([], []))
+            vrs.append(var.vr)
+            vals.append(bool(value) if var.type == "Boolean" else
+                        int(value) if var.type == "Integer" else float(value))
+        for typ, (vrs, vals) in by_type.items():
+            setter = getattr(self._fmu, f"set{typ}")
+            self._call(f"fmi2Set{typ}", setter, vrs, vals)
+
+    # -- public API ---------------------------------------------------------------
+    def set(self, **inputs: float) -> None:
+        """Set inputs by name; they hold until changed (zero-order hold)."""
+        self._set(inputs, allowed=("input",))
+
+    def get(self, *names: str) -> dict[str, float]:
+        """Current values by name (outputs, inputs or parameters)."""
+        out: dict[str, float] = {}
+        for name in names:
+            var = self._lookup(name, ("input", "parameter", "output"))
+            getter = getattr(self._fmu, f"get{var.type}")
+            out[name] = self._call(f"fmi2Get{var.type}", getter, [var.vr])[0]
+        return out
+
+    def get_vector(self, names: tuple[str, ...]) -> np.ndarray:
+        """Current values of Real variables as one array (a single FMI call)."""
+        vrs = [self._lookup(n, ("input", "parameter", "output")).vr for n in names]
+        return np.asarray(self._call("fmi2GetReal", self._fmu.getReal, vrs), dtype=float)
+
+    def step(self, h: float) -> None:
+        """Advance the plant by one communication step of ``h`` seconds."""
+        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=self.time,
+                   communicationStepSize=h)
+        self.time += h
+
+    def advance(self, duration: float, dt: float,
+                record: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
+        """Advance by ``duration`` seconds in communication steps ``dt``.
+
+        Returns the times after each step and the recorded Real outputs (one row
+        per step). The last step is shortened to land on ``duration`` exactly.
+        """
+        n = int(np.ceil(duration / dt - 1e-9))
+        times = np.empty(n)
+        data = np.empty((n, len(record)))
+        t_end = self.time + duration
+        for i in range(n):
+            h = min(dt, t_end - self.time)
+            self.step(h)
+            times[i] = self.time
+            if record:
+                data[i] = self.get_vector(record)
+        return times, data
+
+    # rollback ------------------------------------------------------------------
+    def get_state(self):
+        """Snapshot of the FMU (fmi2GetFMUstate); restore with :meth:`set_state`."""
+        return self._call("fmi2GetFMUstate", self._fmu.getFMUstate), self.time
+
+    def set_state(self, state) -> None:
+        fmu_state, time = state
+        self._call("fmi2SetFMUstate", self._fmu.setFMUstate, fmu_state)
+        self.time = time
+
+    def free_state(self, state) -> None:
+        self._call("fmi2FreeFMUstate", self._fmu.freeFMUstate, state[0])
+
+    def serialize(self) -> bytes:
+        """The whole FMU state as bytes (for resuming a run in a new process)."""
+        state = self._fmu.getFMUstate()
+        try:
+            return self._call("fmi2SerializeFMUstate", self._fmu.serializeFMUstate, state)
+        finally:
+            self._fmu.freeFMUstate(state)
+
+    def deserialize(self, data: bytes, time: float) -> None:
+        state = self._call("fmi2DeSerializeFMUstate", self._fmu.deSerializeFMUstate, data)
+        try:
+            self._call("fmi2SetFMUstate", self._fmu.setFMUstate, state)
+        finally:
+            self._fmu.freeFMUstate(state)
+        self.time = time
+
+    @property
+    def raw(self) -> FMU2Slave:
+        """The underlying fmpy instance, for FMI calls this class does not wrap."""
+        return self._fmu
+
+    @property
+    def messages(self) -> list[str]:
+        """Everything the FMU logged so far."""
+        return list(self._messages)
+
+    def close(self) -> None:
+        if self._open:
+            with contextlib.suppress(Exception):  # a failed instance may refuse
+                self._fmu.terminate()
+            self._fmu.freeInstance()
+            self._open = False
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):
+        with contextlib.suppress(Exception):
+            self.close()

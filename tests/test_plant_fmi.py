@@ -1,0 +1,120 @@
+"""FMI behaviour: clear errors instead of crashes, rollback, serialisation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from plant import Plant, PlantError
+
+BASE = dict(u_F=1.0, u_B=0.2, u_PV=1.0, chi_F=0.5, chi_B=0.5, w_PV=0.8, w_L=2.0, delta_F=True)
+RECORD = ("p_F", "p_B", "p_PV", "mu", "x", "E_F", "E_B", "pm_F", "pm_B")
+
+
+def test_nan_and_infinite_inputs_are_rejected_by_name(fmu_path):
+    with Plant(fmu_path, inputs=BASE) as p:
+        with pytest.raises(PlantError, match="w_L = nan is not a finite number"):
+            p.set(w_L=math.nan)
+        with pytest.raises(PlantError, match="u_B = inf is not a finite number"):
+            p.set(u_B=math.inf)
+        assert p.get("w_L")["w_L"] == 2.0  # nothing changed
+        p.step(1.0)  # and the instance still works
+
+
+def test_out_of_range_input_names_the_range(fmu_path):
+    expected = r"w_L = -1 .*\[0, 100\]"
+    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError, match=expected):
+        p.set(w_L=-1.0)
+
+
+def test_bad_do_step_arguments(fmu_path):
+    with Plant(fmu_path, inputs=BASE) as p:
+        for t, h in [(0.0, 0.0), (0.0, -1.0), (5.0, 1.0)]:  # the FMU is at t = 0
+            with pytest.raises(FMICallException, match="status 3"):
+                p.raw.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        log = "\n".join(p.messages)
+        assert "must be positive" in log
+        assert "does not match the FMU time" in log
+        p.step(1.0)  # argument errors do not poison the instance
+
+
+def test_unknown_value_reference(fmu_path):
+    with Plant(fmu_path, inputs=BASE) as p:
+        with pytest.raises(FMICallException):
+            p.raw.getReal([9999])
+        assert "unknown Real value reference 9999" in "\n".join(p.messages)
+        with pytest.raises(PlantError, match="no variable 'nonsense'"):
+            p.get("nonsense")
+
+
+def test_outputs_and_fixed_parameters_cannot_be_set(fmu_path):
+    with Plant(fmu_path, inputs=BASE) as p:
+        with pytest.raises(PlantError, match="is a output"):
+            p.set(p_F=1.0)
+        with pytest.raises(FMICallException):
+            p.raw.setReal([p.variables["tau_F"].vr], [1.0])
+        assert "fixed after initialization" in "\n".join(p.messages)
+
+
+def test_invalid_parameters_fail_initialisation_with_a_reason(fmu_path):
+    with pytest.raises(PlantError, match=r"x_0 = 5 must lie in \[x_min, x_max\]"):
+        Plant(fmu_path, parameters={"x_0": 5.0}, inputs=BASE)
+
+
+def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path):
+    params = {"X_B": 1.0, "p_B_max": 5.0}  # one unit can carry at most V^2/X = 1 pu
+    inputs = dict(BASE, delta_F=False, w_L=0.5, u_B=0.5, w_PV=0.0)
+    with Plant(fmu_path, parameters=params, inputs=inputs) as p:
+        p.step(10.0)
+        good = p.get_state()
+        p.set(w_L=1.5)
+        with pytest.raises(PlantError, match="loss of synchronism") as info:
+            p.step(10.0)
+        text = str(info.value)
+        assert "t = 10" in text and "R = 1" in text
+        # the failed instance refuses further steps until a state is restored
+        with pytest.raises(PlantError, match="an earlier step failed"):
+            p.step(1.0)
+        p.set_state(good)
+        p.set(w_L=0.6)
+        p.step(10.0)
+        assert np.isfinite(p.get("p_B")["p_B"])
+
+
+def test_rollback_reproduces_the_step_bit_for_bit(fmu_path):
+    with Plant(fmu_path, inputs=BASE) as p:
+        p.advance(100.0, 10.0)
+        state = p.get_state()
+        p.set(w_L=2.7, u_F=1.3, chi_B=2.0)
+        _, first = p.advance(300.0, 7.0, RECORD)
+        p.set_state(state)
+        p.set(w_L=2.7, u_F=1.3, chi_B=2.0)
+        _, second = p.advance(300.0, 7.0, RECORD)
+        p.free_state(state)
+    assert np.array_equal(first, second)
+
+
+def test_serialized_state_resumes_in_another_instance(fmu_path):
+    with Plant(fmu_path, inputs=BASE) as p:
+        p.advance(100.0, 10.0)
+        blob, t = p.serialize(), p.time
+        p.set(w_L=2.4)
+        _, first = p.advance(200.0, 10.0, RECORD)
+    with Plant(fmu_path, inputs=dict(BASE, w_L=1.0)) as q:
+        q.deserialize(blob, t)
+        q.set(w_L=2.4)
+        _, second = q.advance(200.0, 10.0, RECORD)
+    assert np.array_equal(first, second)
+
+
+def test_garbage_serialized_state_is_rejected(fmu_path):
+    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError, match="DeSerialize"):
+        p.deserialize(b"not a state", 0.0)
+
+
+def test_unstable_limiter_gain_is_refused(fmu_path):
+    with pytest.raises(PlantError, match=r"k_lim = 3 must be below 1/max\(tau_F, tau_B\) = 2"):
+        Plant(fmu_path, parameters={"k_lim": 3.0}, inputs=BASE)
