@@ -1,0 +1,260 @@
+"""Solver backends for Problem 1. Each receives the one formulation of
+:class:`controller.problem.Problem1`: SCIP and Gurobi its exact QCQP data,
+Bonmin its CasADi graph. None of them restates the model.
+
+- ``scip``: PySCIPOpt, spatial branch-and-bound, **global** for the non-convex
+  adaptive problem; reports the optimality gap.
+- ``bonmin``: CasADi's Bonmin plugin (B-BB). Global for the convex fixed-gain
+  problem, but only **local** for the adaptive one (it trusts Ipopt's local
+  optima at each node); reports no gap.
+- ``gurobi``: optional (``pip install gurobipy``; its size-limited pip licence
+  covers this problem). Global with ``NonConvex = 2``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .parameters import SolverSettings
+from .problem import QCQP, Problem1
+
+
+@dataclass
+class RawResult:
+    x: np.ndarray | None
+    objective: float
+    status: str          # optimal | time_limit | infeasible | error
+    gap: float           # relative gap (nan where the backend has none)
+    time: float          # wall time in the backend, model building included
+    solver_time: float   # the solver's own time
+    message: str = ""
+
+
+class BackendUnavailable(RuntimeError):  # noqa: N818 (reads as a state, not an error kind)
+    """The backend's package is not installed."""
+
+
+def _rows(data: QCQP):
+    """Per constraint: (linear indices, linear values, quadratic (j, k, v) list)."""
+    A = data.A
+    quad: dict[int, list[tuple[int, int, float]]] = {}
+    for r, j, k, v in zip(data.q_row, data.q_j, data.q_k, data.q_val, strict=True):
+        if v != 0.0:
+            quad.setdefault(int(r), []).append((int(j), int(k), float(v)))
+    for i in range(data.m):
+        lo, hi = A.indptr[i], A.indptr[i + 1]
+        yield i, A.indices[lo:hi], A.data[lo:hi], quad.get(i, [])
+
+
+@contextlib.contextmanager
+def _quiet_fd():
+    """Silence C-level stdout (Bonmin and Ipopt print regardless of options)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), fd)
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+
+
+class ScipBackend:
+    name = "scip"
+
+    def __init__(self, settings: SolverSettings):
+        import pyscipopt  # noqa: F401  (fail early if missing)
+
+        self.settings = settings
+
+    def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
+        from pyscipopt import Model, quicksum
+
+        t0 = time.perf_counter()
+        data = problem.qcqp(pvec)
+        m = Model()
+        m.hideOutput()
+        m.setParam("limits/time", self.settings.time_limit)
+        m.setParam("limits/gap", self.settings.gap)
+        m.setParam("randomization/randomseedshift", 0)
+        # measured on benchmarks/mpc_speed.py instances: the RLT separator and a
+        # tighter feasibility tolerance close the bilinear gap where defaults stall
+        m.setParam("separating/rlt/freq", 1)
+        m.setParam("numerics/feastol", 1e-7)
+        for k, v in self.settings.options.items():
+            m.setParam(k, v)
+        xs = [m.addVar(name=n, vtype="B" if b else "C",
+                       lb=None if not np.isfinite(lo) else float(lo),
+                       ub=None if not np.isfinite(hi) else float(hi))
+              for n, lo, hi, b in zip(data.names, data.lbx, data.ubx, data.integer,
+                                      strict=True)]
+        for i, idx, vals, quad in _rows(data):
+            expr = quicksum(float(v) * xs[j] for j, v in zip(idx, vals, strict=True))
+            if quad:
+                expr = expr + quicksum(v * xs[j] * xs[k] for j, k, v in quad)
+            lo, hi = data.lbg[i] - data.g0[i], data.ubg[i] - data.g0[i]
+            if lo == hi:
+                m.addCons(expr == lo)
+            elif np.isfinite(lo):
+                m.addCons(expr >= lo)
+            else:
+                m.addCons(expr <= hi)
+        nz = np.flatnonzero(data.c)
+        m.setObjective(quicksum(float(data.c[j]) * xs[j] for j in nz), "minimize")
+        if data.c0:
+            m.addObjoffset(data.c0)
+        if warm is not None:
+            sol = m.createPartialSol()
+            for j in np.flatnonzero(data.integer):
+                m.setSolVal(sol, xs[j], float(round(warm[j])))
+            m.addSol(sol)
+        m.optimize()
+        status = m.getStatus()
+        x, obj, gap = None, np.nan, np.nan
+        if m.getNSols() > 0:
+            best = m.getBestSol()
+            x = np.array([m.getSolVal(best, v) for v in xs])
+            obj = m.getSolObjVal(best)
+            gap = m.getGap()
+        kind = {"optimal": "optimal", "gaplimit": "optimal", "timelimit": "time_limit",
+                "infeasible": "infeasible"}.get(status, "error")
+        if kind == "time_limit" and x is None:
+            kind = "error"
+        return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.getSolvingTime(),
+                         f"SCIP status {status}")
+
+
+class GurobiBackend:
+    name = "gurobi"
+
+    def __init__(self, settings: SolverSettings):
+        try:
+            import gurobipy as gp
+        except ImportError as exc:
+            raise BackendUnavailable("gurobipy is not installed (pip install gurobipy)") from exc
+        self.settings = settings
+        with _quiet_fd():
+            self.env = gp.Env(empty=True)
+            self.env.setParam("OutputFlag", 0)
+            self.env.start()
+
+    def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
+        import gurobipy as gp
+        from gurobipy import GRB
+
+        t0 = time.perf_counter()
+        data = problem.qcqp(pvec)
+        m = gp.Model(env=self.env)
+        m.Params.TimeLimit = self.settings.time_limit
+        m.Params.MIPGap = self.settings.gap
+        m.Params.Threads = self.settings.threads
+        m.Params.NonConvex = 2
+        for k, v in self.settings.options.items():
+            m.setParam(k, v)
+        xs = m.addVars(data.n, lb=[lo if np.isfinite(lo) else -GRB.INFINITY for lo in data.lbx],
+                       ub=[hi if np.isfinite(hi) else GRB.INFINITY for hi in data.ubx],
+                       vtype=[GRB.BINARY if b else GRB.CONTINUOUS for b in data.integer])
+        for i, idx, vals, quad in _rows(data):
+            lin = gp.LinExpr([float(v) for v in vals], [xs[int(j)] for j in idx])
+            lo, hi = data.lbg[i] - data.g0[i], data.ubg[i] - data.g0[i]
+            if quad:
+                expr = gp.QuadExpr(lin)
+                for j, k, v in quad:
+                    expr.add(xs[j] * xs[k], v)
+                if lo == hi:
+                    m.addQConstr(expr == lo)
+                elif np.isfinite(lo):
+                    m.addQConstr(expr >= lo)
+                else:
+                    m.addQConstr(expr <= hi)
+            else:
+                sense = GRB.EQUAL if lo == hi else (GRB.GREATER_EQUAL if np.isfinite(lo)
+                                                     else GRB.LESS_EQUAL)
+                m.addLConstr(lin, sense, lo if np.isfinite(lo) else hi)
+        nz = np.flatnonzero(data.c)
+        m.setObjective(gp.LinExpr([float(data.c[j]) for j in nz], [xs[int(j)] for j in nz])
+                       + data.c0, GRB.MINIMIZE)
+        if warm is not None:
+            for j in np.flatnonzero(data.integer):
+                xs[int(j)].Start = float(round(warm[j]))
+        m.optimize()
+        x, obj, gap = None, np.nan, np.nan
+        if m.SolCount > 0:
+            x = np.array([xs[j].X for j in range(data.n)])
+            obj = m.ObjVal
+            gap = m.MIPGap
+        kind = {GRB.OPTIMAL: "optimal", GRB.TIME_LIMIT: "time_limit", GRB.INFEASIBLE:
+                "infeasible", GRB.INF_OR_UNBD: "infeasible"}.get(m.Status, "error")
+        if kind == "time_limit" and x is None:
+            kind = "error"
+        return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.Runtime,
+                         f"Gurobi status {m.Status}")
+
+
+class BonminBackend:
+    name = "bonmin"
+
+    def __init__(self, settings: SolverSettings):
+        self.settings = settings
+        self._solvers: dict[int, object] = {}
+
+    def _solver(self, problem: Problem1):
+        import casadi as ca
+
+        key = id(problem)
+        if key not in self._solvers:
+            opts = {"discrete": problem.integer.tolist(), "print_time": False,
+                    "bonmin.print_level": 0, "bonmin.bb_log_level": 0,
+                    "bonmin.nlp_log_level": 0, "bonmin.algorithm": "B-BB",
+                    "bonmin.time_limit": self.settings.time_limit,
+                    "bonmin.allowable_fraction_gap": self.settings.gap,
+                    # Bonmin prunes nodes that cannot beat the incumbent by cutoff_decr
+                    # (default 1e-5, absolute): far coarser than the gap we ask for
+                    "bonmin.cutoff_decr": 1e-9}
+            opts.update({f"bonmin.{k}": v for k, v in self.settings.options.items()})
+            nlp = {"x": problem.x, "p": problem.p, "f": problem.f, "g": problem.g}
+            self._solvers[key] = (problem, ca.nlpsol("bonmin", "bonmin", nlp, opts))
+        return self._solvers[key][1]
+
+    def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
+        t0 = time.perf_counter()
+        solver = self._solver(problem)
+        lbx, ubx = problem.lbx, problem.ubx
+        if warm is not None:
+            guess = warm
+        else:
+            lo, hi = np.nan_to_num(lbx, neginf=0.0), np.nan_to_num(ubx, posinf=0.0)
+            guess = np.where(np.isfinite(lbx) & np.isfinite(ubx), 0.5 * (lo + hi),
+                             np.where(np.isfinite(lbx), lo, 0.0))
+        with _quiet_fd():
+            res = solver(x0=guess, p=pvec, lbx=lbx, ubx=ubx, lbg=problem.lbg, ubg=problem.ubg)
+        stats = solver.stats()
+        rs = stats.get("return_status", "")
+        ok = bool(stats.get("success", False))
+        kind = "optimal" if ok else ("infeasible" if "INFEASIBLE" in rs.upper() else
+                                     "time_limit" if "LIMIT" in rs.upper() else "error")
+        x = np.array(res["x"]).ravel() if ok or kind == "time_limit" else None
+        if kind == "time_limit" and x is None:
+            kind = "error"
+        elapsed = time.perf_counter() - t0
+        return RawResult(x, float(res["f"]) if x is not None else np.nan, kind, np.nan,
+                         elapsed, elapsed, f"Bonmin {rs}")
+
+
+BACKENDS = {"scip": ScipBackend, "bonmin": BonminBackend, "gurobi": GurobiBackend}
+
+
+def make_backend(settings: SolverSettings):
+    return BACKENDS[settings.backend](settings)

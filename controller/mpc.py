@@ -1,0 +1,224 @@
+"""The minmax MPC of the paper (Problem 1) in receding horizon, with fallbacks.
+
+``MinmaxMPC.solve`` never raises inside the closed loop for solver trouble. The
+decision records the path that produced it:
+
+1. ``optimal``: Problem 1 solved with gap <= ``settings.gap``;
+2. ``time_limit``: the time limit hit with a feasible incumbent (its gap is kept);
+3. ``soft``: Problem 1 infeasible or failed; the softened problem (slacks on the
+   state bounds (3b), the frequency band (13) and load shedding in (6a), exact L1
+   penalties) solved instead. ``relaxation`` says by how much bounds were relaxed;
+4. ``shifted``: the previous plan shifted by one step (its first input reused when
+   it has run out);
+5. ``heuristic``: no plan yet: FC on at its maximum with battery setpoint 0 and
+   no curtailment, fixed gains.
+
+Invalid *arguments* (wrong lengths, NaN, low > high) do raise
+:class:`controller.parameters.ParameterError`: that is a caller bug, not solver
+trouble.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .backends import BackendUnavailable, RawResult, make_backend
+from .parameters import MicrogridParameters, ParameterError, SolverSettings
+from .problem import Problem1
+
+
+@dataclass
+class Decision:
+    """First-step inputs v(k) and everything needed to audit them."""
+
+    u_F: float
+    u_B: float
+    u_PV: float
+    delta_F: int
+    chi_F: float          # 0 when the FC is off (as the paper reports it)
+    chi_B: float
+    objective: float
+    status: str           # backend status of the solve that produced the plan
+    gap: float
+    solve_time: float     # wall time of solve() (all attempts)
+    path: str             # optimal | time_limit | soft | shifted | heuristic
+    relaxation: dict[str, float] = field(default_factory=dict)
+    message: str = ""
+    trajectories: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def inputs(self) -> dict[str, float]:
+        """The plant inputs this decision sets."""
+        return dict(u_F=self.u_F, u_B=self.u_B, u_PV=self.u_PV, delta_F=self.delta_F,
+                    chi_F=self.chi_F, chi_B=self.chi_B)
+
+
+def _vector(name: str, value, J: int, lo: float = 0.0) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a sequence of {J} numbers") from None
+    if arr.shape != (J,):
+        raise ParameterError(f"{name} must have length J = {J}, got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} contains NaN or infinite values")
+    if np.any(arr < lo - 1e-12):
+        raise ParameterError(f"{name} must be >= {lo:g}, got min {arr.min():g}")
+    return arr
+
+
+class MinmaxMPC:
+    """Robust minmax MPC with fixed or adaptive droop gains.
+
+    >>> mpc = MinmaxMPC(MicrogridParameters(), gains="adaptive", solver="scip")
+    >>> d = mpc.solve(x0=0.3, delta_F_prev=1, w_PV_low=[0]*6, w_PV_high=[0]*6,
+    ...               w_L_low=[0.8]*6, w_L_high=[1.0]*6)      # doctest: +SKIP
+    """
+
+    def __init__(self, params: MicrogridParameters | None = None, gains: str = "adaptive",
+                 solver: str | None = None, settings: SolverSettings | None = None,
+                 formulation: str = "projected"):
+        if gains not in ("adaptive", "fixed"):
+            raise ParameterError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
+        self.params = params or MicrogridParameters()
+        settings = settings or SolverSettings()
+        if solver is not None and solver != settings.backend:
+            settings = SolverSettings(**{**settings.__dict__, "backend": solver})
+        self.settings = settings
+        self.gains = gains
+        self.formulation = formulation
+        self.problem = Problem1(self.params, gains, formulation=formulation)
+        self._soft: Problem1 | None = None
+        try:
+            self.backend = make_backend(settings)
+        except BackendUnavailable as exc:
+            raise ParameterError(f"solver {settings.backend!r} is unavailable: {exc}") from None
+        self._last: Decision | None = None
+        self._last_x: np.ndarray | None = None
+        self._shift = 0
+
+    @property
+    def soft_problem(self) -> Problem1:
+        if self._soft is None:
+            self._soft = Problem1(self.params, self.gains, soft=True,
+                                  formulation=self.formulation,
+                                  soft_penalty=self.settings.soft_penalty,
+                                  shed_penalty=self.settings.shed_penalty)
+        return self._soft
+
+    def reset(self) -> None:
+        """Forget the previous plan (no warm start, no shifted fallback)."""
+        self._last, self._last_x, self._shift = None, None, 0
+
+    # -- the step ----------------------------------------------------------------------
+    def solve(self, x0: float, delta_F_prev: int, w_PV_low, w_PV_high, w_L_low,
+              w_L_high) -> Decision:
+        """Solve Problem 1 at one step for the forecast intervals of the J steps."""
+        J, P = self.params.J, self.params
+        if not (isinstance(x0, int | float | np.floating) and math.isfinite(x0) and x0 >= 0):
+            raise ParameterError(f"x0 = {x0!r} must be a finite number >= 0 pu h")
+        if delta_F_prev not in (0, 1, True, False):
+            raise ParameterError(f"delta_F_prev = {delta_F_prev!r} must be 0 or 1")
+        w = {n: _vector(n, v, J) for n, v in (("w_PV_low", w_PV_low), ("w_PV_high", w_PV_high),
+                                              ("w_L_low", w_L_low), ("w_L_high", w_L_high))}
+        for kind in ("PV", "L"):
+            lo, hi = w[f"w_{kind}_low"], w[f"w_{kind}_high"]
+            if np.any(lo > hi + 1e-12):
+                j = int(np.argmax(lo > hi))
+                raise ParameterError(f"w_{kind}_low[{j}] = {lo[j]:g} exceeds "
+                                     f"w_{kind}_high[{j}] = {hi[j]:g}")
+        # PV availability beyond the unit's rating cannot be used: clip to p_PV_max
+        for n in ("w_PV_low", "w_PV_high"):
+            w[n] = np.minimum(w[n], P.p_PV_max)
+        pvec = self.problem.parameter_vector(float(x0), int(delta_F_prev), w["w_PV_low"],
+                                             w["w_PV_high"], w["w_L_low"], w["w_L_high"])
+        t0 = time.perf_counter()
+        warm = self._warm_start(self.problem) if self.settings.warm_start else None
+        messages = []
+        raw = self._attempt(self.problem, pvec, warm, messages)
+        if raw is not None and raw.status in ("optimal", "time_limit"):
+            d = self._decision(self.problem, raw, raw.status, t0, pvec)
+        else:
+            raw = self._attempt(self.soft_problem, pvec, None, messages)
+            if raw is not None and raw.status in ("optimal", "time_limit"):
+                d = self._decision(self.soft_problem, raw, "soft", t0, pvec)
+            elif self._last is not None:
+                d = self._shifted(t0)
+            else:
+                d = self._heuristic(t0)
+        d.message = "; ".join(messages + ([d.message] if d.message else []))
+        if d.path not in ("shifted", "heuristic"):
+            self._last, self._shift = d, 0
+        return d
+
+    def _attempt(self, problem: Problem1, pvec, warm, messages) -> RawResult | None:
+        try:
+            raw = self.backend.solve(problem, pvec, warm)
+        except Exception as exc:  # numerical trouble inside a backend: fall back
+            messages.append(f"{self.backend.name} failed on {'soft' if problem.soft else 'nominal'}"
+                            f" problem: {type(exc).__name__}: {exc}")
+            return None
+        if raw.status not in ("optimal", "time_limit"):
+            messages.append(f"{'soft' if problem.soft else 'nominal'} problem: {raw.message}")
+        return raw
+
+    def _warm_start(self, problem: Problem1) -> np.ndarray | None:
+        """The previous solution shifted by one step (last step repeated)."""
+        if self._last_x is None or self._last_x.shape != (len(problem.names),):
+            return None
+        J = self.params.J
+        prev = dict(zip(problem.names, self._last_x, strict=True))
+        guess = np.empty(len(problem.names))
+        for i, name in enumerate(problem.names):
+            base, idx = name[:-1].split("[")
+            j = int(idx)
+            src = min(j + 1, J if base.startswith("x_") else J - 1)
+            guess[i] = prev.get(f"{base}[{src}]", prev[name])
+        return guess
+
+    # -- building decisions --------------------------------------------------------------
+    def _decision(self, problem: Problem1, raw: RawResult, path: str, t0: float,
+                  pvec: np.ndarray) -> Decision:
+        raw.x = problem.polish(raw.x)
+        raw.objective = problem.objective(raw.x, pvec)
+        traj = problem.trajectories(raw.x)
+        relaxation: dict[str, float] = {}
+        if problem.soft:
+            ix, x = problem.index, raw.x
+            for key, base in (("x", "slack_x"), ("mu", "slack_mu"), ("shed", "shed")):
+                vals = [x[i] for n, i in ix.items() if n.startswith(base + "_")]
+                relaxation[key] = float(max(vals)) if vals else 0.0
+        on = bool(traj["delta_F"][0] > 0.5)
+        if problem is self.problem:
+            self._last_x = raw.x.copy()
+        return Decision(
+            u_F=float(traj["u_F"][0]) if on else 0.0, u_B=float(traj["u_B"][0]),
+            u_PV=float(traj["u_PV"][0]), delta_F=int(on),
+            chi_F=float(traj["chi_F"][0]), chi_B=float(traj["chi_B"][0]),
+            objective=float(raw.objective), status=raw.status, gap=float(raw.gap),
+            solve_time=time.perf_counter() - t0, path=path, relaxation=relaxation,
+            message="", trajectories=traj)
+
+    def _shifted(self, t0: float) -> Decision:
+        last = self._last
+        self._shift += 1
+        j = min(self._shift, self.params.J - 1)
+        tr = last.trajectories
+        on = bool(tr["delta_F"][j] > 0.5)
+        return Decision(
+            u_F=float(tr["u_F"][j]) if on else 0.0, u_B=float(tr["u_B"][j]),
+            u_PV=float(tr["u_PV"][j]), delta_F=int(on), chi_F=float(tr["chi_F"][j]),
+            chi_B=float(tr["chi_B"][j]), objective=math.nan, status="fallback", gap=math.nan,
+            solve_time=time.perf_counter() - t0, path="shifted",
+            message=f"step {j} of the plan from {self._shift} step(s) ago",
+            trajectories={k: v.copy() for k, v in tr.items()})
+
+    def _heuristic(self, t0: float) -> Decision:
+        P = self.params
+        return Decision(u_F=P.p_F_max, u_B=0.0, u_PV=P.p_PV_max, delta_F=1,
+                        chi_F=P.chi_fixed, chi_B=P.chi_fixed, objective=math.nan,
+                        status="fallback", gap=math.nan, solve_time=time.perf_counter() - t0,
+                        path="heuristic", message="no previous plan: FC at maximum")

@@ -1,0 +1,173 @@
+"""Parameters of the microgrid and the MPC (Table II of the paper), validated.
+
+Every field is checked when the dataclass is constructed; a bad value raises
+:class:`ParameterError` naming the field, the value and the allowed range.
+Defaults reproduce Table II. Everything is per unit (10 kW base), energies in
+pu h, mu in rad/s, chi in rad/(s pu).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+
+class ParameterError(ValueError):
+    """A parameter is outside its allowed range; the message names both."""
+
+
+def _check(name: str, value: Any, lo: float | None = None, hi: float | None = None, *,
+           lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{name} must be a number, got {value!r}")
+    if integer and (not float(value).is_integer()):
+        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    if not math.isfinite(value):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    lo_ok = lo is None or (value > lo if lo_open else value >= lo)
+    hi_ok = hi is None or (value < hi if hi_open else value <= hi)
+    if not (lo_ok and hi_ok):
+        left = "(" if lo_open or lo is None else "["
+        right = ")" if hi_open or hi is None else "]"
+        lo_s = "-inf" if lo is None else f"{lo:g}"
+        hi_s = "inf" if hi is None else f"{hi:g}"
+        raise ParameterError(f"{name} = {value!r} is outside the allowed range "
+                             f"{left}{lo_s}, {hi_s}{right}")
+
+
+def _interval(name: str, lo: float, hi: float, *, allow_equal: bool = True) -> None:
+    if lo > hi or (not allow_equal and lo == hi):
+        raise ParameterError(f"{name}: the interval [{lo:g}, {hi:g}] is empty "
+                             f"({name}_min must be {'<=' if allow_equal else '<'} {name}_max)")
+
+
+@dataclass(frozen=True)
+class MicrogridParameters:
+    """Microgrid limits, costs and MPC settings of Problem 1 (Table II)."""
+
+    # unit limits, eq. (1), (4), (5)
+    p_B_min: float = -1.0
+    p_B_max: float = 1.0
+    p_F_min: float = 0.2
+    p_F_max: float = 2.0
+    p_PV_min: float = 0.0
+    p_PV_max: float = 4.0
+    # storage, eq. (3)
+    x_min: float = 0.2
+    x_max: float = 3.0
+    x_0: float = 0.3
+    # frequency band, eq. (13) (Table II; the paper's text says +-0.5 Hz = +-3.14 rad/s)
+    mu_min: float = -0.314
+    mu_max: float = 0.314
+    # droop gain limits, eq. (12), and the gains of the fixed configuration
+    chi_min: float = 0.314
+    chi_max: float = 3.141
+    chi_fixed: float = 0.5
+    # costs, eq. (14)-(17)
+    c_PV: float = 1.0      # c''_PV
+    c_B: float = 0.1       # c''_B
+    c_Fru: float = 0.13    # c_Fru
+    c_Fru_lin: float = 1.56  # c'_Fru
+    c_Fsw: float = 0.9
+    gamma: float = 0.2
+    # MPC
+    J: int = 6
+    dT: float = 0.5        # h
+    delta_F_0: int = 1
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name in ("J", "delta_F_0"):
+                continue
+            _check(f.name, v)
+        _check("p_B_min", self.p_B_min, None, 0.0, hi_open=True)
+        _check("p_B_max", self.p_B_max, 0.0, None, lo_open=True)
+        _check("p_F_min", self.p_F_min, 0.0, None)
+        _interval("p_F", self.p_F_min, self.p_F_max, allow_equal=False)
+        _check("p_PV_min", self.p_PV_min, 0.0, None)
+        _interval("p_PV", self.p_PV_min, self.p_PV_max, allow_equal=False)
+        _check("x_min", self.x_min, 0.0, None, lo_open=True)
+        _interval("x", self.x_min, self.x_max, allow_equal=False)
+        _check("x_0", self.x_0, self.x_min, self.x_max)
+        _check("mu_min", self.mu_min, None, 0.0)
+        _check("mu_max", self.mu_max, 0.0, None)
+        _check("chi_min", self.chi_min, 0.0, None, lo_open=True)
+        _interval("chi", self.chi_min, self.chi_max)
+        _check("chi_fixed", self.chi_fixed, 0.0, None, lo_open=True)
+        for name in ("c_PV", "c_B", "c_Fru", "c_Fru_lin", "c_Fsw"):
+            _check(name, getattr(self, name), 0.0, None)
+        _check("gamma", self.gamma, 0.0, 1.0, lo_open=True)
+        _check("J", self.J, 1, 48, integer=True)
+        _check("dT", self.dT, 0.0, 24.0, lo_open=True)
+        _check("delta_F_0", self.delta_F_0, 0, 1, integer=True)
+
+    # -- big-M constants (tightest valid values, see problem.py) -------------------
+    @property
+    def M_F(self) -> float:
+        """Upper big-M of (11a,d): when delta_F = 1, (p_F - u_F) chi_F = mu <= mu_max;
+        when delta_F = 0 the left side is 0 and (11d) needs M_F >= mu_max."""
+        return self.mu_max
+
+    @property
+    def m_F(self) -> float:
+        """Lower big-M of (11b,c): symmetric to :attr:`M_F` with mu >= mu_min."""
+        return self.mu_min
+
+    @property
+    def d_max(self) -> float:
+        """Bound on |p_i - u_i| implied by (10)/(11), (12), (13):
+        |p_i - u_i| = |mu| / chi_i <= max(|mu_min|, mu_max) / chi_min (adaptive)."""
+        return max(-self.mu_min, self.mu_max) / self.chi_min
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "microgrid") -> MicrogridParameters:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ParameterError(f"unknown key(s) in [{where}]: {', '.join(unknown)}; "
+                                 f"allowed: {', '.join(sorted(known))}")
+        return cls(**data)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> MicrogridParameters:
+        """Load from a TOML file, from its ``[microgrid]`` table if it has one."""
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+        return cls.from_dict(data.get("microgrid", data))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """How Problem 1 is solved."""
+
+    backend: str = "scip"
+    time_limit: float = 5.0        # s, per solve (the MPC interval is 1800 s)
+    gap: float = 1e-6              # relative optimality gap that counts as optimal
+    soft_penalty: float = 1e3      # exact L1 penalty on softened bounds (fallback)
+    shed_penalty: float = 1e4      # penalty on unserved load in the softened problem
+    threads: int = 1
+    warm_start: bool = True
+    options: dict[str, Any] = field(default_factory=dict)  # passed to the backend
+
+    BACKENDS = ("scip", "bonmin", "gurobi")
+
+    def __post_init__(self) -> None:
+        if self.backend not in self.BACKENDS:
+            raise ParameterError(f"backend = {self.backend!r} is not one of "
+                                 f"{', '.join(self.BACKENDS)}")
+        _check("time_limit", self.time_limit, 0.0, None, lo_open=True)
+        _check("gap", self.gap, 0.0, 1.0)
+        _check("soft_penalty", self.soft_penalty, 0.0, None, lo_open=True)
+        _check("shed_penalty", self.shed_penalty, 0.0, None, lo_open=True)
+        _check("threads", self.threads, 1, 64, integer=True)
+        if not isinstance(self.warm_start, bool):
+            raise ParameterError(f"warm_start must be true or false, got {self.warm_start!r}")
+        if not isinstance(self.options, dict):
+            raise ParameterError("options must be a table of backend options")

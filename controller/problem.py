@@ -1,0 +1,408 @@
+"""Problem 1 of the paper (minmax MPC), written once in CasADi.
+
+:class:`Problem1` states every constraint (1)-(6), (10)-(13) and the cost
+(14)-(20) as one CasADi expression graph in the decision vector ``x`` and a
+parameter vector ``p`` (measured state, previous FC state, forecast bounds).
+Backends receive this one formulation. Bonmin takes the graph itself; SCIP and
+Gurobi take :class:`QCQP` data that :meth:`Problem1.qcqp` extracts from the graph
+exactly: every constraint is at most quadratic, so its constant, its gradient at
+0 and its (constant) Hessian define it. The extraction checks that.
+
+Cases sigma (SPEC section 1): ``high`` pairs w_PV^high with w_L^low (largest
+surplus), ``low`` pairs w_PV^low with w_L^high (largest deficit).
+
+Reformulations used (all exact): the deviations d_i^sigma = p_i^sigma - u_i are
+variables with the valid bounds chi_min d_i in [mu_min, mu_max] that (10)-(13)
+imply. By default the adaptive sharing (10)-(13) is written in projected form,
+with chi and mu eliminated (:data:`PROJECTION_NOTE`): one bilinear term
+alpha * Delta^sigma per case and step instead of chi * d with a free gain scale,
+which is a degenerate direction for spatial branch-and-bound. ``formulation="paper"``
+keeps the literal (10)-(11). Valid cuts order the cases: Delta^high <= Delta^low
+(less load, more PV), hence mu, d_B and d_F are ordered likewise. Switching
+cost (15) is l_Fsw = c_Fsw s(k) with s >= +-(delta_F(k) - delta_F(k-1)), which
+equals |delta_F(k) - delta_F(k-1)| = (delta_F(k) - delta_F(k-1))^2 at the optimum.
+
+Softened variant (``soft=True``, the fallback of :mod:`controller.mpc`): the state
+bounds (3b) and the frequency bounds (13) get nonnegative slacks and the balance
+(6a) a load-shedding slack, all with linear (exact) penalties in the objective.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from .parameters import MicrogridParameters
+
+SIGMAS = ("high", "low")
+INPUTS = ("u_F", "u_B", "u_PV", "delta_F", "chi_F", "chi_B")
+
+
+@dataclass
+class QCQP:
+    """Numeric data of one instance: min c0 + c'x  s.t.  lbg <= g0 + A x + q(x) <= ubg,
+    lbx <= x <= ubx, x_i integer where ``integer``. ``q`` is given as triples
+    (constraint, var j, var k) with coefficient v for the term v x_j x_k."""
+
+    names: list[str]
+    lbx: np.ndarray
+    ubx: np.ndarray
+    integer: np.ndarray
+    c0: float
+    c: np.ndarray
+    g0: np.ndarray
+    A: sp.csr_matrix
+    q_row: np.ndarray
+    q_j: np.ndarray
+    q_k: np.ndarray
+    q_val: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return len(self.names)
+
+    @property
+    def m(self) -> int:
+        return len(self.lbg)
+
+
+class _Builder:
+    """Collects named variable blocks and constraints."""
+
+    def __init__(self) -> None:
+        self.syms: list[ca.SX] = []
+        self.names: list[str] = []
+        self.lbx: list[float] = []
+        self.ubx: list[float] = []
+        self.integer: list[bool] = []
+        self.g: list[ca.SX] = []
+        self.lbg: list[float] = []
+        self.ubg: list[float] = []
+
+    def var(self, name: str, lb: float, ub: float, integer: bool = False) -> ca.SX:
+        s = ca.SX.sym(name)
+        self.syms.append(s)
+        self.names.append(name)
+        self.lbx.append(lb)
+        self.ubx.append(ub)
+        self.integer.append(integer)
+        return s
+
+    def le(self, expr: ca.SX, rhs: float = 0.0) -> None:   # expr <= rhs
+        self.g.append(expr)
+        self.lbg.append(-np.inf)
+        self.ubg.append(rhs)
+
+    def ge(self, expr: ca.SX, rhs: float = 0.0) -> None:   # expr >= rhs
+        self.g.append(expr)
+        self.lbg.append(rhs)
+        self.ubg.append(np.inf)
+
+    def eq(self, expr: ca.SX, rhs: float = 0.0) -> None:
+        self.g.append(expr)
+        self.lbg.append(rhs)
+        self.ubg.append(rhs)
+
+
+class Problem1:
+    """The minmax MPC problem for one configuration.
+
+    Parameters
+    ----------
+    params:
+        Limits, costs and horizon (Table II).
+    gains:
+        ``"adaptive"``: chi_F, chi_B are decision variables (bilinear (10), (11));
+        ``"fixed"``: chi_F = chi_B = ``params.chi_fixed`` (linear, a convex MIQP).
+    formulation:
+        How the adaptive sharing (10)-(13) is encoded. ``"paper"``: literally,
+        chi_B d_B = mu and (11a-d) with big-Ms. ``"projected"`` (default): chi and
+        mu projected out exactly (see :data:`PROJECTION_NOTE`), leaving one bilinear
+        term alpha * Delta per case and step. Both have the same optimal value; the
+        tests check it. Ignored for fixed gains (always the paper's linear form).
+    soft:
+        Build the softened fallback variant (see module docstring).
+    cuts:
+        Add the valid ordering of the cases sigma (module docstring).
+    """
+
+    def __init__(self, params: MicrogridParameters, gains: str = "adaptive",
+                 soft: bool = False, soft_penalty: float = 1e3, shed_penalty: float = 1e4,
+                 cuts: bool = True, formulation: str = "projected"):
+        if gains not in ("adaptive", "fixed"):
+            raise ValueError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
+        if formulation not in ("projected", "paper"):
+            raise ValueError(f"formulation = {formulation!r} must be 'projected' or 'paper'")
+        if gains == "fixed":
+            formulation = "paper"
+        self.params, self.gains, self.soft, self.cuts = params, gains, soft, cuts
+        self.formulation = formulation
+        P, J = params, params.J
+        b = _Builder()
+
+        # parameters: x(k), delta_F(k-1), forecast bounds
+        x0 = ca.SX.sym("x0")
+        dprev = ca.SX.sym("delta_F_prev")
+        w = {n: ca.SX.sym(n, J) for n in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")}
+        self.p = ca.vertcat(x0, dprev, w["w_PV_low"], w["w_PV_high"], w["w_L_low"],
+                            w["w_L_high"])
+        w_pv = {"high": w["w_PV_high"], "low": w["w_PV_low"]}
+        w_l = {"high": w["w_L_low"], "low": w["w_L_high"]}
+
+        chi_lo = P.chi_min if gains == "adaptive" else P.chi_fixed
+        chi_hi = P.chi_max if gains == "adaptive" else P.chi_fixed
+        # softened, mu may leave its band; mu = chi_B d_B still bounds it physically
+        mu_soft = chi_hi * (P.p_B_max - P.p_B_min)
+        # d_i = p_i - u_i = mu / chi_i, (10)-(13): d_i in [mu_min, mu_max] / chi_lo,
+        # intersected with what the unit's range allows
+        d_rng = {"B": P.p_B_max - P.p_B_min, "F": P.p_F_max}
+        d_lo = {i: max(P.mu_min / chi_lo, -r) for i, r in d_rng.items()}
+        d_hi = {i: min(P.mu_max / chi_lo, r) for i, r in d_rng.items()}
+        if soft:
+            d_lo = {i: -r for i, r in d_rng.items()}
+            d_hi = dict(d_rng)
+        alpha_lo = P.chi_min / (P.chi_min + P.chi_max)
+        alpha_hi = P.chi_max / (P.chi_min + P.chi_max)
+
+        cost_terms = []
+        x_prev = {s: x0 for s in SIGMAS}
+        delta_prev = dprev
+        for j in range(J):
+            u_F = b.var(f"u_F[{j}]", 0.0, P.p_F_max)
+            u_B = b.var(f"u_B[{j}]", P.p_B_min, P.p_B_max)                  # (4b)
+            u_PV = b.var(f"u_PV[{j}]", P.p_PV_min, P.p_PV_max)              # (1b)
+            d_F = b.var(f"delta_F[{j}]", 0.0, 1.0, integer=True)
+            if gains == "fixed":
+                chi_F = chi_B = P.chi_fixed
+            elif formulation == "paper":
+                chi_F = b.var(f"chi_F[{j}]", P.chi_min, P.chi_max)          # (12a)
+                chi_B = b.var(f"chi_B[{j}]", P.chi_min, P.chi_max)          # (12b)
+            else:
+                alpha = b.var(f"alpha[{j}]", alpha_lo, alpha_hi)            # (12) projected
+            sw = b.var(f"switch[{j}]", 0.0, 1.0)
+            t = b.var(f"t[{j}]", 0.0, np.inf)
+            b.le(d_F * P.p_F_min - u_F)                                      # (5b)
+            b.le(u_F - P.p_F_max * d_F)
+            b.ge(sw - (d_F - delta_prev))                                    # (15), linear
+            b.ge(sw - (delta_prev - d_F))
+            ordered = {}
+            for s in SIGMAS:
+                p_F = b.var(f"p_F_{s}[{j}]", 0.0, P.p_F_max)
+                p_B = b.var(f"p_B_{s}[{j}]", P.p_B_min, P.p_B_max)          # (4a)
+                p_PV = b.var(f"p_PV_{s}[{j}]", P.p_PV_min, P.p_PV_max)      # (1a)
+                d_PV = b.var(f"delta_PV_{s}[{j}]", 0.0, 1.0, integer=True)
+                dev_B = b.var(f"d_B_{s}[{j}]", d_lo["B"], d_hi["B"])
+                dev_F = b.var(f"d_F_{s}[{j}]", d_lo["F"], d_hi["F"])
+                x_next = b.var(f"x_{s}[{j + 1}]", -np.inf if soft else P.x_min,
+                               np.inf if soft else P.x_max)                 # (3b)
+                wpv, wl = w_pv[s][j], w_l[s][j]
+                # (2): p_PV = min(u_PV, w_PV) by big-M. Tightest valid constants:
+                # delta_PV = 1 forces p_PV = w_PV, so (2a) needs M_PV >= u_PV - w_PV,
+                # u_PV <= p_PV_max; delta_PV = 0 forces p_PV = u_PV, so (2b) needs
+                # m_PV <= u_PV - w_PV, u_PV >= p_PV_min.
+                M_PV = ca.fmax(0.0, P.p_PV_max - wpv)
+                m_PV = ca.fmin(0.0, P.p_PV_min - wpv)
+                b.le(u_PV - M_PV * d_PV - p_PV)                              # (2a)
+                b.le(p_PV - u_PV)
+                b.le(wpv + m_PV * (1 - d_PV) - p_PV)                         # (2b)
+                b.le(p_PV - wpv)
+                b.eq(x_next - x_prev[s] + P.dT * p_B)                        # (3a)
+                b.le(d_F * P.p_F_min - p_F)                                  # (5a)
+                b.le(p_F - P.p_F_max * d_F)
+                if soft:
+                    shed = b.var(f"shed_{s}[{j}]", 0.0, np.inf)
+                    b.eq(p_F + p_B + p_PV + shed - wl)                       # (6a) softened
+                    sx = b.var(f"slack_x_{s}[{j + 1}]", 0.0, np.inf)
+                    b.ge(x_next + sx, P.x_min)
+                    b.le(x_next - sx, P.x_max)
+                    smu = b.var(f"slack_mu_{s}[{j}]", 0.0, np.inf)
+                    cost_terms.append(soft_penalty * (sx + smu) + shed_penalty * shed)
+                else:
+                    b.eq(p_F + p_B + p_PV - wl)                              # (6a)
+                    smu = 0.0
+                b.eq(dev_B - (p_B - u_B))
+                b.eq(dev_F - (p_F - u_F))
+                if formulation == "paper":
+                    mu = b.var(f"mu_{s}[{j}]", *((-mu_soft, mu_soft) if soft else
+                                                 (P.mu_min, P.mu_max)))     # (13)
+                    if soft:
+                        b.ge(mu + smu, P.mu_min)
+                        b.le(mu - smu, P.mu_max)
+                    b.eq(chi_B * dev_B - mu)                                 # (10)
+                    # (11a-d), tightest big-Ms M_F = mu_max, m_F = mu_min
+                    # (MicrogridParameters.M_F): with delta_F = 0, p_F = u_F = 0 and
+                    # (11c,d) reduce to m_F <= mu <= M_F, i.e. (13).
+                    mF, MF = (-mu_soft, mu_soft) if soft else (P.m_F, P.M_F)
+                    e_F = chi_F * dev_F
+                    b.le(e_F - MF * d_F)                                     # (11a)
+                    b.ge(e_F - mF * d_F)                                     # (11b)
+                    b.le(e_F - mu + mF * (1 - d_F))                          # (11c)
+                    b.ge(e_F - mu + MF * (1 - d_F))                          # (11d)
+                    ordered[s] = (mu, dev_B, dev_F)
+                else:
+                    # projected (10)-(13), see PROJECTION_NOTE: Delta = d_B + d_F,
+                    # d_B = alpha Delta when the FC is on (big-M when off, where d_F = 0
+                    # and Delta = d_B), and chi_min d_i in [mu_min, mu_max].
+                    Delta = b.var(f"Delta_{s}[{j}]", d_lo["B"] + d_lo["F"],
+                                  d_hi["B"] + d_hi["F"])
+                    b.eq(Delta - dev_B - dev_F)
+                    M_a = (1 - alpha_lo) * max(-d_lo["B"], d_hi["B"])
+                    b.le(dev_B - alpha * Delta - M_a * (1 - d_F))
+                    b.ge(dev_B - alpha * Delta + M_a * (1 - d_F))
+                    if soft:
+                        for dev in (dev_B, dev_F):
+                            b.ge(P.chi_min * dev + smu, P.mu_min)
+                            b.le(P.chi_min * dev - smu, P.mu_max)
+                    ordered[s] = (Delta, dev_B, dev_F)
+                # stage cost (14)-(18); t >= l^sigma (19)
+                l_s = (P.c_Fru * d_F + P.c_Fru_lin * p_F + P.c_Fsw * sw
+                       + P.c_B * p_B**2 + P.c_PV * (wpv - p_PV) ** 2)
+                b.ge(t - l_s)
+                x_prev[s] = x_next
+            if cuts and not soft:
+                # valid ordering of the cases (module docstring): Delta^high <= Delta^low
+                # and every unit takes a positive share, so mu, d_B, d_F are ordered too
+                for hi_v, lo_v in zip(ordered["high"], ordered["low"], strict=True):
+                    b.le(hi_v - lo_v)
+            cost_terms.append(P.gamma ** (j + 1) * t)                        # (20)
+            delta_prev = d_F
+
+        self.x = ca.vertcat(*b.syms)
+        self.f = ca.sum1(ca.vertcat(*cost_terms))
+        self.g = ca.vertcat(*b.g)
+        self.names = b.names
+        self.index = {n: i for i, n in enumerate(b.names)}
+        self.lbx = np.array(b.lbx, dtype=float)
+        self.ubx = np.array(b.ubx, dtype=float)
+        self.integer = np.array(b.integer, dtype=bool)
+        self.lbg = np.array(b.lbg, dtype=float)
+        self.ubg = np.array(b.ubg, dtype=float)
+        self._make_extractor()
+
+    # -- reading a solution ------------------------------------------------------------
+    def polish(self, x: np.ndarray) -> np.ndarray:
+        """A solver's point clipped to the variable bounds, integers rounded. Solvers
+        may return values a feasibility tolerance (1e-7) outside their bounds, which
+        the large penalties of the softened problem would turn into a lower cost."""
+        x = np.clip(x, self.lbx, self.ubx)
+        x[self.integer] = np.round(x[self.integer])
+        return x
+
+    def objective(self, x: np.ndarray, pvec: np.ndarray) -> float:
+        """The objective (20) (plus penalties when softened) at x, from the graph."""
+        if not hasattr(self, "_f_fun"):
+            self._f_fun = ca.Function("f", [self.x, self.p], [self.f])
+        return float(self._f_fun(x, pvec))
+
+    def trajectories(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Named trajectories of a solution vector, gains and mu included."""
+        P, J, ix = self.params, self.params.J, self.index
+
+        def series(base: str, start: int = 0) -> np.ndarray:
+            return np.array([x[ix[f"{base}[{j}]"]] for j in range(start, start + J)])
+
+        tr: dict[str, np.ndarray] = {n: series(n) for n in
+                                     ("u_F", "u_B", "u_PV", "delta_F", "t", "switch")}
+        on = np.round(tr["delta_F"]) > 0.5
+        tr["delta_F"] = on.astype(float)
+        for s in SIGMAS:
+            for n in ("p_F", "p_B", "p_PV", "delta_PV", "d_B", "d_F"):
+                tr[f"{n}_{s}"] = series(f"{n}_{s}")
+            tr[f"x_{s}"] = np.concatenate([[np.nan], series(f"x_{s}", 1)])
+        if self.gains == "fixed":
+            chi_F = np.full(J, P.chi_fixed)
+            chi_B = np.full(J, P.chi_fixed)
+        elif self.formulation == "paper":
+            chi_F, chi_B = series("chi_F"), series("chi_B")
+        else:
+            chi_F, chi_B = recover_gains(P, series("alpha"), on)
+        for s in SIGMAS:
+            tr[f"mu_{s}"] = (series(f"mu_{s}") if self.formulation == "paper"
+                             else chi_B * tr[f"d_B_{s}"])
+        tr["chi_F"] = np.where(on, chi_F, 0.0)
+        tr["chi_B"] = chi_B
+        return tr
+
+
+    # -- exact quadratic extraction --------------------------------------------------
+    def _make_extractor(self) -> None:
+        x, p = self.x, self.p
+        Jg = ca.jacobian(self.g, x)
+        jg_nz = Jg.nonzeros()
+        dJ = ca.jacobian(ca.vertcat(*jg_nz), x) if jg_nz else ca.SX(0, x.numel())
+        grad_f = ca.gradient(self.f, x)
+        if ca.depends_on(ca.vertcat(*dJ.nonzeros()), x) if dJ.nnz() else False:
+            raise AssertionError("Problem 1 has a constraint beyond quadratic order")
+        if ca.depends_on(grad_f, x):
+            raise AssertionError("the objective of Problem 1 must be linear (epigraph form)")
+        zero = ca.DM.zeros(x.numel())
+        self._fun = ca.Function(
+            "qcqp", [p], [ca.substitute(self.g, x, zero), ca.substitute(Jg, x, zero),
+                          ca.substitute(dJ, x, zero), ca.substitute(self.f, x, zero),
+                          ca.substitute(grad_f, x, zero)])
+        rows, cols = Jg.sparsity().get_triplet()
+        self._jg_rows = np.array(rows)
+        self._jg_cols = np.array(cols)
+        drow, dcol = dJ.sparsity().get_triplet()
+        # entry (r, k) of dJ: d/dx_k of nonzero r of Jg = (constraint i, var j)
+        self._dj_nz = np.array(drow)
+        self._dj_k = np.array(dcol)
+
+    def parameter_vector(self, x0: float, delta_F_prev: int, w_PV_low, w_PV_high, w_L_low,
+                         w_L_high) -> np.ndarray:
+        return np.concatenate([[x0, delta_F_prev], w_PV_low, w_PV_high, w_L_low, w_L_high])
+
+    def qcqp(self, pvec: np.ndarray) -> QCQP:
+        """Numeric QCQP data of the instance with parameter vector ``pvec``."""
+        g0, jg, dj, f0, gf = self._fun(pvec)
+        jg = sp.csc_matrix(jg.sparse() if hasattr(jg, "sparse") else np.array(jg))
+        A = sp.csr_matrix(jg)
+        dj_vals = np.array(ca.DM(dj).nonzeros()) if dj.nnz() else np.zeros(0)
+        # the k-th entry of dJ belongs to Jg nonzero r = (i, j): q_i += 1/2 Q_jk x_j x_k
+        qi = self._jg_rows[self._dj_nz]
+        qj = self._jg_cols[self._dj_nz]
+        qk = self._dj_k
+        keep = qj <= qk  # each unordered pair once: off-diagonal Q_jk + Q_kj = 2 Q_jk
+        val = np.where(qj == qk, 0.5, 1.0) * dj_vals
+        return QCQP(names=self.names, lbx=self.lbx, ubx=self.ubx, integer=self.integer,
+                    c0=float(f0), c=np.array(gf).ravel(), g0=np.array(g0).ravel(), A=A,
+                    q_row=qi[keep], q_j=qj[keep], q_k=qk[keep], q_val=val[keep],
+                    lbg=self.lbg, ubg=self.ubg)
+
+
+PROJECTION_NOTE = """
+chi and mu occur only in (10)-(13). With the FC on, (10)-(11) say
+chi_B d_B^s = mu^s = chi_F d_F^s for both cases s; so d_B^s = alpha Delta^s and
+d_F^s = (1 - alpha) Delta^s with Delta^s = d_B^s + d_F^s and the common share
+alpha = chi_F / (chi_F + chi_B). (12) holds for some gains with this alpha iff
+alpha in [chi_min, chi_max] / (chi_min + chi_max). Writing K = 1/chi_F + 1/chi_B,
+mu^s = Delta^s / K, and the gains realising alpha are 1/chi_B = alpha K,
+1/chi_F = (1 - alpha) K for K in [max(1/(chi_max alpha), 1/(chi_max (1 - alpha))),
+min(1/(chi_min alpha), 1/(chi_min (1 - alpha)))]. (13) then holds for some such K
+iff chi_min d_i^s in [mu_min, mu_max] for both units. With the FC off, d_F = 0,
+d_B = Delta and (13) holds for some chi_B iff chi_min d_B in [mu_min, mu_max].
+So (10)-(13) are equivalent to: alpha in its interval, d_B = alpha Delta when on,
+chi_min d_i in [mu_min, mu_max]. The cost does not involve chi or mu. Of the gains
+that realise a solution, recover_gains picks the smallest (largest K): the smallest
+frequency deviation |mu| and the most damping for the same power sharing.
+"""
+
+
+def recover_gains(P: MicrogridParameters, alpha: np.ndarray, on: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest droop gains (chi_F, chi_B) that realise the FC share ``alpha``.
+
+    See :data:`PROJECTION_NOTE`: K = min(1/(chi_min alpha), 1/(chi_min (1 - alpha)))
+    so the unit carrying the larger share runs at chi_min. FC off: chi_B = chi_min.
+    """
+    alpha = np.clip(alpha, P.chi_min / (P.chi_min + P.chi_max),
+                    P.chi_max / (P.chi_min + P.chi_max))
+    K = np.minimum(1 / (P.chi_min * alpha), 1 / (P.chi_min * (1 - alpha)))
+    chi_B = np.where(on, 1 / (alpha * K), P.chi_min)
+    chi_F = np.where(on, 1 / ((1 - alpha) * K), 0.0)
+    return chi_F, chi_B

@@ -1,0 +1,212 @@
+"""Problem 1: optimality relations, backend agreement, robust feasibility, fallbacks."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+
+from controller import MicrogridParameters, MinmaxMPC, ParameterError, SolverSettings
+from controller.instances import random_instance
+from plant import steady_state
+
+P = MicrogridParameters()
+FAST = SolverSettings(time_limit=5.0, warm_start=False)
+HAS_GUROBI = importlib.util.find_spec("gurobipy") is not None
+
+
+def instances(n: int, seed: int = 2024) -> list[dict]:
+    rng = np.random.default_rng(seed)
+    return [random_instance(rng, P) for _ in range(n)]
+
+
+def close(a: float, b: float, rel: float = 1e-6) -> bool:
+    return abs(a - b) <= rel * max(abs(a), abs(b)) + 1e-9
+
+
+@pytest.fixture(scope="module")
+def mpcs():
+    return {g: MinmaxMPC(P, gains=g, settings=FAST) for g in ("fixed", "adaptive")}
+
+
+def test_adaptive_value_never_above_fixed(mpcs):
+    """The adaptive feasible set contains the fixed one (chi = 0.5 is admissible)."""
+    compared = 0
+    for inst in instances(20):
+        a, f = mpcs["adaptive"].solve(**inst), mpcs["fixed"].solve(**inst)
+        assert f.path == "optimal"
+        if a.path == "optimal":
+            compared += 1
+            assert a.objective <= f.objective * (1 + 1e-6) + 1e-9
+    assert compared >= 17
+
+
+def test_adaptive_with_collapsed_gain_bounds_equals_fixed():
+    Pc = MicrogridParameters(chi_min=0.5, chi_max=0.5)
+    ad = MinmaxMPC(Pc, gains="adaptive", settings=FAST)
+    fx = MinmaxMPC(Pc, gains="fixed", settings=FAST)
+    for inst in instances(6, seed=5):
+        a, f = ad.solve(**inst), fx.solve(**inst)
+        assert a.path == f.path == "optimal"
+        assert close(a.objective, f.objective)
+        assert a.chi_B == pytest.approx(0.5) and (a.chi_F == 0 or a.chi_F == pytest.approx(0.5))
+
+
+def test_projected_sharing_equals_the_papers_literal_form():
+    """Eliminating chi and mu (PROJECTION_NOTE) does not change the optimum."""
+    lit = MinmaxMPC(P, gains="adaptive", settings=FAST, formulation="paper",
+                    solver="gurobi" if HAS_GUROBI else "scip")
+    proj = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    compared = 0
+    for inst in instances(8, seed=11):
+        a, b = proj.solve(**inst), lit.solve(**inst)
+        if a.path == b.path == "optimal":
+            compared += 1
+            assert close(a.objective, b.objective, 2e-6), (a.objective, b.objective)
+    assert compared >= 5
+
+
+def test_scip_and_bonmin_agree_on_the_convex_fixed_problem(mpcs):
+    bonmin = MinmaxMPC(P, gains="fixed", solver="bonmin", settings=FAST)
+    for inst in instances(8, seed=3):
+        s, b = mpcs["fixed"].solve(**inst), bonmin.solve(**inst)
+        assert s.path == b.path == "optimal"
+        assert close(s.objective, b.objective), (s.objective, b.objective)
+
+
+@pytest.mark.skipif(not HAS_GUROBI, reason="gurobipy is not installed")
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_scip_and_gurobi_agree(mpcs, gains):
+    gurobi = MinmaxMPC(P, gains=gains, solver="gurobi", settings=FAST)
+    for inst in instances(8, seed=4):
+        s, g = mpcs[gains].solve(**inst), gurobi.solve(**inst)
+        if s.path == g.path == "optimal":
+            assert close(s.objective, g.objective, 2e-6), (s.objective, g.objective)
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_first_step_is_robustly_feasible(mpcs, gains):
+    """Independent of the solver: realisations inside the interval, steady-state
+    sharing (8) from the plant package, every limit checked."""
+    rng = np.random.default_rng(99)
+    tol = 1e-6
+    for inst in instances(10, seed=8):
+        d = mpcs[gains].solve(**inst)
+        assert d.path == "optimal"
+        u = d.inputs()
+        for _ in range(200):
+            w_pv = rng.uniform(inst["w_PV_low"][0], inst["w_PV_high"][0])
+            w_l = rng.uniform(inst["w_L_low"][0], inst["w_L_high"][0])
+            ss = steady_state(**u, w_PV=w_pv, w_L=w_l)
+            if d.delta_F:
+                assert P.p_F_min - tol <= ss.p_F <= P.p_F_max + tol
+            else:
+                assert ss.p_F == 0.0
+            assert P.p_B_min - tol <= ss.p_B <= P.p_B_max + tol
+            assert P.p_PV_min - tol <= ss.p_PV <= P.p_PV_max + tol
+            assert P.mu_min - tol <= ss.mu <= P.mu_max + tol
+            x_next = inst["x0"] - P.dT * ss.p_B
+            assert P.x_min - tol <= x_next <= P.x_max + tol
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_hand_checked_night_with_empty_battery(mpcs, gains):
+    """No PV, battery at x_min, load in [0.8, 1.0] for the whole horizon.
+
+    The battery cannot discharge in the deficit case (x^low would leave [x_min,
+    x_max]) and charging only costs FC energy, so p_B^low = 0 and the FC carries the
+    worst-case load 1.0 at every step: l^low = c_Fru + c'_Fru * 1.0 = 1.69, which
+    exceeds l^high for any sharing both configurations allow. The FC cannot switch
+    off (the battery alone cannot carry 0.8 pu). Objective = 1.69 sum_j gamma^(j+1).
+    """
+    J, g = P.J, P.gamma
+    d = mpcs[gains].solve(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+                          w_L_low=[0.8] * J, w_L_high=[1.0] * J)
+    expected = (P.c_Fru + P.c_Fru_lin * 1.0) * g * (1 - g**J) / (1 - g)
+    assert d.path == "optimal"
+    assert d.objective == pytest.approx(expected, rel=1e-6)
+    assert d.delta_F == 1
+    assert d.trajectories["p_B_low"] == pytest.approx(np.zeros(J), abs=1e-6)
+    assert d.trajectories["p_F_low"] == pytest.approx(np.ones(J), abs=1e-6)
+    assert d.trajectories["x_low"][1:] == pytest.approx(np.full(J, P.x_min), abs=1e-6)
+
+
+def test_infeasible_start_returns_a_soft_decision(mpcs):
+    J = P.J
+    d = mpcs["adaptive"].solve(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J,
+                               w_PV_high=[0] * J, w_L_low=[3.4] * J, w_L_high=[3.6] * J)
+    assert d.path == "soft"
+    assert max(d.relaxation.values()) > 0.1
+    assert all(np.isfinite([d.u_F, d.u_B, d.u_PV, d.chi_B]))
+    assert "infeasible" in d.message
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_soft_problem_is_an_exact_penalty(mpcs, gains):
+    """On a feasible instance the softened problem has the nominal optimum and
+    uses no slack."""
+    mpc = mpcs[gains]
+    for inst in instances(3, seed=21):
+        d = mpc.solve(**inst)
+        pvec = mpc.problem.parameter_vector(inst["x0"], inst["delta_F_prev"],
+                                            inst["w_PV_low"], inst["w_PV_high"],
+                                            inst["w_L_low"], inst["w_L_high"])
+        soft = mpc.soft_problem
+        raw = mpc.backend.solve(soft, pvec, None)
+        assert raw.status in ("optimal", "time_limit")
+        x = soft.polish(raw.x)
+        slacks = [x[i] for n, i in soft.index.items() if n.startswith(("slack", "shed"))]
+        assert max(slacks) < 1e-7
+        value = soft.objective(x, pvec)
+        # the relaxation can only be lower; exactness says it is not (up to what the
+        # feasibility tolerance 1e-7 allows against penalties of 1e3-1e4: 1e-5)
+        assert value >= d.objective * (1 - 1e-5)
+        if raw.status == "optimal":
+            assert close(value, d.objective, 1e-5)
+
+
+def test_backend_failures_fall_back_without_raising(monkeypatch):
+    mpc = MinmaxMPC(P, gains="fixed", settings=FAST)
+    inst = instances(1, seed=1)[0]
+    assert mpc.solve(**inst).path == "optimal"
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("numerical trouble")
+
+    monkeypatch.setattr(mpc.backend, "solve", broken)
+    d = mpc.solve(**inst)
+    assert d.path == "shifted" and "numerical trouble" in d.message
+    mpc.reset()
+    d = mpc.solve(**inst)
+    assert d.path == "heuristic" and d.delta_F == 1 and d.u_F == P.p_F_max
+
+
+def test_time_limit_keeps_the_incumbent():
+    mpc = MinmaxMPC(P, gains="adaptive", settings=SolverSettings(time_limit=1e-3,
+                                                                 warm_start=False))
+    d = mpc.solve(**instances(1, seed=7)[0])
+    assert d.path in ("time_limit", "optimal", "soft", "heuristic")
+    assert np.isfinite(d.u_B)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(w_L_low=[1.0] * 5), "w_L_low must have length J = 6"),
+    (dict(w_PV_high=[np.nan] * 6), "w_PV_high contains NaN"),
+    (dict(w_L_low=[2.0] * 6), r"w_L_low\[0\] = 2 exceeds w_L_high\[0\]"),
+    (dict(x0=float("nan")), "x0 = nan must be a finite number"),
+    (dict(delta_F_prev=2), "delta_F_prev = 2 must be 0 or 1"),
+    (dict(w_PV_low=[-1.0] * 6), "w_PV_low must be >= 0"),
+])
+def test_bad_arguments_name_the_field(mpcs, bad, match):
+    J = P.J
+    args = dict(x0=0.5, delta_F_prev=1, w_PV_low=[0.0] * J, w_PV_high=[0.5] * J,
+                w_L_low=[0.8] * J, w_L_high=[1.0] * J)
+    args.update(bad)
+    with pytest.raises(ParameterError, match=match):
+        mpcs["fixed"].solve(**args)
+
+
+def test_unknown_solver_is_a_clear_error():
+    with pytest.raises(ParameterError, match="backend = 'cplex' is not one of scip"):
+        MinmaxMPC(P, solver="cplex")

@@ -1,0 +1,69 @@
+"""Parameters: Table II defaults, TOML loading, one clear error per bad field."""
+
+from __future__ import annotations
+
+import pytest
+
+from controller import MicrogridParameters, ParameterError, SolverSettings
+
+
+def test_defaults_are_table_ii():
+    p = MicrogridParameters()
+    assert (p.p_B_min, p.p_B_max, p.p_F_min, p.p_F_max) == (-1, 1, 0.2, 2)
+    assert (p.p_PV_min, p.p_PV_max, p.x_min, p.x_max, p.x_0) == (0, 4, 0.2, 3, 0.3)
+    assert (p.mu_min, p.mu_max, p.chi_min, p.chi_max, p.chi_fixed) == (-0.314, 0.314, 0.314,
+                                                                          3.141, 0.5)
+    assert (p.c_PV, p.c_B, p.c_Fru, p.c_Fru_lin, p.c_Fsw, p.gamma) == (1, 0.1, 0.13, 1.56,
+                                                                        0.9, 0.2)
+    assert (p.J, p.dT, p.delta_F_0) == (6, 0.5, 1)
+
+
+def test_big_m_constants_are_the_band_limits():
+    p = MicrogridParameters()
+    assert (p.M_F, p.m_F) == (p.mu_max, p.mu_min)
+    assert p.d_max == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("p_B_min", 0.5, r"p_B_min = 0.5 is outside the allowed range \(-inf, 0\)"),
+    ("p_B_max", -1.0, r"p_B_max = -1.0 is outside the allowed range \(0, inf\)"),
+    ("p_F_min", 3.0, r"p_F: the interval \[3, 2\] is empty"),
+    ("chi_min", 4.0, r"chi: the interval \[4, 3.141\] is empty"),
+    ("chi_min", 0.0, r"chi_min = 0.0 is outside the allowed range \(0, inf\)"),
+    ("x_0", 5.0, r"x_0 = 5.0 is outside the allowed range \[0.2, 3\]"),
+    ("x_min", 4.0, r"x: the interval \[4, 3\] is empty"),
+    ("gamma", 1.5, r"gamma = 1.5 is outside the allowed range \(0, 1\]"),
+    ("gamma", 0.0, r"gamma = 0.0 is outside the allowed range \(0, 1\]"),
+    ("J", 0, r"J = 0 is outside the allowed range \[1, 48\]"),
+    ("J", 2.5, "J must be a whole number"),
+    ("dT", -0.5, r"dT = -0.5 is outside the allowed range \(0, 24\]"),
+    ("mu_max", -0.1, r"mu_max = -0.1 is outside the allowed range \[0, inf\)"),
+    ("c_B", -1.0, r"c_B = -1.0 is outside the allowed range \[0, inf\)"),
+    ("delta_F_0", 2, r"delta_F_0 = 2 is outside the allowed range \[0, 1\]"),
+    ("c_PV", "one", "c_PV must be a number, got 'one'"),
+    ("x_max", float("nan"), "x_max must be finite"),
+])
+def test_invalid_field_names_the_field_and_range(field, value, match):
+    with pytest.raises(ParameterError, match=match):
+        MicrogridParameters(**{field: value})
+
+
+def test_toml_loading_and_unknown_keys(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text("[microgrid]\nchi_max = 2.0\nx_0 = 1.0\n")
+    p = MicrogridParameters.from_toml(f)
+    assert (p.chi_max, p.x_0, p.chi_min) == (2.0, 1.0, 0.314)
+    f.write_text("[microgrid]\nchi_maxx = 2.0\n")
+    with pytest.raises(ParameterError, match=r"unknown key\(s\) in \[microgrid\]: chi_maxx"):
+        MicrogridParameters.from_toml(f)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(backend="cplex"), "backend = 'cplex' is not one of scip, bonmin, gurobi"),
+    (dict(time_limit=0), r"time_limit = 0 is outside the allowed range \(0, inf\)"),
+    (dict(gap=2.0), r"gap = 2.0 is outside the allowed range \[0, 1\]"),
+    (dict(threads=0), r"threads = 0 is outside"),
+])
+def test_invalid_solver_settings(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        SolverSettings(**kw)
