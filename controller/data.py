@@ -1,0 +1,171 @@
+"""The real data behind the study: PV availability and load, as the plant sees them.
+
+Sources (``data/NOTICE.md``): NREL NSRDB PSM3 GHI for Golden CO, 30 min,
+2011-2013, fixed UTC-7 (MST); SimBench household profiles H0-A, -B, -C, -G, -H,
+-L, 15 min, 2016, re-stamped on a fixed UTC+1 grid (``scripts/extract_data.py``).
+
+Simulated time is *local standard time at the PV site* (UTC-7), starting at
+``start``. The two series come from different years and places, so a simulated
+instant T maps to:
+
+- irradiance: the NSRDB sample at T itself (T must lie in 2011-2013);
+- load: the SimBench sample at the same day of year and time of day, in the
+  load's own local standard time (UTC+1), in 2016.
+
+Signals the plant sees are linear interpolations between samples (30 min GHI,
+15 min load). What the MPC forecasts and is judged against are interval means
+of those signals over each 30 min MPC interval.
+
+PV availability: w_PV = p_PV_peak * GHI / 1000 W/m^2. Load in pu:
+w_L = load_scale * (sum of the six normalised household profiles); the
+default 0.9 gives an annual mean of 1.02 pu (the paper's 48 h totals imply
+about 1 pu) and a 30 min peak of 2.6 pu, which FC (2 pu) and battery (1 pu)
+can still carry at night.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+GHI_FILE = "nsrdb_golden_ghi_30min.csv.gz"
+LOAD_FILE = "simbench_h0_load_15min.csv.gz"
+HOUSEHOLDS = ("H0-A", "H0-B", "H0-C", "H0-G", "H0-H", "H0-L")
+STEP = pd.Timedelta("30min")
+
+
+class DataError(ValueError):
+    """The data cannot serve the request; the message says what is wrong."""
+
+
+def _read(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
+    if not path.is_file():
+        raise DataError(f"data file {path} is missing (rebuild with scripts/extract_data.py)")
+    df = pd.read_csv(path)
+    missing = [c for c in ("time", *columns) if c not in df.columns]
+    if missing:
+        raise DataError(f"{path.name} lacks column(s) {', '.join(missing)}")
+    idx = pd.to_datetime(df["time"], format="ISO8601")
+    df = df.set_index(pd.DatetimeIndex(idx).tz_localize(None) if idx.dt.tz is None
+                      else pd.DatetimeIndex(idx))
+    df = df[list(columns)].astype(float)
+    return df
+
+
+def seconds(ts: pd.DatetimeIndex) -> np.ndarray:
+    """Seconds since 1970 of naive timestamps (independent of pandas' time unit)."""
+    return np.asarray((ts - pd.Timestamp("1970-01-01")) / pd.Timedelta(seconds=1), dtype=float)
+
+
+def check_series(s: pd.Series, name: str, freq: pd.Timedelta) -> None:
+    """No NaN, strictly increasing, no gaps at the expected frequency."""
+    if s.isna().any():
+        raise DataError(f"{name} has {int(s.isna().sum())} missing (NaN) values, first at "
+                        f"{s.index[s.isna().argmax()]}")
+    steps = np.diff(seconds(s.index))
+    if len(steps) and (steps.min() <= 0):
+        raise DataError(f"{name} timestamps are not strictly increasing")
+    gaps = np.flatnonzero(steps != freq.total_seconds())
+    if len(gaps):
+        i = gaps[0]
+        raise DataError(f"{name} has a gap or irregular step after {s.index[i]} "
+                        f"(next sample {s.index[i + 1]}, expected every {freq})")
+
+
+@dataclass
+class MicrogridData:
+    """PV availability and load for the simulation, from the shipped extracts.
+
+    Parameters
+    ----------
+    start:
+        Simulated start, local standard time at the PV site (UTC-7), e.g.
+        ``"2012-05-15 00:00"``.
+    load_scale:
+        pu per unit of the summed normalised household profiles.
+    p_PV_peak:
+        PV rating in pu at 1000 W/m^2.
+    """
+
+    start: str = "2012-05-15 00:00"
+    load_scale: float = 0.9
+    p_PV_peak: float = 4.0
+    data_dir: Path = DATA_DIR
+
+    def __post_init__(self) -> None:
+        try:
+            self.t0 = pd.Timestamp(self.start)
+        except (ValueError, TypeError):
+            raise DataError(f"start = {self.start!r} is not a date and time "
+                            "(e.g. '2012-05-15 00:00')") from None
+        if self.t0.tzinfo is not None:
+            self.t0 = self.t0.tz_convert("-07:00").tz_localize(None)
+        if not (self.load_scale > 0):
+            raise DataError(f"load_scale = {self.load_scale} must be > 0")
+        if not (self.p_PV_peak > 0):
+            raise DataError(f"p_PV_peak = {self.p_PV_peak} must be > 0")
+        g = _read(Path(self.data_dir) / GHI_FILE, ("ghi_W_m2", "ghi_clear_W_m2"))
+        g.index = g.index.tz_convert("-07:00").tz_localize(None)
+        load = _read(Path(self.data_dir) / LOAD_FILE, HOUSEHOLDS)
+        load.index = load.index.tz_convert("+01:00").tz_localize(None)
+        check_series(g["ghi_W_m2"], "GHI", pd.Timedelta("30min"))
+        check_series(load["H0-A"], "load", pd.Timedelta("15min"))
+        for c in HOUSEHOLDS:
+            check_series(load[c], f"load {c}", pd.Timedelta("15min"))
+        self.ghi = g["ghi_W_m2"]
+        self.ghi_clear = g["ghi_clear_W_m2"]
+        self.load_raw = load.sum(axis=1)
+        self._g_t = seconds(self.ghi.index)
+        self._l_t = seconds(self.load_raw.index)
+
+    # -- time mapping ------------------------------------------------------------------
+    def timestamp(self, t: float | np.ndarray) -> pd.DatetimeIndex:
+        """Simulated seconds since start -> local standard time at the PV site."""
+        return pd.DatetimeIndex(self.t0 + pd.to_timedelta(np.atleast_1d(t), unit="s"))
+
+    def _load_time(self, ts: pd.DatetimeIndex) -> np.ndarray:
+        """Same day of year and time of day in 2016 (the load's own year)."""
+        tod = (ts - ts.normalize()).to_numpy()
+        base = pd.Timestamp("2016-01-01") + pd.to_timedelta(ts.day_of_year - 1, unit="D")
+        return seconds(pd.DatetimeIndex(base + tod))
+
+    def _check_range(self, ts: pd.DatetimeIndex, what: str) -> None:
+        lo, hi = self.ghi.index[0], self.ghi.index[-1]
+        if ts.min() < lo or ts.max() > hi:
+            raise DataError(f"{what} {ts.min()} .. {ts.max()} lies outside the irradiance "
+                            f"data ({lo} .. {hi}, local standard time UTC-7)")
+
+    # -- signals for the plant -------------------------------------------------------------
+    def pv_available(self, t: float | np.ndarray) -> np.ndarray:
+        """w_PV(t) in pu, linear between the 30 min GHI samples."""
+        ts = self.timestamp(t)
+        self._check_range(ts, "simulated time")
+        ghi = np.interp(seconds(ts), self._g_t, self.ghi.to_numpy())
+        return self.p_PV_peak * np.maximum(ghi, 0.0) / 1000.0
+
+    def load(self, t: float | np.ndarray) -> np.ndarray:
+        """w_L(t) in pu, linear between the 15 min load samples."""
+        lt = self._load_time(self.timestamp(t))
+        return self.load_scale * np.interp(lt, self._l_t, self.load_raw.to_numpy())
+
+    # -- 30 min series for forecasting and judging ---------------------------------------
+    def interval_means(self, k0: int, n: int) -> dict[str, np.ndarray]:
+        """Means over MPC intervals k0 .. k0+n-1 (k = 0 starts at ``start``; k0 may
+        be negative for training) of w_PV, w_L, GHI and clear-sky GHI."""
+        # the signals are piecewise linear on a grid of 15 min (load) or 30 min (GHI):
+        # the trapezoid rule on 15 min nodes integrates both exactly over each interval
+        t = (k0 + np.arange(n)[:, None]) * 1800.0 + np.array([0.0, 900.0, 1800.0])
+        flat = t.ravel()
+        ts = self.timestamp(flat)
+        self._check_range(ts, "requested window")
+        w = np.array([1.0, 2.0, 1.0]) / 4.0
+        st = seconds(ts)
+        ghi = np.interp(st, self._g_t, self.ghi.to_numpy()).reshape(t.shape)
+        clear = np.interp(st, self._g_t, self.ghi_clear.to_numpy()).reshape(t.shape)
+        return {"ghi": ghi @ w, "ghi_clear": clear @ w,
+                "w_PV": self.p_PV_peak * np.maximum(ghi, 0) @ w / 1000.0,
+                "w_L": self.load(flat).reshape(t.shape) @ w}

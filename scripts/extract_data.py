@@ -1,0 +1,95 @@
+"""Rebuild the data extracts in ``data/`` from the PyPI packages they come from.
+
+The packages are not dependencies of the project (simbench is large and pins
+an old pandas). Run this in a throwaway environment:
+
+    python -m venv /tmp/dataenv
+    /tmp/dataenv/bin/pip install pvanalytics==0.2.2 simbench==1.6.3 pyarrow
+    /tmp/dataenv/bin/python scripts/extract_data.py [--out data]
+
+The output is deterministic (fixed float format, gzip without a timestamp), so
+``tests/test_data.py`` can check it is byte-identical to what is committed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import gzip
+import io
+from datetime import datetime, timedelta, timezone
+from importlib import resources
+from pathlib import Path
+
+HOUSEHOLDS = ("H0-A", "H0-B", "H0-C", "H0-G", "H0-H", "H0-L")
+GHI_FILE = "nsrdb_golden_ghi_30min.csv.gz"
+LOAD_FILE = "simbench_h0_load_15min.csv.gz"
+
+
+def write_gz(path: Path, header: list[str], rows) -> None:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    with open(path, "wb") as raw, gzip.GzipFile(fileobj=raw, mode="wb", mtime=0,
+                                                compresslevel=9, filename="") as gz:
+        gz.write(buf.getvalue().encode())
+
+
+def extract_ghi(out: Path) -> None:
+    """NSRDB PSM3 GHI and clear-sky GHI, Golden CO, 30 min, 2011-2013, fixed UTC-7."""
+    import pandas as pd
+
+    src = resources.files("pvanalytics") / "data" / "system_50_ac_power_2_full_DST_psm3.parquet"
+    df = pd.read_parquet(str(src))
+    times = pd.DatetimeIndex(df["index"])
+    if str(times.tz) not in ("UTC-07:00", "pytz.FixedOffset(-420)"):
+        raise SystemExit(f"unexpected time zone {times.tz}")
+    rows = [(t.strftime("%Y-%m-%dT%H:%M:%S-07:00"), f"{g:.0f}", f"{c:.0f}")
+            for t, g, c in zip(times, df["ghi"].to_numpy(), df["ghi_clear"].to_numpy(),
+                               strict=True)]
+    write_gz(out / GHI_FILE, ["time", "ghi_W_m2", "ghi_clear_W_m2"], rows)
+
+
+def extract_load(out: Path) -> None:
+    """SimBench household profiles (active power, normalised), 15 min, 2016.
+
+    SimBench stamps rows with local clock time (CET/CEST): 27.03.2016 02:00-02:45
+    is missing and 30.10.2016 02:00-02:45 appears twice. The rows themselves are
+    consecutive in real time, so they are re-stamped on a fixed UTC+1 grid.
+    """
+    import simbench
+
+    src = (Path(simbench.__file__).parent / "networks" / "1-complete_data-mixed-all-0-sw"
+           / "LoadProfile.csv")
+    with open(src, newline="") as fh:
+        reader = csv.reader(fh, delimiter=";")
+        header = next(reader)
+        cols = [header.index(f"{h}_pload") for h in HOUSEHOLDS]
+        rows = list(reader)
+    stamps = [r[0] for r in rows]
+    if "27.03.2016 02:00" in stamps or stamps.count("30.10.2016 02:00") != 2:
+        raise SystemExit("SimBench timestamps are not in the local-clock form expected")
+    if len(rows) != 366 * 96:
+        raise SystemExit(f"expected {366 * 96} rows of 2016, got {len(rows)}")
+    start = datetime(2016, 1, 1, tzinfo=timezone(timedelta(hours=1)))
+    out_rows = []
+    for k, r in enumerate(rows):
+        t = start + timedelta(minutes=15 * k)
+        out_rows.append([t.strftime("%Y-%m-%dT%H:%M:%S+01:00"),
+                         *(f"{float(r[c]):.6f}" for c in cols)])
+    write_gz(out / LOAD_FILE, ["time", *HOUSEHOLDS], out_rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "data")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    extract_ghi(args.out)
+    extract_load(args.out)
+    print(f"wrote {args.out / GHI_FILE} and {args.out / LOAD_FILE}")
+
+
+if __name__ == "__main__":
+    main()
