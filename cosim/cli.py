@@ -1,44 +1,179 @@
-"""Command line interface ``droopmpc``."""
+"""droopmpc: run, compare and inspect the adaptive-droop minmax MPC co-simulation.
+
+  droopmpc study --out DIR [--hours H]      both configurations, then the comparison
+  droopmpc run --gains adaptive|fixed --hours H --out DIR [--config F] [--resume]
+  droopmpc plot DIR                          redraw the plots of a run or a study
+  droopmpc config                            print the default configuration (TOML)
+  droopmpc build-fmu                         build the plant FMU, print its path
+  droopmpc validate DIR                      synchronized-motion check of a saved run
+  droopmpc sensitivity --out DIR             gain / filter / reactance sweep of the plant
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
 
 
 class UserError(Exception):
     """A problem the user can fix; printed as one line, exit status 2."""
 
 
-def _build_fmu(args: argparse.Namespace) -> int:
+def _config(args) -> object:
+    from .config import ExperimentConfig
+
+    cfg = ExperimentConfig.from_toml(args.config) if args.config else ExperimentConfig()
+    return cfg.with_hours(getattr(args, "hours", None))
+
+
+def _bar(p) -> None:
+    width = 30
+    filled = int(width * p.k / p.steps)
+    eta = p.elapsed / p.k * (p.steps - p.k)
+    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {p.k}/{p.steps}  ETA {eta:5.1f} s  "
+          f"last solve {p.last_solve:.3f} s ({p.path})   ", end="", file=sys.stderr, flush=True)
+
+
+def cmd_run(args) -> int:
+    from .master import run
+
+    cfg = _config(args)
+    folder = run(cfg, args.gains, args.out, resume=args.resume,
+                 progress=None if args.quiet else _bar)
+    if not args.quiet:
+        print(file=sys.stderr)
+    m = json.loads((folder.path / "metrics.json").read_text())
+    print(f"{args.gains}: PV {m['pv_energy_puh']:.3f} pu h, FC {m['fc_energy_puh']:.3f} pu h, "
+          f"solve mean {m['solve_time_mean_s']:.3f} s / max {m['solve_time_max_s']:.3f} s; "
+          f"results in {folder.path}")
+    return 0
+
+
+def cmd_study(args) -> int:
+    from .study import study
+
+    cfg = _config(args)
+    study(cfg, args.out, resume=args.resume, quiet=args.quiet)
+    print((Path(args.out) / "table.md").read_text())
+    print(f"results in {args.out} (metrics.json, table.md, study.png, adaptive/, fixed/)")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .config import ExperimentConfig
+    from .plots import plot_run, plot_study
+    from .results import RunFolder
+
+    path = Path(args.dir)
+    if (path / "adaptive").is_dir() and (path / "fixed").is_dir():
+        folders = {g: RunFolder(path / g) for g in ("adaptive", "fixed")}
+        cfg = ExperimentConfig.from_toml(path / "adaptive" / "config.toml")
+        made = plot_study(folders, cfg, path)
+        for f in folders.values():
+            made += plot_run(f, cfg)
+    elif (path / "config.toml").is_file():
+        made = plot_run(RunFolder(path), ExperimentConfig.from_toml(path / "config.toml"))
+    else:
+        raise UserError(f"{path} is neither a run folder nor a study folder")
+    for p in made:
+        print(p)
+    return 0
+
+
+def cmd_config(args) -> int:
+    from .config import ExperimentConfig
+
+    print(ExperimentConfig().to_toml(), end="")
+    return 0
+
+
+def cmd_build_fmu(args) -> int:
     from plant.build import build_fmu
 
-    path = build_fmu(force=args.force)
-    print(path)
+    print(build_fmu(force=args.force))
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .validate import validate
+
+    summary = validate(Path(args.dir))
+    print(summary)
+    return 0
+
+
+def cmd_sensitivity(args) -> int:
+    from .sensitivity import sensitivity
+
+    print(sensitivity(Path(args.out), quick=args.quick, workers=args.workers))
     return 0
 
 
 def make_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="droopmpc", description=__doc__)
+    p = argparse.ArgumentParser(prog="droopmpc", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
-    b = sub.add_parser("build-fmu", help="build the plant FMU from fmu/ and print its path")
-    b.add_argument("--force", action="store_true", help="rebuild even if the cache is fresh")
-    b.set_defaults(func=_build_fmu)
-    s = sub.add_parser("study", help="run the fixed-vs-adaptive study")
-    s.add_argument("--out", default="results")
-    s.set_defaults(func=lambda a: print("droopmpc study: not yet available") or 1)
+
+    r = sub.add_parser("run", help="one closed-loop run")
+    r.add_argument("--gains", choices=("adaptive", "fixed"), required=True)
+    r.add_argument("--hours", type=float, default=None, help="override [run] hours")
+    r.add_argument("--out", required=True, help="run folder")
+    r.add_argument("--config", help="experiment TOML (see 'droopmpc config')")
+    r.add_argument("--resume", action="store_true", help="continue a killed run")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+
+    s = sub.add_parser("study", help="fixed vs adaptive, with the comparison table")
+    s.add_argument("--out", required=True)
+    s.add_argument("--hours", type=float, default=None)
+    s.add_argument("--config")
+    s.add_argument("--resume", action="store_true")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_study)
+
+    pl = sub.add_parser("plot", help="redraw plots from saved results")
+    pl.add_argument("dir")
+    pl.set_defaults(func=cmd_plot)
+
+    c = sub.add_parser("config", help="print the default experiment configuration")
+    c.set_defaults(func=cmd_config)
+
+    b = sub.add_parser("build-fmu", help="build the plant FMU and print its path")
+    b.add_argument("--force", action="store_true")
+    b.set_defaults(func=cmd_build_fmu)
+
+    v = sub.add_parser("validate", help="synchronized-motion validation of a saved run")
+    v.add_argument("dir")
+    v.set_defaults(func=cmd_validate)
+
+    se = sub.add_parser("sensitivity", help="sweep gains, filters and reactances")
+    se.add_argument("--out", required=True)
+    se.add_argument("--quick", action="store_true", help="a coarse grid (for tests)")
+    se.add_argument("--workers", type=int, default=None)
+    se.set_defaults(func=cmd_sensitivity)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    from plant.build import PlantBuildError
+    from controller import ParameterError
+    from controller.data import DataError
+    from plant import PlantBuildError, PlantError
+
+    from .config import ConfigError
+    from .results import RunFolderError
 
     args = make_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (UserError, PlantBuildError) as exc:
-        print(f"droopmpc: error: {exc}", file=sys.stderr)
+    except (UserError, ConfigError, ParameterError, DataError, RunFolderError,
+            PlantBuildError, PlantError) as exc:
+        print(f"\ndroopmpc: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("\ndroopmpc: interrupted; continue with --resume", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

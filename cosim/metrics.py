@@ -1,0 +1,137 @@
+"""What a run reports (SPEC section 7), computed from its saved files only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from .config import ExperimentConfig
+from .results import RunFolder
+
+TOL = 1e-6  # pu: what counts as a limit violation in the plant
+
+
+def _durations(plant: pd.DataFrame) -> np.ndarray:
+    t = plant["t"].to_numpy()
+    return np.diff(np.concatenate([[t[0] - (t[1] - t[0]) if len(t) > 1 else 0.0], t]))
+
+
+def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig) -> dict:
+    """Samples where the plant left a limit by more than TOL, and the largest excess."""
+    mg = cfg.microgrid
+    on = plant["delta_F"].to_numpy() > 0.5
+    excess = {
+        "p_F": np.where(on, np.maximum(plant["p_F"] - mg.p_F_max,
+                                       mg.p_F_min - plant["p_F"]), np.abs(plant["p_F"])),
+        "p_B": np.maximum(plant["p_B"] - mg.p_B_max, mg.p_B_min - plant["p_B"]),
+        "x": np.maximum(plant["x"] - mg.x_max, mg.x_min - plant["x"]),
+    }
+    out = {}
+    for name, e in excess.items():
+        e = np.asarray(e, dtype=float)
+        out[name] = {"count": int(np.sum(e > TOL)), "max_excess": float(max(e.max(), 0.0))}
+    return out
+
+
+def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
+    steps, plant = folder.read_steps(), folder.read_plant()
+    mg = cfg.microgrid
+    last = plant.iloc[-1]
+    dt = _durations(plant)
+    # available PV over the run: integral of the held w_PV, limited by the rating
+    pv_avail = float(np.sum(np.minimum(plant["w_PV"], mg.p_PV_max) * dt) / 3600)
+    delta = steps["delta_F"].to_numpy()
+    prev = np.concatenate([[steps["delta_F_prev"].iloc[0]], delta[:-1]])
+    mu = plant["mu"].to_numpy()
+    band = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
+    cov = {}
+    for s in ("PV", "L"):
+        lo, hi = steps[f"w_{s}_low_0"], steps[f"w_{s}_high_0"]
+        real = steps[f"w_{s}_real"]
+        cov[s] = float(np.mean((real >= lo - 1e-9) & (real <= hi + 1e-9)))
+    viol = limit_violations(plant, cfg)
+    solve = steps["solve_time"].to_numpy()
+    return {
+        "hours": float(len(steps) * 0.5),
+        "pv_energy_puh": float(last["E_PV"]),
+        "fc_energy_puh": float(last["E_F"]),
+        "battery_energy_puh": float(last["E_B"]),
+        "load_energy_puh": float(last["E_L"]),
+        "pv_available_puh": pv_avail,
+        "curtailment_share": float(1 - last["E_PV"] / pv_avail) if pv_avail > 0 else 0.0,
+        "extra_curtailment_puh": float(last["E_curt"]),
+        "shed_energy_puh": float(last["E_shed"]),
+        "fc_starts": int(np.sum((delta == 1) & (prev == 0))),
+        "fc_on_hours": float(np.sum(delta) * 0.5),
+        "soc_min": float(plant["x"].min()),
+        "soc_max": float(plant["x"].max()),
+        "soc_final": float(last["x"]),
+        "solve_time_mean_s": float(solve.mean()),
+        "solve_time_median_s": float(np.median(solve)),
+        "solve_time_max_s": float(solve.max()),
+        "gap_max": float(np.nanmax(steps["gap"])) if steps["gap"].notna().any() else None,
+        "paths": {str(k): int(v) for k, v in steps["path"].value_counts().items()},
+        "fallback_steps": int(np.sum(steps["path"] != "optimal")),
+        "infeasible_steps": int(np.sum(steps["path"].isin(["soft", "shifted", "heuristic"]))),
+        "limit_violations": sum(v["count"] for v in viol.values()),
+        "limit_violation_detail": viol,
+        "frequency_band_violation_s": float(np.sum(dt[band])),
+        "frequency_extreme_rad_s": float(np.max(np.abs(mu))),
+        "forecast_coverage": {"pv": cov["PV"], "load": cov["L"]},
+        "energy_balance_error_puh": float(last["E_F"] + last["E_B"] + last["E_PV"]
+                                          - (last["E_L"] - last["E_shed"])),
+    }
+
+
+PAPER_TABLE_III = {"adaptive": {"pv_energy_puh": 24.18, "fc_energy_puh": 26.734,
+                                "solve_time_mean_s": 0.058, "solve_time_max_s": 0.584},
+                   "fixed": {"pv_energy_puh": 22.489, "fc_energy_puh": 28.416,
+                             "solve_time_mean_s": 0.013, "solve_time_max_s": 0.1079}}
+
+
+def comparison_table(metrics: dict[str, dict]) -> str:
+    """Markdown: the paper's Table III next to ours, plus what the paper did not report."""
+    a, f = metrics["adaptive"], metrics["fixed"]
+    pa, pf = PAPER_TABLE_III["adaptive"], PAPER_TABLE_III["fixed"]
+    rows = [
+        ("Cumulative PV energy (pu h)", "pv_energy_puh", "{:.3f}"),
+        ("Cumulative FC energy (pu h)", "fc_energy_puh", "{:.3f}"),
+    ]
+    lines = ["| | Adaptive (ours) | Fixed (ours) | Adaptive (paper) | Fixed (paper) |",
+             "|---|---|---|---|---|"]
+    for label, key, fmt in rows:
+        lines.append(f"| {label} | {fmt.format(a[key])} | {fmt.format(f[key])} | "
+                     f"{pa[key]} | {pf[key]} |")
+    lines.append(f"| Mean / max solve time (s) | {a['solve_time_mean_s']:.3f} / "
+                 f"{a['solve_time_max_s']:.3f} | {f['solve_time_mean_s']:.3f} / "
+                 f"{f['solve_time_max_s']:.3f} | {pa['solve_time_mean_s']} / "
+                 f"{pa['solve_time_max_s']} | {pf['solve_time_mean_s']} / "
+                 f"{pf['solve_time_max_s']} |")
+    extra = [("PV available (pu h)", "pv_available_puh", "{:.3f}"),
+             ("Curtailment share", "curtailment_share", "{:.1%}"),
+             ("FC starts / on-hours", None, None),
+             ("SoC range (pu h)", None, None),
+             ("Steps not solved to optimality", "fallback_steps", "{}"),
+             ("Shed load (pu h)", "shed_energy_puh", "{:.4f}"),
+             ("Plant limit violations (samples)", "limit_violations", "{}"),
+             ("Time outside the frequency band (s)", "frequency_band_violation_s", "{:.1f}")]
+    for label, key, fmt in extra:
+        if key is None and label.startswith("FC"):
+            va = f"{a['fc_starts']} / {a['fc_on_hours']:.1f}"
+            vf = f"{f['fc_starts']} / {f['fc_on_hours']:.1f}"
+        elif key is None:
+            va = f"{a['soc_min']:.3f} – {a['soc_max']:.3f}"
+            vf = f"{f['soc_min']:.3f} – {f['soc_max']:.3f}"
+        else:
+            va, vf = fmt.format(a[key]), fmt.format(f[key])
+        lines.append(f"| {label} | {va} | {vf} | – | – |")
+    ca, cf = a["forecast_coverage"], f["forecast_coverage"]
+    lines.append(f"| Forecast coverage PV / load (1st step) | {ca['pv']:.0%} / {ca['load']:.0%}"
+                 f" | {cf['pv']:.0%} / {cf['load']:.0%} | – | – |")
+    def rel(key: str) -> str:
+        return f"{a[key] / f[key] - 1:+.1%}" if f[key] > 1e-9 else "n/a (zero in fixed)"
+
+    lines.append("")
+    lines.append(f"Adaptive vs fixed: PV energy {rel('pv_energy_puh')}, FC energy "
+                 f"{rel('fc_energy_puh')} (paper: +7.5 %, −6 %).")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,170 @@
+"""Fig. 3-like plots of a run and of the study, sized for a paper column (3.5 in).
+
+Regions are shaded by the realised PV availability of each MPC interval, as in
+the paper's Fig. 3: zero (I, below 0.01 pu), low (II, below a quarter of the PV
+rating) and high (III).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from .config import ExperimentConfig  # noqa: E402
+from .results import RunFolder  # noqa: E402
+
+STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
+         "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 0.8,
+         "axes.linewidth": 0.5, "legend.frameon": False, "savefig.dpi": 300}
+REGION_COLOURS = {"I": "#e8e8e8", "II": "#fff2cc", "III": "#dcefdc"}
+COLOURS = {"F": "#1f77b4", "B": "#d62728", "PV": "#ff7f0e", "L": "#555555"}
+
+
+def regions(steps: pd.DataFrame, p_PV_max: float) -> list[tuple[float, float, str]]:
+    """(start h, end h, label) of the zero / low / high PV regions."""
+    w = steps["w_PV_real"].to_numpy()
+    labels = np.where(w < 0.01, "I", np.where(w < 0.25 * p_PV_max, "II", "III"))
+    out, start = [], 0
+    for i in range(1, len(labels) + 1):
+        if i == len(labels) or labels[i] != labels[start]:
+            out.append((steps["time_h"].iloc[start], steps["time_h"].iloc[start] + 0.5 *
+                        (i - start), labels[start]))
+            start = i
+    return out
+
+
+def _shade(ax, regs) -> None:
+    for a, b, lab in regs:
+        ax.axvspan(a, b, color=REGION_COLOURS[lab], lw=0, zorder=0)
+
+
+def _stairs(ax, steps, col, **kw):
+    t = np.append(steps["time_h"].to_numpy(), steps["time_h"].iloc[-1] + 0.5)
+    ax.stairs(steps[col].to_numpy(), t, baseline=None, **kw)
+
+
+def _coarse(plant: pd.DataFrame, every_s: float = 60.0) -> pd.DataFrame:
+    """Thin the fine series for plotting (keeps every sample near MPC updates out)."""
+    keep = np.isclose(np.mod(plant["t"], every_s), 0.0, atol=1e-6)
+    return plant[keep]
+
+
+def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
+               title: str = ""):
+    mg = cfg.microgrid
+    regs = regions(steps, mg.p_PV_max)
+    p = _coarse(plant)
+    th = p["t"] / 3600
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(6, 1, figsize=(3.5, 7.2), sharex=True,
+                                 gridspec_kw={"height_ratios": [1.4, 1.4, 1, 1, 1, 1]})
+        ax = axes[0]
+        _shade(ax, regs)
+        ax.plot(th, p["w_PV"].clip(upper=mg.p_PV_max), color=COLOURS["PV"], ls=":", lw=0.6,
+                label="$w_{PV}$ avail.")
+        ax.plot(th, p["p_PV"], color=COLOURS["PV"], label="$p_{PV}$")
+        _stairs(ax, steps, "u_PV", color=COLOURS["PV"], ls="--", lw=0.6, label="$u_{PV}$")
+        ax.plot(th, p["w_L"], color=COLOURS["L"], lw=0.6, label="$w_L$")
+        ax.set_ylabel("PV, load (pu)")
+        ax.legend(ncol=4, loc="upper left")
+        ax = axes[1]
+        _shade(ax, regs)
+        ax.plot(th, p["p_F"], color=COLOURS["F"], label="$p_F$")
+        _stairs(ax, steps, "u_F", color=COLOURS["F"], ls="--", lw=0.6, label="$u_F$")
+        ax.plot(th, p["p_B"], color=COLOURS["B"], label="$p_B$")
+        _stairs(ax, steps, "u_B", color=COLOURS["B"], ls="--", lw=0.6, label="$u_B$")
+        ax.set_ylabel("FC, battery (pu)")
+        ax.legend(ncol=4, loc="upper left")
+        ax = axes[2]
+        _shade(ax, regs)
+        ax.plot(plant["t"] / 3600, plant["x"], color="k")
+        for lim in (mg.x_min, mg.x_max):
+            ax.axhline(lim, color="k", ls=":", lw=0.5)
+        ax.set_ylabel("SoC $x$ (pu h)")
+        ax = axes[3]
+        _shade(ax, regs)
+        _stairs(ax, steps, "chi_F", color=COLOURS["F"], label=r"$\chi_F$")
+        _stairs(ax, steps, "chi_B", color=COLOURS["B"], label=r"$\chi_B$")
+        ax.set_ylabel(r"gain (rad/(s pu))")
+        ax.legend(ncol=2, loc="upper left")
+        ax = axes[4]
+        _shade(ax, regs)
+        ax.plot(plant["t"] / 3600, plant["mu"], color="k", lw=0.5)
+        for lim in (mg.mu_min, mg.mu_max):
+            ax.axhline(lim, color="k", ls=":", lw=0.5)
+        ax.set_ylabel(r"$\mu$ (rad/s)")
+        ax = axes[5]
+        _shade(ax, regs)
+        t = np.append(steps["time_h"].to_numpy(), steps["time_h"].iloc[-1] + 0.5)
+        for s, col in (("PV", COLOURS["PV"]), ("L", COLOURS["L"])):
+            ax.fill_between(t[:-1], steps[f"w_{s}_low_0"], steps[f"w_{s}_high_0"], step="post",
+                            color=col, alpha=0.3, lw=0)
+            ax.step(t[:-1], steps[f"w_{s}_real"], where="post", color=col, lw=0.6,
+                    label=f"$w_{{{s}}}$ realised, band")
+        ax.set_ylabel("forecast (pu)")
+        ax.legend(ncol=2, loc="upper left")
+        ax.set_xlabel("time (h)")
+        ax.set_xlim(0, t[-1])
+        if title:
+            axes[0].set_title(title)
+        fig.align_ylabels(axes)
+        fig.tight_layout(h_pad=0.3)
+    return fig
+
+
+def save(fig, base: Path) -> list[Path]:
+    paths = [base.with_suffix(".png"), base.with_suffix(".pdf")]
+    for p in paths:
+        fig.savefig(p, bbox_inches="tight")
+    plt.close(fig)
+    return paths
+
+
+def plot_run(folder: RunFolder, cfg: ExperimentConfig) -> list[Path]:
+    steps, plant = folder.read_steps(), folder.read_plant()
+    gains = (folder.status() or {}).get("gains", "")
+    return save(run_figure(steps, plant, cfg, title=f"{gains} gains"), folder.path / "fig3")
+
+
+def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) -> list[Path]:
+    """Both configurations in one column: energies, SoC, gains, mu."""
+    data = {g: (f.read_steps(), f.read_plant()) for g, f in folders.items()}
+    mg = cfg.microgrid
+    steps0 = next(iter(data.values()))[0]
+    regs = regions(steps0, mg.p_PV_max)
+    style = {"adaptive": "-", "fixed": "--"}
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(5, 1, figsize=(3.5, 6.2), sharex=True)
+        for ax in axes:
+            _shade(ax, regs)
+        for g, (steps, plant) in data.items():
+            p = _coarse(plant)
+            th = p["t"] / 3600
+            axes[0].plot(th, p["p_PV"], color=COLOURS["PV"], ls=style[g], label=f"$p_{{PV}}$ {g}")
+            axes[0].plot(th, p["p_F"], color=COLOURS["F"], ls=style[g], label=f"$p_F$ {g}")
+            axes[1].plot(th, p["E_PV"], color=COLOURS["PV"], ls=style[g], label=f"$E_{{PV}}$ {g}")
+            axes[1].plot(th, p["E_F"], color=COLOURS["F"], ls=style[g], label=f"$E_F$ {g}")
+            axes[2].plot(plant["t"] / 3600, plant["x"], color="k", ls=style[g], label=g)
+            _stairs(axes[3], steps, "chi_F", color=COLOURS["F"], ls=style[g],
+                    label=rf"$\chi_F$ {g}")
+            _stairs(axes[3], steps, "chi_B", color=COLOURS["B"], ls=style[g],
+                    label=rf"$\chi_B$ {g}")
+            axes[4].plot(p["t"] / 3600, p["mu"], color="k" if g == "adaptive" else "0.5",
+                         lw=0.5, label=g)
+        for lim in (mg.mu_min, mg.mu_max):
+            axes[4].axhline(lim, color="k", ls=":", lw=0.5)
+        labels = ["power (pu)", "energy (pu h)", "SoC (pu h)", r"gain (rad/(s pu))",
+                  r"$\mu$ (rad/s)"]
+        for ax, lab in zip(axes, labels, strict=True):
+            ax.set_ylabel(lab)
+            ax.legend(ncol=2, loc="upper left")
+        axes[-1].set_xlabel("time (h)")
+        fig.align_ylabels(axes)
+        fig.tight_layout(h_pad=0.3)
+    return save(fig, out / "study")

@@ -1,0 +1,174 @@
+"""Closed loop end to end: energy balance, metrics, resume after kill -9, clear errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.config import ConfigError, ExperimentConfig
+from cosim.master import comm_grid
+from cosim.study import study
+
+CLI = [sys.executable, "-m", "cosim.cli"]
+
+
+@pytest.fixture(scope="module")
+def study3(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study3")
+    study(ExperimentConfig().with_hours(3), out, quiet=True)
+    return out
+
+
+@pytest.mark.parametrize("gains", ["adaptive", "fixed"])
+def test_energy_balance_closes_from_the_plant_integrals(study3, gains):
+    plant = pd.read_csv(study3 / gains / "plant.csv.gz")  # one pandas call
+    last = plant.iloc[-1]
+    assert last["E_F"] + last["E_B"] + last["E_PV"] == pytest.approx(
+        last["E_L"] - last["E_shed"], abs=1e-6)
+    assert last["x"] == pytest.approx(0.3 - last["E_B"], abs=1e-6)
+    assert plant["t"].iloc[-1] == pytest.approx(3 * 3600)
+
+
+@pytest.mark.parametrize("gains", ["adaptive", "fixed"])
+def test_metrics_agree_with_the_step_table(study3, gains):
+    steps = pd.read_csv(study3 / gains / "steps.csv")
+    m = json.loads((study3 / gains / "metrics.json").read_text())
+    top = json.loads((study3 / "metrics.json").read_text())
+    assert top[gains]["fc_energy_puh"] == m["fc_energy_puh"]
+    assert len(steps) == 6 and list(steps["k"]) == list(range(6))
+    assert m["solve_time_mean_s"] == pytest.approx(steps["solve_time"].mean())
+    assert m["solve_time_max_s"] == pytest.approx(steps["solve_time"].max())
+    assert m["fc_on_hours"] == pytest.approx(0.5 * steps["delta_F"].sum())
+    assert m["fallback_steps"] == int((steps["path"] != "optimal").sum())
+    for key in ("pv_energy_puh", "fc_energy_puh", "pv_available_puh", "curtailment_share",
+                "fc_starts", "soc_min", "soc_max", "solve_time_mean_s", "solve_time_max_s",
+                "fallback_steps", "shed_energy_puh", "limit_violations",
+                "frequency_band_violation_s", "forecast_coverage"):
+        assert key in m
+    # the measured SoC fed back at step k is the plant's SoC at the end of step k-1
+    plant = pd.read_csv(study3 / gains / "plant.csv.gz")
+    ends = plant.groupby("k")["x"].last().to_numpy()
+    assert steps["x_measured"].to_numpy()[1:] == pytest.approx(ends[:-1], abs=1e-12)
+    assert (study3 / "table.md").read_text().count("|") > 20
+    assert (study3 / gains / "fig3.png").stat().st_size > 10000
+
+
+def test_applied_inputs_are_the_mpc_first_step(study3):
+    steps = pd.read_csv(study3 / "adaptive" / "steps.csv")
+    plant = pd.read_csv(study3 / "adaptive" / "plant.csv.gz")
+    first = plant.groupby("k").first()
+    for name in ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "delta_F"):
+        assert first[name].to_numpy() == pytest.approx(steps[name].to_numpy()), name
+
+
+def test_communication_grid_covers_the_interval():
+    g = comm_grid(ExperimentConfig().run)
+    assert g[0] == 0 and g[-1] == 1800 and np.all(np.diff(g) > 0)
+    assert np.diff(g)[0] == pytest.approx(0.1) and np.diff(g)[-1] == pytest.approx(10)
+
+
+def _run_cli(*args, env=None, timeout=300):
+    return subprocess.run([*CLI, *args], capture_output=True, text=True, timeout=timeout,
+                          env=env)
+
+
+def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
+    ref, killed = tmp_path / "ref", tmp_path / "killed"
+    args = ["run", "--gains", "fixed", "--hours", "6", "--quiet"]
+    assert _run_cli(*args, "--out", str(ref)).returncode == 0
+    proc = subprocess.Popen([*CLI, *args, "--out", str(killed)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    status = {}
+    while time.time() < deadline:
+        try:
+            status = json.loads((killed / "run.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            status = {}
+        if status.get("steps_done", 0) >= 3:
+            break
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    status = json.loads((killed / "run.json").read_text())
+    assert status["status"] == "running" and 3 <= status["steps_done"] < 12
+    assert not (killed / "metrics.json").exists()  # nothing presented as complete
+    res = _run_cli("run", "--gains", "fixed", "--out", str(killed), "--resume", "--quiet")
+    assert res.returncode == 0, res.stderr
+    a = pd.read_csv(ref / "steps.csv").drop(columns=["solve_time"])
+    b = pd.read_csv(killed / "steps.csv").drop(columns=["solve_time"])
+    pd.testing.assert_frame_equal(a, b)
+    pa, pb = pd.read_csv(ref / "plant.csv.gz"), pd.read_csv(killed / "plant.csv.gz")
+    pd.testing.assert_frame_equal(pa, pb, check_exact=True)
+
+
+@pytest.mark.parametrize("toml, message", [
+    ("[run]\nhourz = 3\n", "unknown key(s) in [run]: hourz"),
+    ("[microgrid]\nchi_max = \"big\"\n", "[microgrid] chi_max must be of type float"),
+    ("[microgrid]\ngamma = 2.0\n", "[microgrid] gamma = 2.0 is outside the allowed range"),
+    ("[run]\nhours = -1\n", "[run] hours = -1 is outside the allowed range"),
+    ("[solverz]\n", "unknown section(s) [solverz]"),
+    ("[data]\nstart = \"2015-06-01 00:00\"\n", "outside the irradiance data"),
+])
+def test_bad_config_gives_one_clear_message(tmp_path, toml, message):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(toml)
+    out = tmp_path / "out"
+    res = _run_cli("run", "--gains", "fixed", "--out", str(out), "--config", str(cfg),
+                   "--quiet")
+    assert res.returncode == 2
+    assert message in res.stderr
+    assert "Traceback" not in res.stderr
+    status = out / "run.json"
+    assert not status.exists() or json.loads(status.read_text())["status"] != "complete"
+
+
+def test_unwritable_output_folder(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    res = _run_cli("run", "--gains", "fixed", "--hours", "1", "--out", str(blocker / "x"))
+    assert res.returncode == 2 and "cannot write to the output folder" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_missing_compiler_is_one_clear_message(tmp_path):
+    env = {**os.environ, "PATH": str(Path(sys.executable).parent),
+           "DROOPMPC_BUILD_DIR": str(tmp_path / "fmu"), "CC": ""}
+    res = _run_cli("run", "--gains", "fixed", "--hours", "1", "--out", str(tmp_path / "o"),
+                   env=env)
+    assert res.returncode == 2
+    assert "no C compiler found" in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+def test_existing_run_is_not_overwritten(study3):
+    res = _run_cli("run", "--gains", "fixed", "--out", str(study3 / "fixed"))
+    assert res.returncode == 2 and "already holds a run" in res.stderr
+
+
+def test_default_config_round_trips_through_toml(tmp_path):
+    res = _run_cli("config")
+    assert res.returncode == 0
+    f = tmp_path / "c.toml"
+    f.write_text(res.stdout)
+    assert ExperimentConfig.from_toml(f) == ExperimentConfig()
+
+
+def test_plot_redraws_from_saved_results(study3):
+    (study3 / "study.png").unlink()
+    res = _run_cli("plot", str(study3))
+    assert res.returncode == 0 and (study3 / "study.png").exists()
+
+
+def test_config_errors_in_python_api():
+    with pytest.raises(ConfigError, match="must divide the 1800 s MPC interval"):
+        ExperimentConfig.from_dict({"run": {"comm_step": 7.0}})
