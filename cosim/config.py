@@ -75,7 +75,7 @@ class PlantSettings:
     k_lim: float = 0.5
     rtol: float = 1e-8
     atol: float = 1e-10
-    h_max: float = 60.0
+    h_max: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

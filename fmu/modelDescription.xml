@@ -113,7 +113,7 @@
       <Real unit="1" min="1e-16" max="0.01" start="1e-10"/>
     </ScalarVariable>
     <!-- index 28 --><ScalarVariable name="h_max" valueReference="119" causality="parameter" variability="fixed" initial="exact" description="Largest internal step of the solver">
-      <Real unit="s" min="0.0001" max="1800" start="60.0"/>
+      <Real unit="s" min="0.0001" max="1800" start="1.0"/>
     </ScalarVariable>
     <!-- index 29 --><ScalarVariable name="p_F" valueReference="200" causality="output" variability="continuous" initial="calculated" description="FC power injected at the PCC">
       <Real unit="pu"/>

@@ -105,7 +105,7 @@ void model_set_defaults(ModelData *m) {
     m->x_0 = 0.3; m->x_min = 0.2; m->x_max = 3.0; m->x_band = 1e-2;
     m->p_F_min = 0.2; m->p_F_max = 2.0; m->p_B_min = -1.0; m->p_B_max = 1.0;
     m->k_lim = 0.5;
-    m->rtol = 1e-8; m->atol = 1e-10; m->h_max = 60.0;
+    m->rtol = 1e-8; m->atol = 1e-10; m->h_max = 1.0;
     m->u_F = 0.0; m->u_B = 0.0; m->u_PV = 0.0;
     m->chi_F = 0.5; m->chi_B = 0.5;
     m->w_PV = 0.0; m->w_L = 0.0;

@@ -88,9 +88,11 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
             s->n_rejected++;
             continue;
         }
-        for (i = 0; i < n; i++)
+        for (i = 0; i < n; i++) {
+            s->y_stage6[i] = s->y_new[i];  /* stage 6 was evaluated here, at t + h */
             s->y_new[i] = y[i] + h * (b1 * s->k[0][i] + b3 * s->k[2][i] + b4 * s->k[3][i] +
                                       b5 * s->k[4][i] + b6 * s->k[5][i]);
+        }
         if ((status = f(ctx, t + h, s->y_new, s->k[6]))) {
             s->h = 0.25 * h;
             s->n_rejected++;
@@ -109,6 +111,24 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
 
         fac = err > 0.0 ? 0.9 * pow(err, -0.2) : 5.0;
         fac = fmin(5.0, fmax(0.2, fac));
+        /* Stability: stages 6 and 7 are both at t + h, so
+         * rho = |k7 - k6| / |y7 - y6| estimates the Jacobian's spectral radius
+         * (Hairer & Wanner, DOPRI5). Steps beyond ~3.3 / rho leave the method's
+         * stability region: in a steady state the error estimate cannot see that
+         * until rounding noise has grown to the tolerance, so cap the next step. */
+        {
+            double num = 0.0, den = 0.0;
+            for (i = 0; i < n; i++) {
+                double dk = s->weight[i] * (s->k[6][i] - s->k[5][i]);
+                double dy = s->weight[i] * (s->y_new[i] - s->y_stage6[i]);
+                num += dk * dk;
+                den += dy * dy;
+            }
+            if (den > 0.0 && num > 0.0) {
+                double h_stable = 3.0 / sqrt(num / den);
+                if (h * fac > h_stable) fac = fmax(h_stable / h, 0.2);
+            }
+        }
         if (err <= 1.0) {
             t = last ? t1 : t + h;
             for (i = 0; i < n; i++) {

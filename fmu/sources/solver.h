@@ -19,7 +19,7 @@ typedef struct {
     long n_steps, n_rejected;
     double k[7][SOLVER_MAX_STATES];
     double y_new[SOLVER_MAX_STATES];
-    double y_err[SOLVER_MAX_STATES];
+    double y_stage6[SOLVER_MAX_STATES];
 } Solver;
 
 /* weights: per-state error weights (NULL: all 1). A state whose error does not
