@@ -1,0 +1,129 @@
+"""Small-signal model of the droop-controlled plant, and transient measures.
+
+Derivation (plant equations of SPEC section 5, FC on, limiters inactive, inputs
+constant). Linearise p_i = a_i sin(theta_i - theta_0), a_i = V_i V_0 / X_i, at an
+equilibrium with synchronising coefficients k_i = a_i cos(theta_i - theta_0).
+The PCC has no inertia and carries the fixed balance sum_i p_i = P, so
+dp_F + dp_B = 0 and d theta_0 = (k_F d theta_F + k_B d theta_B) / (k_F + k_B):
+
+    dp_F = k_e d delta,  dp_B = -k_e d delta,  k_e = k_F k_B / (k_F + k_B),
+
+with delta = theta_F - theta_B. With (7a,b), the state (delta, pm_F, pm_B) obeys
+
+    d delta/dt = -chi_F pm_F + chi_B pm_B
+    tau_F dpm_F/dt = -pm_F + k_e delta
+    tau_B dpm_B/dt = -pm_B - k_e delta                      (matrix A below)
+
+For tau_F = tau_B = tau the sum pm_F + pm_B decays at -1/tau and the rest is a
+second-order system with omega_n^2 = (chi_F + chi_B) k_e / tau and
+zeta = 1 / (2 sqrt(tau (chi_F + chi_B) k_e)). With one unit against a stiff bus
+(k_e -> k) this is the familiar zeta = 1 / (2 sqrt(chi tau V^2 / X)). With the
+FC off the battery alone carries P algebraically: no oscillatory mode, only
+its filter lag -1/tau_B. Damping falls as the gains grow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Modes:
+    eigenvalues: np.ndarray
+    zeta: float         # damping ratio of the least damped oscillatory pair (1 if none)
+    omega_n: float      # its natural frequency, rad/s (nan if none)
+    sigma_min: float    # slowest decay rate -max Re(lambda), 1/s
+
+    @property
+    def settling_estimate(self) -> float:
+        """Envelope estimate of the 1 % settling time, ln(100) / sigma_min."""
+        return float(np.log(100.0) / self.sigma_min)
+
+
+def coefficients(p_F: float, p_B: float, X_F: float = 0.1, X_B: float = 0.1,
+                 V_F: float = 1.0, V_B: float = 1.0, V_0: float = 1.0) -> tuple[float, float]:
+    """Synchronising coefficients k_i = a_i cos(theta_i - theta_0) at p_F, p_B."""
+    a_F, a_B = V_F * V_0 / X_F, V_B * V_0 / X_B
+    k_F = np.sqrt(max(a_F**2 - p_F**2, 0.0))
+    k_B = np.sqrt(max(a_B**2 - p_B**2, 0.0))
+    return float(k_F), float(k_B)
+
+
+def state_matrix(chi_F: float, chi_B: float, tau_F: float, tau_B: float, k_F: float,
+                 k_B: float) -> np.ndarray:
+    k_e = k_F * k_B / (k_F + k_B)
+    return np.array([[0.0, -chi_F, chi_B],
+                     [k_e / tau_F, -1.0 / tau_F, 0.0],
+                     [-k_e / tau_B, 0.0, -1.0 / tau_B]])
+
+
+def modes(A: np.ndarray) -> Modes:
+    lam = np.linalg.eigvals(A)
+    osc = lam[np.abs(lam.imag) > 1e-9]
+    if len(osc):
+        wn = np.abs(osc)
+        z = -osc.real / wn
+        i = int(np.argmin(z))
+        zeta, omega_n = float(z[i]), float(wn[i])
+    else:
+        zeta, omega_n = 1.0, float("nan")
+    return Modes(lam, zeta, omega_n, float(-lam.real.max()))
+
+
+def plant_modes(chi_F: float, chi_B: float, tau_F: float = 0.5, tau_B: float = 0.5,
+                X_F: float = 0.1, X_B: float = 0.1, p_F: float = 0.0, p_B: float = 0.0,
+                fc_on: bool = True) -> Modes:
+    if not fc_on:
+        lam = np.array([-1.0 / tau_B + 0j])
+        return Modes(lam, 1.0, float("nan"), 1.0 / tau_B)
+    k_F, k_B = coefficients(p_F, p_B, X_F, X_B)
+    return modes(state_matrix(chi_F, chi_B, tau_F, tau_B, k_F, k_B))
+
+
+def linear_response(A: np.ndarray, k_F: float, k_B: float, dp_F0: float, dpm_F0: float,
+                    dpm_B0: float, t: np.ndarray) -> np.ndarray:
+    """Deviation of p_F from its new equilibrium predicted by the linear model, for
+    initial deviations of p_F (through delta), pm_F and pm_B at t = 0."""
+    k_e = k_F * k_B / (k_F + k_B)
+    x0 = np.array([dp_F0 / k_e, dpm_F0, dpm_B0])
+    lam, V = np.linalg.eig(A)
+    c = np.linalg.solve(V, x0.astype(complex))
+    states = (V[None, :, :] * (c * np.exp(np.outer(t, lam)))[:, None, :]).sum(axis=2)
+    return k_e * states[:, 0].real
+
+
+def settling_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
+    """First time after which |err| stays within ``band`` (t[0] if always inside,
+    nan if it never settles)."""
+    out = np.flatnonzero(np.abs(err) > band)
+    if len(out) == 0:
+        return float(t[0])
+    if out[-1] == len(t) - 1:
+        return float("nan")
+    return float(t[out[-1] + 1])
+
+
+def damping_from_peaks(t: np.ndarray, err: np.ndarray) -> tuple[float, float]:
+    """(zeta, omega_d) from the logarithmic decrement of successive extrema of err."""
+    e = np.asarray(err)
+    i = np.flatnonzero((np.abs(e[1:-1]) >= np.abs(e[:-2])) &
+                       (np.abs(e[1:-1]) > np.abs(e[2:]))) + 1
+    i = i[np.abs(e[i]) > 1e-6 * np.abs(e).max()]
+    if len(i) < 3:
+        return 1.0, float("nan")
+    amp, tp = np.abs(e[i]), t[i]
+    # extrema alternate sign every half period: decrement per half period
+    delta = np.log(amp[:-1] / amp[1:])
+    d = float(np.median(delta))
+    half = float(np.median(np.diff(tp)))
+    zeta = d / np.sqrt(np.pi**2 + d**2)
+    return zeta, np.pi / half
+
+
+def overshoot(err: np.ndarray, step: float) -> float:
+    """Largest excursion beyond the final value, relative to the step size."""
+    if abs(step) < 1e-12:
+        return 0.0
+    return float(max(0.0, np.max(np.sign(step) * np.asarray(err))) / abs(step))

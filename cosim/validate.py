@@ -1,0 +1,306 @@
+"""Does the synchronized-motion assumption hold? Per interval of a saved run.
+
+For each 30 min interval the steady state the MPC plans with, eq. (8)-(9),
+computed from the setpoints applied and the realised inputs of every saved
+sample, is compared with the FMU trajectory saved in the run (no re-simulation,
+no MPC). Per interval:
+
+- ``settling_s``: time after the MPC update until both units' powers stay
+  within 1 % of their steady-state change (band floored at 1e-3 pu);
+- ``mu_extreme``: largest |mu| (rad/s) and ``mu_dev_max`` = max |mu - mu_ss|;
+- ``err_F_mean``, ``err_F_max``, ``err_B_mean``, ``err_B_max``: |p - p_ss| after
+  settling (pu);
+- ``energy_err_F``, ``energy_err_B``: integral of p - p_ss over the interval
+  (pu h), i.e. the energy error of the steady-state model;
+- ``in_prediction``: share of the interval in which the battery power lay
+  between the MPC's two predicted cases (the paper's Remark 1);
+- flags where the assumption cannot hold: ``saturated`` (a limiter active),
+  ``fc_switch`` (FC switched on or off), ``shed`` (load shed or extra curtailment).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .results import RunFolder, RunFolderError
+
+STEP_COLS = ("k", "u_F", "u_B", "u_PV", "chi_F", "chi_B", "delta_F", "delta_F_prev")
+PLANT_COLS = (
+    "t",
+    "k",
+    "w_PV",
+    "w_L",
+    "p_F",
+    "p_B",
+    "mu",
+    "lim_F",
+    "lim_B",
+    "lim_soc",
+    "shedding",
+    "p_shed",
+)
+
+
+def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame) -> pd.DataFrame:
+    """Eq. (8)-(9) for every saved sample, from the applied setpoints and the
+    realised inputs held over that sample's communication step."""
+    s = steps.set_index("k").loc[plant["k"].to_numpy()]
+    on = s["delta_F"].to_numpy() > 0.5
+    chi_F = np.where(on, s["chi_F"].to_numpy(), 1.0)
+    chi_B = s["chi_B"].to_numpy()
+    p_pv = np.minimum(s["u_PV"].to_numpy(), plant["w_PV"].to_numpy())
+    inv = 1 / chi_B + np.where(on, 1 / chi_F, 0.0)
+    mu = (
+        plant["w_L"].to_numpy()
+        - p_pv
+        - s["u_B"].to_numpy()
+        - np.where(on, s["u_F"].to_numpy(), 0.0)
+    ) / inv
+    return pd.DataFrame(
+        {
+            "p_F": np.where(on, s["u_F"].to_numpy() + mu / chi_F, 0.0),
+            "p_B": s["u_B"].to_numpy() + mu / chi_B,
+            "mu": mu,
+        },
+        index=plant.index,
+    )
+
+
+def _check(df: pd.DataFrame, cols, name: str) -> None:
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise RunFolderError(
+            f"{name} lacks column(s) {', '.join(missing)}: not a complete droopmpc run"
+        )
+
+
+def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
+    _check(steps, STEP_COLS, "steps.csv")
+    _check(plant, PLANT_COLS, "plant.csv.gz")
+    if plant.empty or steps.empty:
+        raise RunFolderError("the run has no completed interval")
+    done = set(steps["k"])
+    if not set(plant["k"]) <= done:
+        raise RunFolderError(
+            "plant.csv.gz has intervals that steps.csv lacks: the run folder is inconsistent"
+        )
+    ss = steady_frame(plant, steps)
+    rows = []
+    prev_ss = None
+    for k, grp in plant.groupby("k", sort=True):
+        idx = grp.index
+        t = grp["t"].to_numpy() - 1800.0 * k
+        e_F = grp["p_F"].to_numpy() - ss.loc[idx, "p_F"].to_numpy()
+        e_B = grp["p_B"].to_numpy() - ss.loc[idx, "p_B"].to_numpy()
+        st = steps.loc[steps["k"] == k].iloc[0]
+        first = ss.loc[idx[0]]
+        d_F = abs(first["p_F"] - prev_ss["p_F"]) if prev_ss is not None else 0.0
+        d_B = abs(first["p_B"] - prev_ss["p_B"]) if prev_ss is not None else 0.0
+        band_F, band_B = 0.01 * max(d_F, 0.1), 0.01 * max(d_B, 0.1)
+        outside = (np.abs(e_F) > band_F) | (np.abs(e_B) > band_B)
+        early = t <= 120.0  # settling after the update, not the later small input steps
+        late = np.flatnonzero(outside & early)
+        settle = 0.0 if len(late) == 0 else float(t[min(late[-1] + 1, len(t) - 1)])
+        after = t >= settle
+        dt = np.diff(np.concatenate([[0.0], t]))
+        pB_lo = min(st.get("pred_p_B_high", np.nan), st.get("pred_p_B_low", np.nan))
+        pB_hi = max(st.get("pred_p_B_high", np.nan), st.get("pred_p_B_low", np.nan))
+        inside = (grp["p_B"] >= pB_lo - 1e-6) & (grp["p_B"] <= pB_hi + 1e-6)
+        mu = grp["mu"].to_numpy()
+        rows.append(
+            dict(
+                k=int(k),
+                time_h=0.5 * k,
+                settling_s=settle,
+                mu_extreme=float(np.max(np.abs(mu))),
+                mu_dev_max=float(np.max(np.abs(mu - ss.loc[idx, "mu"].to_numpy()))),
+                err_F_mean=float(np.mean(np.abs(e_F[after]))),
+                err_F_max=float(np.max(np.abs(e_F[after]))),
+                err_B_mean=float(np.mean(np.abs(e_B[after]))),
+                err_B_max=float(np.max(np.abs(e_B[after]))),
+                energy_err_F=float(np.sum(e_F * dt) / 3600),
+                energy_err_B=float(np.sum(e_B * dt) / 3600),
+                in_prediction=float(np.sum(dt[inside.to_numpy()]) / np.sum(dt)),
+                saturated=bool((grp["lim_F"] | grp["lim_B"] | grp["lim_soc"]).any()),
+                fc_switch=bool(int(st["delta_F"]) != int(st["delta_F_prev"])),
+                fc_on=bool(int(st["delta_F"])),
+                shed=bool(grp["shedding"].any() or (grp["p_shed"] > 0).any()),
+                setpoint_change=float(d_F + d_B),
+            )
+        )
+        prev_ss = ss.loc[idx[-1]]
+    out = pd.DataFrame(rows)
+    out["assumption_can_hold"] = ~(out["saturated"] | out["fc_switch"] | out["shed"])
+    return out
+
+
+def summarise(v: pd.DataFrame) -> dict:
+    ok = v[v["assumption_can_hold"]]
+    return dict(
+        intervals=int(len(v)),
+        flagged=int((~v["assumption_can_hold"]).sum()),
+        saturated=int(v["saturated"].sum()),
+        fc_switch=int(v["fc_switch"].sum()),
+        shed=int(v["shed"].sum()),
+        settling_median_s=float(ok["settling_s"].median()) if len(ok) else None,
+        settling_max_s=float(ok["settling_s"].max()) if len(ok) else None,
+        err_after_settling_median_pu=float(
+            np.median(np.maximum(ok["err_F_mean"], ok["err_B_mean"]))
+        )
+        if len(ok)
+        else None,
+        err_after_settling_max_pu=float(np.max(np.maximum(ok["err_F_max"], ok["err_B_max"])))
+        if len(ok)
+        else None,
+        energy_err_abs_sum_puh=float(np.sum(np.abs(v["energy_err_F"]) + np.abs(v["energy_err_B"]))),
+        energy_err_abs_sum_ok_puh=float(
+            np.sum(np.abs(ok["energy_err_F"]) + np.abs(ok["energy_err_B"]))
+        ),
+        mu_extreme_rad_s=float(v["mu_extreme"].max()),
+        mu_dev_max_rad_s=float(v["mu_dev_max"].max()),
+        in_prediction_mean=float(v["in_prediction"].mean()),
+    )
+
+
+def _zoom_candidates(v: pd.DataFrame) -> dict[str, int]:
+    picks = {}
+    clean = v[v["assumption_can_hold"]]
+    if len(clean):
+        picks["setpoint change"] = int(clean.loc[clean["setpoint_change"].idxmax(), "k"])
+    switched = v[v["fc_switch"]]
+    on = switched[switched["fc_on"]]
+    if len(on):
+        picks["FC switch-on"] = int(on.iloc[0]["k"])
+    elif len(switched):
+        picks["FC switch-off"] = int(switched.iloc[0]["k"])
+    sat = v[v["saturated"] & ~v["fc_switch"]]
+    if len(sat):
+        picks["saturation"] = int(sat.iloc[0]["k"])
+    return picks
+
+
+def plot_validation(
+    runs: dict[str, tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]], out: Path
+) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from .plots import COLOURS, STYLE, save
+
+    paths = []
+    name, (steps, plant, v) = next(iter(runs.items()))
+    picks = _zoom_candidates(v)
+    ss = steady_frame(plant, steps)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(
+            len(picks), 1, figsize=(3.5, 1.6 * max(len(picks), 1)), squeeze=False
+        )
+        for ax, (label, k) in zip(axes[:, 0], picks.items(), strict=False):
+            sel = (plant["k"] == k) & (plant["t"] - 1800 * k <= 30)
+            t = plant.loc[sel, "t"] - 1800 * k
+            for unit in ("F", "B"):
+                ax.plot(
+                    t, plant.loc[sel, f"p_{unit}"], color=COLOURS[unit], label=f"$p_{unit}$ FMU"
+                )
+                ax.plot(
+                    t,
+                    ss.loc[sel, f"p_{unit}"],
+                    color=COLOURS[unit],
+                    ls="--",
+                    lw=0.6,
+                    label=f"$p_{unit}$ steady state (8)",
+                )
+            ax.set_title(f"{name}, interval k = {k} ({label})")
+            ax.set_ylabel("power (pu)")
+            ax.legend(ncol=2, loc="best")
+        axes[-1, 0].set_xlabel("time after the MPC update (s)")
+        fig.tight_layout()
+    paths += save(fig, out / "validation_zoom")
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, 1, figsize=(3.5, 3.0), sharex=True)
+        for g, (_, _, vv) in runs.items():
+            ls = "-" if g == "adaptive" else "--"
+            axes[0].semilogy(
+                vv["time_h"],
+                np.maximum(vv["err_F_max"], vv["err_B_max"]) + 1e-12,
+                ls=ls,
+                color="k" if g == "adaptive" else "0.5",
+                label=g,
+            )
+            axes[1].plot(
+                vv["time_h"],
+                (vv["energy_err_F"].abs() + vv["energy_err_B"].abs()) * 1e3,
+                ls=ls,
+                color="k" if g == "adaptive" else "0.5",
+                label=g,
+            )
+        for ax in axes:
+            for _, r in next(iter(runs.values()))[2].iterrows():
+                if not r["assumption_can_hold"]:
+                    ax.axvspan(r["time_h"], r["time_h"] + 0.5, color="#fbe0e0", lw=0, zorder=0)
+        axes[0].set_ylabel("max |p - p_ss| after\nsettling (pu)")
+        axes[1].set_ylabel("|energy error|\n(1e-3 pu h)")
+        axes[1].set_xlabel("time (h); shaded: assumption cannot hold")
+        axes[0].legend()
+        fig.align_ylabels(axes)
+        fig.tight_layout()
+    paths += save(fig, out / "validation_error")
+    return paths
+
+
+def validate(path: Path) -> str:
+    path = Path(path)
+    if (path / "adaptive").is_dir() or (path / "fixed").is_dir():
+        folders = {g: RunFolder(path / g) for g in ("adaptive", "fixed") if (path / g).is_dir()}
+    elif path.is_dir():
+        folders = {(RunFolder(path).status() or {}).get("gains", "run"): RunFolder(path)}
+    else:
+        raise RunFolderError(f"{path} is not a run or study folder")
+    runs, summary = {}, {}
+    for g, f in folders.items():
+        steps, plant = f.read_steps(), f.read_plant()
+        v = validate_frames(steps, plant)
+        v.to_csv(f.path / "validation.csv", index=False)
+        runs[g] = (steps, plant, v)
+        summary[g] = summarise(v)
+        status = (f.status() or {}).get("status")
+        summary[g]["run_status"] = status
+    (path / "validation.json").write_text(json.dumps(summary, indent=1))
+    plot_validation(runs, path)
+    lines = ["| | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
+    labels = [
+        ("intervals (flagged: saturation / FC switch / shed)", None),
+        ("median / max settling time (s)", ("settling_median_s", "settling_max_s")),
+        (
+            "median / max abs(p - p_ss) after settling (pu)",
+            ("err_after_settling_median_pu", "err_after_settling_max_pu"),
+        ),
+        (
+            "sum abs(energy error), all / unflagged (pu h)",
+            ("energy_err_abs_sum_puh", "energy_err_abs_sum_ok_puh"),
+        ),
+        ("max abs(mu) / max abs(mu - mu_ss) (rad/s)", ("mu_extreme_rad_s", "mu_dev_max_rad_s")),
+        ("share of time p_B within the MPC's cases", ("in_prediction_mean", None)),
+    ]
+    for label, keys in labels:
+        cells = []
+        for s in summary.values():
+            if keys is None:
+                cells.append(
+                    f"{s['intervals']} ({s['saturated']} / {s['fc_switch']} / {s['shed']})"
+                )
+            elif keys[1] is None:
+                cells.append(f"{s[keys[0]]:.1%}")
+            else:
+                a, b = s[keys[0]], s[keys[1]]
+                cells.append(f"{a:.3g} / {b:.3g}" if a is not None else "–")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines) + "\n"
+    (path / "validation.md").write_text(table)
+    return (
+        table + f"\nwritten: {path / 'validation.json'}, validation.md, validation_zoom.png, "
+        "validation_error.png"
+    )

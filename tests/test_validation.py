@@ -1,0 +1,109 @@
+"""Synchronized-motion validation: linear theory vs FMU, interval checks, bad folders."""
+
+from __future__ import annotations
+
+import gzip
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from cosim.results import RunFolder, RunFolderError
+from cosim.sensitivity import one_case, sensitivity
+from cosim.smallsignal import coefficients, plant_modes
+from cosim.validate import validate, validate_frames
+from plant import Plant
+
+
+@pytest.mark.parametrize("chi, tau, X", [(3.141, 0.5, 0.1), (0.314, 0.5, 0.1),
+                                         (1.0, 1.0, 0.2), (0.5, 0.25, 0.05)])
+def test_settling_and_damping_agree_with_the_linearised_eigenvalues(chi, tau, X):
+    """Constant inputs after one setpoint step: FMU against the small-signal model."""
+    r = one_case(chi, tau, X)
+    assert not r["lost_sync"]
+    assert r["zeta"] == pytest.approx(r["zeta_lin"], rel=0.10)
+    assert r["settling"] == pytest.approx(r["settling_lin"], rel=0.10)
+
+
+def test_equal_filters_give_the_closed_form_damping():
+    k_F, k_B = coefficients(1.0, 0.5)
+    m = plant_modes(3.141, 0.314, 0.5, 0.5, 0.1, 0.1, 1.0, 0.5)
+    k_e = k_F * k_B / (k_F + k_B)
+    assert m.zeta == pytest.approx(1 / (2 * np.sqrt(0.5 * (3.141 + 0.314) * k_e)), rel=1e-12)
+    assert plant_modes(1, 1, fc_on=False).zeta == 1.0
+
+
+def _hand_run() -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Interval 0: nothing changes (steady start). Interval 1: the load exceeds what
+    the FC may take at its share, so its limiter saturates."""
+    inputs = dict(u_F=1.0, u_B=0.2, u_PV=0.0, chi_F=0.5, chi_B=0.5, delta_F=True,
+                  w_PV=0.0, w_L=1.2)
+    cols = ("p_F", "p_B", "mu", "p_shed")
+    flags = ("lim_F", "lim_B", "lim_soc", "shedding")
+    steps, frames = [], []
+    with Plant(parameters={"x_0": 1.5}, inputs=inputs) as p:
+        for k, change in enumerate([{}, {"u_F": 1.9, "u_B": 0.0, "w_L": 2.6}]):
+            inputs.update(change)
+            p.set(**{n: v for n, v in inputs.items()})
+            t, d = p.advance(1800.0, 10.0, cols)
+            fl = np.array(p.raw.getBoolean([p.variables[f].vr for f in flags]))
+            f = pd.DataFrame(d, columns=list(cols))
+            f.insert(0, "t", t)
+            f.insert(1, "k", k)
+            f["w_PV"], f["w_L"] = inputs["w_PV"], inputs["w_L"]
+            for j, n in enumerate(flags):
+                f[n] = int(fl[j])
+            frames.append(f)
+            steps.append(dict(k=k, **{n: inputs[n] for n in ("u_F", "u_B", "u_PV", "chi_F",
+                                                              "chi_B")},
+                              delta_F=1, delta_F_prev=1))
+    return pd.DataFrame(steps), pd.concat(frames, ignore_index=True)
+
+
+def test_no_change_interval_is_exact_and_saturation_is_flagged(tmp_path):
+    steps, plant = _hand_run()
+    v = validate_frames(steps, plant)
+    quiet, sat = v.iloc[0], v.iloc[1]
+    assert max(quiet["err_F_max"], quiet["err_B_max"]) < 1e-9
+    assert abs(quiet["energy_err_F"]) < 1e-9 and quiet["assumption_can_hold"]
+    assert sat["saturated"] and not sat["assumption_can_hold"]
+    assert sat["err_F_max"] > 0.01  # the steady-state model ignores the FC limit
+    # and through the folder interface
+    folder = RunFolder(tmp_path)
+    folder.path.mkdir(exist_ok=True)
+    steps.to_csv(folder.steps_file, index=False)
+    folder.plant_file.write_bytes(gzip.compress(plant.to_csv(index=False).encode()))
+    text = validate(tmp_path)
+    summary = json.loads((tmp_path / "validation.json").read_text())
+    assert summary["run"]["flagged"] == 1 and "| run |" in text
+    assert (tmp_path / "validation_zoom.png").exists()
+
+
+def test_damaged_or_incomplete_folder_gives_a_clear_message(tmp_path):
+    with pytest.raises(RunFolderError, match="no steps.csv"):
+        validate(tmp_path)
+    steps, plant = _hand_run()
+    steps.to_csv(tmp_path / "steps.csv", index=False)
+    blob = gzip.compress(plant.to_csv(index=False).encode())
+    (tmp_path / "plant.csv.gz").write_bytes(blob[: len(blob) // 2])
+    with pytest.raises(RunFolderError, match="damaged or incomplete"):
+        validate(tmp_path)
+    steps.drop(columns=["chi_B"]).to_csv(tmp_path / "steps.csv", index=False)
+    (tmp_path / "plant.csv.gz").write_bytes(blob)
+    with pytest.raises(RunFolderError, match="lacks column"):
+        validate(tmp_path)
+    res = subprocess.run([sys.executable, "-m", "cosim.cli", "validate", str(tmp_path / "nope")],
+                         capture_output=True, text=True)
+    assert res.returncode == 2 and "not a run or study folder" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_quick_sensitivity_maps_loss_of_synchronism(tmp_path):
+    text = sensitivity(tmp_path, quick=True, workers=2)
+    res = json.loads((tmp_path / "sensitivity.json").read_text())
+    lost = {(r["chi"], r["tau"], r["X"]) for r in res if r["lost_sync"]}
+    assert (20.0, 0.5, 0.5) in lost and (0.314, 0.5, 0.1) not in lost
+    assert (tmp_path / "sensitivity_tau.png").exists() and "loss of synchronism" in text
