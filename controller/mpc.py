@@ -80,14 +80,17 @@ class MinmaxMPC:
 
     def __init__(self, params: MicrogridParameters | None = None, gains: str = "adaptive",
                  solver: str | None = None, settings: SolverSettings | None = None,
-                 formulation: str = "projected"):
+                 formulation: str | None = None):
         if gains not in ("adaptive", "fixed"):
             raise ParameterError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
         self.params = params or MicrogridParameters()
         settings = settings or SolverSettings()
         if solver is not None and solver != settings.backend:
             settings = SolverSettings(**{**settings.__dict__, "backend": solver})
+        if formulation is not None and formulation != settings.formulation:
+            settings = SolverSettings(**{**settings.__dict__, "formulation": formulation})
         self.settings = settings
+        formulation = settings.formulation
         self.gains = gains
         self.formulation = formulation
         self.problem = Problem1(self.params, gains, formulation=formulation)

@@ -148,6 +148,7 @@ class SolverSettings:
     """How Problem 1 is solved."""
 
     backend: str = "scip"
+    formulation: str = "projected"  # adaptive sharing (10)-(13): "projected" or "paper"
     time_limit: float = 5.0        # s, per solve (the MPC interval is 1800 s)
     gap: float = 1e-6              # relative optimality gap that counts as optimal
     soft_penalty: float = 1e3      # exact L1 penalty on softened bounds (fallback)
@@ -162,6 +163,9 @@ class SolverSettings:
         if self.backend not in self.BACKENDS:
             raise ParameterError(f"backend = {self.backend!r} is not one of "
                                  f"{', '.join(self.BACKENDS)}")
+        if self.formulation not in ("projected", "paper"):
+            raise ParameterError(f"formulation = {self.formulation!r} is not one of "
+                                 "projected, paper")
         _check("time_limit", self.time_limit, 0.0, None, lo_open=True)
         _check("gap", self.gap, 0.0, 1.0)
         _check("soft_penalty", self.soft_penalty, 0.0, None, lo_open=True)

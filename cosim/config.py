@@ -20,6 +20,7 @@ from typing import Any
 from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.data import DataError
 from controller.forecast import ForecastSettings
+from plant.parameters import PlantDynamics
 
 
 class ConfigError(ValueError):
@@ -59,30 +60,14 @@ class RunSettings:
         return int(round(self.hours * 2))
 
 
-@dataclass(frozen=True)
-class PlantSettings:
+class PlantSettings(PlantDynamics):
     """FMU parameters not already set by [microgrid] (see the README's table)."""
 
-    tau_F: float = 0.5
-    tau_B: float = 0.5
-    tau_PV: float = 1.0
-    X_F: float = 0.1
-    X_B: float = 0.1
-    V_F: float = 1.0
-    V_B: float = 1.0
-    V_0: float = 1.0
-    x_band: float = 0.01
-    k_lim: float = 0.5
-    rtol: float = 1e-8
-    atol: float = 1e-10
-    h_max: float = 1.0
-
     def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and v > 0):
-                raise ConfigError(f"[plant] {f.name} = {v!r} must be a positive number")
+        try:
+            super().__post_init__()
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
 
 
 @dataclass(frozen=True)

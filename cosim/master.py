@@ -97,6 +97,7 @@ def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
 def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False,
         progress: Callable[[Progress], None] | None = None) -> RunFolder:
     """Run one closed-loop co-simulation into the folder ``out``."""
+    t_start = time.perf_counter()
     folder = RunFolder(out)
     folder.prepare(resume)
     if resume:  # a resumed run continues with the configuration it started with
@@ -116,6 +117,7 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
         folder.write_json("provenance.json", provenance(cfg, fmu, gains))
         folder.set_status(status="running", gains=gains, steps=K, steps_done=0)
 
+    t_setup = time.perf_counter() - t_start
     plant: Plant | None = None
     k0, delta_prev = 0, mg.delta_F_0
     if resume:
@@ -127,12 +129,19 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
         plant.deserialize(fmu_state, meta["fmu_time"])
     step_columns: list[str] | None = None
     t_run = time.perf_counter()
+    timing = dict.fromkeys(("forecast", "mpc", "fmu", "io"), 0.0)
+    clock = time.perf_counter
     try:
         for k in range(k0, K):
             t0 = k * 1800.0
             x_k = plant.get("x")["x"] if plant is not None else mg.x_0
+            c0 = clock()
             b = forecaster.bounds(k)
+            c1 = clock()
             d = mpc.solve(x0=float(x_k), delta_F_prev=int(delta_prev), **b)
+            c2 = clock()
+            timing["forecast"] += c1 - c0
+            timing["mpc"] += c2 - c1
             times = t0 + grid
             w_pv, w_l = data.pv_available(times), data.load(times)
             inputs = d.inputs()
@@ -148,6 +157,8 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
                 plant.step(float(grid[i + 1] - grid[i]))
                 rows[i] = plant.get_vector(RECORD)
                 flags[i] = plant.raw.getBoolean(flag_vrs)
+            c3 = clock()
+            timing["fmu"] += c3 - c2
             frame = pd.DataFrame(rows, columns=list(RECORD))
             frame.insert(0, "t", times[1:])
             frame.insert(1, "k", k)
@@ -167,6 +178,7 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
                                    (mpc._last, mpc._last_x, mpc._shift),
                                    {"delta_prev": int(delta_prev)})
             folder.set_status(steps_done=k + 1)
+            timing["io"] += clock() - c3
             if progress:
                 progress(Progress(k + 1, K, d.solve_time, d.path, time.perf_counter() - t_run))
     except BaseException as exc:
@@ -179,10 +191,14 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
     from .metrics import compute_metrics
     from .plots import plot_run
 
+    c4 = clock()
     metrics = compute_metrics(folder, cfg)
     folder.write_json("metrics.json", metrics)
     plot_run(folder, cfg)
-    folder.set_status(status="complete", error=None)
+    timing["metrics_plots"] = clock() - c4
+    timing["setup"] = t_setup
+    timing["loop"] = c4 - t_run
+    folder.set_status(status="complete", error=None, timing_s=timing)
     return folder
 
 

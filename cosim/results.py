@@ -36,11 +36,12 @@ class RunFolderError(RuntimeError):
 
 
 def atomic_write(path: Path, data: bytes) -> None:
+    """Replace ``path`` atomically. No fsync: a killed process (even kill -9) loses
+    nothing the OS has accepted; only a power cut could, and then --resume finds
+    the previous checkpoint or none."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as fh:
         fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
@@ -116,9 +117,9 @@ class RunFolder:
 
     def append_plant(self, frame: pd.DataFrame) -> None:
         new = not self.plant_file.exists() or self.plant_file.stat().st_size == 0
-        text = frame.to_csv(index=False, header=new, float_format="%.15g")
+        text = frame.to_csv(index=False, header=new)  # shortest round-trip floats: exact
         with open(self.plant_file, "ab") as fh:
-            fh.write(gzip.compress(text.encode(), mtime=0))
+            fh.write(gzip.compress(text.encode(), compresslevel=1, mtime=0))
 
     # -- checkpoint ----------------------------------------------------------------
     def save_checkpoint(self, k_done: int, fmu_state: bytes, fmu_time: float,

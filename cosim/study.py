@@ -55,7 +55,8 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
     workers = workers or min(len(todo), os.cpu_count() or 1) or 1
     t0 = time.perf_counter()
     if todo:
-        ctx = mp.get_context("spawn")
+        # fork where the platform has it: the workers inherit the imported stack
+        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
             futures = {pool.submit(_run_one, cfg.to_toml(), g, str(folders[g].path), res): g
                        for g, res in todo}

@@ -13,25 +13,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .parameters import PlantDynamics
+
 
 @dataclass(frozen=True)
-class PlantParameters:
-    tau_F: float = 0.5
-    tau_B: float = 0.5
-    tau_PV: float = 1.0
-    X_F: float = 0.1
-    X_B: float = 0.1
-    V_F: float = 1.0
-    V_B: float = 1.0
-    V_0: float = 1.0
+class PlantParameters(PlantDynamics):
+    """The FMU's dynamics parameters plus the limits it shares with the MPC."""
+
     x_min: float = 0.2
     x_max: float = 3.0
-    x_band: float = 1e-2
     p_F_min: float = 0.2
     p_F_max: float = 2.0
     p_B_min: float = -1.0
     p_B_max: float = 1.0
-    k_lim: float = 0.5
 
 
 def network(theta_F: float, theta_B: float, P: float, prm: PlantParameters,

@@ -93,3 +93,15 @@ def test_declared_start_values_are_the_fmu_defaults(fmu_path):
         values = p.get(*(v.name for v in params))
     for v in params:
         assert values[v.name] == pytest.approx(float(v.start), rel=1e-15), v.name
+
+
+def test_python_plant_defaults_are_the_fmu_start_values(fmu_path):
+    """plant.parameters.PlantDynamics is the one Python copy of the FMU's defaults."""
+    from dataclasses import asdict
+
+    from plant.parameters import PlantDynamics
+
+    starts = {v.name: float(v.start) for v in read_model_description(str(fmu_path)).modelVariables
+              if v.causality == "parameter"}
+    for name, value in asdict(PlantDynamics()).items():
+        assert starts[name] == value, name
