@@ -148,7 +148,7 @@ class SolverSettings:
     """How Problem 1 is solved."""
 
     backend: str = "scip"
-    formulation: str = "projected"  # adaptive sharing (10)-(13): "projected" or "paper"
+    formulation: str = "paper"  # adaptive sharing (10)-(13): "paper" or "projected"
     time_limit: float = 5.0        # s, per solve (the MPC interval is 1800 s)
     gap: float = 1e-6              # relative optimality gap that counts as optimal
     soft_penalty: float = 1e3      # exact L1 penalty on softened bounds (fallback)

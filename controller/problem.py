@@ -13,12 +13,13 @@ surplus), ``low`` pairs w_PV^low with w_L^high (largest deficit).
 
 Reformulations used (all exact): the deviations d_i^sigma = p_i^sigma - u_i are
 variables with the valid bounds chi_min d_i in [mu_min, mu_max] that (10)-(13)
-imply. By default the adaptive sharing (10)-(13) is written in projected form,
-with chi and mu eliminated (:data:`PROJECTION_NOTE`): one bilinear term
-alpha * Delta^sigma per case and step instead of chi * d with a free gain scale,
-which is a degenerate direction for spatial branch-and-bound. ``formulation="paper"``
-keeps the literal (10)-(11). Valid cuts order the cases: Delta^high <= Delta^low
-(less load, more PV), hence mu, d_B and d_F are ordered likewise. Switching
+imply. By default the adaptive sharing is the paper's literal (10)-(11). The
+option ``formulation="projected"`` eliminates chi and mu exactly
+(:data:`PROJECTION_NOTE`), leaving one bilinear term alpha * Delta^sigma per
+case and step; a test shows both reach the same optimum. Measured with SCIP
+(benchmarks/mpc_speed.py) it is not faster, so it is not the default. Valid
+cuts order the cases: Delta^high <= Delta^low (less load, more PV), hence mu,
+d_B and d_F are ordered likewise. Switching
 cost (15) is l_Fsw = c_Fsw s(k) with s >= +-(delta_F(k) - delta_F(k-1)), which
 equals |delta_F(k) - delta_F(k-1)| = (delta_F(k) - delta_F(k-1))^2 at the optimum.
 
@@ -120,8 +121,8 @@ class Problem1:
         ``"adaptive"``: chi_F, chi_B are decision variables (bilinear (10), (11));
         ``"fixed"``: chi_F = chi_B = ``params.chi_fixed`` (linear, a convex MIQP).
     formulation:
-        How the adaptive sharing (10)-(13) is encoded. ``"paper"``: literally,
-        chi_B d_B = mu and (11a-d) with big-Ms. ``"projected"`` (default): chi and
+        How the adaptive sharing (10)-(13) is encoded. ``"paper"`` (default):
+        literally, chi_B d_B = mu and (11a-d) with big-Ms. ``"projected"``: chi and
         mu projected out exactly (see :data:`PROJECTION_NOTE`), leaving one bilinear
         term alpha * Delta per case and step. Both have the same optimal value; the
         tests check it. Ignored for fixed gains (always the paper's linear form).
@@ -133,7 +134,7 @@ class Problem1:
 
     def __init__(self, params: MicrogridParameters, gains: str = "adaptive",
                  soft: bool = False, soft_penalty: float = 1e3, shed_penalty: float = 1e4,
-                 cuts: bool = True, formulation: str = "projected"):
+                 cuts: bool = True, formulation: str = "paper"):
         if gains not in ("adaptive", "fixed"):
             raise ValueError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
         if formulation not in ("projected", "paper"):

@@ -57,7 +57,7 @@ def test_projected_sharing_equals_the_papers_literal_form():
     """Eliminating chi and mu (PROJECTION_NOTE) does not change the optimum."""
     lit = MinmaxMPC(P, gains="adaptive", settings=FAST, formulation="paper",
                     solver="gurobi" if HAS_GUROBI else "scip")
-    proj = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    proj = MinmaxMPC(P, gains="adaptive", settings=FAST, formulation="projected")
     compared = 0
     for inst in instances(8, seed=11):
         a, b = proj.solve(**inst), lit.solve(**inst)
