@@ -79,6 +79,9 @@ class ScipBackend:
 
         self.settings = settings
 
+    def configure(self, model) -> None:
+        """Hook for subclasses: change SCIP settings (emphases, plugins) before a solve."""
+
     def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         from pyscipopt import Model, quicksum
 
@@ -115,6 +118,7 @@ class ScipBackend:
         m.setObjective(quicksum(float(data.c[j]) * xs[j] for j in nz), "minimize")
         if data.c0:
             m.addObjoffset(data.c0)
+        self.configure(m)
         if warm is not None:
             sol = m.createPartialSol()
             for j in np.flatnonzero(data.integer):
