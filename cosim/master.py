@@ -151,12 +151,11 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
             plant.set(**inputs)
             rows = np.empty((len(grid) - 1, len(RECORD)))
             flags = np.empty((len(grid) - 1, len(FLAGS)), dtype=int)
-            flag_vrs = [plant.variables[f].vr for f in FLAGS]
             for i in range(len(grid) - 1):
                 plant.set(w_PV=float(w_pv[i]), w_L=float(w_l[i]))
                 plant.step(float(grid[i + 1] - grid[i]))
                 rows[i] = plant.get_vector(RECORD)
-                flags[i] = plant.raw.getBoolean(flag_vrs)
+                flags[i] = plant.get_flags(FLAGS)
             c3 = clock()
             timing["fmu"] += c3 - c2
             frame = pd.DataFrame(rows, columns=list(RECORD))

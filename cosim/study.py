@@ -73,8 +73,10 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
     import json
 
     metrics = {g: json.loads((f.path / "metrics.json").read_text()) for g, f in folders.items()}
-    metrics["study_wall_time_s"] = time.perf_counter() - t0
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    (out / "timing.json").write_text(json.dumps(
+        {"study_wall_time_s": time.perf_counter() - t0,
+         **{g: (f.status() or {}).get("timing_s") for g, f in folders.items()}}, indent=1))
     (out / "table.md").write_text(comparison_table(metrics))
     plot_study(folders, cfg, out)
     return metrics

@@ -82,6 +82,7 @@ class Plant:
         self.outputs = tuple(n for n, v in self.variables.items() if v.causality == "output")
         self.parameters = tuple(n for n, v in self.variables.items() if v.causality == "parameter")
         self._messages: list[str] = []
+        self._vr_cache: dict[tuple, list[int]] = {}
         self._tmp = tempfile.mkdtemp(prefix="droopmpc-plant-")
         unzipdir = extract(str(self.fmu_path), unzipdir=self._tmp)
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
@@ -159,8 +160,23 @@ class Plant:
 
     def get_vector(self, names: tuple[str, ...]) -> np.ndarray:
         """Current values of Real variables as one array (a single FMI call)."""
-        vrs = [self._lookup(n, ("input", "parameter", "output")).vr for n in names]
-        return np.asarray(self._call("fmi2GetReal", self._fmu.getReal, vrs), dtype=float)
+        return np.asarray(self._call("fmi2GetReal", self._fmu.getReal,
+                                     self._vrs(names, "Real")), dtype=float)
+
+    def get_flags(self, names: tuple[str, ...]) -> np.ndarray:
+        """Current values of Boolean variables (e.g. the limit flags) as 0/1 integers."""
+        return np.asarray(self._call("fmi2GetBoolean", self._fmu.getBoolean,
+                                     self._vrs(names, "Boolean")), dtype=int)
+
+    def _vrs(self, names: tuple[str, ...], typ: str) -> list[int]:
+        key = (names, typ)
+        if key not in self._vr_cache:
+            vars_ = [self._lookup(n, ("input", "parameter", "output")) for n in names]
+            wrong = [v.name for v in vars_ if v.type != typ]
+            if wrong:
+                raise PlantError(f"{', '.join(wrong)} are not {typ} variables")
+            self._vr_cache[key] = [v.vr for v in vars_]
+        return self._vr_cache[key]
 
     def step(self, h: float) -> None:
         """Advance the plant by one communication step of ``h`` seconds."""

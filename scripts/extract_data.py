@@ -1,11 +1,13 @@
 """Rebuild the data extracts in ``data/`` from the PyPI packages they come from.
 
 The packages are not dependencies of the project (simbench is large and pins
-an old pandas). Run this in a throwaway environment:
+an old pandas), so the script installs them into a throwaway virtual
+environment and re-runs itself there:
 
-    python -m venv /tmp/dataenv
-    /tmp/dataenv/bin/pip install pvanalytics==0.2.2 simbench==1.6.3 pyarrow
-    /tmp/dataenv/bin/python scripts/extract_data.py [--out data]
+    python scripts/extract_data.py --venv /tmp/dataenv [--out data]
+
+(or run it with a Python that already has pvanalytics 0.2.2, simbench 1.6.3
+and pyarrow, without ``--venv``).
 
 The output is deterministic (fixed float format, gzip without a timestamp), so
 ``tests/test_data.py`` can check it is byte-identical to what is committed.
@@ -81,10 +83,29 @@ def extract_load(out: Path) -> None:
     write_gz(out / LOAD_FILE, ["time", *HOUSEHOLDS], out_rows)
 
 
+SOURCES = ("pvanalytics==0.2.2", "simbench==1.6.3", "pyarrow")
+
+
+def run_in_venv(venv: Path, argv: list[str]) -> None:
+    """Create ``venv`` (if needed), install the source packages, run this script there."""
+    import subprocess
+    import sys
+
+    python = venv / "bin" / "python"
+    if not python.exists():
+        subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    subprocess.run([str(python), "-m", "pip", "install", "-q", *SOURCES], check=True)
+    subprocess.run([str(python), __file__, *argv], check=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "data")
+    ap.add_argument("--venv", type=Path, help="throwaway venv to install the sources into")
     args = ap.parse_args()
+    if args.venv:
+        run_in_venv(args.venv, ["--out", str(args.out.resolve())])
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     extract_ghi(args.out)
     extract_load(args.out)

@@ -43,6 +43,7 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     steps = pd.read_csv(study3 / gains / "steps.csv")
     m = json.loads((study3 / gains / "metrics.json").read_text())
     top = json.loads((study3 / "metrics.json").read_text())
+    assert set(top) == {"adaptive", "fixed"}
     assert top[gains]["fc_energy_puh"] == m["fc_energy_puh"]
     assert len(steps) == 6 and list(steps["k"]) == list(range(6))
     assert m["solve_time_mean_s"] == pytest.approx(steps["solve_time"].mean())

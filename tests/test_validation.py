@@ -49,7 +49,7 @@ def _hand_run() -> tuple[pd.DataFrame, pd.DataFrame]:
             inputs.update(change)
             p.set(**{n: v for n, v in inputs.items()})
             t, d = p.advance(1800.0, 10.0, cols)
-            fl = np.array(p.raw.getBoolean([p.variables[f].vr for f in flags]))
+            fl = p.get_flags(flags)
             f = pd.DataFrame(d, columns=list(cols))
             f.insert(0, "t", t)
             f.insert(1, "k", k)
