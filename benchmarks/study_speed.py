@@ -34,19 +34,23 @@ def one(cfg, workers: int) -> tuple[float, dict]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=48.0)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--sequential-baseline", action="store_true")
     args = ap.parse_args()
     cfg = ExperimentConfig().with_hours(args.hours)
-    wall, timing = one(cfg, workers=2)
-    print(f"study, {args.hours:g} h, both configurations in parallel: {wall:.1f} s wall "
-          "(goal <= 15 s)")
+    runs = sorted((one(cfg, workers=2) for _ in range(args.repeats)), key=lambda r: r[0])
+    wall, timing = runs[len(runs) // 2]
+    print(f"study, {args.hours:g} h, both configurations in parallel: median {wall:.1f} s wall "
+          f"of {args.repeats} (all: {', '.join(f'{r[0]:.1f}' for r in runs)}; goal <= 15 s)")
     keys = ("setup", "forecast", "mpc", "fmu", "io", "metrics_plots")
+    print("breakdown of the median run, seconds:")
     print(f"{'':10s}" + "".join(f"{k:>14s}" for k in keys))
     for g, t in timing.items():
         print(f"{g:10s}" + "".join(f"{t[k]:13.2f}s" for k in keys))
     if args.sequential_baseline:
-        seq, _ = one(cfg, workers=1)
-        print(f"baseline, one worker: {seq:.1f} s wall; parallel is {seq / wall:.2f}x faster")
+        seq = sorted(one(cfg, workers=1)[0] for _ in range(args.repeats))[args.repeats // 2]
+        print(f"baseline, one worker: median {seq:.1f} s wall; parallel is {seq / wall:.2f}x "
+              "faster")
 
 
 if __name__ == "__main__":

@@ -172,11 +172,15 @@ def sensitivity(out: Path, quick: bool = False, workers: int | None = None) -> s
     ok = [r for r in results if not r["lost_sync"] and np.isfinite(r["zeta"]) and r["zeta"] < 0.9]
     dz = [abs(r["zeta"] / r["zeta_lin"] - 1) for r in ok]
     lost = [r for r in results if r["lost_sync"]]
+    st = [abs(r["settling"] / r["settling_lin"] - 1) for r in results
+          if not r["lost_sync"] and np.isfinite(r["settling"]) and np.isfinite(r["settling_lin"])]
     lines = [
         f"{len(results)} cases; loss of synchronism in {len(lost)}: "
         + ", ".join(f"chi={r['chi']:g} tau={r['tau']:g} X={r['X']:g}" for r in lost),
         f"damping: FMU vs linearised, median relative difference {np.median(dz):.1%}, "
         f"max {np.max(dz):.1%} (oscillatory cases)",
+        f"1 % settling time: FMU vs linear response, median relative difference "
+        f"{np.median(st):.1%}, max {np.max(st):.1%}",
         f"results in {out} (sensitivity.json, sensitivity_tau.png, sensitivity_X.png)",
     ]
     return "\n".join(lines)

@@ -159,13 +159,13 @@ def test_both_saturated_load_shedding_closes_the_balance(fmu_path):
     with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=inputs) as p:
         p.set(w_L=3.5)
         p.advance(60.0, 1.0)
-        out = p.get("p_F", "p_B", "p_PV", "p_shed", "w_L", "shedding")
+        out = p.get("p_F", "p_B", "p_PV", "p_shed", "w_L", "shedding", "lim_F", "lim_B")
     assert out["p_F"] == pytest.approx(2.0, abs=1e-6)
     assert out["p_B"] == pytest.approx(1.0, abs=1e-6)
     assert out["p_shed"] == pytest.approx(0.5, abs=1e-12)
     assert out["p_F"] + out["p_B"] + out["p_PV"] == pytest.approx(
         out["w_L"] - out["p_shed"], abs=1e-12)
-    assert out["shedding"]
+    assert out["shedding"] and out["lim_F"] and out["lim_B"]
 
 
 def test_surplus_nobody_can_absorb_is_curtailed(fmu_path):

@@ -276,8 +276,12 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     m->x = s[S_X];
     m->E_F = s[S_E_F]; m->E_B = s[S_E_B]; m->E_PV = s[S_E_PV]; m->E_L = s[S_E_L];
     m->E_shed = s[S_E_SHED]; m->E_curt = s[S_E_CURT];
-    m->lim_F = m->fc_on && (s[S_XI_F_UP] > 1e-9 || s[S_XI_F_LO] < -1e-9);
-    m->lim_B = s[S_XI_B_UP] > 1e-9 || s[S_XI_B_LO] < -1e-9;
+    /* at a limit: the limiter acts, or shedding/extra curtailment holds every
+     * connected unit exactly at its limit (then no limiter needs to integrate) */
+    m->lim_F = m->fc_on && (s[S_XI_F_UP] > 1e-9 || s[S_XI_F_LO] < -1e-9 ||
+                            a.p_shed > 0.0 || a.p_curt > 0.0);
+    m->lim_B = s[S_XI_B_UP] > 1e-9 || s[S_XI_B_LO] < -1e-9 || a.p_shed > 0.0 ||
+               a.p_curt > 0.0;
     m->lim_soc = (s[S_X] - m->x_min) < m->x_band || (m->x_max - s[S_X]) < m->x_band;
     m->shedding = a.p_shed > 0.0 || a.p_curt > 0.0;
     return MODEL_OK;
