@@ -117,12 +117,6 @@ class MicrogridParameters:
         """Lower big-M of (11b,c): symmetric to :attr:`M_F` with mu >= mu_min."""
         return self.mu_min
 
-    @property
-    def d_max(self) -> float:
-        """Bound on |p_i - u_i| implied by (10)/(11), (12), (13):
-        |p_i - u_i| = |mu| / chi_i <= max(|mu_min|, mu_max) / chi_min (adaptive)."""
-        return max(-self.mu_min, self.mu_max) / self.chi_min
-
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "microgrid") -> MicrogridParameters:
         known = {f.name for f in fields(cls)}

@@ -50,7 +50,7 @@ def _stairs(ax, steps, col, **kw):
 
 
 def _coarse(plant: pd.DataFrame, every_s: float = 60.0) -> pd.DataFrame:
-    """Thin the fine series for plotting (keeps every sample near MPC updates out)."""
+    """Thin the fine series for plotting: one sample per ``every_s`` seconds."""
     keep = np.isclose(np.mod(plant["t"], every_s), 0.0, atol=1e-6)
     return plant[keep]
 

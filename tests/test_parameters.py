@@ -21,7 +21,6 @@ def test_defaults_are_table_ii():
 def test_big_m_constants_are_the_band_limits():
     p = MicrogridParameters()
     assert (p.M_F, p.m_F) == (p.mu_max, p.mu_min)
-    assert p.d_max == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize("field, value, match", [
