@@ -176,7 +176,8 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
             folder.save_checkpoint(k + 1, plant.serialize(), plant.time,
                                    (mpc._last, mpc._last_x, mpc._shift),
                                    {"delta_prev": int(delta_prev)})
-            folder.set_status(steps_done=k + 1)
+            folder.set_status(steps_done=k + 1, last_solve_s=round(d.solve_time, 4),
+                              last_path=d.path)
             timing["io"] += clock() - c3
             if progress:
                 progress(Progress(k + 1, K, d.solve_time, d.path, time.perf_counter() - t_run))

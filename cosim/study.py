@@ -87,7 +87,8 @@ def _show(folders: dict[str, RunFolder], elapsed: float) -> None:
     for g, f in folders.items():
         st = f.status() or {}
         done, total = st.get("steps_done", 0), st.get("steps", 0) or 1
-        parts.append(f"{g} {done}/{total}")
+        last = f" (last solve {st['last_solve_s']:.3f} s)" if "last_solve_s" in st else ""
+        parts.append(f"{g} {done}/{total}{last}")
     frac = min(sum((f.status() or {}).get("steps_done", 0) for f in folders.values()) /
                max(sum((f.status() or {}).get("steps", 1) for f in folders.values()), 1), 1)
     eta = f"{elapsed / frac - elapsed:5.1f} s" if frac > 0 else "   --  "
