@@ -116,6 +116,15 @@ class MinmaxMPC:
         """Forget the previous plan (no warm start, no shifted fallback)."""
         self._last, self._last_x, self._shift = None, None, 0
 
+    def plan_state(self) -> tuple:
+        """What the next solve depends on besides its arguments (previous plan for
+        the warm start and the shifted fallback): picklable, for checkpoints."""
+        return (self._last, None if self._last_x is None else self._last_x.copy(), self._shift)
+
+    def restore_plan(self, state: tuple) -> None:
+        """Continue from a :meth:`plan_state` (e.g. when resuming a killed run)."""
+        self._last, self._last_x, self._shift = state
+
     # -- the step ----------------------------------------------------------------------
     def solve(self, x0: float, delta_F_prev: int, w_PV_low, w_PV_high, w_L_low,
               w_L_high) -> Decision:

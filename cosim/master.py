@@ -123,7 +123,7 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
     if resume:
         meta, fmu_state, mpc_state = folder.load_checkpoint()
         k0, delta_prev = meta["k_done"], meta["delta_prev"]
-        mpc._last, mpc._last_x, mpc._shift = mpc_state
+        mpc.restore_plan(mpc_state)
         plant = Plant(fmu, parameters=plant_parameters(cfg), inputs={"delta_F": True,
                                                                    "w_L": 0.5, "u_B": 0.5})
         plant.deserialize(fmu_state, meta["fmu_time"])
@@ -173,8 +173,7 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
             step_columns = step_columns or list(row)
             folder.append_step(row, step_columns)
             delta_prev = d.delta_F
-            folder.save_checkpoint(k + 1, plant.serialize(), plant.time,
-                                   (mpc._last, mpc._last_x, mpc._shift),
+            folder.save_checkpoint(k + 1, plant.serialize(), plant.time, mpc.plan_state(),
                                    {"delta_prev": int(delta_prev)})
             folder.set_status(steps_done=k + 1, last_solve_s=round(d.solve_time, 4),
                               last_path=d.path)
