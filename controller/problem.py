@@ -39,7 +39,6 @@ import scipy.sparse as sp
 from .parameters import MicrogridParameters
 
 SIGMAS = ("high", "low")
-INPUTS = ("u_F", "u_B", "u_PV", "delta_F", "chi_F", "chi_B")
 
 
 @dataclass

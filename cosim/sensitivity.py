@@ -24,8 +24,8 @@ from .smallsignal import (
     coefficients,
     damping_from_peaks,
     linear_response,
+    modes,
     overshoot,
-    plant_modes,
     settling_time,
     state_matrix,
 )
@@ -54,14 +54,23 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
         p_B_max=10.0,
         p_B_min=-10.0,
     )
-    lin = plant_modes(chi, chi, tau, tau, X_, X_, ss.p_F, ss.p_B)
+    old = steady_state(**inputs)
+    step = ss.p_F - old.p_F
+    band = 0.01 * abs(step)
+    # the small-signal model at the new equilibrium, and its response to the same step
+    k_F, k_B = coefficients(ss.p_F, ss.p_B, X_, X_)
+    A = state_matrix(chi, chi, tau, tau, k_F, k_B)
+    lin = modes(A)
+    t_lin = np.arange(int(round(horizon / dt)) + 1) * dt
+    lin_err = linear_response(A, k_F, k_B, old.p_F - ss.p_F, old.p_F - ss.p_F,
+                              old.p_B - ss.p_B, t_lin)
     out = dict(
         chi=chi,
         tau=tau,
         X=X_,
         zeta_lin=lin.zeta,
         omega_n_lin=lin.omega_n,
-        settling_lin=lin.settling_estimate,
+        settling_lin=settling_time(t_lin, lin_err, band),
         lost_sync=False,
     )
     try:
@@ -78,20 +87,8 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
         )
         return out
     err = d[:, 0] - ss.p_F
-    old = steady_state(**inputs)
-    step = ss.p_F - old.p_F
-    band = 0.01 * abs(step)
-    k_F, k_B = coefficients(ss.p_F, ss.p_B, X_, X_)
-    A = state_matrix(chi, chi, tau, tau, k_F, k_B)
-    t0 = np.concatenate([[0.0], t])
-    lin_err = linear_response(A, k_F, k_B, old.p_F - ss.p_F, old.p_F - ss.p_F, old.p_B - ss.p_B, t0)
     zeta, _ = damping_from_peaks(t, err)
-    out.update(
-        zeta=zeta,
-        settling=settling_time(t, err, band),
-        settling_lin=settling_time(t0, lin_err, band),
-        overshoot=overshoot(err, step),
-    )
+    out.update(zeta=zeta, settling=settling_time(t, err, band), overshoot=overshoot(err, step))
     return out
 
 

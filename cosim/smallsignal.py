@@ -36,11 +36,6 @@ class Modes:
     omega_n: float      # its natural frequency, rad/s (nan if none)
     sigma_min: float    # slowest decay rate -max Re(lambda), 1/s
 
-    @property
-    def settling_estimate(self) -> float:
-        """Envelope estimate of the 1 % settling time, ln(100) / sigma_min."""
-        return float(np.log(100.0) / self.sigma_min)
-
 
 def coefficients(p_F: float, p_B: float, X_F: float = 0.1, X_B: float = 0.1,
                  V_F: float = 1.0, V_B: float = 1.0, V_0: float = 1.0) -> tuple[float, float]:
