@@ -35,6 +35,10 @@ class RawResult:
     solver_time: float   # the solver's own time
     message: str = ""
 
+    def __post_init__(self) -> None:
+        if self.status == "time_limit" and self.x is None:
+            self.status = "error"  # a time limit without an incumbent gives no plan
+
 
 class BackendUnavailable(RuntimeError):  # noqa: N818 (reads as a state, not an error kind)
     """The backend's package is not installed."""
@@ -134,8 +138,6 @@ class ScipBackend:
             gap = m.getGap()
         kind = {"optimal": "optimal", "gaplimit": "optimal", "timelimit": "time_limit",
                 "infeasible": "infeasible"}.get(status, "error")
-        if kind == "time_limit" and x is None:
-            kind = "error"
         return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.getSolvingTime(),
                          f"SCIP status {status}")
 
@@ -201,8 +203,6 @@ class GurobiBackend:
             gap = m.MIPGap
         kind = {GRB.OPTIMAL: "optimal", GRB.TIME_LIMIT: "time_limit", GRB.INFEASIBLE:
                 "infeasible", GRB.INF_OR_UNBD: "infeasible"}.get(m.Status, "error")
-        if kind == "time_limit" and x is None:
-            kind = "error"
         return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.Runtime,
                          f"Gurobi status {m.Status}")
 
@@ -250,8 +250,6 @@ class BonminBackend:
         kind = "optimal" if ok else ("infeasible" if "INFEASIBLE" in rs.upper() else
                                      "time_limit" if "LIMIT" in rs.upper() else "error")
         x = np.array(res["x"]).ravel() if ok or kind == "time_limit" else None
-        if kind == "time_limit" and x is None:
-            kind = "error"
         elapsed = time.perf_counter() - t0
         return RawResult(x, float(res["f"]) if x is not None else np.nan, kind, np.nan,
                          elapsed, elapsed, f"Bonmin {rs}")

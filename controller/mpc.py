@@ -90,10 +90,8 @@ class MinmaxMPC:
         if formulation is not None and formulation != settings.formulation:
             settings = SolverSettings(**{**settings.__dict__, "formulation": formulation})
         self.settings = settings
-        formulation = settings.formulation
         self.gains = gains
-        self.formulation = formulation
-        self.problem = Problem1(self.params, gains, formulation=formulation)
+        self.problem = Problem1(self.params, gains, formulation=settings.formulation)
         self._soft: Problem1 | None = None
         try:
             self.backend = make_backend(settings)
@@ -107,7 +105,7 @@ class MinmaxMPC:
     def soft_problem(self) -> Problem1:
         if self._soft is None:
             self._soft = Problem1(self.params, self.gains, soft=True,
-                                  formulation=self.formulation,
+                                  formulation=self.settings.formulation,
                                   soft_penalty=self.settings.soft_penalty,
                                   shed_penalty=self.settings.shed_penalty)
         return self._soft

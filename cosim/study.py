@@ -83,14 +83,15 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
 
 
 def _show(folders: dict[str, RunFolder], elapsed: float) -> None:
+    statuses = {g: f.status() or {} for g, f in folders.items()}  # one read each
     parts = []
-    for g, f in folders.items():
-        st = f.status() or {}
+    for g, st in statuses.items():
         done, total = st.get("steps_done", 0), st.get("steps", 0) or 1
         last = f" (last solve {st['last_solve_s']:.3f} s)" if "last_solve_s" in st else ""
         parts.append(f"{g} {done}/{total}{last}")
-    frac = min(sum((f.status() or {}).get("steps_done", 0) for f in folders.values()) /
-               max(sum((f.status() or {}).get("steps", 1) for f in folders.values()), 1), 1)
+    done = sum(st.get("steps_done", 0) for st in statuses.values())
+    total = sum(st.get("steps", 1) for st in statuses.values())
+    frac = min(done / max(total, 1), 1)
     eta = f"{elapsed / frac - elapsed:5.1f} s" if frac > 0 else "   --  "
     print(f"\r{' | '.join(parts)}  elapsed {elapsed:5.1f} s  ETA {eta}   ", end="",
           file=sys.stderr, flush=True)
