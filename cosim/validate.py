@@ -46,28 +46,15 @@ PLANT_COLS = (
 
 
 def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame) -> pd.DataFrame:
-    """Eq. (8)-(9) for every saved sample, from the applied setpoints and the
-    realised inputs held over that sample's communication step."""
+    """Eq. (8)-(9) (:func:`plant.steady_state`) for every saved sample, from the
+    applied setpoints and the realised inputs held over that sample's step."""
+    from plant import steady_state
+
     s = steps.set_index("k").loc[plant["k"].to_numpy()]
-    on = s["delta_F"].to_numpy() > 0.5
-    chi_F = np.where(on, s["chi_F"].to_numpy(), 1.0)
-    chi_B = s["chi_B"].to_numpy()
-    p_pv = np.minimum(s["u_PV"].to_numpy(), plant["w_PV"].to_numpy())
-    inv = 1 / chi_B + np.where(on, 1 / chi_F, 0.0)
-    mu = (
-        plant["w_L"].to_numpy()
-        - p_pv
-        - s["u_B"].to_numpy()
-        - np.where(on, s["u_F"].to_numpy(), 0.0)
-    ) / inv
-    return pd.DataFrame(
-        {
-            "p_F": np.where(on, s["u_F"].to_numpy() + mu / chi_F, 0.0),
-            "p_B": s["u_B"].to_numpy() + mu / chi_B,
-            "mu": mu,
-        },
-        index=plant.index,
-    )
+    col = {n: s[n].to_numpy() for n in ("u_F", "u_B", "u_PV", "chi_F", "chi_B")}
+    ss = steady_state(**col, w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy(),
+                      delta_F=s["delta_F"].to_numpy() > 0.5)
+    return pd.DataFrame({"p_F": ss.p_F, "p_B": ss.p_B, "mu": ss.mu}, index=plant.index)
 
 
 def _check(df: pd.DataFrame, cols, name: str) -> None:

@@ -15,24 +15,33 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class SteadyState:
-    p_F: float
-    p_B: float
-    p_PV: float
-    mu: float  # omega_d - omega, rad/s
+    p_F: float | np.ndarray
+    p_B: float | np.ndarray
+    p_PV: float | np.ndarray
+    mu: float | np.ndarray  # omega_d - omega, rad/s
 
 
-def steady_state(u_F: float, u_B: float, u_PV: float, chi_F: float, chi_B: float,
-                 w_PV: float, w_L: float, delta_F: bool = True) -> SteadyState:
-    """Steady-state powers and frequency deviation for constant inputs, eq. (8)-(9)."""
-    if not chi_B > 0:
+def steady_state(u_F, u_B, u_PV, chi_F, chi_B, w_PV, w_L, delta_F=True) -> SteadyState:
+    """Steady-state powers and frequency deviation for constant inputs, eq. (8)-(9).
+
+    Scalars give floats; arrays (one entry per sample) give arrays. chi_F is
+    ignored where the FC is off (the MPC reports it as 0 there).
+    """
+    on = np.asarray(delta_F, dtype=bool)
+    chi_F, chi_B = np.asarray(chi_F, dtype=float), np.asarray(chi_B, dtype=float)
+    if not np.all(chi_B > 0):
         raise ValueError(f"chi_B = {chi_B} must be > 0 rad/(s pu)")
-    if delta_F and not chi_F > 0:
+    if not np.all(chi_F[...] > 0, where=on):
         raise ValueError(f"chi_F = {chi_F} must be > 0 rad/(s pu) while the FC is on")
-    p_pv = min(u_PV, w_PV)
-    inv = 1.0 / chi_B + (1.0 / chi_F if delta_F else 0.0)
-    mu = (w_L - p_pv - u_B - (u_F if delta_F else 0.0)) / inv
-    p_f = u_F + mu / chi_F if delta_F else 0.0
-    return SteadyState(p_F=p_f, p_B=u_B + mu / chi_B, p_PV=p_pv, mu=mu)
+    chi_F_on = np.where(on, chi_F, 1.0)  # no division by an unused zero gain
+    p_pv = np.minimum(u_PV, w_PV)
+    inv = 1.0 / chi_B + np.where(on, 1.0 / chi_F_on, 0.0)
+    mu = (np.asarray(w_L) - p_pv - u_B - np.where(on, u_F, 0.0)) / inv
+    p_f = np.where(on, u_F + mu / chi_F_on, 0.0)
+    values = (p_f, u_B + mu / chi_B, p_pv, mu)
+    return SteadyState(*(float(v) if np.ndim(v) == 0 else v for v in values))
