@@ -19,8 +19,10 @@ class ParameterError(ValueError):
     """A parameter is outside its allowed range; the message names both."""
 
 
-def _check(name: str, value: Any, lo: float | None = None, hi: float | None = None, *,
-           lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> None:
+def check_number(name: str, value: Any, lo: float | None = None, hi: float | None = None, *,
+                 lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> None:
+    """Raise ParameterError naming ``name`` unless ``value`` is a finite number in the
+    range (open or closed at either end, ``None`` for unbounded)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ParameterError(f"{name} must be a number, got {value!r}")
     if integer and (not float(value).is_integer()):
@@ -83,27 +85,27 @@ class MicrogridParameters:
             v = getattr(self, f.name)
             if f.name in ("J", "delta_F_0"):
                 continue
-            _check(f.name, v)
-        _check("p_B_min", self.p_B_min, None, 0.0, hi_open=True)
-        _check("p_B_max", self.p_B_max, 0.0, None, lo_open=True)
-        _check("p_F_min", self.p_F_min, 0.0, None)
+            check_number(f.name, v)
+        check_number("p_B_min", self.p_B_min, None, 0.0, hi_open=True)
+        check_number("p_B_max", self.p_B_max, 0.0, None, lo_open=True)
+        check_number("p_F_min", self.p_F_min, 0.0, None)
         _interval("p_F", self.p_F_min, self.p_F_max, allow_equal=False)
-        _check("p_PV_min", self.p_PV_min, 0.0, None)
+        check_number("p_PV_min", self.p_PV_min, 0.0, None)
         _interval("p_PV", self.p_PV_min, self.p_PV_max, allow_equal=False)
-        _check("x_min", self.x_min, 0.0, None, lo_open=True)
+        check_number("x_min", self.x_min, 0.0, None, lo_open=True)
         _interval("x", self.x_min, self.x_max, allow_equal=False)
-        _check("x_0", self.x_0, self.x_min, self.x_max)
-        _check("mu_min", self.mu_min, None, 0.0)
-        _check("mu_max", self.mu_max, 0.0, None)
-        _check("chi_min", self.chi_min, 0.0, None, lo_open=True)
+        check_number("x_0", self.x_0, self.x_min, self.x_max)
+        check_number("mu_min", self.mu_min, None, 0.0)
+        check_number("mu_max", self.mu_max, 0.0, None)
+        check_number("chi_min", self.chi_min, 0.0, None, lo_open=True)
         _interval("chi", self.chi_min, self.chi_max)
-        _check("chi_fixed", self.chi_fixed, 0.0, None, lo_open=True)
+        check_number("chi_fixed", self.chi_fixed, 0.0, None, lo_open=True)
         for name in ("c_PV", "c_B", "c_Fru", "c_Fru_lin", "c_Fsw"):
-            _check(name, getattr(self, name), 0.0, None)
-        _check("gamma", self.gamma, 0.0, 1.0, lo_open=True)
-        _check("J", self.J, 1, 48, integer=True)
-        _check("dT", self.dT, 0.0, 24.0, lo_open=True)
-        _check("delta_F_0", self.delta_F_0, 0, 1, integer=True)
+            check_number(name, getattr(self, name), 0.0, None)
+        check_number("gamma", self.gamma, 0.0, 1.0, lo_open=True)
+        check_number("J", self.J, 1, 48, integer=True)
+        check_number("dT", self.dT, 0.0, 24.0, lo_open=True)
+        check_number("delta_F_0", self.delta_F_0, 0, 1, integer=True)
 
     # -- big-M constants (tightest valid values, see problem.py) -------------------
     @property
@@ -160,11 +162,11 @@ class SolverSettings:
         if self.formulation not in ("projected", "paper"):
             raise ParameterError(f"formulation = {self.formulation!r} is not one of "
                                  "projected, paper")
-        _check("time_limit", self.time_limit, 0.0, None, lo_open=True)
-        _check("gap", self.gap, 0.0, 1.0)
-        _check("soft_penalty", self.soft_penalty, 0.0, None, lo_open=True)
-        _check("shed_penalty", self.shed_penalty, 0.0, None, lo_open=True)
-        _check("threads", self.threads, 1, 64, integer=True)
+        check_number("time_limit", self.time_limit, 0.0, None, lo_open=True)
+        check_number("gap", self.gap, 0.0, 1.0)
+        check_number("soft_penalty", self.soft_penalty, 0.0, None, lo_open=True)
+        check_number("shed_penalty", self.shed_penalty, 0.0, None, lo_open=True)
+        check_number("threads", self.threads, 1, 64, integer=True)
         if not isinstance(self.warm_start, bool):
             raise ParameterError(f"warm_start must be true or false, got {self.warm_start!r}")
         if not isinstance(self.options, dict):

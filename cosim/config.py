@@ -11,7 +11,6 @@ local standard time (a clear day followed by a cloudy one in the NSRDB data).
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any
 from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.data import DataError
 from controller.forecast import ForecastSettings
+from controller.parameters import check_number
 from plant.parameters import PlantDynamics
 
 
@@ -37,13 +37,11 @@ class RunSettings:
     def __post_init__(self) -> None:
         checks = (("hours", 0.5, 24 * 365), ("comm_step", 0.01, 1800.0),
                   ("fine_step", 1e-3, 1800.0), ("fine_window", 0.0, 1800.0))
-        for name, lo, hi in checks:
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ConfigError(f"[run] {name} must be a number, got {v!r}")
-            if not lo <= v <= hi:
-                raise ConfigError(f"[run] {name} = {v!r} is outside the allowed range "
-                                  f"[{lo:g}, {hi:g}]")
+        try:
+            for name, lo, hi in checks:
+                check_number(name, getattr(self, name), lo, hi)
+        except ParameterError as exc:
+            raise ConfigError(f"[run] {exc}") from None
         if abs(self.hours * 2 - round(self.hours * 2)) > 1e-9:
             raise ConfigError(f"[run] hours = {self.hours!r} must be a multiple of 0.5 "
                               "(the MPC interval)")
