@@ -113,7 +113,6 @@ class MicrogridData:
         load = _read(Path(self.data_dir) / LOAD_FILE, HOUSEHOLDS)
         load.index = load.index.tz_convert("+01:00").tz_localize(None)
         check_series(g["ghi_W_m2"], "GHI", pd.Timedelta("30min"))
-        check_series(load["H0-A"], "load", pd.Timedelta("15min"))
         for c in HOUSEHOLDS:
             check_series(load[c], f"load {c}", pd.Timedelta("15min"))
         self.ghi = g["ghi_W_m2"]
