@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import SolverSettings
+from .parameters import ParameterError, SolverSettings
 from .problem import QCQP, Problem1
 
 
@@ -79,9 +79,17 @@ class ScipBackend:
     name = "scip"
 
     def __init__(self, settings: SolverSettings):
-        import pyscipopt  # noqa: F401  (fail early if missing)
+        from pyscipopt import Model
 
         self.settings = settings
+        probe = Model()  # refuse unknown options now, not at every step of a run
+        probe.hideOutput()
+        for k, v in settings.options.items():
+            try:
+                probe.setParam(k, v)
+            except (LookupError, ValueError, TypeError) as exc:
+                raise ParameterError(f"[solver] options: {k} = {v!r} is not a valid SCIP "
+                                     f"parameter setting ({exc})") from None
 
     def configure(self, model) -> None:
         """Hook for subclasses: change SCIP settings (emphases, plugins) before a solve."""
@@ -96,6 +104,9 @@ class ScipBackend:
         m.setParam("limits/time", self.settings.time_limit)
         m.setParam("limits/gap", self.settings.gap)
         m.setParam("randomization/randomseedshift", 0)
+        # SCIP's own SIGINT handler would swallow Ctrl-C and end the solve early as
+        # "userinterrupt"; the run's handler stops the whole run instead
+        m.setParam("misc/catchctrlc", False)
         # measured on benchmarks/mpc_speed.py instances: the RLT separator and a
         # tighter feasibility tolerance close the bilinear gap where defaults stall
         m.setParam("separating/rlt/freq", 1)
@@ -155,6 +166,14 @@ class GurobiBackend:
             self.env = gp.Env(empty=True)
             self.env.setParam("OutputFlag", 0)
             self.env.start()
+        probe = gp.Model(env=self.env)
+        for k, v in settings.options.items():
+            try:
+                probe.setParam(k, v)
+            except (gp.GurobiError, TypeError, ValueError) as exc:
+                raise ParameterError(f"[solver] options: {k} = {v!r} is not a valid Gurobi "
+                                     f"parameter setting ({exc})") from None
+        probe.dispose()
 
     def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         import gurobipy as gp
@@ -211,8 +230,20 @@ class BonminBackend:
     name = "bonmin"
 
     def __init__(self, settings: SolverSettings):
+        import casadi as ca
+
         self.settings = settings
         self._solvers: dict[int, object] = {}
+        if settings.options:  # Bonmin checks its options only when it solves: probe once
+            x = ca.SX.sym("x")
+            opts = {"discrete": [False], "print_time": False, "bonmin.print_level": 0,
+                    **{f"bonmin.{k}": v for k, v in settings.options.items()}}
+            try:
+                with _quiet_fd():
+                    ca.nlpsol("probe", "bonmin", {"x": x, "f": x**2}, opts)(x0=1.0)
+            except RuntimeError as exc:
+                reason = str(exc).strip().splitlines()[-1]
+                raise ParameterError(f"[solver] options: {reason}") from None
 
     def _solver(self, problem: Problem1):
         import casadi as ca

@@ -151,20 +151,45 @@ class MicrogridData:
         lt = self._load_time(self.timestamp(t))
         return self.load_scale * np.interp(lt, self._l_t, self.load_raw.to_numpy())
 
-    # -- 30 min series for forecasting and judging ---------------------------------------
-    def interval_means(self, k0: int, n: int) -> dict[str, np.ndarray]:
-        """Means over MPC intervals k0 .. k0+n-1 (k = 0 starts at ``start``; k0 may
-        be negative for training) of w_PV, w_L, GHI and clear-sky GHI."""
-        # the signals are piecewise linear on a grid of 15 min (load) or 30 min (GHI):
-        # the trapezoid rule on 15 min nodes integrates both exactly over each interval
-        t = (k0 + np.arange(n)[:, None]) * 1800.0 + np.array([0.0, 900.0, 1800.0])
-        flat = t.ravel()
-        ts = self.timestamp(flat)
+    # -- interval means for forecasting and judging --------------------------------------
+    def interval_means(self, k0: int, n: int, dT: float = 0.5) -> dict[str, np.ndarray]:
+        """Means over MPC intervals k0 .. k0+n-1 of length dT hours (k = 0 starts at
+        ``start``; k0 may be negative for training) of w_PV, w_L, GHI and clear-sky GHI.
+
+        The signals are piecewise linear between their samples, so the means are
+        exact: the integral of the interpolant between any two instants is
+        evaluated in closed form, whatever dT and the start's offset to the samples."""
+        L = dT * 3600.0
+        a = (k0 + np.arange(n)) * L
+        b = a + L
+        ts = self.timestamp(np.concatenate([a, b]))
         self._check_range(ts, "requested window")
-        w = np.array([1.0, 2.0, 1.0]) / 4.0
-        st = seconds(ts)
-        ghi = np.interp(st, self._g_t, self.ghi.to_numpy()).reshape(t.shape)
-        clear = np.interp(st, self._g_t, self.ghi_clear.to_numpy()).reshape(t.shape)
-        return {"ghi": ghi @ w, "ghi_clear": clear @ w,
-                "w_PV": self.p_PV_peak * np.maximum(ghi, 0) @ w / 1000.0,
-                "w_L": self.load(flat).reshape(t.shape) @ w}
+        sa, sb = seconds(ts[:n]), seconds(ts[n:])
+        ghi_k = np.maximum(self.ghi.to_numpy(), 0.0)
+
+        def mean(knots_t, knots_y, lo, hi):
+            return (_integral(knots_t, knots_y, hi) - _integral(knots_t, knots_y, lo)) / L
+
+        ghi = mean(self._g_t, ghi_k, sa, sb)
+        clear = mean(self._g_t, self.ghi_clear.to_numpy(), sa, sb)
+        # load time jumps at some midnights (the day-of-year mapping to 2016): split each
+        # interval at the first midnight inside it (dT <= 24 h, so there is at most one)
+        day = 86400.0
+        mid = (np.floor(sa / day) + 1) * day
+        split = mid < sb
+        la = self._load_time(ts[:n])
+        lm = self._load_time(self.timestamp(a + (mid - sa)))
+        y = self.load_raw.to_numpy()
+        first_end = np.where(split, la + (mid - sa), la + L)
+        w_l = _integral(self._l_t, y, first_end) - _integral(self._l_t, y, la)
+        w_l += np.where(split, _integral(self._l_t, y, lm + (sb - mid))
+                        - _integral(self._l_t, y, lm), 0.0)
+        return {"ghi": ghi, "ghi_clear": clear, "w_PV": self.p_PV_peak * ghi / 1000.0,
+                "w_L": self.load_scale * w_l / L}
+
+
+def _integral(tk: np.ndarray, yk: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Integral from tk[0] to t of the linear interpolant of (tk, yk), exact."""
+    cum = np.concatenate([[0.0], np.cumsum(np.diff(tk) * (yk[1:] + yk[:-1]) / 2.0)])
+    i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 2)
+    return cum[i] + (t - tk[i]) * (yk[i] + np.interp(t, tk, yk)) / 2.0

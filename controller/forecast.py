@@ -1,7 +1,8 @@
 """Robust forecast intervals from ARIMA scenarios (Sec. III, eq. (21)).
 
 Irradiance: ARIMA(1,0,0)(0,1,0)_48; load: ARIMA(0,0,0)(0,1,0)_48, both on the
-30 min interval means of :mod:`controller.data`. Each model is fitted once with
+30 min interval means of :mod:`controller.data` (for another MPC interval dT the
+season is the day, 24 h / dT intervals, and the means are over dT). Each model is fitted once with
 statsmodels SARIMAX on a training window before the simulated period and never
 refitted. At step k it is conditioned on every observation up to k (the
 intervals ..., k-1 have been observed when the MPC runs at the start of
@@ -30,7 +31,7 @@ import numpy as np
 
 from .data import DataError, MicrogridData
 
-SEASON = 48
+SEASON = 48  # intervals per day at the paper's dT = 30 min; in general 24 h / dT
 
 
 @dataclass(frozen=True)
@@ -40,16 +41,18 @@ class ForecastSettings:
     seed: int = 1
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.n_scenarios, int) and 1 <= self.n_scenarios <= 100000):
+        if isinstance(self.n_scenarios, bool) or not (
+                isinstance(self.n_scenarios, int) and 1 <= self.n_scenarios <= 100000):
             raise DataError(f"n_scenarios = {self.n_scenarios!r} must be an integer in "
                             "[1, 100000]")
-        min_days = (2 * SEASON + 2) / 48
-        if not (min_days <= self.train_days <= 365):
-            raise DataError(f"train_days = {self.train_days!r} must lie in [{min_days:.3f}, 365]"
-                            f": the seasonal difference needs at least {2 * SEASON + 2} "
-                            "intervals to fit")
-        if not isinstance(self.seed, int):
-            raise DataError(f"seed = {self.seed!r} must be an integer")
+        # two seasons and two values are needed to fit; checked per dT in Forecaster
+        if isinstance(self.train_days, bool) or not (
+                isinstance(self.train_days, int | float) and 2.1 <= self.train_days <= 365):
+            raise DataError(f"train_days = {self.train_days!r} must lie in [2.1, 365]: the "
+                            "seasonal difference needs two days and a little more to fit")
+        if isinstance(self.seed, bool) or not (isinstance(self.seed, int)
+                                               and 0 <= self.seed < 2**63):
+            raise DataError(f"seed = {self.seed!r} must be an integer in [0, 2^63)")
 
 
 @dataclass(frozen=True)
@@ -59,47 +62,50 @@ class SeasonalAR:
     phi: float
     sigma2: float
     ar_order: int
+    season: int = SEASON
 
     @classmethod
-    def fit(cls, y: np.ndarray, ar_order: int, name: str) -> SeasonalAR:
+    def fit(cls, y: np.ndarray, ar_order: int, name: str, season: int = SEASON) -> SeasonalAR:
         from statsmodels.tsa.statespace.sarimax import SARIMAX
 
         y = np.asarray(y, dtype=float)
-        if len(y) < 2 * SEASON + 2:
+        if len(y) < 2 * season + 2:
             raise DataError(f"training window for {name} has {len(y)} intervals; the "
-                            f"seasonal difference needs at least {2 * SEASON + 2}")
+                            f"seasonal difference needs at least {2 * season + 2}")
         if not np.all(np.isfinite(y)):
             raise DataError(f"training data for {name} contains NaN or infinite values")
         # simple_differencing: fit on z = y_t - y_{t-48} directly, i.e. conditional on
         # the first season (48 fewer states than the diffuse seasonal form; 30x faster)
-        model = SARIMAX(y, order=(ar_order, 0, 0), seasonal_order=(0, 1, 0, SEASON),
+        model = SARIMAX(y, order=(ar_order, 0, 0), seasonal_order=(0, 1, 0, season),
                         trend="n", simple_differencing=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = model.fit(disp=False)
         params = dict(zip(model.param_names, res.params, strict=True))
         return cls(phi=float(params.get("ar.L1", 0.0)), sigma2=float(params["sigma2"]),
-                   ar_order=ar_order)
+                   ar_order=ar_order, season=season)
 
     def point(self, history: np.ndarray, J: int) -> np.ndarray:
         """Conditional mean of the next J values given the observed history."""
-        z_last = history[-1] - history[-1 - SEASON]
+        S = self.season
+        z_last = history[-1] - history[-1 - S]
         h = np.arange(1, J + 1)
-        return history[len(history) - SEASON + h - 1] + self.phi**h * z_last
+        return history[len(history) - S + h - 1] + self.phi**h * z_last
 
     def scenarios(self, history: np.ndarray, J: int, n: int,
                   rng: np.random.Generator) -> np.ndarray:
         """n scenarios (rows) of the next J values, drawn from the exact recursion."""
-        if J > SEASON:
-            raise DataError(f"horizon J = {J} exceeds the season length {SEASON}")
+        S = self.season
+        if J > S:
+            raise DataError(f"horizon J = {J} exceeds the season length {S}")
         e = rng.standard_normal((n, J)) * np.sqrt(self.sigma2)
-        z_last = history[-1] - history[-1 - SEASON]
+        z_last = history[-1] - history[-1 - S]
         # z_{t+h} = phi^h z_t + sum_{i<=h} phi^(h-i) e_i, as one matrix product
         h = np.arange(1, J + 1)
         expo = h[:, None] - h[None, :]
         L = np.where(expo >= 0, self.phi ** np.maximum(expo, 0), 0.0)
         z = self.phi**h * z_last + e @ L.T
-        return history[len(history) - SEASON + h - 1] + z
+        return history[len(history) - S + h - 1] + z
 
 
 class Forecaster:
@@ -111,17 +117,18 @@ class Forecaster:
     """
 
     def __init__(self, data: MicrogridData, J: int, hours: float, p_PV_max: float,
-                 settings: ForecastSettings | None = None):
+                 settings: ForecastSettings | None = None, dT: float = 0.5):
         self.data, self.J, self.p_PV_max = data, J, p_PV_max
         self.settings = settings or ForecastSettings()
-        n_train = int(round(self.settings.train_days * 48))
-        n_sim = int(np.ceil(hours * 2)) + J
+        season = int(round(24.0 / dT))  # the daily season in MPC intervals
+        n_train = int(round(self.settings.train_days * season))
+        n_sim = int(np.ceil(hours / dT - 1e-9)) + J
         self.n_train = n_train
-        series = data.interval_means(-n_train, n_train + n_sim)
+        series = data.interval_means(-n_train, n_train + n_sim, dT)
         self.ghi, self.clear = series["ghi"], series["ghi_clear"]
         self.w_PV, self.w_L = series["w_PV"], series["w_L"]
-        self.pv_model = SeasonalAR.fit(self.ghi[:n_train], 1, "irradiance")
-        self.load_model = SeasonalAR.fit(self.w_L[:n_train], 0, "load")
+        self.pv_model = SeasonalAR.fit(self.ghi[:n_train], 1, "irradiance", season)
+        self.load_model = SeasonalAR.fit(self.w_L[:n_train], 0, "load", season)
 
     def _rng(self, k: int, which: int) -> np.random.Generator:
         return np.random.default_rng([self.settings.seed, k, which])

@@ -30,6 +30,11 @@ from .backends import BackendUnavailable, RawResult, make_backend
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
 from .problem import Problem1
 
+# how far a backend's point may violate a constraint (relative to max(1, |bound|)), a
+# bound or integrality and still be applied: above SCIP's feastol 1e-7 and its
+# integrality tolerance 1e-6 times the largest big-M coefficient (4 pu)
+FEASIBILITY_TOL = 1e-5
+
 
 @dataclass
 class Decision:
@@ -149,11 +154,11 @@ class MinmaxMPC:
         warm = self._warm_start(self.problem) if self.settings.warm_start else None
         messages = []
         raw = self._attempt(self.problem, pvec, warm, messages)
-        if raw is not None and raw.status in ("optimal", "time_limit"):
+        if self._certified(self.problem, raw, pvec, messages):
             d = self._decision(self.problem, raw, raw.status, t0, pvec)
         else:
             raw = self._attempt(self.soft_problem, pvec, None, messages)
-            if raw is not None and raw.status in ("optimal", "time_limit"):
+            if self._certified(self.soft_problem, raw, pvec, messages):
                 d = self._decision(self.soft_problem, raw, "soft", t0, pvec)
             elif self._last is not None:
                 d = self._shifted(t0)
@@ -174,6 +179,20 @@ class MinmaxMPC:
         if raw.status not in ("optimal", "time_limit"):
             messages.append(f"{'soft' if problem.soft else 'nominal'} problem: {raw.message}")
         return raw
+
+    def _certified(self, problem: Problem1, raw: RawResult | None, pvec: np.ndarray,
+                   messages: list[str]) -> bool:
+        """A plan is applied only if its point satisfies every constraint, bound and
+        integrality of the problem (within FEASIBILITY_TOL), whatever the backend said."""
+        if raw is None or raw.status not in ("optimal", "time_limit") or raw.x is None:
+            return False
+        worst, what = problem.violation(np.asarray(raw.x, dtype=float), pvec)
+        if worst > FEASIBILITY_TOL:
+            messages.append(f"{'soft' if problem.soft else 'nominal'} problem: "
+                            f"{self.backend.name} returned a point that violates {what} by "
+                            f"{worst:.3g} ({raw.message}); not applied")
+            return False
+        return True
 
     def _warm_start(self, problem: Problem1) -> np.ndarray | None:
         """The previous solution shifted by one step (last step repeated)."""

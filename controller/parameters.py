@@ -25,8 +25,8 @@ def check_number(name: str, value: Any, lo: float | None = None, hi: float | Non
     range (open or closed at either end, ``None`` for unbounded)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ParameterError(f"{name} must be a number, got {value!r}")
-    if integer and (not float(value).is_integer()):
-        raise ParameterError(f"{name} must be a whole number, got {value!r}")
+    if integer and not isinstance(value, int):
+        raise ParameterError(f"{name} must be an integer, got {value!r}")
     if not math.isfinite(value):
         raise ParameterError(f"{name} must be finite, got {value!r}")
     lo_ok = lo is None or (value > lo if lo_open else value >= lo)
@@ -99,13 +99,33 @@ class MicrogridParameters:
         check_number("mu_max", self.mu_max, 0.0, None)
         check_number("chi_min", self.chi_min, 0.0, None, lo_open=True)
         _interval("chi", self.chi_min, self.chi_max)
-        check_number("chi_fixed", self.chi_fixed, 0.0, None, lo_open=True)
+        # the deviation bounds of problem.py (chi_min d in [mu_min, mu_max]) hold only
+        # for gains of at least chi_min, so the fixed gain must lie in the range too
+        check_number("chi_fixed", self.chi_fixed, self.chi_min, self.chi_max)
         for name in ("c_PV", "c_B", "c_Fru", "c_Fru_lin", "c_Fsw"):
             check_number(name, getattr(self, name), 0.0, None)
         check_number("gamma", self.gamma, 0.0, 1.0, lo_open=True)
         check_number("J", self.J, 1, 48, integer=True)
         check_number("dT", self.dT, 0.0, 24.0, lo_open=True)
+        per_day = 24.0 / self.dT
+        if abs(per_day - round(per_day)) > 1e-9:
+            raise ParameterError(f"dT = {self.dT!r} h must divide 24 h (the forecasts' daily "
+                                 "season), e.g. 0.25, 0.5 or 1")
+        if round(per_day) < self.J:
+            raise ParameterError(f"J = {self.J} steps of dT = {self.dT:g} h exceed one day "
+                                 f"(the forecasts' season): J <= {round(per_day)}")
         check_number("delta_F_0", self.delta_F_0, 0, 1, integer=True)
+
+    @property
+    def interval_s(self) -> float:
+        """The MPC interval dT in seconds: the one interval the MPC, the master, the
+        forecasts, the metrics and the validation all read."""
+        return self.dT * 3600.0
+
+    @property
+    def steps_per_day(self) -> int:
+        """MPC intervals per day: the season of the forecast models."""
+        return int(round(24.0 / self.dT))
 
     # -- big-M constants (tightest valid values, see problem.py) -------------------
     @property

@@ -293,6 +293,24 @@ class Problem1:
         x[self.integer] = np.round(x[self.integer])
         return x
 
+    def violation(self, x: np.ndarray, pvec: np.ndarray) -> tuple[float, str]:
+        """Largest violation at x of the constraints (relative to max(1, |bound|)), the
+        variable bounds and integrality, with what is violated: how a backend's point is
+        checked before it is applied."""
+        if not hasattr(self, "_g_fun"):
+            self._g_fun = ca.Function("g", [self.x, self.p], [self.g])
+        g = np.asarray(self._g_fun(x, pvec), dtype=float).ravel()
+        with np.errstate(invalid="ignore"):
+            scale = np.maximum(1.0, np.where(np.isfinite(self.lbg), np.abs(self.lbg),
+                                             np.abs(np.nan_to_num(self.ubg, posinf=0.0))))
+            vg = np.nan_to_num(np.maximum(self.lbg - g, g - self.ubg) / scale, nan=np.inf)
+        vb = np.maximum(self.lbx - x, x - self.ubx)
+        vi = np.where(self.integer, np.abs(x - np.round(x)), 0.0)
+        worst = [(float(vg.max(initial=0.0)), f"constraint {int(np.argmax(vg))}"),
+                 (float(vb.max(initial=0.0)), f"bounds of {self.names[int(np.argmax(vb))]}"),
+                 (float(vi.max(initial=0.0)), f"integrality of {self.names[int(np.argmax(vi))]}")]
+        return max(worst)
+
     def objective(self, x: np.ndarray, pvec: np.ndarray) -> float:
         """The objective (20) (plus penalties when softened) at x, from the graph."""
         if not hasattr(self, "_f_fun"):

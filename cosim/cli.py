@@ -1,7 +1,9 @@
 """droopmpc: run, compare and inspect the adaptive-droop minmax MPC co-simulation.
 
-  droopmpc study --out DIR [--hours H]      both configurations, then the comparison
-  droopmpc run --gains adaptive|fixed --hours H --out DIR [--config F] [--resume]
+  droopmpc study --out DIR [--hours H] [--config F] [--resume | --restart]
+  droopmpc run --gains adaptive|fixed --out DIR [--hours H] [--config F]
+  droopmpc run --out DIR --resume [--hours H]   continue a stopped run (or extend it)
+  droopmpc run --gains G --out DIR --restart    discard an incomplete run, start over
   droopmpc plot DIR                          redraw the plots of a run or a study
   droopmpc config                            print the default configuration (TOML)
   droopmpc build-fmu                         build the plant FMU, print its path
@@ -21,11 +23,35 @@ class UserError(Exception):
     """A problem the user can fix; printed as one line, exit status 2."""
 
 
-def _config(args) -> object:
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from controller import ParameterError
+    from controller.data import DataError
+    from plant import PlantBuildError, PlantError
+
+    from .config import ConfigError
+    from .results import RunFolderError
+
+    return (UserError, ConfigError, ParameterError, DataError, RunFolderError,
+            PlantBuildError, PlantError)
+
+
+USER_ERRORS = _user_errors()
+
+
+def _config(args):
+    """The --config file (or None), with --hours applied."""
     from .config import ExperimentConfig
 
-    cfg = ExperimentConfig.from_toml(args.config) if args.config else ExperimentConfig()
-    return cfg.with_hours(getattr(args, "hours", None))
+    if not args.config:
+        return None
+    return ExperimentConfig.from_toml(args.config).with_hours(getattr(args, "hours", None))
+
+
+def _check_flags(args) -> None:
+    if args.resume and args.restart:
+        raise UserError("--resume and --restart exclude each other")
+    if args.hours is not None and (args.hours != args.hours or args.hours <= 0):
+        raise UserError(f"--hours = {args.hours!r} must be a positive number of hours")
 
 
 def _bar(p) -> None:
@@ -36,26 +62,47 @@ def _bar(p) -> None:
           f"last solve {p.last_solve:.3f} s ({p.path})   ", end="", file=sys.stderr, flush=True)
 
 
+def _fallback_warning(name: str, m: dict) -> None:
+    """Say on stderr when steps were not solved as planned (the run still completed)."""
+    paths = m.get("paths", {})
+    fell = {p: paths[p] for p in ("soft", "shifted", "heuristic", "time_limit") if paths.get(p)}
+    if fell:
+        total = sum(paths.values())
+        detail = ", ".join(f"{p}: {n}" for p, n in fell.items())
+        print(f"droopmpc: warning: {name}: {sum(fell.values())} of {total} steps were not "
+              f"solved to optimality ({detail}); see the 'path' and 'message' columns of "
+              "steps.csv", file=sys.stderr)
+
+
 def cmd_run(args) -> int:
     from .master import run
 
-    cfg = _config(args)
-    folder = run(cfg, args.gains, args.out, resume=args.resume,
-                 progress=None if args.quiet else _bar)
+    _check_flags(args)
+    if not args.resume and args.gains is None:
+        raise UserError("--gains is required for a new run (adaptive or fixed)")
+    folder = run(_config(args), args.gains, args.out, resume=args.resume,
+                 restart=args.restart, progress=None if args.quiet else _bar,
+                 hours=args.hours)
     if not args.quiet:
         print(file=sys.stderr)
     m = json.loads((folder.path / "metrics.json").read_text())
-    print(f"{args.gains}: PV {m['pv_energy_puh']:.3f} pu h, FC {m['fc_energy_puh']:.3f} pu h, "
+    gains = (folder.status() or {}).get("gains")
+    _fallback_warning(f"{gains} run", m)
+    print(f"{gains}: PV {m['pv_energy_puh']:.3f} pu h, FC {m['fc_energy_puh']:.3f} pu h, "
           f"solve mean {m['solve_time_mean_s']:.3f} s / max {m['solve_time_max_s']:.3f} s; "
           f"results in {folder.path}")
     return 0
 
 
 def cmd_study(args) -> int:
+    from .config import ExperimentConfig
     from .study import study
 
-    cfg = _config(args)
-    study(cfg, args.out, resume=args.resume, quiet=args.quiet)
+    _check_flags(args)
+    cfg = _config(args) or ExperimentConfig().with_hours(args.hours)
+    metrics = study(cfg, args.out, resume=args.resume, restart=args.restart, quiet=args.quiet)
+    for g, m in metrics.items():
+        _fallback_warning(f"{g} run", m)
     print((Path(args.out) / "table.md").read_text())
     print(f"results in {args.out} (metrics.json, table.md, study.png, adaptive/, fixed/)")
     return 0
@@ -117,11 +164,15 @@ def make_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one closed-loop run")
-    r.add_argument("--gains", choices=("adaptive", "fixed"), required=True)
-    r.add_argument("--hours", type=float, default=None, help="override [run] hours")
+    r.add_argument("--gains", choices=("adaptive", "fixed"),
+                   help="required for a new run; with --resume it must be the run's")
+    r.add_argument("--hours", type=float, default=None,
+                   help="override [run] hours (with --resume: extend or shorten the run)")
     r.add_argument("--out", required=True, help="run folder")
     r.add_argument("--config", help="experiment TOML (see 'droopmpc config')")
-    r.add_argument("--resume", action="store_true", help="continue a killed run")
+    r.add_argument("--resume", action="store_true", help="continue a stopped run")
+    r.add_argument("--restart", action="store_true",
+                   help="discard the incomplete run in --out and start it over")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
 
@@ -129,7 +180,9 @@ def make_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True)
     s.add_argument("--hours", type=float, default=None)
     s.add_argument("--config")
-    s.add_argument("--resume", action="store_true")
+    s.add_argument("--resume", action="store_true", help="continue stopped runs")
+    s.add_argument("--restart", action="store_true",
+                   help="discard incomplete runs in --out and start them over")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_study)
 
@@ -157,20 +210,18 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from controller import ParameterError
-    from controller.data import DataError
-    from plant import PlantBuildError, PlantError
-
-    from .config import ConfigError
-    from .results import RunFolderError
+    from .results import Interrupted
 
     args = make_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (UserError, ConfigError, ParameterError, DataError, RunFolderError,
-            PlantBuildError, PlantError) as exc:
+    except USER_ERRORS as exc:
         print(f"\ndroopmpc: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f"\ndroopmpc: interrupted by signal {exc.signum}; continue with --resume",
+              file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
         print("\ndroopmpc: interrupted; continue with --resume", file=sys.stderr)
         return 130

@@ -34,28 +34,21 @@ class RunSettings:
     fine_step: float = 0.1       # s, communication step right after each MPC update
     fine_window: float = 20.0    # s, how long the fine step is used after an update
 
+    # what hours may be: the data span three years (2011-2013)
+    MAX_HOURS = 3 * 8760.0
+
     def __post_init__(self) -> None:
-        checks = (("hours", 0.5, 24 * 365), ("comm_step", 0.01, 1800.0),
-                  ("fine_step", 1e-3, 1800.0), ("fine_window", 0.0, 1800.0))
+        # checks against the MPC interval [microgrid] dT are in ExperimentConfig
+        checks = (("hours", 0.0, self.MAX_HOURS), ("comm_step", 0.01, 86400.0),
+                  ("fine_step", 1e-3, 86400.0), ("fine_window", 0.0, 86400.0))
         try:
             for name, lo, hi in checks:
-                check_number(name, getattr(self, name), lo, hi)
+                check_number(name, getattr(self, name), lo, hi, lo_open=name == "hours")
         except ParameterError as exc:
             raise ConfigError(f"[run] {exc}") from None
-        if abs(self.hours * 2 - round(self.hours * 2)) > 1e-9:
-            raise ConfigError(f"[run] hours = {self.hours!r} must be a multiple of 0.5 "
-                              "(the MPC interval)")
-        for name in ("comm_step", "fine_step"):
-            n = 1800.0 / getattr(self, name)
-            if abs(n - round(n)) > 1e-9:
-                raise ConfigError(f"[run] {name} = {getattr(self, name)!r} must divide the "
-                                  "1800 s MPC interval")
         if self.fine_step > self.comm_step:
-            raise ConfigError("[run] fine_step must not exceed comm_step")
-
-    @property
-    def steps(self) -> int:
-        return int(round(self.hours * 2))
+            raise ConfigError(f"[run] fine_step = {self.fine_step!r} must not exceed "
+                              f"comm_step = {self.comm_step!r}")
 
 
 class PlantSettings(PlantDynamics):
@@ -74,6 +67,25 @@ class DataSettings:
     load_scale: float = 0.9
     p_PV_peak: float = 4.0
 
+    def __post_init__(self) -> None:
+        import pandas as pd
+
+        try:
+            if not self.start.strip():
+                raise ValueError
+            pd.Timestamp(self.start)
+        except (ValueError, TypeError, AttributeError):
+            raise ConfigError(f"[data] start = {self.start!r} is not a date and time, e.g. "
+                              "\"2012-05-15 00:00\" (local standard time at the PV site)") from None
+        try:
+            check_number("load_scale", self.load_scale, 0.0, 100.0, lo_open=True)
+            check_number("p_PV_peak", self.p_PV_peak, 0.0, 100.0, lo_open=True)
+        except ParameterError as exc:
+            raise ConfigError(f"[data] {exc}") from None
+
+
+# limits and the initial SoC that the FMU takes from [microgrid]
+SHARED_WITH_PLANT = ("x_0", "x_min", "x_max", "p_F_min", "p_F_max", "p_B_min", "p_B_max")
 
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
             "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings}
@@ -108,28 +120,79 @@ class ExperimentConfig:
                 default = getattr(klass(), key)
                 if isinstance(default, bool) != isinstance(value, bool) or (
                         isinstance(default, str) and not isinstance(value, str)) or (
-                        isinstance(default, int | float) and not isinstance(value, int | float)):
+                        isinstance(default, int) and not isinstance(value, int)) or (
+                        isinstance(default, float) and not isinstance(value, int | float)) or (
+                        isinstance(default, dict) and not isinstance(value, dict)):
+                    kind = {"int": "integer", "float": "number", "str": "string",
+                            "bool": "boolean (true/false)", "dict": "table"}
                     raise ConfigError(f"[{name}] {key} must be of type "
-                                      f"{type(default).__name__}, got {value!r}")
+                                      f"{type(default).__name__} (a "
+                                      f"{kind.get(type(default).__name__, '?')}), got {value!r}")
             try:
                 parts[name] = klass(**table)
             except (ParameterError, DataError, ConfigError) as exc:
                 msg = str(exc)
                 raise ConfigError(msg if msg.startswith("[") else f"[{name}] {msg}") from None
-        cfg = cls(**parts)
-        if cfg.run.hours > 24 * 7 * 52:
-            raise ConfigError("[run] hours is too long for the data")
-        return cfg
+        return cls(**parts)
+
+    def __post_init__(self) -> None:
+        """Checks across sections: everything that depends on the MPC interval dT,
+        and the plant values the FMU itself would refuse."""
+        mg, rs = self.microgrid, self.run
+        n = rs.hours / mg.dT
+        if abs(n - round(n)) > 1e-9:
+            raise ConfigError(f"[run] hours = {rs.hours!r} must be a whole number of MPC "
+                              f"intervals ([microgrid] dT = {mg.dT:g} h)")
+        for name in ("comm_step", "fine_step"):
+            v = getattr(rs, name)
+            q = mg.interval_s / v
+            if abs(q - round(q)) > 1e-9:
+                raise ConfigError(f"[run] {name} = {v!r} must divide the {mg.interval_s:g} s "
+                                  "MPC interval ([microgrid] dT)")
+        if rs.fine_window > mg.interval_s:
+            raise ConfigError(f"[run] fine_window = {rs.fine_window!r} must not exceed the "
+                              f"{mg.interval_s:g} s MPC interval")
+        from plant.parameters import check_plant_parameters, fmu_ranges
+
+        try:
+            check_plant_parameters({k: getattr(mg, k) for k in SHARED_WITH_PLANT},
+                                   where="[microgrid]")
+            # the MPC's gains and setpoints must be inputs the FMU accepts
+            ranges = fmu_ranges()
+            for key, var in (("chi_max", "chi_B"), ("p_F_max", "u_F"), ("p_PV_max", "u_PV")):
+                hi = ranges[var][2]
+                if getattr(mg, key) > hi:
+                    raise ValueError(f"[microgrid] {key} = {getattr(mg, key)!r} exceeds the "
+                                     f"FMU's input range of {var} (at most {hi:g})")
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+
+    @property
+    def steps(self) -> int:
+        """Number of MPC steps: hours / dT."""
+        return int(round(self.run.hours / self.microgrid.dT))
+
+    def plant_parameters(self) -> dict[str, float]:
+        """Every FMU parameter: [plant] plus the limits shared with [microgrid]."""
+        mg = self.microgrid
+        return {**asdict(self.plant), **{k: getattr(mg, k) for k in SHARED_WITH_PLANT}}
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ExperimentConfig:
+        p = Path(path)
         try:
-            with open(path, "rb") as fh:
+            with open(p, "rb") as fh:
                 data = tomllib.load(fh)
         except FileNotFoundError:
             raise ConfigError(f"config file {path} does not exist") from None
-        except tomllib.TOMLDecodeError as exc:
+        except IsADirectoryError:
+            raise ConfigError(f"config file {path} is a folder, not a TOML file") from None
+        except PermissionError:
+            raise ConfigError(f"config file {path} cannot be read (permission denied)") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
+        except OSError as exc:
+            raise ConfigError(f"config file {path} cannot be read: {exc.strerror}") from None
         return cls.from_dict(data)
 
     def with_hours(self, hours: float | None) -> ExperimentConfig:

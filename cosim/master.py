@@ -1,17 +1,23 @@
-"""The co-simulation master algorithm (SPEC section 6).
+"""The co-simulation master algorithm: the MPC in closed loop with the FMU plant.
 
-At every MPC step k (30 min): read x(k) from the FMU; build the forecast
-intervals; solve Problem 1; apply the first-step inputs v(k) to the FMU; advance
-the one persistent FMU instance through 1800 s in communication steps, feeding
-the realised PV availability and load; record. The FMU's measured state is the
-only feedback: nothing is taken from the MPC's own prediction.
+At every MPC step k (one interval dT, 30 min by default): read x(k) from the
+FMU; build the forecast intervals (eq. (21)); solve Problem 1; apply the
+first-step inputs v(k) to the FMU; advance the one persistent FMU instance
+through the interval in communication steps, feeding the realised PV
+availability and load; record. The FMU's measured state is the only feedback:
+nothing is taken from the MPC's own prediction.
 
 Communication grid: after each MPC update ``fine_step`` (default 0.1 s) for
 ``fine_window`` (20 s), so the transients the setpoint change excites are in the
 saved series (the validation of the synchronized-motion assumption reads them),
-then ``comm_step`` (10 s). The realised signals are held over each communication
-step at their value at its start; between samples the data are linear, and the
-load changes by at most about 0.006 pu in 10 s, far below the forecast bands.
+then ``comm_step`` (10 s) on multiples of it, ending exactly on the interval. The
+realised signals are held over each communication step at their value at its
+start; between samples the data are linear, and the load changes by at most
+about 0.006 pu in 10 s, far below the forecast bands.
+
+Run folders (:mod:`cosim.results`) are written by one process at a time, checked
+before they are touched, and resumable after any stop: SIGINT and SIGTERM end a
+run as ``interrupted`` (exit 130 / 143), a write error as ``failed``.
 """
 
 from __future__ import annotations
@@ -20,7 +26,10 @@ import contextlib
 import hashlib
 import importlib.metadata
 import platform
+import signal
 import subprocess
+import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -33,15 +42,15 @@ from controller import MinmaxMPC
 from controller.data import MicrogridData
 from controller.forecast import Forecaster
 from plant import Plant
-from plant.build import build_fmu, fmu_checksum
+from plant.build import build_fmu, fmu_checksum, source_digest
 
 from .config import ExperimentConfig
-from .results import RunFolder
+from .results import Interrupted, RunFolder, RunFolderError, io_message
+from .schema import BOUND_KEYS, FLAGS, PLANT_COLUMNS, RECORD, step_columns
 
-RECORD = ("p_F", "p_B", "p_PV", "pm_F", "pm_B", "mu", "mu_F", "mu_B", "x", "E_F", "E_B",
-          "E_PV", "E_L", "E_shed", "E_curt", "p_shed", "p_curt")
-FLAGS = ("lim_F", "lim_B", "lim_soc", "shedding")
-BOUND_KEYS = ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")
+# the files of a run folder; claimed in run.json when the run starts
+RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "checkpoint",
+             "metrics.json", "fig3.png", "fig3.pdf")
 
 
 @dataclass
@@ -53,24 +62,43 @@ class Progress:
     elapsed: float
 
 
-def comm_grid(run) -> np.ndarray:
-    """Communication points within one MPC interval, seconds from its start."""
+def comm_grid(run, interval_s: float = 1800.0) -> np.ndarray:
+    """Communication points within one MPC interval, seconds from its start: the
+    fine window, then multiples of ``comm_step``, ending exactly on the interval."""
     n_fine = int(round(run.fine_window / run.fine_step))
     fine = np.arange(n_fine + 1) * run.fine_step
-    coarse_start = fine[-1]
-    n_coarse = int(round((1800.0 - coarse_start) / run.comm_step))
-    coarse = coarse_start + np.arange(1, n_coarse + 1) * run.comm_step
-    grid = np.concatenate([fine, coarse])
-    if grid[-1] < 1800.0 - 1e-9:  # fine window not a multiple of comm_step
-        grid = np.append(grid, 1800.0)
-    return np.round(grid, 9)
+    first = np.floor(fine[-1] / run.comm_step + 1e-9) + 1
+    last = int(round(interval_s / run.comm_step))
+    coarse = np.arange(first, last + 1) * run.comm_step
+    grid = np.concatenate([fine[fine < interval_s], coarse, [interval_s]])
+    return np.unique(np.round(grid, 9))
 
 
-def plant_parameters(cfg: ExperimentConfig) -> dict[str, float]:
+@dataclass
+class Setup:
+    """Everything a run needs, built (and so validated) before a folder is touched."""
+
+    cfg: ExperimentConfig
+    gains: str
+    data: MicrogridData
+    forecaster: Forecaster
+    mpc: MinmaxMPC
+    fmu: Path
+    grid: np.ndarray
+
+
+def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
+    """Build data, forecasts, MPC and FMU: every check of the request happens here."""
+    if gains not in ("adaptive", "fixed"):
+        raise RunFolderError(f"--gains must be 'adaptive' or 'fixed', got {gains!r}")
     mg = cfg.microgrid
-    shared = dict(x_0=mg.x_0, x_min=mg.x_min, x_max=mg.x_max, p_F_min=mg.p_F_min,
-                  p_F_max=mg.p_F_max, p_B_min=mg.p_B_min, p_B_max=mg.p_B_max)
-    return {**asdict(cfg.plant), **shared}
+    data = MicrogridData(**asdict(cfg.data))
+    forecaster = Forecaster(data, J=mg.J, hours=cfg.run.hours, p_PV_max=mg.p_PV_max,
+                            settings=cfg.forecast, dT=mg.dT)
+    data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
+    mpc = MinmaxMPC(mg, gains=gains, settings=cfg.solver)
+    return Setup(cfg, gains, data, forecaster, mpc, build_fmu(),
+                 comm_grid(cfg.run, mg.interval_s))
 
 
 def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
@@ -88,52 +116,209 @@ def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
     except (OSError, subprocess.SubprocessError):
         rev, dirty = None, None
     return dict(gains=gains, seed=cfg.forecast.seed, fmu=str(fmu),
-                fmu_sha256=fmu_checksum(fmu), git_revision=rev, git_dirty=dirty,
-                python=platform.python_version(), platform=platform.platform(),
-                packages=versions,
-                config_sha256=hashlib.sha256(cfg.to_toml().encode()).hexdigest())
+                fmu_sha256=fmu_checksum(fmu), fmu_source_sha256=source_digest(),
+                git_revision=rev, git_dirty=dirty, python=platform.python_version(),
+                platform=platform.platform(), packages=versions,
+                config_sha256=_sha(cfg.to_toml()))
 
 
-def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False,
-        progress: Callable[[Progress], None] | None = None) -> RunFolder:
-    """Run one closed-loop co-simulation into the folder ``out``."""
-    t_start = time.perf_counter()
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def request(cfg: ExperimentConfig, gains: str) -> dict:
+    """What a run folder's results depend on, as stored in run.json."""
+    return dict(gains=gains, hours=cfg.run.hours, config_sha256=_sha(cfg.to_toml()),
+                fmu_source_sha256=source_digest())
+
+
+def config_differences(old: ExperimentConfig, new: ExperimentConfig,
+                       ignore: tuple[str, ...] = ()) -> list[str]:
+    """``[section] key (run: a, requested: b)`` for every setting that differs."""
+    a, b = old.to_dict(), new.to_dict()
+    out = []
+    for sec in a:
+        for key in a[sec]:
+            if f"{sec}.{key}" not in ignore and a[sec][key] != b[sec][key]:
+                out.append(f"[{sec}] {key} (run: {a[sec][key]!r}, requested: {b[sec][key]!r})")
+    return out
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """SIGINT and SIGTERM raise :class:`Interrupted` (in the main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise Interrupted(signum)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
+             gains: str | None, hours: float | None) -> tuple[ExperimentConfig, str]:
+    """The configuration a resumed run continues with; refuses what it cannot honour."""
+    path = folder.path
+    if st is None:
+        raise RunFolderError(f"{path} holds no run to resume; start one without --resume")
+    req = st.get("request") or {}
+    cfg_file = path / "config.toml"
+    restart = "; start over with --restart"
+    try:
+        text = cfg_file.read_text()
+    except (OSError, UnicodeDecodeError):
+        raise RunFolderError(f"{cfg_file} is missing or unreadable: the run cannot be "
+                             f"resumed{restart}") from None
+    if _sha(text) != req.get("config_sha256"):
+        raise RunFolderError(f"{cfg_file} was changed after the run started (SHA-256 differs "
+                             "from run.json): a run continues with the configuration it "
+                             f"started with; restore the file{restart}")
+    old = ExperimentConfig.from_toml(cfg_file)
+    if gains is not None and gains != st.get("gains"):
+        raise RunFolderError(f"--gains {gains} differs from the run's gains {st.get('gains')}: "
+                             f"a run keeps its gains; use another --out{restart}")
+    if cfg is not None:
+        diff = config_differences(old, cfg, ignore=("run.hours",))
+        if diff:
+            raise RunFolderError(f"--config differs from the run's configuration in "
+                                 f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}: a "
+                                 f"resumed run keeps its configuration; use another --out"
+                                 f"{restart}")
+        if hours is None and cfg.run.hours != old.run.hours:
+            hours = cfg.run.hours
+    if req.get("fmu_source_sha256") != source_digest():
+        raise RunFolderError(f"the FMU sources changed since the run in {path} started "
+                             "(fmu_source_sha256 differs): its saved plant state belongs to the "
+                             f"old build; finish it with the old sources{restart}")
+    done_h = st.get("steps_done", 0) * old.microgrid.dT
+    if hours is not None and hours != old.run.hours:
+        if hours < done_h:
+            raise RunFolderError(f"--hours {hours:g} is less than the {done_h:g} h the run in "
+                                 f"{path} has done already")
+        return old.with_hours(hours), st["gains"]
+    if st.get("status") == "complete":
+        raise RunFolderError(f"the run in {path} is already complete (give --hours above "
+                             f"{old.run.hours:g} to extend it)")
+    return old, st["gains"]
+
+
+def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
+        resume: bool = False, restart: bool = False,
+        progress: Callable[[Progress], None] | None = None, hours: float | None = None,
+        reuse_complete: bool = False) -> RunFolder:
+    """Run one closed-loop co-simulation into the folder ``out``.
+
+    A new run needs ``gains``; ``cfg`` defaults to the paper's study and ``hours``
+    overrides ``[run] hours``. With ``resume`` the run continues with the
+    configuration and gains it started with: a ``cfg`` or ``gains`` given must
+    equal them (except hours: more hours extend the run, also a complete one).
+    ``restart`` discards an incomplete run of ours in ``out`` and starts again.
+    ``reuse_complete`` returns a complete run for the same request untouched.
+    """
     folder = RunFolder(out)
-    folder.prepare(resume)
-    if resume:  # a resumed run continues with the configuration it started with
-        cfg = ExperimentConfig.from_toml(folder.path / "config.toml")
-        gains = folder.status()["gains"]
-    mg, rs = cfg.microgrid, cfg.run
-    K, J = rs.steps, mg.J
-    # everything that can fail on bad input fails here, before anything is written
-    data = MicrogridData(**asdict(cfg.data))
-    forecaster = Forecaster(data, J=J, hours=rs.hours, p_PV_max=mg.p_PV_max,
-                            settings=cfg.forecast)
-    mpc = MinmaxMPC(mg, gains=gains, settings=cfg.solver)
-    fmu = build_fmu()
-    grid = comm_grid(rs)
+    folder.check_ours()
+    setup = None
     if not resume:
-        (folder.path / "config.toml").write_text(cfg.to_toml())
-        folder.write_json("provenance.json", provenance(cfg, fmu, gains))
-        folder.set_status(status="running", gains=gains, steps=K, steps_done=0)
+        cfg = (cfg or ExperimentConfig()).with_hours(hours)
+        setup = prepare(cfg, gains)
+    with stop_on_signals(), folder.locked():
+        st = folder.status()
+        if reuse_complete and st is not None and st.get("status") == "complete":
+            diff, old_hours = _complete_differences(folder, st, cfg, gains)
+            if not diff and old_hours == cfg.run.hours:
+                return folder
+            if diff or not (resume and cfg.run.hours > old_hours):
+                diff += [f"[run] hours (run: {old_hours!r}, requested: {cfg.run.hours!r})"
+                         ] if old_hours != cfg.run.hours else []
+                raise RunFolderError(
+                    f"{folder.path} holds a complete run for another request: "
+                    f"{'; '.join(diff[:3])}; use another --out"
+                    + (" (or --resume to extend it)" if cfg.run.hours > old_hours else ""))
+        if resume:
+            cfg, gains = _resumed(folder, st, cfg, gains, hours)
+            setup = prepare(cfg, gains)
+            verified = folder.verify_checkpoint()
+            folder.may_write(*RUN_FILES)
+            # everything checked: now touch
+            folder.cut_to_checkpoint(verified)
+            if cfg.run.hours != ExperimentConfig.from_toml(folder.path / "config.toml").run.hours:
+                (folder.path / "config.toml").write_text(cfg.to_toml())
+                ext = st.get("hours_history", [st.get("request", {}).get("hours")])
+                folder.set_status(request=request(cfg, gains),
+                                  hours_history=[*ext, cfg.run.hours])
+            folder.set_status(status="running", error=None, steps=cfg.steps)
+        else:
+            if st is not None:
+                if not restart:
+                    raise RunFolderError(
+                        f"{folder.path} already holds a run (status {st.get('status')}); "
+                        "continue it with --resume, start it over with --restart, or use "
+                        "another --out")
+                if st.get("status") == "complete":
+                    raise RunFolderError(f"{folder.path} holds a complete run, which --restart "
+                                         "never discards; use another --out")
+                folder.remove_own_files()
+            verified = None
+            folder.may_write(*RUN_FILES)
+            folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,
+                              request=request(cfg, gains), files=list(RUN_FILES))
+            (folder.path / "config.toml").write_text(cfg.to_toml())
+            folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
+        return _loop(folder, setup, verified, progress)
 
-    t_setup = time.perf_counter() - t_start
+
+def _complete_differences(folder: RunFolder, st: dict, cfg: ExperimentConfig,
+                          gains: str | None) -> tuple[list[str], float]:
+    """How a complete run differs from a request, hours aside; and its hours."""
+    req = st.get("request") or {}
+    diff = []
+    if gains is not None and gains != st.get("gains"):
+        diff.append(f"gains (run: {st.get('gains')}, requested: {gains})")
+    cfg_file = folder.path / "config.toml"
+    try:
+        old = ExperimentConfig.from_toml(cfg_file)
+        text = cfg_file.read_text()
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return [f"config.toml unreadable ({exc})"], float("nan")
+    if _sha(text) != req.get("config_sha256"):
+        diff.append("config.toml was edited after the run")
+    if req.get("fmu_source_sha256") != source_digest():
+        diff.append("the FMU sources changed")
+    return diff + config_differences(old, cfg, ignore=("run.hours",)), old.run.hours
+
+
+def _loop(folder: RunFolder, setup: Setup, verified, progress) -> RunFolder:
+    t_start = time.perf_counter()
+    cfg, mpc, data, forecaster, grid = (setup.cfg, setup.mpc, setup.data, setup.forecaster,
+                                        setup.grid)
+    mg = cfg.microgrid
+    K, J, L = cfg.steps, mg.J, mg.interval_s
     plant: Plant | None = None
-    k0, delta_prev = 0, mg.delta_F_0
-    if resume:
-        meta, fmu_state, mpc_state = folder.load_checkpoint()
-        k0, delta_prev = meta["k_done"], meta["delta_prev"]
-        mpc.restore_plan(mpc_state)
-        plant = Plant(fmu, parameters=plant_parameters(cfg), inputs={"delta_F": True,
-                                                                   "w_L": 0.5, "u_B": 0.5})
-        plant.deserialize(fmu_state, meta["fmu_time"])
-    step_columns: list[str] | None = None
-    t_run = time.perf_counter()
+    k0 = k = 0
+    delta_prev = mg.delta_F_0
+    columns = step_columns(J)
     timing = dict.fromkeys(("forecast", "mpc", "fmu", "io"), 0.0)
     clock = time.perf_counter
+    t_run = clock()
     try:
+        if verified is not None:
+            meta, fmu_state, mpc_state = verified
+            k0, delta_prev = int(meta["k_done"]), meta["delta_prev"]
+            mpc.restore_plan(mpc_state)
+            plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
+                          inputs={"delta_F": True, "w_L": 0.5, "u_B": 0.5})
+            plant.deserialize(fmu_state, meta["fmu_time"])
+        t_setup = clock() - t_start
+        k = k0
         for k in range(k0, K):
-            t0 = k * 1800.0
+            t0 = k * L
             x_k = plant.get("x")["x"] if plant is not None else mg.x_0
             c0 = clock()
             b = forecaster.bounds(k)
@@ -146,14 +331,14 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
             w_pv, w_l = data.pv_available(times), data.load(times)
             inputs = d.inputs()
             if plant is None:
-                plant = Plant(fmu, parameters=plant_parameters(cfg),
+                plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
                               inputs={**inputs, "w_PV": w_pv[0], "w_L": w_l[0]})
             plant.set(**inputs)
             rows = np.empty((len(grid) - 1, len(RECORD)))
             flags = np.empty((len(grid) - 1, len(FLAGS)), dtype=int)
             for i in range(len(grid) - 1):
                 plant.set(w_PV=float(w_pv[i]), w_L=float(w_l[i]))
-                plant.step(float(grid[i + 1] - grid[i]))
+                plant.step_to(float(times[i + 1]))
                 rows[i] = plant.get_vector(RECORD)
                 flags[i] = plant.get_flags(FLAGS)
             c3 = clock()
@@ -167,11 +352,9 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
                 frame[name] = value
             for j, name in enumerate(FLAGS):
                 frame[name] = flags[:, j]
-            folder.append_plant(frame)
-            real = forecaster.realised(k)
-            row = step_row(k, x_k, delta_prev, d, b, real, J)
-            step_columns = step_columns or list(row)
-            folder.append_step(row, step_columns)
+            folder.append_plant(frame[list(PLANT_COLUMNS)])
+            folder.append_step(step_row(k, x_k, delta_prev, d, b, forecaster.realised(k), J,
+                                        mg.dT), columns)
             delta_prev = d.delta_F
             folder.save_checkpoint(k + 1, plant.serialize(), plant.time, mpc.plan_state(),
                                    {"delta_prev": int(delta_prev)})
@@ -180,30 +363,46 @@ def run(cfg: ExperimentConfig, gains: str, out: str | Path, resume: bool = False
             timing["io"] += clock() - c3
             if progress:
                 progress(Progress(k + 1, K, d.solve_time, d.path, time.perf_counter() - t_run))
+        from .metrics import compute_metrics
+        from .plots import plot_run
+
+        c4 = clock()
+        metrics = compute_metrics(folder, cfg)
+        folder.write_json("metrics.json", metrics)
+        plot_run(folder, cfg)
+        timing["metrics_plots"] = clock() - c4
+        timing["setup"] = t_setup
+        timing["loop"] = c4 - t_run
+        folder.set_status(status="complete", error=None, timing_s=timing)
+        return folder
+    except Interrupted as exc:
+        _mark(folder, "interrupted", f"stopped by signal {exc.signum} at step {k}")
+        raise
+    except OSError as exc:
+        msg = io_message(exc, f"the run in {folder.path} stopped at step {k}")
+        _mark(folder, "failed", msg)
+        raise RunFolderError(msg) from None
     except BaseException as exc:
-        folder.set_status(status="failed" if not isinstance(exc, KeyboardInterrupt)
-                          else "interrupted", error=f"{type(exc).__name__}: {exc}")
+        _mark(folder, "failed", f"{type(exc).__name__}: {exc}")
         raise
     finally:
         if plant is not None:
             plant.close()
-    from .metrics import compute_metrics
-    from .plots import plot_run
-
-    c4 = clock()
-    metrics = compute_metrics(folder, cfg)
-    folder.write_json("metrics.json", metrics)
-    plot_run(folder, cfg)
-    timing["metrics_plots"] = clock() - c4
-    timing["setup"] = t_setup
-    timing["loop"] = c4 - t_run
-    folder.set_status(status="complete", error=None, timing_s=timing)
-    return folder
 
 
-def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int) -> dict:
+def _mark(folder: RunFolder, status: str, error: str) -> None:
+    """Record how the run ended, if the folder can still be written."""
+    try:
+        folder.set_status(status=status, error=error)
+    except OSError as exc:
+        print(f"droopmpc: could not record status {status!r} in {folder.path}: "
+              f"{exc.strerror}", file=sys.stderr)
+
+
+def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int,
+             dT: float) -> dict:
     tr = d.trajectories
-    row = dict(k=k, time_h=k * 0.5, x_measured=float(x_k), delta_F_prev=int(delta_prev),
+    row = dict(k=k, time_h=k * dT, x_measured=float(x_k), delta_F_prev=int(delta_prev),
                u_F=d.u_F, u_B=d.u_B, u_PV=d.u_PV, delta_F=d.delta_F, chi_F=d.chi_F,
                chi_B=d.chi_B, objective=d.objective, gap=d.gap, solve_time=d.solve_time,
                path=d.path, status=d.status,
@@ -218,5 +417,5 @@ def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int
             row[f"pred_{n}_{s}"] = float(v[0]) if v is not None else np.nan
         v = tr.get(f"x_{s}")
         row[f"pred_x_{s}"] = float(v[1]) if v is not None else np.nan
-    row["message"] = d.message.replace("\n", " ")[:300]
+    row["message"] = d.message.replace("\n", " ").replace("\r", " ")[:300]
     return row

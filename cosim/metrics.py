@@ -1,4 +1,5 @@
-"""What a run reports (SPEC section 7), computed from its saved files only."""
+"""What a run reports, computed from its saved files only (checked against the
+run-table schema, so a damaged table is refused, never summarised)."""
 
 from __future__ import annotations
 
@@ -34,7 +35,8 @@ def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig) -> dict:
 
 
 def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
-    steps, plant = folder.read_steps(), folder.read_plant()
+    steps = folder.read_steps()
+    plant = folder.read_plant(len(steps))
     mg = cfg.microgrid
     last = plant.iloc[-1]
     dt = _durations(plant)
@@ -52,7 +54,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     viol = limit_violations(plant, cfg)
     solve = steps["solve_time"].to_numpy()
     return {
-        "hours": float(len(steps) * 0.5),
+        "hours": float(len(steps) * mg.dT),
         "pv_energy_puh": float(last["E_PV"]),
         "fc_energy_puh": float(last["E_F"]),
         "battery_energy_puh": float(last["E_B"]),
@@ -62,7 +64,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "extra_curtailment_puh": float(last["E_curt"]),
         "shed_energy_puh": float(last["E_shed"]),
         "fc_starts": int(np.sum((delta == 1) & (prev == 0))),
-        "fc_on_hours": float(np.sum(delta) * 0.5),
+        "fc_on_hours": float(np.sum(delta) * mg.dT),
         "soc_min": float(plant["x"].min()),
         "soc_max": float(plant["x"].max()),
         "soc_final": float(last["x"]),

@@ -26,14 +26,15 @@ REGION_COLOURS = {"I": "#e8e8e8", "II": "#fff2cc", "III": "#dcefdc"}
 COLOURS = {"F": "#1f77b4", "B": "#d62728", "PV": "#ff7f0e", "L": "#555555"}
 
 
-def regions(steps: pd.DataFrame, p_PV_max: float) -> list[tuple[float, float, str]]:
+def regions(steps: pd.DataFrame, p_PV_max: float, dT: float
+            ) -> list[tuple[float, float, str]]:
     """(start h, end h, label) of the zero / low / high PV regions."""
     w = steps["w_PV_real"].to_numpy()
     labels = np.where(w < 0.01, "I", np.where(w < 0.25 * p_PV_max, "II", "III"))
     out, start = [], 0
     for i in range(1, len(labels) + 1):
         if i == len(labels) or labels[i] != labels[start]:
-            out.append((steps["time_h"].iloc[start], steps["time_h"].iloc[start] + 0.5 *
+            out.append((steps["time_h"].iloc[start], steps["time_h"].iloc[start] + dT *
                         (i - start), labels[start]))
             start = i
     return out
@@ -44,8 +45,8 @@ def _shade(ax, regs) -> None:
         ax.axvspan(a, b, color=REGION_COLOURS[lab], lw=0, zorder=0)
 
 
-def _stairs(ax, steps, col, **kw):
-    t = np.append(steps["time_h"].to_numpy(), steps["time_h"].iloc[-1] + 0.5)
+def _stairs(ax, steps, col, dT, **kw):
+    t = np.append(steps["time_h"].to_numpy(), steps["time_h"].iloc[-1] + dT)
     ax.stairs(steps[col].to_numpy(), t, baseline=None, **kw)
 
 
@@ -58,7 +59,7 @@ def _coarse(plant: pd.DataFrame, every_s: float = 60.0) -> pd.DataFrame:
 def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
                title: str = ""):
     mg = cfg.microgrid
-    regs = regions(steps, mg.p_PV_max)
+    regs = regions(steps, mg.p_PV_max, mg.dT)
     p = _coarse(plant)
     th = p["t"] / 3600
     with plt.rc_context(STYLE):
@@ -69,16 +70,16 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
         ax.plot(th, p["w_PV"].clip(upper=mg.p_PV_max), color=COLOURS["PV"], ls=":", lw=0.6,
                 label="$w_{PV}$ avail.")
         ax.plot(th, p["p_PV"], color=COLOURS["PV"], label="$p_{PV}$")
-        _stairs(ax, steps, "u_PV", color=COLOURS["PV"], ls="--", lw=0.6, label="$u_{PV}$")
+        _stairs(ax, steps, "u_PV", mg.dT, color=COLOURS["PV"], ls="--", lw=0.6, label="$u_{PV}$")
         ax.plot(th, p["w_L"], color=COLOURS["L"], lw=0.6, label="$w_L$")
         ax.set_ylabel("PV, load (pu)")
         ax.legend(ncol=4, loc="upper left")
         ax = axes[1]
         _shade(ax, regs)
         ax.plot(th, p["p_F"], color=COLOURS["F"], label="$p_F$")
-        _stairs(ax, steps, "u_F", color=COLOURS["F"], ls="--", lw=0.6, label="$u_F$")
+        _stairs(ax, steps, "u_F", mg.dT, color=COLOURS["F"], ls="--", lw=0.6, label="$u_F$")
         ax.plot(th, p["p_B"], color=COLOURS["B"], label="$p_B$")
-        _stairs(ax, steps, "u_B", color=COLOURS["B"], ls="--", lw=0.6, label="$u_B$")
+        _stairs(ax, steps, "u_B", mg.dT, color=COLOURS["B"], ls="--", lw=0.6, label="$u_B$")
         ax.set_ylabel("FC, battery (pu)")
         ax.legend(ncol=4, loc="upper left")
         ax = axes[2]
@@ -89,8 +90,8 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
         ax.set_ylabel("SoC $x$ (pu h)")
         ax = axes[3]
         _shade(ax, regs)
-        _stairs(ax, steps, "chi_F", color=COLOURS["F"], label=r"$\chi_F$")
-        _stairs(ax, steps, "chi_B", color=COLOURS["B"], label=r"$\chi_B$")
+        _stairs(ax, steps, "chi_F", mg.dT, color=COLOURS["F"], label=r"$\chi_F$")
+        _stairs(ax, steps, "chi_B", mg.dT, color=COLOURS["B"], label=r"$\chi_B$")
         ax.set_ylabel(r"gain (rad/(s pu))")
         ax.legend(ncol=2, loc="upper left")
         ax = axes[4]
@@ -101,7 +102,7 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
         ax.set_ylabel(r"$\mu$ (rad/s)")
         ax = axes[5]
         _shade(ax, regs)
-        t = np.append(steps["time_h"].to_numpy(), steps["time_h"].iloc[-1] + 0.5)
+        t = np.append(steps["time_h"].to_numpy(), steps["time_h"].iloc[-1] + mg.dT)
         for s, col in (("PV", COLOURS["PV"]), ("L", COLOURS["L"])):
             ax.fill_between(t[:-1], steps[f"w_{s}_low_0"], steps[f"w_{s}_high_0"], step="post",
                             color=col, alpha=0.3, lw=0)
@@ -137,7 +138,7 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
     data = {g: (f.read_steps(), f.read_plant()) for g, f in folders.items()}
     mg = cfg.microgrid
     steps0 = next(iter(data.values()))[0]
-    regs = regions(steps0, mg.p_PV_max)
+    regs = regions(steps0, mg.p_PV_max, mg.dT)
     style = {"adaptive": "-", "fixed": "--"}
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(5, 1, figsize=(3.5, 6.2), sharex=True)
@@ -151,9 +152,9 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
             axes[1].plot(th, p["E_PV"], color=COLOURS["PV"], ls=style[g], label=f"$E_{{PV}}$ {g}")
             axes[1].plot(th, p["E_F"], color=COLOURS["F"], ls=style[g], label=f"$E_F$ {g}")
             axes[2].plot(plant["t"] / 3600, plant["x"], color="k", ls=style[g], label=g)
-            _stairs(axes[3], steps, "chi_F", color=COLOURS["F"], ls=style[g],
+            _stairs(axes[3], steps, "chi_F", mg.dT, color=COLOURS["F"], ls=style[g],
                     label=rf"$\chi_F$ {g}")
-            _stairs(axes[3], steps, "chi_B", color=COLOURS["B"], ls=style[g],
+            _stairs(axes[3], steps, "chi_B", mg.dT, color=COLOURS["B"], ls=style[g],
                     label=rf"$\chi_B$ {g}")
             axes[4].plot(p["t"] / 3600, p["mu"], color="k" if g == "adaptive" else "0.5",
                          lw=0.5, label=g)

@@ -1,64 +1,238 @@
-"""The run folder: what a run writes, crash-safe, and how to read it back.
+"""Run and study folders: one writer, validate before touching, never another's files.
 
 Layout of a run folder::
 
+    run.json           status (running | interrupted | failed | complete), steps done,
+                       the request (gains, hours, config digest, FMU source digest),
+                       the files this tool wrote
     config.toml        the configuration used
-    provenance.json    package versions, seed, FMU checksum, git revision
-    run.json           status: running | complete | failed, steps done
+    provenance.json    package versions, seed, FMU checksums, git revision
     steps.csv          one row per MPC step (appended after every step)
     plant.csv.gz       plant time series, one gzip member per MPC step
-    checkpoint/        FMU state and MPC plan after the last completed step
+    checkpoint/        FMU state and MPC plan after the last completed step, with
+                       the byte counts and SHA-256 digests of both tables at that step
     metrics.json       written when the run is complete
     fig3.png, fig3.pdf plots
+    .lock              held (flock) by the one process writing the folder
 
-``steps.csv`` and ``plant.csv.gz`` are only ever appended. The checkpoint records
-their sizes after each completed step; a resumed run cuts off whatever a kill
-left half-written beyond them. ``pandas.read_csv(folder / "plant.csv.gz")``
-reads the plant series in one call (gzip members concatenate).
+Guarantees (tested in ``tests/test_reliability.py``):
+
+- **One writer.** A process writing a folder holds an exclusive ``flock`` on its
+  ``.lock`` for the whole run. The OS drops it when the process dies, so kill -9
+  leaves no stale lock; a second writer is refused with the holder's PID.
+- **Ours only.** A folder is written only if it is new, empty, or holds our
+  marker (``run.json`` / ``study.json``). A file this tool did not write (listed in
+  the marker) is never overwritten.
+- **Validate, then touch.** ``--resume`` checks the checkpoint (files present, k
+  equal to the complete rows, sizes on row and gzip-member boundaries, SHA-256 of
+  the kept bytes) before it cuts anything; on any mismatch nothing is changed.
+- ``steps.csv`` and ``plant.csv.gz`` are only appended; ``pandas.read_csv(folder /
+  "plant.csv.gz")`` reads the plant series in one call (gzip members concatenate).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
+import fcntl
 import gzip
+import hashlib
 import io
 import json
 import os
 import pickle
+import re
+import zlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
+
+from .schema import PLANT_COLUMNS, TableError, check_plant, check_steps, step_columns
+
+LOCK = ".lock"
 
 
 class RunFolderError(RuntimeError):
     """The run folder cannot be used as asked; the message says why."""
 
 
+class Interrupted(BaseException):  # noqa: N818 (like KeyboardInterrupt: not an Exception)
+    """SIGINT or SIGTERM arrived; the run stops as ``interrupted`` and can be resumed.
+
+    A BaseException, so that no ``except Exception`` (a solver fallback) swallows it."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"signal {signum}")
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+
+def io_message(exc: OSError, what: str) -> str:
+    reason = exc.strerror or str(exc)
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+        reason += " (free space, then continue with --resume)"
+    return f"{what}: {reason}"
+
+
 def atomic_write(path: Path, data: bytes) -> None:
-    """Replace ``path`` atomically. No fsync: a killed process (even kill -9) loses
-    nothing the OS has accepted; only a power cut could, and then --resume finds
-    the previous checkpoint or none."""
+    """Replace ``path`` atomically; on failure no ``*.tmp`` is left behind. No fsync:
+    a killed process (even kill -9) loses nothing the OS has accepted."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        raise
 
 
-def _csv_bytes(rows: list[dict[str, Any]], columns: list[str], header: bool) -> bytes:
+def _csv_bytes(rows: list[dict[str, Any]], columns: tuple[str, ...], header: bool) -> bytes:
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n", extrasaction="raise")
+    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n", extrasaction="raise")
     if header:
         w.writeheader()
     w.writerows(rows)
     return buf.getvalue().encode()
 
 
-class RunFolder:
+def _gzip_members_end(data: bytes) -> list[int]:
+    """End offsets of the complete gzip members in ``data`` (raises on a broken one)."""
+    ends, pos = [], 0
+    while pos < len(data):
+        d = zlib.decompressobj(wbits=31)
+        d.decompress(data[pos:])
+        if not d.eof:
+            raise ValueError(f"a gzip member starting at byte {pos} is incomplete")
+        pos = len(data) - len(d.unused_data)
+        ends.append(pos)
+    return ends
+
+
+class OwnedFolder:
+    """A folder this tool writes: its marker file, manifest of files and lock."""
+
+    MARKER = "run.json"
+    WHAT = "run"
+
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        self._lock_fh = None
+        self._created = False
 
-    # -- files -------------------------------------------------------------------
+    # -- state ---------------------------------------------------------------------
+    def status(self) -> dict | None:
+        f = self.path / self.MARKER
+        if not f.is_file():
+            return None
+        try:
+            return json.loads(f.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise RunFolderError(f"{f} is damaged (not JSON)") from None
+        except OSError as exc:
+            raise RunFolderError(io_message(exc, f"cannot read {f}")) from None
+
+    def set_status(self, **fields: Any) -> None:
+        current = self.status() or {}
+        current.update(fields)
+        atomic_write(self.path / self.MARKER, json.dumps(current, indent=1).encode())
+
+    def check_ours(self) -> None:
+        """Refuse a folder that exists, is not empty and holds no marker of ours."""
+        if not self.path.exists():
+            return
+        if not self.path.is_dir():
+            raise RunFolderError(f"cannot write to the output folder {self.path}: "
+                                 "it is a file, not a folder")
+        if (self.path / self.MARKER).is_file():
+            return
+        others = sorted(p.name for p in self.path.iterdir() if p.name != LOCK)
+        if others:
+            raise RunFolderError(
+                f"{self.path} is not empty and holds no droopmpc {self.WHAT} ({self.MARKER} "
+                f"is missing; it has {', '.join(others[:3])}{' ...' if len(others) > 3 else ''})"
+                "; choose a new or empty --out")
+
+    def may_write(self, *names: str) -> None:
+        """Refuse if one of ``names`` exists but was not written by this tool."""
+        owned = set((self.status() or {}).get("files", []))
+        for name in names:
+            if (self.path / name).exists() and name not in owned:
+                raise RunFolderError(f"{self.path / name} was not written by droopmpc; it is "
+                                     "never overwritten: move it away first")
+
+    def wrote(self, *names: str) -> None:
+        owned = (self.status() or {}).get("files", [])
+        new = [n for n in names if n not in owned]
+        if new:
+            self.set_status(files=[*owned, *new])
+
+    def remove_own_files(self) -> None:
+        """Delete the files this tool wrote here (for --restart), the marker last."""
+        st = self.status() or {}
+        for name in st.get("files", []):
+            p = self.path / name
+            if p.is_dir():
+                for q in sorted(p.rglob("*"), reverse=True):
+                    q.unlink() if q.is_file() else q.rmdir()
+                p.rmdir()
+            else:
+                p.unlink(missing_ok=True)
+        (self.path / self.MARKER).unlink(missing_ok=True)
+
+    # -- the lock --------------------------------------------------------------------
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[OwnedFolder]:
+        """Hold the folder's exclusive lock (creating the folder if needed)."""
+        self.check_ours()
+        try:
+            self._created = not self.path.exists()
+            self.path.mkdir(parents=True, exist_ok=True)
+            fh = open(self.path / LOCK, "a+")  # noqa: SIM115 (held for the whole run)
+        except OSError as exc:
+            raise RunFolderError(io_message(exc, f"cannot write to the output folder "
+                                                 f"{self.path}")) from None
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            pid = fh.read().strip() or "?"
+            fh.close()
+            raise RunFolderError(f"{self.path} is in use by PID {pid} (another droopmpc "
+                                 "process is writing it); wait for it or stop it") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        self._lock_fh = fh
+        try:
+            self.check_ours()  # again, now that nobody else can change it
+            yield self
+        finally:
+            self._lock_fh = None
+            if self._created and self.status() is None:  # nothing of ours was written
+                with contextlib.suppress(OSError):
+                    (self.path / LOCK).unlink()
+                    self.path.rmdir()
+            fh.close()
+
+
+class RunFolder(OwnedFolder):
+    MARKER = "run.json"
+    WHAT = "run"
+    TABLES = ("steps.csv", "plant.csv.gz")
+
+    def __init__(self, path: str | Path):
+        super().__init__(path)
+        self._hash = {n: hashlib.sha256() for n in self.TABLES}
+
     @property
     def steps_file(self) -> Path:
         return self.path / "steps.csv"
@@ -71,103 +245,141 @@ class RunFolder:
     def checkpoint_dir(self) -> Path:
         return self.path / "checkpoint"
 
-    def prepare(self, resume: bool) -> None:
-        """Create the folder, or check it can be resumed."""
-        try:
-            self.path.mkdir(parents=True, exist_ok=True)
-            probe = self.path / ".write-test"
-            probe.write_bytes(b"")
-            probe.unlink()
-        except OSError as exc:
-            raise RunFolderError(f"cannot write to the output folder {self.path}: "
-                                 f"{exc.strerror or exc}") from None
-        status = self.status()
-        if resume:
-            if status is None:
-                raise RunFolderError(f"{self.path} holds no run to resume")
-            if status.get("status") == "complete":
-                raise RunFolderError(f"the run in {self.path} is already complete")
-        elif status is not None:
-            raise RunFolderError(f"{self.path} already holds a run (status "
-                                 f"{status.get('status')}); use --resume or another --out")
-        self.checkpoint_dir.mkdir(exist_ok=True)
-
-    def status(self) -> dict | None:
-        f = self.path / "run.json"
-        if not f.is_file():
-            return None
-        try:
-            return json.loads(f.read_text())
-        except json.JSONDecodeError:
-            raise RunFolderError(f"{f} is damaged (not JSON)") from None
-
-    def set_status(self, **fields: Any) -> None:
-        current = self.status() or {}
-        current.update(fields)
-        atomic_write(self.path / "run.json", json.dumps(current, indent=1).encode())
-
     def write_json(self, name: str, data: Any) -> None:
         atomic_write(self.path / name, json.dumps(data, indent=1, default=float).encode())
 
     # -- appending -----------------------------------------------------------------
-    def append_step(self, row: dict[str, Any], columns: list[str]) -> None:
+    def _append(self, name: str, data: bytes) -> None:
+        with open(self.path / name, "ab") as fh:
+            fh.write(data)
+        self._hash[name].update(data)
+
+    def append_step(self, row: dict[str, Any], columns: tuple[str, ...]) -> None:
         new = not self.steps_file.exists() or self.steps_file.stat().st_size == 0
-        with open(self.steps_file, "ab") as fh:
-            fh.write(_csv_bytes([row], columns, header=new))
+        self._append("steps.csv", _csv_bytes([row], columns, header=new))
 
     def append_plant(self, frame: pd.DataFrame) -> None:
+        if tuple(frame.columns) != PLANT_COLUMNS:
+            raise ValueError("plant frame columns differ from schema.PLANT_COLUMNS")
         new = not self.plant_file.exists() or self.plant_file.stat().st_size == 0
         text = frame.to_csv(index=False, header=new)  # shortest round-trip floats: exact
-        with open(self.plant_file, "ab") as fh:
-            fh.write(gzip.compress(text.encode(), compresslevel=1, mtime=0))
+        self._append("plant.csv.gz", gzip.compress(text.encode(), compresslevel=1, mtime=0))
 
     # -- checkpoint ----------------------------------------------------------------
     def save_checkpoint(self, k_done: int, fmu_state: bytes, fmu_time: float,
                         mpc_state: Any, extra: dict[str, Any]) -> None:
         d = self.checkpoint_dir
+        d.mkdir(exist_ok=True)
         atomic_write(d / f"fmu_{k_done}.bin", fmu_state)
         atomic_write(d / f"mpc_{k_done}.pkl", pickle.dumps(mpc_state))
         meta = dict(k_done=k_done, fmu_time=fmu_time,
                     steps_bytes=self.steps_file.stat().st_size,
-                    plant_bytes=self.plant_file.stat().st_size, **extra)
+                    plant_bytes=self.plant_file.stat().st_size,
+                    steps_sha256=self._hash["steps.csv"].hexdigest(),
+                    plant_sha256=self._hash["plant.csv.gz"].hexdigest(), **extra)
         atomic_write(d / "checkpoint.json", json.dumps(meta).encode())
-        for old in d.glob("*_*.*"):
-            if old.stem.split("_")[-1] != str(k_done):
+        for old in d.iterdir():
+            if old.name != "checkpoint.json" and old.stem.split("_")[-1] != str(k_done):
                 old.unlink(missing_ok=True)
 
-    def load_checkpoint(self) -> tuple[dict, bytes, Any]:
+    def verify_checkpoint(self) -> tuple[dict, bytes, Any] | None:
+        """Check the checkpoint against the tables without changing anything.
+
+        Returns (meta, FMU state, MPC plan state), or None when the run stopped before
+        its first checkpoint (then it restarts from step 0). Raises RunFolderError
+        naming what does not match."""
         d = self.checkpoint_dir
+        meta_file = d / "checkpoint.json"
+        fail = f"the checkpoint of {self.path} does not match its tables; nothing was changed"
+        if not meta_file.is_file():
+            return None
         try:
-            meta = json.loads((d / "checkpoint.json").read_text())
-            k = meta["k_done"]
+            meta = json.loads(meta_file.read_text())
+            k = int(meta["k_done"])
             fmu_state = (d / f"fmu_{k}.bin").read_bytes()
             mpc_state = pickle.loads((d / f"mpc_{k}.pkl").read_bytes())
-        except (OSError, KeyError, json.JSONDecodeError, pickle.UnpicklingError) as exc:
+            sizes = {n: int(meta[f"{n.split('.')[0]}_bytes"]) for n in self.TABLES}
+            digests = {n: meta[f"{n.split('.')[0]}_sha256"] for n in self.TABLES}
+        except (OSError, KeyError, TypeError, ValueError, json.JSONDecodeError,
+                pickle.UnpicklingError, EOFError) as exc:
             raise RunFolderError(f"the checkpoint in {d} is missing or damaged ({exc}); "
-                                 "the run cannot be resumed") from None
-        for f, size in ((self.steps_file, meta["steps_bytes"]),
-                        (self.plant_file, meta["plant_bytes"])):
-            if not f.exists() or f.stat().st_size < size:
-                raise RunFolderError(f"{f} is shorter than the checkpoint says; "
-                                     "the run cannot be resumed")
-            with open(f, "r+b") as fh:  # drop what a kill left half-written
-                fh.truncate(size)
+                                 "nothing was changed") from None
+        kept: dict[str, bytes] = {}
+        for name in self.TABLES:
+            f = self.path / name
+            try:
+                with open(f, "rb") as fh:
+                    data = fh.read(sizes[name])
+            except OSError as exc:
+                raise RunFolderError(f"{fail}: {name}: {exc.strerror}") from None
+            if len(data) < sizes[name]:
+                raise RunFolderError(f"{fail}: {name} has {len(data)} bytes, the checkpoint "
+                                     f"claims {sizes[name]}")
+            h = hashlib.sha256(data)
+            if h.hexdigest() != digests[name]:
+                raise RunFolderError(f"{fail}: the first {sizes[name]} bytes of {name} were "
+                                     "changed since the checkpoint (SHA-256 differs)")
+            kept[name] = data
+            self._hash[name] = h
+        # the digests match what was written, so the rows parse; still count them
+        steps_text = kept["steps.csv"].decode()
+        rows = max(steps_text.count("\n") - 1, 0)
+        if k > 0 and (not steps_text.endswith("\n") or rows != k):
+            raise RunFolderError(f"{fail}: steps.csv holds {rows} complete rows up to the "
+                                 f"checkpoint, which claims k_done = {k}")
+        try:
+            members = _gzip_members_end(kept["plant.csv.gz"])
+        except (ValueError, zlib.error) as exc:
+            raise RunFolderError(f"{fail}: plant.csv.gz: {exc}") from None
+        if len(members) != k:
+            raise RunFolderError(f"{fail}: plant.csv.gz holds {len(members)} complete "
+                                 f"intervals up to the checkpoint, which claims k_done = {k}")
         return meta, fmu_state, mpc_state
+
+    def cut_to_checkpoint(self, meta: dict | None) -> None:
+        """Drop what a kill left beyond the (verified) checkpoint."""
+        for name in self.TABLES:
+            size = 0 if meta is None else int(meta[f"{name.split('.')[0]}_bytes"])
+            f = self.path / name
+            if meta is None:
+                self._hash[name] = hashlib.sha256()
+            if f.exists():
+                with open(f, "r+b") as fh:
+                    fh.truncate(size)
+        for stray in list(self.path.glob("*.tmp")) + list(self.checkpoint_dir.glob("*.tmp")):
+            stray.unlink(missing_ok=True)
 
     # -- reading -------------------------------------------------------------------
     def read_steps(self) -> pd.DataFrame:
+        """``steps.csv``, checked against the schema (RunFolderError if damaged)."""
         if not self.steps_file.is_file():
             raise RunFolderError(f"{self.path} has no steps.csv: not a run folder")
         try:
-            return pd.read_csv(self.steps_file)
-        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+            df = pd.read_csv(self.steps_file)
+            J = sum(1 for c in df.columns if re.fullmatch(r"w_PV_low_\d+", str(c)))
+            return check_steps(df, J, name=str(self.steps_file))
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
+                TableError) as exc:
             raise RunFolderError(f"{self.steps_file} is damaged: {exc}") from None
 
-    def read_plant(self) -> pd.DataFrame:
+    def read_plant(self, n_steps: int | None = None) -> pd.DataFrame:
+        """``plant.csv.gz``, checked against the schema and the step count."""
         if not self.plant_file.is_file():
             raise RunFolderError(f"{self.path} has no plant.csv.gz: not a run folder")
+        if n_steps is None:
+            n_steps = len(self.read_steps())
         try:
-            return pd.read_csv(self.plant_file)
-        except (OSError, EOFError, pd.errors.ParserError, pd.errors.EmptyDataError,
-                UnicodeDecodeError) as exc:
+            df = pd.read_csv(self.plant_file)
+            return check_plant(df, n_steps, name=str(self.plant_file))
+        except (OSError, EOFError, zlib.error, pd.errors.ParserError,
+                pd.errors.EmptyDataError, UnicodeDecodeError, TableError) as exc:
             raise RunFolderError(f"{self.plant_file} is damaged or incomplete: {exc}") from None
+
+
+class StudyFolder(OwnedFolder):
+    MARKER = "study.json"
+    WHAT = "study"
+
+
+__all__ = ["Interrupted", "OwnedFolder", "RunFolder", "RunFolderError", "StudyFolder",
+           "atomic_write", "io_message", "step_columns"]

@@ -1,89 +1,170 @@
 """The reference study: fixed (0.5) vs adaptive gains, then the comparison.
 
-Both configurations run as separate processes when the machine has two cores
-(each holds its own FMU instance and solver); the parent shows their progress
-from the run folders' status files.
+Both configurations run as separate processes (each holds its own FMU instance
+and solver); the parent shows their progress from the run folders' status files.
+The workers die with the parent: each asks the kernel for SIGTERM when its parent
+goes (``prctl(PR_SET_PDEATHSIG)`` on Linux) and also watches its parent PID, so a
+``kill -9`` of the study leaves no worker writing; each run folder's lock makes a
+leftover worker and a ``--resume`` mutually exclusive all the same.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
+import contextlib
+import ctypes
+import json
 import multiprocessing as mp
 import os
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 from .config import ExperimentConfig
+from .master import prepare, stop_on_signals
 from .metrics import comparison_table
 from .plots import plot_study
-from .results import RunFolder, RunFolderError
+from .results import Interrupted, RunFolder, RunFolderError, StudyFolder, atomic_write
 
 CONFIGURATIONS = ("adaptive", "fixed")
+STUDY_FILES = ("adaptive", "fixed", "metrics.json", "timing.json", "table.md", "study.png",
+               "study.pdf")
 
 
-def _run_one(cfg_toml: str, gains: str, out: str, resume: bool) -> str:
+def _die_with_parent(parent: int) -> None:
+    """SIGTERM to this process when ``parent`` exits (kernel-side where possible)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)  # PDEATHSIG
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, daemon=True).start()
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _worker(cfg_toml: str, gains: str, out: str, resume: bool, restart: bool, parent: int,
+            conn) -> None:
     import tomllib
 
-    from .config import ExperimentConfig as Cfg
     from .master import run
 
-    run(Cfg.from_dict(tomllib.loads(cfg_toml)), gains, out, resume=resume)
-    return gains
+    code = 0
+    try:
+        _die_with_parent(parent)
+        run(ExperimentConfig.from_dict(tomllib.loads(cfg_toml)), gains, out, resume=resume,
+            restart=restart, reuse_complete=True)
+        conn.send(("ok", ""))
+    except Interrupted as exc:
+        conn.send(("interrupted", f"signal {exc.signum}"))
+        code = exc.exit_code
+    except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises)
+        from .cli import USER_ERRORS
+
+        conn.send(("error", str(exc) if isinstance(exc, USER_ERRORS) else
+                   f"{type(exc).__name__}: {exc}"))
+        code = 1
+    finally:
+        conn.close()
+    os._exit(code)
 
 
 def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
-          quiet: bool = False, workers: int | None = None) -> dict:
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise RunFolderError(f"cannot write to the output folder {out}: "
-                             f"{exc.strerror or exc}") from None
-    folders = {g: RunFolder(out / g) for g in CONFIGURATIONS}
-    todo = []
-    for g, f in folders.items():
-        st = f.status() if f.path.exists() else None
-        if st and st.get("status") == "complete":
-            continue
-        if st and not resume:
-            raise RunFolderError(f"{f.path} already holds a run; use --resume or another --out")
-        todo.append((g, bool(st)))
-    from plant.build import build_fmu
+          quiet: bool = False, restart: bool = False) -> dict:
+    """Run both configurations into ``out/adaptive`` and ``out/fixed`` and compare.
 
-    build_fmu()  # once, before the workers start
-    workers = workers or min(len(todo), os.cpu_count() or 1) or 1
+    A complete run for the same request is reused; one for another request is
+    refused (naming what differs). Incomplete runs need ``resume`` or ``restart``."""
+    folder = StudyFolder(out)
+    folder.check_ours()
+    for g in CONFIGURATIONS:
+        RunFolder(folder.path / g).check_ours()
+    prepare(cfg, "adaptive")  # validate everything before the folder is touched
     t0 = time.perf_counter()
-    if todo:
-        # fork where the platform has it: the workers inherit the imported stack
-        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = {pool.submit(_run_one, cfg.to_toml(), g, str(folders[g].path), res): g
-                       for g, res in todo}
-            pending = set(futures)
-            while pending:
-                done, pending = cf.wait(pending, timeout=0.5)
-                for fut in done:
-                    fut.result()  # re-raise a worker's error here
-                if not quiet:
-                    _show(folders, time.perf_counter() - t0)
-        if not quiet:
-            _show(folders, time.perf_counter() - t0)
-            print(file=sys.stderr)
-    import json
-
-    metrics = {g: json.loads((f.path / "metrics.json").read_text()) for g, f in folders.items()}
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
-    (out / "timing.json").write_text(json.dumps(
-        {"study_wall_time_s": time.perf_counter() - t0,
-         **{g: (f.status() or {}).get("timing_s") for g, f in folders.items()}}, indent=1))
-    (out / "table.md").write_text(comparison_table(metrics))
-    plot_study(folders, cfg, out)
+    with stop_on_signals(), folder.locked():
+        folder.may_write(*STUDY_FILES)
+        folder.set_status(status="running", hours=cfg.run.hours, files=list(STUDY_FILES))
+        runs = {g: RunFolder(folder.path / g) for g in CONFIGURATIONS}
+        try:
+            _run_workers(cfg, runs, resume, restart, quiet, t0)
+        except Interrupted:
+            folder.set_status(status="interrupted")
+            raise
+        except BaseException:
+            folder.set_status(status="failed")
+            raise
+        metrics = {g: json.loads((f.path / "metrics.json").read_text())
+                   for g, f in runs.items()}
+        write = {
+            "metrics.json": json.dumps(metrics, indent=1),
+            "timing.json": json.dumps({"study_wall_time_s": time.perf_counter() - t0,
+                                       **{g: (f.status() or {}).get("timing_s")
+                                          for g, f in runs.items()}}, indent=1),
+            "table.md": comparison_table(metrics)}
+        for name, text in write.items():
+            atomic_write(folder.path / name, text.encode())
+        plot_study(runs, cfg, folder.path)
+        folder.set_status(status="complete")
     return metrics
 
 
+def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, quiet: bool,
+                 t0: float) -> None:
+    # fork where the platform has it: the workers inherit the imported stack
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    procs = {}
+    for g, f in runs.items():
+        recv, send = ctx.Pipe(duplex=False)
+        p = ctx.Process(target=_worker, args=(cfg.to_toml(), g, str(f.path), resume, restart,
+                                              os.getpid(), send), name=f"droopmpc-{g}")
+        p.start()
+        send.close()
+        procs[g] = (p, recv)
+    results: dict[str, tuple[str, str]] = {}
+    try:
+        while len(results) < len(procs):
+            for g, (p, recv) in procs.items():
+                if g in results:
+                    continue
+                if recv.poll():
+                    with contextlib.suppress(EOFError):
+                        results[g] = recv.recv()
+                elif not p.is_alive():
+                    results[g] = ("error", f"the worker died (exit code {p.exitcode})")
+            if not quiet:
+                _show(runs, time.perf_counter() - t0)
+            time.sleep(0.2)
+    except BaseException:  # Ctrl-C or SIGTERM in the parent: stop the workers too
+        for p, _ in procs.values():
+            if p.is_alive():
+                p.terminate()
+        raise
+    finally:
+        for p, recv in procs.values():
+            p.join()
+            recv.close()
+        if not quiet:
+            _show(runs, time.perf_counter() - t0)
+            print(file=sys.stderr)
+    bad = {g: r for g, r in results.items() if r[0] != "ok"}
+    if any(r[0] == "interrupted" for r in bad.values()):
+        raise Interrupted(signal.SIGTERM)
+    if bad:
+        raise RunFolderError("; ".join(f"the {g} run failed: {msg}" for g, (_, msg) in
+                                       bad.items()))
+
+
 def _show(folders: dict[str, RunFolder], elapsed: float) -> None:
-    statuses = {g: f.status() or {} for g, f in folders.items()}  # one read each
+    statuses = {}
+    for g, f in folders.items():  # one read each; a folder may not exist yet
+        try:
+            statuses[g] = f.status() or {}
+        except RunFolderError:
+            statuses[g] = {}
     parts = []
     for g, st in statuses.items():
         done, total = st.get("steps_done", 0), st.get("steps", 0) or 1

@@ -20,13 +20,15 @@ no MPC). Per interval:
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .results import RunFolder, RunFolderError
+from .results import OwnedFolder, RunFolder, RunFolderError, StudyFolder
+from .schema import interval_hours
 
 STEP_COLS = ("k", "u_F", "u_B", "u_PV", "chi_F", "chi_B", "delta_F", "delta_F_prev")
 PLANT_COLS = (
@@ -70,6 +72,8 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
     _check(plant, PLANT_COLS, "plant.csv.gz")
     if plant.empty or steps.empty:
         raise RunFolderError("the run has no completed interval")
+    dT = interval_hours(steps, plant)
+    L = dT * 3600.0
     done = set(steps["k"])
     if not set(plant["k"]) <= done:
         raise RunFolderError(
@@ -80,7 +84,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
     prev_ss = None
     for k, grp in plant.groupby("k", sort=True):
         idx = grp.index
-        t = grp["t"].to_numpy() - 1800.0 * k
+        t = grp["t"].to_numpy() - L * k
         e_F = grp["p_F"].to_numpy() - ss.loc[idx, "p_F"].to_numpy()
         e_B = grp["p_B"].to_numpy() - ss.loc[idx, "p_B"].to_numpy()
         st = steps.loc[steps["k"] == k].iloc[0]
@@ -101,7 +105,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
         rows.append(
             dict(
                 k=int(k),
-                time_h=0.5 * k,
+                time_h=dT * k,
                 settling_s=settle,
                 mu_extreme=float(np.max(np.abs(mu))),
                 mu_dev_max=float(np.max(np.abs(mu - ss.loc[idx, "mu"].to_numpy()))),
@@ -186,8 +190,9 @@ def plot_validation(
             len(picks), 1, figsize=(3.5, 1.6 * max(len(picks), 1)), squeeze=False
         )
         for ax, (label, k) in zip(axes[:, 0], picks.items(), strict=False):
-            sel = (plant["k"] == k) & (plant["t"] - 1800 * k <= 30)
-            t = plant.loc[sel, "t"] - 1800 * k
+            L = interval_hours(steps, plant) * 3600.0
+            sel = (plant["k"] == k) & (plant["t"] - L * k <= 30)
+            t = plant.loc[sel, "t"] - L * k
             for unit in ("F", "B"):
                 ax.plot(
                     t, plant.loc[sel, f"p_{unit}"], color=COLOURS[unit], label=f"$p_{unit}$ FMU"
@@ -224,10 +229,12 @@ def plot_validation(
                 color="k" if g == "adaptive" else "0.5",
                 label=g,
             )
+        first = next(iter(runs.values()))
+        dT = interval_hours(first[0], first[1])
         for ax in axes:
-            for _, r in next(iter(runs.values()))[2].iterrows():
+            for _, r in first[2].iterrows():
                 if not r["assumption_can_hold"]:
-                    ax.axvspan(r["time_h"], r["time_h"] + 0.5, color="#fbe0e0", lw=0, zorder=0)
+                    ax.axvspan(r["time_h"], r["time_h"] + dT, color="#fbe0e0", lw=0, zorder=0)
         axes[0].set_ylabel("max |p - p_ss| after\nsettling (pu)")
         axes[1].set_ylabel("|energy error|\n(1e-3 pu h)")
         axes[1].set_xlabel("time (h); shaded: assumption cannot hold")
@@ -238,25 +245,29 @@ def plot_validation(
     return paths
 
 
+TOP_FILES = ("validation.json", "validation.md", "validation_zoom.png", "validation_zoom.pdf",
+             "validation_error.png", "validation_error.pdf")
+
+
 def validate(path: Path) -> str:
+    """Validate a saved run or study; write the tables and figures into it."""
     path = Path(path)
     if (path / "adaptive").is_dir() or (path / "fixed").is_dir():
         folders = {g: RunFolder(path / g) for g in ("adaptive", "fixed") if (path / g).is_dir()}
-    elif path.is_dir():
-        folders = {(RunFolder(path).status() or {}).get("gains", "run"): RunFolder(path)}
+        top: OwnedFolder = StudyFolder(path)
+    elif (path / "run.json").is_file():
+        run_folder = RunFolder(path)
+        folders = {(run_folder.status() or {}).get("gains", "run"): run_folder}
+        top = run_folder
     else:
         raise RunFolderError(f"{path} is not a run or study folder")
     runs, summary = {}, {}
-    for g, f in folders.items():
-        steps, plant = f.read_steps(), f.read_plant()
-        v = validate_frames(steps, plant)
-        v.to_csv(f.path / "validation.csv", index=False)
-        runs[g] = (steps, plant, v)
-        summary[g] = summarise(v)
-        status = (f.status() or {}).get("status")
-        summary[g]["run_status"] = status
-    (path / "validation.json").write_text(json.dumps(summary, indent=1))
-    plot_validation(runs, path)
+    for g, f in folders.items():  # read and check everything before writing anything
+        steps = f.read_steps()
+        plant = f.read_plant(len(steps))
+        runs[g] = (steps, plant, validate_frames(steps, plant))
+        summary[g] = summarise(runs[g][2])
+        summary[g]["run_status"] = (f.status() or {}).get("status")
     lines = ["| | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
     labels = [
         ("intervals (flagged: saturation / FC switch / shed)", None),
@@ -286,7 +297,22 @@ def validate(path: Path) -> str:
                 cells.append(f"{a:.3g} / {b:.3g}" if a is not None else "–")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     table = "\n".join(lines) + "\n"
-    (path / "validation.md").write_text(table)
+    with contextlib.ExitStack() as stack:
+        for f in {id(x): x for x in [top, *folders.values()]}.values():
+            if f.status() is not None:  # studies made before study.json: unlocked top
+                stack.enter_context(f.locked())
+        for f in folders.values():
+            f.may_write("validation.csv")
+        if top.status() is not None:
+            top.may_write(*TOP_FILES)
+        for g, f in folders.items():
+            runs[g][2].to_csv(f.path / "validation.csv", index=False)
+            f.wrote("validation.csv")
+        (path / "validation.json").write_text(json.dumps(summary, indent=1))
+        plot_validation(runs, path)
+        (path / "validation.md").write_text(table)
+        if top.status() is not None:
+            top.wrote(*TOP_FILES)
     return (
         table + f"\nwritten: {path / 'validation.json'}, validation.md, validation_zoom.png, "
         "validation_error.png"

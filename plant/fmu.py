@@ -9,8 +9,10 @@ references are looked up once from the model description; callers use names
 from __future__ import annotations
 
 import contextlib
+import math
 import shutil
 import tempfile
+import zipfile
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +33,12 @@ from fmpy.fmi2 import (
 from .build import build_fmu
 
 INPUTS = ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "w_PV", "w_L", "delta_F")
+
+
+def _positive(name: str, value) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) or not (
+            math.isfinite(value) and value > 0):
+        raise PlantError(f"{name} = {value!r} must be a finite number > 0 (seconds)")
 
 
 class PlantError(RuntimeError):
@@ -71,8 +79,19 @@ class Plant:
                  parameters: Mapping[str, float] | None = None,
                  inputs: Mapping[str, float] | None = None, start_time: float = 0.0,
                  instance_name: str = "plant"):
+        self._open = False
+        self._tmp = None
         self.fmu_path = Path(fmu_path) if fmu_path else build_fmu()
-        md = read_model_description(str(self.fmu_path))
+        if not self.fmu_path.is_file() or not zipfile.is_zipfile(self.fmu_path):
+            raise PlantError(f"fmu_path = {str(self.fmu_path)!r} is not an FMU (a zip file "
+                             "with a modelDescription.xml)")
+        try:
+            md = read_model_description(str(self.fmu_path))
+        except Exception as exc:  # fmpy raises plain exceptions for a bad description
+            raise PlantError(f"fmu_path = {str(self.fmu_path)!r} is not a valid FMU: "
+                             f"{exc}") from None
+        if md.coSimulation is None:
+            raise PlantError(f"fmu_path = {str(self.fmu_path)!r} is not a co-simulation FMU")
         self.model_description = md
         self.variables: dict[str, Variable] = {
             v.name: Variable(v.name, v.valueReference, v.type, v.causality, v.unit, v.start,
@@ -92,7 +111,6 @@ class Plant:
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._open = False
         self.time = float(start_time)
         try:
             self._call("fmi2Instantiate", self._fmu.instantiate, callbacks=self._callbacks)
@@ -113,6 +131,9 @@ class Plant:
         self._messages.append(message.decode("utf-8", "replace") if message else "")
 
     def _call(self, name: str, fn, *args, **kwargs):
+        if not self._open and name != "fmi2Instantiate":
+            raise PlantError(f"{name}: the plant is closed (close() was called or it failed "
+                             "to start); create a new Plant")
         start = len(self._messages)
         try:
             return fn(*args, **kwargs)
@@ -180,9 +201,18 @@ class Plant:
 
     def step(self, h: float) -> None:
         """Advance the plant by one communication step of ``h`` seconds."""
+        _positive("h", h)
         self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=self.time,
-                   communicationStepSize=h)
-        self.time += h
+                   communicationStepSize=float(h))
+        self.time += float(h)
+
+    def step_to(self, t: float) -> None:
+        """Advance to the communication point ``t`` (s). The plant clock is set to
+        ``t`` exactly, so a grid of points never drifts by accumulated rounding."""
+        _positive("t - time", float(t) - self.time)
+        self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=self.time,
+                   communicationStepSize=float(t) - self.time)
+        self.time = float(t)
 
     def advance(self, duration: float, dt: float,
                 record: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:
@@ -191,6 +221,8 @@ class Plant:
         Returns the times after each step and the recorded Real outputs (one row
         per step). The last step is shortened to land on ``duration`` exactly.
         """
+        _positive("duration", duration)
+        _positive("dt", dt)
         n = int(np.ceil(duration / dt - 1e-9))
         times = np.empty(n)
         data = np.empty((n, len(record)))
@@ -218,7 +250,7 @@ class Plant:
 
     def serialize(self) -> bytes:
         """The whole FMU state as bytes (for resuming a run in a new process)."""
-        state = self._fmu.getFMUstate()
+        state = self._call("fmi2GetFMUstate", self._fmu.getFMUstate)
         try:
             return self._call("fmi2SerializeFMUstate", self._fmu.serializeFMUstate, state)
         finally:
@@ -243,12 +275,14 @@ class Plant:
         return list(self._messages)
 
     def close(self) -> None:
+        """Terminate and free the instance; later calls raise PlantError."""
         if self._open:
             with contextlib.suppress(Exception):  # a failed instance may refuse
                 self._fmu.terminate()
             self._fmu.freeInstance()
             self._open = False
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        if self._tmp:
+            shutil.rmtree(self._tmp, ignore_errors=True)
 
     def __enter__(self) -> Plant:
         return self

@@ -8,8 +8,47 @@ The defaults are the FMU's declared start values (``fmu/modelDescription.xml``);
 
 from __future__ import annotations
 
+import functools
 import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
+
+
+@functools.cache
+def fmu_ranges() -> dict[str, tuple[str, float, float]]:
+    """(causality, min, max) of every Real input and parameter, as the FMU's model
+    description declares them: the ranges the FMU itself enforces."""
+    from .build import FMU_SOURCE_DIR
+
+    root = ET.parse(FMU_SOURCE_DIR / "modelDescription.xml").getroot()
+    out = {}
+    for sv in root.iter("ScalarVariable"):
+        real = sv.find("Real")
+        if real is not None and sv.get("causality") in ("input", "parameter"):
+            out[sv.get("name")] = (sv.get("causality"), float(real.get("min", "-inf")),
+                                   float(real.get("max", "inf")))
+    return out
+
+
+def check_plant_parameters(values: Mapping[str, float], where: str = "[plant]") -> None:
+    """Refuse values the FMU would refuse at initialisation, naming the field and the
+    range: the declared parameter ranges and the limiter's stability condition
+    k_lim tau_i < 1 (Routh-Hurwitz, see fmu/sources/model.c)."""
+    ranges = fmu_ranges()
+    for name, value in values.items():
+        if name not in ranges:
+            continue
+        _, lo, hi = ranges[name]
+        if not (isinstance(value, int | float) and not isinstance(value, bool)
+                and math.isfinite(value) and lo <= value <= hi):
+            raise ValueError(f"{where} {name} = {value!r} is outside the FMU's allowed range "
+                             f"[{lo:g}, {hi:g}]")
+    k = values.get("k_lim")
+    for tau in ("tau_F", "tau_B"):
+        if k is not None and tau in values and not k * values[tau] < 1.0:
+            raise ValueError(f"{where} k_lim * {tau} = {k * values[tau]:g} must be < 1 (the "
+                             f"power limiter is unstable otherwise): k_lim < {1 / values[tau]:g}")
 
 
 @dataclass(frozen=True)
@@ -34,3 +73,4 @@ class PlantDynamics:
             if isinstance(v, bool) or not isinstance(v, int | float) or not (
                     math.isfinite(v) and v > 0):
                 raise ValueError(f"[plant] {f.name} = {v!r} must be a positive number")
+        check_plant_parameters({f.name: getattr(self, f.name) for f in fields(PlantDynamics)})

@@ -118,3 +118,42 @@ def test_garbage_serialized_state_is_rejected(fmu_path):
 def test_unstable_limiter_gain_is_refused(fmu_path):
     with pytest.raises(PlantError, match=r"k_lim = 3 must be below 1/max\(tau_F, tau_B\) = 2"):
         Plant(fmu_path, parameters={"k_lim": 3.0}, inputs=BASE)
+
+
+def test_a_closed_plant_raises_instead_of_crashing(fmu_path):
+    p = Plant(fmu_path, inputs=BASE)
+    state = p.serialize()
+    p.close()
+    for call in (lambda: p.step(1.0), lambda: p.get("x"), lambda: p.set(w_L=1.0),
+                 lambda: p.get_vector(("p_F",)), lambda: p.serialize(),
+                 lambda: p.deserialize(state, 0.0), lambda: p.advance(10.0, 1.0)):
+        with pytest.raises(PlantError, match="the plant is closed"):
+            call()
+    p.close()  # closing twice is harmless
+
+
+@pytest.mark.parametrize("args, name", [((10.0, 0.0), "dt = 0.0"), ((-1.0, 1.0), "duration"),
+                                        ((math.nan, 1.0), "duration = nan"),
+                                        ((10.0, math.inf), "dt = inf")])
+def test_bad_advance_arguments_name_the_argument(fmu_path, args, name):
+    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError, match=name):
+        p.advance(*args)
+
+
+def test_a_file_that_is_not_an_fmu_is_refused(tmp_path):
+    bad = tmp_path / "x.fmu"
+    bad.write_text("not a zip")
+    with pytest.raises(PlantError, match="is not an FMU"):
+        Plant(bad)
+
+
+def test_boolean_inputs_other_than_0_and_1_are_refused(fmu_path):
+    import ctypes
+
+    with Plant(fmu_path, inputs=BASE) as p:
+        vr = p.variables["delta_F"].vr
+        raw = p.raw
+        with pytest.raises(FMICallException, match="status 3"):  # fmi2Error
+            raw.fmi2SetBoolean(raw.component, (ctypes.c_uint * 1)(vr), 1, (ctypes.c_int * 1)(2))
+        assert "delta_F = 2 is not a Boolean" in "\n".join(p.messages)
+        assert p.get("delta_F")["delta_F"] in (True, 1)

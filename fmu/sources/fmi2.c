@@ -274,10 +274,15 @@ static fmi2Status set_int(Instance *c, const char *fn, VarType t, const fmi2Valu
         const VarInfo *v = find(vr[i], t);
         if (!v) return bad_vr(c, fn, vr[i], t);
         if (check_settable(c, fn, v)) return fmi2Error;
+        if (t == T_BOOLEAN && value[i] != fmi2False && value[i] != fmi2True) {
+            logf_(c, fmi2Error, "logStatusError", "%s: %s = %d is not a Boolean (%d or %d)",
+                  fn, v->name, value[i], fmi2False, fmi2True);
+            return fmi2Error;
+        }
     }
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], t);
-        *(int *)((char *)&c->now.m + v->offset) = t == T_BOOLEAN ? (value[i] != 0) : value[i];
+        *(int *)((char *)&c->now.m + v->offset) = value[i];
     }
     return fmi2OK;
 }

@@ -1,0 +1,110 @@
+"""The run tables, declared once: what the master writes and every reader checks.
+
+``steps.csv`` has one row per MPC step, ``plant.csv.gz`` one row per
+communication step. :func:`step_columns` and :data:`PLANT_COLUMNS` fix their
+columns and order; :func:`check_steps` and :func:`check_plant` refuse a table
+that is damaged (a text cell in a numeric column, a cut last row, steps out of
+order, two runs mixed) with one line naming the table, column and row, so that
+metrics, plots and validation never summarise a broken run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+# plant outputs recorded after every communication step (Real, then Boolean flags)
+RECORD = ("p_F", "p_B", "p_PV", "pm_F", "pm_B", "mu", "mu_F", "mu_B", "x", "E_F", "E_B",
+          "E_PV", "E_L", "E_shed", "E_curt", "p_shed", "p_curt")
+FLAGS = ("lim_F", "lim_B", "lim_soc", "shedding")
+# the MPC decision applied to the plant over one interval (Decision.inputs())
+APPLIED = ("u_F", "u_B", "u_PV", "delta_F", "chi_F", "chi_B")
+BOUND_KEYS = ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")
+PATHS = ("optimal", "time_limit", "soft", "shifted", "heuristic")
+
+PLANT_COLUMNS = ("t", "k", "w_PV", "w_L", *RECORD, *APPLIED, *FLAGS)
+
+_STEP_HEAD = ("k", "time_h", "x_measured", "delta_F_prev", "u_F", "u_B", "u_PV", "delta_F",
+              "chi_F", "chi_B", "objective", "gap", "solve_time", "path", "status",
+              "relaxation", "w_PV_real", "w_L_real")
+_PRED = tuple(f"pred_{n}_{s}" for s in ("high", "low") for n in ("p_F", "p_B", "p_PV", "mu", "x"))
+# step columns that are text, and numeric ones that may be empty (no plan, no gap)
+STEP_TEXT = ("path", "status", "message")
+STEP_MAY_BE_EMPTY = ("objective", "gap", *_PRED)
+
+
+def step_columns(J: int) -> tuple[str, ...]:
+    """Columns of ``steps.csv`` for horizon J, in the order they are written."""
+    bounds = tuple(f"{key}_{j}" for key in BOUND_KEYS for j in range(J))
+    return (*_STEP_HEAD, *bounds, *_PRED, "message")
+
+
+class TableError(ValueError):
+    """A run table is damaged; the message names the table, column and row."""
+
+
+def _numeric(df: pd.DataFrame, name: str, columns, may_be_empty=()) -> None:
+    for c in columns:
+        col = df[c]
+        if not pd.api.types.is_numeric_dtype(col):
+            bad = pd.to_numeric(col, errors="coerce").isna() & col.notna()
+            row = int(np.argmax(bad.to_numpy())) if bad.any() else 0
+            raise TableError(f"{name} is damaged: column {c!r} has the non-numeric value "
+                             f"{col.iloc[row]!r} in data row {row + 1}")
+        if c not in may_be_empty and col.isna().any():
+            row = int(np.argmax(col.isna().to_numpy()))
+            raise TableError(f"{name} is damaged: column {c!r} is empty in data row {row + 1}"
+                             " (a cut or half-written row?)")
+
+
+def _columns(df: pd.DataFrame, name: str, expected) -> None:
+    if tuple(df.columns) != tuple(expected):
+        missing = [c for c in expected if c not in df.columns]
+        extra = [c for c in df.columns if c not in expected]
+        what = (f"lacks {', '.join(missing[:5])}" if missing else
+                f"has unexpected {', '.join(map(str, extra[:5]))}" if extra else
+                "has its columns out of order")
+        raise TableError(f"{name} is damaged or not a droopmpc table: it {what}")
+
+
+def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv") -> pd.DataFrame:
+    """Check a read ``steps.csv``: columns, numeric cells, k = 0, 1, ... in order."""
+    cols = step_columns(J)
+    _columns(df, name, cols)
+    _numeric(df, name, [c for c in cols if c not in STEP_TEXT], STEP_MAY_BE_EMPTY)
+    k = df["k"].to_numpy()
+    if len(k) and not np.array_equal(k, np.arange(len(k))):
+        row = int(np.argmax(k != np.arange(len(k))))
+        raise TableError(f"{name} is damaged or mixes runs: data row {row + 1} has k = "
+                         f"{k[row]:g}, expected {row}")
+    bad = ~df["path"].isin(PATHS)
+    if bad.any():
+        row = int(np.argmax(bad.to_numpy()))
+        raise TableError(f"{name} is damaged: path {df['path'].iloc[row]!r} in data row "
+                         f"{row + 1} is not one of {', '.join(PATHS)}")
+    return df
+
+
+def check_plant(df: pd.DataFrame, n_steps: int, name: str = "plant.csv.gz") -> pd.DataFrame:
+    """Check a read ``plant.csv.gz``: columns, numeric cells, time strictly increasing,
+    and intervals k = 0 .. n_steps-1 each present, in order."""
+    _columns(df, name, PLANT_COLUMNS)
+    _numeric(df, name, PLANT_COLUMNS)
+    t, k = df["t"].to_numpy(), df["k"].to_numpy()
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        row = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise TableError(f"{name} is damaged or mixes runs: time does not increase at data "
+                         f"row {row + 1} (t = {t[row]:g} s)")
+    ks = np.unique(k)
+    if len(k) and (np.any(np.diff(k) < 0) or not np.array_equal(ks, np.arange(n_steps))):
+        raise TableError(f"{name} does not match steps.csv: it holds intervals "
+                         f"{ks.min():g}..{ks.max():g} ({len(ks)}), steps.csv {n_steps}")
+    return df
+
+
+def interval_hours(steps: pd.DataFrame, plant: pd.DataFrame) -> float:
+    """The MPC interval dT (h) of a checked run: from the step times, or for a run of
+    one step from the end of its plant series."""
+    if len(steps) > 1:
+        return float(steps["time_h"].iloc[1] - steps["time_h"].iloc[0])
+    return float(plant["t"].iloc[-1]) / 3600.0
