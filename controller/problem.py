@@ -8,7 +8,7 @@ Gurobi take :class:`QCQP` data that :meth:`Problem1.qcqp` extracts from the grap
 exactly: every constraint is at most quadratic, so its constant, its gradient at
 0 and its (constant) Hessian define it. The extraction checks that.
 
-Cases sigma (SPEC section 1): ``high`` pairs w_PV^high with w_L^low (largest
+Cases sigma (README, "Our readings of the paper"): ``high`` pairs w_PV^high with w_L^low (largest
 surplus), ``low`` pairs w_PV^low with w_L^high (largest deficit).
 
 Reformulations used (all exact): the deviations d_i^sigma = p_i^sigma - u_i are

@@ -100,7 +100,7 @@ def test_coverage_function():
 
 
 def test_bad_settings_and_windows():
-    with pytest.raises(DataError, match=r"train_days = 1 must lie in \[2.042, 365\]"):
+    with pytest.raises(DataError, match=r"train_days = 1 must lie in \[2.1, 365\]"):
         ForecastSettings(train_days=1)
     with pytest.raises(DataError, match="n_scenarios"):
         ForecastSettings(n_scenarios=0)

@@ -210,3 +210,34 @@ def test_bad_arguments_name_the_field(mpcs, bad, match):
 def test_unknown_solver_is_a_clear_error():
     with pytest.raises(ParameterError, match="backend = 'cplex' is not one of scip"):
         MinmaxMPC(P, solver="cplex")
+
+
+def test_a_point_that_violates_the_constraints_is_never_applied(monkeypatch):
+    """Whatever a backend reports, its point must satisfy Problem 1 to be applied."""
+    from controller.backends import RawResult
+
+    mpc = MinmaxMPC(P, gains="fixed", settings=FAST)
+    inst = instances(1, seed=3)[0]
+    good = mpc.solve(**inst)
+    assert good.path == "optimal"
+    mpc.reset()
+
+    def liar(problem, pvec, warm):  # all zeros, FC off: "time_limit" with an incumbent
+        x = np.clip(np.zeros(len(problem.names)), problem.lbx, problem.ubx)
+        return RawResult(x, 0.0, "time_limit", 0.5, 0.0, 0.0, "made up")
+
+    monkeypatch.setattr(mpc.backend, "solve", liar)
+    d = mpc.solve(**inst)
+    assert d.path == "heuristic"
+    assert "violates" in d.message and "not applied" in d.message
+
+
+def test_bonmin_limit_exceeded_points_go_to_the_fallback_chain():
+    """A Bonmin time limit returns its last iterate, violating (6a) by pu: checked
+    like every backend's point, it is not applied (it was, as the plan, before)."""
+    mpc = MinmaxMPC(P, gains="adaptive",
+                    settings=SolverSettings(backend="bonmin", time_limit=1e-3, warm_start=False))
+    inst = instances(1, seed=11)[0]
+    d = mpc.solve(**inst)
+    assert d.path in ("soft", "heuristic")  # never the uncertified time_limit point
+    assert "violates" in d.message and "Bonmin LIMIT_EXCEEDED" in d.message
