@@ -28,9 +28,9 @@ import importlib.metadata
 import platform
 import signal
 import subprocess
-import sys
 import threading
 import time
+import tomllib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -45,7 +45,7 @@ from plant import Plant
 from plant.build import build_fmu, fmu_checksum, source_digest
 
 from .config import ExperimentConfig
-from .results import Interrupted, RunFolder, RunFolderError, io_message
+from .results import Interrupted, RunFolder, RunFolderError, atomic_write, io_message
 from .schema import BOUND_KEYS, FLAGS, PLANT_COLUMNS, RECORD, step_columns
 
 # the files of a run folder; claimed in run.json when the run starts
@@ -128,8 +128,9 @@ def _sha(text: str) -> str:
 
 def request(cfg: ExperimentConfig, gains: str) -> dict:
     """What a run folder's results depend on, as stored in run.json."""
-    return dict(gains=gains, hours=cfg.run.hours, config_sha256=_sha(cfg.to_toml()),
-                fmu_source_sha256=source_digest())
+    text = cfg.to_toml()
+    return dict(gains=gains, hours=cfg.run.hours, config_sha256=_sha(text),
+                fmu_source_sha256=source_digest(), config=text)
 
 
 def config_differences(old: ExperimentConfig, new: ExperimentConfig,
@@ -171,16 +172,15 @@ def _resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
     req = st.get("request") or {}
     cfg_file = path / "config.toml"
     restart = "; start over with --restart"
-    try:
-        text = cfg_file.read_text()
-    except (OSError, UnicodeDecodeError):
-        raise RunFolderError(f"{cfg_file} is missing or unreadable: the run cannot be "
-                             f"resumed{restart}") from None
-    if _sha(text) != req.get("config_sha256"):
-        raise RunFolderError(f"{cfg_file} was changed after the run started (SHA-256 differs "
-                             "from run.json): a run continues with the configuration it "
-                             f"started with; restore the file{restart}")
-    old = ExperimentConfig.from_toml(cfg_file)
+    if "config" not in req or _sha(req["config"]) != req.get("config_sha256"):
+        raise RunFolderError(f"{path / 'run.json'} does not hold the run's configuration: "
+                             f"the run cannot be resumed{restart}")
+    with contextlib.suppress(FileNotFoundError):  # a kill before it was written: rewritten
+        if _sha(cfg_file.read_text(errors="replace")) != req["config_sha256"]:
+            raise RunFolderError(f"{cfg_file} was changed after the run started (SHA-256 "
+                                 "differs from run.json): a run continues with the "
+                                 f"configuration it started with; restore the file{restart}")
+    old = ExperimentConfig.from_dict(tomllib.loads(req["config"]))
     if gains is not None and gains != st.get("gains"):
         raise RunFolderError(f"--gains {gains} differs from the run's gains {st.get('gains')}: "
                              f"a run keeps its gains; use another --out{restart}")
@@ -247,12 +247,14 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
             verified = folder.verify_checkpoint()
             folder.may_write(*RUN_FILES)
             # everything checked: now touch
-            folder.cut_to_checkpoint(verified)
-            if cfg.run.hours != ExperimentConfig.from_toml(folder.path / "config.toml").run.hours:
-                (folder.path / "config.toml").write_text(cfg.to_toml())
-                ext = st.get("hours_history", [st.get("request", {}).get("hours")])
+            folder.cut_to_checkpoint(verified[0] if verified else None)
+            if cfg.run.hours != st["request"]["hours"]:
+                ext = st.get("hours_history", [st["request"]["hours"]])
                 folder.set_status(request=request(cfg, gains),
                                   hours_history=[*ext, cfg.run.hours])
+            atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
+            if not (folder.path / "provenance.json").is_file():  # killed before it was written
+                folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
             folder.set_status(status="running", error=None, steps=cfg.steps)
         else:
             if st is not None:
@@ -269,7 +271,7 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
             folder.may_write(*RUN_FILES)
             folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,
                               request=request(cfg, gains), files=list(RUN_FILES))
-            (folder.path / "config.toml").write_text(cfg.to_toml())
+            atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
             folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
         return _loop(folder, setup, verified, progress)
 
@@ -281,14 +283,14 @@ def _complete_differences(folder: RunFolder, st: dict, cfg: ExperimentConfig,
     diff = []
     if gains is not None and gains != st.get("gains"):
         diff.append(f"gains (run: {st.get('gains')}, requested: {gains})")
-    cfg_file = folder.path / "config.toml"
     try:
-        old = ExperimentConfig.from_toml(cfg_file)
-        text = cfg_file.read_text()
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
-        return [f"config.toml unreadable ({exc})"], float("nan")
-    if _sha(text) != req.get("config_sha256"):
-        diff.append("config.toml was edited after the run")
+        old = ExperimentConfig.from_dict(tomllib.loads(req["config"]))
+    except (KeyError, TypeError, ValueError) as exc:
+        return [f"run.json holds no readable configuration ({exc})"], float("nan")
+    with contextlib.suppress(OSError):
+        if _sha((folder.path / "config.toml").read_text(errors="replace")) != req.get(
+                "config_sha256"):
+            diff.append("config.toml was edited after the run")
     if req.get("fmu_source_sha256") != source_digest():
         diff.append("the FMU sources changed")
     return diff + config_differences(old, cfg, ignore=("run.hours",)), old.run.hours
@@ -392,11 +394,8 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress) -> RunFolder:
 
 def _mark(folder: RunFolder, status: str, error: str) -> None:
     """Record how the run ended, if the folder can still be written."""
-    try:
+    with contextlib.suppress(OSError):  # else it stays "running", which resumes as well
         folder.set_status(status=status, error=error)
-    except OSError as exc:
-        print(f"droopmpc: could not record status {status!r} in {folder.path}: "
-              f"{exc.strerror}", file=sys.stderr)
 
 
 def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int,

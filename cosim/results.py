@@ -355,6 +355,10 @@ class RunFolder(OwnedFolder):
         if not self.steps_file.is_file():
             raise RunFolderError(f"{self.path} has no steps.csv: not a run folder")
         try:
+            with open(self.steps_file, "rb") as fh:
+                fh.seek(max(self.steps_file.stat().st_size - 1, 0))
+                if fh.read(1) != b"\n":
+                    raise TableError("its last row is cut (no line end)")
             df = pd.read_csv(self.steps_file)
             J = sum(1 for c in df.columns if re.fullmatch(r"w_PV_low_\d+", str(c)))
             return check_steps(df, J, name=str(self.steps_file))

@@ -102,9 +102,7 @@ def check_plant(df: pd.DataFrame, n_steps: int, name: str = "plant.csv.gz") -> p
     return df
 
 
-def interval_hours(steps: pd.DataFrame, plant: pd.DataFrame) -> float:
-    """The MPC interval dT (h) of a checked run: from the step times, or for a run of
-    one step from the end of its plant series."""
-    if len(steps) > 1:
-        return float(steps["time_h"].iloc[1] - steps["time_h"].iloc[0])
-    return float(plant["t"].iloc[-1]) / 3600.0
+def interval_hours(plant: pd.DataFrame) -> float:
+    """The MPC interval dT (h) of a run: the first interval starts at t = 0 and its
+    communication grid ends exactly on the interval."""
+    return float(plant.loc[plant["k"] == plant["k"].min(), "t"].max()) / 3600.0

@@ -72,7 +72,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
     _check(plant, PLANT_COLS, "plant.csv.gz")
     if plant.empty or steps.empty:
         raise RunFolderError("the run has no completed interval")
-    dT = interval_hours(steps, plant)
+    dT = interval_hours(plant)
     L = dT * 3600.0
     done = set(steps["k"])
     if not set(plant["k"]) <= done:
@@ -190,7 +190,7 @@ def plot_validation(
             len(picks), 1, figsize=(3.5, 1.6 * max(len(picks), 1)), squeeze=False
         )
         for ax, (label, k) in zip(axes[:, 0], picks.items(), strict=False):
-            L = interval_hours(steps, plant) * 3600.0
+            L = interval_hours(plant) * 3600.0
             sel = (plant["k"] == k) & (plant["t"] - L * k <= 30)
             t = plant.loc[sel, "t"] - L * k
             for unit in ("F", "B"):
@@ -230,7 +230,7 @@ def plot_validation(
                 label=g,
             )
         first = next(iter(runs.values()))
-        dT = interval_hours(first[0], first[1])
+        dT = interval_hours(first[1])
         for ax in axes:
             for _, r in first[2].iterrows():
                 if not r["assumption_can_hold"]:

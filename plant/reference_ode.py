@@ -1,6 +1,6 @@
 """An independent Python statement of the plant equations, for checking the FMU.
 
-Same physics as ``fmu/sources/model.c`` (SPEC section 5), written separately so
+Same physics as ``fmu/sources/model.c`` (eq. (7a)-(7b) with the network), written separately so
 the FMU can be compared with a stiff reference solver (scipy ``solve_ivp``
 Radau) and timed against it. Not used by the study: the study always runs the
 FMU. States: theta_F, theta_B, pm_F, pm_B, p_PV, x, xi_F^up, xi_F^lo,

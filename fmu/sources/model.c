@@ -3,7 +3,7 @@
  *
  * Two grid-forming droop units i in {F, B} (fuel cell, battery) behind
  * coupling reactances X_i feed the point of common coupling (PCC), where the
- * grid-following PV unit and the load connect (SPEC section 5). Angles live in
+ * grid-following PV unit and the load connect (droop law (7a), filter (7b)). Angles live in
  * a frame rotating at the reference frequency omega_d, so the frequency
  * deviation of unit i is -dtheta_i/dt.
  *
