@@ -62,7 +62,7 @@ class Progress:
     elapsed: float
 
 
-def comm_grid(run, interval_s: float = 1800.0) -> np.ndarray:
+def comm_grid(run, interval_s: float) -> np.ndarray:
     """Communication points within one MPC interval, seconds from its start: the
     fine window, then multiples of ``comm_step``, ending exactly on the interval."""
     n_fine = int(round(run.fine_window / run.fine_step))

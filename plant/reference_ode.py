@@ -15,6 +15,8 @@ import numpy as np
 
 from .parameters import PlantDynamics
 
+PIN_DEPTH = 0.01  # pu past an energy limit over which a held battery follows the FC
+
 
 @dataclass(frozen=True)
 class PlantParameters(PlantDynamics):
@@ -53,6 +55,16 @@ def rhs(t: float, s: np.ndarray, u: dict, prm: PlantParameters) -> np.ndarray:
     if demand < pmin_F + pmin_B and (pmin_F + pmin_B - demand) >= p_pv:
         P = demand + max(p_pv, 0.0)
     _, p_F, p_B = network(th_F, th_B, P, prm, on)
+    # hard energy limits inside the SoC band: the battery is held on them and the
+    # FC carries the rest (see fmu/sources/model.c)
+    in_hi, in_lo = (prm.x_max - x) / prm.x_band < 1, (x - prm.x_min) / prm.x_band < 1
+    pinned, p_net = 0, p_B
+    if on and ((in_hi and p_B < pmin_B) or (in_lo and p_B > pmax_B)):
+        pinned = -1 if p_B < pmin_B else 1
+        p_B = pmin_B if pinned < 0 else pmax_B
+        p_F = P - p_B
+        if abs(p_F) >= prm.V_F * prm.V_0 / prm.X_F:
+            raise ArithmeticError("loss of synchronism with the battery on its energy limit")
     d = np.zeros(10)
     if on:
         d[0] = -u["chi_F"] * (pm_F - u["u_F"] + xfu + xfl)
@@ -65,6 +77,9 @@ def rhs(t: float, s: np.ndarray, u: dict, prm: PlantParameters) -> np.ndarray:
     d[5] = -p_B / 3600.0
     d[8] = prm.k_lim * max(pm_B - pmax_B, -xbu)
     d[9] = prm.k_lim * min(pm_B - pmin_B, -xbl)
+    dphi = d[0] - d[1]
+    if (pinned < 0 and dphi > 0) or (pinned > 0 and dphi < 0):  # held: follow the FC
+        d[1] += np.clip(abs(p_net - p_B) / PIN_DEPTH, 0.0, 1.0) * dphi
     return d
 
 

@@ -72,7 +72,8 @@ def test_applied_inputs_are_the_mpc_first_step(study3):
 
 
 def test_communication_grid_covers_the_interval():
-    g = comm_grid(ExperimentConfig().run)
+    cfg = ExperimentConfig()
+    g = comm_grid(cfg.run, cfg.microgrid.interval_s)
     assert g[0] == 0 and g[-1] == 1800 and np.all(np.diff(g) > 0)
     assert np.diff(g)[0] == pytest.approx(0.1) and np.diff(g)[-1] == pytest.approx(10)
 

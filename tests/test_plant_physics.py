@@ -177,3 +177,35 @@ def test_surplus_nobody_can_absorb_is_curtailed(fmu_path):
     assert out["p_B"] == pytest.approx(-1.0, abs=1e-6)
     assert out["p_curt"] == pytest.approx(1.5, abs=1e-6)
     assert out["p_B"] + out["p_PV"] == pytest.approx(out["w_L"], abs=1e-12)
+
+
+@pytest.mark.parametrize("x0, change, release", [
+    (2.99, dict(u_F=2.0, u_B=-1.0, chi_F=3.141, chi_B=0.314, w_L=1.5, w_PV=2.0, u_PV=2.0),
+     dict(u_B=1.0, u_F=0.5, w_PV=0.0, u_PV=0.0)),  # surplus fills it, a deficit empties it
+    (0.21, dict(u_F=0.2, u_B=1.0, chi_F=0.314, chi_B=3.141, w_L=2.0, w_PV=0.0, u_PV=0.0),
+     dict(u_B=-1.0, w_L=1.0)),             # the reverse at x_min
+])
+def test_soc_never_leaves_its_bounds_and_matches_the_reference(fmu_path, x0, change,
+                                                               release):
+    """The slow PI limiter alone let x settle at 3.003 > x_max here: inside the band
+    the energy limits are hard (the battery is held on them), so x stays within
+    [x_min, x_max] to 1e-9 at every sample, and the FMU still matches the reference
+    equations (DOP853: Radau's Newton iterations probe states beyond synchronism
+    at the limit's kink)."""
+    prm = PlantParameters()
+    start = dict(BASE, chi_F=change["chi_F"], chi_B=change["chi_B"])
+    new = dict(BASE, **change)
+    ref = solve_ivp(rhs, (0, 1800), steady_start(start, x0, prm), args=(new, prm),
+                    method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
+    with Plant(fmu_path, parameters={"x_0": x0}, inputs=start) as p:
+        p.set(**new)
+        times, d = p.advance(1800.0, 0.5, ("x", "p_B"))
+        held = p.get_flags(("lim_B",))[0]
+        p.set(**release)  # the MPC turns the battery around: it leaves the limit
+        _, d2 = p.advance(600.0, 0.5, ("x", "p_B"))
+    assert np.all(d[:, 0] <= prm.x_max + 1e-9) and np.all(d[:, 0] >= prm.x_min - 1e-9)
+    assert np.all(d2[:, 0] <= prm.x_max + 1e-9) and np.all(d2[:, 0] >= prm.x_min - 1e-9)
+    assert abs(d[-1, 1]) < 1e-6 and held == 1  # held on the limit at the end
+    assert d2[-1, 1] * release["u_B"] > 0.1  # and released
+    x_ref = np.array([ref.sol(t)[5] for t in times])
+    assert np.abs(d[:, 0] - x_ref).max() < 1e-7

@@ -25,7 +25,11 @@
  * picks up the rest, and a released limiter decays back to zero. The
  * battery's energy limits enter as a continuous ramp of its power limits over
  * the band x_band next to x_min and x_max (no discharge at x_min, no charge at
- * x_max). What neither unit can take is shed load (p_shed) or extra PV
+ * x_max). Inside the band these limits are also hard: a battery whose network
+ * power would pass them is held on them and the FC carries the rest, so x never
+ * leaves [x_min, x_max] (the PI limiter alone lags and let x settle above
+ * x_max); while held, its angle follows the FC's unless its droop turns back.
+ * What neither unit can take is shed load (p_shed) or extra PV
  * curtailment (p_curt), computed algebraically from the units' capacity.
  */
 #include "model.h"
@@ -113,6 +117,8 @@ void model_set_defaults(ModelData *m) {
     m->fc_on = 0;
 }
 
+#define PIN_DEPTH 0.01  /* pu: see evaluate() */
+
 static double clamp01(double v) { return v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : v); }
 
 /* Everything algebraic that follows from the states at one instant. */
@@ -124,6 +130,9 @@ typedef struct {
     double p_shed, p_curt;
     double R, sin_t0, cos_t0;  /* PCC angle theta_0' relative to theta_B */
     double p_F, p_B;
+    double p_B_net;               /* battery power the network alone would give */
+    int pinned;                   /* -1 / +1: battery held at its charge / discharge
+                                     energy limit, 0: not */
 } Algebra;
 
 /* Network solution and balance. Returns MODEL_LOSS_OF_SYNC when |P| >= R. */
@@ -185,6 +194,26 @@ static int algebra(const ModelData *m, const double *s, double dx, Algebra *a) {
         a->p_F = a->a_F * (sphi * ct0 - cphi * st0);  /* sin(phi_F - theta_0') */
         a->sin_t0 = st0;
         a->cos_t0 = ct0;
+        a->p_B_net = a->p_B;
+        a->pinned = 0;
+        /* Energy limits are hard: inside the SoC band the battery cannot charge
+         * beyond pmin_B(x) nor discharge beyond pmax_B(x), both zero at the
+         * bound, so x never leaves [x_min, x_max]. A battery at that limit
+         * injects exactly the limit and the FC carries the rest, which fixes the
+         * PCC angle through the FC: sin(phi_F - theta_0') = (P - p_B) / a_F. */
+        if (m->fc_on && ((ramp_hi < 1.0 && a->p_B < a->pmin_B) ||
+                         (ramp_lo < 1.0 && a->p_B > a->pmax_B))) {
+            const double b = a->p_B < a->pmin_B ? a->pmin_B : a->pmax_B;
+            const double qF = (a->P - b) / a->a_F;
+            double cF;
+            if (!(fabs(qF) < 1.0)) return MODEL_LOSS_OF_SYNC;
+            cF = sqrt(1.0 - qF * qF);
+            a->pinned = a->p_B < a->pmin_B ? -1 : 1;
+            a->sin_t0 = sphi * cF - cphi * qF;   /* theta_0' = phi_F - asin(qF) */
+            a->cos_t0 = cphi * cF + sphi * qF;
+            a->p_B = b;
+            a->p_F = a->P - b;
+        }
     }
     return MODEL_OK;
 }
@@ -209,6 +238,16 @@ static int evaluate(const ModelData *m, const double *s, double *ds, Algebra *a)
     ds[S_PM_B] = (a->p_B - s[S_PM_B]) / m->tau_B;
     ds[S_XI_B_UP] = m->k_lim * fmax(s[S_PM_B] - a->pmax_B, -s[S_XI_B_UP]);
     ds[S_XI_B_LO] = m->k_lim * fmin(s[S_PM_B] - a->pmin_B, -s[S_XI_B_LO]);
+    /* A battery held on an energy limit stops moving further past it (phi_F
+     * growing means less battery power): over the first PIN_DEPTH pu past the
+     * limit its angle is drawn in to follow the FC's, so it keeps synchronism
+     * without a discontinuity in the right-hand side. It leaves the limit as
+     * soon as its droop turns back. */
+    if ((a->pinned < 0 && ds[S_PHI_F] > 0.0) || (a->pinned > 0 && ds[S_PHI_F] < 0.0)) {
+        const double held = clamp01(fabs(a->p_B_net - a->p_B) / PIN_DEPTH);
+        ds[S_THETA_B] += held * ds[S_PHI_F];
+        ds[S_PHI_F] -= held * ds[S_PHI_F];
+    }
     ds[S_PV] = (fmin(m->u_PV, m->w_PV) - s[S_PV]) / m->tau_PV;
     ds[S_X] = dx;
     ds[S_E_F] = a->p_F / 3600.0;
@@ -263,6 +302,11 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     dq = (a.dP * a.R - a.P * dR) / (a.R * a.R);
 
     m->mu = -(ds[S_THETA_B] + dpsi - dq / sqrt(1.0 - q * q));
+    if (a.pinned) {  /* theta_0' = phi_F - asin((P - p_B) / a_F), p_B on its limit */
+        const double db = a.pinned < 0 ? a.dpmin_B : a.dpmax_B;
+        const double qF = (a.P - a.p_B) / a.a_F;
+        m->mu = -(ds[S_THETA_B] + ds[S_PHI_F] - (a.dP - db) / a.a_F / sqrt(1.0 - qF * qF));
+    }
     m->mu_F = m->fc_on ? -(ds[S_PHI_F] + ds[S_THETA_B]) : 0.0;
     m->mu_B = -ds[S_THETA_B];
     m->theta_0 = s[S_THETA_B] + atan2(a.sin_t0, a.cos_t0);
@@ -280,7 +324,7 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
      * connected unit exactly at its limit (then no limiter needs to integrate) */
     m->lim_F = m->fc_on && (s[S_XI_F_UP] > 1e-9 || s[S_XI_F_LO] < -1e-9 ||
                             a.p_shed > 0.0 || a.p_curt > 0.0);
-    m->lim_B = s[S_XI_B_UP] > 1e-9 || s[S_XI_B_LO] < -1e-9 || a.p_shed > 0.0 ||
+    m->lim_B = s[S_XI_B_UP] > 1e-9 || s[S_XI_B_LO] < -1e-9 || a.pinned || a.p_shed > 0.0 ||
                a.p_curt > 0.0;
     m->lim_soc = (s[S_X] - m->x_min) < m->x_band || (m->x_max - s[S_X]) < m->x_band;
     m->shedding = a.p_shed > 0.0 || a.p_curt > 0.0;
