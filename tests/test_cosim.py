@@ -113,27 +113,6 @@ def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
     pd.testing.assert_frame_equal(pa, pb, check_exact=True)
 
 
-@pytest.mark.parametrize("toml, message", [
-    ("[run]\nhourz = 3\n", "unknown key(s) in [run]: hourz"),
-    ("[microgrid]\nchi_max = \"big\"\n", "[microgrid] chi_max must be of type float"),
-    ("[microgrid]\ngamma = 2.0\n", "[microgrid] gamma = 2.0 is outside the allowed range"),
-    ("[run]\nhours = -1\n", "[run] hours = -1 is outside the allowed range"),
-    ("[solverz]\n", "unknown section(s) [solverz]"),
-    ("[data]\nstart = \"2015-06-01 00:00\"\n", "outside the irradiance data"),
-])
-def test_bad_config_gives_one_clear_message(tmp_path, toml, message):
-    cfg = tmp_path / "c.toml"
-    cfg.write_text(toml)
-    out = tmp_path / "out"
-    res = _run_cli("run", "--gains", "fixed", "--out", str(out), "--config", str(cfg),
-                   "--quiet")
-    assert res.returncode == 2
-    assert message in res.stderr
-    assert "Traceback" not in res.stderr
-    status = out / "run.json"
-    assert not status.exists() or json.loads(status.read_text())["status"] != "complete"
-
-
 def test_unwritable_output_folder(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")

@@ -357,6 +357,12 @@ def test_a_full_disk_fails_cleanly_and_resume_completes_once_there_is_room(tmp_p
 
 # -- 4. configuration and arguments ---------------------------------------------------
 @pytest.mark.parametrize("toml, message", [
+    ("[run]\nhourz = 3\n", "unknown key(s) in [run]: hourz"),
+    ("[microgrid]\nchi_max = \"big\"\n", "[microgrid] chi_max must be of type float"),
+    ("[microgrid]\ngamma = 2.0\n", "[microgrid] gamma = 2.0 is outside the allowed range"),
+    ("[run]\nhours = -1\n", "[run] hours = -1 is outside the allowed range"),
+    ("[solverz]\n", "unknown section(s) [solverz]"),
+    ("[data]\nstart = \"2015-06-01 00:00\"\n", "outside the irradiance data"),
     ("[microgrid]\nJ = 6.0\n", "[microgrid] J must be of type int"),
     ("[forecast]\nseed = -5\n", "seed = -5 must be an integer in [0, 2^63)"),
     ('[data]\nstart = ""\n', "[data] start = '' is not a date and time"),
@@ -421,12 +427,18 @@ def test_plot_and_validate_refuse_damaged_tables(tmp_path, reference):
 
 
 # -- 5. one MPC interval everywhere ------------------------------------------------------
-def test_a_15_min_mpc_runs_at_15_min(tmp_path):
+def run_with(tmp_path: Path, run: str = "", rest: str = "") -> Path:
+    """A 1-h fixed-gain run with more [run] keys and other sections; its folder."""
     cfg = tmp_path / "c.toml"
-    cfg.write_text("[run]\nhours = 1.0\n[microgrid]\ndT = 0.25\n")
+    cfg.write_text("[run]\nhours = 1.0\n" + run + rest)
     out = tmp_path / "o"
     res = cli("run", "--gains", "fixed", "--out", str(out), "--config", str(cfg), "--quiet")
     assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_a_15_min_mpc_runs_at_15_min(tmp_path):
+    out = run_with(tmp_path, rest="[microgrid]\ndT = 0.25\n")
     steps = pd.read_csv(out / "steps.csv")
     plant = pd.read_csv(out / "plant.csv.gz")
     assert list(steps["time_h"]) == [0.0, 0.25, 0.5, 0.75]
@@ -441,12 +453,7 @@ def test_a_15_min_mpc_runs_at_15_min(tmp_path):
 
 
 def test_fine_window_25_keeps_the_plant_clock_on_the_interval(tmp_path):
-    cfg = tmp_path / "c.toml"
-    cfg.write_text("[run]\nhours = 1.0\nfine_window = 25.0\n")
-    out = tmp_path / "o"
-    res = cli("run", "--gains", "fixed", "--out", str(out), "--config", str(cfg), "--quiet")
-    assert res.returncode == 0, res.stderr
-    plant = pd.read_csv(out / "plant.csv.gz")
+    plant = pd.read_csv(run_with(tmp_path, run="fine_window = 25.0\n") / "plant.csv.gz")
     assert list(plant.groupby("k")["t"].max()) == [1800.0, 3600.0]
     assert np.all(np.diff(plant["t"]) > 0)
 
