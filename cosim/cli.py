@@ -213,6 +213,9 @@ def main(argv: list[str] | None = None) -> int:
     from .results import Interrupted
 
     args = make_parser().parse_args(argv)
+    import matplotlib
+
+    matplotlib.use("Agg")  # the CLI draws into files; a library import leaves it alone
     try:
         return int(args.func(args) or 0)
     except USER_ERRORS as exc:

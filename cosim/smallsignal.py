@@ -1,8 +1,8 @@
 """Small-signal model of the droop-controlled plant, and transient measures.
 
 Derivation (the plant equations (7a)-(7b) with the network, as in
-fmu/sources/model.c; FC on, limiters inactive, inputs constant). Linearise
-p_i = a_i sin(theta_i - theta_0), a_i = V_i V_0 / X_i, at an equilibrium
+fmu/DroopMicrogrid/model.c; FC on, limiters inactive, inputs constant).
+Linearise p_i = a_i sin(theta_i - theta_0), a_i = V_i V_0 / X_i, at an equilibrium
 with synchronising coefficients k_i = a_i cos(theta_i - theta_0).
 The PCC has no inertia and carries the fixed balance sum_i p_i = P, so
 dp_F + dp_B = 0 and d theta_0 = (k_F d theta_F + k_B d theta_B) / (k_F + k_B):

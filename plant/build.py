@@ -1,9 +1,10 @@
 """Build the plant FMU from the C sources in ``fmu/``.
 
-The FMU is assembled in a temporary folder (model description plus sources),
-compiled by CMake through :mod:`fmpy.build` (CMake comes from PyPI, so a fresh
-machine needs only a C compiler) and zipped. The result is cached next to a
-digest of its sources and rebuilt only when a source file changes.
+The FMU is assembled in a temporary folder (model description plus flat
+sources/), its binary compiled by ``fmu/CMakeLists.txt`` (CMake comes from PyPI,
+the FMI headers from fmpy, so a fresh machine needs only a C compiler; libm is
+linked, so the binary loads into any FMI host) and zipped. The result is cached
+next to a digest of its sources and rebuilt only when a source file changes.
 """
 
 from __future__ import annotations
@@ -18,29 +19,51 @@ import tempfile
 import zipfile
 from pathlib import Path
 
+from .resources import default_build_dir, fmu_source_dir
+
 MODEL_IDENTIFIER = "DroopMicrogrid"
-REPO_ROOT = Path(__file__).resolve().parent.parent
-FMU_SOURCE_DIR = REPO_ROOT / "fmu"
-SOURCE_FILES = ("model.h", "model.c", "solver.h", "solver.c", "fmi2.c")
-WARNING_FLAGS = "-Wall -Wextra -Wpedantic -Werror"
+# the source tree (fmu/): generic FMI layer and solver apart from the model
+DESCRIPTION = f"{MODEL_IDENTIFIER}/modelDescription.xml"
+CMAKE_LISTS = "CMakeLists.txt"
+# in the FMU every source sits flat in sources/, so any FMI tool can rebuild it
+SOURCES = {"fmi2Functions.c": "src/fmi2Functions.c", "solver.c": "src/solver.c",
+           "model.c": f"{MODEL_IDENTIFIER}/model.c", "model.h": "include/model.h",
+           "solver.h": "include/solver.h", "config.h": f"{MODEL_IDENTIFIER}/config.h"}
+FMU_SOURCE_DIR = fmu_source_dir()
 
 
 class PlantBuildError(RuntimeError):
     """The FMU could not be built; the message says why and what to do."""
 
 
-def default_build_dir() -> Path:
-    """``$DROOPMPC_BUILD_DIR`` or ``build/fmu`` in the repository."""
-    return Path(os.environ.get("DROOPMPC_BUILD_DIR", REPO_ROOT / "build" / "fmu"))
+def fmi_headers_dir() -> Path:
+    """The FMI 2.0 headers (fmi2Functions.h ...) that fmpy ships."""
+    return Path(__import__("fmpy").__file__).parent / "c-code"
+
+
+def platform_dir() -> str:
+    """``binaries/<platform>`` of the FMI 2.0 standard for this machine (e.g. linux64)."""
+    import fmpy
+
+    return f"binaries/{fmpy.platform}"
+
+
+def binary_name() -> str:
+    import fmpy
+
+    ext = {"windows": ".dll", "darwin": ".dylib"}.get(fmpy.system, ".so")
+    return f"{MODEL_IDENTIFIER}{ext}"
 
 
 def source_digest(source_dir: Path = FMU_SOURCE_DIR) -> str:
-    """SHA-256 over the model description and every C source, in a fixed order."""
+    """SHA-256 over the model description, CMakeLists.txt and every C source, in a
+    fixed order: the identity of a build (also stored in its serialized states)."""
     h = hashlib.sha256()
-    for rel in ["modelDescription.xml", *(f"sources/{f}" for f in SOURCE_FILES)]:
-        path = source_dir / rel
+    for rel in [DESCRIPTION, CMAKE_LISTS, *SOURCES.values()]:
+        path = Path(source_dir) / rel
         if not path.is_file():
-            raise PlantBuildError(f"FMU source {path} is missing; is this a complete checkout?")
+            raise PlantBuildError(f"FMU source {path} is missing; is this a complete checkout "
+                                  "or install?")
         h.update(rel.encode())
         h.update(path.read_bytes())
     return h.hexdigest()
@@ -61,30 +84,30 @@ def _cmake() -> str:
     exe = shutil.which("cmake", path=os.pathsep.join([str(Path(sys.executable).parent),
                                                       os.environ.get("PATH", "")]))
     if not exe:
-        raise PlantBuildError("cmake not found: install the project ('pip install -e .'), "
+        raise PlantBuildError("cmake not found: install the project ('pip install .'), "
                               "which brings cmake from PyPI")
     return exe
 
 
-def _compile(unzipdir: Path, log: Path) -> None:
-    from fmpy.build import create_cmake_settings
-
-    find_c_compiler()
+def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str) -> None:
+    """fmu/CMakeLists.txt: the binary into unzipdir/binaries/<platform>."""
+    cc = find_c_compiler()
     build_dir = unzipdir.parent / "cmake-build"
-    build_dir.mkdir()
-    create_cmake_settings(unzipdir, build_dir, configuration="Release", all_warnings=True,
-                          cmake_options={"CMAKE_C_FLAGS:STRING": WARNING_FLAGS})
-    cmake_src = Path(__import__("fmpy").__file__).parent / "c-code"
+    configure = [_cmake(), "-S", str(source_dir), "-B", str(build_dir),
+                 f"-DCMAKE_C_COMPILER={cc}", "-DCMAKE_BUILD_TYPE=Release",
+                 f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
+                 f"-DFMU_BINARIES_DIR={unzipdir / platform_dir()}",
+                 f"-DMODEL_BUILD_ID={digest}"]
     with open(log, "w") as out:
-        for cmd in ([_cmake(), "-S", str(cmake_src), "-B", str(build_dir)],
-                    [_cmake(), "--build", str(build_dir), "--target", "install",
-                     "--config", "Release"]):
+        for cmd in (configure, [_cmake(), "--build", str(build_dir), "--config", "Release"]):
             out.write("$ " + " ".join(cmd) + "\n")
             out.flush()
             result = subprocess.run(cmd, stdout=out, stderr=subprocess.STDOUT)
             if result.returncode != 0:
                 tail = log.read_text()[-3000:]
                 raise PlantBuildError(f"building the FMU failed (full log: {log}):\n{tail}")
+    if not (unzipdir / platform_dir() / binary_name()).is_file():
+        raise PlantBuildError(f"the build made no {platform_dir()}/{binary_name()} (log: {log})")
 
 
 def build_fmu(build_dir: Path | None = None, force: bool = False,
@@ -109,10 +132,10 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
         with tempfile.TemporaryDirectory(prefix="droopmpc-fmu-") as tmp:
             unzipdir = Path(tmp) / "fmu"
             (unzipdir / "sources").mkdir(parents=True)
-            shutil.copy(source_dir / "modelDescription.xml", unzipdir)
-            for name in SOURCE_FILES:
-                shutil.copy(source_dir / "sources" / name, unzipdir / "sources")
-            _compile(unzipdir, build_dir / "build.log")
+            shutil.copy(source_dir / DESCRIPTION, unzipdir / "modelDescription.xml")
+            for name, rel in SOURCES.items():
+                shutil.copy(source_dir / rel, unzipdir / "sources" / name)
+            _compile(source_dir, unzipdir, build_dir / "build.log", digest)
             partial = fmu_path.with_suffix(".fmu.part")
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
                 for path in sorted(unzipdir.rglob("*")):

@@ -1,6 +1,6 @@
 """FMU parameters that are the plant's own (not shared with the MPC's Table II).
 
-The defaults are the FMU's declared start values (``fmu/modelDescription.xml``);
+The defaults are the FMU's declared start values (its ``modelDescription.xml``);
 ``tests/test_fmu_build.py`` checks that they agree. Limits and the initial SoC
 (x_0, x_min, x_max, p_F_min/max, p_B_min/max) come from
 :class:`controller.MicrogridParameters` so the plant and the MPC share them.
@@ -19,9 +19,9 @@ from dataclasses import dataclass, fields
 def fmu_ranges() -> dict[str, tuple[str, float, float]]:
     """(causality, min, max) of every Real input and parameter, as the FMU's model
     description declares them: the ranges the FMU itself enforces."""
-    from .build import FMU_SOURCE_DIR
+    from .build import DESCRIPTION, FMU_SOURCE_DIR
 
-    root = ET.parse(FMU_SOURCE_DIR / "modelDescription.xml").getroot()
+    root = ET.parse(FMU_SOURCE_DIR / DESCRIPTION).getroot()
     out = {}
     for sv in root.iter("ScalarVariable"):
         real = sv.find("Real")
@@ -34,7 +34,7 @@ def fmu_ranges() -> dict[str, tuple[str, float, float]]:
 def check_plant_parameters(values: Mapping[str, float], where: str = "[plant]") -> None:
     """Refuse values the FMU would refuse at initialisation, naming the field and the
     range: the declared parameter ranges and the limiter's stability condition
-    k_lim tau_i < 1 (Routh-Hurwitz, see fmu/sources/model.c)."""
+    k_lim tau_i < 1 (Routh-Hurwitz, see fmu/DroopMicrogrid/model.c)."""
     ranges = fmu_ranges()
     for name, value in values.items():
         if name not in ranges:

@@ -1,10 +1,10 @@
 """An independent Python statement of the plant equations, for checking the FMU.
 
-Same physics as ``fmu/sources/model.c`` (eq. (7a)-(7b) with the network), written separately so
-the FMU can be compared with a stiff reference solver (scipy ``solve_ivp``
-Radau) and timed against it. Not used by the study: the study always runs the
-FMU. States: theta_F, theta_B, pm_F, pm_B, p_PV, x, xi_F^up, xi_F^lo,
-xi_B^up, xi_B^lo (the energy integrals are left out).
+Same physics as ``fmu/DroopMicrogrid/model.c`` (eq. (7a)-(7b) with the
+network), written separately so the FMU can be compared with a stiff reference
+solver (scipy ``solve_ivp`` Radau) and timed against it. Not used by the
+study: the study always runs the FMU. States: theta_F, theta_B, pm_F, pm_B,
+p_PV, x, xi_F^up, xi_F^lo, xi_B^up, xi_B^lo (the energy integrals are left out).
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def rhs(t: float, s: np.ndarray, u: dict, prm: PlantParameters) -> np.ndarray:
         P = demand + max(p_pv, 0.0)
     _, p_F, p_B = network(th_F, th_B, P, prm, on)
     # hard energy limits inside the SoC band: the battery is held on them and the
-    # FC carries the rest (see fmu/sources/model.c)
+    # FC carries the rest (see fmu/DroopMicrogrid/model.c)
     in_hi, in_lo = (prm.x_max - x) / prm.x_band < 1, (x - prm.x_min) / prm.x_band < 1
     pinned, p_net = 0, p_B
     if on and ((in_hi and p_B < pmin_B) or (in_lo and p_B > pmax_B)):

@@ -6,13 +6,21 @@ import re
 import shutil
 import subprocess
 import zipfile
-from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from plant.build import FMU_SOURCE_DIR, PlantBuildError, build_fmu, find_c_compiler
+from plant.build import (
+    FMU_SOURCE_DIR,
+    SOURCES,
+    PlantBuildError,
+    binary_name,
+    build_fmu,
+    find_c_compiler,
+    fmi_headers_dir,
+    platform_dir,
+)
 
 
 def test_validate_fmu_reports_nothing(fmu_path):
@@ -21,27 +29,31 @@ def test_validate_fmu_reports_nothing(fmu_path):
 
 def test_fmu_contains_binary_and_sources(fmu_path):
     names = zipfile.ZipFile(fmu_path).namelist()
-    assert "binaries/linux64/DroopMicrogrid.so" in names
-    assert {"sources/model.c", "sources/fmi2.c", "sources/solver.c"} <= set(names)
+    assert f"{platform_dir()}/{binary_name()}" in names
+    assert {f"sources/{f}" for f in SOURCES} <= set(names)
+    md = read_model_description(str(fmu_path))
+    listed = set(md.buildConfigurations[0].sourceFileSets[0].sourceFiles)
+    assert listed == {f for f in SOURCES if f.endswith(".c")}
 
 
 def test_sources_compile_warning_free_with_plain_gcc(tmp_path):
     """-Wall -Wextra -Wpedantic -Werror, outside CMake, as any FMI tool would."""
     cc = find_c_compiler()
-    inc = Path(__import__("fmpy").__file__).parent / "c-code"
-    src = FMU_SOURCE_DIR / "sources"
+    with zipfile.ZipFile(build_fmu(tmp_path / "b")) as zf:  # the FMU's flat sources/
+        zf.extractall(tmp_path / "fmu")
+    src = tmp_path / "fmu" / "sources"
     cmd = [cc, "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-O2", "-fPIC",
-           "-shared", f"-I{inc}", "-o", str(tmp_path / "m.so"),
-           *(str(src / f) for f in ("model.c", "solver.c", "fmi2.c")), "-lm"]
+           "-shared", f"-I{fmi_headers_dir()}", f"-I{src}", "-o", str(tmp_path / "m.so"),
+           *(str(src / f) for f in SOURCES if f.endswith(".c")), "-lm"]
     result = subprocess.run(cmd, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert result.stderr == ""
 
 
 def test_model_description_matches_c_variable_table(fmu_path):
-    src = (FMU_SOURCE_DIR / "sources" / "model.c").read_text()
+    src = (FMU_SOURCE_DIR / SOURCES["model.c"]).read_text()
     enum = {k: int(v) for k, v in
-            re.findall(r"(vr_\w+) = (\d+)", (FMU_SOURCE_DIR / "sources/model.h").read_text())}
+            re.findall(r"(vr_\w+) = (\d+)", (FMU_SOURCE_DIR / SOURCES["config.h"]).read_text())}
     rows = re.findall(r'VAR\((vr_\w+), "(\w+)", T_(\w+), K_(\w+), \w+, ([^,]+), ([^)]+)\)', src)
     kinds = {"INPUT": "input", "PARAMETER": "parameter", "OUTPUT": "output"}
     c_table = {name: (enum[vr], typ.capitalize(), kinds[kind], float(lo), float(hi))
@@ -66,7 +78,7 @@ def test_build_is_cached_and_rebuilt_when_a_source_changes(tmp_path):
     first = build_fmu(out, source_dir=src)
     mtime = first.stat().st_mtime_ns
     assert build_fmu(out, source_dir=src).stat().st_mtime_ns == mtime
-    model = src / "sources" / "model.c"
+    model = src / SOURCES["model.c"]
     model.write_text(model.read_text() + "\n/* changed */\n")
     assert build_fmu(out, source_dir=src).stat().st_mtime_ns != mtime
 
@@ -105,3 +117,69 @@ def test_python_plant_defaults_are_the_fmu_start_values(fmu_path):
               if v.causality == "parameter"}
     for name, value in asdict(PlantDynamics()).items():
         assert starts[name] == value, name
+
+
+HOST = r"""
+/* A minimal FMI 2.0 co-simulation host in plain C, linked WITHOUT libm: it loads
+ * the binary with RTLD_NOW, so an undefined symbol (sincos, atan2 ...) fails. */
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment e, fmi2String n, fmi2Status s, fmi2String c,
+                   fmi2String m, ...) {
+    (void)e; (void)n; fprintf(stderr, "[%d %s] %s\n", s, c, m);
+}
+
+#define GET(name) name##TYPE *name = (name##TYPE *)dlsym(lib, #name); \
+    if (!name) { fprintf(stderr, "missing %s\n", #name); return 3; }
+
+int main(int argc, char **argv) {
+    fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
+    fmi2ValueReference vr[2] = {200, 201};
+    fmi2Real v[2];
+    void *lib;
+    fmi2Component c;
+    if (argc != 4) return 2;
+    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (!lib) { fprintf(stderr, "dlopen: %s\n", dlerror()); return 4; }
+    {
+        GET(fmi2Instantiate) GET(fmi2SetupExperiment) GET(fmi2EnterInitializationMode)
+        GET(fmi2ExitInitializationMode) GET(fmi2DoStep) GET(fmi2GetReal) GET(fmi2Terminate)
+        GET(fmi2FreeInstance)
+        c = fmi2Instantiate("host", fmi2CoSimulation, argv[2], argv[3], &cb, fmi2False, fmi2False);
+        if (!c) return 5;
+        if (fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK) return 6;
+        if (fmi2EnterInitializationMode(c) != fmi2OK) return 7;
+        if (fmi2ExitInitializationMode(c) != fmi2OK) return 8;
+        if (fmi2DoStep(c, 0.0, 1.0, fmi2True) != fmi2OK) return 9;
+        if (fmi2GetReal(c, vr, 2, v) != fmi2OK) return 10;
+        printf("%.17g %.17g\n", v[0], v[1]);
+        fmi2Terminate(c);
+        fmi2FreeInstance(c);
+    }
+    return 0;
+}
+"""
+
+
+def test_the_binary_loads_into_a_plain_c_host_without_libm(fmu_path, tmp_path):
+    """The Compliance Checker could not load the FMU (undefined symbol: sincos): the
+    binary had no DT_NEEDED entry for libm and loaded only into hosts that had it."""
+    cc = find_c_compiler()
+    (tmp_path / "host.c").write_text(HOST)
+    exe = tmp_path / "host"
+    res = subprocess.run([cc, "-std=c99", "-Wall", "-o", str(exe), str(tmp_path / "host.c"),
+                          f"-I{fmi_headers_dir()}", "-ldl"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    nm = subprocess.run(["nm", "-u", str(exe)], capture_output=True, text=True).stdout
+    assert "sin" not in nm  # the host itself does not pull in libm
+    with zipfile.ZipFile(fmu_path) as zf:
+        zf.extractall(tmp_path / "fmu")
+    md = read_model_description(str(fmu_path))
+    res = subprocess.run([str(exe), str(tmp_path / "fmu" / platform_dir() / binary_name()),
+                          md.guid, (tmp_path / "fmu").as_uri()], capture_output=True, text=True)
+    assert res.returncode == 0, (res.returncode, res.stderr)
+    p_F, p_B = map(float, res.stdout.split())
+    assert abs(p_F) < 1e-12 and abs(p_B) < 1e-12  # the default start: no load, no setpoints

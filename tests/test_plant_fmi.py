@@ -157,3 +157,120 @@ def test_boolean_inputs_other_than_0_and_1_are_refused(fmu_path):
             raw.fmi2SetBoolean(raw.component, (ctypes.c_uint * 1)(vr), 1, (ctypes.c_int * 1)(2))
         assert "delta_F = 2 is not a Boolean" in "\n".join(p.messages)
         assert p.get("delta_F")["delta_F"] in (True, 1)
+
+
+class RawInstance:
+    """The FMU through fmpy alone (no Plant), with its log captured: for the calls
+    and states Plant never uses."""
+
+    def __init__(self, fmu_path, tmp_path):
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            calloc,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+            free,
+        )
+
+        md = read_model_description(str(fmu_path))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.log: list[str] = []
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path), str(tmp_path)),
+                             modelIdentifier=md.coSimulation.modelIdentifier)
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(
+            lambda env, inst, status, cat, msg: self.log.append(msg.decode()))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._cb = cb
+        self.fmu.instantiate(callbacks=cb)
+
+    def refused(self, call, *args, **kw) -> str:
+        n = len(self.log)
+        with pytest.raises(FMICallException, match="status 3"):
+            call(*args, **kw)
+        return "\n".join(self.log[n:])
+
+    def start(self, **setup):
+        self.fmu.setupExperiment(**setup)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
+
+def test_each_call_is_allowed_only_in_its_states(fmu_path, tmp_path):
+    r = RawInstance(fmu_path, tmp_path)
+    f = r.fmu
+    msg = r.refused(f.getReal, [r.vr["p_F"]])
+    assert "fmi2GetReal is not allowed in state 'instantiated'" in msg
+    assert "not allowed in state 'instantiated'" in r.refused(f.doStep, 0.0, 1.0)
+    assert "not allowed in state 'instantiated'" in r.refused(f.getFMUstate)
+    r.start()
+    assert "fmi2SetupExperiment is not allowed in state 'step mode'" in r.refused(
+        f.setupExperiment)
+    assert "not allowed in state 'step mode'" in r.refused(f.enterInitializationMode)
+    assert f.getReal([r.vr["p_F"]]) == [0.0]
+    f.terminate()
+    assert "fmi2DoStep is not allowed in state 'terminated'" in r.refused(f.doStep, 0.0, 1.0)
+    assert f.getReal([r.vr["x"]])[0] == pytest.approx(0.3)  # readable after the end
+    f.freeInstance()
+
+
+def test_string_calls_say_string_and_terminated_status_is_answered(fmu_path, tmp_path):
+    import ctypes
+
+    from fmpy.fmi2 import fmi2Terminated
+
+    r = RawInstance(fmu_path, tmp_path)
+    r.start()
+    msg = r.refused(r.fmu.getString, [7])
+    assert "unknown String value reference 7" in msg and "Real" not in msg
+    assert "unknown String value reference 7" in r.refused(r.fmu.setString, [7], ["x"])
+    value = ctypes.c_int(7)
+    assert r.fmu.fmi2GetBooleanStatus(r.fmu.component, fmi2Terminated,
+                                      ctypes.byref(value)) == 0
+    assert value.value == 0  # fmi2False: the slave never asks to stop
+    r.fmu.freeInstance()
+
+
+@pytest.mark.parametrize("setup, set_rtol, expect", [
+    (dict(tolerance=1e-9), None, 1e-9),        # the experiment tolerance sets rtol ...
+    (dict(tolerance=1e-9), 1e-6, 1e-6),        # ... unless the parameter is set itself
+    (dict(), None, 1e-8),                      # the default
+])
+def test_experiment_tolerance_and_the_rtol_parameter(fmu_path, tmp_path, setup, set_rtol,
+                                                     expect):
+    r = RawInstance(fmu_path, tmp_path)
+    if set_rtol is not None:
+        r.fmu.setReal([r.vr["rtol"]], [set_rtol])
+    r.start(**setup)
+    assert r.fmu.getReal([r.vr["rtol"]]) == [expect]
+    r.fmu.freeInstance()
+
+
+def test_an_out_of_range_experiment_tolerance_is_refused(fmu_path, tmp_path):
+    r = RawInstance(fmu_path, tmp_path)
+    msg = r.refused(r.fmu.setupExperiment, tolerance=0.5)
+    assert "tolerance 0.5 is outside [1e-14, 0.01] (the range of rtol)" in msg
+    r.fmu.freeInstance()
+
+
+def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path):
+    """The serialized state carries the build's source digest: memcpy'ing a state of
+    another build into this one would silently mix two models."""
+    import shutil
+
+    from plant.build import FMU_SOURCE_DIR, SOURCES, build_fmu
+
+    src = tmp_path / "src"
+    shutil.copytree(FMU_SOURCE_DIR, src)
+    model = src / SOURCES["model.c"]
+    model.write_text(model.read_text() + "\n/* another build */\n")
+    other = build_fmu(tmp_path / "other", source_dir=src)
+    with Plant(other, inputs=BASE) as p:
+        blob = p.serialize()
+    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError,
+                                                          match="saved by another build"):
+        p.deserialize(blob, 0.0)

@@ -16,7 +16,7 @@
     <SourceFiles>
       <File name="model.c"/>
       <File name="solver.c"/>
-      <File name="fmi2.c"/>
+      <File name="fmi2Functions.c"/>
     </SourceFiles>
   </CoSimulation>
   <UnitDefinitions>
@@ -29,6 +29,9 @@
     <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>
     <Unit name="s"><BaseUnit s="1"/></Unit>
   </UnitDefinitions>
+  <LogCategories>
+    <Category name="logStatusError" description="Every call that returns fmi2Error says why"/>
+  </LogCategories>
   <DefaultExperiment startTime="0" stopTime="3600" stepSize="1"/>
   <ModelVariables>
     <!-- index 1 --><ScalarVariable name="u_F" valueReference="1" causality="input" variability="continuous" description="FC power setpoint u_F (eq. (7a))">
@@ -106,7 +109,7 @@
     <!-- index 25 --><ScalarVariable name="k_lim" valueReference="116" causality="parameter" variability="fixed" initial="exact" description="Integral gain of the units' power limiters (stable iff k_lim tau_i &lt; 1)">
       <Real unit="1/s" min="0.001" max="1000" start="0.5"/>
     </ScalarVariable>
-    <!-- index 26 --><ScalarVariable name="rtol" valueReference="117" causality="parameter" variability="fixed" initial="exact" description="Relative tolerance of the internal Dormand-Prince 5(4) solver">
+    <!-- index 26 --><ScalarVariable name="rtol" valueReference="117" causality="parameter" variability="fixed" initial="exact" description="Relative tolerance of the internal Dormand-Prince 5(4) solver; a tolerance given to fmi2SetupExperiment sets it too (same range), unless this parameter is set itself">
       <Real unit="1" min="1e-14" max="0.01" start="1e-08"/>
     </ScalarVariable>
     <!-- index 27 --><ScalarVariable name="atol" valueReference="118" causality="parameter" variability="fixed" initial="exact" description="Absolute tolerance of the internal solver">
@@ -187,29 +190,29 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="29"/>
-      <Unknown index="30"/>
-      <Unknown index="31"/>
-      <Unknown index="32"/>
-      <Unknown index="33"/>
-      <Unknown index="34"/>
-      <Unknown index="35"/>
-      <Unknown index="36"/>
-      <Unknown index="37"/>
-      <Unknown index="38"/>
-      <Unknown index="39"/>
-      <Unknown index="40"/>
-      <Unknown index="41"/>
-      <Unknown index="42"/>
-      <Unknown index="43"/>
-      <Unknown index="44"/>
-      <Unknown index="45"/>
-      <Unknown index="46"/>
-      <Unknown index="47"/>
-      <Unknown index="48"/>
-      <Unknown index="49"/>
-      <Unknown index="50"/>
-      <Unknown index="51"/>
+      <Unknown index="29" dependencies=""/>
+      <Unknown index="30" dependencies=""/>
+      <Unknown index="31" dependencies=""/>
+      <Unknown index="32" dependencies=""/>
+      <Unknown index="33" dependencies=""/>
+      <Unknown index="34" dependencies=""/>
+      <Unknown index="35" dependencies=""/>
+      <Unknown index="36" dependencies=""/>
+      <Unknown index="37" dependencies=""/>
+      <Unknown index="38" dependencies=""/>
+      <Unknown index="39" dependencies=""/>
+      <Unknown index="40" dependencies=""/>
+      <Unknown index="41" dependencies=""/>
+      <Unknown index="42" dependencies=""/>
+      <Unknown index="43" dependencies=""/>
+      <Unknown index="44" dependencies=""/>
+      <Unknown index="45" dependencies=""/>
+      <Unknown index="46" dependencies=""/>
+      <Unknown index="47" dependencies=""/>
+      <Unknown index="48" dependencies=""/>
+      <Unknown index="49" dependencies=""/>
+      <Unknown index="50" dependencies=""/>
+      <Unknown index="51" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="29"/>

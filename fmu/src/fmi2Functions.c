@@ -1,10 +1,15 @@
 /*
  * Generic FMI 2.0 co-simulation layer.
  *
- * Knows the model only through model.h: a variable table (value reference,
- * type, causality, accepted range, offset into ModelData) and the functions
- * model_initialize, model_event, model_derivatives and model_outputs. The
- * continuous states are advanced by the generic solver in solver.c.
+ * Knows the model only through model.h and the model's config.h: a variable
+ * table (value reference, type, causality, accepted range, offset into
+ * ModelData) and the functions model_initialize, model_event,
+ * model_derivatives and model_outputs. The continuous states are advanced by
+ * the generic solver in solver.c.
+ *
+ * Which call is allowed in which state is one mask per function (MASK_...
+ * below), following the FMI 2.0 co-simulation state machine: a call outside
+ * its states returns fmi2Error with a message naming the call and the state.
  *
  * Errors never crash the host: every failure returns fmi2Error with a log
  * message saying what was wrong; a failed step leaves the instance in an
@@ -22,6 +27,27 @@
 
 typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_FAILED, ST_TERMINATED } Phase;
 
+static const char *const phase_names[] = {"instantiated", "initialization mode", "step mode",
+                                          "error (a step failed)", "terminated"};
+
+#define IN(p) (1 << (p))
+#define MASK_ANY (IN(ST_INSTANTIATED) | IN(ST_INIT) | IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
+#define MASK_fmi2SetupExperiment IN(ST_INSTANTIATED)
+#define MASK_fmi2EnterInitializationMode IN(ST_INSTANTIATED)
+#define MASK_fmi2ExitInitializationMode IN(ST_INIT)
+#define MASK_fmi2Terminate (IN(ST_STEP) | IN(ST_FAILED))
+#define MASK_fmi2Reset MASK_ANY
+/* values can be read once initialization has begun (also after an error, for
+ * diagnosis); set: parameters and inputs before the end of initialization,
+ * inputs also in step mode (check_settable refines by causality) */
+#define MASK_fmi2GetValue (IN(ST_INIT) | IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
+#define MASK_fmi2SetValue (IN(ST_INSTANTIATED) | IN(ST_INIT) | IN(ST_STEP))
+#define MASK_fmi2GetFMUstate (IN(ST_INIT) | IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
+#define MASK_fmi2SetFMUstate (IN(ST_INIT) | IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
+#define MASK_fmi2SerializeFMUstate MASK_fmi2GetFMUstate
+#define MASK_fmi2DoStep IN(ST_STEP)
+#define MASK_fmi2GetStatus (IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
+
 /* Everything that defines the instance's evolution: copied for FMU states. */
 typedef struct {
     ModelData m;
@@ -35,13 +61,18 @@ typedef struct {
     fmi2CallbackFunctions cb;
     char name[128];
     int logging;
+    int tolerance_set;     /* fmi2SetupExperiment gave a tolerance ... */
+    double tolerance;
+    int tolerance_vr_set;  /* ... and the parameter it sets was not set itself */
 } Instance;
 
 #define SNAPSHOT_MAGIC 0x444d5043u /* "DMPC" */
+#define BUILD_ID_LEN 80
 
 typedef struct {
     unsigned magic;
     unsigned size;
+    char build[BUILD_ID_LEN];  /* MODEL_BUILD_ID of the build that saved it */
     Snapshot snap;
 } Serialized;
 
@@ -79,15 +110,13 @@ static fmi2Status bad_vr(Instance *c, const char *fn, unsigned vr, VarType t) {
 
 static fmi2Status check_phase(Instance *c, const char *fn, int allowed_mask) {
     if (!c) return fmi2Error;
-    if (!((1 << c->now.phase) & allowed_mask)) {
-        logf_(c, fmi2Error, "logStatusError", "%s is not allowed in the current state", fn);
+    if (!(IN(c->now.phase) & allowed_mask)) {
+        logf_(c, fmi2Error, "logStatusError", "%s is not allowed in state '%s'", fn,
+              phase_names[c->now.phase]);
         return fmi2Error;
     }
     return fmi2OK;
 }
-
-#define ANY ((1 << ST_INSTANTIATED) | (1 << ST_INIT) | (1 << ST_STEP) | (1 << ST_FAILED) | (1 << ST_TERMINATED))
-#define SETTABLE ((1 << ST_INSTANTIATED) | (1 << ST_INIT) | (1 << ST_STEP))
 
 /* ---- common functions ---------------------------------------------------- */
 
@@ -139,15 +168,31 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tol_defined, fmi2
                                fmi2Real t0, fmi2Boolean stop_defined, fmi2Real t_stop) {
     Instance *c = (Instance *)comp;
     (void)stop_defined; (void)t_stop;
-    if (check_phase(c, "fmi2SetupExperiment", 1 << ST_INSTANTIATED)) return fmi2Error;
-    if (tol_defined && tol > 0.0) c->now.m.rtol = tol;
+    if (check_phase(c, "fmi2SetupExperiment", MASK_fmi2SetupExperiment)) return fmi2Error;
+    if (!isfinite(t0)) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SetupExperiment: start time %g is not finite",
+              t0);
+        return fmi2Error;
+    }
+    if (tol_defined) {  /* the same range as the parameter it sets */
+        const VarInfo *v = find(TOLERANCE_VR, T_REAL);
+        if (!(tol >= v->min && tol <= v->max)) {
+            logf_(c, fmi2Error, "logStatusError",
+                  "fmi2SetupExperiment: tolerance %g is outside [%g, %g] (the range of %s)", tol,
+                  v->min, v->max, v->name);
+            return fmi2Error;
+        }
+        c->tolerance_set = 1;
+        c->tolerance = tol;
+    }
     c->now.time = t0;
     return fmi2OK;
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (check_phase(c, "fmi2EnterInitializationMode", 1 << ST_INSTANTIATED)) return fmi2Error;
+    if (check_phase(c, "fmi2EnterInitializationMode", MASK_fmi2EnterInitializationMode))
+        return fmi2Error;
     c->now.phase = ST_INIT;
     return fmi2OK;
 }
@@ -155,7 +200,10 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
     char msg[512];
-    if (check_phase(c, "fmi2ExitInitializationMode", 1 << ST_INIT)) return fmi2Error;
+    if (check_phase(c, "fmi2ExitInitializationMode", MASK_fmi2ExitInitializationMode))
+        return fmi2Error;
+    if (c->tolerance_set && !c->tolerance_vr_set)  /* an explicit parameter wins */
+        *(double *)((char *)&c->now.m + find(TOLERANCE_VR, T_REAL)->offset) = c->tolerance;
     if (model_initialize(&c->now.m, msg, sizeof msg) != MODEL_OK) {
         logf_(c, fmi2Error, "logStatusError", "fmi2ExitInitializationMode: %s", msg);
         c->now.phase = ST_FAILED;
@@ -169,15 +217,16 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 
 fmi2Status fmi2Terminate(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (check_phase(c, "fmi2Terminate", (1 << ST_STEP) | (1 << ST_FAILED))) return fmi2Error;
+    if (check_phase(c, "fmi2Terminate", MASK_fmi2Terminate)) return fmi2Error;
     c->now.phase = ST_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component comp) {
     Instance *c = (Instance *)comp;
-    if (!c) return fmi2Error;
+    if (check_phase(c, "fmi2Reset", MASK_fmi2Reset)) return fmi2Error;
     memset(&c->now, 0, sizeof c->now);
+    c->tolerance_set = c->tolerance_vr_set = 0;
     model_set_defaults(&c->now.m);
     c->now.phase = ST_INSTANTIATED;
     return fmi2OK;
@@ -188,7 +237,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
     Instance *c = (Instance *)comp;
     size_t i;
-    if (check_phase(c, "fmi2GetReal", ANY)) return fmi2Error;
+    if (check_phase(c, "fmi2GetReal", MASK_fmi2GetValue)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], T_REAL);
         if (!v) return bad_vr(c, "fmi2GetReal", vr[i], T_REAL);
@@ -200,7 +249,7 @@ fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 static fmi2Status get_int(Instance *c, const char *fn, VarType t, const fmi2ValueReference vr[],
                           size_t n, int value[]) {
     size_t i;
-    if (check_phase(c, fn, ANY)) return fmi2Error;
+    if (check_phase(c, fn, MASK_fmi2GetValue)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], t);
         if (!v) return bad_vr(c, fn, vr[i], t);
@@ -217,11 +266,19 @@ fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
     return get_int((Instance *)comp, "fmi2GetBoolean", T_BOOLEAN, vr, n, value);
 }
 
-fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
-    Instance *c = (Instance *)comp;
-    (void)value;
+static fmi2Status no_strings(Instance *c, const char *fn, const fmi2ValueReference vr[],
+                             size_t n, int mask) {
+    if (check_phase(c, fn, mask)) return fmi2Error;
     if (n == 0) return fmi2OK;
-    return bad_vr(c, "fmi2GetString", vr[0], T_REAL);
+    logf_(c, fmi2Error, "logStatusError",
+          "%s: unknown String value reference %u (this model has no String variables)", fn,
+          vr[0]);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
+    (void)value;
+    return no_strings((Instance *)comp, "fmi2GetString", vr, n, MASK_fmi2GetValue);
 }
 
 /* Whether a variable may be set now: inputs after instantiation, parameters
@@ -242,7 +299,7 @@ static fmi2Status check_settable(Instance *c, const char *fn, const VarInfo *v) 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
     Instance *c = (Instance *)comp;
     size_t i;
-    if (check_phase(c, "fmi2SetReal", SETTABLE)) return fmi2Error;
+    if (check_phase(c, "fmi2SetReal", MASK_fmi2SetValue)) return fmi2Error;
     /* validate all first, so a rejected call changes nothing */
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], T_REAL);
@@ -262,6 +319,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], T_REAL);
         *(double *)((char *)&c->now.m + v->offset) = value[i];
+        if (vr[i] == TOLERANCE_VR) c->tolerance_vr_set = 1;
     }
     return fmi2OK;
 }
@@ -269,7 +327,7 @@ fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t
 static fmi2Status set_int(Instance *c, const char *fn, VarType t, const fmi2ValueReference vr[],
                           size_t n, const int value[]) {
     size_t i;
-    if (check_phase(c, fn, SETTABLE)) return fmi2Error;
+    if (check_phase(c, fn, MASK_fmi2SetValue)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], t);
         if (!v) return bad_vr(c, fn, vr[i], t);
@@ -296,17 +354,15 @@ fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], siz
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2String value[]) {
-    Instance *c = (Instance *)comp;
     (void)value;
-    if (n == 0) return fmi2OK;
-    return bad_vr(c, "fmi2SetString", vr[0], T_REAL);
+    return no_strings((Instance *)comp, "fmi2SetString", vr, n, MASK_fmi2SetValue);
 }
 
 /* ---- FMU states ----------------------------------------------------------- */
 
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
-    if (check_phase(c, "fmi2GetFMUstate", ANY)) return fmi2Error;
+    if (check_phase(c, "fmi2GetFMUstate", MASK_fmi2GetFMUstate)) return fmi2Error;
     if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
     if (!*state) {
         logf_(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
@@ -318,7 +374,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
     Instance *c = (Instance *)comp;
-    if (check_phase(c, "fmi2SetFMUstate", ANY)) return fmi2Error;
+    if (check_phase(c, "fmi2SetFMUstate", MASK_fmi2SetFMUstate)) return fmi2Error;
     if (!state) {
         logf_(c, fmi2Error, "logStatusError", "fmi2SetFMUstate: NULL state");
         return fmi2Error;
@@ -344,14 +400,17 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
     Instance *c = (Instance *)comp;
     Serialized s;
-    if (!c || !state) return fmi2Error;
+    if (check_phase(c, "fmi2SerializeFMUstate", MASK_fmi2SerializeFMUstate)) return fmi2Error;
+    if (!state) return fmi2Error;
     if (size < sizeof(Serialized)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer of %lu bytes is too small",
               (unsigned long)size);
         return fmi2Error;
     }
+    memset(&s, 0, sizeof s);
     s.magic = SNAPSHOT_MAGIC;
     s.size = (unsigned)sizeof(Snapshot);
+    snprintf(s.build, sizeof s.build, "%s", MODEL_BUILD_ID);
     memcpy(&s.snap, state, sizeof(Snapshot));
     memcpy(bytes, &s, sizeof s);
     return fmi2OK;
@@ -360,7 +419,8 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
     Serialized s;
-    if (!c || !state) return fmi2Error;
+    if (check_phase(c, "fmi2DeSerializeFMUstate", MASK_ANY)) return fmi2Error;
+    if (!state) return fmi2Error;
     if (size != sizeof(Serialized)) {
         logf_(c, fmi2Error, "logStatusError",
               "fmi2DeSerializeFMUstate: %lu bytes given, a state of this FMU has %lu",
@@ -370,6 +430,13 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], s
     memcpy(&s, bytes, sizeof s);
     if (s.magic != SNAPSHOT_MAGIC || s.size != sizeof(Snapshot)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: not a state of this FMU");
+        return fmi2Error;
+    }
+    s.build[BUILD_ID_LEN - 1] = '\0';
+    if (strcmp(s.build, MODEL_BUILD_ID) != 0) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DeSerializeFMUstate: the state was saved by another build of the model "
+              "(build %s; this is build %s)", s.build, MODEL_BUILD_ID);
         return fmi2Error;
     }
     if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
@@ -416,7 +483,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
               "fmi2DoStep: an earlier step failed; restore a state (fmi2SetFMUstate) or reset");
         return fmi2Error;
     }
-    if (check_phase(c, "fmi2DoStep", 1 << ST_STEP)) return fmi2Error;
+    if (check_phase(c, "fmi2DoStep", MASK_fmi2DoStep)) return fmi2Error;
     if (!(h > 0.0) || !isfinite(h)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: communication step size %g must be positive", h);
         return fmi2Error;
@@ -446,17 +513,19 @@ fmi2Status fmi2CancelStep(fmi2Component comp) {
     return fmi2Error;  /* doStep is synchronous */
 }
 
+/* doStep is synchronous, so fmi2DoStepStatus and fmi2PendingStatus never have
+ * anything to report; fmi2LastSuccessfulTime and fmi2Terminated do. */
 fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Status *value) {
     Instance *c = (Instance *)comp;
-    (void)k;
-    if (!c) return fmi2Error;
+    if (check_phase(c, "fmi2GetStatus", MASK_fmi2GetStatus)) return fmi2Error;
+    if (k != fmi2DoStepStatus) return fmi2Discard;
     *value = c->now.phase == ST_FAILED ? fmi2Error : fmi2OK;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Real *value) {
     Instance *c = (Instance *)comp;
-    if (!c) return fmi2Error;
+    if (check_phase(c, "fmi2GetRealStatus", MASK_fmi2GetStatus)) return fmi2Error;
     if (k == fmi2LastSuccessfulTime) {
         *value = c->now.time;
         return fmi2OK;
@@ -470,7 +539,12 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind k, fmi2
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Boolean *value) {
-    (void)comp; (void)k; (void)value;
+    Instance *c = (Instance *)comp;
+    if (check_phase(c, "fmi2GetBooleanStatus", MASK_fmi2GetStatus)) return fmi2Error;
+    if (k == fmi2Terminated) {  /* the slave never asks to end the simulation */
+        *value = fmi2False;
+        return fmi2OK;
+    }
     return fmi2Discard;
 }
 

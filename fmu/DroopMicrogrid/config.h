@@ -1,21 +1,22 @@
 /*
- * Droop-controlled standalone microgrid: model interface.
- *
- * This header and model.c hold the physics only: the value-reference enum,
- * the model data, the variable table and the equations. The FMI 2.0 layer
- * (fmi2.c) and the ODE solver (solver.c) are generic and know nothing of
- * microgrids; they reach the model only through the functions declared here.
+ * DroopMicrogrid: everything model-specific the generic FMI layer and solver
+ * need, and the model's constants: identifier, GUID, value references, states,
+ * the model data and the defaults (the start values of modelDescription.xml).
  *
  * Units: powers in pu (10 kW base), angles in rad, frequencies in rad/s,
  * droop gains in rad/(s pu), energies in pu h, time in s.
  */
-#ifndef DROOP_MODEL_H
-#define DROOP_MODEL_H
+#ifndef DROOP_CONFIG_H
+#define DROOP_CONFIG_H
 
-#include <stddef.h>
-
+#define MODEL_IDENTIFIER "DroopMicrogrid"
 #define MODEL_GUID "{6d0f4f0e-3b1a-4c55-9a57-4d4750440002}"
-#define MODEL_NAME "DroopMicrogrid"
+/* Identity of this build, stored in serialized FMU states so that a state
+ * from another build is refused. The build passes the SHA-256 of the sources;
+ * a rebuild from the FMU's sources/ by another tool falls back to the GUID. */
+#ifndef MODEL_BUILD_ID
+#define MODEL_BUILD_ID MODEL_GUID
+#endif
 
 /* Value references. Inputs 1.., parameters 100.., outputs 200.. */
 typedef enum {
@@ -36,6 +37,10 @@ typedef enum {
     vr_lim_F = 230, vr_lim_B = 231, vr_lim_soc = 232, vr_shedding = 233,
     vr_n_steps = 240
 } ValueReference;
+
+/* The parameter that fmi2SetupExperiment's tolerance sets, unless the parameter
+ * itself was set (an explicit parameter wins over the experiment tolerance). */
+#define TOLERANCE_VR vr_rtol
 
 /* Continuous states, in this order. S_PHI_F is the FC angle relative to the
  * battery, theta_F - theta_B: only angle differences set the powers, so the
@@ -66,37 +71,29 @@ typedef struct {
     int lim_F, lim_B, lim_soc, shedding, n_steps;
 } ModelData;
 
-typedef enum { T_REAL, T_BOOLEAN, T_INTEGER } VarType;
-typedef enum { K_INPUT, K_PARAMETER, K_OUTPUT } VarKind;
+/* Defaults: the start values of modelDescription.xml (tests check they agree). */
+#define DEFAULT_TAU 0.5       /* s, power measurement filters (7b) */
+#define DEFAULT_TAU_PV 1.0    /* s, PV current-control lag */
+#define DEFAULT_X 0.1         /* pu, coupling reactances */
+#define DEFAULT_V 1.0         /* pu, voltage magnitudes */
+#define DEFAULT_X_0 0.3       /* pu h, initial SoC */
+#define DEFAULT_X_MIN 0.2     /* pu h */
+#define DEFAULT_X_MAX 3.0     /* pu h */
+#define DEFAULT_X_BAND 1e-2   /* pu h, SoC band of the energy limiter */
+#define DEFAULT_P_F_MIN 0.2   /* pu */
+#define DEFAULT_P_F_MAX 2.0   /* pu */
+#define DEFAULT_P_B_MIN -1.0  /* pu */
+#define DEFAULT_P_B_MAX 1.0   /* pu */
+#define DEFAULT_K_LIM 0.5     /* 1/s, limiter gain (stable iff k_lim tau < 1) */
+#define DEFAULT_RTOL 1e-8
+#define DEFAULT_ATOL 1e-10
+#define DEFAULT_H_MAX 1.0     /* s */
+#define DEFAULT_CHI 0.5       /* rad/(s pu) */
 
-typedef struct {
-    unsigned vr;
-    const char *name;
-    VarType type;
-    VarKind kind;
-    size_t offset;     /* into ModelData */
-    double min, max;   /* accepted range for inputs and parameters */
-} VarInfo;
-
-/* Error weights for the solver, per state (theta_B does not feed back). */
-extern const double model_error_weights[N_STATES];
-
-extern const VarInfo model_variables[];
-extern const size_t model_n_variables;
-
-/* Error codes returned by the model functions (0 is success). */
-enum { MODEL_OK = 0, MODEL_LOSS_OF_SYNC = 1, MODEL_BAD_PARAMETERS = 2 };
-
-void model_set_defaults(ModelData *m);
-/* Check parameters and start in the synchronized steady state of the inputs. */
-int model_initialize(ModelData *m, char *msg, size_t len);
-/* Discrete changes at a communication point (FC connection), before a step. */
-void model_event(ModelData *m);
-/* State derivatives; the solver's right-hand side. */
-int model_derivatives(void *m, double t, const double *s, double *ds);
-/* Why the model cannot be evaluated at state s (0 if it can). */
-int model_explain(const ModelData *m, double t, const double *s, char *msg, size_t len);
-/* Algebraic outputs from the current states; explains a failure in msg. */
-int model_outputs(ModelData *m, double t, char *msg, size_t len);
+/* pu past an energy limit over which a held battery's angle is drawn in to
+ * follow the FC's (see evaluate() in model.c) */
+#define PIN_DEPTH 0.01
+/* limiter states below this magnitude count as inactive for the limit flags */
+#define LIMITER_ACTIVE 1e-9
 
 #endif

@@ -1,5 +1,6 @@
 /*
- * Droop-controlled standalone microgrid: equations.
+ * Droop-controlled standalone microgrid: variable table and equations (the
+ * physics only; constants live in config.h, the FMI layer in src/).
  *
  * Two grid-forming droop units i in {F, B} (fuel cell, battery) behind
  * coupling reactances X_i feed the point of common coupling (PCC), where the
@@ -103,21 +104,22 @@ const double model_error_weights[N_STATES] = {
 const size_t model_n_variables = sizeof(model_variables) / sizeof(model_variables[0]);
 
 void model_set_defaults(ModelData *m) {
-    m->tau_F = 0.5; m->tau_B = 0.5; m->tau_PV = 1.0;
-    m->X_F = 0.1; m->X_B = 0.1;
-    m->V_F = 1.0; m->V_B = 1.0; m->V_0 = 1.0;
-    m->x_0 = 0.3; m->x_min = 0.2; m->x_max = 3.0; m->x_band = 1e-2;
-    m->p_F_min = 0.2; m->p_F_max = 2.0; m->p_B_min = -1.0; m->p_B_max = 1.0;
-    m->k_lim = 0.5;
-    m->rtol = 1e-8; m->atol = 1e-10; m->h_max = 1.0;
+    m->tau_F = DEFAULT_TAU; m->tau_B = DEFAULT_TAU; m->tau_PV = DEFAULT_TAU_PV;
+    m->X_F = DEFAULT_X; m->X_B = DEFAULT_X;
+    m->V_F = DEFAULT_V; m->V_B = DEFAULT_V; m->V_0 = DEFAULT_V;
+    m->x_0 = DEFAULT_X_0; m->x_min = DEFAULT_X_MIN; m->x_max = DEFAULT_X_MAX;
+    m->x_band = DEFAULT_X_BAND;
+    m->p_F_min = DEFAULT_P_F_MIN; m->p_F_max = DEFAULT_P_F_MAX;
+    m->p_B_min = DEFAULT_P_B_MIN; m->p_B_max = DEFAULT_P_B_MAX;
+    m->k_lim = DEFAULT_K_LIM;
+    m->rtol = DEFAULT_RTOL; m->atol = DEFAULT_ATOL; m->h_max = DEFAULT_H_MAX;
     m->u_F = 0.0; m->u_B = 0.0; m->u_PV = 0.0;
-    m->chi_F = 0.5; m->chi_B = 0.5;
+    m->chi_F = DEFAULT_CHI; m->chi_B = DEFAULT_CHI;
     m->w_PV = 0.0; m->w_L = 0.0;
     m->delta_F = 0;
     m->fc_on = 0;
 }
 
-#define PIN_DEPTH 0.01  /* pu: see evaluate() */
 
 static double clamp01(double v) { return v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : v); }
 
@@ -322,9 +324,9 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     m->E_shed = s[S_E_SHED]; m->E_curt = s[S_E_CURT];
     /* at a limit: the limiter acts, or shedding/extra curtailment holds every
      * connected unit exactly at its limit (then no limiter needs to integrate) */
-    m->lim_F = m->fc_on && (s[S_XI_F_UP] > 1e-9 || s[S_XI_F_LO] < -1e-9 ||
+    m->lim_F = m->fc_on && (s[S_XI_F_UP] > LIMITER_ACTIVE || s[S_XI_F_LO] < -LIMITER_ACTIVE ||
                             a.p_shed > 0.0 || a.p_curt > 0.0);
-    m->lim_B = s[S_XI_B_UP] > 1e-9 || s[S_XI_B_LO] < -1e-9 || a.pinned || a.p_shed > 0.0 ||
+    m->lim_B = s[S_XI_B_UP] > LIMITER_ACTIVE || s[S_XI_B_LO] < -LIMITER_ACTIVE || a.pinned || a.p_shed > 0.0 ||
                a.p_curt > 0.0;
     m->lim_soc = (s[S_X] - m->x_min) < m->x_band || (m->x_max - s[S_X]) < m->x_band;
     m->shedding = a.p_shed > 0.0 || a.p_curt > 0.0;

@@ -1,0 +1,48 @@
+# Builds binaries/<platform>/DroopMicrogrid.<so|dylib|dll> of the FMU from the generic
+# FMI layer (src/, include/) and one model folder (config.h, model.c).
+#
+#   cmake -S fmu -B build -DFMI_HEADERS_DIR=<folder with fmi2Functions.h>
+#         -DFMU_BINARIES_DIR=<unzipped FMU>/binaries/<platform> [-DMODEL_BUILD_ID=<id>]
+#   cmake --build build --config Release
+#
+# plant/build.py runs exactly this (CMake from PyPI, FMI headers from fmpy).
+cmake_minimum_required(VERSION 3.16)
+project(DroopMicrogrid LANGUAGES C)
+
+set(MODEL DroopMicrogrid)
+set(FMI_HEADERS_DIR "" CACHE PATH "Folder holding the FMI 2.0 headers (fmi2Functions.h)")
+set(FMU_BINARIES_DIR "${CMAKE_BINARY_DIR}/binaries" CACHE PATH "Where the binary goes")
+set(MODEL_BUILD_ID "" CACHE STRING "Build identity stored in serialized FMU states")
+if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
+  message(FATAL_ERROR "FMI_HEADERS_DIR must name a folder holding fmi2Functions.h")
+endif()
+
+add_library(${MODEL} SHARED src/fmi2Functions.c src/solver.c ${MODEL}/model.c)
+set_target_properties(${MODEL} PROPERTIES
+  PREFIX ""
+  C_STANDARD 99
+  C_STANDARD_REQUIRED ON
+  LIBRARY_OUTPUT_DIRECTORY "${FMU_BINARIES_DIR}"
+  RUNTIME_OUTPUT_DIRECTORY "${FMU_BINARIES_DIR}")
+foreach(config IN ITEMS DEBUG RELEASE RELWITHDEBINFO MINSIZEREL)
+  set_target_properties(${MODEL} PROPERTIES
+    LIBRARY_OUTPUT_DIRECTORY_${config} "${FMU_BINARIES_DIR}"
+    RUNTIME_OUTPUT_DIRECTORY_${config} "${FMU_BINARIES_DIR}")
+endforeach()
+target_include_directories(${MODEL} PRIVATE include ${MODEL} "${FMI_HEADERS_DIR}")
+if(MODEL_BUILD_ID)
+  target_compile_definitions(${MODEL} PRIVATE "MODEL_BUILD_ID=\"${MODEL_BUILD_ID}\"")
+endif()
+if(MSVC)
+  target_compile_options(${MODEL} PRIVATE /W4 /WX)
+else()
+  target_compile_options(${MODEL} PRIVATE -Wall -Wextra -Wpedantic -Werror)
+endif()
+
+# The binary must load into any host, not only one that already has libm loaded
+# (Python does; a plain C importer does not): link libm explicitly, and refuse
+# to link with any symbol left undefined.
+if(UNIX AND NOT APPLE)
+  target_link_libraries(${MODEL} PRIVATE m)
+  target_link_options(${MODEL} PRIVATE "LINKER:--no-undefined")
+endif()

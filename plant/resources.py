@@ -1,0 +1,58 @@
+"""Where the FMU sources and the data extracts live: a checkout or an installed wheel.
+
+In a checkout (and an editable install) they are the repository's top-level
+``fmu/`` and ``data/``. A wheel ships the same folders as package data of
+``plant._fmu`` and ``controller._data`` (``pyproject.toml`` maps them), found with
+:mod:`importlib.util`. The FMU is built into ``build/fmu`` of a checkout,
+or into a per-user cache for an installed package, whose own folder may be
+read-only; ``$DROOPMPC_BUILD_DIR`` overrides both.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def in_checkout() -> bool:
+    """True when running from the repository (plain or editable install)."""
+    return (REPO_ROOT / "pyproject.toml").is_file() and (REPO_ROOT / "fmu").is_dir()
+
+
+def _resource(folder: str, package: str) -> Path:
+    if in_checkout():
+        return REPO_ROOT / folder
+    return package_folder(package)
+
+
+def package_folder(package: str) -> Path:
+    """The folder of an installed data-only package (a namespace package: no
+    __init__.py, so importlib.resources would give a MultiplexedPath)."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError(f"the package data {package} is missing: reinstall droopmpc")
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+def fmu_source_dir() -> Path:
+    """The FMU's C sources, CMakeLists.txt and model description."""
+    return _resource("fmu", "plant._fmu")
+
+
+def data_dir() -> Path:
+    """The real data extracts and their NOTICE."""
+    return _resource("data", "controller._data")
+
+
+def default_build_dir() -> Path:
+    """``$DROOPMPC_BUILD_DIR``, else ``build/fmu`` in a checkout, else the user cache
+    (``$XDG_CACHE_HOME/droopmpc/fmu``, by default ``~/.cache/droopmpc/fmu``)."""
+    if os.environ.get("DROOPMPC_BUILD_DIR"):
+        return Path(os.environ["DROOPMPC_BUILD_DIR"])
+    if in_checkout():
+        return REPO_ROOT / "build" / "fmu"
+    cache = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(cache) / "droopmpc" / "fmu"

@@ -1,0 +1,82 @@
+"""The package works outside the checkout: a wheel, a fresh venv, an empty folder.
+
+The wheel is built from a copy of the tracked files and installed (without
+dependencies: the venv sees this machine's installed ones, as a user's pip would
+install them) into a new venv. A 2-h study then runs from an empty folder with a
+fresh per-user cache: the FMU sources and data come from the installed package,
+the FMU is built into the cache, and nothing is read from the checkout.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _tracked_files() -> list[str]:
+    res = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip("not a git checkout: the tracked files are unknown")
+    return [f for f in res.stdout.splitlines() if (REPO / f).is_file()]
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    base = tmp_path_factory.mktemp("wheel")
+    src = base / "src"
+    for rel in _tracked_files():
+        (src / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(REPO / rel, src / rel)
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
+                          str(base / "dist"), str(src)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    (whl,) = (base / "dist").glob("droopmpc-*.whl")
+    return whl
+
+
+def test_the_wheel_carries_the_fmu_sources_and_the_data(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for rel in ("plant/_fmu/CMakeLists.txt", "plant/_fmu/src/fmi2Functions.c",
+                "plant/_fmu/include/model.h", "plant/_fmu/DroopMicrogrid/config.h",
+                "plant/_fmu/DroopMicrogrid/modelDescription.xml",
+                "controller/_data/NOTICE.md", "controller/_data/nsrdb_golden_ghi_30min.csv.gz",
+                "controller/_data/simbench_h0_load_15min.csv.gz"):
+        assert rel in names, rel
+
+
+def test_an_installed_wheel_runs_a_study_from_an_empty_folder(wheel, tmp_path):
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
+                   check=True)
+    py, exe = venv / "bin" / "python", venv / "bin" / "droopmpc"
+    res = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "--no-index", "-q",
+                          str(wheel)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    home, work = tmp_path / "home", tmp_path / "empty"
+    home.mkdir()
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("DROOPMPC_BUILD_DIR", "XDG_CACHE_HOME", "PYTHONPATH")}
+    env["HOME"] = str(home)
+    where = subprocess.run([str(py), "-c", "import plant, controller.data as d, "
+                            "plant.build as b; print(plant.__file__); print(d.DATA_DIR); "
+                            "print(b.FMU_SOURCE_DIR)"], cwd=work, env=env,
+                           capture_output=True, text=True)
+    assert where.returncode == 0, where.stderr
+    for line in where.stdout.split():
+        assert line.startswith(str(venv)), line  # the installed package, not the checkout
+    res = subprocess.run([str(exe), "study", "--hours", "2", "--out", "out", "--quiet"],
+                         cwd=work, env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    metrics = json.loads((work / "out" / "metrics.json").read_text())
+    assert metrics["adaptive"]["hours"] == 2.0 and metrics["fixed"]["hours"] == 2.0
+    assert (home / ".cache" / "droopmpc" / "fmu" / "DroopMicrogrid.fmu").is_file()
