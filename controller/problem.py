@@ -71,6 +71,19 @@ class QCQP:
         return len(self.lbg)
 
 
+def sharing_big_m(e_F, mu, delta_F, m_F, M_F) -> tuple:
+    """The FC's power sharing (11a-d) as rows ``row <= 0``, with e_F = chi_F (p_F - u_F):
+
+    - (11a) e_F <= M_F delta_F and (11b) e_F >= m_F delta_F;
+    - (11c) e_F - mu <= -m_F (1 - delta_F) and (11d) e_F - mu >= -M_F (1 - delta_F).
+
+    With delta_F = 1 they give e_F = mu (eq. (10) for the FC) inside [m_F, M_F];
+    with delta_F = 0 they give e_F = 0 and m_F <= mu <= M_F. Works on floats and
+    CasADi symbols alike (the tests check validity and tightness on floats)."""
+    return (e_F - M_F * delta_F, m_F * delta_F - e_F, e_F - mu + m_F * (1 - delta_F),
+            mu - e_F - M_F * (1 - delta_F))
+
+
 class _Builder:
     """Collects named variable blocks and constraints."""
 
@@ -238,11 +251,8 @@ class Problem1:
                     # (MicrogridParameters.M_F): with delta_F = 0, p_F = u_F = 0 and
                     # (11c,d) reduce to m_F <= mu <= M_F, i.e. (13).
                     mF, MF = (-mu_soft, mu_soft) if soft else (P.m_F, P.M_F)
-                    e_F = chi_F * dev_F
-                    b.le(e_F - MF * d_F)                                     # (11a)
-                    b.ge(e_F - mF * d_F)                                     # (11b)
-                    b.le(e_F - mu + mF * (1 - d_F))                          # (11c)
-                    b.ge(e_F - mu + MF * (1 - d_F))                          # (11d)
+                    for row in sharing_big_m(chi_F * dev_F, mu, d_F, mF, MF):
+                        b.le(row)                                            # (11a-d)
                     ordered[s] = (mu, dev_B, dev_F)
                 else:
                     # projected (10)-(13), see PROJECTION_NOTE: Delta = d_B + d_F,

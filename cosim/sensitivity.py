@@ -13,6 +13,7 @@ them: the linearised estimates of :mod:`cosim.smallsignal`. Independent runs go 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import functools
 import json
 import multiprocessing as mp
 import os
@@ -37,7 +38,10 @@ TAU = (0.1, 0.25, 0.5, 1.0, 2.0)
 X = (0.05, 0.1, 0.2, 0.3, 0.5)
 
 
-def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float = 0.01) -> dict:
+def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float = 0.01,
+             fmu_path: Path | None = None) -> dict:
+    """One setpoint redistribution through the FMU (``fmu_path``, default: the
+    cached build) against the small-signal model."""
     from plant import Plant, PlantError, steady_state
 
     inputs = dict(BASE, chi_F=chi, chi_B=chi)
@@ -74,7 +78,7 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
         lost_sync=False,
     )
     try:
-        with Plant(parameters=params, inputs=inputs) as p:
+        with Plant(fmu_path, parameters=params, inputs=inputs) as p:
             p.set(**new)
             t, d = p.advance(horizon, dt, ("p_F",))
     except PlantError as exc:
@@ -92,12 +96,17 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
     return out
 
 
-def sweep(cases: list[tuple[float, float, float]], workers: int | None = None) -> list[dict]:
+def sweep(cases: list[tuple[float, float, float]], workers: int | None = None,
+          fmu_path: Path | None = None) -> list[dict]:
+    from plant.build import build_fmu
+
+    fmu_path = fmu_path or build_fmu()  # once, not in every worker
+    run = functools.partial(one_case, fmu_path=fmu_path)
     workers = workers or min(os.cpu_count() or 1, 4)
     if workers <= 1:
-        return [one_case(*c) for c in cases]
+        return [run(*c) for c in cases]
     with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(one_case, *zip(*cases, strict=True)))
+        return list(pool.map(run, *zip(*cases, strict=True)))
 
 
 def _heatmap(ax, results, xkey, xs, ykey, ys, value, lin_value, title):
@@ -154,7 +163,8 @@ def plot(results: list[dict], out: Path) -> list[Path]:
     return paths
 
 
-def sensitivity(out: Path, quick: bool = False, workers: int | None = None) -> str:
+def sensitivity(out: Path, quick: bool = False, workers: int | None = None,
+                fmu_path: Path | None = None) -> str:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     chis = (0.314, 3.141, 20.0) if quick else CHI
@@ -163,7 +173,7 @@ def sensitivity(out: Path, quick: bool = False, workers: int | None = None) -> s
     cases = sorted(
         {(c, t, 0.1) for c in chis for t in taus} | {(c, 0.5, x) for c in chis for x in xs}
     )
-    results = sweep(cases, workers)
+    results = sweep(cases, workers, fmu_path)
     (out / "sensitivity.json").write_text(json.dumps(results, indent=1, default=float))
     plot(results, out)
     ok = [r for r in results if not r["lost_sync"] and np.isfinite(r["zeta"]) and r["zeta"] < 0.9]

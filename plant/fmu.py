@@ -149,7 +149,8 @@ class Plant:
             raise PlantError(f"the plant has no variable {name!r}; "
                              f"inputs are {', '.join(INPUTS)}")
         if var.causality not in allowed:
-            raise PlantError(f"{name!r} is a {var.causality} and cannot be set here "
+            article = "an" if var.causality[0] in "aeiou" else "a"
+            raise PlantError(f"{name!r} is {article} {var.causality} and cannot be set here "
                              f"(allowed: {', '.join(allowed)})")
         return var
 

@@ -11,3 +11,11 @@ from plant.build import build_fmu
 def fmu_path(tmp_path_factory):
     """A fresh build of the FMU from fmu/ (not the developer's cache)."""
     return build_fmu(tmp_path_factory.mktemp("fmu"), force=True)
+
+
+@pytest.fixture()
+def base_inputs():
+    """A plain operating point of the plant: FC and battery sharing 2 pu of load
+    with 0.8 pu of PV (a fresh dict per test, so a test may change it)."""
+    return dict(u_F=1.0, u_B=0.2, u_PV=1.0, chi_F=0.5, chi_B=0.5, w_PV=0.8, w_L=2.0,
+                delta_F=True)

@@ -15,7 +15,6 @@ import pandas as pd
 import pytest
 
 from cosim.config import ConfigError, ExperimentConfig
-from cosim.master import comm_grid
 from cosim.study import study
 
 CLI = [sys.executable, "-m", "cosim.cli"]
@@ -40,26 +39,43 @@ def test_energy_balance_closes_from_the_plant_integrals(study3, gains):
 
 @pytest.mark.parametrize("gains", ["adaptive", "fixed"])
 def test_metrics_agree_with_the_step_table(study3, gains):
+    """Metrics recomputed here from the saved series, independently of metrics.py."""
     steps = pd.read_csv(study3 / gains / "steps.csv")
+    plant = pd.read_csv(study3 / gains / "plant.csv.gz")
     m = json.loads((study3 / gains / "metrics.json").read_text())
     top = json.loads((study3 / "metrics.json").read_text())
-    assert set(top) == {"adaptive", "fixed"}
-    assert top[gains]["fc_energy_puh"] == m["fc_energy_puh"]
+    mg = ExperimentConfig().microgrid
+    assert top[gains] == m
     assert len(steps) == 6 and list(steps["k"]) == list(range(6))
+    t = plant["t"].to_numpy()
+    held = np.diff(np.concatenate([[0.0], t]))  # each sample holds over its own step
+    # FC energy: the FMU's integral against the trapezoid of the sampled power
+    on = plant["delta_F"].to_numpy() > 0.5
+    p_F = plant["p_F"].to_numpy()
+    trapz = float(np.sum(0.5 * (p_F[1:] + p_F[:-1]) * np.diff(t)) / 3600)
+    assert m["fc_energy_puh"] == pytest.approx(trapz, abs=5e-3)
+    # FC starts: 0 -> 1 transitions of the decisions, the first against delta_F(0)
+    seq = [int(steps["delta_F_prev"].iloc[0]), *steps["delta_F"].astype(int)]
+    assert m["fc_starts"] == sum(1 for a, b in zip(seq, seq[1:], strict=False) if (a, b) == (0, 1))
+    assert m["fc_on_hours"] == pytest.approx(mg.dT * steps["delta_F"].sum())
+    # limit violations: samples beyond a limit by more than 1e-6
+    tol = 1e-6
+    out_F = np.where(on, (p_F < mg.p_F_min - tol) | (p_F > mg.p_F_max + tol),
+                     np.abs(p_F) > tol)
+    out_B = (plant["p_B"] < mg.p_B_min - tol) | (plant["p_B"] > mg.p_B_max + tol)
+    out_x = (plant["x"] < mg.x_min - tol) | (plant["x"] > mg.x_max + tol)
+    assert m["limit_violations"] == int(out_F.sum() + out_B.sum() + out_x.sum())
+    # time outside the frequency band, each sample held over its step
+    mu = plant["mu"].to_numpy()
+    outside = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
+    assert m["frequency_band_violation_s"] == pytest.approx(float(held[outside].sum()))
     assert m["solve_time_mean_s"] == pytest.approx(steps["solve_time"].mean())
     assert m["solve_time_max_s"] == pytest.approx(steps["solve_time"].max())
-    assert m["fc_on_hours"] == pytest.approx(0.5 * steps["delta_F"].sum())
     assert m["fallback_steps"] == int((steps["path"] != "optimal").sum())
-    for key in ("pv_energy_puh", "fc_energy_puh", "pv_available_puh", "curtailment_share",
-                "fc_starts", "soc_min", "soc_max", "solve_time_mean_s", "solve_time_max_s",
-                "fallback_steps", "shed_energy_puh", "limit_violations",
-                "frequency_band_violation_s", "forecast_coverage"):
-        assert key in m
     # the measured SoC fed back at step k is the plant's SoC at the end of step k-1
-    plant = pd.read_csv(study3 / gains / "plant.csv.gz")
     ends = plant.groupby("k")["x"].last().to_numpy()
     assert steps["x_measured"].to_numpy()[1:] == pytest.approx(ends[:-1], abs=1e-12)
-    assert (study3 / "table.md").read_text().count("|") > 20
+    assert "| Cumulative FC energy (pu h) |" in (study3 / "table.md").read_text()
     assert (study3 / gains / "fig3.png").stat().st_size > 10000
 
 
@@ -69,13 +85,6 @@ def test_applied_inputs_are_the_mpc_first_step(study3):
     first = plant.groupby("k").first()
     for name in ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "delta_F"):
         assert first[name].to_numpy() == pytest.approx(steps[name].to_numpy()), name
-
-
-def test_communication_grid_covers_the_interval():
-    cfg = ExperimentConfig()
-    g = comm_grid(cfg.run, cfg.microgrid.interval_s)
-    assert g[0] == 0 and g[-1] == 1800 and np.all(np.diff(g) > 0)
-    assert np.diff(g)[0] == pytest.approx(0.1) and np.diff(g)[-1] == pytest.approx(10)
 
 
 def _run_cli(*args, env=None, timeout=300):

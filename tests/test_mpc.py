@@ -79,10 +79,13 @@ def test_scip_and_bonmin_agree_on_the_convex_fixed_problem(mpcs):
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_scip_and_gurobi_agree(mpcs, gains):
     gurobi = MinmaxMPC(P, gains=gains, solver="gurobi", settings=FAST)
+    compared = 0
     for inst in instances(8, seed=4):
         s, g = mpcs[gains].solve(**inst), gurobi.solve(**inst)
         if s.path == g.path == "optimal":
+            compared += 1
             assert close(s.objective, g.objective, 2e-6), (s.objective, g.objective)
+    assert compared >= 6  # not vacuous: most instances are solved by both
 
 
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
@@ -90,24 +93,10 @@ def test_first_step_is_robustly_feasible(mpcs, gains):
     """Independent of the solver: realisations inside the interval, steady-state
     sharing (8) from the plant package, every limit checked."""
     rng = np.random.default_rng(99)
-    tol = 1e-6
     for inst in instances(10, seed=8):
         d = mpcs[gains].solve(**inst)
         assert d.path == "optimal"
-        u = d.inputs()
-        for _ in range(200):
-            w_pv = rng.uniform(inst["w_PV_low"][0], inst["w_PV_high"][0])
-            w_l = rng.uniform(inst["w_L_low"][0], inst["w_L_high"][0])
-            ss = steady_state(**u, w_PV=w_pv, w_L=w_l)
-            if d.delta_F:
-                assert P.p_F_min - tol <= ss.p_F <= P.p_F_max + tol
-            else:
-                assert ss.p_F == 0.0
-            assert P.p_B_min - tol <= ss.p_B <= P.p_B_max + tol
-            assert P.p_PV_min - tol <= ss.p_PV <= P.p_PV_max + tol
-            assert P.mu_min - tol <= ss.mu <= P.mu_max + tol
-            x_next = inst["x0"] - P.dT * ss.p_B
-            assert P.x_min - tol <= x_next <= P.x_max + tol
+        assert_first_step_robust(inst, d, rng)
 
 
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
@@ -182,12 +171,44 @@ def test_backend_failures_fall_back_without_raising(monkeypatch):
     assert d.path == "heuristic" and d.delta_F == 1 and d.u_F == P.p_F_max
 
 
+def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6) -> None:
+    """Independent of the solver: realisations inside the first interval, the
+    steady-state sharing (8) from the plant package, every limit checked."""
+    u = d.inputs()
+    for _ in range(n):
+        w_pv = rng.uniform(inst["w_PV_low"][0], inst["w_PV_high"][0])
+        w_l = rng.uniform(inst["w_L_low"][0], inst["w_L_high"][0])
+        ss = steady_state(**u, w_PV=w_pv, w_L=w_l)
+        if d.delta_F:
+            assert P.p_F_min - tol <= ss.p_F <= P.p_F_max + tol
+        else:
+            assert ss.p_F == 0.0
+        assert P.p_B_min - tol <= ss.p_B <= P.p_B_max + tol
+        assert P.p_PV_min - tol <= ss.p_PV <= P.p_PV_max + tol
+        assert P.mu_min - tol <= ss.mu <= P.mu_max + tol
+        x_next = inst["x0"] - P.dT * ss.p_B
+        assert P.x_min - tol <= x_next <= P.x_max + tol
+
+
 def test_time_limit_keeps_the_incumbent():
-    mpc = MinmaxMPC(P, gains="adaptive", settings=SolverSettings(time_limit=1e-3,
+    """An instance SCIP needs about 1 s for, stopped at 0.08 s: it has an incumbent
+    by then (root heuristics), which is applied with its gap, and is feasible."""
+    rng = np.random.default_rng(12345)
+    hard = [random_instance(rng, P) for _ in range(43)][-1]
+    full = MinmaxMPC(P, gains="adaptive", settings=FAST).solve(**hard)
+    assert full.path == "optimal"
+    mpc = MinmaxMPC(P, gains="adaptive", settings=SolverSettings(time_limit=0.08,
                                                                  warm_start=False))
-    d = mpc.solve(**instances(1, seed=7)[0])
-    assert d.path in ("time_limit", "optimal", "soft", "heuristic")
-    assert np.isfinite(d.u_B)
+    d = mpc.solve(**hard)
+    assert d.path == "time_limit", d.message
+    assert FAST.gap < d.gap < 1.0  # stopped early, with a real incumbent
+    assert d.objective >= full.objective * (1 - 1e-6)
+    worst, what = mpc.problem.violation(mpc.plan_state()[1], mpc.problem.parameter_vector(
+        hard["x0"], hard["delta_F_prev"], *(np.minimum(hard[k], P.p_PV_max) if "PV" in k
+                                            else np.asarray(hard[k]) for k in
+                                            ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high"))))
+    assert worst <= 1e-5, what
+    assert_first_step_robust(hard, d, np.random.default_rng(1))
 
 
 @pytest.mark.parametrize("bad, match", [

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from controller import MicrogridParameters, ParameterError, SolverSettings
@@ -18,9 +19,24 @@ def test_defaults_are_table_ii():
     assert (p.J, p.dT, p.delta_F_0) == (6, 0.5, 1)
 
 
-def test_big_m_constants_are_the_band_limits():
+def test_big_m_of_the_sharing_is_valid_and_tight():
+    """Valid: no point of the disjunction (FC on: e_F = mu; FC off: e_F = 0; mu in
+    the band) is cut off. Tight: a smaller M_F or a larger m_F cuts one off. And the
+    rows exclude what the disjunction excludes."""
+    from controller.problem import sharing_big_m
+
     p = MicrogridParameters()
-    assert (p.M_F, p.m_F) == (p.mu_max, p.mu_min)
+    band = np.linspace(p.mu_min, p.mu_max, 201)
+    for on in (0, 1):
+        for mu in band:
+            assert max(sharing_big_m(mu * on, mu, on, p.m_F, p.M_F)) <= 1e-12, (on, mu)
+    for on in (0, 1):  # the points at the band's ends need the constants as they are
+        hi, lo = (p.mu_max * on, p.mu_max, on), (p.mu_min * on, p.mu_min, on)
+        assert max(sharing_big_m(*hi, p.m_F, p.M_F * (1 - 1e-6))) > 0
+        assert max(sharing_big_m(*lo, p.m_F * (1 - 1e-6), p.M_F)) > 0
+    assert max(sharing_big_m(0.1, 0.2, 1, p.m_F, p.M_F)) > 0    # FC on: e_F must be mu
+    assert max(sharing_big_m(0.1, 0.1, 0, p.m_F, p.M_F)) > 0    # FC off: e_F must be 0
+    assert max(sharing_big_m(0.0, p.mu_max + 1e-3, 0, p.m_F, p.M_F)) > 0  # band (13)
 
 
 @pytest.mark.parametrize("field, value, match", [

@@ -10,12 +10,11 @@ from fmpy.fmi1 import FMICallException
 
 from plant import Plant, PlantError
 
-BASE = dict(u_F=1.0, u_B=0.2, u_PV=1.0, chi_F=0.5, chi_B=0.5, w_PV=0.8, w_L=2.0, delta_F=True)
 RECORD = ("p_F", "p_B", "p_PV", "mu", "x", "E_F", "E_B", "pm_F", "pm_B")
 
 
-def test_nan_and_infinite_inputs_are_rejected_by_name(fmu_path):
-    with Plant(fmu_path, inputs=BASE) as p:
+def test_nan_and_infinite_inputs_are_rejected_by_name(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p:
         with pytest.raises(PlantError, match="w_L = nan is not a finite number"):
             p.set(w_L=math.nan)
         with pytest.raises(PlantError, match="u_B = inf is not a finite number"):
@@ -24,14 +23,14 @@ def test_nan_and_infinite_inputs_are_rejected_by_name(fmu_path):
         p.step(1.0)  # and the instance still works
 
 
-def test_out_of_range_input_names_the_range(fmu_path):
+def test_out_of_range_input_names_the_range(fmu_path, base_inputs):
     expected = r"w_L = -1 .*\[0, 100\]"
-    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError, match=expected):
+    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match=expected):
         p.set(w_L=-1.0)
 
 
-def test_bad_do_step_arguments(fmu_path):
-    with Plant(fmu_path, inputs=BASE) as p:
+def test_bad_do_step_arguments(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p:
         for t, h in [(0.0, 0.0), (0.0, -1.0), (5.0, 1.0)]:  # the FMU is at t = 0
             with pytest.raises(FMICallException, match="status 3"):
                 p.raw.doStep(currentCommunicationPoint=t, communicationStepSize=h)
@@ -41,8 +40,8 @@ def test_bad_do_step_arguments(fmu_path):
         p.step(1.0)  # argument errors do not poison the instance
 
 
-def test_unknown_value_reference(fmu_path):
-    with Plant(fmu_path, inputs=BASE) as p:
+def test_unknown_value_reference(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p:
         with pytest.raises(FMICallException):
             p.raw.getReal([9999])
         assert "unknown Real value reference 9999" in "\n".join(p.messages)
@@ -50,23 +49,24 @@ def test_unknown_value_reference(fmu_path):
             p.get("nonsense")
 
 
-def test_outputs_and_fixed_parameters_cannot_be_set(fmu_path):
-    with Plant(fmu_path, inputs=BASE) as p:
-        with pytest.raises(PlantError, match="is a output"):
+def test_outputs_and_fixed_parameters_cannot_be_set(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p:
+        with pytest.raises(PlantError, match=r"'p_F' is an output and cannot be set here "
+                                             r"\(allowed: input\)"):
             p.set(p_F=1.0)
         with pytest.raises(FMICallException):
             p.raw.setReal([p.variables["tau_F"].vr], [1.0])
         assert "fixed after initialization" in "\n".join(p.messages)
 
 
-def test_invalid_parameters_fail_initialisation_with_a_reason(fmu_path):
+def test_invalid_parameters_fail_initialisation_with_a_reason(fmu_path, base_inputs):
     with pytest.raises(PlantError, match=r"x_0 = 5 must lie in \[x_min, x_max\]"):
-        Plant(fmu_path, parameters={"x_0": 5.0}, inputs=BASE)
+        Plant(fmu_path, parameters={"x_0": 5.0}, inputs=base_inputs)
 
 
-def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path):
+def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path, base_inputs):
     params = {"X_B": 1.0, "p_B_max": 5.0}  # one unit can carry at most V^2/X = 1 pu
-    inputs = dict(BASE, delta_F=False, w_L=0.5, u_B=0.5, w_PV=0.0)
+    inputs = dict(base_inputs, delta_F=False, w_L=0.5, u_B=0.5, w_PV=0.0)
     with Plant(fmu_path, parameters=params, inputs=inputs) as p:
         p.step(10.0)
         good = p.get_state()
@@ -84,8 +84,8 @@ def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path):
         assert np.isfinite(p.get("p_B")["p_B"])
 
 
-def test_rollback_reproduces_the_step_bit_for_bit(fmu_path):
-    with Plant(fmu_path, inputs=BASE) as p:
+def test_rollback_reproduces_the_step_bit_for_bit(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p:
         p.advance(100.0, 10.0)
         state = p.get_state()
         p.set(w_L=2.7, u_F=1.3, chi_B=2.0)
@@ -97,31 +97,31 @@ def test_rollback_reproduces_the_step_bit_for_bit(fmu_path):
     assert np.array_equal(first, second)
 
 
-def test_serialized_state_resumes_in_another_instance(fmu_path):
-    with Plant(fmu_path, inputs=BASE) as p:
+def test_serialized_state_resumes_in_another_instance(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p:
         p.advance(100.0, 10.0)
         blob, t = p.serialize(), p.time
         p.set(w_L=2.4)
         _, first = p.advance(200.0, 10.0, RECORD)
-    with Plant(fmu_path, inputs=dict(BASE, w_L=1.0)) as q:
+    with Plant(fmu_path, inputs=dict(base_inputs, w_L=1.0)) as q:
         q.deserialize(blob, t)
         q.set(w_L=2.4)
         _, second = q.advance(200.0, 10.0, RECORD)
     assert np.array_equal(first, second)
 
 
-def test_garbage_serialized_state_is_rejected(fmu_path):
-    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError, match="DeSerialize"):
+def test_garbage_serialized_state_is_rejected(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match="DeSerialize"):
         p.deserialize(b"not a state", 0.0)
 
 
-def test_unstable_limiter_gain_is_refused(fmu_path):
+def test_unstable_limiter_gain_is_refused(fmu_path, base_inputs):
     with pytest.raises(PlantError, match=r"k_lim = 3 must be below 1/max\(tau_F, tau_B\) = 2"):
-        Plant(fmu_path, parameters={"k_lim": 3.0}, inputs=BASE)
+        Plant(fmu_path, parameters={"k_lim": 3.0}, inputs=base_inputs)
 
 
-def test_a_closed_plant_raises_instead_of_crashing(fmu_path):
-    p = Plant(fmu_path, inputs=BASE)
+def test_a_closed_plant_raises_instead_of_crashing(fmu_path, base_inputs):
+    p = Plant(fmu_path, inputs=base_inputs)
     state = p.serialize()
     p.close()
     for call in (lambda: p.step(1.0), lambda: p.get("x"), lambda: p.set(w_L=1.0),
@@ -135,8 +135,8 @@ def test_a_closed_plant_raises_instead_of_crashing(fmu_path):
 @pytest.mark.parametrize("args, name", [((10.0, 0.0), "dt = 0.0"), ((-1.0, 1.0), "duration"),
                                         ((math.nan, 1.0), "duration = nan"),
                                         ((10.0, math.inf), "dt = inf")])
-def test_bad_advance_arguments_name_the_argument(fmu_path, args, name):
-    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError, match=name):
+def test_bad_advance_arguments_name_the_argument(fmu_path, args, name, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match=name):
         p.advance(*args)
 
 
@@ -147,10 +147,10 @@ def test_a_file_that_is_not_an_fmu_is_refused(tmp_path):
         Plant(bad)
 
 
-def test_boolean_inputs_other_than_0_and_1_are_refused(fmu_path):
+def test_boolean_inputs_other_than_0_and_1_are_refused(fmu_path, base_inputs):
     import ctypes
 
-    with Plant(fmu_path, inputs=BASE) as p:
+    with Plant(fmu_path, inputs=base_inputs) as p:
         vr = p.variables["delta_F"].vr
         raw = p.raw
         with pytest.raises(FMICallException, match="status 3"):  # fmi2Error
@@ -257,7 +257,7 @@ def test_an_out_of_range_experiment_tolerance_is_refused(fmu_path, tmp_path):
     r.fmu.freeInstance()
 
 
-def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path):
+def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path, base_inputs):
     """The serialized state carries the build's source digest: memcpy'ing a state of
     another build into this one would silently mix two models."""
     import shutil
@@ -269,8 +269,8 @@ def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path):
     model = src / SOURCES["model.c"]
     model.write_text(model.read_text() + "\n/* another build */\n")
     other = build_fmu(tmp_path / "other", source_dir=src)
-    with Plant(other, inputs=BASE) as p:
+    with Plant(other, inputs=base_inputs) as p:
         blob = p.serialize()
-    with Plant(fmu_path, inputs=BASE) as p, pytest.raises(PlantError,
+    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError,
                                                           match="saved by another build"):
         p.deserialize(blob, 0.0)

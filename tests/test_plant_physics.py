@@ -9,19 +9,17 @@ from scipy.integrate import solve_ivp
 from plant import Plant, steady_state
 from plant.reference_ode import PlantParameters, powers, rhs, steady_start
 
-BASE = dict(u_F=1.0, u_B=0.2, u_PV=1.0, chi_F=0.5, chi_B=0.5, w_PV=0.8, w_L=2.0, delta_F=True)
-
 
 @pytest.mark.parametrize("chi_F, chi_B", [(0.5, 0.5), (3.141, 0.314), (0.314, 3.141),
                                           (1.7, 2.2)])
-def test_step_response_settles_to_droop_sharing(fmu_path, chi_F, chi_B):
+def test_step_response_settles_to_droop_sharing(fmu_path, chi_F, chi_B, base_inputs):
     """After a step in load, PV and setpoints the plant settles to eq. (8)."""
-    new = dict(BASE, chi_F=chi_F, chi_B=chi_B, w_L=2.6, w_PV=1.1, u_F=0.9, u_B=0.4, u_PV=2.0)
+    new = dict(base_inputs, chi_F=chi_F, chi_B=chi_B, w_L=2.6, w_PV=1.1, u_F=0.9, u_B=0.4, u_PV=2.0)
     ss = steady_state(**new)
     # closed form, eq. (8)-(9): mu = (w_L - p_PV - u_F - u_B) / (1/chi_F + 1/chi_B)
     mu = (2.6 - 1.1 - 0.9 - 0.4) / (1 / chi_F + 1 / chi_B)
     assert ss.mu == pytest.approx(mu, abs=1e-15)
-    with Plant(fmu_path, inputs=dict(BASE, chi_F=chi_F, chi_B=chi_B)) as p:
+    with Plant(fmu_path, inputs=dict(base_inputs, chi_F=chi_F, chi_B=chi_B)) as p:
         p.set(**new)
         p.advance(60.0, 1.0)
         out = p.get("p_F", "p_B", "p_PV", "mu", "mu_F", "mu_B", "pm_F", "pm_B")
@@ -34,9 +32,9 @@ def test_step_response_settles_to_droop_sharing(fmu_path, chi_F, chi_B):
 
 
 @pytest.mark.parametrize("dt", [0.01, 0.37, 5.0, 60.0])
-def test_matches_radau_reference_for_any_communication_step(fmu_path, dt):
+def test_matches_radau_reference_for_any_communication_step(fmu_path, dt, base_inputs):
     prm = PlantParameters()
-    start = dict(BASE, chi_F=3.141, chi_B=0.314)
+    start = dict(base_inputs, chi_F=3.141, chi_B=0.314)
     new = dict(start, w_L=2.5, u_PV=1.5, w_PV=1.2, u_B=-0.3)
     ref = solve_ivp(rhs, (0, 60), steady_start(start, 0.3, prm), args=(new, prm),
                     method="Radau", rtol=1e-10, atol=1e-12, dense_output=True)
@@ -47,10 +45,10 @@ def test_matches_radau_reference_for_any_communication_step(fmu_path, dt):
     assert np.abs(data - expect).max() < 1e-6
 
 
-def test_one_long_communication_step_matches_reference(fmu_path):
+def test_one_long_communication_step_matches_reference(fmu_path, base_inputs):
     """A single 1800 s step (the MPC interval) lands where Radau does."""
     prm = PlantParameters()
-    start = dict(BASE, chi_F=3.141, chi_B=0.314)
+    start = dict(base_inputs, chi_F=3.141, chi_B=0.314)
     new = dict(start, w_L=1.7, u_B=0.5, u_F=0.6)
     ref = solve_ivp(rhs, (0, 1800), steady_start(start, 2.0, prm), args=(new, prm),
                     method="Radau", rtol=1e-10, atol=1e-12)
@@ -64,9 +62,9 @@ def test_one_long_communication_step_matches_reference(fmu_path):
     assert out["x"] == pytest.approx(ref.y[5, -1], abs=1e-9)
 
 
-def test_soc_after_one_hour_at_constant_battery_power(fmu_path):
+def test_soc_after_one_hour_at_constant_battery_power(fmu_path, base_inputs):
     """FC off, no PV: the battery carries the load alone, x(1 h) = x_0 - p_B * 1 h."""
-    inputs = dict(BASE, delta_F=False, u_PV=0.0, w_PV=0.0, w_L=0.6, u_B=0.6)
+    inputs = dict(base_inputs, delta_F=False, u_PV=0.0, w_PV=0.0, w_L=0.6, u_B=0.6)
     with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=inputs) as p:
         p.advance(3600.0, 60.0)
         out = p.get("x", "p_B", "p_F", "E_B", "E_L", "E_F")
@@ -77,14 +75,14 @@ def test_soc_after_one_hour_at_constant_battery_power(fmu_path):
     assert out["E_L"] == pytest.approx(0.6, abs=1e-9)
 
 
-def test_energy_integrals_equal_integrals_of_the_powers(fmu_path):
+def test_energy_integrals_equal_integrals_of_the_powers(fmu_path, base_inputs):
     """E_i from the FMU against Simpson's rule over the sampled powers."""
     from scipy.integrate import simpson
 
     rng = np.random.default_rng(7)
     names = ("p_F", "p_B", "p_PV", "w_L")
     totals = np.zeros(4)
-    with Plant(fmu_path, inputs=dict(BASE, chi_F=1.2, chi_B=0.8)) as p:
+    with Plant(fmu_path, inputs=dict(base_inputs, chi_F=1.2, chi_B=0.8)) as p:
         for _ in range(8):
             p.set(w_L=float(rng.uniform(1.5, 2.5)), w_PV=float(rng.uniform(0, 1.5)),
                   u_F=float(rng.uniform(0.6, 1.4)), u_B=float(rng.uniform(-0.3, 0.3)))
@@ -101,8 +99,8 @@ def test_energy_integrals_equal_integrals_of_the_powers(fmu_path):
     assert out["x"] == pytest.approx(0.3 - out["E_B"], abs=1e-9)
 
 
-def test_fc_off_battery_carries_the_whole_deviation(fmu_path):
-    inputs = dict(BASE, delta_F=False, chi_B=0.8, u_B=0.3, w_L=1.0, w_PV=0.5, u_PV=0.5)
+def test_fc_off_battery_carries_the_whole_deviation(fmu_path, base_inputs):
+    inputs = dict(base_inputs, delta_F=False, chi_B=0.8, u_B=0.3, w_L=1.0, w_PV=0.5, u_PV=0.5)
     with Plant(fmu_path, inputs=inputs) as p:
         p.set(w_L=1.3)
         p.advance(60.0, 1.0)
@@ -113,8 +111,8 @@ def test_fc_off_battery_carries_the_whole_deviation(fmu_path):
     assert out["mu"] == pytest.approx(0.8 * (0.8 - 0.3), abs=1e-6)
 
 
-def test_fc_switched_on_mid_run_settles_to_sharing(fmu_path):
-    inputs = dict(BASE, delta_F=False, chi_F=3.141, chi_B=0.314, u_B=0.5, w_L=1.4)
+def test_fc_switched_on_mid_run_settles_to_sharing(fmu_path, base_inputs):
+    inputs = dict(base_inputs, delta_F=False, chi_F=3.141, chi_B=0.314, u_B=0.5, w_L=1.4)
     with Plant(fmu_path, inputs=inputs) as p:
         p.advance(30.0, 1.0)
         before = p.get("p_B")["p_B"]
@@ -132,8 +130,8 @@ def test_fc_switched_on_mid_run_settles_to_sharing(fmu_path):
     assert d[-1, 2] == pytest.approx(ss.mu, abs=1e-6)
 
 
-def test_battery_at_x_min_stops_discharging_and_fc_picks_up(fmu_path):
-    inputs = dict(BASE, u_B=0.6, u_F=0.8, w_L=1.4, w_PV=0.0, u_PV=0.0)
+def test_battery_at_x_min_stops_discharging_and_fc_picks_up(fmu_path, base_inputs):
+    inputs = dict(base_inputs, u_B=0.6, u_F=0.8, w_L=1.4, w_PV=0.0, u_PV=0.0)
     with Plant(fmu_path, parameters={"x_0": 0.2 + 0.6 * 60 / 3600}, inputs=inputs) as p:
         _, d = p.advance(600.0, 1.0, ("x", "p_B", "p_F"))
         flags = p.get("lim_B", "lim_soc")
@@ -143,8 +141,8 @@ def test_battery_at_x_min_stops_discharging_and_fc_picks_up(fmu_path):
     assert flags["lim_B"] and flags["lim_soc"]
 
 
-def test_fc_saturates_and_battery_picks_up(fmu_path):
-    inputs = dict(BASE, u_F=1.8, u_B=0.0, w_L=2.0, w_PV=0.0, u_PV=0.0)
+def test_fc_saturates_and_battery_picks_up(fmu_path, base_inputs):
+    inputs = dict(base_inputs, u_F=1.8, u_B=0.0, w_L=2.0, w_PV=0.0, u_PV=0.0)
     with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=inputs) as p:
         p.set(w_L=2.8)  # sharing would put p_F = 2.2 > p_F_max = 2
         p.advance(60.0, 1.0)
@@ -154,8 +152,8 @@ def test_fc_saturates_and_battery_picks_up(fmu_path):
     assert out["p_shed"] == 0.0 and out["lim_F"]
 
 
-def test_both_saturated_load_shedding_closes_the_balance(fmu_path):
-    inputs = dict(BASE, u_F=1.8, u_B=0.8, w_L=2.6, w_PV=0.0, u_PV=0.0)
+def test_both_saturated_load_shedding_closes_the_balance(fmu_path, base_inputs):
+    inputs = dict(base_inputs, u_F=1.8, u_B=0.8, w_L=2.6, w_PV=0.0, u_PV=0.0)
     with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=inputs) as p:
         p.set(w_L=3.5)
         p.advance(60.0, 1.0)
@@ -168,8 +166,8 @@ def test_both_saturated_load_shedding_closes_the_balance(fmu_path):
     assert out["shedding"] and out["lim_F"] and out["lim_B"]
 
 
-def test_surplus_nobody_can_absorb_is_curtailed(fmu_path):
-    inputs = dict(BASE, delta_F=False, u_B=-0.5, w_L=0.5, w_PV=1.0, u_PV=1.0)
+def test_surplus_nobody_can_absorb_is_curtailed(fmu_path, base_inputs):
+    inputs = dict(base_inputs, delta_F=False, u_B=-0.5, w_L=0.5, w_PV=1.0, u_PV=1.0)
     with Plant(fmu_path, inputs=inputs) as p:
         p.set(w_PV=3.0, u_PV=3.0)  # net surplus 2.5 > charging limit 1
         p.advance(60.0, 1.0)
@@ -186,15 +184,15 @@ def test_surplus_nobody_can_absorb_is_curtailed(fmu_path):
      dict(u_B=-1.0, w_L=1.0)),             # the reverse at x_min
 ])
 def test_soc_never_leaves_its_bounds_and_matches_the_reference(fmu_path, x0, change,
-                                                               release):
+                                                               release, base_inputs):
     """The slow PI limiter alone let x settle at 3.003 > x_max here: inside the band
     the energy limits are hard (the battery is held on them), so x stays within
     [x_min, x_max] to 1e-9 at every sample, and the FMU still matches the reference
     equations (DOP853: Radau's Newton iterations probe states beyond synchronism
     at the limit's kink)."""
     prm = PlantParameters()
-    start = dict(BASE, chi_F=change["chi_F"], chi_B=change["chi_B"])
-    new = dict(BASE, **change)
+    start = dict(base_inputs, chi_F=change["chi_F"], chi_B=change["chi_B"])
+    new = dict(base_inputs, **change)
     ref = solve_ivp(rhs, (0, 1800), steady_start(start, x0, prm), args=(new, prm),
                     method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
     with Plant(fmu_path, parameters={"x_0": x0}, inputs=start) as p:

@@ -19,9 +19,9 @@ from plant import Plant
 
 @pytest.mark.parametrize("chi, tau, X", [(3.141, 0.5, 0.1), (0.314, 0.5, 0.1),
                                          (1.0, 1.0, 0.2), (0.5, 0.25, 0.05)])
-def test_settling_and_damping_agree_with_the_linearised_eigenvalues(chi, tau, X):
+def test_settling_and_damping_agree_with_the_linearised_eigenvalues(fmu_path, chi, tau, X):
     """Constant inputs after one setpoint step: FMU against the small-signal model."""
-    r = one_case(chi, tau, X)
+    r = one_case(chi, tau, X, fmu_path=fmu_path)
     assert not r["lost_sync"]
     assert r["zeta"] == pytest.approx(r["zeta_lin"], rel=0.10)
     assert r["settling"] == pytest.approx(r["settling_lin"], rel=0.10)
@@ -35,7 +35,7 @@ def test_equal_filters_give_the_closed_form_damping():
     assert plant_modes(1, 1, fc_on=False).zeta == 1.0
 
 
-def _hand_run() -> tuple[pd.DataFrame, pd.DataFrame]:
+def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Interval 0: nothing changes (steady start). Interval 1: the load exceeds what
     the FC may take at its share, so its limiter saturates."""
     inputs = dict(u_F=1.0, u_B=0.2, u_PV=0.0, chi_F=0.5, chi_B=0.5, delta_F=True,
@@ -43,7 +43,7 @@ def _hand_run() -> tuple[pd.DataFrame, pd.DataFrame]:
     cols = ("p_F", "p_B", "mu", "p_shed")
     flags = ("lim_F", "lim_B", "lim_soc", "shedding")
     steps, frames = [], []
-    with Plant(parameters={"x_0": 1.5}, inputs=inputs) as p:
+    with Plant(fmu_path, parameters={"x_0": 1.5}, inputs=inputs) as p:
         for k, change in enumerate([{}, {"u_F": 1.9, "u_B": 0.0, "w_L": 2.6}]):
             inputs.update(change)
             p.set(**{n: v for n, v in inputs.items()})
@@ -62,8 +62,8 @@ def _hand_run() -> tuple[pd.DataFrame, pd.DataFrame]:
     return pd.DataFrame(steps), pd.concat(frames, ignore_index=True)
 
 
-def test_no_change_interval_is_exact_and_saturation_is_flagged(tmp_path):
-    steps, plant = _hand_run()
+def test_no_change_interval_is_exact_and_saturation_is_flagged(fmu_path):
+    steps, plant = _hand_run(fmu_path)
     v = validate_frames(steps, plant)
     quiet, sat = v.iloc[0], v.iloc[1]
     assert max(quiet["err_F_max"], quiet["err_B_max"]) < 1e-9
@@ -72,13 +72,13 @@ def test_no_change_interval_is_exact_and_saturation_is_flagged(tmp_path):
     assert sat["err_F_max"] > 0.01  # the steady-state model ignores the FC limit
 
 
-def test_damaged_or_incomplete_folder_gives_a_clear_message(tmp_path):
+def test_damaged_or_incomplete_folder_gives_a_clear_message(tmp_path, fmu_path):
     with pytest.raises(RunFolderError, match="not a run or study folder"):
         validate(tmp_path)
     (tmp_path / "run.json").write_text(json.dumps({"status": "running", "gains": "fixed"}))
     with pytest.raises(RunFolderError, match="no steps.csv"):
         validate(tmp_path)
-    steps, plant = _hand_run()
+    steps, plant = _hand_run(fmu_path)
     with pytest.raises(RunFolderError, match="lacks column"):
         validate_frames(steps.drop(columns=["chi_B"]), plant)
     res = subprocess.run([sys.executable, "-m", "cosim.cli", "validate", str(tmp_path / "nope")],
@@ -87,8 +87,8 @@ def test_damaged_or_incomplete_folder_gives_a_clear_message(tmp_path):
     assert "Traceback" not in res.stderr
 
 
-def test_quick_sensitivity_maps_loss_of_synchronism(tmp_path):
-    text = sensitivity(tmp_path, quick=True, workers=2)
+def test_quick_sensitivity_maps_loss_of_synchronism(tmp_path, fmu_path):
+    text = sensitivity(tmp_path, quick=True, workers=2, fmu_path=fmu_path)
     res = json.loads((tmp_path / "sensitivity.json").read_text())
     lost = {(r["chi"], r["tau"], r["X"]) for r in res if r["lost_sync"]}
     assert (20.0, 0.5, 0.5) in lost and (0.314, 0.5, 0.1) not in lost
