@@ -163,40 +163,46 @@ def stop_on_signals():
             signal.signal(s, h)
 
 
+def _differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
+                 gains: str | None) -> tuple[list[str], ExperimentConfig]:
+    """How the run in ``folder`` differs from a request, hours aside (gains, an edited
+    config.toml, the FMU sources, every setting); and the run's own configuration."""
+    req = st.get("request") or {}
+    if "config" not in req or _sha(req["config"]) != req.get("config_sha256"):
+        raise RunFolderError(f"{folder.path / 'run.json'} does not hold the run's "
+                             "configuration: the run can be neither resumed nor reused; "
+                             "start over with --restart")
+    old = ExperimentConfig.from_dict(tomllib.loads(req["config"]))
+    diff = []
+    if gains is not None and gains != st.get("gains"):
+        diff.append(f"--gains {gains} (the run's gains are {st.get('gains')})")
+    with contextlib.suppress(FileNotFoundError):  # a kill before it was written: rewritten
+        if _sha((folder.path / "config.toml").read_text(errors="replace")) != req[
+                "config_sha256"]:
+            diff.append("config.toml was changed after the run started (SHA-256 differs "
+                        "from run.json; restore it)")
+    if req.get("fmu_source_sha256") != source_digest():
+        diff.append("the FMU sources changed since the run started (its saved plant state "
+                    "belongs to the old build)")
+    if cfg is not None:
+        diff += config_differences(old, cfg, ignore=("run.hours",))
+    return diff, old
+
+
 def _resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
              gains: str | None, hours: float | None) -> tuple[ExperimentConfig, str]:
     """The configuration a resumed run continues with; refuses what it cannot honour."""
     path = folder.path
     if st is None:
         raise RunFolderError(f"{path} holds no run to resume; start one without --resume")
-    req = st.get("request") or {}
-    cfg_file = path / "config.toml"
-    restart = "; start over with --restart"
-    if "config" not in req or _sha(req["config"]) != req.get("config_sha256"):
-        raise RunFolderError(f"{path / 'run.json'} does not hold the run's configuration: "
-                             f"the run cannot be resumed{restart}")
-    with contextlib.suppress(FileNotFoundError):  # a kill before it was written: rewritten
-        if _sha(cfg_file.read_text(errors="replace")) != req["config_sha256"]:
-            raise RunFolderError(f"{cfg_file} was changed after the run started (SHA-256 "
-                                 "differs from run.json): a run continues with the "
-                                 f"configuration it started with; restore the file{restart}")
-    old = ExperimentConfig.from_dict(tomllib.loads(req["config"]))
-    if gains is not None and gains != st.get("gains"):
-        raise RunFolderError(f"--gains {gains} differs from the run's gains {st.get('gains')}: "
-                             f"a run keeps its gains; use another --out{restart}")
-    if cfg is not None:
-        diff = config_differences(old, cfg, ignore=("run.hours",))
-        if diff:
-            raise RunFolderError(f"--config differs from the run's configuration in "
-                                 f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}: a "
-                                 f"resumed run keeps its configuration; use another --out"
-                                 f"{restart}")
-        if hours is None and cfg.run.hours != old.run.hours:
-            hours = cfg.run.hours
-    if req.get("fmu_source_sha256") != source_digest():
-        raise RunFolderError(f"the FMU sources changed since the run in {path} started "
-                             "(fmu_source_sha256 differs): its saved plant state belongs to the "
-                             f"old build; finish it with the old sources{restart}")
+    diff, old = _differences(folder, st, cfg, gains)
+    if diff:
+        raise RunFolderError(f"the run in {path} differs from this request: "
+                             f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}. A "
+                             "resumed run keeps its configuration, gains and FMU build: use "
+                             "another --out, or start over with --restart")
+    if cfg is not None and hours is None and cfg.run.hours != old.run.hours:
+        hours = cfg.run.hours
     done_h = st.get("steps_done", 0) * old.microgrid.dT
     if hours is not None and hours != old.run.hours:
         if hours < done_h:
@@ -231,7 +237,8 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
     with stop_on_signals(), folder.locked():
         st = folder.status()
         if reuse_complete and st is not None and st.get("status") == "complete":
-            diff, old_hours = _complete_differences(folder, st, cfg, gains)
+            diff, old = _differences(folder, st, cfg, gains)
+            old_hours = old.run.hours
             if not diff and old_hours == cfg.run.hours:
                 return folder
             if diff or not (resume and cfg.run.hours > old_hours):
@@ -274,26 +281,6 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
             atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
             folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
         return _loop(folder, setup, verified, progress)
-
-
-def _complete_differences(folder: RunFolder, st: dict, cfg: ExperimentConfig,
-                          gains: str | None) -> tuple[list[str], float]:
-    """How a complete run differs from a request, hours aside; and its hours."""
-    req = st.get("request") or {}
-    diff = []
-    if gains is not None and gains != st.get("gains"):
-        diff.append(f"gains (run: {st.get('gains')}, requested: {gains})")
-    try:
-        old = ExperimentConfig.from_dict(tomllib.loads(req["config"]))
-    except (KeyError, TypeError, ValueError) as exc:
-        return [f"run.json holds no readable configuration ({exc})"], float("nan")
-    with contextlib.suppress(OSError):
-        if _sha((folder.path / "config.toml").read_text(errors="replace")) != req.get(
-                "config_sha256"):
-            diff.append("config.toml was edited after the run")
-    if req.get("fmu_source_sha256") != source_digest():
-        diff.append("the FMU sources changed")
-    return diff + config_differences(old, cfg, ignore=("run.hours",)), old.run.hours
 
 
 def _loop(folder: RunFolder, setup: Setup, verified, progress) -> RunFolder:

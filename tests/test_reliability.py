@@ -194,7 +194,7 @@ def test_resume_refuses_what_differs_and_changes_nothing(stopped, tmp_path):
     out, _ = stopped
     before = snapshot(out)
     line = one_error_line(cli("run", "--out", str(out), "--resume", "--gains", "adaptive"))
-    assert "--gains adaptive differs from the run's gains fixed" in line
+    assert "--gains adaptive (the run's gains are fixed)" in line and "--restart" in line
     cfg = tmp_path / "other.toml"
     cfg.write_text("[microgrid]\nc_B = 0.2\n")
     line = one_error_line(cli("run", "--out", str(out), "--resume", "--config", str(cfg)))
@@ -208,14 +208,14 @@ def test_resume_refuses_what_differs_and_changes_nothing(stopped, tmp_path):
     text = (out / "config.toml").read_text()
     (out / "config.toml").write_text(text.replace("c_B = 0.1", "c_B = 0.5"))
     line = one_error_line(cli("run", "--out", str(out), "--resume"))
-    assert "config.toml was changed after the run started" in line
+    assert "config.toml was changed after the run started" in line and "--restart" in line
     (out / "config.toml").write_text(text)
     # a plant build from other sources is refused (its saved state is of the old build)
     st = json.loads((out / "run.json").read_text())
     st["request"]["fmu_source_sha256"] = "0" * 64
     (out / "run.json").write_text(json.dumps(st))
     line = one_error_line(cli("run", "--out", str(out), "--resume"))
-    assert "FMU sources changed" in line
+    assert "FMU sources changed" in line and "--restart" in line
 
 
 def test_resume_with_more_hours_is_honoured_and_recorded(stopped, tmp_path):
