@@ -1,0 +1,68 @@
+"""The paper's Table III as the study prints it, and the projected formulation's gains."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller import MicrogridParameters
+from controller.problem import recover_gains
+from cosim.metrics import comparison_table
+
+ADAPTIVE = {"pv_energy_puh": 28.3, "fc_energy_puh": 18.9, "solve_time_mean_s": 0.082,
+            "solve_time_max_s": 0.706, "pv_available_puh": 49.01, "curtailment_share": 0.422,
+            "fc_starts": 4, "fc_on_hours": 34.5, "soc_min": 0.3, "soc_max": 3.0,
+            "fallback_steps": 0, "shed_energy_puh": 0.0047, "limit_violations": 22,
+            "frequency_band_violation_s": 420.1, "forecast_coverage": {"pv": 0.95, "load": 0.93}}
+FIXED = dict(ADAPTIVE, pv_energy_puh=25.9, fc_energy_puh=21.3, solve_time_mean_s=0.025,
+             solve_time_max_s=0.104, curtailment_share=0.471, fc_on_hours=35.5, soc_min=0.291,
+             limit_violations=20, frequency_band_violation_s=3421.2, fallback_steps=1,
+             forecast_coverage={"pv": 0.9, "load": 0.8})
+
+TABLE = """\
+| | Adaptive (ours) | Fixed (ours) | Adaptive (paper) | Fixed (paper) |
+|---|---|---|---|---|
+| Cumulative PV energy (pu h) | 28.300 | 25.900 | 24.18 | 22.489 |
+| Cumulative FC energy (pu h) | 18.900 | 21.300 | 26.734 | 28.416 |
+| Mean / max solve time (s) | 0.082 / 0.706 | 0.025 / 0.104 | 0.058 / 0.584 | 0.013 / 0.1079 |
+| PV available (pu h) | 49.010 | 49.010 | – | – |
+| Curtailment share | 42.2% | 47.1% | – | – |
+| FC starts / on-hours | 4 / 34.5 | 4 / 35.5 | – | – |
+| SoC range (pu h) | 0.300 – 3.000 | 0.291 – 3.000 | – | – |
+| Steps not solved to optimality | 0 | 1 | – | – |
+| Shed load (pu h) | 0.0047 | 0.0047 | – | – |
+| Plant limit violations (samples) | 22 | 20 | – | – |
+| Time outside the frequency band (s) | 420.1 | 3421.2 | – | – |
+| Forecast coverage PV / load (1st step) | 95% / 93% | 90% / 80% | – | – |
+
+Adaptive vs fixed: PV energy +9.3%, FC energy -11.3% (paper: +7.5 %, −6 %).
+"""
+
+
+def test_comparison_table_is_table_iii_with_our_extra_rows():
+    """Every label, value, format and the paper's numbers, as the README shows them."""
+    assert comparison_table({"adaptive": ADAPTIVE, "fixed": FIXED}) == TABLE
+
+
+def test_comparison_with_zero_fixed_fc_energy_says_so():
+    text = comparison_table({"adaptive": ADAPTIVE, "fixed": dict(FIXED, fc_energy_puh=0.0)})
+    assert "FC energy n/a (zero in fixed)" in text
+
+
+def test_recovered_gains_realise_the_share_and_are_the_smallest():
+    """recover_gains (projected formulation): chi_F / (chi_F + chi_B) = alpha, both in
+    [chi_min, chi_max], and the unit carrying the larger share runs at chi_min (the
+    smallest gains realising alpha); FC off: chi_F = 0, chi_B = chi_min."""
+    P = MicrogridParameters()
+    lo, hi = P.chi_min / (P.chi_min + P.chi_max), P.chi_max / (P.chi_min + P.chi_max)
+    alpha = np.linspace(lo, hi, 41)
+    chi_F, chi_B = recover_gains(P, alpha, np.ones_like(alpha, dtype=bool))
+    assert chi_F / (chi_F + chi_B) == pytest.approx(alpha, rel=1e-12)
+    assert np.all(chi_F >= P.chi_min - 1e-12) and np.all(chi_F <= P.chi_max + 1e-12)
+    assert np.all(chi_B >= P.chi_min - 1e-12) and np.all(chi_B <= P.chi_max + 1e-12)
+    assert np.minimum(chi_F, chi_B) == pytest.approx(np.full_like(alpha, P.chi_min))
+    # alpha beyond the realisable range is clipped to it
+    far_F, far_B = recover_gains(P, np.array([0.0, 1.0]), np.array([True, True]))
+    assert far_F / (far_F + far_B) == pytest.approx([lo, hi])
+    off_F, off_B = recover_gains(P, np.array([0.3]), np.array([False]))
+    assert off_F[0] == 0.0 and off_B[0] == P.chi_min
