@@ -7,9 +7,10 @@
   gain steps, FC switch-off and switch-on, FC and battery saturation with load
   shedding, a surplus nobody can absorb, the battery held at x_max), every
   output after each 1-s communication step.
-- **Closed loop** (``closed_loop_<gains>_steps.csv`` and ``..._plant.csv``):
-  the default study's first 3 h, adaptive and fixed: the MPC decisions and
-  predicted trajectories per step, and the plant series every 60 s.
+- **Closed loop** (``closed_loop_<gains>_steps.csv``, ``..._plant.csv`` and
+  ``..._metrics.json``): the default study's first 3 h, adaptive and fixed: the
+  MPC decisions and predicted trajectories per step, the plant series every
+  60 s, and the run's metrics (all but the solve times).
 
 ``provenance.json`` records the versions of the numerical stack and the FMU
 source digest, so a failure says whether the code or a dependency moved.
@@ -94,8 +95,13 @@ PLANT_CLOSE = ("t", "k", "w_PV", "w_L", "p_F", "p_B", "p_PV", "x", "E_F", "E_B",
                "E_shed", "E_curt")
 
 
-def closed_loop() -> dict[str, tuple[pd.DataFrame, pd.DataFrame]]:
-    """(steps, plant every 60 s) of the default configuration's first HOURS, per gains."""
+# metrics that measure this machine, not the run
+TIMING_KEYS = ("solve_time_mean_s", "solve_time_median_s", "solve_time_max_s")
+
+
+def closed_loop() -> dict[str, tuple[pd.DataFrame, pd.DataFrame, dict]]:
+    """(steps, plant every 60 s, metrics without timings) of the default
+    configuration's first HOURS, per gains."""
     from cosim.config import ExperimentConfig
     from cosim.master import run
 
@@ -107,8 +113,10 @@ def closed_loop() -> dict[str, tuple[pd.DataFrame, pd.DataFrame]]:
             steps = folder.read_steps()
             plant = folder.read_plant(len(steps))
             keep = np.isclose(np.mod(plant["t"], 60.0), 0.0, atol=1e-9)
+            metrics = json.loads((folder.path / "metrics.json").read_text())
             out[g] = (steps[[*STEP_EXACT, *STEP_CLOSE]].reset_index(drop=True),
-                      plant.loc[keep, list(PLANT_CLOSE)].reset_index(drop=True))
+                      plant.loc[keep, list(PLANT_CLOSE)].reset_index(drop=True),
+                      {k: v for k, v in metrics.items() if k not in TIMING_KEYS})
     return out
 
 
@@ -116,10 +124,12 @@ def write_all(golden: Path = GOLDEN) -> list[Path]:
     golden.mkdir(parents=True, exist_ok=True)
     paths = [golden / "fmu_sequence.csv"]
     fmu_sequence().to_csv(paths[0], index=False, float_format="%.17g")
-    for g, (steps, plant) in closed_loop().items():
+    for g, (steps, plant, metrics) in closed_loop().items():
         for name, frame in (("steps", steps), ("plant", plant)):
             paths.append(golden / f"closed_loop_{g}_{name}.csv")
             frame.to_csv(paths[-1], index=False, float_format="%.17g")
+        paths.append(golden / f"closed_loop_{g}_metrics.json")
+        paths[-1].write_text(json.dumps(metrics, indent=1, sort_keys=True) + "\n")
     paths.append(golden / "provenance.json")
     paths[-1].write_text(json.dumps(provenance(), indent=1) + "\n")
     return paths

@@ -78,7 +78,7 @@ def loop():
 
 @pytest.mark.parametrize("gains", GAINS)
 def test_closed_loop_decisions_match_golden(loop, gains):
-    steps, _ = loop[gains]
+    steps, _, _ = loop[gains]
     name = f"closed_loop_{gains}_steps.csv"
     _compare(name, steps, STEP_EXACT)
     _compare(name, steps, ["objective"], rtol=1e-6, atol=1e-9)
@@ -87,5 +87,26 @@ def test_closed_loop_decisions_match_golden(loop, gains):
 
 @pytest.mark.parametrize("gains", GAINS)
 def test_closed_loop_plant_series_match_golden(loop, gains):
-    _, plant = loop[gains]
+    _, plant, _ = loop[gains]
     _compare(f"closed_loop_{gains}_plant.csv", plant, PLANT_CLOSE, atol=1e-5)
+
+
+def _same(new, old, where: str) -> None:
+    if isinstance(old, dict):
+        assert isinstance(new, dict) and set(new) == set(old), f"{where}: keys differ{_moved()}"
+        for k in old:
+            _same(new[k], old[k], f"{where}.{k}")
+    elif isinstance(old, int | float) and not isinstance(old, bool) and old is not None:
+        assert new == pytest.approx(old, rel=1e-6, abs=1e-5), f"{where}: {new} vs {old}" + (
+            _moved())
+    else:
+        assert new == old, f"{where}: {new!r} vs {old!r}{_moved()}"
+
+
+@pytest.mark.parametrize("gains", GAINS)
+def test_closed_loop_metrics_match_golden(loop, gains):
+    """Every metric of the run but the solve times: energies to 1e-5 like the plant
+    series, counts exactly (they are ints)."""
+    _, _, metrics = loop[gains]
+    old = json.loads((GOLDEN / f"closed_loop_{gains}_metrics.json").read_text())
+    _same(json.loads(json.dumps(metrics)), old, f"closed_loop_{gains}_metrics")
