@@ -95,41 +95,54 @@ PLANT_CLOSE = ("t", "k", "w_PV", "w_L", "p_F", "p_B", "p_PV", "x", "E_F", "E_B",
                "E_shed", "E_curt")
 
 
+def _config():
+    from cosim.config import ExperimentConfig
+
+    return ExperimentConfig().with_hours(HOURS)
+
+
+CONFIG = _config()
 # metrics that measure this machine, not the run
 TIMING_KEYS = ("solve_time_mean_s", "solve_time_median_s", "solve_time_max_s")
 
 
-def closed_loop() -> dict[str, tuple[pd.DataFrame, pd.DataFrame, dict]]:
-    """(steps, plant every 60 s, metrics without timings) of the default
-    configuration's first HOURS, per gains."""
-    from cosim.config import ExperimentConfig
+def closed_loop(base: Path) -> dict[str, tuple[pd.DataFrame, pd.DataFrame, Path]]:
+    """(steps, plant every 60 s, run folder) of the default configuration's first
+    HOURS, per gains, run into ``base``."""
     from cosim.master import run
 
-    cfg = ExperimentConfig().with_hours(HOURS)
     out = {}
-    with tempfile.TemporaryDirectory(prefix="droopmpc-golden-") as tmp:
-        for g in GAINS:
-            folder = run(cfg, g, Path(tmp) / g)
-            steps = folder.read_steps()
-            plant = folder.read_plant(len(steps))
-            keep = np.isclose(np.mod(plant["t"], 60.0), 0.0, atol=1e-9)
-            metrics = json.loads((folder.path / "metrics.json").read_text())
-            out[g] = (steps[[*STEP_EXACT, *STEP_CLOSE]].reset_index(drop=True),
-                      plant.loc[keep, list(PLANT_CLOSE)].reset_index(drop=True),
-                      {k: v for k, v in metrics.items() if k not in TIMING_KEYS})
+    for g in GAINS:
+        folder = run(CONFIG, g, base / g)
+        steps = folder.read_steps()
+        plant = folder.read_plant(len(steps))
+        keep = np.isclose(np.mod(plant["t"], 60.0), 0.0, atol=1e-9)
+        out[g] = (steps[[*STEP_EXACT, *STEP_CLOSE]].reset_index(drop=True),
+                  plant.loc[keep, list(PLANT_CLOSE)].reset_index(drop=True), folder.path)
     return out
+
+
+def run_metrics(folder: Path) -> dict:
+    """The metrics of a golden run, recomputed from its folder, without timings."""
+    from cosim.metrics import compute_metrics
+    from cosim.results import RunFolder
+
+    metrics = compute_metrics(RunFolder(folder), CONFIG)
+    return json.loads(json.dumps({k: v for k, v in metrics.items() if k not in TIMING_KEYS}))
 
 
 def write_all(golden: Path = GOLDEN) -> list[Path]:
     golden.mkdir(parents=True, exist_ok=True)
     paths = [golden / "fmu_sequence.csv"]
     fmu_sequence().to_csv(paths[0], index=False, float_format="%.17g")
-    for g, (steps, plant, metrics) in closed_loop().items():
-        for name, frame in (("steps", steps), ("plant", plant)):
-            paths.append(golden / f"closed_loop_{g}_{name}.csv")
-            frame.to_csv(paths[-1], index=False, float_format="%.17g")
-        paths.append(golden / f"closed_loop_{g}_metrics.json")
-        paths[-1].write_text(json.dumps(metrics, indent=1, sort_keys=True) + "\n")
+    with tempfile.TemporaryDirectory(prefix="droopmpc-golden-") as tmp:
+        for g, (steps, plant, folder) in closed_loop(Path(tmp)).items():
+            for name, frame in (("steps", steps), ("plant", plant)):
+                paths.append(golden / f"closed_loop_{g}_{name}.csv")
+                frame.to_csv(paths[-1], index=False, float_format="%.17g")
+            paths.append(golden / f"closed_loop_{g}_metrics.json")
+            paths[-1].write_text(json.dumps(run_metrics(folder), indent=1, sort_keys=True)
+                                 + "\n")
     paths.append(golden / "provenance.json")
     paths[-1].write_text(json.dumps(provenance(), indent=1) + "\n")
     return paths

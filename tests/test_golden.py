@@ -35,6 +35,7 @@ from golden_cases import (
     closed_loop,
     fmu_sequence,
     provenance,
+    run_metrics,
 )
 
 
@@ -72,8 +73,8 @@ def test_fmu_scripted_sequence_matches_golden(fmu_path):
 
 
 @pytest.fixture(scope="module")
-def loop():
-    return closed_loop()
+def loop(tmp_path_factory):
+    return closed_loop(tmp_path_factory.mktemp("golden"))
 
 
 @pytest.mark.parametrize("gains", GAINS)
@@ -107,6 +108,6 @@ def _same(new, old, where: str) -> None:
 def test_closed_loop_metrics_match_golden(loop, gains):
     """Every metric of the run but the solve times: energies to 1e-5 like the plant
     series, counts exactly (they are ints)."""
-    _, _, metrics = loop[gains]
+    _, _, folder = loop[gains]
     old = json.loads((GOLDEN / f"closed_loop_{gains}_metrics.json").read_text())
-    _same(json.loads(json.dumps(metrics)), old, f"closed_loop_{gains}_metrics")
+    _same(run_metrics(folder), old, f"closed_loop_{gains}_metrics")
