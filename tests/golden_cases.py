@@ -7,10 +7,12 @@
   gain steps, FC switch-off and switch-on, FC and battery saturation with load
   shedding, a surplus nobody can absorb, the battery held at x_max), every
   output after each 1-s communication step.
-- **Closed loop** (``closed_loop_<gains>_steps.csv``, ``..._plant.csv`` and
-  ``..._metrics.json``): the default study's first 3 h, adaptive and fixed: the
-  MPC decisions and predicted trajectories per step, the plant series every
-  60 s, and the run's metrics (all but the solve times).
+- **Closed loop** (``closed_loop_<window>_<gains>_steps.csv``, ``..._plant.csv``
+  and ``..._metrics.json``): 3 h of the default configuration, adaptive and
+  fixed, in two windows: ``night`` (the study's start: FC and battery alone) and
+  ``day`` (2012-05-16 09:00, broken clouds: PV, curtailment, an FC start, time
+  outside the band); the MPC decisions and predicted trajectories per step, the
+  plant series every 60 s, and the run's metrics (all but the solve times).
 
 ``provenance.json`` records the versions of the numerical stack and the FMU
 source digest, so a failure says whether the code or a dependency moved.
@@ -29,6 +31,7 @@ import pandas as pd
 GOLDEN = Path(__file__).resolve().parent / "golden"
 HOURS = 3.0
 GAINS = ("adaptive", "fixed")
+CASES = tuple((w, g) for w in ("night", "day") for g in GAINS)
 
 # the scripted FMU sequence: (time from which it holds, inputs changed then)
 START = dict(u_F=1.0, u_B=0.2, u_PV=1.0, chi_F=0.5, chi_B=0.5, w_PV=0.8, w_L=2.0,
@@ -95,39 +98,42 @@ PLANT_CLOSE = ("t", "k", "w_PV", "w_L", "p_F", "p_B", "p_PV", "x", "E_F", "E_B",
                "E_shed", "E_curt")
 
 
-def _config():
+WINDOWS = {"night": "2012-05-15 00:00", "day": "2012-05-16 09:00"}
+
+
+def config(window: str):
+    """The default configuration for HOURS from the window's start."""
     from cosim.config import ExperimentConfig
 
-    return ExperimentConfig().with_hours(HOURS)
-
-
-CONFIG = _config()
+    cfg = ExperimentConfig().to_dict()
+    cfg["run"]["hours"] = HOURS
+    cfg["data"]["start"] = WINDOWS[window]
+    return ExperimentConfig.from_dict(cfg)
 # metrics that measure this machine, not the run
 TIMING_KEYS = ("solve_time_mean_s", "solve_time_median_s", "solve_time_max_s")
 
 
-def closed_loop(base: Path) -> dict[str, tuple[pd.DataFrame, pd.DataFrame, Path]]:
-    """(steps, plant every 60 s, run folder) of the default configuration's first
-    HOURS, per gains, run into ``base``."""
+def closed_loop(base: Path) -> dict[tuple[str, str], tuple[pd.DataFrame, pd.DataFrame, Path]]:
+    """(steps, plant every 60 s, run folder) per (window, gains), run into ``base``."""
     from cosim.master import run
 
     out = {}
-    for g in GAINS:
-        folder = run(CONFIG, g, base / g)
+    for w, g in CASES:
+        folder = run(config(w), g, base / w / g)
         steps = folder.read_steps()
         plant = folder.read_plant(len(steps))
         keep = np.isclose(np.mod(plant["t"], 60.0), 0.0, atol=1e-9)
-        out[g] = (steps[[*STEP_EXACT, *STEP_CLOSE]].reset_index(drop=True),
+        out[w, g] = (steps[[*STEP_EXACT, *STEP_CLOSE]].reset_index(drop=True),
                   plant.loc[keep, list(PLANT_CLOSE)].reset_index(drop=True), folder.path)
     return out
 
 
-def run_metrics(folder: Path) -> dict:
+def run_metrics(folder: Path, window: str) -> dict:
     """The metrics of a golden run, recomputed from its folder, without timings."""
     from cosim.metrics import compute_metrics
     from cosim.results import RunFolder
 
-    metrics = compute_metrics(RunFolder(folder), CONFIG)
+    metrics = compute_metrics(RunFolder(folder), config(window))
     return json.loads(json.dumps({k: v for k, v in metrics.items() if k not in TIMING_KEYS}))
 
 
@@ -136,12 +142,12 @@ def write_all(golden: Path = GOLDEN) -> list[Path]:
     paths = [golden / "fmu_sequence.csv"]
     fmu_sequence().to_csv(paths[0], index=False, float_format="%.17g")
     with tempfile.TemporaryDirectory(prefix="droopmpc-golden-") as tmp:
-        for g, (steps, plant, folder) in closed_loop(Path(tmp)).items():
+        for (w, g), (steps, plant, folder) in closed_loop(Path(tmp)).items():
             for name, frame in (("steps", steps), ("plant", plant)):
-                paths.append(golden / f"closed_loop_{g}_{name}.csv")
+                paths.append(golden / f"closed_loop_{w}_{g}_{name}.csv")
                 frame.to_csv(paths[-1], index=False, float_format="%.17g")
-            paths.append(golden / f"closed_loop_{g}_metrics.json")
-            paths[-1].write_text(json.dumps(run_metrics(folder), indent=1, sort_keys=True)
+            paths.append(golden / f"closed_loop_{w}_{g}_metrics.json")
+            paths[-1].write_text(json.dumps(run_metrics(folder, w), indent=1, sort_keys=True)
                                  + "\n")
     paths.append(golden / "provenance.json")
     paths[-1].write_text(json.dumps(provenance(), indent=1) + "\n")

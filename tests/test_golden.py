@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from golden_cases import (
-    GAINS,
+    CASES,
     GOLDEN,
     PLANT_CLOSE,
     STEP_CLOSE,
@@ -77,19 +77,19 @@ def loop(tmp_path_factory):
     return closed_loop(tmp_path_factory.mktemp("golden"))
 
 
-@pytest.mark.parametrize("gains", GAINS)
-def test_closed_loop_decisions_match_golden(loop, gains):
-    steps, _, _ = loop[gains]
-    name = f"closed_loop_{gains}_steps.csv"
+@pytest.mark.parametrize("window, gains", CASES)
+def test_closed_loop_decisions_match_golden(loop, window, gains):
+    steps, _, _ = loop[window, gains]
+    name = f"closed_loop_{window}_{gains}_steps.csv"
     _compare(name, steps, STEP_EXACT)
     _compare(name, steps, ["objective"], rtol=1e-6, atol=1e-9)
     _compare(name, steps, [c for c in STEP_CLOSE if c != "objective"], atol=1e-5)
 
 
-@pytest.mark.parametrize("gains", GAINS)
-def test_closed_loop_plant_series_match_golden(loop, gains):
-    _, plant, _ = loop[gains]
-    _compare(f"closed_loop_{gains}_plant.csv", plant, PLANT_CLOSE, atol=1e-5)
+@pytest.mark.parametrize("window, gains", CASES)
+def test_closed_loop_plant_series_match_golden(loop, window, gains):
+    _, plant, _ = loop[window, gains]
+    _compare(f"closed_loop_{window}_{gains}_plant.csv", plant, PLANT_CLOSE, atol=1e-5)
 
 
 def _same(new, old, where: str) -> None:
@@ -104,10 +104,10 @@ def _same(new, old, where: str) -> None:
         assert new == old, f"{where}: {new!r} vs {old!r}{_moved()}"
 
 
-@pytest.mark.parametrize("gains", GAINS)
-def test_closed_loop_metrics_match_golden(loop, gains):
+@pytest.mark.parametrize("window, gains", CASES)
+def test_closed_loop_metrics_match_golden(loop, window, gains):
     """Every metric of the run but the solve times: energies to 1e-5 like the plant
     series, counts exactly (they are ints)."""
-    _, _, folder = loop[gains]
-    old = json.loads((GOLDEN / f"closed_loop_{gains}_metrics.json").read_text())
-    _same(run_metrics(folder), old, f"closed_loop_{gains}_metrics")
+    _, _, folder = loop[window, gains]
+    name = f"closed_loop_{window}_{gains}_metrics"
+    _same(run_metrics(folder, window), json.loads((GOLDEN / f"{name}.json").read_text()), name)
