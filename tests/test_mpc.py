@@ -36,6 +36,7 @@ def test_adaptive_value_never_above_fixed(mpcs):
     for inst in instances(20):
         a, f = mpcs["adaptive"].solve(**inst), mpcs["fixed"].solve(**inst)
         assert f.path == "optimal"
+        assert f.chi_B == P.chi_fixed and f.chi_F in (0.0, P.chi_fixed)  # really fixed
         if a.path == "optimal":
             compared += 1
             assert a.objective <= f.objective * (1 + 1e-6) + 1e-9

@@ -403,6 +403,9 @@ def test_a_run_that_fell_back_says_so_on_stderr(tmp_path):
               "--quiet")
     assert res.returncode == 0, res.stderr
     assert "warning: fixed run: 2 of 2 steps were not solved to optimality" in res.stderr
+    m = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert m["paths"] == {"heuristic": 2} and m["infeasible_steps"] == 2
+    assert m["fallback_steps"] == 2
 
 
 def test_plot_and_validate_refuse_damaged_tables(tmp_path, reference):
