@@ -31,18 +31,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from plant.resources import data_dir
 
-def _data_dir() -> Path:
-    """The repository's data/ in a checkout, else the wheel's package data."""
-    repo = Path(__file__).resolve().parent.parent
-    if (repo / "pyproject.toml").is_file() and (repo / "data").is_dir():
-        return repo / "data"
-    from plant.resources import package_folder
-
-    return package_folder("controller._data")
-
-
-DATA_DIR = _data_dir()
+DATA_DIR = data_dir()  # the repository's data/ in a checkout, else the wheel's package data
 GHI_FILE = "nsrdb_golden_ghi_30min.csv.gz"
 LOAD_FILE = "simbench_h0_load_15min.csv.gz"
 HOUSEHOLDS = ("H0-A", "H0-B", "H0-C", "H0-G", "H0-H", "H0-L")
