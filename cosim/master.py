@@ -228,6 +228,7 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
     ``restart`` discards an incomplete run of ours in ``out`` and starts again.
     ``reuse_complete`` returns a complete run for the same request untouched.
     """
+    t_start = time.perf_counter()
     folder = RunFolder(out)
     folder.check_ours()
     setup = None
@@ -280,11 +281,12 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
                               request=request(cfg, gains), files=list(RUN_FILES))
             atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
             folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
-        return _loop(folder, setup, verified, progress)
+        return _loop(folder, setup, verified, progress, t_start)
 
 
-def _loop(folder: RunFolder, setup: Setup, verified, progress) -> RunFolder:
-    t_start = time.perf_counter()
+def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float) -> RunFolder:
+    """The MPC steps from the checkpoint (or 0) to the end; ``t_start`` is when the
+    request arrived, so the set-up time includes data, forecasts, MPC and FMU."""
     cfg, mpc, data, forecaster, grid = (setup.cfg, setup.mpc, setup.data, setup.forecaster,
                                         setup.grid)
     mg = cfg.microgrid

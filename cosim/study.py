@@ -74,11 +74,14 @@ def _worker(cfg_toml: str, gains: str, out: str, resume: bool, restart: bool, pa
 
 
 def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
-          quiet: bool = False, restart: bool = False) -> dict:
+          quiet: bool = False, restart: bool = False, workers: int | None = None) -> dict:
     """Run both configurations into ``out/adaptive`` and ``out/fixed`` and compare.
 
     A complete run for the same request is reused; one for another request is
-    refused (naming what differs). Incomplete runs need ``resume`` or ``restart``."""
+    refused (naming what differs). Incomplete runs need ``resume`` or ``restart``.
+    ``workers`` runs at most that many configurations at once (default: both)."""
+    if workers is not None and not (isinstance(workers, int) and workers >= 1):
+        raise RunFolderError(f"workers = {workers!r} must be an integer >= 1")
     folder = StudyFolder(out)
     folder.check_ours()
     for g in CONFIGURATIONS:
@@ -90,7 +93,8 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
         folder.set_status(status="running", hours=cfg.run.hours, files=list(STUDY_FILES))
         runs = {g: RunFolder(folder.path / g) for g in CONFIGURATIONS}
         try:
-            _run_workers(cfg, runs, resume, restart, quiet, t0)
+            for batch in _batches(list(runs.items()), workers or len(runs)):
+                _run_workers(cfg, dict(batch), resume, restart, quiet, t0)
         except Interrupted:
             folder.set_status(status="interrupted")
             raise
@@ -110,6 +114,10 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
         plot_study(runs, cfg, folder.path)
         folder.set_status(status="complete")
     return metrics
+
+
+def _batches(items: list, size: int) -> list[list]:
+    return [items[i:i + size] for i in range(0, len(items), size)]
 
 
 def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, quiet: bool,
