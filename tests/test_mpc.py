@@ -263,3 +263,20 @@ def test_bonmin_limit_exceeded_points_go_to_the_fallback_chain():
     d = mpc.solve(**inst)
     assert d.path in ("soft", "heuristic")  # never the uncertified time_limit point
     assert "violates" in d.message and "Bonmin LIMIT_EXCEEDED" in d.message
+
+
+def test_the_hard_instance_family_is_valid_and_feasible(mpcs):
+    """benchmarks/mpc_speed.py --family hard: intervals ordered, SoC in range, and
+    Problem 1 feasible (the FC alone carries the worst case), half at night."""
+    from controller.instances import hard_instance
+
+    rng = np.random.default_rng(0)
+    insts = [hard_instance(rng, P) for _ in range(40)]
+    nights = sum(float(np.max(i["w_PV_high"])) == 0.0 for i in insts)
+    assert 10 <= nights <= 30
+    for inst in insts:
+        for k in ("PV", "L"):
+            assert np.all(inst[f"w_{k}_low"] <= inst[f"w_{k}_high"])
+        assert P.x_min <= inst["x0"] <= P.x_max
+    for inst in insts[:8]:
+        assert mpcs["fixed"].solve(**inst).path == "optimal"
