@@ -17,7 +17,8 @@ about 0.006 pu in 10 s, far below the forecast bands.
 
 Run folders (:mod:`cosim.results`) are written by one process at a time, checked
 before they are touched, and resumable after any stop: SIGINT and SIGTERM end a
-run as ``interrupted`` (exit 130 / 143), a write error as ``failed``.
+run as ``interrupted`` (exit 130 / 143) at the next step boundary, a write error
+as ``failed``.
 """
 
 from __future__ import annotations
@@ -145,19 +146,36 @@ def config_differences(old: ExperimentConfig, new: ExperimentConfig,
     return out
 
 
+class Stop:
+    """Which signal asked the run to stop. The handler only records it: raising from
+    a signal handler lets C extensions that poll for signals (CasADi does) swallow
+    the exception, and the run went on as if nothing had happened."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def check(self) -> None:
+        """Raise :class:`Interrupted` if SIGINT or SIGTERM arrived."""
+        if self.signum is not None:
+            raise Interrupted(self.signum)
+
+
 @contextlib.contextmanager
 def stop_on_signals():
-    """SIGINT and SIGTERM raise :class:`Interrupted` (in the main thread only)."""
+    """SIGINT and SIGTERM are recorded (main thread only); ``check()`` raises
+    :class:`Interrupted` at a safe point, and leaving the block does too."""
+    stop = Stop()
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield stop
         return
 
     def handler(signum, frame):
-        raise Interrupted(signum)
+        stop.signum = signum
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield stop
+        stop.check()
     finally:
         for s, h in old.items():
             signal.signal(s, h)
@@ -235,7 +253,7 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
     if not resume:
         cfg = (cfg or ExperimentConfig()).with_hours(hours)
         setup = prepare(cfg, gains)
-    with stop_on_signals(), folder.locked():
+    with stop_on_signals() as stop, folder.locked():
         st = folder.status()
         if reuse_complete and st is not None and st.get("status") == "complete":
             diff, old = _differences(folder, st, cfg, gains)
@@ -281,10 +299,11 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
                               request=request(cfg, gains), files=list(RUN_FILES))
             atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
             folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
-        return _loop(folder, setup, verified, progress, t_start)
+        return _loop(folder, setup, verified, progress, t_start, stop)
 
 
-def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float) -> RunFolder:
+def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
+          stop: Stop) -> RunFolder:
     """The MPC steps from the checkpoint (or 0) to the end; ``t_start`` is when the
     request arrived, so the set-up time includes data, forecasts, MPC and FMU."""
     cfg, mpc, data, forecaster, grid = (setup.cfg, setup.mpc, setup.data, setup.forecaster,
@@ -309,6 +328,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float) -
         t_setup = clock() - t_start
         k = k0
         for k in range(k0, K):
+            stop.check()  # between steps: a step is written whole or not at all
             t0 = k * L
             x_k = plant.get("x")["x"] if plant is not None else mg.x_0
             c0 = clock()
@@ -354,6 +374,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float) -
             timing["io"] += clock() - c3
             if progress:
                 progress(Progress(k + 1, K, d.solve_time, d.path, time.perf_counter() - t_run))
+        stop.check()
         from .metrics import compute_metrics
         from .plots import plot_run
 
@@ -364,6 +385,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float) -
         timing["metrics_plots"] = clock() - c4
         timing["setup"] = t_setup
         timing["loop"] = c4 - t_run
+        stop.check()
         folder.set_status(status="complete", error=None, timing_s=timing)
         return folder
     except Interrupted as exc:

@@ -54,6 +54,10 @@ def _worker(cfg_toml: str, gains: str, out: str, resume: bool, restart: bool, pa
     from .master import run
 
     code = 0
+    # until run() installs its own: the parent's handler (inherited through fork)
+    # records signals in the parent's copy, which nobody here would check
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         _die_with_parent(parent)
         run(ExperimentConfig.from_dict(tomllib.loads(cfg_toml)), gains, out, resume=resume,
@@ -88,13 +92,13 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
         RunFolder(folder.path / g).check_ours()
     prepare(cfg, "adaptive")  # validate everything before the folder is touched
     t0 = time.perf_counter()
-    with stop_on_signals(), folder.locked():
+    with stop_on_signals() as stop, folder.locked():
         folder.may_write(*STUDY_FILES)
         folder.set_status(status="running", hours=cfg.run.hours, files=list(STUDY_FILES))
         runs = {g: RunFolder(folder.path / g) for g in CONFIGURATIONS}
         try:
             for batch in _batches(list(runs.items()), workers or len(runs)):
-                _run_workers(cfg, dict(batch), resume, restart, quiet, t0)
+                _run_workers(cfg, dict(batch), resume, restart, quiet, t0, stop)
         except Interrupted:
             folder.set_status(status="interrupted")
             raise
@@ -121,7 +125,7 @@ def _batches(items: list, size: int) -> list[list]:
 
 
 def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, quiet: bool,
-                 t0: float) -> None:
+                 t0: float, stop) -> None:
     # fork where the platform has it: the workers inherit the imported stack
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
     procs = {}
@@ -145,6 +149,7 @@ def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, q
                     results[g] = ("error", f"the worker died (exit code {p.exitcode})")
             if not quiet:
                 _show(runs, time.perf_counter() - t0)
+            stop.check()  # Ctrl-C or SIGTERM to the parent: stop the workers too
             time.sleep(0.2)
     except BaseException:  # Ctrl-C or SIGTERM in the parent: stop the workers too
         for p, _ in procs.values():

@@ -317,14 +317,13 @@ def test_sigint_during_a_scip_solve_interrupts_the_run_not_the_solver():
     solve_time = time.perf_counter() - t0
     mpc.reset()
     timer = threading.Timer(solve_time / 5, os.kill, (os.getpid(), signal.SIGINT))
-    with pytest.raises(Interrupted) as info, stop_on_signals():
-        t0 = time.perf_counter()
+    with pytest.raises(Interrupted) as info, stop_on_signals() as stop:
         timer.start()
-        mpc.solve(**hard)
-        time.sleep(2.0)  # the handler runs right after the solve returns
-    timer.join()
+        d = mpc.solve(**hard)
+        timer.join()
+        assert d.path == "optimal"  # SCIP did not catch the signal and stop early
+        stop.check()  # the run stops at its next step boundary
     assert info.value.signum == signal.SIGINT
-    assert time.perf_counter() - t0 < solve_time * 3 + 1.0
 
 
 def _tmpfs(path: Path, size: str) -> None:
