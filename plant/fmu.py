@@ -35,6 +35,16 @@ from .build import build_fmu
 INPUTS = ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "w_PV", "w_L", "delta_F")
 
 
+def callbacks(logger) -> fmi2CallbackFunctions:
+    """FMI 2.0 callbacks: ``logger(env, instance, status, category, message)`` and
+    the C library's calloc/free. Keep the result referenced while the FMU lives."""
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(logger)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    return cb
+
+
 def _positive(name: str, value) -> None:
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating) or not (
             math.isfinite(value) and value > 0):
@@ -107,10 +117,7 @@ class Plant:
         self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipdir,
                               modelIdentifier=md.coSimulation.modelIdentifier,
                               instanceName=instance_name)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks = callbacks(self._log)
         self.time = float(start_time)
         try:
             self._call("fmi2Instantiate", self._fmu.instantiate, callbacks=self._callbacks)

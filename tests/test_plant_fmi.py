@@ -165,28 +165,17 @@ class RawInstance:
 
     def __init__(self, fmu_path, tmp_path):
         from fmpy import extract, read_model_description
-        from fmpy.fmi2 import (
-            FMU2Slave,
-            calloc,
-            fmi2CallbackAllocateMemoryTYPE,
-            fmi2CallbackFreeMemoryTYPE,
-            fmi2CallbackFunctions,
-            fmi2CallbackLoggerTYPE,
-            free,
-        )
+        from fmpy.fmi2 import FMU2Slave
+
+        from plant.fmu import callbacks
 
         md = read_model_description(str(fmu_path))
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.log: list[str] = []
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path), str(tmp_path)),
                              modelIdentifier=md.coSimulation.modelIdentifier)
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(
-            lambda env, inst, status, cat, msg: self.log.append(msg.decode()))
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._cb = cb
-        self.fmu.instantiate(callbacks=cb)
+        self._cb = callbacks(lambda env, inst, status, cat, msg: self.log.append(msg.decode()))
+        self.fmu.instantiate(callbacks=self._cb)
 
     def refused(self, call, *args, **kw) -> str:
         n = len(self.log)
