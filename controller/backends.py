@@ -2,13 +2,16 @@
 :class:`controller.problem.Problem1`: SCIP and Gurobi its exact QCQP data,
 Bonmin its CasADi graph. None of them restates the model.
 
-- ``scip``: PySCIPOpt, spatial branch-and-bound, **global** for the non-convex
-  adaptive problem; reports the optimality gap.
-- ``bonmin``: CasADi's Bonmin plugin (B-BB). Global for the convex fixed-gain
-  problem, but only **local** for the adaptive one (it trusts Ipopt's local
+- ``scip``: PySCIPOpt, branch-and-bound (spatial where the paper's bilinear form
+  is solved), **global**; reports the optimality gap.
+- ``bonmin``: CasADi's Bonmin plugin (B-BB). Global for a convex problem (the
+  default "shares" form of either configuration, the fixed-gain paper form), but
+  only **local** for the paper's bilinear adaptive form (it trusts Ipopt's local
   optima at each node); reports no gap.
 - ``gurobi``: optional (``pip install gurobipy``; its size-limited pip licence
-  covers this problem). Global with ``NonConvex = 2``.
+  covers this problem). Global (``NonConvex = 2`` for the bilinear form).
+
+:attr:`controller.problem.QCQP.convex` tells a backend which kind it has.
 """
 
 from __future__ import annotations
@@ -95,7 +98,7 @@ class ScipBackend:
         """Hook for subclasses: change SCIP settings (emphases, plugins) before a solve."""
 
     def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
-        from pyscipopt import Model, quicksum
+        from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
 
         t0 = time.perf_counter()
         data = problem.qcqp(pvec)
@@ -107,9 +110,21 @@ class ScipBackend:
         # SCIP's own SIGINT handler would swallow Ctrl-C and end the solve early as
         # "userinterrupt"; the run's handler stops the whole run instead
         m.setParam("misc/catchctrlc", False)
-        # measured on benchmarks/mpc_speed.py instances: the RLT separator and a
-        # tighter feasibility tolerance close the bilinear gap where defaults stall
-        m.setParam("separating/rlt/freq", 1)
+        if data.convex:
+            # measured on benchmarks/mpc_speed.py (README, "Speed"): on the convex
+            # MIQCP SCIP's primal heuristics (undercover, sub-NLP, RENS) cost more
+            # than they find, and the aggregation (c-MIR) separator runs 100 root
+            # rounds on the outer approximation of the quadratic cost: both off
+            # halve the mean time and cut the maximum 5-15x; the node LPs find the
+            # incumbents
+            m.setHeuristics(SCIP_PARAMSETTING.OFF)
+            m.setParam("separating/aggregation/freq", -1)
+        else:
+            # the paper's bilinear form: the RLT separator closes the bilinear gap
+            # where defaults stall
+            m.setParam("separating/rlt/freq", 1)
+        # SCIP's default 1e-6 lets the point undercut the optimum by a relative 6e-6
+        # on small objectives (a test against Bonmin found it); 1e-7 does not
         m.setParam("numerics/feastol", 1e-7)
         for k, v in self.settings.options.items():
             m.setParam(k, v)
@@ -185,7 +200,8 @@ class GurobiBackend:
         m.Params.TimeLimit = self.settings.time_limit
         m.Params.MIPGap = self.settings.gap
         m.Params.Threads = self.settings.threads
-        m.Params.NonConvex = 2
+        if not data.convex:
+            m.Params.NonConvex = 2
         for k, v in self.settings.options.items():
             m.setParam(k, v)
         xs = m.addVars(data.n, lb=[lo if np.isfinite(lo) else -GRB.INFINITY for lo in data.lbx],

@@ -216,10 +216,13 @@ class MinmaxMPC:
         traj = problem.trajectories(raw.x)
         relaxation: dict[str, float] = {}
         if problem.soft:
-            ix, x = problem.index, raw.x
-            for key, base in (("x", "slack_x"), ("mu", "slack_mu"), ("shed", "shed")):
+            ix, x, P = problem.index, raw.x, self.params
+            for key, base in (("x", "slack_x"), ("shed", "shed")):
                 vals = [x[i] for n, i in ix.items() if n.startswith(base + "_")]
                 relaxation[key] = float(max(vals)) if vals else 0.0
+            # how far the planned mu^sigma (as applied) leave the band (13)
+            mu = np.concatenate([traj["mu_high"], traj["mu_low"]])
+            relaxation["mu"] = float(max(0.0, np.max(mu) - P.mu_max, P.mu_min - np.min(mu)))
         on = bool(traj["delta_F"][0] > 0.5)
         if problem is self.problem:
             self._last_x = raw.x.copy()

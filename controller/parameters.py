@@ -164,7 +164,7 @@ class SolverSettings:
     """How Problem 1 is solved."""
 
     backend: str = "scip"
-    formulation: str = "paper"  # adaptive sharing (10)-(13): "paper" or "projected"
+    formulation: str = "shares"  # sharing (10)-(13): "shares" (exact, convex) or "paper"
     time_limit: float = 5.0        # s, per solve (the MPC interval is 1800 s)
     gap: float = 1e-6              # relative optimality gap that counts as optimal
     soft_penalty: float = 1e3      # exact L1 penalty on softened bounds (fallback)
@@ -179,9 +179,10 @@ class SolverSettings:
         if self.backend not in self.BACKENDS:
             raise ParameterError(f"backend = {self.backend!r} is not one of "
                                  f"{', '.join(self.BACKENDS)}")
-        if self.formulation not in ("projected", "paper"):
+        from .problem import FORMULATIONS
+        if self.formulation not in FORMULATIONS:
             raise ParameterError(f"formulation = {self.formulation!r} is not one of "
-                                 "projected, paper")
+                                 f"{', '.join(FORMULATIONS)}")
         check_number("time_limit", self.time_limit, 0.0, None, lo_open=True)
         check_number("gap", self.gap, 0.0, 1.0)
         check_number("soft_penalty", self.soft_penalty, 0.0, None, lo_open=True)

@@ -11,21 +11,35 @@ exactly: every constraint is at most quadratic, so its constant, its gradient at
 Cases sigma (README, "Our readings of the paper"): ``high`` pairs w_PV^high with w_L^low (largest
 surplus), ``low`` pairs w_PV^low with w_L^high (largest deficit).
 
-Reformulations used (all exact): the deviations d_i^sigma = p_i^sigma - u_i are
-variables with the valid bounds chi_min d_i in [mu_min, mu_max] that (10)-(13)
-imply. By default the adaptive sharing is the paper's literal (10)-(11). The
-option ``formulation="projected"`` eliminates chi and mu exactly
-(:data:`PROJECTION_NOTE`), leaving one bilinear term alpha * Delta^sigma per
-case and step; a test shows both reach the same optimum. Measured with SCIP
-(benchmarks/mpc_speed.py) it is not faster, so it is not the default. Valid
+The sharing (10)-(13) (formulation ``"shares"``, the default, see
+:data:`SHARES_NOTE`): the gains chi_F, chi_B, the frequency deviations mu^sigma
+and the setpoints u_F, u_B occur nowhere else, so they are projected out exactly.
+What remains are linear constraints on the two cases' powers (the battery's
+share of the difference between the cases lies in [chi_min, chi_max] /
+(chi_min + chi_max), each unit's difference fits in the band): with adaptive
+gains, too, Problem 1 is a convex MIQCP, not a bilinear one.
+:func:`recover_setpoints` returns the setpoints and gains that realise the
+solution (smallest gains, frequency deviations centred in the band). The paper's
+literal form (``"paper"``: chi, mu, u as variables, the bilinear chi_B d_B = mu and
+(11a-d) with big-Ms) is kept as the reference; the tests show both reach the same
+optimum. Measured on benchmarks/mpc_speed.py, the projection makes the adaptive
+MPC 5-16x faster with SCIP (README, "Speed").
+
+In the paper's form the deviations d_i^sigma = p_i^sigma - u_i are variables with
+the valid bounds chi_min d_i in [mu_min, mu_max] that (10)-(13) imply, and valid
 cuts order the cases: Delta^high <= Delta^low (less load, more PV), hence mu,
-d_B and d_F are ordered likewise. Switching
-cost (15) is l_Fsw = c_Fsw s(k) with s >= +-(delta_F(k) - delta_F(k-1)), which
-equals |delta_F(k) - delta_F(k-1)| = (delta_F(k) - delta_F(k-1))^2 at the optimum.
+d_B and d_F are ordered likewise. Switching cost (15) is l_Fsw = c_Fsw s(k) with
+s >= +-(delta_F(k) - delta_F(k-1)), which equals |delta_F(k) - delta_F(k-1)| =
+(delta_F(k) - delta_F(k-1))^2 at the optimum.
 
 Softened variant (``soft=True``, the fallback of :mod:`controller.mpc`): the state
 bounds (3b) and the frequency bounds (13) get nonnegative slacks and the balance
 (6a) a load-shedding slack, all with linear (exact) penalties in the objective.
+In the "shares" form the band's slack is one per step (the sum of the two cases'
+slacks), and the cases stay ordered (D_B, D_F >= 0), which load shedding could
+otherwise break: the one place where the two softened forms may differ (a
+shedding plan in which the deficit case ends with less net load than the
+surplus case).
 """
 
 from __future__ import annotations
@@ -39,6 +53,7 @@ import scipy.sparse as sp
 from .parameters import MicrogridParameters
 
 SIGMAS = ("high", "low")
+FORMULATIONS = ("shares", "paper")
 
 
 @dataclass
@@ -61,6 +76,7 @@ class QCQP:
     q_val: np.ndarray
     lbg: np.ndarray
     ubg: np.ndarray
+    convex: bool = True   # False where bilinear terms make the feasible set non-convex
 
     @property
     def n(self) -> int:
@@ -130,31 +146,37 @@ class Problem1:
     params:
         Limits, costs and horizon (Table II).
     gains:
-        ``"adaptive"``: chi_F, chi_B are decision variables (bilinear (10), (11));
-        ``"fixed"``: chi_F = chi_B = ``params.chi_fixed`` (linear, a convex MIQP).
+        ``"adaptive"``: chi_F, chi_B are decision variables of (10)-(12);
+        ``"fixed"``: chi_F = chi_B = ``params.chi_fixed``.
     formulation:
-        How the adaptive sharing (10)-(13) is encoded. ``"paper"`` (default):
-        literally, chi_B d_B = mu and (11a-d) with big-Ms. ``"projected"``: chi and
-        mu projected out exactly (see :data:`PROJECTION_NOTE`), leaving one bilinear
-        term alpha * Delta per case and step. Both have the same optimal value; the
-        tests check it. Ignored for fixed gains (always the paper's linear form).
+        How the sharing (10)-(13) is encoded. ``"shares"`` (default): projected
+        exactly onto the powers of the two cases (:data:`SHARES_NOTE`), where it is
+        linear for either configuration: Problem 1 is then a convex MIQCP, and the
+        setpoints and gains are recovered from the solution
+        (:func:`recover_setpoints`). ``"paper"``: literally, with chi_F, chi_B, mu
+        and the setpoints as variables, chi_B d_B = mu and (11a-d) with big-Ms
+        (bilinear for adaptive gains). Both have the same optimal value; the tests
+        check it on every backend.
     soft:
         Build the softened fallback variant (see module docstring).
     cuts:
-        Add the valid ordering of the cases sigma (module docstring).
+        Add the valid ordering of the cases sigma (module docstring; "paper" only,
+        the "shares" form contains it).
     """
 
     def __init__(self, params: MicrogridParameters, gains: str = "adaptive",
                  soft: bool = False, soft_penalty: float = 1e3, shed_penalty: float = 1e4,
-                 cuts: bool = True, formulation: str = "paper"):
+                 cuts: bool = True, formulation: str = "shares"):
         if gains not in ("adaptive", "fixed"):
             raise ValueError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
-        if formulation not in ("projected", "paper"):
-            raise ValueError(f"formulation = {formulation!r} must be 'projected' or 'paper'")
-        if gains == "fixed":
-            formulation = "paper"
+        if formulation not in FORMULATIONS:
+            raise ValueError(f"formulation = {formulation!r} must be one of "
+                             f"{', '.join(FORMULATIONS)}")
         self.params, self.gains, self.soft, self.cuts = params, gains, soft, cuts
         self.formulation = formulation
+        shares = formulation == "shares"
+        # the only non-convex terms: chi_B d_B and chi_F d_F of the paper's adaptive form
+        self.convex = shares or gains == "fixed"
         P, J = params, params.J
         b = _Builder()
 
@@ -179,28 +201,26 @@ class Problem1:
         if soft:
             d_lo = {i: -r for i, r in d_rng.items()}
             d_hi = dict(d_rng)
-        alpha_lo = P.chi_min / (P.chi_min + P.chi_max)
-        alpha_hi = P.chi_max / (P.chi_min + P.chi_max)
 
         cost_terms = []
         x_prev = {s: x0 for s in SIGMAS}
         delta_prev = dprev
         for j in range(J):
-            u_F = b.var(f"u_F[{j}]", 0.0, P.p_F_max)
-            u_B = b.var(f"u_B[{j}]", P.p_B_min, P.p_B_max)                  # (4b)
+            if not shares:  # "shares": u_F, u_B are recovered after the solve
+                u_F = b.var(f"u_F[{j}]", 0.0, P.p_F_max)
+                u_B = b.var(f"u_B[{j}]", P.p_B_min, P.p_B_max)              # (4b)
             u_PV = b.var(f"u_PV[{j}]", P.p_PV_min, P.p_PV_max)              # (1b)
             d_F = b.var(f"delta_F[{j}]", 0.0, 1.0, integer=True)
-            if gains == "fixed":
+            if gains == "fixed" or shares:
                 chi_F = chi_B = P.chi_fixed
-            elif formulation == "paper":
+            else:
                 chi_F = b.var(f"chi_F[{j}]", P.chi_min, P.chi_max)          # (12a)
                 chi_B = b.var(f"chi_B[{j}]", P.chi_min, P.chi_max)          # (12b)
-            else:
-                alpha = b.var(f"alpha[{j}]", alpha_lo, alpha_hi)            # (12) projected
             sw = b.var(f"switch[{j}]", 0.0, 1.0)
             t = b.var(f"t[{j}]", 0.0, np.inf)
-            b.le(d_F * P.p_F_min - u_F)                                      # (5b)
-            b.le(u_F - P.p_F_max * d_F)
+            if not shares:
+                b.le(d_F * P.p_F_min - u_F)                                  # (5b)
+                b.le(u_F - P.p_F_max * d_F)
             b.ge(sw - (d_F - delta_prev))                                    # (15), linear
             b.ge(sw - (delta_prev - d_F))
             ordered = {}
@@ -209,8 +229,6 @@ class Problem1:
                 p_B = b.var(f"p_B_{s}[{j}]", P.p_B_min, P.p_B_max)          # (4a)
                 p_PV = b.var(f"p_PV_{s}[{j}]", P.p_PV_min, P.p_PV_max)      # (1a)
                 d_PV = b.var(f"delta_PV_{s}[{j}]", 0.0, 1.0, integer=True)
-                dev_B = b.var(f"d_B_{s}[{j}]", d_lo["B"], d_hi["B"])
-                dev_F = b.var(f"d_F_{s}[{j}]", d_lo["F"], d_hi["F"])
                 x_next = b.var(f"x_{s}[{j + 1}]", -np.inf if soft else P.x_min,
                                np.inf if soft else P.x_max)                 # (3b)
                 wpv, wl = w_pv[s][j], w_l[s][j]
@@ -233,19 +251,23 @@ class Problem1:
                     sx = b.var(f"slack_x_{s}[{j + 1}]", 0.0, np.inf)
                     b.ge(x_next + sx, P.x_min)
                     b.le(x_next - sx, P.x_max)
-                    smu = b.var(f"slack_mu_{s}[{j}]", 0.0, np.inf)
-                    cost_terms.append(soft_penalty * (sx + smu) + shed_penalty * shed)
+                    cost_terms.append(soft_penalty * sx + shed_penalty * shed)
                 else:
                     b.eq(p_F + p_B + p_PV - wl)                              # (6a)
-                    smu = 0.0
-                b.eq(dev_B - (p_B - u_B))
-                b.eq(dev_F - (p_F - u_F))
-                if formulation == "paper":
+                if shares:
+                    ordered[s] = (p_B, p_F)
+                else:
+                    dev_B = b.var(f"d_B_{s}[{j}]", d_lo["B"], d_hi["B"])
+                    dev_F = b.var(f"d_F_{s}[{j}]", d_lo["F"], d_hi["F"])
+                    b.eq(dev_B - (p_B - u_B))
+                    b.eq(dev_F - (p_F - u_F))
                     mu = b.var(f"mu_{s}[{j}]", *((-mu_soft, mu_soft) if soft else
                                                  (P.mu_min, P.mu_max)))     # (13)
                     if soft:
+                        smu = b.var(f"slack_mu_{s}[{j}]", 0.0, np.inf)
                         b.ge(mu + smu, P.mu_min)
                         b.le(mu - smu, P.mu_max)
+                        cost_terms.append(soft_penalty * smu)
                     b.eq(chi_B * dev_B - mu)                                 # (10)
                     # (11a-d), tightest big-Ms M_F = mu_max, m_F = mu_min
                     # (MicrogridParameters.M_F): with delta_F = 0, p_F = u_F = 0 and
@@ -254,27 +276,37 @@ class Problem1:
                     for row in sharing_big_m(chi_F * dev_F, mu, d_F, mF, MF):
                         b.le(row)                                            # (11a-d)
                     ordered[s] = (mu, dev_B, dev_F)
-                else:
-                    # projected (10)-(13), see PROJECTION_NOTE: Delta = d_B + d_F,
-                    # d_B = alpha Delta when the FC is on (big-M when off, where d_F = 0
-                    # and Delta = d_B), and chi_min d_i in [mu_min, mu_max].
-                    Delta = b.var(f"Delta_{s}[{j}]", d_lo["B"] + d_lo["F"],
-                                  d_hi["B"] + d_hi["F"])
-                    b.eq(Delta - dev_B - dev_F)
-                    M_a = (1 - alpha_lo) * max(-d_lo["B"], d_hi["B"])
-                    b.le(dev_B - alpha * Delta - M_a * (1 - d_F))
-                    b.ge(dev_B - alpha * Delta + M_a * (1 - d_F))
-                    if soft:
-                        for dev in (dev_B, dev_F):
-                            b.ge(P.chi_min * dev + smu, P.mu_min)
-                            b.le(P.chi_min * dev - smu, P.mu_max)
-                    ordered[s] = (Delta, dev_B, dev_F)
                 # stage cost (14)-(18); t >= l^sigma (19)
                 l_s = (P.c_Fru * d_F + P.c_Fru_lin * p_F + P.c_Fsw * sw
                        + P.c_B * p_B**2 + P.c_PV * (wpv - p_PV) ** 2)
                 b.ge(t - l_s)
                 x_prev[s] = x_next
-            if cuts and not soft:
+            if shares:
+                # (10)-(13), (4b), (5b) projected onto the case powers (SHARES_NOTE):
+                # each unit's difference between the cases D_i is >= 0, at most W (the
+                # band (13); softened: W + the slack) and D_B / D_F lies in
+                # [chi_lo / chi_hi, chi_hi / chi_lo] when the FC is on (D_F = 0 when off)
+                D_B = ordered["low"][0] - ordered["high"][0]
+                D_F = ordered["low"][1] - ordered["high"][1]
+                W = (P.mu_max - P.mu_min) / chi_lo
+                M_s = P.p_B_max - P.p_B_min
+                r = chi_lo / chi_hi
+                b.ge(D_B)
+                b.ge(D_F)
+                b.ge(D_B - r * D_F)
+                b.ge(D_F - r * D_B + r * M_s * (1 - d_F))
+                if soft:
+                    # the two cases' slacks of (13) add up to the excess of the larger
+                    # share over the band: s = max(0, chi_lo max(D_B, D_F) - (mu_max -
+                    # mu_min)), split evenly by recover_setpoints
+                    smu = b.var(f"slack_mu[{j}]", 0.0, np.inf)
+                    b.le(chi_lo * D_B - smu, P.mu_max - P.mu_min)
+                    b.le(chi_lo * D_F - smu, P.mu_max - P.mu_min)
+                    cost_terms.append(soft_penalty * smu)
+                else:
+                    b.le(D_B, W)
+                    b.le(D_F, W)
+            elif cuts and not soft:
                 # valid ordering of the cases (module docstring): Delta^high <= Delta^low
                 # and every unit takes a positive share, so mu, d_B, d_F are ordered too
                 for hi_v, lo_v in zip(ordered["high"], ordered["low"], strict=True):
@@ -335,27 +367,27 @@ class Problem1:
             return np.array([x[ix[f"{base}[{j}]"]] for j in range(start, start + J)])
 
         tr: dict[str, np.ndarray] = {n: series(n) for n in
-                                     ("u_F", "u_B", "u_PV", "delta_F", "t", "switch")}
+                                     ("u_PV", "delta_F", "t", "switch")}
         on = np.round(tr["delta_F"]) > 0.5
         tr["delta_F"] = on.astype(float)
         for s in SIGMAS:
-            for n in ("p_F", "p_B", "p_PV", "delta_PV", "d_B", "d_F"):
+            for n in ("p_F", "p_B", "p_PV", "delta_PV"):
                 tr[f"{n}_{s}"] = series(f"{n}_{s}")
             tr[f"x_{s}"] = np.concatenate([[np.nan], series(f"x_{s}", 1)])
-        if self.gains == "fixed":
-            chi_F = np.full(J, P.chi_fixed)
-            chi_B = np.full(J, P.chi_fixed)
-        elif self.formulation == "paper":
-            chi_F, chi_B = series("chi_F"), series("chi_B")
-        else:
-            chi_F, chi_B = recover_gains(P, series("alpha"), on)
+        if self.formulation == "shares":
+            tr.update(recover_setpoints(P, tr, on, self.gains))
+            return tr
+        tr["u_F"], tr["u_B"] = series("u_F"), series("u_B")
         for s in SIGMAS:
-            tr[f"mu_{s}"] = (series(f"mu_{s}") if self.formulation == "paper"
-                             else chi_B * tr[f"d_B_{s}"])
+            for n in ("d_B", "d_F", "mu"):
+                tr[f"{n}_{s}"] = series(f"{n}_{s}")
+        if self.gains == "fixed":
+            chi_F = chi_B = np.full(J, P.chi_fixed)
+        else:
+            chi_F, chi_B = series("chi_F"), series("chi_B")
         tr["chi_F"] = np.where(on, chi_F, 0.0)
         tr["chi_B"] = chi_B
         return tr
-
 
     # -- exact quadratic extraction --------------------------------------------------
     def _make_extractor(self) -> None:
@@ -400,7 +432,7 @@ class Problem1:
         return QCQP(names=self.names, lbx=self.lbx, ubx=self.ubx, integer=self.integer,
                     c0=float(f0), c=np.array(gf).ravel(), g0=np.array(g0).ravel(), A=A,
                     q_row=qi[keep], q_j=qj[keep], q_k=qk[keep], q_val=val[keep],
-                    lbg=self.lbg, ubg=self.ubg)
+                    lbg=self.lbg, ubg=self.ubg, convex=self.convex)
 
 
 PROJECTION_NOTE = """
@@ -421,6 +453,10 @@ frequency deviation |mu| and the most damping for the same power sharing.
 """
 
 
+# below this spread D (pu) between the cases the share alpha is not determined
+SPREAD_TOL = 1e-7
+
+
 def recover_gains(P: MicrogridParameters, alpha: np.ndarray, on: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Smallest droop gains (chi_F, chi_B) that realise the FC share ``alpha``.
@@ -434,3 +470,61 @@ def recover_gains(P: MicrogridParameters, alpha: np.ndarray, on: np.ndarray
     chi_B = np.where(on, 1 / (alpha * K), P.chi_min)
     chi_F = np.where(on, 1 / ((1 - alpha) * K), 0.0)
     return chi_F, chi_B
+
+
+SHARES_NOTE = """
+The sharing (10)-(13) projected onto the powers of the two cases (formulation
+"shares", the default). Write D_i = p_i^low - p_i^high for unit i (B, F) and
+D = D_B + D_F: by the balance (6a), D = (w_L^high - w_L^low) - (p_PV^low - p_PV^high)
+>= 0, a difference of inputs. With the FC on, PROJECTION_NOTE gives
+d_i^s = beta_i Delta^s with beta_B = alpha, beta_F = 1 - alpha and
+Delta^low - Delta^high = D, so D_B = alpha D and D_F = (1 - alpha) D: alpha exists
+in its interval iff D_B, D_F >= 0 and (chi_min / chi_max) D_F <= D_B <=
+(chi_max / chi_min) D_F: linear. The setpoints add one free number per step, the
+slide t = Delta^high (u_i = p_i^high - beta_i t). (13) holds for some gains iff
+chi_min d_i^s in [mu_min, mu_max], i.e. t and t + D in beta_i^-1 [mu_min, mu_max] /
+chi_min for both units. Moving t into [-D, 0] only relaxes these, and for t in
+[-D, 0] each u_i is a convex combination of p_i^high and p_i^low, so (4b) and (5b)
+hold whenever (4a) and (5a) do. A t in [-D, 0] meeting the band exists iff
+beta_i D <= W = (mu_max - mu_min) / chi_min for both units, i.e. D_B <= W and
+D_F <= W (the condition across the units is implied). With the FC off, d_F = 0,
+D_B = D and the same argument gives D_B <= W. Fixed gains: alpha = 1/2 and chi_min
+becomes chi_fixed. So (10)-(13), (4b), (5b) are equivalent to linear constraints on
+the case powers: Problem 1 with adaptive gains is a convex MIQCP, no harder than the
+fixed one. Nothing in the cost depends on u_F, u_B or the gains.
+
+recover_setpoints picks, among the setpoints and gains that realise a solution, the
+smallest gains (recover_gains) and the slide that centres the two cases' frequency
+deviations in the band: mu^high + mu^low = mu_min + mu_max (for the symmetric band
+u_i = (p_i^high + p_i^low) / 2, the powers at the centre of the forecast interval).
+Where D = 0 (no spread), alpha is not determined by the powers; alpha = 1/2 is used.
+"""
+
+
+def recover_setpoints(P: MicrogridParameters, tr: dict[str, np.ndarray], on: np.ndarray,
+                      gains: str) -> dict[str, np.ndarray]:
+    """Setpoints u_F, u_B, gains chi_F, chi_B, deviations d_i^s and mu^s that realise
+    the case powers of a "shares" solution (:data:`SHARES_NOTE`)."""
+    pBh, pBl, pFh, pFl = tr["p_B_high"], tr["p_B_low"], tr["p_F_high"], tr["p_F_low"]
+    pFh, pFl = np.where(on, pFh, 0.0), np.where(on, pFl, 0.0)
+    DB, DF = np.maximum(pBl - pBh, 0.0), np.maximum(pFl - pFh, 0.0)
+    D = DB + DF
+    spread = D > SPREAD_TOL
+    if gains == "fixed":
+        alpha = np.full(len(D), 0.5)
+        chi_F = np.where(on, P.chi_fixed, 0.0)
+        chi_B = np.full(len(D), P.chi_fixed)
+    else:
+        alpha = np.where(spread, DB / np.where(spread, D, 1.0), 0.5)
+        chi_F, chi_B = recover_gains(P, alpha, on)
+    beta_B = np.where(on, alpha, 1.0)
+    beta_F = 1.0 - beta_B
+    K = 1.0 / (chi_B * beta_B)                   # mu^s = Delta^s / K
+    t = np.clip(0.5 * K * (P.mu_min + P.mu_max) - 0.5 * D, -D, 0.0)
+    out = {"u_B": pBh - beta_B * t, "u_F": np.where(on, pFh - beta_F * t, 0.0),
+           "chi_F": np.where(on, chi_F, 0.0), "chi_B": chi_B}
+    for s, delta in (("high", t), ("low", t + D)):
+        out[f"d_B_{s}"] = beta_B * delta
+        out[f"d_F_{s}"] = beta_F * delta
+        out[f"mu_{s}"] = delta / K
+    return out

@@ -54,18 +54,125 @@ def test_adaptive_with_collapsed_gain_bounds_equals_fixed():
         assert a.chi_B == pytest.approx(0.5) and (a.chi_F == 0 or a.chi_F == pytest.approx(0.5))
 
 
-def test_projected_sharing_equals_the_papers_literal_form():
-    """Eliminating chi and mu (PROJECTION_NOTE) does not change the optimum."""
-    lit = MinmaxMPC(P, gains="adaptive", settings=FAST, formulation="paper",
+def pvec_of(problem, inst) -> np.ndarray:
+    w = [np.minimum(inst[k], P.p_PV_max) if "PV" in k else np.asarray(inst[k], dtype=float)
+         for k in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")]
+    return problem.parameter_vector(inst["x0"], inst["delta_F_prev"], *w)
+
+
+def hard_instances(n: int, seed: int = 0) -> list[dict]:
+    from controller.instances import hard_instance
+
+    rng = np.random.default_rng(seed)
+    return [hard_instance(rng, P) for _ in range(n)]
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_shares_form_has_the_papers_optimum(gains):
+    """SHARES_NOTE: projecting chi, mu and the setpoints out of (10)-(13) leaves the
+    optimum unchanged (the paper's literal form solved by Gurobi where installed)."""
+    lit = MinmaxMPC(P, gains=gains, settings=FAST, formulation="paper",
                     solver="gurobi" if HAS_GUROBI else "scip")
-    proj = MinmaxMPC(P, gains="adaptive", settings=FAST, formulation="projected")
+    shares = MinmaxMPC(P, gains=gains, settings=FAST)
+    assert shares.problem.formulation == "shares" and shares.problem.convex
+    assert lit.problem.convex == (gains == "fixed")
     compared = 0
-    for inst in instances(8, seed=11):
-        a, b = proj.solve(**inst), lit.solve(**inst)
+    for inst in instances(8, seed=11) + hard_instances(6):
+        a, b = shares.solve(**inst), lit.solve(**inst)
         if a.path == b.path == "optimal":
             compared += 1
             assert close(a.objective, b.objective, 2e-6), (a.objective, b.objective)
-    assert compared >= 5
+    assert compared >= 12
+
+
+def paper_point(paper, shares_problem, x: np.ndarray, tr: dict) -> np.ndarray:
+    """A shares solution written as a point of the paper's form: the powers as they
+    are, setpoints, gains, deviations and mu from recover_setpoints."""
+    out = np.empty(len(paper.names))
+    for i, name in enumerate(paper.names):
+        base, j = name[:-1].split("[")
+        if name in shares_problem.index:
+            out[i] = x[shares_problem.index[name]]
+        elif base in ("u_F", "u_B", "chi_B") or base.startswith(("d_B_", "d_F_", "mu_")):
+            out[i] = tr[base][int(j)]
+        elif base == "chi_F":  # an FC that is off has no gain; any admissible one
+            out[i] = tr["chi_F"][int(j)] or P.chi_min
+        else:
+            raise AssertionError(f"no value for {name}")
+    return out
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_the_projection_maps_feasible_points_both_ways(gains):
+    """Without trusting any solver's optimum: every solution of the paper's form,
+    restricted to the powers, is feasible for the shares form at the same cost,
+    and every shares solution with recover_setpoints' setpoints, gains,
+    deviations and mu is feasible for the paper's form at the same cost."""
+    lit = MinmaxMPC(P, gains=gains, settings=FAST, formulation="paper",
+                    solver="gurobi" if HAS_GUROBI else "scip")
+    shares = MinmaxMPC(P, gains=gains, settings=FAST)
+    ps, pp = shares.problem, lit.problem
+    for inst in instances(5, seed=31) + hard_instances(4, seed=3):
+        pv = pvec_of(ps, inst)
+        a = shares.solve(**inst)
+        xa = shares.plan_state()[1]
+        xp = paper_point(pp, ps, xa, a.trajectories)
+        worst, what = pp.violation(xp, pv)
+        assert worst < 1e-6, what
+        assert close(pp.objective(xp, pv), ps.objective(xa, pv), 1e-9)
+        b = lit.solve(**inst)
+        xb = lit.plan_state()[1]
+        xs = np.array([xb[pp.index[n]] for n in ps.names])
+        worst, what = ps.violation(xs, pv)
+        assert worst < 1e-5, what
+        assert close(ps.objective(xs, pv), b.objective, 1e-9)
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_recovered_setpoints_reproduce_both_cases(gains):
+    """recover_setpoints against the steady-state sharing (8) of the plant package:
+    the setpoints and gains give exactly the planned powers in both cases sigma,
+    the setpoints are the centre of the two cases (symmetric band), the gains are
+    the smallest that realise the share, and mu^high = -mu^low."""
+    mpc = MinmaxMPC(P, gains=gains, settings=FAST)
+    for inst in instances(6, seed=41) + hard_instances(4, seed=4):
+        d = mpc.solve(**inst)
+        tr = d.trajectories
+        for s, w_pv, w_l in (("high", inst["w_PV_high"][0], inst["w_L_low"][0]),
+                             ("low", inst["w_PV_low"][0], inst["w_L_high"][0])):
+            ss = steady_state(**d.inputs(), w_PV=min(w_pv, P.p_PV_max), w_L=w_l)
+            assert ss.p_B == pytest.approx(tr[f"p_B_{s}"][0], abs=1e-6)
+            assert ss.p_F == pytest.approx(tr[f"p_F_{s}"][0] if d.delta_F else 0.0, abs=1e-6)
+            assert ss.mu == pytest.approx(tr[f"mu_{s}"][0], abs=1e-6)
+        assert d.u_B == pytest.approx(0.5 * (tr["p_B_high"][0] + tr["p_B_low"][0]))
+        assert tr["mu_high"][0] == pytest.approx(-tr["mu_low"][0])
+        if gains == "adaptive":
+            assert min(d.chi_B, d.chi_F if d.delta_F else np.inf) == pytest.approx(P.chi_min)
+
+
+def test_softened_forms_agree_where_softening_is_needed():
+    """Three instances no plan can meet (load beyond FC + battery: shedding; an
+    empty battery: the SoC bound; a spread too wide for the band): the softened
+    shares form reaches the softened paper form's optimum."""
+    J = P.J
+    cases = [dict(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+                  w_L_low=[3.4] * J, w_L_high=[3.6] * J),
+             dict(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+                  w_L_low=[2.3] * J, w_L_high=[2.4] * J),
+             dict(x0=1.5, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+                  w_L_low=[0.1] * J, w_L_high=[2.9] * J)]
+    for gains in ("fixed", "adaptive"):
+        shares = MinmaxMPC(P, gains=gains, settings=FAST)
+        lit = MinmaxMPC(P, gains=gains, settings=FAST, formulation="paper",
+                        solver="gurobi" if HAS_GUROBI else "scip")
+        for inst in cases:
+            a, b = shares.solve(**inst), lit.solve(**inst)
+            assert a.path == "soft", a.message
+            assert b.path == "soft" or gains == "fixed" or not HAS_GUROBI, b.message
+            if b.path == "soft" and b.status == "optimal":
+                assert close(a.objective, b.objective, 1e-6), (gains, a.objective,
+                                                                b.objective)
+            assert max(a.relaxation.values()) > 1e-3  # really softened
 
 
 def test_scip_and_bonmin_agree_on_the_convex_fixed_problem(mpcs):
@@ -192,14 +299,15 @@ def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6
 
 
 def test_time_limit_keeps_the_incumbent():
-    """An instance SCIP needs about 1 s for, stopped at 0.08 s: it has an incumbent
-    by then (root heuristics), which is applied with its gap, and is feasible."""
+    """An instance SCIP needs about 1 s for in the paper's bilinear form, stopped at
+    0.08 s: it has an incumbent by then (root heuristics), which is applied with its
+    gap, and is feasible."""
     rng = np.random.default_rng(12345)
     hard = [random_instance(rng, P) for _ in range(43)][-1]
-    full = MinmaxMPC(P, gains="adaptive", settings=FAST).solve(**hard)
+    full = MinmaxMPC(P, gains="adaptive", settings=FAST, formulation="paper").solve(**hard)
     assert full.path == "optimal"
-    mpc = MinmaxMPC(P, gains="adaptive", settings=SolverSettings(time_limit=0.08,
-                                                                 warm_start=False))
+    mpc = MinmaxMPC(P, gains="adaptive", formulation="paper",
+                    settings=SolverSettings(time_limit=0.08, warm_start=False))
     d = mpc.solve(**hard)
     assert d.path == "time_limit", d.message
     assert FAST.gap < d.gap < 1.0  # stopped early, with a real incumbent
