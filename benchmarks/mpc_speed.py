@@ -1,17 +1,21 @@
-"""MPC speed: seeded realistic instances of Problem 1, both configurations, every backend.
+"""MPC speed: seeded instances of Problem 1, both configurations, every backend.
 
-Prints mean, median and max wall time of ``MinmaxMPC.solve`` (model building
-included), how many solves proved optimality, and per-instance ratios against
-Gurobi (when installed) and against the paper's literal formulation solved by
-SCIP (the baseline, run in the same process with ``--baseline``).
+Prints mean, median and max wall time of ``MinmaxMPC.solve`` (model building and
+the plan's certification included), how many solves proved optimality (gap <=
+1e-6), and per-instance ratios against Gurobi on the same formulation (when
+gurobipy is installed), all in one process.
 
     python benchmarks/mpc_speed.py [--n 50] [--family random|hard] [--time-limit 5]
-                                   [--baseline] [--csv FILE]
+                                   [--levers] [--csv FILE]
 
 ``--family hard`` draws from ``controller.instances.hard_instance`` (wide PV
-spread, FC on/off boundary, SoC near a limit, a third at night). ``--csv`` writes
-one row per instance: the time, path and objective of every backend and the
-SCIP/Gurobi ratio, for inspection.
+spread, FC on/off boundary, SoC near a limit, half at night). ``--levers`` adds,
+for the adaptive configuration, the variants that measure each lever of the MPC
+speed work against the default in the same run: the paper's literal bilinear
+form (SCIP and Gurobi), the shares form with SCIP's default settings, and the
+default with a warm start from the previous instance's plan. ``--csv`` writes one
+row per instance: time, path and objective of every variant and the SCIP/Gurobi
+ratios, for inspection.
 """
 
 from __future__ import annotations
@@ -24,7 +28,19 @@ import statistics
 import numpy as np
 
 from controller import MicrogridParameters, MinmaxMPC, SolverSettings
+from controller.backends import ScipBackend
 from controller.instances import hard_instance, random_instance
+
+
+class ScipDefaults(ScipBackend):
+    """SCIP with its own defaults for the convex model (heuristics and the
+    aggregation separator on, feasibility tolerance 1e-7 kept): the settings lever."""
+
+    def configure(self, model) -> None:
+        from pyscipopt import SCIP_PARAMSETTING
+
+        model.setHeuristics(SCIP_PARAMSETTING.DEFAULT)
+        model.setParam("separating/aggregation/freq", 10)
 
 
 def run(label, mpc, insts):
@@ -42,10 +58,8 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=50)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--time-limit", type=float, default=5.0)
-    ap.add_argument("--baseline", action="store_true",
-                    help="also solve the paper's literal formulation with SCIP")
-    ap.add_argument("--warm", action="store_true",
-                    help="warm start from the previous instance (not a closed loop)")
+    ap.add_argument("--levers", action="store_true",
+                    help="also measure the adaptive variants of each speed lever")
     ap.add_argument("--family", choices=("random", "hard"), default="random")
     ap.add_argument("--csv", help="write the per-instance table to this file")
     args = ap.parse_args()
@@ -53,53 +67,70 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     draw = hard_instance if args.family == "hard" else random_instance
     insts = [draw(rng, P) for _ in range(args.n)]
-    settings = SolverSettings(time_limit=args.time_limit, warm_start=args.warm)
-    backends = ["scip", "bonmin"] + (["gurobi"] if importlib.util.find_spec("gurobipy") else [])
+    settings = SolverSettings(time_limit=args.time_limit, warm_start=False)
+    gurobi = importlib.util.find_spec("gurobipy") is not None
+    backends = ["scip", "bonmin"] + (["gurobi"] if gurobi else [])
     results = {}
     for gains in ("fixed", "adaptive"):
         for b in backends:
             mpc = MinmaxMPC(P, gains=gains, solver=b, settings=settings)
-            results[(gains, b)] = run(f"{gains:8s} {b}", mpc, insts)
-        if args.baseline and gains == "adaptive":
-            mpc = MinmaxMPC(P, gains=gains, solver="scip", settings=settings,
-                            formulation="paper")
-            results[(gains, "scip-paper")] = run(f"{gains:8s} scip, paper's form", mpc, insts)
+            results[(gains, b)] = run(f"{gains} {b}", mpc, insts)
+    if args.levers:
+        variants = [("scip-paper", "scip", "paper", False, None),
+                    ("scip-defaults", "scip", "shares", False, ScipDefaults),
+                    ("scip-warm", "scip", "shares", True, None)]
+        if gurobi:
+            variants.append(("gurobi-paper", "gurobi", "paper", False, None))
+        for key, backend, form, warm, cls in variants:
+            s = SolverSettings(**{**settings.__dict__, "warm_start": warm})
+            mpc = MinmaxMPC(P, gains="adaptive", solver=backend, settings=s, formulation=form)
+            if cls is not None:
+                mpc.backend = cls(s)
+            results[("adaptive", key)] = run(f"adaptive {key}", mpc, insts)
 
     print(f"{args.n} {args.family} instances (seed {args.seed}), time limit "
-          f"{args.time_limit:g} s, "
-          "wall time of MinmaxMPC.solve incl. model building")
-    print(f"{'configuration / backend':30s} {'mean':>8s} {'median':>8s} {'max':>8s} optimal")
+          f"{args.time_limit:g} s; wall time of MinmaxMPC.solve (s), model building "
+          "and certification included; shares form unless named")
+    print(f"{'configuration / backend':28s} {'mean':>7s} {'median':>7s} {'max':>7s} optimal")
     for r in results.values():
         t = r["t"]
-        print(f"{r['label']:30s} {t.mean():8.3f} {np.median(t):8.3f} {t.max():8.3f} "
+        print(f"{r['label']:28s} {t.mean():7.4f} {np.median(t):7.4f} {t.max():7.3f} "
               f"{sum(p == 'optimal' for p in r['paths'])}/{len(t)}")
+    ratios = {}
     for gains in ("fixed", "adaptive"):
-        ref = results.get((gains, "gurobi"))
-        if ref is not None:
-            ratio = results[(gains, "scip")]["t"] / ref["t"]
-            print(f"{gains}: per-instance scip/gurobi ratio median {statistics.median(ratio):.2f}"
-                  f" (max {ratio.max():.1f})")
-    if (("adaptive", "scip-paper")) in results:
-        ratio = results[("adaptive", "scip-paper")]["t"] / results[("adaptive", "scip")]["t"]
-        print(f"adaptive: paper's form / projected form (SCIP) median ratio "
-              f"{statistics.median(ratio):.2f}")
+        for ref in ("gurobi", "gurobi-paper"):
+            if (gains, ref) in results:
+                ratios[(gains, ref)] = results[(gains, "scip")]["t"] / results[(gains, ref)]["t"]
+    for (gains, ref), ratio in ratios.items():
+        print(f"{gains}: per-instance scip / {ref} ratio median "
+              f"{statistics.median(ratio):.2f} (max {ratio.max():.1f})")
+    base = results[("adaptive", "scip")]["t"]
+    for key in ("scip-paper", "scip-defaults", "scip-warm"):
+        if ("adaptive", key) in results:
+            ratio = results[("adaptive", key)]["t"] / base
+            print(f"adaptive: {key} / default per-instance ratio median "
+                  f"{statistics.median(ratio):.2f} (mean time ratio "
+                  f"{results[('adaptive', key)]['t'].mean() / base.mean():.2f})")
+    for key, r in results.items():
+        ref = results[(key[0], "scip")]["obj"]
+        ok = np.isfinite(r["obj"]) & np.isfinite(ref)
+        dev = np.abs(r["obj"][ok] - ref[ok]) / np.maximum(np.abs(ref[ok]), 1e-9)
+        if key[1] != "scip" and len(dev):
+            print(f"{key[0]} {key[1]}: objective vs SCIP, max relative difference "
+                  f"{dev.max():.1e} on {ok.sum()} instances")
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             w = csv.writer(fh)
             keys = list(results)
             w.writerow(["instance"] + [f"{g}_{b}_{col}" for g, b in keys
                                        for col in ("time_s", "path", "objective")]
-                       + [f"{g}_scip_over_gurobi" for g in ("fixed", "adaptive")
-                          if (g, "gurobi") in results])
+                       + [f"{g}_scip_over_{ref}" for g, ref in ratios])
             for i in range(args.n):
                 row = [i]
                 for k in keys:
                     r = results[k]
                     row += [f"{r['t'][i]:.6f}", r["paths"][i], f"{r['obj'][i]:.10g}"]
-                for g in ("fixed", "adaptive"):
-                    if (g, "gurobi") in results:
-                        ratio = results[(g, "scip")]["t"][i] / results[(g, "gurobi")]["t"][i]
-                        row.append(f"{ratio:.3f}")
+                row += [f"{ratio[i]:.3f}" for ratio in ratios.values()]
                 w.writerow(row)
         print(f"per-instance table: {args.csv}")
     a, f = results[("adaptive", "scip")]["obj"], results[("fixed", "scip")]["obj"]

@@ -200,6 +200,9 @@ class GurobiBackend:
         m.Params.TimeLimit = self.settings.time_limit
         m.Params.MIPGap = self.settings.gap
         m.Params.Threads = self.settings.threads
+        # as SCIP's feastol: Gurobi's default 1e-6 let points undercut the optimum
+        # by a relative 8e-6 on small objectives (benchmarks/mpc_speed.py)
+        m.Params.FeasibilityTol = 1e-7
         if not data.convex:
             m.Params.NonConvex = 2
         for k, v in self.settings.options.items():

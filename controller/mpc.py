@@ -97,6 +97,9 @@ class MinmaxMPC:
         self.settings = settings
         self.gains = gains
         self.problem = Problem1(self.params, gains, formulation=settings.formulation)
+        # TIE_BREAK_NOTE (problem.py): a Pareto robustly optimal plan among the optima
+        self._tie = (Problem1(self.params, gains, tie_break=True)
+                     if settings.tie_break and settings.formulation == "shares" else None)
         self._soft: Problem1 | None = None
         try:
             self.backend = make_backend(settings)
@@ -155,6 +158,8 @@ class MinmaxMPC:
         messages = []
         raw = self._attempt(self.problem, pvec, warm, messages)
         if self._certified(self.problem, raw, pvec, messages):
+            if self._tie is not None:
+                raw = self._tie_break(raw, pvec, messages)
             d = self._decision(self.problem, raw, raw.status, t0, pvec)
         else:
             raw = self._attempt(self.soft_problem, pvec, None, messages)
@@ -179,6 +184,26 @@ class MinmaxMPC:
         if raw.status not in ("optimal", "time_limit"):
             messages.append(f"{'soft' if problem.soft else 'nominal'} problem: {raw.message}")
         return raw
+
+    def _tie_break(self, raw: RawResult, pvec: np.ndarray, messages: list[str]) -> RawResult:
+        """The optimal plan that is cheapest in both cases (TIE_BREAK_NOTE in
+        problem.py); the optimum's point where that stage fails."""
+        x = self.problem.polish(np.asarray(raw.x, dtype=float))
+        z = self.problem.objective(x, pvec)
+        z = z + 1e-7 * abs(z) + 1e-9
+        tvec = self._tie.tie_break_vector(pvec, x, z)
+        tie = self._attempt(self._tie, tvec, None, messages)
+        n = len(self.problem.names)
+        if not self._certified(self._tie, tie, tvec, messages):
+            messages.append("tie-break stage not applied")
+            return raw
+        x2 = np.asarray(tie.x, dtype=float)[:n]
+        worst, what = self.problem.violation(x2, pvec)
+        if worst > FEASIBILITY_TOL:
+            messages.append(f"tie-break point violates {what} by {worst:.3g}; not applied")
+            return raw
+        return RawResult(x2, self.problem.objective(x2, pvec), raw.status, raw.gap,
+                         raw.time + tie.time, raw.solver_time + tie.solver_time, raw.message)
 
     def _certified(self, problem: Problem1, raw: RawResult | None, pvec: np.ndarray,
                    messages: list[str]) -> bool:

@@ -171,6 +171,7 @@ class SolverSettings:
     shed_penalty: float = 1e4      # penalty on unserved load in the softened problem
     threads: int = 1
     warm_start: bool = True
+    tie_break: bool = True         # a Pareto robustly optimal plan among the optima
     options: dict[str, Any] = field(default_factory=dict)  # passed to the backend
 
     BACKENDS = ("scip", "bonmin", "gurobi")
@@ -188,7 +189,9 @@ class SolverSettings:
         check_number("soft_penalty", self.soft_penalty, 0.0, None, lo_open=True)
         check_number("shed_penalty", self.shed_penalty, 0.0, None, lo_open=True)
         check_number("threads", self.threads, 1, 64, integer=True)
-        if not isinstance(self.warm_start, bool):
-            raise ParameterError(f"warm_start must be true or false, got {self.warm_start!r}")
+        for name in ("warm_start", "tie_break"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"{name} must be true or false, got "
+                                     f"{getattr(self, name)!r}")
         if not isinstance(self.options, dict):
             raise ParameterError("options must be a table of backend options")

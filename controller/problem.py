@@ -166,14 +166,16 @@ class Problem1:
 
     def __init__(self, params: MicrogridParameters, gains: str = "adaptive",
                  soft: bool = False, soft_penalty: float = 1e3, shed_penalty: float = 1e4,
-                 cuts: bool = True, formulation: str = "shares"):
+                 cuts: bool = True, formulation: str = "shares", tie_break: bool = False):
         if gains not in ("adaptive", "fixed"):
             raise ValueError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation = {formulation!r} must be one of "
                              f"{', '.join(FORMULATIONS)}")
+        if tie_break and (soft or formulation != "shares"):
+            raise ValueError("the tie-break stage is defined for the nominal shares form")
         self.params, self.gains, self.soft, self.cuts = params, gains, soft, cuts
-        self.formulation = formulation
+        self.formulation, self.tie_break = formulation, tie_break
         shares = formulation == "shares"
         # the only non-convex terms: chi_B d_B and chi_F d_F of the paper's adaptive form
         self.convex = shares or gains == "fixed"
@@ -202,7 +204,7 @@ class Problem1:
             d_lo = {i: -r for i, r in d_rng.items()}
             d_hi = dict(d_rng)
 
-        cost_terms = []
+        cost_terms, stage_costs = [], []
         x_prev = {s: x0 for s in SIGMAS}
         delta_prev = dprev
         for j in range(J):
@@ -280,6 +282,7 @@ class Problem1:
                 l_s = (P.c_Fru * d_F + P.c_Fru_lin * p_F + P.c_Fsw * sw
                        + P.c_B * p_B**2 + P.c_PV * (wpv - p_PV) ** 2)
                 b.ge(t - l_s)
+                stage_costs.append((j, l_s))
                 x_prev[s] = x_next
             if shares:
                 # (10)-(13), (4b), (5b) projected onto the case powers (SHARES_NOTE):
@@ -314,8 +317,25 @@ class Problem1:
             cost_terms.append(P.gamma ** (j + 1) * t)                        # (20)
             delta_prev = d_F
 
+        f = ca.sum1(ca.vertcat(*cost_terms))
+        if tie_break:
+            # TIE_BREAK_NOTE: keep the cost within z, fix the binaries, and minimise
+            # the cost of both cases (a Pareto robustly optimal plan)
+            z = ca.SX.sym("z")
+            ints = [s for s, i in zip(b.syms, b.integer, strict=True) if i]
+            fixed = ca.SX.sym("integers", len(ints))
+            self.p = ca.vertcat(self.p, z, fixed)
+            b.le(f - z)
+            for s, v in zip(ints, ca.vertsplit(fixed), strict=True):
+                b.eq(s - v)
+            e_terms = []
+            for n, (j, l_s) in enumerate(stage_costs):
+                e = b.var(f"e[{n}]", 0.0, np.inf)
+                b.ge(e - l_s)
+                e_terms.append(P.gamma ** (j + 1) * e)
+            f = ca.sum1(ca.vertcat(*e_terms))
         self.x = ca.vertcat(*b.syms)
-        self.f = ca.sum1(ca.vertcat(*cost_terms))
+        self.f = f
         self.g = ca.vertcat(*b.g)
         self.names = b.names
         self.index = {n: i for i, n in enumerate(b.names)}
@@ -413,6 +433,11 @@ class Problem1:
         self._dj_nz = np.array(drow)
         self._dj_k = np.array(dcol)
 
+    def tie_break_vector(self, pvec: np.ndarray, x: np.ndarray, z: float) -> np.ndarray:
+        """Parameters of the tie-break stage: the instance's, the cost bound z and
+        the integers of ``x`` (a point of the nominal problem, same variable order)."""
+        return np.concatenate([pvec, [z], np.round(x[self.integer[: len(x)]])])
+
     def parameter_vector(self, x0: float, delta_F_prev: int, w_PV_low, w_PV_high, w_L_low,
                          w_L_high) -> np.ndarray:
         return np.concatenate([[x0, delta_F_prev], w_PV_low, w_PV_high, w_L_low, w_L_high])
@@ -498,6 +523,22 @@ smallest gains (recover_gains) and the slide that centres the two cases' frequen
 deviations in the band: mu^high + mu^low = mu_min + mu_max (for the symmetric band
 u_i = (p_i^high + p_i^low) / 2, the powers at the centre of the forecast interval).
 Where D = 0 (no spread), alpha is not determined by the powers; alpha = 1/2 is used.
+"""
+
+
+TIE_BREAK_NOTE = """
+The optimum of Problem 1 is rarely unique: the minmax cost (19)-(20) sees only
+the worse case of each step, so the other case's powers (usually sigma = high)
+may vary at the same cost, and with them the share alpha of the case difference
+and the gains. A solver returns a vertex of that face, often one where a unit
+takes 91 % of the difference at chi_max, which in the plant gives the largest
+update transients. The tie-break stage (MinmaxMPC, both configurations, the same
+rule for both) picks a Pareto robustly optimal plan: with the binaries of the
+optimum fixed and the minmax cost kept within the gap (sum gamma^(j+1) t_j <= z =
+the optimal value (1 + 1e-7)), it minimises sum_j gamma^(j+1) (l^high(j) +
+l^low(j)), the cost of both cases: no other optimal plan is cheaper in one case
+without being dearer in the other. A convex QCQP without branching; the cost
+the MPC reports is that of Problem 1.
 """
 
 

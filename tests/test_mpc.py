@@ -150,6 +150,45 @@ def test_recovered_setpoints_reproduce_both_cases(gains):
             assert min(d.chi_B, d.chi_F if d.delta_F else np.inf) == pytest.approx(P.chi_min)
 
 
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
+    """TIE_BREAK_NOTE: the tie-break plan has Problem 1's value (within 1e-7 of the
+    optimum and the feasibility tolerance), the optimum's binaries, and a cost of
+    both cases no higher than the plain optimum's: a Pareto robustly optimal plan."""
+    plain = MinmaxMPC(P, gains=gains, settings=SolverSettings(warm_start=False,
+                                                              tie_break=False))
+    tied = MinmaxMPC(P, gains=gains, settings=FAST)
+    assert tied.settings.tie_break
+    ix = plain.problem.index
+
+    def both_cases_cost(x, inst):
+        total = 0.0
+        for j in range(P.J):
+            for s, w in (("high", inst["w_PV_high"]), ("low", inst["w_PV_low"])):
+                p_PV = x[ix[f"p_PV_{s}[{j}]"]]
+                total += P.gamma ** (j + 1) * (
+                    P.c_Fru * x[ix[f"delta_F[{j}]"]] + P.c_Fru_lin * x[ix[f"p_F_{s}[{j}]"]]
+                    + P.c_Fsw * x[ix[f"switch[{j}]"]] + P.c_B * x[ix[f"p_B_{s}[{j}]"]] ** 2
+                    + P.c_PV * (min(w[j], P.p_PV_max) - p_PV) ** 2)
+        return total
+
+    improved = 0
+    for inst in instances(6, seed=51) + hard_instances(4, seed=5):
+        a, b = plain.solve(**inst), tied.solve(**inst)
+        assert a.path == b.path == "optimal"
+        # z = optimum (1 + 1e-7), met within SCIP's feasibility tolerance 1e-7
+        assert b.objective <= a.objective * (1 + 1e-7) + 1e-7
+        assert b.objective >= a.objective * (1 - 2e-6)
+        xa, xb = plain.plan_state()[1], tied.plan_state()[1]
+        ints = plain.problem.integer
+        assert np.array_equal(np.round(xa[ints]), np.round(xb[ints]))
+        ca, cb = both_cases_cost(xa, inst), both_cases_cost(xb, inst)
+        assert cb <= ca + 1e-7
+        improved += cb < ca - 1e-6
+    # not vacuous: the optimum is degenerate on most adaptive instances, some fixed ones
+    assert improved >= (3 if gains == "adaptive" else 1)
+
+
 def test_softened_forms_agree_where_softening_is_needed():
     """Three instances no plan can meet (load beyond FC + battery: shedding; an
     empty battery: the SoC bound; a spread too wide for the band): the softened
