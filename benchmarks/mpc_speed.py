@@ -13,7 +13,9 @@ spread, FC on/off boundary, SoC near a limit, half at night). ``--levers`` adds,
 for the adaptive configuration, the variants that measure each lever of the MPC
 speed work against the default in the same run: the paper's literal bilinear
 form (SCIP and Gurobi), the shares form with SCIP's default settings, and the
-default with a warm start from the previous instance's plan. ``--csv`` writes one
+default with a warm start from the previous instance's plan. Problem 1 alone is
+timed without the tie-break stage; the rows "+ tie-break" time the MPC step as
+the closed loop runs it. ``--csv`` writes one
 row per instance: time, path and objective of every variant and the SCIP/Gurobi
 ratios, for inspection.
 """
@@ -67,7 +69,10 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     draw = hard_instance if args.family == "hard" else random_instance
     insts = [draw(rng, P) for _ in range(args.n)]
-    settings = SolverSettings(time_limit=args.time_limit, warm_start=False)
+    # Problem 1 alone (its global optimum), then the MPC step as the closed loop runs
+    # it, with the tie-break stage (TIE_BREAK_NOTE in controller/problem.py)
+    settings = SolverSettings(time_limit=args.time_limit, warm_start=False, tie_break=False)
+    tied = SolverSettings(**{**settings.__dict__, "tie_break": True})
     gurobi = importlib.util.find_spec("gurobipy") is not None
     backends = ["scip", "bonmin"] + (["gurobi"] if gurobi else [])
     results = {}
@@ -75,6 +80,9 @@ def main() -> None:
         for b in backends:
             mpc = MinmaxMPC(P, gains=gains, solver=b, settings=settings)
             results[(gains, b)] = run(f"{gains} {b}", mpc, insts)
+        for b in ("scip", "gurobi") if gurobi else ("scip",):
+            mpc = MinmaxMPC(P, gains=gains, solver=b, settings=tied)
+            results[(gains, f"{b}+tie-break")] = run(f"{gains} {b} + tie-break", mpc, insts)
     if args.levers:
         variants = [("scip-paper", "scip", "paper", False, None),
                     ("scip-defaults", "scip", "shares", False, ScipDefaults),
@@ -82,7 +90,7 @@ def main() -> None:
         if gurobi:
             variants.append(("gurobi-paper", "gurobi", "paper", False, None))
         for key, backend, form, warm, cls in variants:
-            s = SolverSettings(**{**settings.__dict__, "warm_start": warm})
+            s = SolverSettings(**{**settings.__dict__, "warm_start": warm})  # no tie-break
             mpc = MinmaxMPC(P, gains="adaptive", solver=backend, settings=s, formulation=form)
             if cls is not None:
                 mpc.backend = cls(s)
@@ -98,11 +106,13 @@ def main() -> None:
               f"{sum(p == 'optimal' for p in r['paths'])}/{len(t)}")
     ratios = {}
     for gains in ("fixed", "adaptive"):
-        for ref in ("gurobi", "gurobi-paper"):
+        for num, ref in (("scip", "gurobi"), ("scip", "gurobi-paper"),
+                         ("scip+tie-break", "gurobi+tie-break")):
             if (gains, ref) in results:
-                ratios[(gains, ref)] = results[(gains, "scip")]["t"] / results[(gains, ref)]["t"]
+                ratios[(gains, f"{num} / {ref}")] = (results[(gains, num)]["t"]
+                                                     / results[(gains, ref)]["t"])
     for (gains, ref), ratio in ratios.items():
-        print(f"{gains}: per-instance scip / {ref} ratio median "
+        print(f"{gains}: per-instance {ref} ratio median "
               f"{statistics.median(ratio):.2f} (max {ratio.max():.1f})")
     base = results[("adaptive", "scip")]["t"]
     for key in ("scip-paper", "scip-defaults", "scip-warm"):
@@ -124,7 +134,7 @@ def main() -> None:
             keys = list(results)
             w.writerow(["instance"] + [f"{g}_{b}_{col}" for g, b in keys
                                        for col in ("time_s", "path", "objective")]
-                       + [f"{g}_scip_over_{ref}" for g, ref in ratios])
+                       + [f"{g}_{ref.replace(' / ', '_over_')}" for g, ref in ratios])
             for i in range(args.n):
                 row = [i]
                 for k in keys:

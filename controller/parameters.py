@@ -170,7 +170,9 @@ class SolverSettings:
     soft_penalty: float = 1e3      # exact L1 penalty on softened bounds (fallback)
     shed_penalty: float = 1e4      # penalty on unserved load in the softened problem
     threads: int = 1
-    warm_start: bool = True
+    # the previous plan as a partial start: measured no effect (ratio 1.00; with the
+    # heuristics off SCIP does not complete partial solutions), so off by default
+    warm_start: bool = False
     tie_break: bool = True         # a Pareto robustly optimal plan among the optima
     options: dict[str, Any] = field(default_factory=dict)  # passed to the backend
 
