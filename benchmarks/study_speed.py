@@ -6,12 +6,17 @@ stepping, I/O (appending results, checkpoints) and metrics/plots, from each
 run's ``run.json``. The baseline in the same process is the same study with
 both configurations run one after the other (one worker).
 
-    python benchmarks/study_speed.py [--hours 48] [--sequential-baseline]
+    python benchmarks/study_speed.py [--hours 48] [--sequential-baseline] [--paper-baseline]
+
+``--paper-baseline`` also runs the study with the MPC as it was before the MPC
+speed work (the paper's bilinear form, no tie-break stage), in the same process,
+and prints each run's MPC share of its wall time against it.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import tempfile
 import time
@@ -36,6 +41,7 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=48.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--sequential-baseline", action="store_true")
+    ap.add_argument("--paper-baseline", action="store_true")
     args = ap.parse_args()
     cfg = ExperimentConfig().with_hours(args.hours)
     runs = sorted((one(cfg, workers=2) for _ in range(args.repeats)), key=lambda r: r[0])
@@ -47,6 +53,20 @@ def main() -> None:
     print(f"{'':10s}" + "".join(f"{k:>14s}" for k in keys))
     for g, t in timing.items():
         print(f"{g:10s}" + "".join(f"{t[k]:13.2f}s" for k in keys))
+    def share(t: dict) -> float:
+        return t["mpc"] / sum(t[k] for k in keys)
+
+    if args.paper_baseline:
+        paper = dataclasses.replace(cfg, solver=dataclasses.replace(
+            cfg.solver, formulation="paper", tie_break=False))
+        base = sorted((one(paper, workers=2) for _ in range(args.repeats)), key=lambda r: r[0])
+        bwall, btiming = base[len(base) // 2]
+        print(f"baseline, paper's form without tie-break: median {bwall:.1f} s wall "
+              f"({bwall / wall:.2f}x the default)")
+        for g in timing:
+            print(f"{g:10s} MPC {timing[g]['mpc']:.2f} s = {100 * share(timing[g]):.0f} % of the "
+                  f"run (baseline {btiming[g]['mpc']:.2f} s = {100 * share(btiming[g]):.0f} %; "
+                  f"share ratio {share(timing[g]) / share(btiming[g]):.2f})")
     if args.sequential_baseline:
         seq = sorted(one(cfg, workers=1)[0] for _ in range(args.repeats))[args.repeats // 2]
         print(f"baseline, one worker: median {seq:.1f} s wall; parallel is {seq / wall:.2f}x "
