@@ -285,7 +285,7 @@ class BonminBackend:
     def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         t0 = time.perf_counter()
         solver = self._solver(problem)
-        lbx, ubx = problem.lbx, problem.ubx
+        lbx, ubx = problem.bounds(pvec)
         if warm is not None:
             guess = warm
         else:

@@ -322,12 +322,10 @@ class Problem1:
             # TIE_BREAK_NOTE: keep the cost within z, fix the binaries, and minimise
             # the cost of both cases (a Pareto robustly optimal plan)
             z = ca.SX.sym("z")
-            ints = [s for s, i in zip(b.syms, b.integer, strict=True) if i]
-            fixed = ca.SX.sym("integers", len(ints))
-            self.p = ca.vertcat(self.p, z, fixed)
+            n_int = sum(b.integer)
+            # the integers' values are parameters that fix their bounds (bounds())
+            self.p = ca.vertcat(self.p, z, ca.SX.sym("integers", n_int))
             b.le(f - z)
-            for s, v in zip(ints, ca.vertsplit(fixed), strict=True):
-                b.eq(s - v)
             e_terms = []
             for n, (j, l_s) in enumerate(stage_costs):
                 e = b.var(f"e[{n}]", 0.0, np.inf)
@@ -366,7 +364,8 @@ class Problem1:
             scale = np.maximum(1.0, np.where(np.isfinite(self.lbg), np.abs(self.lbg),
                                              np.abs(np.nan_to_num(self.ubg, posinf=0.0))))
             vg = np.nan_to_num(np.maximum(self.lbg - g, g - self.ubg) / scale, nan=np.inf)
-        vb = np.maximum(self.lbx - x, x - self.ubx)
+        lbx, ubx = self.bounds(pvec)
+        vb = np.maximum(lbx - x, x - ubx)
         vi = np.where(self.integer, np.abs(x - np.round(x)), 0.0)
         worst = [(float(vg.max(initial=0.0)), f"constraint {int(np.argmax(vg))}"),
                  (float(vb.max(initial=0.0)), f"bounds of {self.names[int(np.argmax(vb))]}"),
@@ -433,6 +432,16 @@ class Problem1:
         self._dj_nz = np.array(drow)
         self._dj_k = np.array(dcol)
 
+    def bounds(self, pvec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds of the instance: the problem's, except in the tie-break
+        stage, where the integers are fixed to the values at the end of ``pvec``."""
+        if not self.tie_break:
+            return self.lbx, self.ubx
+        n_int = int(self.integer.sum())
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        lbx[self.integer] = ubx[self.integer] = np.asarray(pvec, dtype=float)[-n_int:]
+        return lbx, ubx
+
     def tie_break_vector(self, pvec: np.ndarray, x: np.ndarray, z: float) -> np.ndarray:
         """Parameters of the tie-break stage: the instance's, the cost bound z and
         the integers of ``x`` (a point of the nominal problem, same variable order)."""
@@ -454,7 +463,8 @@ class Problem1:
         qk = self._dj_k
         keep = qj <= qk  # each unordered pair once: off-diagonal Q_jk + Q_kj = 2 Q_jk
         val = np.where(qj == qk, 0.5, 1.0) * dj_vals
-        return QCQP(names=self.names, lbx=self.lbx, ubx=self.ubx, integer=self.integer,
+        lbx, ubx = self.bounds(pvec)
+        return QCQP(names=self.names, lbx=lbx, ubx=ubx, integer=self.integer,
                     c0=float(f0), c=np.array(gf).ravel(), g0=np.array(g0).ravel(), A=A,
                     q_row=qi[keep], q_j=qj[keep], q_k=qk[keep], q_val=val[keep],
                     lbg=self.lbg, ubg=self.ubg, convex=self.convex)
