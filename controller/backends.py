@@ -85,6 +85,8 @@ class ScipBackend:
         from pyscipopt import Model
 
         self.settings = settings
+        self._models: dict[int, _ScipModel] = {}
+        self.builds = self.updates = 0  # how the models of the solves came about
         probe = Model()  # refuse unknown options now, not at every step of a run
         probe.hideOutput()
         for k, v in settings.options.items():
@@ -98,14 +100,54 @@ class ScipBackend:
         """Hook for subclasses: change SCIP settings (emphases, plugins) before a solve."""
 
     def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
-        from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
-
         t0 = time.perf_counter()
         data = problem.qcqp(pvec)
-        m = Model()
+        cached = self._models.get(id(problem))
+        if cached is not None and cached.problem is problem and cached.update(data):
+            rec = cached
+            self.updates += 1
+        else:
+            rec = self._models[id(problem)] = _ScipModel(problem, data, self)
+            self.builds += 1
+        m, xs = rec.model, rec.xs
+        if warm is not None:
+            sol = m.createPartialSol()
+            for j in np.flatnonzero(data.integer):
+                m.setSolVal(sol, xs[j], float(round(warm[j])))
+            m.addSol(sol)
+        m.optimize()
+        status = m.getStatus()
+        x, obj, gap = None, np.nan, np.nan
+        if m.getNSols() > 0:
+            best = m.getBestSol()
+            x = np.array([m.getSolVal(best, v) for v in xs])
+            obj = m.getSolObjVal(best)
+            gap = m.getGap()
+        kind = {"optimal": "optimal", "gaplimit": "optimal", "timelimit": "time_limit",
+                "infeasible": "infeasible"}.get(status, "error")
+        return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.getSolvingTime(),
+                         f"SCIP status {status}")
+
+
+class _ScipModel:
+    """One SCIP model per problem, built once and then changed in place between
+    instances (the persistent-model lever, README "Speed"): after freeTransform,
+    the sides, the variable bounds and the linear coefficients that depend on the
+    parameters are changed. The model is rebuilt whenever that would not give
+    the same original problem as building it afresh (a coefficient that becomes
+    zero or nonzero, since a fresh build drops zeros; any change in a quadratic
+    row's coefficients or in the objective), so a solve never depends on the
+    instances before it (tests/test_mpc.py checks this bit for bit)."""
+
+    def __init__(self, problem: Problem1, data: QCQP, backend: ScipBackend):
+        from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
+
+        self.problem = problem
+        m = self.model = Model()
         m.hideOutput()
-        m.setParam("limits/time", self.settings.time_limit)
-        m.setParam("limits/gap", self.settings.gap)
+        settings = backend.settings
+        m.setParam("limits/time", settings.time_limit)
+        m.setParam("limits/gap", settings.gap)
         m.setParam("randomization/randomseedshift", 0)
         # SCIP's own SIGINT handler would swallow Ctrl-C and end the solve early as
         # "userinterrupt"; the run's handler stops the whole run instead
@@ -126,46 +168,75 @@ class ScipBackend:
         # SCIP's default 1e-6 lets the point undercut the optimum by a relative 6e-6
         # on small objectives (a test against Bonmin found it); 1e-7 does not
         m.setParam("numerics/feastol", 1e-7)
-        for k, v in self.settings.options.items():
+        for k, v in settings.options.items():
             m.setParam(k, v)
-        xs = [m.addVar(name=n, vtype="B" if b else "C",
-                       lb=None if not np.isfinite(lo) else float(lo),
-                       ub=None if not np.isfinite(hi) else float(hi))
-              for n, lo, hi, b in zip(data.names, data.lbx, data.ubx, data.integer,
-                                      strict=True)]
+        self.xs = xs = [m.addVar(name=n, vtype="B" if b else "C", lb=_finite(lo), ub=_finite(hi))
+                        for n, lo, hi, b in zip(data.names, data.lbx, data.ubx, data.integer,
+                                                strict=True)]
+        self.conss = []
+        quad_rows = set()
         for i, idx, vals, quad in _rows(data):
             expr = quicksum(float(v) * xs[j] for j, v in zip(idx, vals, strict=True))
             if quad:
                 expr = expr + quicksum(v * xs[j] * xs[k] for j, k, v in quad)
+                quad_rows.add(i)
             lo, hi = data.lbg[i] - data.g0[i], data.ubg[i] - data.g0[i]
             if lo == hi:
-                m.addCons(expr == lo)
+                self.conss.append(m.addCons(expr == lo))
             elif np.isfinite(lo):
-                m.addCons(expr >= lo)
+                self.conss.append(m.addCons(expr >= lo))
             else:
-                m.addCons(expr <= hi)
+                self.conss.append(m.addCons(expr <= hi))
         nz = np.flatnonzero(data.c)
         m.setObjective(quicksum(float(data.c[j]) * xs[j] for j in nz), "minimize")
         if data.c0:
             m.addObjoffset(data.c0)
-        self.configure(m)
-        if warm is not None:
-            sol = m.createPartialSol()
-            for j in np.flatnonzero(data.integer):
-                m.setSolVal(sol, xs[j], float(round(warm[j])))
-            m.addSol(sol)
-        m.optimize()
-        status = m.getStatus()
-        x, obj, gap = None, np.nan, np.nan
-        if m.getNSols() > 0:
-            best = m.getBestSol()
-            x = np.array([m.getSolVal(best, v) for v in xs])
-            obj = m.getSolObjVal(best)
-            gap = m.getGap()
-        kind = {"optimal": "optimal", "gaplimit": "optimal", "timelimit": "time_limit",
-                "infeasible": "infeasible"}.get(status, "error")
-        return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.getSolvingTime(),
-                         f"SCIP status {status}")
+        backend.configure(m)
+        # what a later instance may change in place
+        rows = np.repeat(np.arange(data.m), np.diff(data.A.indptr))
+        self.in_quad = np.isin(rows, list(quad_rows))
+        self.rows = rows
+        self.data = data
+
+    def update(self, new: QCQP) -> bool:
+        """Change the model to ``new``'s instance in place; False where that could
+        differ from a fresh build (the caller rebuilds)."""
+        old = self.data
+        A0, A1 = old.A, new.A
+        if (A0.shape != A1.shape or not np.array_equal(A0.indptr, A1.indptr)
+                or not np.array_equal(A0.indices, A1.indices)
+                or not np.array_equal(A0.data != 0, A1.data != 0)
+                or not np.array_equal(old.c, new.c) or old.c0 != new.c0
+                or not np.array_equal(old.q_val, new.q_val)):
+            return False
+        changed = np.flatnonzero(A0.data != A1.data)
+        if np.any(self.in_quad[changed]):
+            return False
+        m, xs = self.model, self.xs
+        m.freeTransform()
+        for p in changed:
+            m.chgCoefLinear(self.conss[self.rows[p]], xs[A1.indices[p]], float(A1.data[p]))
+        lo0, hi0 = old.lbg - old.g0, old.ubg - old.g0
+        lo1, hi1 = new.lbg - new.g0, new.ubg - new.g0
+        for i in np.flatnonzero((lo0 != lo1) & np.isfinite(lo1)):
+            m.chgLhs(self.conss[i], float(lo1[i]))
+        for i in np.flatnonzero((hi0 != hi1) & np.isfinite(hi1)):
+            m.chgRhs(self.conss[i], float(hi1[i]))
+        for j in np.flatnonzero((old.lbx != new.lbx) | (old.ubx != new.ubx)):
+            # never lb > ub in between: raise the upper bound first where the new
+            # lower bound exceeds the old upper one (an integer fixed 0 -> 1)
+            if new.lbx[j] > old.ubx[j]:
+                m.chgVarUb(xs[j], _finite(new.ubx[j]))
+                m.chgVarLb(xs[j], _finite(new.lbx[j]))
+            else:
+                m.chgVarLb(xs[j], _finite(new.lbx[j]))
+                m.chgVarUb(xs[j], _finite(new.ubx[j]))
+        self.data = new
+        return True
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
 
 
 class GurobiBackend:
@@ -201,8 +272,11 @@ class GurobiBackend:
         m.Params.MIPGap = self.settings.gap
         m.Params.Threads = self.settings.threads
         # as SCIP's feastol: Gurobi's default 1e-6 let points undercut the optimum
-        # by a relative 8e-6 on small objectives (benchmarks/mpc_speed.py)
+        # by a relative 8e-6 on small objectives (benchmarks/mpc_speed.py); and
         m.Params.FeasibilityTol = 1e-7
+        # the barrier's QCP convergence tolerance (default 1e-6) left objectives 2e-6
+        # away from SCIP's and Bonmin's optimum on the convex quadratic cost rows
+        m.Params.BarQCPConvTol = 1e-9
         if not data.convex:
             m.Params.NonConvex = 2
         for k, v in self.settings.options.items():

@@ -54,6 +54,8 @@ from .parameters import MicrogridParameters
 
 SIGMAS = ("high", "low")
 FORMULATIONS = ("shares", "paper")
+# smallest |big-M| of the PV law (2), pu: valid (any larger M is) and never zero
+BIG_M_FLOOR = 1e-3
 
 
 @dataclass
@@ -234,16 +236,25 @@ class Problem1:
                 x_next = b.var(f"x_{s}[{j + 1}]", -np.inf if soft else P.x_min,
                                np.inf if soft else P.x_max)                 # (3b)
                 wpv, wl = w_pv[s][j], w_l[s][j]
-                # (2): p_PV = min(u_PV, w_PV) by big-M. Tightest valid constants:
-                # delta_PV = 1 forces p_PV = w_PV, so (2a) needs M_PV >= u_PV - w_PV,
-                # u_PV <= p_PV_max; delta_PV = 0 forces p_PV = u_PV, so (2b) needs
-                # m_PV <= u_PV - w_PV, u_PV >= p_PV_min.
-                M_PV = ca.fmax(0.0, P.p_PV_max - wpv)
-                m_PV = ca.fmin(0.0, P.p_PV_min - wpv)
+                # (2): p_PV = min(u_PV, w_PV) by big-M. delta_PV = 1 forces p_PV =
+                # w_PV, so (2a) needs M_PV >= u_PV - w_PV, u_PV <= p_PV_max;
+                # delta_PV = 0 forces p_PV = u_PV, so (2b) needs m_PV <= u_PV - w_PV,
+                # u_PV >= p_PV_min. The tightest constants max(0, p_PV_max - w_PV),
+                # min(0, p_PV_min - w_PV), kept BIG_M_FLOOR away from zero: a
+                # coefficient that crosses zero (night / day) would force SCIP's
+                # persistent model to be rebuilt (backends._ScipModel), and the
+                # unit's full range as a constant big-M lets the integrality
+                # tolerance undercut the optimum by 3e-6 (a test against Gurobi)
+                M_PV = ca.fmax(BIG_M_FLOOR, P.p_PV_max - wpv)
+                m_PV = ca.fmin(-BIG_M_FLOOR, P.p_PV_min - wpv)
                 b.le(u_PV - M_PV * d_PV - p_PV)                              # (2a)
                 b.le(p_PV - u_PV)
                 b.le(wpv + m_PV * (1 - d_PV) - p_PV)                         # (2b)
                 b.le(p_PV - wpv)
+                # curtailed PV w_PV - p_PV (>= 0 by (2)) as a variable: the forecast
+                # then enters linear rows only, the quadratic cost rows are constant
+                curt = b.var(f"curt_{s}[{j}]", 0.0, P.p_PV_max)
+                b.eq(curt + p_PV - wpv)
                 b.eq(x_next - x_prev[s] + P.dT * p_B)                        # (3a)
                 b.le(d_F * P.p_F_min - p_F)                                  # (5a)
                 b.le(p_F - P.p_F_max * d_F)
@@ -280,7 +291,7 @@ class Problem1:
                     ordered[s] = (mu, dev_B, dev_F)
                 # stage cost (14)-(18); t >= l^sigma (19)
                 l_s = (P.c_Fru * d_F + P.c_Fru_lin * p_F + P.c_Fsw * sw
-                       + P.c_B * p_B**2 + P.c_PV * (wpv - p_PV) ** 2)
+                       + P.c_B * p_B**2 + P.c_PV * curt**2)
                 b.ge(t - l_s)
                 stage_costs.append((j, l_s))
                 x_prev[s] = x_next

@@ -189,6 +189,22 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
     assert improved >= (3 if gains == "adaptive" else 1)
 
 
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
+    """The SCIP model is changed in place between instances; every solve must be
+    bit for bit what a model built afresh gives (else a resumed run, which starts
+    with fresh models, could differ from an uninterrupted one). Day and night
+    instances, the nominal and the tie-break model."""
+    persistent = MinmaxMPC(P, gains=gains, settings=FAST)
+    for inst in instances(8, seed=61) + hard_instances(8, seed=6):
+        fresh = MinmaxMPC(P, gains=gains, settings=FAST)
+        a, b = persistent.solve(**inst), fresh.solve(**inst)
+        assert np.array_equal(persistent.plan_state()[1], fresh.plan_state()[1])
+        assert a.inputs() == b.inputs()
+    # really changed in place: one build per problem (nominal, tie-break), then updates
+    assert persistent.backend.builds == 2 and persistent.backend.updates >= 28
+
+
 def test_softened_forms_agree_where_softening_is_needed():
     """Three instances no plan can meet (load beyond FC + battery: shedding; an
     empty battery: the SoC bound; a spread too wide for the band): the softened
