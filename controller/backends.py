@@ -103,7 +103,12 @@ class ScipBackend:
         t0 = time.perf_counter()
         data = problem.qcqp(pvec)
         cached = self._models.get(id(problem))
-        if cached is not None and cached.problem is problem and cached.update(data):
+        if warm is not None:
+            # SCIP keeps partial solutions across freeTransform (and refuses more
+            # once its store is full): a warm start gets a model of its own
+            rec = _ScipModel(problem, data, self)
+            self.builds += 1
+        elif cached is not None and cached.problem is problem and cached.update(data):
             rec = cached
             self.updates += 1
         else:

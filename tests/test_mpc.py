@@ -205,6 +205,19 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
     assert persistent.backend.builds == 2 and persistent.backend.updates >= 28
 
 
+def test_warm_started_solves_stay_optimal(capfd):
+    """[solver] warm_start = true (the previous plan as a partial solution) on a
+    sequence of solves: every one optimal, with the cold optimum, and SCIP
+    reports no error (partial solutions piling up in a reused model did)."""
+    warm = MinmaxMPC(P, gains="adaptive", settings=SolverSettings(warm_start=True))
+    cold = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    for inst in instances(12, seed=71):
+        a, b = warm.solve(**inst), cold.solve(**inst)
+        assert a.path == "optimal", a.message
+        assert close(a.objective, b.objective, 2e-6)
+    assert "ERROR" not in capfd.readouterr().err
+
+
 def test_softened_forms_agree_where_softening_is_needed():
     """Three instances no plan can meet (load beyond FC + battery: shedding; an
     empty battery: the SoC bound; a spread too wide for the band): the softened
