@@ -276,13 +276,16 @@ class GurobiBackend:
         m.Params.TimeLimit = self.settings.time_limit
         m.Params.MIPGap = self.settings.gap
         m.Params.Threads = self.settings.threads
-        # as SCIP's feastol: Gurobi's default 1e-6 let points undercut the optimum
-        # by a relative 8e-6 on small objectives (benchmarks/mpc_speed.py); and
-        m.Params.FeasibilityTol = 1e-7
-        # the barrier's QCP convergence tolerance (default 1e-6) left objectives 2e-6
-        # away from SCIP's and Bonmin's optimum on the convex quadratic cost rows
-        m.Params.BarQCPConvTol = 1e-9
-        if not data.convex:
+        if data.convex:
+            # measured on benchmarks/mpc_speed.py: Gurobi's default feasibility
+            # tolerance (1e-6) let points undercut the optimum by a relative 8e-6 on
+            # small objectives, and the barrier's QCP convergence tolerance (1e-6)
+            # left objectives 2e-6 away from SCIP's and Bonmin's optimum
+            m.Params.FeasibilityTol = 1e-7
+            m.Params.BarQCPConvTol = 1e-9
+        else:
+            # the paper's bilinear form; a tighter feasibility tolerance there makes
+            # the gap stall at ~1e-5 on one more instance in 50
             m.Params.NonConvex = 2
         for k, v in self.settings.options.items():
             m.setParam(k, v)
