@@ -12,8 +12,9 @@ gurobipy is installed), all in one process.
 spread, FC on/off boundary, SoC near a limit, half at night). ``--levers`` adds,
 for the adaptive configuration, the variants that measure each lever of the MPC
 speed work against the default in the same run: the paper's literal bilinear
-form (SCIP and Gurobi), the shares form with SCIP's default settings, and the
-default with a warm start from the previous instance's plan. Problem 1 alone is
+form (SCIP and Gurobi), the shares form with SCIP's default settings, the
+default with a warm start from the previous instance's plan, and SCIP building
+its model afresh for every instance instead of changing it in place. Problem 1 alone is
 timed without the tie-break stage; the rows "+ tie-break" time the MPC step as
 the closed loop runs it. ``--csv`` writes one
 row per instance: time, path and objective of every variant and the SCIP/Gurobi
@@ -43,6 +44,14 @@ class ScipDefaults(ScipBackend):
 
         model.setHeuristics(SCIP_PARAMSETTING.DEFAULT)
         model.setParam("separating/aggregation/freq", 10)
+
+
+class ScipRebuild(ScipBackend):
+    """SCIP building its model afresh for every instance: the persistent-model lever."""
+
+    def solve(self, problem, pvec, warm):
+        self._models.clear()
+        return super().solve(problem, pvec, warm)
 
 
 def run(label, mpc, insts):
@@ -86,7 +95,8 @@ def main() -> None:
     if args.levers:
         variants = [("scip-paper", "scip", "paper", False, None),
                     ("scip-defaults", "scip", "shares", False, ScipDefaults),
-                    ("scip-warm", "scip", "shares", True, None)]
+                    ("scip-warm", "scip", "shares", True, None),
+                    ("scip-rebuild", "scip", "shares", False, ScipRebuild)]
         if gurobi:
             variants.append(("gurobi-paper", "gurobi", "paper", False, None))
         for key, backend, form, warm, cls in variants:
@@ -115,7 +125,7 @@ def main() -> None:
         print(f"{gains}: per-instance {ref} ratio median "
               f"{statistics.median(ratio):.2f} (max {ratio.max():.1f})")
     base = results[("adaptive", "scip")]["t"]
-    for key in ("scip-paper", "scip-defaults", "scip-warm"):
+    for key in ("scip-paper", "scip-defaults", "scip-warm", "scip-rebuild"):
         if ("adaptive", key) in results:
             ratio = results[("adaptive", key)]["t"] / base
             print(f"adaptive: {key} / default per-instance ratio median "
