@@ -146,9 +146,27 @@ class Forecaster:
         w_pv = np.where(self.clear[i:i + self.J] > 0, w_pv, 0.0)
         return np.clip(w_pv, 0.0, self.p_PV_max), np.maximum(load, 0.0)
 
-    def bounds(self, k: int) -> dict[str, np.ndarray]:
-        """Eq. (21): max and min over the scenarios per horizon step."""
+    def bounds(self, k: int, mode: str = "interval") -> dict[str, np.ndarray]:
+        """The forecast bounds of intervals k..k+J-1 the MPC plans with.
+
+        ``"interval"``: eq. (21), max and min over the scenarios per horizon step.
+        The baselines are the same Problem 1 with degenerate bounds:
+        ``"median"`` (certainty equivalence) collapses both bounds to the
+        scenarios' median, so the MPC plans for one forecast; ``"prescient"``
+        (perfect foresight) sets both to the realised interval means
+        (:meth:`realised`), a lower bound on what any forecast achieves."""
+        if mode not in FORECAST_MODES:
+            raise ValueError(f"forecast mode = {mode!r} must be one of "
+                             f"{', '.join(FORECAST_MODES)}")
+        if mode == "prescient":
+            real = self.realised(k)
+            return {"w_PV_low": real["w_PV"].copy(), "w_PV_high": real["w_PV"].copy(),
+                    "w_L_low": real["w_L"].copy(), "w_L_high": real["w_L"].copy()}
         pv, load = self.scenarios(k)
+        if mode == "median":
+            m_pv, m_l = np.median(pv, axis=0), np.median(load, axis=0)
+            return {"w_PV_low": m_pv, "w_PV_high": m_pv.copy(), "w_L_low": m_l,
+                    "w_L_high": m_l.copy()}
         return {"w_PV_low": pv.min(axis=0), "w_PV_high": pv.max(axis=0),
                 "w_L_low": load.min(axis=0), "w_L_high": load.max(axis=0)}
 
@@ -157,6 +175,9 @@ class Forecaster:
         i = self.n_train + k
         return {"w_PV": np.minimum(self.w_PV[i:i + self.J], self.p_PV_max),
                 "w_L": self.w_L[i:i + self.J]}
+
+
+FORECAST_MODES = ("interval", "median", "prescient")
 
 
 def coverage(low: np.ndarray, high: np.ndarray, realised: np.ndarray) -> np.ndarray:

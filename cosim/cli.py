@@ -1,7 +1,8 @@
 """droopmpc: run, compare and inspect the adaptive-droop minmax MPC co-simulation.
 
   droopmpc study --out DIR [--hours H] [--config F] [--resume | --restart]
-  droopmpc run --gains adaptive|fixed --out DIR [--hours H] [--config F]
+  droopmpc run --gains adaptive|fixed|adaptive_ce|adaptive_prescient --out DIR [--hours H]
+               [--config F]
   droopmpc run --out DIR --resume [--hours H]   continue a stopped run (or extend it)
   droopmpc run --gains G --out DIR --restart    discard an incomplete run, start over
   droopmpc plot DIR                          redraw the plots of a run or a study
@@ -159,13 +160,18 @@ def cmd_sensitivity(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    from .schema import CONFIGURATIONS
+
     p = argparse.ArgumentParser(prog="droopmpc", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one closed-loop run")
-    r.add_argument("--gains", choices=("adaptive", "fixed"),
-                   help="required for a new run; with --resume it must be the run's")
+    r.add_argument("--gains", choices=tuple(CONFIGURATIONS),
+                   help="the configuration (required for a new run; with --resume it "
+                        "must be the run's): the paper's adaptive or fixed gains, or a "
+                        "baseline with adaptive gains planning for the scenarios' median "
+                        "(adaptive_ce) or the realised values (adaptive_prescient)")
     r.add_argument("--hours", type=float, default=None,
                    help="override [run] hours (with --resume: extend or shorten the run)")
     r.add_argument("--out", required=True, help="run folder")

@@ -47,7 +47,7 @@ from plant.build import build_fmu, fmu_checksum, source_digest
 
 from .config import ExperimentConfig
 from .results import Interrupted, RunFolder, RunFolderError, atomic_write, io_message
-from .schema import BOUND_KEYS, FLAGS, PLANT_COLUMNS, RECORD, step_columns
+from .schema import BOUND_KEYS, CONFIGURATIONS, FLAGS, PLANT_COLUMNS, RECORD, step_columns
 
 # the files of a run folder; claimed in run.json when the run starts
 RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "checkpoint",
@@ -90,16 +90,19 @@ class Setup:
 
 def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
     """Build data, forecasts, MPC and FMU: every check of the request happens here."""
-    if gains not in ("adaptive", "fixed"):
-        raise RunFolderError(f"--gains must be 'adaptive' or 'fixed', got {gains!r}")
+    if gains not in CONFIGURATIONS:
+        raise RunFolderError(f"--gains must be one of {', '.join(CONFIGURATIONS)}, "
+                             f"got {gains!r}")
     mg = cfg.microgrid
     data = MicrogridData(**asdict(cfg.data))
     forecaster = Forecaster(data, J=mg.J, hours=cfg.run.hours, p_PV_max=mg.p_PV_max,
                             settings=cfg.forecast, dT=mg.dT)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
-    mpc = MinmaxMPC(mg, gains=gains, settings=cfg.solver)
+    mpc = MinmaxMPC(mg, gains=CONFIGURATIONS[gains][0], settings=cfg.solver)
     return Setup(cfg, gains, data, forecaster, mpc, build_fmu(),
                  comm_grid(cfg.run, mg.interval_s))
+
+
 
 
 def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
@@ -332,7 +335,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             t0 = k * L
             x_k = plant.get("x")["x"] if plant is not None else mg.x_0
             c0 = clock()
-            b = forecaster.bounds(k)
+            b = forecaster.bounds(k, CONFIGURATIONS[setup.gains][1])
             c1 = clock()
             d = mpc.solve(x0=float(x_k), delta_F_prev=int(delta_prev), **b)
             c2 = clock()

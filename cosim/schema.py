@@ -13,6 +13,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+# the configurations a run can have (run.json "gains", droopmpc run --gains): the
+# gains of Problem 1 and the forecast bounds it plans with (Forecaster.bounds). The
+# paper's two, and two baselines that are the same Problem 1 with degenerate
+# bounds: certainty equivalence (the scenarios' median) and perfect foresight
+CONFIGURATIONS = {"adaptive": ("adaptive", "interval"), "fixed": ("fixed", "interval"),
+                  "adaptive_ce": ("adaptive", "median"),
+                  "adaptive_prescient": ("adaptive", "prescient")}
+
 # plant outputs recorded after every communication step (Real, then Boolean flags)
 RECORD = ("p_F", "p_B", "p_PV", "pm_F", "pm_B", "mu", "mu_F", "mu_B", "x", "E_F", "E_B",
           "E_PV", "E_L", "E_shed", "E_curt", "p_shed", "p_curt")

@@ -162,3 +162,37 @@ def test_plot_redraws_from_saved_results(study3):
 def test_config_errors_in_python_api():
     with pytest.raises(ConfigError, match="must divide the 1800 s MPC interval"):
         ExperimentConfig.from_dict({"run": {"comm_step": 7.0}})
+
+
+@pytest.mark.parametrize("configuration, mode", [("adaptive_ce", "median"),
+                                                 ("adaptive_prescient", "prescient")])
+def test_baseline_configurations_run_like_any_run(tmp_path, configuration, mode):
+    """The baselines are normal runs: the bounds recorded in steps.csv are the
+    forecaster's degenerate ones, adaptive gains, a complete run folder that resumes."""
+    from controller.forecast import Forecaster
+    from cosim.master import prepare, run
+
+    cfg = ExperimentConfig().with_hours(1.5)
+    folder = run(cfg, configuration, tmp_path / configuration)
+    assert folder.status()["status"] == "complete"
+    assert folder.status()["gains"] == configuration
+    steps = pd.read_csv(tmp_path / configuration / "steps.csv")
+    fc: Forecaster = prepare(cfg, configuration).forecaster
+    for k in range(3):
+        b = fc.bounds(k, mode)
+        for key in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high"):
+            assert steps[f"{key}_0"][k] == pytest.approx(b[key][0], abs=1e-12)
+    assert np.array_equal(steps["w_L_low_0"], steps["w_L_high_0"])
+    if mode == "prescient":
+        assert np.allclose(steps["w_L_low_0"], steps["w_L_real"])
+    extended = run(None, None, tmp_path / configuration, resume=True, hours=2.0)
+    assert len(pd.read_csv(extended.path / "steps.csv")) == 4
+
+
+def test_unknown_configuration_is_one_line_naming_the_allowed_ones():
+    from cosim.master import prepare
+    from cosim.results import RunFolderError
+
+    with pytest.raises(RunFolderError, match="--gains must be one of adaptive, fixed, "
+                                             "adaptive_ce, adaptive_prescient, got 'ce'"):
+        prepare(ExperimentConfig(), "ce")

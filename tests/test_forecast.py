@@ -110,3 +110,41 @@ def test_bad_settings_and_windows():
         SeasonalAR.fit(np.ones(60), 1, "irradiance")
     with pytest.raises(DataError, match="contains NaN"):
         SeasonalAR.fit(np.r_[np.ones(200), np.nan], 1, "irradiance")
+
+
+def test_baseline_bounds_are_degenerate_where_they_should_be(fc):
+    """Certainty equivalence: both bounds the scenarios' median, inside eq. (21)'s
+    interval; perfect foresight: both the realised interval means."""
+    for k in (0, 14, 30):
+        pv, load = fc.scenarios(k)
+        iv, ce, pr = fc.bounds(k), fc.bounds(k, "median"), fc.bounds(k, "prescient")
+        real = fc.realised(k)
+        for kind, scen in (("PV", pv), ("L", load)):
+            lo, hi = ce[f"w_{kind}_low"], ce[f"w_{kind}_high"]
+            assert np.array_equal(lo, hi)
+            assert np.array_equal(lo, np.median(scen, axis=0))
+            assert np.all(iv[f"w_{kind}_low"] <= lo) and np.all(lo <= iv[f"w_{kind}_high"])
+            assert np.array_equal(pr[f"w_{kind}_low"], pr[f"w_{kind}_high"])
+        assert np.array_equal(pr["w_PV_low"], real["w_PV"])
+        assert np.array_equal(pr["w_L_low"], real["w_L"])
+    with pytest.raises(ValueError, match="forecast mode = 'mean' must be one of interval"):
+        fc.bounds(0, "mean")
+
+
+def test_planning_for_the_median_never_costs_more_than_for_the_interval(fc):
+    """The median lies inside the interval, and the stage cost is convex in the
+    realisation: Problem 1's value for the median bounds is at most its value for
+    eq. (21)'s interval, for the same state (adaptive and fixed gains)."""
+    from controller import MicrogridParameters, MinmaxMPC
+
+    P = MicrogridParameters()
+    compared = 0
+    for gains in ("adaptive", "fixed"):
+        mpc = MinmaxMPC(P, gains=gains)
+        for k, x0 in ((14, 1.2), (24, 2.5), (40, 0.6), (60, 1.8)):
+            a = mpc.solve(x0=x0, delta_F_prev=1, **fc.bounds(k))
+            b = mpc.solve(x0=x0, delta_F_prev=1, **fc.bounds(k, "median"))
+            if a.path == b.path == "optimal":
+                compared += 1
+                assert b.objective <= a.objective * (1 + 2e-6) + 1e-9
+    assert compared >= 6
