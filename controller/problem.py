@@ -505,7 +505,8 @@ SPREAD_TOL = 1e-7
 
 def recover_gains(P: MicrogridParameters, alpha: np.ndarray, on: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
-    """Smallest droop gains (chi_F, chi_B) that realise the FC share ``alpha``.
+    """Smallest droop gains (chi_F, chi_B) that realise ``alpha`` = chi_F / (chi_F +
+    chi_B), the battery's share of the deviation (d_B = alpha Delta).
 
     See :data:`PROJECTION_NOTE`: K = min(1/(chi_min alpha), 1/(chi_min (1 - alpha)))
     so the unit carrying the larger share runs at chi_min. FC off: chi_B = chi_min.
