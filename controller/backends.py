@@ -102,6 +102,15 @@ class ScipBackend:
     def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         t0 = time.perf_counter()
         data = problem.qcqp(pvec)
+        try:
+            return self._solve(problem, data, warm, t0)
+        except BaseException:
+            # a model left half changed or mid-solve must not serve the next instance
+            self._models.pop(id(problem), None)
+            raise
+
+    def _solve(self, problem: Problem1, data: QCQP, warm: np.ndarray | None,
+               t0: float) -> RawResult:
         cached = self._models.get(id(problem))
         if warm is not None:
             # SCIP keeps partial solutions across freeTransform (and refuses more

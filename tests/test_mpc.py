@@ -205,6 +205,39 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
     assert persistent.backend.builds == 2 and persistent.backend.updates >= 28
 
 
+def test_a_model_left_half_changed_is_never_reused(monkeypatch):
+    """An exception while the SCIP model is changed in place (after some of the
+    changes) sends the step to the fallback chain and drops that model: the next
+    solve is bit for bit a fresh one."""
+    from controller import backends
+
+    mpc = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    first, second, third = instances(3, seed=81)
+    mpc.solve(**first)
+    original = backends._ScipModel.update
+
+    # a row whose side is the same for every instance here: an in-place update
+    # would never touch it again, so a wrong value there would stay
+    sides = [mpc.problem.qcqp(pvec_of(mpc.problem, i)) for i in (first, second, third)]
+    ub = [d.ubg - d.g0 for d in sides]
+    row = int(np.flatnonzero(np.isfinite(ub[0]) & (ub[0] == ub[1]) & (ub[0] == ub[2])
+                             & (ub[0] > 0))[0])
+
+    def half_done(self, new):
+        self.model.freeTransform()
+        self.model.chgRhs(self.conss[row], -1.0)  # one wrong change made, then trouble
+        raise RuntimeError("trouble mid-update")
+
+    monkeypatch.setattr(backends._ScipModel, "update", half_done)
+    d = mpc.solve(**second)
+    assert d.path == "soft" and "trouble mid-update" in d.message  # soft: a fresh model
+    monkeypatch.setattr(backends._ScipModel, "update", original)
+    mpc.solve(**third)
+    fresh = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    fresh.solve(**third)
+    assert np.array_equal(mpc.plan_state()[1], fresh.plan_state()[1])
+
+
 def test_warm_started_solves_stay_optimal(capfd):
     """[solver] warm_start = true (the previous plan as a partial solution) on a
     sequence of solves: every one optimal, with the cold optimum, and SCIP
