@@ -166,6 +166,11 @@ class _ScipModel:
         # SCIP's own SIGINT handler would swallow Ctrl-C and end the solve early as
         # "userinterrupt"; the run's handler stops the whole run instead
         m.setParam("misc/catchctrlc", False)
+        # a persistent model must not remember earlier instances' solutions: SCIP
+        # keeps them in the original problem across freeTransform and starts from
+        # any that is still feasible (a flipped delta_F_prev made 6 of 20 solves
+        # differ from a fresh model's)
+        m.setParam("limits/maxorigsol", 0)
         if data.convex:
             # measured on benchmarks/mpc_speed.py (README, "Speed"): on the convex
             # MIQCP SCIP's primal heuristics (undercover, sub-NLP, RENS) cost more

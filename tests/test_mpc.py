@@ -203,6 +203,15 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
         assert a.inputs() == b.inputs()
     # really changed in place: one build per problem (nominal, tie-break), then updates
     assert persistent.backend.builds == 2 and persistent.backend.updates >= 28
+    # an instance for which the previous instance's optimum is still feasible (only
+    # delta_F(k-1) flipped): a model that remembered it would start from it
+    for inst in instances(6, seed=62):
+        flipped = dict(inst, delta_F_prev=1 - inst["delta_F_prev"])
+        persistent.solve(**inst)
+        persistent.solve(**flipped)
+        fresh = MinmaxMPC(P, gains=gains, settings=FAST)
+        fresh.solve(**flipped)
+        assert np.array_equal(persistent.plan_state()[1], fresh.plan_state()[1])
 
 
 def test_a_model_left_half_changed_is_never_reused(monkeypatch):
