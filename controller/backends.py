@@ -115,7 +115,7 @@ class ScipBackend:
         if warm is not None:
             # SCIP keeps partial solutions across freeTransform (and refuses more
             # once its store is full): a warm start gets a model of its own
-            rec = _ScipModel(problem, data, self)
+            rec = _ScipModel(problem, data, self, persistent=False)
             self.builds += 1
         elif cached is not None and cached.problem is problem and cached.update(data):
             rec = cached
@@ -153,7 +153,8 @@ class _ScipModel:
     row's coefficients or in the objective), so a solve never depends on the
     instances before it (tests/test_mpc.py checks this bit for bit)."""
 
-    def __init__(self, problem: Problem1, data: QCQP, backend: ScipBackend):
+    def __init__(self, problem: Problem1, data: QCQP, backend: ScipBackend,
+                 persistent: bool = True):
         from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
 
         self.problem = problem
@@ -166,11 +167,13 @@ class _ScipModel:
         # SCIP's own SIGINT handler would swallow Ctrl-C and end the solve early as
         # "userinterrupt"; the run's handler stops the whole run instead
         m.setParam("misc/catchctrlc", False)
-        # a persistent model must not remember earlier instances' solutions: SCIP
-        # keeps them in the original problem across freeTransform and starts from
-        # any that is still feasible (a flipped delta_F_prev made 6 of 20 solves
-        # differ from a fresh model's)
-        m.setParam("limits/maxorigsol", 0)
+        if persistent:
+            # a persistent model must not remember earlier instances' solutions: SCIP
+            # keeps them in the original problem across freeTransform and starts from
+            # any that is still feasible (a flipped delta_F_prev made 6 of 20 solves
+            # differ from a fresh model's). The same limit caps partial solutions,
+            # so a warm-started model (used once) keeps the default
+            m.setParam("limits/maxorigsol", 0)
         if data.convex:
             # measured on benchmarks/mpc_speed.py (README, "Speed"): on the convex
             # MIQCP SCIP's primal heuristics (undercover, sub-NLP, RENS) cost more
