@@ -97,7 +97,8 @@ class ScipBackend:
                                      f"parameter setting ({exc})") from None
 
     def configure(self, model) -> None:
-        """Hook for subclasses: change SCIP settings (emphases, plugins) before a solve."""
+        """Hook for subclasses: change SCIP settings (emphases, plugins) of a model
+        when it is built; a persistent model keeps them for every later solve."""
 
     def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         t0 = time.perf_counter()
