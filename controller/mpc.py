@@ -202,8 +202,9 @@ class MinmaxMPC:
         if worst > FEASIBILITY_TOL:
             messages.append(f"tie-break point violates {what} by {worst:.3g}; not applied")
             return raw
-        return RawResult(x2, self.problem.objective(x2, pvec), raw.status, raw.gap,
-                         raw.time + tie.time, raw.solver_time + tie.solver_time, raw.message)
+        # the objective is Problem 1's at this point: _decision evaluates it
+        return RawResult(x2, raw.objective, raw.status, raw.gap, raw.time + tie.time,
+                         raw.solver_time + tie.solver_time, raw.message)
 
     def _certified(self, problem: Problem1, raw: RawResult | None, pvec: np.ndarray,
                    messages: list[str]) -> bool:

@@ -23,7 +23,7 @@ solution (smallest gains, frequency deviations centred in the band). The paper's
 literal form (``"paper"``: chi, mu, u as variables, the bilinear chi_B d_B = mu and
 (11a-d) with big-Ms) is kept as the reference; the tests show both reach the same
 optimum. Measured on benchmarks/mpc_speed.py, the projection makes the adaptive
-MPC 5-16x faster with SCIP (README, "Speed").
+MPC 8-11x faster per instance with SCIP (README, "Speed").
 
 In the paper's form the deviations d_i^sigma = p_i^sigma - u_i are variables with
 the valid bounds chi_min d_i in [mu_min, mu_max] that (10)-(13) imply, and valid
@@ -215,11 +215,12 @@ class Problem1:
                 u_B = b.var(f"u_B[{j}]", P.p_B_min, P.p_B_max)              # (4b)
             u_PV = b.var(f"u_PV[{j}]", P.p_PV_min, P.p_PV_max)              # (1b)
             d_F = b.var(f"delta_F[{j}]", 0.0, 1.0, integer=True)
-            if gains == "fixed" or shares:
-                chi_F = chi_B = P.chi_fixed
-            else:
-                chi_F = b.var(f"chi_F[{j}]", P.chi_min, P.chi_max)          # (12a)
-                chi_B = b.var(f"chi_B[{j}]", P.chi_min, P.chi_max)          # (12b)
+            if not shares:  # "shares": the gains are recovered after the solve
+                if gains == "fixed":
+                    chi_F = chi_B = P.chi_fixed
+                else:
+                    chi_F = b.var(f"chi_F[{j}]", P.chi_min, P.chi_max)      # (12a)
+                    chi_B = b.var(f"chi_B[{j}]", P.chi_min, P.chi_max)      # (12b)
             sw = b.var(f"switch[{j}]", 0.0, 1.0)
             t = b.var(f"t[{j}]", 0.0, np.inf)
             if not shares:
