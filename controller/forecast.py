@@ -14,8 +14,10 @@ conditional law of the next J <= 48 values given the past is exactly the
 recursion y_{t+h} = y_{t+h-48} + z_{t+h}, started from the last observed z,
 with Gaussian e of the fitted variance. Scenarios are drawn from it vectorised
 over the N scenarios and J steps (no Python loop over scenarios), and the tests
-check its point forecast against statsmodels' Kalman filter. The seed of step k
-is derived from the run seed and k, so any step can be recomputed alone.
+check its point forecast against statsmodels' Kalman filter. The random stream of
+step k is seeded by the run seed, the window start (``[data] start``) and k, so
+any step can be recomputed alone, and windows with other starts (the campaign's)
+draw independent scenarios even at the same k.
 
 Bounds (21a,b) are the scenario max and min per horizon step, clipped to the
 physical ranges: PV in [0, p_PV_max] and zero when the clear-sky irradiance is
@@ -131,7 +133,14 @@ class Forecaster:
         self.load_model = SeasonalAR.fit(self.w_L[:n_train], 0, "load", season)
 
     def _rng(self, k: int, which: int) -> np.random.Generator:
-        return np.random.default_rng([self.settings.seed, k, which])
+        return np.random.default_rng([self.settings.seed, self.start_key, k, which])
+
+    @property
+    def start_key(self) -> int:
+        """The window start as whole minutes since 1900-01-01 (a seed entry: >= 0)."""
+        import pandas as pd
+
+        return int((self.data.t0 - pd.Timestamp("1900-01-01")) // pd.Timedelta(minutes=1))
 
     def scenarios(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """(PV availability, load) scenarios, each (N, J) in pu, for intervals k..k+J-1."""

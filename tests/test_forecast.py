@@ -43,6 +43,27 @@ def test_same_seed_same_bounds_other_seed_other_bounds():
     assert all(np.array_equal(seq[k], fresh[k]) for k in seq)
 
 
+def _load_shocks(fc: Forecaster, k: int) -> np.ndarray:
+    """The standard normal draws behind the load scenarios of step k (phi = 0: each
+    scenario is the seasonal naive forecast plus sigma times one draw)."""
+    _, load = fc.scenarios(k)
+    point = fc.load_model.point(fc.w_L[:fc.n_train + k], fc.J)
+    return (load - point) / np.sqrt(fc.load_model.sigma2)
+
+
+def test_the_window_start_enters_the_seed():
+    """Campaign windows with other starts draw other scenarios at the same k; the
+    same start draws the same ones, whichever process asks."""
+    a = Forecaster(MicrogridData(start="2012-03-01 00:00"), 6, 12, 4.0)
+    b = Forecaster(MicrogridData(start="2012-03-01 00:00"), 6, 12, 4.0)
+    c = Forecaster(MicrogridData(start="2012-03-08 00:00"), 6, 12, 4.0)
+    for k in (0, 7):
+        sa, sb, sc = _load_shocks(a, k), _load_shocks(b, k), _load_shocks(c, k)
+        assert np.array_equal(sa, sb)
+        assert abs(sa.mean()) < 0.5 and 0.7 < sa.std() < 1.3  # they are the draws
+        assert np.max(np.abs(sa - sc)) > 0.5  # not one stream shared by both windows
+
+
 def test_seasonal_random_walk_mean_converges_to_the_value_48_steps_earlier():
     """ARIMA(0,0,0)(0,1,0)_48: y_t = y_{t-48} + e, so E[y_{t+h}] = y_{t+h-48}."""
     rng = np.random.default_rng(0)
