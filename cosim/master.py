@@ -37,7 +37,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from controller import MinmaxMPC
 from controller.data import MicrogridData
@@ -47,7 +46,7 @@ from plant.build import build_fmu, fmu_checksum, source_digest
 
 from .config import ExperimentConfig
 from .results import Interrupted, RunFolder, RunFolderError, atomic_write, io_message
-from .schema import BOUND_KEYS, CONFIGURATIONS, FLAGS, PLANT_COLUMNS, RECORD, step_columns
+from .schema import BOUND_KEYS, CONFIGURATIONS, FLAGS, RECORD, step_columns
 
 # the files of a run folder; claimed in run.json when the run starts
 RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "checkpoint",
@@ -348,25 +347,13 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                 plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
                               inputs={**inputs, "w_PV": w_pv[0], "w_L": w_l[0]})
             plant.set(**inputs)
-            rows = np.empty((len(grid) - 1, len(RECORD)))
-            flags = np.empty((len(grid) - 1, len(FLAGS)), dtype=int)
-            for i in range(len(grid) - 1):
-                plant.set(w_PV=float(w_pv[i]), w_L=float(w_l[i]))
-                plant.step_to(float(times[i + 1]))
-                rows[i] = plant.get_vector(RECORD)
-                flags[i] = plant.get_flags(FLAGS)
+            rows, flags = plant.sweep(times, {"w_PV": w_pv, "w_L": w_l}, RECORD, FLAGS)
             c3 = clock()
             timing["fmu"] += c3 - c2
-            frame = pd.DataFrame(rows, columns=list(RECORD))
-            frame.insert(0, "t", times[1:])
-            frame.insert(1, "k", k)
-            frame.insert(2, "w_PV", w_pv[:-1])
-            frame.insert(3, "w_L", w_l[:-1])
-            for name, value in inputs.items():
-                frame[name] = value
-            for j, name in enumerate(FLAGS):
-                frame[name] = flags[:, j]
-            folder.append_plant(frame[list(PLANT_COLUMNS)])
+            table = {"t": times[1:], "k": k, "w_PV": w_pv[:-1], "w_L": w_l[:-1],
+                     **{name: rows[:, j] for j, name in enumerate(RECORD)}, **inputs,
+                     **{name: flags[:, j] for j, name in enumerate(FLAGS)}}
+            folder.append_plant(table, len(grid) - 1)
             folder.append_step(step_row(k, x_k, delta_prev, d, b, forecaster.realised(k), J,
                                         mg.dT), columns)
             delta_prev = d.delta_F

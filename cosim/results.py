@@ -48,6 +48,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from .schema import PLANT_COLUMNS, TableError, check_plant, check_steps, step_columns
@@ -101,6 +102,39 @@ def _csv_bytes(rows: list[dict[str, Any]], columns: tuple[str, ...], header: boo
         w.writeheader()
     w.writerows(rows)
     return buf.getvalue().encode()
+
+
+def _cell(value: Any) -> str:
+    """One CSV cell as pandas writes it: integers and booleans as such, floats as
+    the shortest string that reads back to the same double, NaN as empty."""
+    if isinstance(value, bool | np.bool_):
+        return str(bool(value))
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    value = float(value)
+    return "" if value != value else repr(value)
+
+
+def csv_text(table: dict[str, Any], n_rows: int, header: bool) -> str:
+    """CSV text of columns (arrays of ``n_rows`` or scalars held over all rows),
+    byte for byte what ``pandas.DataFrame.to_csv(index=False)`` writes for the
+    same columns, at a third of its cost (the plant table is written every step)."""
+    cells = []
+    for name, col in table.items():
+        a = np.asarray(col)
+        if a.ndim == 0:
+            cells.append([_cell(a.item())] * n_rows)
+            continue
+        if a.shape != (n_rows,):
+            raise ValueError(f"column {name} has shape {a.shape}, expected ({n_rows},)")
+        if a.dtype.kind == "f":
+            cells.append(["" if v != v else repr(v) for v in a.tolist()])
+        elif a.dtype.kind in "iub":
+            cells.append([str(v) for v in a.tolist()])
+        else:
+            raise ValueError(f"column {name} has dtype {a.dtype}, not a number")
+    head = ",".join(table) + "\n" if header else ""
+    return head + "".join(",".join(row) + "\n" for row in zip(*cells, strict=True))
 
 
 def _gzip_members_end(data: bytes) -> list[int]:
@@ -258,11 +292,14 @@ class RunFolder(OwnedFolder):
         new = not self.steps_file.exists() or self.steps_file.stat().st_size == 0
         self._append("steps.csv", _csv_bytes([row], columns, header=new))
 
-    def append_plant(self, frame: pd.DataFrame) -> None:
-        if tuple(frame.columns) != PLANT_COLUMNS:
-            raise ValueError("plant frame columns differ from schema.PLANT_COLUMNS")
+    def append_plant(self, table: dict[str, Any], n_rows: int) -> None:
+        """Append one interval's plant rows: ``table`` maps every column of
+        :data:`~cosim.schema.PLANT_COLUMNS`, in order, to ``n_rows`` values or to
+        one value held over the interval. Written as one gzip member."""
+        if tuple(table) != PLANT_COLUMNS:
+            raise ValueError("plant table columns differ from schema.PLANT_COLUMNS")
         new = not self.plant_file.exists() or self.plant_file.stat().st_size == 0
-        text = frame.to_csv(index=False, header=new)  # shortest round-trip floats: exact
+        text = csv_text(table, n_rows, header=new)
         self._append("plant.csv.gz", gzip.compress(text.encode(), compresslevel=1, mtime=0))
 
     # -- checkpoint ----------------------------------------------------------------

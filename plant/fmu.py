@@ -23,10 +23,14 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (
     FMU2Slave,
     calloc,
+    fmi2Boolean,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
+    fmi2Real,
+    fmi2True,
+    fmi2ValueReference,
     free,
 )
 
@@ -221,6 +225,70 @@ class Plant:
         self._call("fmi2DoStep", self._fmu.doStep, currentCommunicationPoint=self.time,
                    communicationStepSize=float(t) - self.time)
         self.time = float(t)
+
+    def sweep(self, times: np.ndarray, inputs: Mapping[str, np.ndarray],
+              record: tuple[str, ...], flags: tuple[str, ...] = ()
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Step through the communication points ``times`` in one call.
+
+        ``times[0]`` is the current time; before the step to ``times[i + 1]`` the
+        Real ``inputs`` are set to their ``i``-th values (held over the step). Returns
+        the Real outputs ``record`` and the Boolean ``flags`` (as 0/1) after every
+        step, one row each. The FMI calls are exactly those of ``set``,
+        ``step_to``, ``get_vector`` and ``get_flags`` in a loop (bit for bit the
+        same results), made with value-reference and value arrays built once."""
+        times = np.asarray(times, dtype=float)
+        n = len(times) - 1
+        if n < 1 or abs(times[0] - self.time) > 1e-9 * max(1.0, abs(self.time)):
+            raise PlantError(f"sweep: times must start at the plant time {self.time:g} s "
+                             "and hold at least two points")
+        if np.any(np.diff(times) <= 0):
+            raise PlantError("sweep: times must increase strictly")
+        names = tuple(inputs)
+        in_vr = self._vrs(names, "Real") if names else []
+        for name in names:
+            self._lookup(name, ("input",))
+        values = np.empty((n, len(names)))
+        for j, name in enumerate(names):
+            v = np.asarray(inputs[name], dtype=float)
+            if v.shape[0] < n:
+                raise PlantError(f"sweep: input {name} has {v.shape[0]} values for {n} steps")
+            values[:, j] = v[:n]
+        rec_vr, flag_vr = self._vrs(record, "Real"), self._vrs(flags, "Boolean") if flags else []
+        vr_t, real_t, bool_t = fmi2ValueReference, fmi2Real, fmi2Boolean
+        c_in_vr = (vr_t * len(in_vr))(*in_vr)
+        c_in = (real_t * len(in_vr))()
+        c_rec_vr, c_rec = (vr_t * len(rec_vr))(*rec_vr), (real_t * len(rec_vr))()
+        c_flag_vr, c_flag = (vr_t * len(flag_vr))(*flag_vr), (bool_t * len(flag_vr))()
+        out = np.empty((n, len(rec_vr)))
+        out_flags = np.empty((n, len(flag_vr)), dtype=int)
+        fmu, comp = self._fmu, self._fmu.component
+        if not self._open:
+            raise PlantError("sweep: the plant is closed (close() was called or it failed "
+                             "to start); create a new Plant")
+        start = len(self._messages)
+        i, name = 0, "fmi2SetReal"
+        try:
+            for i in range(n):
+                if in_vr:
+                    name = "fmi2SetReal"
+                    c_in[:] = values[i].tolist()
+                    fmu.fmi2SetReal(comp, c_in_vr, len(in_vr), c_in)
+                name = "fmi2DoStep"
+                t_next = float(times[i + 1])
+                fmu.fmi2DoStep(comp, self.time, t_next - self.time, fmi2True)
+                self.time = t_next
+                name = "fmi2GetReal"
+                fmu.fmi2GetReal(comp, c_rec_vr, len(rec_vr), c_rec)
+                out[i] = c_rec
+                if flag_vr:
+                    name = "fmi2GetBoolean"
+                    fmu.fmi2GetBoolean(comp, c_flag_vr, len(flag_vr), c_flag)
+                    out_flags[i] = c_flag
+        except FMICallException:
+            raise PlantError(f"{name} failed at t = {self.time:g} s",
+                             self._messages[start:]) from None
+        return out, out_flags
 
     def advance(self, duration: float, dt: float,
                 record: tuple[str, ...] = ()) -> tuple[np.ndarray, np.ndarray]:

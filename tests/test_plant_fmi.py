@@ -263,3 +263,42 @@ def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path, base_inpu
     with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError,
                                                           match="saved by another build"):
         p.deserialize(blob, 0.0)
+
+
+def test_sweep_makes_the_same_calls_as_the_step_loop(fmu_path, base_inputs):
+    """Plant.sweep (the master's one call per interval) against set / step_to /
+    get_vector / get_flags in a loop: bit for bit, on a grid of fine and coarse
+    steps with a load change that drives the battery and FC to their limits."""
+    times = np.concatenate([np.arange(0, 2.0, 0.1), np.arange(2.0, 120.0 + 1e-9, 10.0)])
+    n = len(times) - 1
+    w_l = np.where(np.arange(n) < 10, 2.0, 6.0)  # a step the units cannot carry
+    w_pv = np.linspace(0.0, 1.5, n)
+    flags = ("lim_F", "lim_B", "lim_soc", "shedding")
+    with Plant(fmu_path, inputs=base_inputs) as a, Plant(fmu_path, inputs=base_inputs) as b:
+        rows, fl = a.sweep(times, {"w_PV": w_pv, "w_L": w_l}, RECORD, flags)
+        ref_rows, ref_fl = [], []
+        for i in range(n):
+            b.set(w_PV=float(w_pv[i]), w_L=float(w_l[i]))
+            b.step_to(float(times[i + 1]))
+            ref_rows.append(b.get_vector(RECORD))
+            ref_fl.append(b.get_flags(flags))
+        assert np.array_equal(rows, np.array(ref_rows))
+        assert np.array_equal(fl, np.array(ref_fl)) and fl[:, 3].any()  # it did shed
+        assert a.time == b.time == times[-1]
+        assert a.serialize() == b.serialize()
+
+
+def test_sweep_refuses_a_grid_it_cannot_follow(fmu_path, base_inputs):
+    with Plant(fmu_path, inputs=base_inputs) as p:
+        with pytest.raises(PlantError, match="must start at the plant time 0 s"):
+            p.sweep(np.array([1.0, 2.0]), {}, RECORD)
+        with pytest.raises(PlantError, match="increase strictly"):
+            p.sweep(np.array([0.0, 1.0, 1.0]), {}, RECORD)
+        with pytest.raises(PlantError, match="w_L has 1 values for 2 steps"):
+            p.sweep(np.array([0.0, 1.0, 2.0]), {"w_L": np.array([1.0])}, RECORD)
+        with pytest.raises(PlantError, match="'p_F' is an output"):
+            p.sweep(np.array([0.0, 1.0]), {"p_F": np.array([1.0])}, RECORD)
+        with pytest.raises(PlantError, match=r"fmi2SetReal failed at t = 0 s\n.*w_L"):
+            p.sweep(np.array([0.0, 1.0]), {"w_L": np.array([-1.0])}, RECORD)
+        rows, _ = p.sweep(np.array([0.0, 1.0]), {}, RECORD)  # still usable
+        assert rows.shape == (1, len(RECORD)) and p.time == 1.0
