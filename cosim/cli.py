@@ -5,7 +5,9 @@
                [--config F]
   droopmpc run --out DIR --resume [--hours H]   continue a stopped run (or extend it)
   droopmpc run --gains G --out DIR --restart    discard an incomplete run, start over
-  droopmpc plot DIR                          redraw the plots of a run or a study
+  droopmpc campaign --out DIR [--config F] [--scheduler ADDRESS] [--workers N] [--resume]
+                    [--quiet]            many windows x configurations on a Dask cluster
+  droopmpc plot DIR                          redraw the plots of a run, study or campaign
   droopmpc config                            print the default configuration (TOML)
   droopmpc build-fmu                         build the plant FMU, print its path
   droopmpc validate DIR                      synchronized-motion check of a saved run
@@ -81,6 +83,7 @@ def cmd_run(args) -> int:
     _check_flags(args)
     if not args.resume and args.gains is None:
         raise UserError("--gains is required for a new run (adaptive or fixed)")
+    _campaign_note(_config(args))
     folder = run(_config(args), args.gains, args.out, resume=args.resume,
                  restart=args.restart, progress=None if args.quiet else _bar,
                  hours=args.hours)
@@ -101,11 +104,39 @@ def cmd_study(args) -> int:
 
     _check_flags(args)
     cfg = _config(args) or ExperimentConfig().with_hours(args.hours)
+    _campaign_note(cfg)
     metrics = study(cfg, args.out, resume=args.resume, restart=args.restart, quiet=args.quiet)
     for g, m in metrics.items():
         _fallback_warning(f"{g} run", m)
     print((Path(args.out) / "table.md").read_text())
     print(f"results in {args.out} (metrics.json, table.md, study.png, adaptive/, fixed/)")
+    return 0
+
+
+def _campaign_note(cfg) -> None:
+    from .config import CampaignSettings
+
+    if cfg is not None and cfg.campaign != CampaignSettings():
+        print("droopmpc: note: [campaign] is read by 'droopmpc campaign' only; this "
+              "command does not use it", file=sys.stderr)
+
+
+def cmd_campaign(args) -> int:
+    from .campaign import campaign
+
+    cfg = _config(args)
+    outcomes = campaign(cfg, args.out, scheduler=args.scheduler, workers=args.workers,
+                        resume=args.resume, quiet=args.quiet)
+    out = Path(args.out)
+    print((out / "summary.md").read_text())
+    failed = [o for o in outcomes if o.result["status"] != "complete"]
+    print(f"results in {out} (windows.csv, summary.md, campaign.png, runs/)")
+    if failed:
+        first = failed[0]
+        print(f"droopmpc: {len(failed)} of {len(outcomes)} tasks failed (first: "
+              f"{first.task.folder}: {first.result['error']}); see windows.csv, and re-run "
+              "them with --resume", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -115,7 +146,11 @@ def cmd_plot(args) -> int:
     from .results import RunFolder
 
     path = Path(args.dir)
-    if (path / "adaptive").is_dir() and (path / "fixed").is_dir():
+    if (path / "campaign.json").is_file():
+        from .campaign import CampaignFolder, replot
+
+        made = replot(CampaignFolder(path))
+    elif (path / "adaptive").is_dir() and (path / "fixed").is_dir():
         folders = {g: RunFolder(path / g) for g in ("adaptive", "fixed")}
         cfg = ExperimentConfig.from_toml(path / "adaptive" / "config.toml")
         made = plot_study(folders, cfg, path)
@@ -191,6 +226,19 @@ def make_parser() -> argparse.ArgumentParser:
                    help="discard incomplete runs in --out and start them over")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_study)
+
+    ca = sub.add_parser("campaign", help="many windows x configurations on a Dask cluster")
+    ca.add_argument("--out", required=True, help="campaign folder")
+    ca.add_argument("--config", help="experiment TOML; its [campaign] section names the "
+                                     "windows and configurations")
+    ca.add_argument("--scheduler", help="address of a running Dask scheduler "
+                                        "(tcp://host:port); default: a local cluster")
+    ca.add_argument("--workers", type=int, default=None,
+                    help="worker processes of the local cluster (default: the cores)")
+    ca.add_argument("--resume", action="store_true",
+                    help="continue a campaign: reuse complete tasks, re-run the others")
+    ca.add_argument("--quiet", action="store_true", help="no progress line")
+    ca.set_defaults(func=cmd_campaign)
 
     pl = sub.add_parser("plot", help="redraw plots from saved results")
     pl.add_argument("dir")

@@ -3,7 +3,8 @@
 Sections: ``[run]`` (horizon of the study, communication steps, seed),
 ``[microgrid]`` (:class:`controller.MicrogridParameters`, Table II), ``[plant]``
 (FMU parameters beyond those shared with the microgrid), ``[data]``,
-``[forecast]`` and ``[solver]``. Unknown keys, wrong types and out-of-range
+``[forecast]``, ``[solver]`` and ``[campaign]`` (the windows and configurations
+of ``droopmpc campaign``; a single run does not read it). Unknown keys, wrong types and out-of-range
 values are rejected with a message naming the key. Defaults reproduce the
 paper's case study: 48 h, delta_F(0) = 1, x(0) = 0.3 pu h, from 2012-05-15 00:00
 local standard time (a clear day followed by a cloudy one in the NSRDB data).
@@ -84,11 +85,76 @@ class DataSettings:
             raise ConfigError(f"[data] {exc}") from None
 
 
+@dataclass(frozen=True)
+class CampaignSettings:
+    """``droopmpc campaign``: ``windows`` runs of ``window_hours`` each, starting at
+    ``start`` and every ``stride_hours`` after it, for each configuration. The
+    defaults are a year: 52 weekly windows of 2012, all four configurations."""
+
+    start: str = "2012-01-01 00:00"
+    windows: int = 52
+    window_hours: float = 168.0
+    stride_hours: float = 168.0
+    configurations: tuple[str, ...] = ("adaptive", "fixed", "adaptive_ce",
+                                       "adaptive_prescient")
+    bootstrap_seed: int = 1  # the resampling of the summary's confidence intervals
+
+    MAX_WINDOWS = 10_000
+
+    def __post_init__(self) -> None:
+        import pandas as pd
+
+        from .schema import CONFIGURATIONS
+
+        if isinstance(self.configurations, list):
+            object.__setattr__(self, "configurations", tuple(self.configurations))
+        try:
+            if not self.start.strip():
+                raise ValueError
+            t0 = pd.Timestamp(self.start)
+        except (ValueError, TypeError, AttributeError):
+            raise ConfigError(f"[campaign] start = {self.start!r} is not a date and time, "
+                              "e.g. \"2012-01-01 00:00\" (as [data] start)") from None
+        if t0.second or t0.microsecond or t0.nanosecond:
+            raise ConfigError(f"[campaign] start = {self.start!r} must be a whole minute "
+                              "(window folders are named YYYYmmddTHHMM)")
+        try:
+            check_number("windows", self.windows, 1, self.MAX_WINDOWS, integer=True)
+            check_number("window_hours", self.window_hours, 0.0, RunSettings.MAX_HOURS,
+                         lo_open=True)
+            check_number("stride_hours", self.stride_hours, 0.0, RunSettings.MAX_HOURS,
+                         lo_open=True)
+            check_number("bootstrap_seed", self.bootstrap_seed, 0, 2**63 - 1, integer=True)
+        except ParameterError as exc:
+            raise ConfigError(f"[campaign] {exc}") from None
+        minutes = self.stride_hours * 60
+        if abs(minutes - round(minutes)) > 1e-9:
+            raise ConfigError(f"[campaign] stride_hours = {self.stride_hours!r} must be a "
+                              "whole number of minutes (window folders are named "
+                              "YYYYmmddTHHMM)")
+        names = self.configurations
+        bad = [c for c in names if not isinstance(c, str) or c not in CONFIGURATIONS]
+        if not names or bad or len(set(names)) != len(names):
+            what = (f"has unknown {', '.join(map(repr, bad))}" if bad else
+                    "is empty" if not names else "names one twice")
+            raise ConfigError(f"[campaign] configurations {what}; allowed: a list of "
+                              f"distinct names from {', '.join(CONFIGURATIONS)}")
+
+    def window_starts(self) -> list:
+        """The windows' start times (pandas Timestamps), in order."""
+        import pandas as pd
+
+        t0 = pd.Timestamp(self.start)
+        step = pd.Timedelta(minutes=round(self.stride_hours * 60))
+        return [t0 + i * step for i in range(self.windows)]
+
+
 # limits and the initial SoC that the FMU takes from [microgrid]
 SHARED_WITH_PLANT = ("x_0", "x_min", "x_max", "p_F_min", "p_F_max", "p_B_min", "p_B_max")
 
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
-            "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings}
+            "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings,
+            "campaign": CampaignSettings}
 
 
 @dataclass(frozen=True)
@@ -99,6 +165,7 @@ class ExperimentConfig:
     data: DataSettings = field(default_factory=DataSettings)
     forecast: ForecastSettings = field(default_factory=ForecastSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
+    campaign: CampaignSettings = field(default_factory=CampaignSettings)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
@@ -122,12 +189,17 @@ class ExperimentConfig:
                         isinstance(default, str) and not isinstance(value, str)) or (
                         isinstance(default, int) and not isinstance(value, int)) or (
                         isinstance(default, float) and not isinstance(value, int | float)) or (
-                        isinstance(default, dict) and not isinstance(value, dict)):
+                        isinstance(default, dict) and not isinstance(value, dict)) or (
+                        isinstance(default, tuple) and not (isinstance(value, list | tuple) and all(
+                            isinstance(v, str) for v in value))):
                     kind = {"int": "integer", "float": "number", "str": "string",
-                            "bool": "boolean (true/false)", "dict": "table"}
-                    raise ConfigError(f"[{name}] {key} must be of type "
-                                      f"{type(default).__name__} (a "
-                                      f"{kind.get(type(default).__name__, '?')}), got {value!r}")
+                            "bool": "boolean (true/false)", "dict": "table",
+                            "tuple": "list of strings"}
+                    tname = type(default).__name__
+                    what = (f"a {kind[tname]}" if tname == "tuple" else
+                            f"of type {tname} ({'an' if tname == 'int' else 'a'} "
+                            f"{kind.get(tname, '?')})")
+                    raise ConfigError(f"[{name}] {key} must be {what}, got {value!r}")
             try:
                 parts[name] = klass(**table)
             except (ParameterError, DataError, ConfigError) as exc:
@@ -149,6 +221,11 @@ class ExperimentConfig:
             if abs(q - round(q)) > 1e-9:
                 raise ConfigError(f"[run] {name} = {v!r} must divide the {mg.interval_s:g} s "
                                   "MPC interval ([microgrid] dT)")
+        n = self.campaign.window_hours / mg.dT
+        if abs(n - round(n)) > 1e-9:
+            raise ConfigError(f"[campaign] window_hours = {self.campaign.window_hours!r} "
+                              "must be a whole number of MPC intervals ([microgrid] dT = "
+                              f"{mg.dT:g} h)")
         if rs.fine_window > mg.interval_s:
             raise ConfigError(f"[run] fine_window = {rs.fine_window!r} must not exceed the "
                               f"{mg.interval_s:g} s MPC interval")
@@ -220,6 +297,8 @@ def _toml_value(v: Any) -> str:
         return repr(v)
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, tuple | list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
         return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     raise TypeError(f"cannot write {v!r} as TOML")

@@ -166,3 +166,36 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
         fig.align_ylabels(axes)
         fig.tight_layout(h_pad=0.3)
     return save(fig, out / "study")
+
+
+CAMPAIGN_COLOURS = {"adaptive": "#1f77b4", "adaptive_ce": "#2ca02c",
+                    "adaptive_prescient": "#9467bd"}
+
+
+def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
+    """Per-window PV and FC energy of every configuration minus fixed gains, against
+    the window's available PV (the paper's claim: adaptivity helps most when PV
+    is scarce)."""
+    from .campaign import paired
+
+    confs = [g for g in cfg.campaign.configurations if g != "fixed"]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, 1, figsize=(3.5, 4.2), sharex=True)
+        for key, ax, label in (("pv_energy_puh", axes[0], r"$\Delta E_{PV}$ (pu h)"),
+                               ("fc_energy_puh", axes[1], r"$\Delta E_F$ (pu h)")):
+            ax.axhline(0.0, color="k", lw=0.5)
+            for g in confs if "fixed" in cfg.campaign.configurations else ():
+                pv, a, f = paired(outcomes, g, key)
+                if len(pv):
+                    ax.scatter(pv, a - f, s=6, color=CAMPAIGN_COLOURS.get(g, "0.3"),
+                               label=f"{g} − fixed ({len(pv)} windows)", lw=0)
+            ax.set_ylabel(label)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(loc="best")
+        axes[-1].set_xlabel("PV available in the window (pu h)")
+        c = cfg.campaign
+        axes[0].set_title(f"{c.windows} windows of {c.window_hours:g} h from {c.start}")
+        fig.tight_layout(h_pad=0.3)
+        fig.savefig(path, bbox_inches="tight")
+        plt.close(fig)
+    return [path]

@@ -1,0 +1,526 @@
+"""Campaigns: many windows x configurations of the closed loop, on a Dask cluster.
+
+``droopmpc campaign --out DIR`` runs every task of ``[campaign]`` (one window
+start x one configuration) as a normal run folder,
+``DIR/runs/<configuration>/<YYYYmmddTHHMM>/``, written by the same
+:func:`cosim.master.run` as ``droopmpc run``: a task's configuration is the
+campaign's with ``[data] start`` = the window start, ``[run] hours`` =
+``window_hours`` and ``[campaign]`` at its defaults (a single run does not read
+it), so ``droopmpc run --config DIR/runs/<c>/<w>/config.toml`` reproduces the
+task bit for bit, and the forecast seed derives from the run seed, the window
+start and k (:class:`controller.forecast.Forecaster`). Every window starts from
+the configured initial state (``[microgrid] x_0``, ``delta_F_0``): the windows
+are independent samples of the weather, not one long run.
+
+The tasks go to ``dask.distributed``: a ``LocalCluster`` of single-threaded
+worker processes by default, or the scheduler the user names (its workers must
+have this project installed and see ``DIR`` at the same path, e.g. on a shared
+file system). A worker that dies mid-task costs nothing but time: the scheduler
+hands the task to another worker, which resumes the run folder from its last
+checkpoint (a resumed run is bit-identical to an uninterrupted one; the folder's
+lock keeps two writers apart).
+
+Outputs: ``windows.csv`` (one row per task, every key of its ``metrics.json``,
+flattened), ``summary.md`` (totals per configuration; each configuration
+against ``fixed`` as the mean per-window difference with a seeded 95 %
+bootstrap interval) and ``campaign.png`` (the per-window differences against the
+window's available PV). Calling again with ``--resume`` recomputes nothing that
+is complete for the same request (checked by digest), re-runs failed and
+incomplete tasks and leaves ``windows.csv`` byte-identical when nothing changed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import sys
+import time
+import tomllib
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .config import CampaignSettings, ConfigError, DataSettings, ExperimentConfig
+from .master import _differences, _sha, prepare, stop_on_signals
+from .results import OwnedFolder, RunFolder, RunFolderError, atomic_write
+from .schema import PATHS
+
+CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png")
+# [campaign] keys a resumed campaign may change: they add or drop tasks, or only
+# change how the summary resamples; the others would change what a task is
+MAY_CHANGE = ("windows", "configurations", "bootstrap_seed")
+BOOTSTRAP_RESAMPLES = 10_000
+# the head of windows.csv; the flattened metrics follow
+HEAD = ("window_start", "configuration", "status", "folder", "error")
+
+
+class CampaignFolder(OwnedFolder):
+    MARKER = "campaign.json"
+    WHAT = "campaign"
+
+
+@dataclass(frozen=True)
+class Task:
+    """One window x one configuration: a run folder under ``runs/``."""
+
+    configuration: str
+    start: Any  # pandas.Timestamp
+
+    @property
+    def stamp(self) -> str:
+        return self.start.strftime("%Y%m%dT%H%M")
+
+    @property
+    def folder(self) -> str:
+        return f"runs/{self.configuration}/{self.stamp}"
+
+    @property
+    def start_text(self) -> str:
+        return self.start.strftime("%Y-%m-%d %H:%M")
+
+
+def tasks(cfg: ExperimentConfig) -> list[Task]:
+    """Every task of ``[campaign]``: configurations in their order, windows in time."""
+    starts = cfg.campaign.window_starts()
+    return [Task(c, s) for c in cfg.campaign.configurations for s in starts]
+
+
+def task_config(cfg: ExperimentConfig, start) -> ExperimentConfig:
+    """The run configuration of the window starting at ``start``."""
+    return replace(cfg, data=DataSettings(**{**asdict(cfg.data),
+                                             "start": start.strftime("%Y-%m-%d %H:%M")}),
+                   campaign=CampaignSettings()).with_hours(cfg.campaign.window_hours)
+
+
+def _campaign_differences(old: ExperimentConfig, new: ExperimentConfig) -> list[str]:
+    a, b = old.to_dict(), new.to_dict()
+    out = []
+    for sec in a:
+        for key in a[sec]:
+            if sec == "campaign" and key in MAY_CHANGE:
+                continue
+            if a[sec][key] != b[sec][key]:
+                out.append(f"[{sec}] {key} (campaign: {a[sec][key]!r}, requested: "
+                           f"{b[sec][key]!r})")
+    return out
+
+
+def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
+    """``new``, ``complete`` (the same request: reused) or ``incomplete`` (resumed);
+    RunFolderError if the folder holds a run for another request or is not ours."""
+    folder.check_ours()
+    st = folder.status()
+    if st is None:
+        return "new"
+    diff, old = _differences(folder, st, cfg, gains)
+    if old.run.hours != cfg.run.hours:
+        diff.append(f"[run] hours (run: {old.run.hours!r}, requested: {cfg.run.hours!r})")
+    if diff:
+        raise RunFolderError(f"{folder.path} holds a run for another request: "
+                             f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}; "
+                             "it is never overwritten: use another --out")
+    if st.get("status") == "complete" and (folder.path / "metrics.json").is_file():
+        return "complete"
+    return "incomplete"
+
+
+# -- the task, as a worker runs it ------------------------------------------------------
+def run_task(config_toml: str, gains: str, folder: str) -> dict:
+    """Run (or resume, or reuse) one task's run folder; never raises for a run that
+    fails: returns ``{"status": "complete", "metrics": {...}}`` or
+    ``{"status": "failed", "error": "..."}``. Executed on a Dask worker."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .cli import USER_ERRORS
+    from .master import run
+
+    try:
+        cfg = ExperimentConfig.from_dict(tomllib.loads(config_toml))
+        f = RunFolder(folder)
+        state = _task_state(f, cfg, gains)
+        if state == "incomplete":
+            try:
+                f.verify_checkpoint()
+            except RunFolderError:  # an unusable checkpoint: start over (never a complete run)
+                run(cfg, gains, folder, restart=True)
+            else:
+                run(cfg, gains, folder, resume=True)
+        elif state == "new":
+            run(cfg, gains, folder)
+        metrics = json.loads((Path(folder) / "metrics.json").read_text())
+        return {"status": "complete", "metrics": metrics, "error": "",
+                "state": state, "host": os.uname().nodename}
+    except Exception as exc:  # noqa: BLE001 (recorded in windows.csv; the others go on)
+        msg = str(exc) if isinstance(exc, USER_ERRORS) else f"{type(exc).__name__}: {exc}"
+        return {"status": "failed", "metrics": None, "error": " ".join(msg.split())[:500]}
+
+
+# -- the campaign, as the client runs it ----------------------------------------------
+def _check_request(cfg: ExperimentConfig, folder: CampaignFolder, resume: bool
+                   ) -> ExperimentConfig | None:
+    """The stored configuration of a campaign to resume (None for a new one);
+    refuses what a campaign cannot honour, before anything is written."""
+    folder.check_ours()
+    st = folder.status()
+    if st is None:
+        if resume:
+            raise RunFolderError(f"{folder.path} holds no campaign to resume; start one "
+                                 "without --resume")
+        return None
+    if not resume:
+        raise RunFolderError(f"{folder.path} already holds a campaign (status "
+                             f"{st.get('status')}); continue or re-check it with --resume, "
+                             "or use another --out")
+    text = (st.get("request") or {}).get("config", "")
+    if not text or _sha(text) != st["request"].get("config_sha256"):
+        raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the campaign's "
+                             "configuration; it cannot be resumed: use another --out")
+    old = ExperimentConfig.from_dict(tomllib.loads(text))
+    diff = _campaign_differences(old, cfg)
+    if diff:
+        raise RunFolderError(f"the campaign in {folder.path} differs from this request: "
+                             f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}. A "
+                             "resumed campaign may add or drop windows and configurations "
+                             "only: use another --out")
+    return old
+
+
+@dataclass
+class Outcome:
+    task: Task
+    result: dict
+
+
+def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | None = None,
+             workers: int | None = None, resume: bool = False, quiet: bool = False
+             ) -> list[Outcome]:
+    """Run the campaign of ``cfg`` (default: the stored one when resuming, else the
+    default configuration's year) into ``out``; returns one outcome per task."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= 1024):
+        raise RunFolderError(f"--workers = {workers!r} must be an integer in [1, 1024]")
+    if scheduler is not None and workers is not None:
+        raise RunFolderError("--workers sizes the local cluster; with --scheduler the "
+                             "cluster's own workers run the tasks: give one of the two")
+    if scheduler is not None and not (isinstance(scheduler, str) and "://" in scheduler):
+        raise RunFolderError(f"--scheduler = {scheduler!r} must be an address such as "
+                             "tcp://host:8786")
+    folder = CampaignFolder(out)
+    folder.check_ours()
+    st = folder.status()
+    if cfg is None:
+        if resume and st is not None:
+            text = (st.get("request") or {}).get("config", "")
+            try:
+                cfg = ExperimentConfig.from_dict(tomllib.loads(text))
+            except (tomllib.TOMLDecodeError, ConfigError):
+                raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the "
+                                     "campaign's configuration; give --config") from None
+        else:
+            cfg = ExperimentConfig()
+    _check_request(cfg, folder, resume)
+    todo = tasks(cfg)
+    texts = {t.start: task_config(cfg, t.start).to_toml() for t in todo}
+    # validate everything before the folder is touched: the data cover the first and
+    # the last window (with the forecaster's training days before the first), the FMU
+    # builds, and every task folder that exists is ours and holds this request
+    starts = cfg.campaign.window_starts()
+    for s in {starts[0], starts[-1]}:
+        prepare(task_config(cfg, s), todo[0].configuration)
+    states = {}
+    for t in todo:
+        f = RunFolder(folder.path / t.folder)
+        states[t] = _task_state(f, ExperimentConfig.from_dict(tomllib.loads(texts[t.start])),
+                                t.configuration) if f.path.exists() else "new"
+    t0 = time.perf_counter()
+    with stop_on_signals() as stop, folder.locked():
+        folder.may_write(*CAMPAIGN_FILES)
+        folder.set_status(status="running", error=None, files=list(CAMPAIGN_FILES),
+                          request={"config": cfg.to_toml(),
+                                   "config_sha256": _sha(cfg.to_toml())},
+                          tasks=len(todo))
+        outcomes: dict[Task, dict] = {}
+        for t in todo:  # complete for the same request: read, never recomputed
+            if states[t] == "complete":
+                m = json.loads((folder.path / t.folder / "metrics.json").read_text())
+                outcomes[t] = {"status": "complete", "metrics": m, "error": "",
+                               "state": "complete"}
+        pending = [t for t in todo if t not in outcomes]
+        try:
+            if pending:
+                _execute(pending, texts, folder.path, outcomes, scheduler, workers, quiet,
+                         len(todo), t0, stop)
+        except BaseException as exc:
+            status = "interrupted" if not isinstance(exc, Exception) else "failed"
+            with contextlib.suppress(OSError):
+                folder.set_status(status=status, error=f"{type(exc).__name__}: {exc}")
+            raise
+        result = [Outcome(t, outcomes[t]) for t in todo]
+        write_outputs(result, cfg, folder.path)
+        failed = sum(o.result["status"] != "complete" for o in result)
+        folder.set_status(status="complete" if not failed else "complete_with_failures",
+                          error=None, failed=failed,
+                          wall_time_s=round(time.perf_counter() - t0, 1))
+    return result
+
+
+def _client(scheduler: str | None, workers: int | None):
+    """A Dask client: on the named scheduler, or on a new LocalCluster of
+    single-threaded worker processes (one per core by default)."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError) as exc:
+            raise RunFolderError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                 f"{exc}") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def _execute(pending: list[Task], texts: dict, root: Path, outcomes: dict, scheduler,
+             workers, quiet: bool, total: int, t0: float, stop) -> None:
+    from distributed import CancelledError
+
+    client, cluster = _client(scheduler, workers)
+    try:
+        futures = {}
+        for t in pending:
+            key = f"droopmpc-{t.configuration}-{t.stamp}-{_sha(texts[t.start])[:12]}"
+            futures[client.submit(run_task, texts[t.start], t.configuration,
+                                  str(root / t.folder), key=key, pure=False)] = t
+        done_before = total - len(pending)
+        t_run = time.perf_counter()
+        n_done, shown = 0, (-1, 0.0)
+        while futures:
+            stop.check()
+            finished = [f for f in futures if f.done()]
+            for f in finished:
+                t = futures.pop(f)
+                try:
+                    outcomes[t] = f.result()
+                except CancelledError:
+                    outcomes[t] = {"status": "failed", "metrics": None,
+                                   "error": "cancelled (the scheduler dropped the task)"}
+                except Exception as exc:  # noqa: BLE001 (KilledWorker and the like)
+                    outcomes[t] = {"status": "failed", "metrics": None,
+                                   "error": " ".join(f"{type(exc).__name__}: {exc}"
+                                                     .split())[:500]}
+                n_done += 1
+            now = time.perf_counter()
+            if not quiet and (n_done != shown[0] or now - shown[1] > 10.0):
+                _progress(done_before + n_done, total, n_done, len(futures), now - t_run,
+                          outcomes, t0)
+                shown = (n_done, now)
+            if futures and not finished:
+                time.sleep(0.25)
+        if not quiet:
+            print(file=sys.stderr)
+    except BaseException:
+        for f in list(futures):
+            with contextlib.suppress(Exception):
+                f.cancel()
+        raise
+    finally:
+        with contextlib.suppress(Exception):
+            client.close()
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close()
+
+
+def _progress(done: int, total: int, n_done: int, left: int, elapsed: float,
+              outcomes: dict, t0: float) -> None:
+    failed = sum(r["status"] != "complete" for r in outcomes.values())
+    eta = f"{elapsed / n_done * left / 60:5.1f} min" if n_done else "   --   "
+    print(f"\rcampaign: {done}/{total} tasks done, {failed} failed, ETA {eta}, "
+          f"elapsed {(time.perf_counter() - t0) / 60:5.1f} min   ", end="", file=sys.stderr,
+          flush=True)
+
+
+# -- outputs -------------------------------------------------------------------------------
+def _flatten(m: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in m.items():
+        name = f"{prefix}{key}"
+        if key == "paths" and not prefix:  # every path, so the columns never depend on luck
+            for p in PATHS:
+                out[f"paths.{p}"] = int(value.get(p, 0))
+        elif isinstance(value, dict):
+            out.update(_flatten(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
+def windows_table(outcomes: list[Outcome]) -> tuple[tuple[str, ...], list[dict]]:
+    """The columns and rows of ``windows.csv``."""
+    rows, columns = [], list(HEAD)
+    for o in outcomes:
+        flat = _flatten(o.result["metrics"]) if o.result.get("metrics") else {}
+        for c in flat:
+            if c not in columns:
+                columns.append(c)
+        rows.append({"window_start": o.task.start_text, "configuration": o.task.configuration,
+                     "status": o.result["status"], "folder": o.task.folder,
+                     "error": o.result.get("error", ""), **flat})
+    return tuple(columns), rows
+
+
+def _windows_csv(outcomes: list[Outcome]) -> str:
+    import csv
+    import io
+
+    columns, rows = windows_table(outcomes)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n", restval="")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else "" if v is None else v)
+                    for k, v in r.items()})
+    return buf.getvalue()
+
+
+def bootstrap_ci(diff: np.ndarray, seed: int, resamples: int = BOOTSTRAP_RESAMPLES,
+                 level: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``diff`` (seeded)."""
+    diff = np.asarray(diff, dtype=float)
+    if len(diff) < 2:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    means = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(axis=1)
+    a = (1 - level) / 2
+    return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
+
+
+def paired(outcomes: list[Outcome], configuration: str, key: str, base: str = "fixed"
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(window available PV, configuration's value, base's value) over the windows
+    where both runs are complete, in time order."""
+    by = {(o.task.configuration, o.task.start): o.result.get("metrics") for o in outcomes
+          if o.result["status"] == "complete"}
+    starts = sorted({o.task.start for o in outcomes})
+    pv, a, b = [], [], []
+    for s in starts:
+        ma, mb = by.get((configuration, s)), by.get((base, s))
+        if ma and mb:
+            pv.append(mb["pv_available_puh"])
+            a.append(ma[key])
+            b.append(mb[key])
+    return np.array(pv), np.array(a), np.array(b)
+
+
+def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
+    c = cfg.campaign
+    confs = list(c.configurations)
+    ok = [o for o in outcomes if o.result["status"] == "complete"]
+    failed = len(outcomes) - len(ok)
+    lines = [f"# Campaign: {c.windows} windows of {c.window_hours:g} h, every "
+             f"{c.stride_hours:g} h from {c.start}", "",
+             f"{len(ok)} of {len(outcomes)} tasks complete"
+             + (f", {failed} failed (see windows.csv)" if failed else "") + ".", "",
+             "## Totals over all windows", "",
+             "| | " + " | ".join(confs) + " |", "|---|" + "---|" * len(confs)]
+
+    def total(conf: str, key: str) -> float:
+        return sum(o.result["metrics"][key] for o in ok if o.task.configuration == conf)
+
+    rows = [("Windows complete", lambda g: str(sum(o.task.configuration == g for o in ok))),
+            ("PV energy (pu h)", lambda g: f"{total(g, 'pv_energy_puh'):.2f}"),
+            ("FC energy (pu h)", lambda g: f"{total(g, 'fc_energy_puh'):.2f}"),
+            ("PV available (pu h)", lambda g: f"{total(g, 'pv_available_puh'):.2f}"),
+            ("Curtailment share", lambda g: (
+                f"{1 - total(g, 'pv_energy_puh') / total(g, 'pv_available_puh'):.1%}"
+                if total(g, "pv_available_puh") > 0 else "–")),
+            ("Shed load (pu h)", lambda g: f"{total(g, 'shed_energy_puh'):.4f}"),
+            ("FC starts", lambda g: f"{total(g, 'fc_starts'):.0f}"),
+            ("Steps not solved to optimality", lambda g: f"{total(g, 'fallback_steps'):.0f}"),
+            ("Plant limit violations (samples)",
+             lambda g: f"{total(g, 'limit_violations'):.0f}"),
+            ("Time outside the frequency band (s)",
+             lambda g: f"{total(g, 'frequency_band_violation_s'):.1f}"),
+            ("Mean MPC solve time (s)", lambda g: (
+                f"{np.mean([o.result['metrics']['solve_time_mean_s'] for o in ok if o.task.configuration == g]):.4f}"  # noqa: E501
+                if any(o.task.configuration == g for o in ok) else "–"))]
+    for label, fn in rows:
+        lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
+    lines += ["", "## Against fixed gains: mean per-window difference (95 % bootstrap "
+              f"interval, {BOOTSTRAP_RESAMPLES} resamples, seed {c.bootstrap_seed})", ""]
+    others = [g for g in confs if g != "fixed"]
+    if "fixed" not in confs or not others:
+        lines.append("(no comparison: the campaign needs `fixed` and another configuration)")
+        return "\n".join(lines) + "\n"
+    lines += ["| configuration − fixed | windows | PV (pu h) | FC (pu h) | PV (%) | FC (%) |"
+              " low-PV third: PV / FC (pu h) | high-PV third: PV / FC (pu h) |",
+              "|---|---|---|---|---|---|---|---|"]
+    for g in others:
+        pv_av, a_pv, f_pv = paired(outcomes, g, "pv_energy_puh")
+        _, a_fc, f_fc = paired(outcomes, g, "fc_energy_puh")
+        n = len(pv_av)
+        if n == 0:
+            lines.append(f"| {g} | 0 | – | – | – | – | – | – |")
+            continue
+        cells = []
+        for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
+            d = a - f
+            lo, hi = bootstrap_ci(d, c.bootstrap_seed)
+            cells.append(f"{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]" if n > 1 else
+                         f"{d.mean():+.3f}")
+        for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
+            cells.append(f"{a.sum() / f.sum() - 1:+.1%}" if f.sum() > 0 else "–")
+        order = np.argsort(pv_av, kind="stable")
+        third = max(n // 3, 1)
+        for idx in (order[:third], order[-third:]):
+            cells.append(f"{(a_pv - f_pv)[idx].mean():+.3f} / {(a_fc - f_fc)[idx].mean():+.3f}")
+        lines.append(f"| {g} | {n} | " + " | ".join(cells) + " |")
+    lines += ["", "Differences are per window (configuration minus fixed, same window and "
+              "seed); the interval resamples windows. The thirds split the windows by "
+              "their available PV."]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(outcomes: list[Outcome], cfg: ExperimentConfig, root: Path) -> None:
+    """windows.csv (only if its bytes change), summary.md and campaign.png."""
+    text = _windows_csv(outcomes)
+    f = root / "windows.csv"
+    if not f.is_file() or f.read_text() != text:
+        atomic_write(f, text.encode())
+    atomic_write(root / "summary.md", summary_markdown(outcomes, cfg).encode())
+    from .plots import plot_campaign
+
+    plot_campaign(outcomes, cfg, root / "campaign.png")
+
+
+def replot(folder: CampaignFolder) -> list[Path]:
+    """Redraw ``campaign.png`` from the task folders (``droopmpc plot DIR``)."""
+    st = folder.status() or {}
+    try:
+        cfg = ExperimentConfig.from_dict(tomllib.loads((st.get("request") or {})["config"]))
+    except (KeyError, TypeError, tomllib.TOMLDecodeError, ConfigError):
+        raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the campaign's "
+                             "configuration") from None
+    folder.may_write("campaign.png")
+    outcomes = []
+    for t in tasks(cfg):
+        f = folder.path / t.folder / "metrics.json"
+        run_st = RunFolder(folder.path / t.folder).status() if f.is_file() else None
+        ok = run_st is not None and run_st.get("status") == "complete"
+        outcomes.append(Outcome(t, {"status": "complete" if ok else "missing",
+                                    "metrics": json.loads(f.read_text()) if ok else None}))
+    from .plots import plot_campaign
+
+    return plot_campaign(outcomes, cfg, folder.path / "campaign.png")
+
+
+__all__ = ["CampaignFolder", "Outcome", "Task", "bootstrap_ci", "campaign", "run_task",
+           "summary_markdown", "task_config", "tasks", "windows_table"]
