@@ -207,3 +207,20 @@ def test_soc_never_leaves_its_bounds_and_matches_the_reference(fmu_path, x0, cha
     assert d2[-1, 1] * release["u_B"] > 0.1  # and released
     x_ref = np.array([ref.sol(t)[5] for t in times])
     assert np.abs(d[:, 0] - x_ref).max() < 1e-7
+
+
+def test_states_that_decay_to_zero_skip_the_subnormal_doubles(fmu_path, base_inputs):
+    """At night the PV filter state decays towards 0. Left alone it passes through
+    subnormal doubles (below 2.2e-308), where every operation costs ~100x (weekly
+    campaign runs spent 5x longer in the FMU for it); the FMU sets such a state to
+    exactly 0 instead. Until then the decay is the filter's closed form
+    p(t) = p(0) exp(-t / tau_PV) to the solver's tolerances."""
+    tiny = np.finfo(float).tiny
+    with Plant(fmu_path, inputs=base_inputs) as p:
+        p.set(w_PV=0.0, u_PV=0.0, w_L=1.0)
+        p0, tau = p.get("p_PV")["p_PV"], p.get("tau_PV")["tau_PV"]
+        t, rows = p.advance(3600.0, 10.0, record=("p_PV", "x"))
+        pv = rows[:, 0]
+        assert np.all((pv == 0.0) | (np.abs(pv) >= tiny)), "p_PV went subnormal"
+        assert pv[-1] == 0.0 and pv[0] > 0.0
+        assert np.allclose(pv, p0 * np.exp(-t / tau), rtol=1e-4, atol=1e-9)

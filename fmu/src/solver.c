@@ -6,6 +6,7 @@
  */
 #include "solver.h"
 
+#include <float.h>
 #include <math.h>
 
 static const double c2 = 1.0 / 5, c3 = 3.0 / 10, c4 = 4.0 / 5, c5 = 8.0 / 9;
@@ -132,8 +133,11 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         if (err <= 1.0) {
             t = last ? t1 : t + h;
             for (i = 0; i < n; i++) {
-                y[i] = s->y_new[i];
-                s->k[0][i] = s->k[6][i];
+                /* A state that decays to zero (the PV filter at night) would pass
+                 * through subnormal doubles, where every operation is ~100x
+                 * slower: such a value is zero, far below atol. */
+                y[i] = fabs(s->y_new[i]) < DBL_MIN ? 0.0 : s->y_new[i];
+                s->k[0][i] = fabs(s->k[6][i]) < DBL_MIN ? 0.0 : s->k[6][i];
             }
             s->n_steps++;
             /* keep the proposal of the last full step, not of a shortened one */
