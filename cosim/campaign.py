@@ -53,6 +53,8 @@ CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png")
 # [campaign] keys a resumed campaign may change: they add or drop tasks, or only
 # change how the summary resamples; the others would change what a task is
 MAY_CHANGE = ("windows", "configurations", "bootstrap_seed")
+# what each task sets for itself: the window start and window_hours
+NOT_USED = ("data.start", "run.hours")
 BOOTSTRAP_RESAMPLES = 10_000
 # the head of windows.csv; the flattened metrics follow
 HEAD = ("window_start", "configuration", "status", "folder", "error")
@@ -101,7 +103,7 @@ def _campaign_differences(old: ExperimentConfig, new: ExperimentConfig) -> list[
     out = []
     for sec in a:
         for key in a[sec]:
-            if sec == "campaign" and key in MAY_CHANGE:
+            if (sec == "campaign" and key in MAY_CHANGE) or f"{sec}.{key}" in NOT_USED:
                 continue
             if a[sec][key] != b[sec][key]:
                 out.append(f"[{sec}] {key} (campaign: {a[sec][key]!r}, requested: "
@@ -237,35 +239,44 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
         f = RunFolder(folder.path / t.folder)
         states[t] = _task_state(f, ExperimentConfig.from_dict(tomllib.loads(texts[t.start])),
                                 t.configuration) if f.path.exists() else "new"
+    pending = [t for t in todo if states[t] != "complete"]
     t0 = time.perf_counter()
-    with stop_on_signals() as stop, folder.locked():
-        folder.may_write(*CAMPAIGN_FILES)
-        folder.set_status(status="running", error=None, files=list(CAMPAIGN_FILES),
-                          request={"config": cfg.to_toml(),
-                                   "config_sha256": _sha(cfg.to_toml())},
-                          tasks=len(todo))
-        outcomes: dict[Task, dict] = {}
-        for t in todo:  # complete for the same request: read, never recomputed
-            if states[t] == "complete":
-                m = json.loads((folder.path / t.folder / "metrics.json").read_text())
-                outcomes[t] = {"status": "complete", "metrics": m, "error": "",
-                               "state": "complete"}
-        pending = [t for t in todo if t not in outcomes]
-        try:
-            if pending:
-                _execute(pending, texts, folder.path, outcomes, scheduler, workers, quiet,
-                         len(todo), t0, stop)
-        except BaseException as exc:
-            status = "interrupted" if not isinstance(exc, Exception) else "failed"
-            with contextlib.suppress(OSError):
-                folder.set_status(status=status, error=f"{type(exc).__name__}: {exc}")
-            raise
-        result = [Outcome(t, outcomes[t]) for t in todo]
-        write_outputs(result, cfg, folder.path)
-        failed = sum(o.result["status"] != "complete" for o in result)
-        folder.set_status(status="complete" if not failed else "complete_with_failures",
-                          error=None, failed=failed,
-                          wall_time_s=round(time.perf_counter() - t0, 1))
+    client, cluster = _client(scheduler, workers) if pending else (None, None)
+    try:
+        with stop_on_signals() as stop, folder.locked():
+            folder.may_write(*CAMPAIGN_FILES)
+            folder.set_status(status="running", error=None, files=list(CAMPAIGN_FILES),
+                              request={"config": cfg.to_toml(),
+                                       "config_sha256": _sha(cfg.to_toml())},
+                              tasks=len(todo))
+            outcomes: dict[Task, dict] = {}
+            for t in todo:  # complete for the same request: read, never recomputed
+                if states[t] == "complete":
+                    m = json.loads((folder.path / t.folder / "metrics.json").read_text())
+                    outcomes[t] = {"status": "complete", "metrics": m, "error": "",
+                                   "state": "complete"}
+            try:
+                if pending:
+                    _execute(client, pending, texts, folder.path, outcomes, quiet,
+                             len(todo), t0, stop)
+            except BaseException as exc:
+                status = "interrupted" if not isinstance(exc, Exception) else "failed"
+                with contextlib.suppress(OSError):
+                    folder.set_status(status=status, error=f"{type(exc).__name__}: {exc}")
+                raise
+            result = [Outcome(t, outcomes[t]) for t in todo]
+            write_outputs(result, cfg, folder.path)
+            failed = sum(o.result["status"] != "complete" for o in result)
+            folder.set_status(status="complete" if not failed else "complete_with_failures",
+                              error=None, failed=failed,
+                              wall_time_s=round(time.perf_counter() - t0, 1))
+    finally:
+        if client is not None:
+            with contextlib.suppress(Exception):
+                client.close()
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close()
     return result
 
 
@@ -278,23 +289,24 @@ def _client(scheduler: str | None, workers: int | None):
 
     if scheduler is not None:
         try:
-            return Client(scheduler, timeout="20s"), None
+            return Client(scheduler, timeout="15s"), None
         except (OSError, TimeoutError) as exc:
             raise RunFolderError(f"cannot reach the Dask scheduler at {scheduler}: "
                                  f"{exc}") from None
     n = workers or os.cpu_count() or 1
+    # on this machine only; the scheduler's HTTP server (the dashboard) on a free port
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                           silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
-def _execute(pending: list[Task], texts: dict, root: Path, outcomes: dict, scheduler,
-             workers, quiet: bool, total: int, t0: float, stop) -> None:
+def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dict,
+             quiet: bool, total: int, t0: float, stop) -> None:
     from distributed import CancelledError
 
-    client, cluster = _client(scheduler, workers)
+    futures = {}
     try:
-        futures = {}
         for t in pending:
             key = f"droopmpc-{t.configuration}-{t.stamp}-{_sha(texts[t.start])[:12]}"
             futures[client.submit(run_task, texts[t.start], t.configuration,
@@ -331,12 +343,6 @@ def _execute(pending: list[Task], texts: dict, root: Path, outcomes: dict, sched
             with contextlib.suppress(Exception):
                 f.cancel()
         raise
-    finally:
-        with contextlib.suppress(Exception):
-            client.close()
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close()
 
 
 def _progress(done: int, total: int, n_done: int, left: int, elapsed: float,

@@ -125,6 +125,16 @@ def cmd_campaign(args) -> int:
     from .campaign import campaign
 
     cfg = _config(args)
+    if cfg is not None:
+        from .config import DataSettings, RunSettings
+
+        unused = [k for k, a, b in (("[data] start", cfg.data.start, DataSettings().start),
+                                    ("[run] hours", cfg.run.hours, RunSettings().hours))
+                  if a != b]
+        if unused:
+            print(f"droopmpc: note: {' and '.join(unused)} {'is' if len(unused) == 1 else 'are'}"
+                  " not used by a campaign: each task starts at its window start and runs "
+                  "[campaign] window_hours", file=sys.stderr)
     outcomes = campaign(cfg, args.out, scheduler=args.scheduler, workers=args.workers,
                         resume=args.resume, quiet=args.quiet)
     out = Path(args.out)

@@ -283,7 +283,9 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
             atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
             if not (folder.path / "provenance.json").is_file():  # killed before it was written
                 folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
-            folder.set_status(status="running", error=None, steps=cfg.steps)
+            folder.set_status(status="running", error=None, steps=cfg.steps,
+                              resumed_at=[*st.get("resumed_at", []),
+                                          int(verified[0]["k_done"]) if verified else 0])
         else:
             if st is not None:
                 if not restart:

@@ -4,7 +4,7 @@ Layout of a run folder::
 
     run.json           status (running | interrupted | failed | complete), steps done,
                        the request (gains, hours, config digest, FMU source digest),
-                       the files this tool wrote
+                       the files this tool wrote, the steps it was resumed at
     config.toml        the configuration used
     provenance.json    package versions, seed, FMU checksums, git revision
     steps.csv          one row per MPC step (appended after every step)
