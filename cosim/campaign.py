@@ -289,7 +289,7 @@ def _client(scheduler: str | None, workers: int | None):
 
     if scheduler is not None:
         try:
-            return Client(scheduler, timeout="15s"), None
+            return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError) as exc:
             raise RunFolderError(f"cannot reach the Dask scheduler at {scheduler}: "
                                  f"{exc}") from None
