@@ -460,18 +460,32 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
                 if any(o.task.configuration == g for o in ok) else "–"))]
     for label, fn in rows:
         lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
-    lines += ["", "## Against fixed gains: mean per-window difference (95 % bootstrap "
-              f"interval, {BOOTSTRAP_RESAMPLES} resamples, seed {c.bootstrap_seed})", ""]
-    others = [g for g in confs if g != "fixed"]
-    if "fixed" not in confs or not others:
-        lines.append("(no comparison: the campaign needs `fixed` and another configuration)")
-        return "\n".join(lines) + "\n"
-    lines += ["| configuration − fixed | windows | PV (pu h) | FC (pu h) | PV (%) | FC (%) |"
-              " low-PV third: PV / FC (pu h) | high-PV third: PV / FC (pu h) |",
-              "|---|---|---|---|---|---|---|---|"]
-    for g in others:
-        pv_av, a_pv, f_pv = paired(outcomes, g, "pv_energy_puh")
-        _, a_fc, f_fc = paired(outcomes, g, "fc_energy_puh")
+    for base, title in (("fixed", "fixed gains"),
+                        ("adaptive_prescient", "perfect foresight (adaptive_prescient)")):
+        others = [g for g in confs if g != base]
+        if base not in confs or not others:
+            if base == "fixed":
+                lines += ["", "(no comparison: the campaign needs `fixed` and another "
+                          "configuration)"]
+            continue
+        lines += ["", f"## Against {title}: mean per-window difference (95 % bootstrap "
+                  f"interval, {BOOTSTRAP_RESAMPLES} resamples, seed {c.bootstrap_seed})", ""]
+        lines += differences(outcomes, others, base, c.bootstrap_seed)
+    lines += ["", "Differences are per window (configuration minus base, same window and "
+              "seed); the interval resamples windows; the percentages are of the base's "
+              "totals. The thirds split the windows by their available PV."]
+    return "\n".join(lines) + "\n"
+
+
+def differences(outcomes: list[Outcome], configurations: list[str], base: str,
+                seed: int) -> list[str]:
+    """Markdown rows: each configuration minus ``base``, paired by window."""
+    lines = [f"| configuration − {base} | windows | PV (pu h) | FC (pu h) | PV (%) | FC (%) |"
+             " low-PV third: PV / FC (pu h) | high-PV third: PV / FC (pu h) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for g in configurations:
+        pv_av, a_pv, f_pv = paired(outcomes, g, "pv_energy_puh", base)
+        _, a_fc, f_fc = paired(outcomes, g, "fc_energy_puh", base)
         n = len(pv_av)
         if n == 0:
             lines.append(f"| {g} | 0 | – | – | – | – | – | – |")
@@ -479,7 +493,7 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
         cells = []
         for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
             d = a - f
-            lo, hi = bootstrap_ci(d, c.bootstrap_seed)
+            lo, hi = bootstrap_ci(d, seed)
             cells.append(f"{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]" if n > 1 else
                          f"{d.mean():+.3f}")
         for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
@@ -489,10 +503,7 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
         for idx in (order[:third], order[-third:]):
             cells.append(f"{(a_pv - f_pv)[idx].mean():+.3f} / {(a_fc - f_fc)[idx].mean():+.3f}")
         lines.append(f"| {g} | {n} | " + " | ".join(cells) + " |")
-    lines += ["", "Differences are per window (configuration minus fixed, same window and "
-              "seed); the interval resamples windows. The thirds split the windows by "
-              "their available PV."]
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def write_outputs(outcomes: list[Outcome], cfg: ExperimentConfig, root: Path) -> None:
