@@ -190,12 +190,14 @@ def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
                     ax.scatter(pv, a - f, s=6, color=CAMPAIGN_COLOURS.get(g, "0.3"),
                                label=f"{g} − fixed ({len(pv)} windows)", lw=0)
             ax.set_ylabel(label)
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(loc="best")
         axes[-1].set_xlabel("PV available in the window (pu h)")
         c = cfg.campaign
         axes[0].set_title(f"{c.windows} windows of {c.window_hours:g} h from {c.start}")
         fig.tight_layout(h_pad=0.3)
+        handles, labels = axes[0].get_legend_handles_labels()
+        if handles:  # below the axes, clear of the points
+            fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                       ncol=1, markerscale=2)
         fig.savefig(path, bbox_inches="tight")
         plt.close(fig)
     return [path]
