@@ -241,42 +241,46 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
                                 t.configuration) if f.path.exists() else "new"
     pending = [t for t in todo if states[t] != "complete"]
     t0 = time.perf_counter()
-    client, cluster = _client(scheduler, workers) if pending else (None, None)
-    try:
-        with stop_on_signals() as stop, folder.locked():
-            folder.may_write(*CAMPAIGN_FILES)
-            folder.set_status(status="running", error=None, files=list(CAMPAIGN_FILES),
-                              request={"config": cfg.to_toml(),
-                                       "config_sha256": _sha(cfg.to_toml())},
-                              tasks=len(todo))
-            outcomes: dict[Task, dict] = {}
-            for t in todo:  # complete for the same request: read, never recomputed
-                if states[t] == "complete":
-                    m = json.loads((folder.path / t.folder / "metrics.json").read_text())
-                    outcomes[t] = {"status": "complete", "metrics": m, "error": "",
-                                   "state": "complete"}
-            try:
-                if pending:
-                    _execute(client, pending, texts, folder.path, outcomes, quiet,
-                             len(todo), t0, stop)
-            except BaseException as exc:
-                status = "interrupted" if not isinstance(exc, Exception) else "failed"
-                with contextlib.suppress(OSError):
-                    folder.set_status(status=status, error=f"{type(exc).__name__}: {exc}")
-                raise
-            result = [Outcome(t, outcomes[t]) for t in todo]
-            write_outputs(result, cfg, folder.path)
-            failed = sum(o.result["status"] != "complete" for o in result)
-            folder.set_status(status="complete" if not failed else "complete_with_failures",
-                              error=None, failed=failed,
-                              wall_time_s=round(time.perf_counter() - t0, 1))
-    finally:
-        if client is not None:
-            with contextlib.suppress(Exception):
-                client.close()
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close()
+    # signals are recorded from here on: a Ctrl-C or SIGTERM while the cluster starts
+    # stops the campaign as soon as it has started, and the cluster is closed
+    with stop_on_signals() as stop:
+        client, cluster = _client(scheduler, workers) if pending else (None, None)
+        try:
+            stop.check()
+            with folder.locked():
+                folder.may_write(*CAMPAIGN_FILES)
+                folder.set_status(status="running", error=None, files=list(CAMPAIGN_FILES),
+                                  request={"config": cfg.to_toml(),
+                                           "config_sha256": _sha(cfg.to_toml())},
+                                  tasks=len(todo))
+                outcomes: dict[Task, dict] = {}
+                for t in todo:  # complete for the same request: read, never recomputed
+                    if states[t] == "complete":
+                        m = json.loads((folder.path / t.folder / "metrics.json").read_text())
+                        outcomes[t] = {"status": "complete", "metrics": m, "error": "",
+                                       "state": "complete"}
+                try:
+                    if pending:
+                        _execute(client, pending, texts, folder.path, outcomes, quiet,
+                                 len(todo), t0, stop)
+                except BaseException as exc:
+                    status = "interrupted" if not isinstance(exc, Exception) else "failed"
+                    with contextlib.suppress(OSError):
+                        folder.set_status(status=status, error=f"{type(exc).__name__}: {exc}")
+                    raise
+                result = [Outcome(t, outcomes[t]) for t in todo]
+                write_outputs(result, cfg, folder.path)
+                failed = sum(o.result["status"] != "complete" for o in result)
+                folder.set_status(status="complete" if not failed else "complete_with_failures",
+                                  error=None, failed=failed,
+                                  wall_time_s=round(time.perf_counter() - t0, 1))
+        finally:
+            if client is not None:
+                with contextlib.suppress(Exception):
+                    client.close()
+            if cluster is not None:
+                with contextlib.suppress(Exception):
+                    cluster.close()
     return result
 
 

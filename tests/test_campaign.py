@@ -174,6 +174,43 @@ def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
         assert_same_run(ref, out / t.folder)
 
 
+def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_path):
+    """SIGINT while tasks run on the local cluster: exit 130, the campaign marked
+    interrupted, no worker left writing (the folders' locks are free at once);
+    --resume continues the runs from their checkpoints and completes."""
+    cfg_file = write_config(tmp_path / "c.toml", hours=168.0, windows=1)  # long: killed
+    out = tmp_path / "camp"
+    proc = subprocess.Popen([*CLI, "campaign", "--out", str(out), "--config", str(cfg_file),
+                             "--workers", "2", "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline, busy = time.time() + 300, None
+    while time.time() < deadline and busy is None:
+        for f in out.glob("runs/*/*/run.json"):
+            with contextlib.suppress(OSError, json.JSONDecodeError):
+                st = json.loads(f.read_text())
+                if st.get("status") == "running" and st.get("steps_done", 0) >= 2:
+                    busy = f.parent
+        time.sleep(0.02)
+    assert busy is not None, "no task was seen running"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted by signal 2; continue with --resume" in err
+    assert json.loads((out / "campaign.json").read_text())["status"] == "interrupted"
+    st = json.loads((busy / "run.json").read_text())
+    assert st["status"] == "running" and st["steps_done"] < 336  # stopped mid-run
+    time.sleep(1.0)
+    assert json.loads((busy / "run.json").read_text())["steps_done"] == st["steps_done"]
+    with open(busy / ".lock", "a+") as fh:  # nobody holds it any more
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    res = cli("campaign", "--out", str(out), "--resume", "--workers", "2", "--quiet")
+    assert res.returncode == 0, res.stderr
+    win = pd.read_csv(out / "windows.csv")
+    assert (win["status"] == "complete").all() and len(win) == 2
+    assert json.loads((busy / "run.json").read_text())["resumed_at"] == [st["steps_done"]]
+
+
 def test_a_failed_task_is_recorded_and_rerun_by_resume(tmp_path):
     """A task whose folder another process holds fails with that reason in
     windows.csv; the others complete; --resume runs only that one."""
