@@ -66,11 +66,17 @@ class PlantDynamics:
     rtol: float = 1e-8      # internal solver
     atol: float = 1e-10
     h_max: float = 1.0      # s
+    T_ramp: float = 0.0     # s, ramp of every setpoint and gain change (0: steps)
+
+    # fields that may be zero
+    MAY_BE_ZERO = ("T_ramp",)
 
     def __post_init__(self) -> None:
         for f in fields(PlantDynamics):  # its own fields; subclasses check theirs
             v = getattr(self, f.name)
+            zero_ok = f.name in self.MAY_BE_ZERO
             if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and v > 0):
-                raise ValueError(f"[plant] {f.name} = {v!r} must be a positive number")
+                    math.isfinite(v) and (v >= 0 if zero_ok else v > 0)):
+                raise ValueError(f"[plant] {f.name} = {v!r} must be a "
+                                 f"{'non-negative' if zero_ok else 'positive'} number")
         check_plant_parameters({f.name: getattr(self, f.name) for f in fields(PlantDynamics)})

@@ -369,6 +369,9 @@ def test_a_full_disk_fails_cleanly_and_resume_completes_once_there_is_room(tmp_p
     ("[microgrid]\nchi_fixed = 150.0\n", "chi_fixed = 150.0 is outside the allowed range"),
     ("[plant]\nk_lim = 3.0\n", "k_lim * tau_F = 1.5 must be < 1"),
     ("[plant]\nX_F = 30.0\n", "[plant] X_F = 30.0 is outside the FMU's allowed range"),
+    ("[plant]\nT_ramp = -1.0\n", "[plant] T_ramp = -1.0 must be a non-negative number"),
+    ("[plant]\nT_ramp = 2000.0\n", "[plant] T_ramp = 2000.0 is outside the FMU's allowed "
+                                   "range [0, 1800]"),
     ("[microgrid]\np_F_max = 20.0\n", "p_F_max = 20.0 exceeds the FMU's input range of u_F"),
     ("[run]\nhours = 4.2\n", "[run] hours = 4.2 must be a whole number of MPC intervals"),
     ("[run]\nhours = 1e9\n", "[run] hours = 1000000000.0 is outside the allowed range"),

@@ -28,12 +28,14 @@ typedef enum {
     vr_V_F = 105, vr_V_B = 106, vr_V_0 = 107, vr_x_0 = 108, vr_x_min = 109,
     vr_x_max = 110, vr_x_band = 111, vr_p_F_min = 112, vr_p_F_max = 113,
     vr_p_B_min = 114, vr_p_B_max = 115, vr_k_lim = 116, vr_rtol = 117,
-    vr_atol = 118, vr_h_max = 119,
+    vr_atol = 118, vr_h_max = 119, vr_T_ramp = 120,
     /* outputs */
     vr_p_F = 200, vr_p_B = 201, vr_p_PV = 202, vr_pm_F = 203, vr_pm_B = 204,
     vr_mu = 205, vr_mu_F = 206, vr_mu_B = 207, vr_x = 208, vr_E_F = 209,
     vr_E_B = 210, vr_E_PV = 211, vr_E_L = 212, vr_E_shed = 213, vr_E_curt = 214,
     vr_p_shed = 215, vr_p_curt = 216, vr_theta_0 = 217,
+    vr_u_F_ref = 218, vr_u_B_ref = 219, vr_u_PV_ref = 220, vr_chi_F_ref = 221,
+    vr_chi_B_ref = 222,
     vr_lim_F = 230, vr_lim_B = 231, vr_lim_soc = 232, vr_shedding = 233,
     vr_n_steps = 240
 } ValueReference;
@@ -52,22 +54,30 @@ enum {
     N_STATES
 };
 
+/* The references a unit's controller ramps (T_ramp), in this order. */
+enum { R_U_F, R_U_B, R_U_PV, R_CHI_F, R_CHI_B, N_RAMPED };
+
 typedef struct {
     /* parameters */
     double tau_F, tau_B, tau_PV, X_F, X_B, V_F, V_B, V_0;
     double x_0, x_min, x_max, x_band;
     double p_F_min, p_F_max, p_B_min, p_B_max, k_lim;
     double rtol, atol, h_max;
+    double T_ramp;  /* s, a reference moves linearly to a new input over T_ramp */
     /* inputs */
     double u_F, u_B, u_PV, chi_F, chi_B, w_PV, w_L;
     int delta_F;
     /* discrete state: FC connected to the PCC */
     int fc_on;
+    /* discrete state: the ramps of the references, each from ramp_from at
+     * ramp_t0 to ramp_to (the input as last seen) at ramp_t0 + T_ramp */
+    double ramp_from[N_RAMPED], ramp_to[N_RAMPED], ramp_t0[N_RAMPED];
     /* continuous states */
     double s[N_STATES];
     /* outputs (algebraic, evaluated after every step) */
     double p_F, p_B, p_PV, mu, mu_F, mu_B, p_shed, p_curt, theta_0;
     double x, pm_F, pm_B, E_F, E_B, E_PV, E_L, E_shed, E_curt;
+    double u_F_ref, u_B_ref, u_PV_ref, chi_F_ref, chi_B_ref;
     int lim_F, lim_B, lim_soc, shedding, n_steps;
 } ModelData;
 
@@ -89,6 +99,7 @@ typedef struct {
 #define DEFAULT_ATOL 1e-10
 #define DEFAULT_H_MAX 1.0     /* s */
 #define DEFAULT_CHI 0.5       /* rad/(s pu) */
+#define DEFAULT_T_RAMP 0.0    /* s: references step, as the paper's model */
 
 /* pu past an energy limit over which a held battery's angle is drawn in to
  * follow the FC's (see evaluate() in model.c) */

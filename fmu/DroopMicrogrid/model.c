@@ -35,6 +35,7 @@
  */
 #include "model.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 
@@ -70,6 +71,7 @@ const VarInfo model_variables[] = {
     VAR(vr_rtol, "rtol", T_REAL, K_PARAMETER, rtol, 1e-14, 1e-2),
     VAR(vr_atol, "atol", T_REAL, K_PARAMETER, atol, 1e-16, 1e-2),
     VAR(vr_h_max, "h_max", T_REAL, K_PARAMETER, h_max, 1e-4, 1800.0),
+    VAR(vr_T_ramp, "T_ramp", T_REAL, K_PARAMETER, T_ramp, 0.0, 1800.0),
     VAR(vr_p_F, "p_F", T_REAL, K_OUTPUT, p_F, 0, 0),
     VAR(vr_p_B, "p_B", T_REAL, K_OUTPUT, p_B, 0, 0),
     VAR(vr_p_PV, "p_PV", T_REAL, K_OUTPUT, p_PV, 0, 0),
@@ -88,6 +90,11 @@ const VarInfo model_variables[] = {
     VAR(vr_p_shed, "p_shed", T_REAL, K_OUTPUT, p_shed, 0, 0),
     VAR(vr_p_curt, "p_curt", T_REAL, K_OUTPUT, p_curt, 0, 0),
     VAR(vr_theta_0, "theta_0", T_REAL, K_OUTPUT, theta_0, 0, 0),
+    VAR(vr_u_F_ref, "u_F_ref", T_REAL, K_OUTPUT, u_F_ref, 0, 0),
+    VAR(vr_u_B_ref, "u_B_ref", T_REAL, K_OUTPUT, u_B_ref, 0, 0),
+    VAR(vr_u_PV_ref, "u_PV_ref", T_REAL, K_OUTPUT, u_PV_ref, 0, 0),
+    VAR(vr_chi_F_ref, "chi_F_ref", T_REAL, K_OUTPUT, chi_F_ref, 0, 0),
+    VAR(vr_chi_B_ref, "chi_B_ref", T_REAL, K_OUTPUT, chi_B_ref, 0, 0),
     VAR(vr_lim_F, "lim_F", T_BOOLEAN, K_OUTPUT, lim_F, 0, 0),
     VAR(vr_lim_B, "lim_B", T_BOOLEAN, K_OUTPUT, lim_B, 0, 0),
     VAR(vr_lim_soc, "lim_soc", T_BOOLEAN, K_OUTPUT, lim_soc, 0, 0),
@@ -103,6 +110,68 @@ const double model_error_weights[N_STATES] = {
 
 const size_t model_n_variables = sizeof(model_variables) / sizeof(model_variables[0]);
 
+/* -- ramped references ---------------------------------------------------------
+ * A unit's controller does not step its references: every change of u_F, u_B,
+ * u_PV, chi_F or chi_B seen at a communication point t moves the reference
+ * linearly from its value at t to the new input over T_ramp,
+ *   ref(t') = from + (to - from) (t' - t) / T_ramp,  t <= t' <= t + T_ramp.
+ * A change during a ramp starts a new ramp from the reference's current value.
+ * Switching the FC on ramps u_F from 0 (its power starts at 0, a start-up); its
+ * gain takes the new value at once (a droop with chi_F ramped from 0 would let
+ * the angle drift). T_ramp = 0 is the paper's step, bit for bit. */
+typedef struct { double v[N_RAMPED]; } Refs;
+
+static double *ramped_input(ModelData *m, int j) {
+    switch (j) {
+    case R_U_F: return &m->u_F;
+    case R_U_B: return &m->u_B;
+    case R_U_PV: return &m->u_PV;
+    case R_CHI_F: return &m->chi_F;
+    default: return &m->chi_B;
+    }
+}
+
+static double ramp_value(const ModelData *m, int j, double t) {
+    double frac;
+    if (!(m->T_ramp > 0.0) || t >= m->ramp_t0[j] + m->T_ramp) return m->ramp_to[j];
+    frac = (t - m->ramp_t0[j]) / m->T_ramp;
+    if (frac < 0.0) frac = 0.0;
+    return m->ramp_from[j] + (m->ramp_to[j] - m->ramp_from[j]) * frac;
+}
+
+static void refs_at(const ModelData *m, double t, Refs *r) {
+    int j;
+    for (j = 0; j < N_RAMPED; j++) r->v[j] = ramp_value(m, j, t);
+}
+
+/* Every reference at its input, no ramp under way (start, reset). */
+static void ramps_settle(ModelData *m) {
+    int j;
+    for (j = 0; j < N_RAMPED; j++) {
+        m->ramp_to[j] = m->ramp_from[j] = *ramped_input(m, j);
+        m->ramp_t0[j] = -DBL_MAX;
+    }
+}
+
+static void ramp_start(ModelData *m, int j, double from, double t) {
+    m->ramp_from[j] = from;
+    m->ramp_to[j] = *ramped_input(m, j);
+    m->ramp_t0[j] = t;
+}
+
+double model_next_kink(const ModelData *m, double t, double t1) {
+    /* a kink closer than this to either end is no kink worth a solver call */
+    const double eps = 1e-9 * fmax(1.0, fabs(t1));
+    double next = t1;
+    int j;
+    if (!(m->T_ramp > 0.0)) return t1;
+    for (j = 0; j < N_RAMPED; j++) {
+        const double end = m->ramp_t0[j] + m->T_ramp;
+        if (end > t + eps && end < next - eps) next = end;
+    }
+    return next;
+}
+
 void model_set_defaults(ModelData *m) {
     m->tau_F = DEFAULT_TAU; m->tau_B = DEFAULT_TAU; m->tau_PV = DEFAULT_TAU_PV;
     m->X_F = DEFAULT_X; m->X_B = DEFAULT_X;
@@ -113,11 +182,13 @@ void model_set_defaults(ModelData *m) {
     m->p_B_min = DEFAULT_P_B_MIN; m->p_B_max = DEFAULT_P_B_MAX;
     m->k_lim = DEFAULT_K_LIM;
     m->rtol = DEFAULT_RTOL; m->atol = DEFAULT_ATOL; m->h_max = DEFAULT_H_MAX;
+    m->T_ramp = DEFAULT_T_RAMP;
     m->u_F = 0.0; m->u_B = 0.0; m->u_PV = 0.0;
     m->chi_F = DEFAULT_CHI; m->chi_B = DEFAULT_CHI;
     m->w_PV = 0.0; m->w_L = 0.0;
     m->delta_F = 0;
     m->fc_on = 0;
+    ramps_settle(m);
 }
 
 
@@ -138,7 +209,7 @@ typedef struct {
 } Algebra;
 
 /* Network solution and balance. Returns MODEL_LOSS_OF_SYNC when |P| >= R. */
-static int algebra(const ModelData *m, const double *s, double dx, Algebra *a) {
+static int algebra(const ModelData *m, const Refs *r, const double *s, double dx, Algebra *a) {
     const double ramp_lo = (s[S_X] - m->x_min) / m->x_band;
     const double ramp_hi = (m->x_max - s[S_X]) / m->x_band;
     const double p_pv = s[S_PV];
@@ -173,7 +244,7 @@ static int algebra(const ModelData *m, const double *s, double dx, Algebra *a) {
         }
     } else {
         a->P = demand;
-        a->dP = -(fmin(m->u_PV, m->w_PV) - p_pv) / m->tau_PV;
+        a->dP = -(fmin(r->v[R_U_PV], m->w_PV) - p_pv) / m->tau_PV;
     }
 
     /* In the battery's frame, Z e^{-j theta_B} = a_F e^{j phi_F} + a_B = R e^{j psi}
@@ -222,14 +293,15 @@ static int algebra(const ModelData *m, const double *s, double dx, Algebra *a) {
 
 /* State derivatives. The ramp derivatives (dP) only feed the PCC frequency
  * output, so they are left at zero here (dx = 0 in algebra()). */
-static int evaluate(const ModelData *m, const double *s, double *ds, Algebra *a) {
-    int status = algebra(m, s, 0.0, a);
+static int evaluate(const ModelData *m, const Refs *r, const double *s, double *ds,
+                    Algebra *a) {
+    int status = algebra(m, r, s, 0.0, a);
     const double dx = -a->p_B / 3600.0;
     if (status != MODEL_OK) return status;
 
-    ds[S_THETA_B] = -m->chi_B * (s[S_PM_B] - m->u_B + s[S_XI_B_UP] + s[S_XI_B_LO]);
+    ds[S_THETA_B] = -r->v[R_CHI_B] * (s[S_PM_B] - r->v[R_U_B] + s[S_XI_B_UP] + s[S_XI_B_LO]);
     if (m->fc_on) {
-        ds[S_PHI_F] = -m->chi_F * (s[S_PM_F] - m->u_F + s[S_XI_F_UP] + s[S_XI_F_LO]) -
+        ds[S_PHI_F] = -r->v[R_CHI_F] * (s[S_PM_F] - r->v[R_U_F] + s[S_XI_F_UP] + s[S_XI_F_LO]) -
                       ds[S_THETA_B];
         ds[S_PM_F] = (a->p_F - s[S_PM_F]) / m->tau_F;
         ds[S_XI_F_UP] = m->k_lim * fmax(s[S_PM_F] - a->pmax_F, -s[S_XI_F_UP]);
@@ -250,7 +322,7 @@ static int evaluate(const ModelData *m, const double *s, double *ds, Algebra *a)
         ds[S_THETA_B] += held * ds[S_PHI_F];
         ds[S_PHI_F] -= held * ds[S_PHI_F];
     }
-    ds[S_PV] = (fmin(m->u_PV, m->w_PV) - s[S_PV]) / m->tau_PV;
+    ds[S_PV] = (fmin(r->v[R_U_PV], m->w_PV) - s[S_PV]) / m->tau_PV;
     ds[S_X] = dx;
     ds[S_E_F] = a->p_F / 3600.0;
     ds[S_E_B] = a->p_B / 3600.0;
@@ -263,14 +335,18 @@ static int evaluate(const ModelData *m, const double *s, double *ds, Algebra *a)
 
 int model_derivatives(void *m, double t, const double *s, double *ds) {
     Algebra a;
-    (void)t;
-    return evaluate((const ModelData *)m, s, ds, &a);
+    Refs r;
+    refs_at((const ModelData *)m, t, &r);
+    return evaluate((const ModelData *)m, &r, s, ds, &a);
 }
 
 int model_explain(const ModelData *m, double t, const double *s, char *msg, size_t len) {
     double ds[N_STATES];
     Algebra a;
-    int status = evaluate(m, s, ds, &a);
+    Refs r;
+    int status;
+    refs_at(m, t, &r);
+    status = evaluate(m, &r, s, ds, &a);
     if (status == MODEL_LOSS_OF_SYNC)
         snprintf(msg, len,
                  "loss of synchronism at t = %.6g s: the units must carry |P| = %.6g pu "
@@ -288,10 +364,13 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     Algebra a;
     const double *s = m->s;
     double dZr, dZi, Zr, Zi, dR, dpsi, q, dq;
-    int status = evaluate(m, s, ds, &a);
+    Refs r;
+    int status;
+    refs_at(m, t, &r);
+    status = evaluate(m, &r, s, ds, &a);
 
     if (status != MODEL_OK) return model_explain(m, t, s, msg, len);
-    algebra(m, s, ds[S_X], &a);  /* again, now with dP through the SoC ramp */
+    algebra(m, &r, s, ds[S_X], &a);  /* again, now with dP through the SoC ramp */
     /* PCC frequency: d theta_0/dt = d theta_B/dt + d theta_0'/dt with
      * theta_0' = psi - asin(P/R) in the battery's frame (see algebra()). */
     Zr = a.a_F * cos(s[S_PHI_F]) + a.a_B;
@@ -322,6 +401,8 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     m->x = s[S_X];
     m->E_F = s[S_E_F]; m->E_B = s[S_E_B]; m->E_PV = s[S_E_PV]; m->E_L = s[S_E_L];
     m->E_shed = s[S_E_SHED]; m->E_curt = s[S_E_CURT];
+    m->u_F_ref = r.v[R_U_F]; m->u_B_ref = r.v[R_U_B]; m->u_PV_ref = r.v[R_U_PV];
+    m->chi_F_ref = r.v[R_CHI_F]; m->chi_B_ref = r.v[R_CHI_B];
     /* at a limit: the limiter acts, or shedding/extra curtailment holds every
      * connected unit exactly at its limit (then no limiter needs to integrate) */
     m->lim_F = m->fc_on && (s[S_XI_F_UP] > LIMITER_ACTIVE || s[S_XI_F_LO] < -LIMITER_ACTIVE ||
@@ -336,14 +417,23 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
 /* Connecting the FC: a synchronizing breaker closes at zero angle difference,
  * so p_F = 0 at the instant of connection and the network solution does not
  * jump. Disconnecting drops p_F to zero; the battery takes over at once. */
-void model_event(ModelData *m) {
+void model_event(ModelData *m, double t) {
+    int j;
     /* theta_B only carries the absolute phase: keep it near zero */
     m->s[S_THETA_B] -= 6.283185307179586 * floor(m->s[S_THETA_B] / 6.283185307179586 + 0.5);
+    /* a changed input starts a new ramp from where its reference is now */
+    for (j = 0; j < N_RAMPED; j++)
+        if (*ramped_input(m, j) != m->ramp_to[j]) ramp_start(m, j, ramp_value(m, j, t), t);
     if (m->delta_F && !m->fc_on) {
         Algebra a;
-        if (algebra(m, m->s, 0.0, &a) == MODEL_OK) m->s[S_PHI_F] = atan2(a.sin_t0, a.cos_t0);
+        Refs r;
+        refs_at(m, t, &r);
+        if (algebra(m, &r, m->s, 0.0, &a) == MODEL_OK)
+            m->s[S_PHI_F] = atan2(a.sin_t0, a.cos_t0);
         m->s[S_PM_F] = 0.0; m->s[S_XI_F_UP] = 0.0; m->s[S_XI_F_LO] = 0.0;
         m->fc_on = 1;
+        ramp_start(m, R_U_F, 0.0, t);                        /* start-up from 0 */
+        ramp_start(m, R_CHI_F, m->chi_F, t);                 /* the gain at once */
     } else if (!m->delta_F && m->fc_on) {
         m->fc_on = 0;
         m->s[S_PM_F] = 0.0; m->s[S_XI_F_UP] = 0.0; m->s[S_XI_F_LO] = 0.0;
@@ -378,6 +468,7 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
     m->s[S_X] = m->x_0;
     m->s[S_PV] = fmin(m->u_PV, m->w_PV);
     m->fc_on = m->delta_F;
+    ramps_settle(m);  /* the start is a synchronized steady state: no ramp */
 
     /* synchronized steady state, eq. (8)-(9): mu = (P - sum u_i) / sum 1/chi_i */
     P = m->w_L - m->s[S_PV];

@@ -187,6 +187,24 @@
     <!-- index 51 --><ScalarVariable name="n_steps" valueReference="240" causality="output" variability="discrete" initial="calculated" description="Accepted internal solver steps since start">
       <Integer/>
     </ScalarVariable>
+    <!-- index 52 --><ScalarVariable name="T_ramp" valueReference="120" causality="parameter" variability="fixed" initial="exact" description="Ramp time of every reference change (setpoints, gains); 0 steps them">
+      <Real unit="s" min="0" max="1800" start="0.0"/>
+    </ScalarVariable>
+    <!-- index 53 --><ScalarVariable name="u_F_ref" valueReference="218" causality="output" variability="continuous" initial="calculated" description="FC power reference the droop follows (ramped u_F)">
+      <Real unit="pu"/>
+    </ScalarVariable>
+    <!-- index 54 --><ScalarVariable name="u_B_ref" valueReference="219" causality="output" variability="continuous" initial="calculated" description="Battery power reference the droop follows (ramped u_B)">
+      <Real unit="pu"/>
+    </ScalarVariable>
+    <!-- index 55 --><ScalarVariable name="u_PV_ref" valueReference="220" causality="output" variability="continuous" initial="calculated" description="PV curtailment limit the PV control follows (ramped u_PV)">
+      <Real unit="pu"/>
+    </ScalarVariable>
+    <!-- index 56 --><ScalarVariable name="chi_F_ref" valueReference="221" causality="output" variability="continuous" initial="calculated" description="FC droop gain in use (ramped chi_F)">
+      <Real unit="rad/(s.pu)"/>
+    </ScalarVariable>
+    <!-- index 57 --><ScalarVariable name="chi_B_ref" valueReference="222" causality="output" variability="continuous" initial="calculated" description="Battery droop gain in use (ramped chi_B)">
+      <Real unit="rad/(s.pu)"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -213,6 +231,11 @@
       <Unknown index="49" dependencies=""/>
       <Unknown index="50" dependencies=""/>
       <Unknown index="51" dependencies=""/>
+      <Unknown index="53" dependencies=""/>
+      <Unknown index="54" dependencies=""/>
+      <Unknown index="55" dependencies=""/>
+      <Unknown index="56" dependencies=""/>
+      <Unknown index="57" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="29"/>
@@ -238,6 +261,11 @@
       <Unknown index="49"/>
       <Unknown index="50"/>
       <Unknown index="51"/>
+      <Unknown index="53"/>
+      <Unknown index="54"/>
+      <Unknown index="55"/>
+      <Unknown index="56"/>
+      <Unknown index="57"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -35,8 +35,12 @@ enum { MODEL_OK = 0, MODEL_LOSS_OF_SYNC = 1, MODEL_BAD_PARAMETERS = 2 };
 void model_set_defaults(ModelData *m);
 /* Check parameters and start in the synchronized steady state of the inputs. */
 int model_initialize(ModelData *m, char *msg, size_t len);
-/* Discrete changes at a communication point (FC connection), before a step. */
-void model_event(ModelData *m);
+/* Discrete changes at a communication point t (FC connection, new ramps),
+ * before a step. */
+void model_event(ModelData *m, double t);
+/* The first time in (t, t1) where the right-hand side has a kink the solver must
+ * not step across (a ramp ends), or t1. */
+double model_next_kink(const ModelData *m, double t, double t1);
 /* State derivatives; the solver's right-hand side. */
 int model_derivatives(void *m, double t, const double *s, double *ds);
 /* Why the model cannot be evaluated at state s (0 if it can). */

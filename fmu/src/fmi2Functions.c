@@ -493,8 +493,18 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
               "fmi2DoStep: communication point %.17g does not match the FMU time %.17g", t, s->time);
         return fmi2Error;
     }
-    model_event(&s->m);
-    status = solver_integrate(&s->solver, model_derivatives, &s->m, s->time, s->time + h, s->m.s);
+    model_event(&s->m, s->time);
+    /* in pieces that end where the right-hand side has a kink (a ramp ends), so
+     * the error control never steps across one */
+    {
+        double from = s->time, to;
+        const double end = s->time + h;
+        do {
+            to = model_next_kink(&s->m, from, end);
+            status = solver_integrate(&s->solver, model_derivatives, &s->m, from, to, s->m.s);
+            from = to;
+        } while (status == 0 && to < end);
+    }
     if (status == 0) status = model_outputs(&s->m, s->time + h, msg, sizeof msg);
     else if (status > 0) model_explain(&s->m, s->solver.t, s->solver.y_new, msg, sizeof msg);
     else snprintf(msg, sizeof msg, "step size underflow at t = %.9g s", s->solver.t);

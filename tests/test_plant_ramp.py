@@ -1,0 +1,134 @@
+"""Ramped references in the FMU (parameter T_ramp): the step model bit for bit at
+T_ramp = 0, the ramp's closed form, changes in the middle of a ramp, the FC's
+start-up ramp, rollback and serialisation in the middle of a ramp, and a ramp
+that ends inside a communication step."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from plant import Plant
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from golden_cases import FMU_PARAMETERS, GOLDEN, START, fmu_sequence  # noqa: E402
+
+REFS = ("u_F_ref", "u_B_ref", "u_PV_ref", "chi_F_ref", "chi_B_ref")
+RECORD = ("p_F", "p_B", "p_PV", "mu", "x", "pm_F", "pm_B", *REFS)
+
+
+def ramp(from_: float, to: float, t0: float, T: float, t: np.ndarray) -> np.ndarray:
+    """The closed form of one ramp, the way the FMU evaluates it."""
+    frac = np.clip((t - t0) / T, 0.0, None)
+    return np.where(t >= t0 + T, to, from_ + (to - from_) * frac)
+
+
+def test_T_ramp_0_is_the_step_model_bit_for_bit(fmu_path):
+    """The scripted golden sequence (setpoint and gain steps, FC off and on,
+    saturation, shedding, curtailment, SoC limit) with T_ramp = 0 given
+    explicitly and by default: every output equal to the last bit to the golden
+    file, whose plant columns were made before the ramp existed."""
+    golden = pd.read_csv(GOLDEN / "fmu_sequence.csv")
+    default = fmu_sequence(fmu_path)
+    assert list(default.columns) == list(golden.columns)
+    for c in golden.columns:
+        assert np.array_equal(default[c].to_numpy(dtype=float),
+                              golden[c].to_numpy(dtype=float)), c
+    with Plant(fmu_path, parameters={**FMU_PARAMETERS, "T_ramp": 0.0}, inputs=START) as p:
+        p.set(u_F=1.5, u_B=-0.3, chi_F=3.141, chi_B=0.314)
+        _, rows = p.advance(5.0, 1.0, record=RECORD)
+    with Plant(fmu_path, parameters=FMU_PARAMETERS, inputs=START) as q:
+        q.set(u_F=1.5, u_B=-0.3, chi_F=3.141, chi_B=0.314)
+        _, ref = q.advance(5.0, 1.0, record=RECORD)
+    assert np.array_equal(rows, ref)
+
+
+def test_a_ramp_follows_its_closed_form_and_the_plant_follows_the_ramp(fmu_path,
+                                                                      base_inputs):
+    T = 20.0
+    with Plant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
+        p.advance(10.0, 1.0)
+        p.set(u_B=-0.3, chi_B=2.0, u_PV=0.5)
+        t, rows = p.advance(40.0, 0.5, record=RECORD)
+        got = dict(zip(RECORD, rows.T, strict=True))
+    for name, a, b in (("u_B_ref", 0.2, -0.3), ("chi_B_ref", 0.5, 2.0),
+                       ("u_PV_ref", 1.0, 0.5)):
+        assert np.allclose(got[name], ramp(a, b, 10.0, T, t), rtol=0, atol=1e-15), name
+    assert np.all(got["u_F_ref"] == 1.0) and np.all(got["chi_F_ref"] == 0.5)
+    # the PV follows its ramped limit min(u_PV_ref, w_PV) through its lag: it starts
+    # falling only when the limit drops below w_PV = 0.8, at 1/0.5 * 0.2 * 20 = 8 s in
+    before = t < 10.0 + 8.0
+    assert np.allclose(got["p_PV"][before], 0.8, atol=1e-6)
+    assert got["p_PV"][-1] == pytest.approx(0.5, abs=1e-6)
+
+
+def test_a_change_in_the_middle_of_a_ramp_ramps_on_from_where_it_is(fmu_path, base_inputs):
+    T = 20.0
+    with Plant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
+        p.advance(10.0, 1.0)
+        p.set(u_B=-0.3)
+        t1, r1 = p.advance(10.0, 0.5, record=("u_B_ref",))  # to t = 20: half way
+        mid = -0.05
+        assert r1[-1, 0] == pytest.approx(mid, abs=1e-15)
+        p.set(u_B=0.5)
+        t2, r2 = p.advance(30.0, 0.5, record=("u_B_ref",))
+    assert np.allclose(r2[:, 0], ramp(mid, 0.5, 20.0, T, t2), rtol=0, atol=1e-15)
+    assert r2[-1, 0] == 0.5
+
+
+def test_switching_the_fc_on_ramps_its_setpoint_from_zero(fmu_path, base_inputs):
+    """A start-up: u_F_ref rises from 0 to u_F over T_ramp and the gain is used at
+    once. The stepped start-up overshoots (p_F to ~3 pu, beyond p_F_max); the
+    ramped one does not, and both settle to the same sharing."""
+    T = 30.0
+    runs = {}
+    for t_ramp in (0.0, T):
+        with Plant(fmu_path, parameters={"T_ramp": t_ramp},
+                   inputs={**base_inputs, "delta_F": False}) as p:
+            p.advance(10.0, 1.0)
+            p.set(delta_F=True, u_F=1.2, chi_F=2.0)
+            t, rows = p.advance(60.0, 0.1, record=RECORD)
+            runs[t_ramp] = dict(zip(RECORD, rows.T, strict=True))
+    got, step = runs[T], runs[0.0]
+    assert np.allclose(got["u_F_ref"], ramp(0.0, 1.2, 10.0, T, t), rtol=0, atol=1e-15)
+    assert np.all(step["u_F_ref"] == 1.2)
+    assert np.all(got["chi_F_ref"] == 2.0)
+    early = t < 15.0
+    assert step["p_F"][early].max() > 2.0 > 3 * got["p_F"][early].max()
+    assert np.abs(got["mu"]).max() < 0.6 * np.abs(step["mu"]).max()
+    assert got["p_F"][-1] == pytest.approx(step["p_F"][-1], abs=1e-6)
+
+
+def test_rollback_and_serialisation_in_the_middle_of_a_ramp(fmu_path, base_inputs):
+    with Plant(fmu_path, parameters={"T_ramp": 40.0}, inputs=base_inputs) as p:
+        p.advance(10.0, 1.0)
+        p.set(u_B=-0.4, chi_B=3.0)
+        p.advance(15.0, 1.0)  # in the middle of both ramps
+        state, blob = p.get_state(), p.serialize()
+        t_mid = p.time
+        _, first = p.advance(45.0, 0.5, record=RECORD)
+        p.set_state(state)
+        _, again = p.advance(45.0, 0.5, record=RECORD)
+        p.free_state(state)
+    assert np.array_equal(first, again)
+    with Plant(fmu_path, parameters={"T_ramp": 40.0}, inputs=base_inputs) as q:
+        q.deserialize(blob, t_mid)
+        _, restored = q.advance(45.0, 0.5, record=RECORD)
+    assert np.array_equal(first, restored)
+
+
+def test_a_ramp_that_ends_inside_a_communication_step(fmu_path, base_inputs):
+    """The solver stops at the ramp's end (a kink of the right-hand side): one
+    100-s step agrees with 0.1-s steps to the solver's tolerance."""
+    out = []
+    for dt in (100.0, 0.1):
+        with Plant(fmu_path, parameters={"T_ramp": 23.7}, inputs=base_inputs) as p:
+            p.set(u_B=-0.5, chi_B=2.5, u_F=1.4)
+            p.advance(100.0, dt)
+            out.append(p.get_vector(("p_F", "p_B", "x", "E_F", "E_B", "u_B_ref")))
+    assert np.allclose(out[0], out[1], rtol=1e-7, atol=1e-9)
+    assert out[0][-1] == -0.5
