@@ -12,6 +12,7 @@
   droopmpc build-fmu                         build the plant FMU, print its path
   droopmpc validate DIR                      synchronized-motion check of a saved run
   droopmpc sensitivity --out DIR             gain / filter / reactance sweep of the plant
+  droopmpc ramps --out DIR [--quick]         how long an update's ramp (T_ramp) should be
 """
 
 from __future__ import annotations
@@ -204,6 +205,15 @@ def cmd_sensitivity(args) -> int:
     return 0
 
 
+def cmd_ramps(args) -> int:
+    from .ramps import ramps
+
+    if args.workers is not None and args.workers < 1:
+        raise UserError(f"--workers = {args.workers} must be an integer >= 1")
+    print(ramps(Path(args.out), quick=args.quick, workers=args.workers))
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     from .schema import CONFIGURATIONS
 
@@ -270,6 +280,12 @@ def make_parser() -> argparse.ArgumentParser:
     se.add_argument("--quick", action="store_true", help="a coarse grid (for tests)")
     se.add_argument("--workers", type=int, default=None)
     se.set_defaults(func=cmd_sensitivity)
+
+    ra = sub.add_parser("ramps", help="sweep T_ramp against the gains and X for an update")
+    ra.add_argument("--out", required=True, help="a new or empty folder")
+    ra.add_argument("--quick", action="store_true", help="a coarse grid (for tests)")
+    ra.add_argument("--workers", type=int, default=None)
+    ra.set_defaults(func=cmd_ramps)
     return p
 
 

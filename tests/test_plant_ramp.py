@@ -132,3 +132,29 @@ def test_a_ramp_that_ends_inside_a_communication_step(fmu_path, base_inputs):
             out.append(p.get_vector(("p_F", "p_B", "x", "E_F", "E_B", "u_B_ref")))
     assert np.allclose(out[0], out[1], rtol=1e-7, atol=1e-9)
     assert out[0][-1] == -0.5
+
+
+def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path):
+    """`droopmpc ramps --quick`: the gain swap with a 1-pu move (the year's worst
+    update) leaves the band and drives the FC far below its minimum when stepped;
+    a 30-s ramp keeps mu inside the band; the missed FC energy of a ramp is its
+    closed form, the 1-pu move delivered late by T/2, 1 pu x 15 s = 0.00417 pu h,
+    less the droop loop's lag behind the ramp (under a second at 1/30 pu/s: < 5 %)."""
+    import json
+    import subprocess
+
+    out = tmp_path / "ramps"
+    res = subprocess.run([sys.executable, "-m", "cosim.cli", "ramps", "--out", str(out),
+                          "--quick", "--workers", "1"], capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    rows = json.loads((out / "ramps.json").read_text())
+    step = [r for r in rows if r["T_ramp"] == 0.0 and r["chi_from"][0] != r["chi_from"][1]]
+    ramped = [r for r in rows if r["T_ramp"] == 30.0]
+    assert all(r["mu_peak"] > 0.314 and r["fc_undershoot"] > 1.0 for r in step)
+    assert all(r["mu_peak"] < 0.05 for r in ramped)
+    for r in ramped:  # u_F falls by 1 pu over 30 s: the FC delivers 15 pu s more
+        assert 0.95 * 15.0 / 3600 < r["missed_energy"] < 15.0 / 3600
+    again = subprocess.run([sys.executable, "-m", "cosim.cli", "ramps", "--out", str(out),
+                            "--quick"], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 2 and "never overwrites results" in again.stderr
