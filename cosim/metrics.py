@@ -1,5 +1,12 @@
 """What a run reports, computed from its saved files only (checked against the
-run-table schema, so a damaged table is refused, never summarised)."""
+run-table schema, so a damaged table is refused, never summarised).
+
+Two rules: time outside the frequency band is split into the transient of an
+MPC update (the first ``TRANSIENT_S`` = 60 s of an interval) and the rest
+(steady: realised inputs outside the forecast bands, limits), with
+``frequency_band_violation_s`` their sum; and an FC start-up (from switch-on until
+its power first reaches p_F_min) is counted as ``fc_startup_s``, not as a limit
+violation. Every other sample beyond a limit by more than ``TOL`` counts."""
 
 from __future__ import annotations
 
@@ -10,6 +17,7 @@ from .config import ExperimentConfig
 from .results import RunFolder
 
 TOL = 1e-6  # pu: what counts as a limit violation in the plant
+TRANSIENT_S = 60.0  # s after an MPC update: its transient (frequency band split)
 
 
 def _durations(plant: pd.DataFrame) -> np.ndarray:
@@ -17,13 +25,37 @@ def _durations(plant: pd.DataFrame) -> np.ndarray:
     return np.diff(np.concatenate([[t[0] - (t[1] - t[0]) if len(t) > 1 else 0.0], t]))
 
 
-def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig) -> dict:
-    """Samples where the plant left a limit by more than TOL, and the largest excess."""
+def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig) -> np.ndarray:
+    """The samples of FC start-ups: in an interval where the FC is switched on
+    (off in the interval before), from its start until the FC's power first
+    reaches p_F_min. Connected at zero power, the FC must pass below its minimum
+    to get there: a start-up, not a violation (the rule of ``limit_violations``)."""
+    k = plant["k"].to_numpy()
+    on = plant["delta_F"].to_numpy() > 0.5
+    p_F = plant["p_F"].to_numpy()
+    mask = np.zeros(len(plant), dtype=bool)
+    starts = np.flatnonzero(np.diff(k) != 0) + 1  # first row of every interval but k0
+    for i in starts:
+        if on[i] and not on[i - 1]:
+            rows = np.arange(i, len(k))[k[i:] == k[i]]
+            reached = np.flatnonzero(p_F[rows] >= cfg.microgrid.p_F_min - TOL)
+            mask[rows[:reached[0]] if len(reached) else rows] = True
+    return mask
+
+
+def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
+                     startup: np.ndarray | None = None) -> dict:
+    """Samples where the plant left a limit by more than TOL, and the largest excess.
+    FC start-up samples (``startup``, see :func:`fc_startup`) are not counted
+    below p_F_min."""
     mg = cfg.microgrid
     on = plant["delta_F"].to_numpy() > 0.5
+    below = mg.p_F_min - plant["p_F"].to_numpy()
+    if startup is not None:
+        below = np.where(startup, -np.inf, below)
     excess = {
-        "p_F": np.where(on, np.maximum(plant["p_F"] - mg.p_F_max,
-                                       mg.p_F_min - plant["p_F"]), np.abs(plant["p_F"])),
+        "p_F": np.where(on, np.maximum(plant["p_F"] - mg.p_F_max, below),
+                        np.abs(plant["p_F"])),
         "p_B": np.maximum(plant["p_B"] - mg.p_B_max, mg.p_B_min - plant["p_B"]),
         "x": np.maximum(plant["x"] - mg.x_max, mg.x_min - plant["x"]),
     }
@@ -51,7 +83,10 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         lo, hi = steps[f"w_{s}_low_0"], steps[f"w_{s}_high_0"]
         real = steps[f"w_{s}_real"]
         cov[s] = float(np.mean((real >= lo - 1e-9) & (real <= hi + 1e-9)))
-    viol = limit_violations(plant, cfg)
+    startup = fc_startup(plant, cfg)
+    viol = limit_violations(plant, cfg, startup)
+    since = plant["t"].to_numpy() - plant["k"].to_numpy() * mg.interval_s
+    transient = since <= TRANSIENT_S + 1e-9
     solve = steps["solve_time"].to_numpy()
     return {
         "hours": float(len(steps) * mg.dT),
@@ -77,7 +112,11 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "infeasible_steps": int(np.sum(steps["path"].isin(["soft", "shifted", "heuristic"]))),
         "limit_violations": sum(v["count"] for v in viol.values()),
         "limit_violation_detail": viol,
-        "frequency_band_violation_s": float(np.sum(dt[band])),
+        "frequency_band_violation_s": float(np.sum(dt[band & transient])
+                                            + np.sum(dt[band & ~transient])),
+        "frequency_band_violation_transient_s": float(np.sum(dt[band & transient])),
+        "frequency_band_violation_steady_s": float(np.sum(dt[band & ~transient])),
+        "fc_startup_s": float(np.sum(dt[startup])),
         "frequency_extreme_rad_s": float(np.max(np.abs(mu))),
         "forecast_coverage": {"pv": cov["PV"], "load": cov["L"]},
         "energy_balance_error_puh": float(last["E_F"] + last["E_B"] + last["E_PV"]
@@ -116,11 +155,16 @@ def comparison_table(metrics: dict[str, dict]) -> str:
              ("Steps not solved to optimality", "fallback_steps", "{}"),
              ("Shed load (pu h)", "shed_energy_puh", "{:.4f}"),
              ("Plant limit violations (samples)", "limit_violations", "{}"),
-             ("Time outside the frequency band (s)", "frequency_band_violation_s", "{:.1f}")]
+             ("FC start-up below p_F_min (s)", "fc_startup_s", "{:.1f}"),
+             ("Time outside the frequency band (s)", "frequency_band_violation_s", "{:.1f}"),
+             ("… in the 60 s after an update / later (s)", None, None)]
     for label, key, fmt in extra:
         if key is None and label.startswith("FC"):
             va = f"{a['fc_starts']} / {a['fc_on_hours']:.1f}"
             vf = f"{f['fc_starts']} / {f['fc_on_hours']:.1f}"
+        elif key is None and label.startswith("…"):
+            va, vf = (f"{m['frequency_band_violation_transient_s']:.1f} / "
+                      f"{m['frequency_band_violation_steady_s']:.1f}" for m in (a, f))
         elif key is None:
             va = f"{a['soc_min']:.3f} – {a['soc_max']:.3f}"
             vf = f"{f['soc_min']:.3f} – {f['soc_max']:.3f}"

@@ -58,9 +58,19 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     seq = [int(steps["delta_F_prev"].iloc[0]), *steps["delta_F"].astype(int)]
     assert m["fc_starts"] == sum(1 for a, b in zip(seq, seq[1:], strict=False) if (a, b) == (0, 1))
     assert m["fc_on_hours"] == pytest.approx(mg.dT * steps["delta_F"].sum())
-    # limit violations: samples beyond a limit by more than 1e-6
+    # FC start-ups: in an interval whose FC was off in the interval before, the
+    # samples until its power first reaches p_F_min
     tol = 1e-6
-    out_F = np.where(on, (p_F < mg.p_F_min - tol) | (p_F > mg.p_F_max + tol),
+    startup = np.zeros(len(plant), dtype=bool)
+    on_k = plant.groupby("k")["delta_F"].first().to_numpy() > 0.5
+    for k in range(1, len(on_k)):
+        if on_k[k] and not on_k[k - 1]:
+            idx = np.flatnonzero(plant["k"].to_numpy() == k)
+            hit = [i for i in idx if p_F[i] >= mg.p_F_min - tol]
+            startup[idx[:list(idx).index(hit[0])] if hit else idx] = True
+    assert m["fc_startup_s"] == pytest.approx(float(held[startup].sum()))
+    # limit violations: samples beyond a limit by more than 1e-6, start-ups aside
+    out_F = np.where(on, ((p_F < mg.p_F_min - tol) & ~startup) | (p_F > mg.p_F_max + tol),
                      np.abs(p_F) > tol)
     out_B = (plant["p_B"] < mg.p_B_min - tol) | (plant["p_B"] > mg.p_B_max + tol)
     out_x = (plant["x"] < mg.x_min - tol) | (plant["x"] > mg.x_max + tol)
@@ -69,6 +79,14 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     mu = plant["mu"].to_numpy()
     outside = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
     assert m["frequency_band_violation_s"] == pytest.approx(float(held[outside].sum()))
+    # split: the first 60 s after each update, and the rest; they add up
+    first_minute = (t - plant["k"].to_numpy() * 1800.0) <= 60.0
+    assert m["frequency_band_violation_transient_s"] == pytest.approx(
+        float(held[outside & first_minute].sum()))
+    assert m["frequency_band_violation_steady_s"] == pytest.approx(
+        float(held[outside & ~first_minute].sum()))
+    assert m["frequency_band_violation_s"] == pytest.approx(
+        m["frequency_band_violation_transient_s"] + m["frequency_band_violation_steady_s"])
     assert m["solve_time_mean_s"] == pytest.approx(steps["solve_time"].mean())
     assert m["solve_time_max_s"] == pytest.approx(steps["solve_time"].max())
     assert m["fallback_steps"] == int((steps["path"] != "optimal").sum())

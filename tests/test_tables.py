@@ -13,10 +13,14 @@ ADAPTIVE = {"pv_energy_puh": 28.3, "fc_energy_puh": 18.9, "solve_time_mean_s": 0
             "solve_time_max_s": 0.706, "pv_available_puh": 49.01, "curtailment_share": 0.422,
             "fc_starts": 4, "fc_on_hours": 34.5, "soc_min": 0.3, "soc_max": 3.0,
             "fallback_steps": 0, "shed_energy_puh": 0.0047, "limit_violations": 22,
-            "frequency_band_violation_s": 420.1, "forecast_coverage": {"pv": 0.95, "load": 0.93}}
+            "frequency_band_violation_s": 420.1, "forecast_coverage": {"pv": 0.95, "load": 0.93},
+            "fc_startup_s": 7.5, "frequency_band_violation_transient_s": 400.0,
+            "frequency_band_violation_steady_s": 20.1}
 FIXED = dict(ADAPTIVE, pv_energy_puh=25.9, fc_energy_puh=21.3, solve_time_mean_s=0.025,
              solve_time_max_s=0.104, curtailment_share=0.471, fc_on_hours=35.5, soc_min=0.291,
              limit_violations=20, frequency_band_violation_s=3421.2, fallback_steps=1,
+             frequency_band_violation_transient_s=3000.0,
+             frequency_band_violation_steady_s=421.2, fc_startup_s=0.0,
              forecast_coverage={"pv": 0.9, "load": 0.8})
 
 TABLE = """\
@@ -32,7 +36,9 @@ TABLE = """\
 | Steps not solved to optimality | 0 | 1 | – | – |
 | Shed load (pu h) | 0.0047 | 0.0047 | – | – |
 | Plant limit violations (samples) | 22 | 20 | – | – |
+| FC start-up below p_F_min (s) | 7.5 | 0.0 | – | – |
 | Time outside the frequency band (s) | 420.1 | 3421.2 | – | – |
+| … in the 60 s after an update / later (s) | 400.0 / 20.1 | 3000.0 / 421.2 | – | – |
 | Forecast coverage PV / load (1st step) | 95% / 93% | 90% / 80% | – | – |
 
 Adaptive vs fixed: PV energy +9.3%, FC energy -11.3% (paper: +7.5 %, −6 %).
@@ -94,3 +100,27 @@ def test_plant_csv_text_is_byte_for_byte_what_pandas_writes():
     assert np.array_equal(back["y"].to_numpy(), table["y"])
     with pytest.raises(ValueError, match="column t has shape"):
         csv_text({"t": np.zeros(3)}, 4, True)
+
+
+def test_an_fc_start_up_is_not_a_violation_but_a_later_dip_is():
+    """Synthetic plant rows: the FC is off in interval 0 and switched on in 1; its
+    power rises 0 -> 0.1 -> 0.19 -> 0.25 (start-up until it reaches p_F_min =
+    0.2), then dips to 0.15 (a violation) and recovers; in interval 2 (on before)
+    a dip counts from its first sample."""
+    import pandas as pd
+
+    from cosim.config import ExperimentConfig
+    from cosim.metrics import fc_startup, limit_violations
+
+    cfg = ExperimentConfig()
+    p_F = [0.0, 0.0, 0.0, 0.0, 0.1, 0.19, 0.25, 0.15, 0.3, 0.1, 0.5]
+    k = [0, 0, 0, 1, 1, 1, 1, 1, 1, 2, 2]
+    on = [0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1]
+    plant = pd.DataFrame({"t": np.arange(len(k)) * 10.0 + 10.0, "k": k, "delta_F": on,
+                          "p_F": p_F, "p_B": 0.0, "x": 1.0})
+    mask = fc_startup(plant, cfg)
+    assert mask.tolist() == [False] * 3 + [True, True, True] + [False] * 5
+    v = limit_violations(plant, cfg, mask)
+    assert v["p_F"]["count"] == 2  # 0.15 in interval 1 and 0.1 in interval 2
+    assert v["p_F"]["max_excess"] == pytest.approx(0.1)
+    assert limit_violations(plant, cfg)["p_F"]["count"] == 5  # without the rule
