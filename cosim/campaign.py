@@ -445,6 +445,7 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
     def total(conf: str, key: str) -> float:
         return sum(o.result["metrics"][key] for o in ok if o.task.configuration == conf)
 
+
     rows = [("Windows complete", lambda g: str(sum(o.task.configuration == g for o in ok))),
             ("PV energy (pu h)", lambda g: f"{total(g, 'pv_energy_puh'):.2f}"),
             ("FC energy (pu h)", lambda g: f"{total(g, 'fc_energy_puh'):.2f}"),
@@ -457,8 +458,11 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
             ("Steps not solved to optimality", lambda g: f"{total(g, 'fallback_steps'):.0f}"),
             ("Plant limit violations (samples)",
              lambda g: f"{total(g, 'limit_violations'):.0f}"),
+            ("FC start-up below p_F_min (s)", lambda g: f"{total(g, 'fc_startup_s'):.1f}"),
             ("Time outside the frequency band (s)",
              lambda g: f"{total(g, 'frequency_band_violation_s'):.1f}"),
+            ("… in the 60 s after an update (s)",
+             lambda g: f"{total(g, 'frequency_band_violation_transient_s'):.1f}"),
             ("Mean MPC solve time (s)", lambda g: (
                 f"{np.mean([o.result['metrics']['solve_time_mean_s'] for o in ok if o.task.configuration == g]):.4f}"  # noqa: E501
                 if any(o.task.configuration == g for o in ok) else "–"))]
