@@ -165,6 +165,42 @@ def plot(results: list[dict], out: Path) -> list[Path]:
     return save(fig, out / "ramps")
 
 
+def update_figure(out: Path, Ts=(0.0, 5.0, 30.0), gains=(0.314, 3.141), X_: float = 0.1,
+                  fmu_path: Path | None = None) -> list[Path]:
+    """One update, stepped and ramped: mu and p_F over the first minute."""
+    import matplotlib.pyplot as plt
+
+    from plant import Plant
+
+    from .plots import STYLE, save
+
+    a, b = gains
+    before = dict(BEFORE, chi_F=a, chi_B=b)
+    after = {**AFTER, "chi_F": b, "chi_B": a}
+    t = np.arange(0, 60.0 + 1e-9, 0.02)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(2, 1, figsize=(3.5, 3.4), sharex=True)
+        for T in Ts:
+            with Plant(fmu_path, parameters=dict(T_ramp=T, X_F=X_, X_B=X_, x_0=1.5,
+                                                 p_F_min=P_F_MIN), inputs=before) as p:
+                p.set(**after)
+                rows, _ = p.sweep(t, {}, ("mu", "p_F"))
+            label = "stepped" if T == 0 else f"ramped, T_ramp = {T:g} s"
+            axes[0].plot(t[1:], rows[:, 0], label=label)
+            axes[1].plot(t[1:], rows[:, 1], label=label)
+        for lim in (-MU_MAX, MU_MAX):
+            axes[0].axhline(lim, color="k", ls=":", lw=0.5)
+        axes[1].axhline(P_F_MIN, color="k", ls=":", lw=0.5)
+        axes[0].set_ylabel(r"$\mu$ (rad/s)")
+        axes[1].set_ylabel(r"$p_F$ (pu)")
+        axes[1].set_xlabel("time after the update (s)")
+        axes[0].set_title(rf"1 pu from FC to battery, $\chi$ ({a:g}, {b:g}) → ({b:g}, {a:g}), "
+                          f"X = {X_:g} pu")
+        axes[0].legend(loc="upper right")
+        fig.tight_layout(h_pad=0.3)
+    return save(fig, out / "ramps_update")
+
+
 def ramps(out: Path, quick: bool = False, workers: int | None = None,
           fmu_path: Path | None = None) -> str:
     """Run the sweep into the new or empty folder ``out``; returns the table."""
@@ -184,4 +220,5 @@ def ramps(out: Path, quick: bool = False, workers: int | None = None,
     text = table(results)
     (out / "ramps.md").write_text(text)
     plot(results, out)
-    return text + f"\nresults in {out} (ramps.json, ramps.md, ramps.png)"
+    update_figure(out, fmu_path=fmu_path)
+    return text + f"\nresults in {out} (ramps.json, ramps.md, ramps.png, ramps_update.png)"

@@ -149,6 +149,7 @@ def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path
                          timeout=300)
     assert res.returncode == 0, res.stderr
     rows = json.loads((out / "ramps.json").read_text())
+    assert (out / "ramps_update.png").stat().st_size > 10000  # stepped vs ramped
     step = [r for r in rows if r["T_ramp"] == 0.0 and r["chi_from"][0] != r["chi_from"][1]]
     ramped = [r for r in rows if r["T_ramp"] == 30.0]
     assert all(r["mu_peak"] > 0.314 and r["fc_undershoot"] > 1.0 for r in step)
