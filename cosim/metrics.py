@@ -5,8 +5,8 @@ Two rules: time outside the frequency band is split into the transient of an
 MPC update (the first ``TRANSIENT_S`` = 60 s of an interval) and the rest
 (steady: realised inputs outside the forecast bands, limits), with
 ``frequency_band_violation_s`` their sum; and an FC start-up (from switch-on until
-its power first reaches p_F_min) is counted as ``fc_startup_s``, not as a limit
-violation. Every other sample beyond a limit by more than ``TOL`` counts."""
+its power first reaches p_F_min once its own, possibly ramped, reference has) is
+counted as ``fc_startup_s``, not as a limit violation. Every other sample beyond a limit by more than ``TOL`` counts."""
 
 from __future__ import annotations
 
@@ -26,19 +26,28 @@ def _durations(plant: pd.DataFrame) -> np.ndarray:
 
 
 def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig) -> np.ndarray:
-    """The samples of FC start-ups: in an interval where the FC is switched on
-    (off in the interval before), from its start until the FC's power first
-    reaches p_F_min. Connected at zero power, the FC must pass below its minimum
-    to get there: a start-up, not a violation (the rule of ``limit_violations``)."""
+    """The samples of FC start-ups. In an interval where the FC is switched on
+    (off in the interval before), the start-up lasts from the switch-on until its
+    power first reaches p_F_min once its own reference has: connected at zero
+    power, the FC must pass below its minimum, and with ramped references
+    (``[plant] T_ramp``) its setpoint rises from 0 and passes p_F_min only after
+    T_ramp * p_F_min / u_F. A start-up is not a violation (``limit_violations``).
+    With T_ramp = 0 the start-up ends when the power first reaches p_F_min."""
+    mg = cfg.microgrid
     k = plant["k"].to_numpy()
+    t = plant["t"].to_numpy()
     on = plant["delta_F"].to_numpy() > 0.5
-    p_F = plant["p_F"].to_numpy()
+    p_F, u_F = plant["p_F"].to_numpy(), plant["u_F"].to_numpy()
+    T = cfg.plant.T_ramp
     mask = np.zeros(len(plant), dtype=bool)
     starts = np.flatnonzero(np.diff(k) != 0) + 1  # first row of every interval but k0
     for i in starts:
         if on[i] and not on[i - 1]:
             rows = np.arange(i, len(k))[k[i:] == k[i]]
-            reached = np.flatnonzero(p_F[rows] >= cfg.microgrid.p_F_min - TOL)
+            t_ref = k[i] * mg.interval_s + T * min(mg.p_F_min / u_F[i], 1.0) if (
+                u_F[i] > 0) else np.inf
+            reached = np.flatnonzero((p_F[rows] >= mg.p_F_min - TOL)
+                                     & (t[rows] >= t_ref - 1e-9))
             mask[rows[:reached[0]] if len(reached) else rows] = True
     return mask
 

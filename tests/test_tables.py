@@ -102,25 +102,47 @@ def test_plant_csv_text_is_byte_for_byte_what_pandas_writes():
         csv_text({"t": np.zeros(3)}, 4, True)
 
 
-def test_an_fc_start_up_is_not_a_violation_but_a_later_dip_is():
-    """Synthetic plant rows: the FC is off in interval 0 and switched on in 1; its
-    power rises 0 -> 0.1 -> 0.19 -> 0.25 (start-up until it reaches p_F_min =
-    0.2), then dips to 0.15 (a violation) and recovers; in interval 2 (on before)
-    a dip counts from its first sample."""
+def _plant(p_F, k, on, u_F):
     import pandas as pd
 
+    t = [kk * 1800.0 + 10.0 * (1 + [x for x in k[:n]].count(kk)) for n, kk in enumerate(k)]
+    return pd.DataFrame({"t": t, "k": k, "delta_F": on, "p_F": p_F, "u_F": u_F,
+                         "p_B": 0.0, "x": 1.0})
+
+
+def test_an_fc_start_up_is_not_a_violation_but_a_later_dip_is():
+    """Synthetic plant rows (10-s samples): the FC is off in interval 0 and
+    switched on in 1; its power rises 0 -> 0.1 -> 0.19 -> 0.25 (start-up until it
+    reaches p_F_min = 0.2), then dips to 0.15 (a violation) and recovers; in
+    interval 2 (on before) a dip counts from its first sample."""
     from cosim.config import ExperimentConfig
     from cosim.metrics import fc_startup, limit_violations
 
     cfg = ExperimentConfig()
-    p_F = [0.0, 0.0, 0.0, 0.0, 0.1, 0.19, 0.25, 0.15, 0.3, 0.1, 0.5]
-    k = [0, 0, 0, 1, 1, 1, 1, 1, 1, 2, 2]
-    on = [0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1]
-    plant = pd.DataFrame({"t": np.arange(len(k)) * 10.0 + 10.0, "k": k, "delta_F": on,
-                          "p_F": p_F, "p_B": 0.0, "x": 1.0})
+    plant = _plant(p_F=[0.0, 0.0, 0.0, 0.0, 0.1, 0.19, 0.25, 0.15, 0.3, 0.1, 0.5],
+                   k=[0, 0, 0, 1, 1, 1, 1, 1, 1, 2, 2], on=[0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1],
+                   u_F=[0.0] * 3 + [0.4] * 8)
     mask = fc_startup(plant, cfg)
     assert mask.tolist() == [False] * 3 + [True, True, True] + [False] * 5
     v = limit_violations(plant, cfg, mask)
     assert v["p_F"]["count"] == 2  # 0.15 in interval 1 and 0.1 in interval 2
     assert v["p_F"]["max_excess"] == pytest.approx(0.1)
     assert limit_violations(plant, cfg)["p_F"]["count"] == 5  # without the rule
+
+
+def test_with_ramped_references_the_start_up_lasts_until_the_reference_is_up():
+    """T_ramp = 30 s and u_F = 0.2: the FC's own reference reaches p_F_min 30 s
+    after the switch-on. A power that touches p_F_min earlier (pushed by the other
+    unit's ramp) and falls back is still starting up; after 30 s a dip counts."""
+    from cosim.config import ExperimentConfig
+    from cosim.metrics import fc_startup, limit_violations
+
+    ramped = ExperimentConfig.from_dict({"plant": {"T_ramp": 30.0}})
+    plant = _plant(p_F=[0.0, 0.25, 0.15, 0.22, 0.18, 0.3],
+                   k=[0, 1, 1, 1, 1, 1], on=[0, 1, 1, 1, 1, 1], u_F=[0.0] + [0.2] * 5)
+    # samples at 1810 s (0.25), 1820 (0.15), 1830 (0.22: reference up), 1840 (0.18)
+    assert fc_startup(plant, ramped).tolist() == [False, True, True, False, False, False]
+    assert limit_violations(plant, ramped, fc_startup(plant, ramped))["p_F"]["count"] == 1
+    stepped = ExperimentConfig()  # T_ramp = 0: the first touch ends the start-up
+    assert fc_startup(plant, stepped).tolist() == [False] * 6
+    assert limit_violations(plant, stepped, fc_startup(plant, stepped))["p_F"]["count"] == 2
