@@ -6,7 +6,8 @@ MPC update (the first ``TRANSIENT_S`` = 60 s of an interval) and the rest
 (steady: realised inputs outside the forecast bands, limits), with
 ``frequency_band_violation_s`` their sum; and an FC start-up (from switch-on until
 its power first reaches p_F_min once its own, possibly ramped, reference has) is
-counted as ``fc_startup_s``, not as a limit violation. Every other sample beyond a limit by more than ``TOL`` counts."""
+counted as ``fc_startup_s``, not as a limit violation. Every other sample beyond
+a limit by more than ``TOL`` counts."""
 
 from __future__ import annotations
 
