@@ -25,11 +25,7 @@ its minimum for every gain pair at X = 0.1 pu.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import functools
 import json
-import multiprocessing as mp
-import os
 from pathlib import Path
 
 import numpy as np
@@ -89,15 +85,10 @@ def case(T: float, a: float, b: float, X_: float, fmu_path: Path | None = None) 
 
 def sweep(cases: list[tuple], workers: int | None = None, fmu_path: Path | None = None
           ) -> list[dict]:
-    from plant.build import build_fmu
+    """:func:`case` for every (T_ramp, a, b, X) of ``cases``, in a process pool."""
+    from .sensitivity import sweep as pool_sweep
 
-    fmu_path = fmu_path or build_fmu()
-    run = functools.partial(case, fmu_path=fmu_path)
-    workers = workers or min(os.cpu_count() or 1, 4)
-    if workers <= 1:
-        return [run(*c) for c in cases]
-    with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(run, *zip(*cases, strict=True)))
+    return pool_sweep(cases, workers, fmu_path, case=case)
 
 
 def choose(results: list[dict], X_: float = 0.1) -> float | None:

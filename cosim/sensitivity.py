@@ -96,12 +96,14 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
     return out
 
 
-def sweep(cases: list[tuple[float, float, float]], workers: int | None = None,
-          fmu_path: Path | None = None) -> list[dict]:
+def sweep(cases: list[tuple], workers: int | None = None, fmu_path: Path | None = None,
+          case=None) -> list[dict]:
+    """``case(*c, fmu_path=...)`` for every tuple c of ``cases`` (default:
+    :func:`one_case`), in a spawn-started process pool of ``workers``."""
     from plant.build import build_fmu
 
     fmu_path = fmu_path or build_fmu()  # once, not in every worker
-    run = functools.partial(one_case, fmu_path=fmu_path)
+    run = functools.partial(case or one_case, fmu_path=fmu_path)
     workers = workers or min(os.cpu_count() or 1, 4)
     if workers <= 1:
         return [run(*c) for c in cases]
