@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from .config import CampaignSettings, ConfigError, DataSettings, ExperimentConfig
-from .master import _differences, _sha, prepare, stop_on_signals
+from .master import _differences, _sha, config_differences, prepare, stop_on_signals
 from .results import OwnedFolder, RunFolder, RunFolderError, atomic_write
 from .schema import PATHS
 
@@ -98,19 +98,6 @@ def task_config(cfg: ExperimentConfig, start) -> ExperimentConfig:
                    campaign=CampaignSettings()).with_hours(cfg.campaign.window_hours)
 
 
-def _campaign_differences(old: ExperimentConfig, new: ExperimentConfig) -> list[str]:
-    a, b = old.to_dict(), new.to_dict()
-    out = []
-    for sec in a:
-        for key in a[sec]:
-            if (sec == "campaign" and key in MAY_CHANGE) or f"{sec}.{key}" in NOT_USED:
-                continue
-            if a[sec][key] != b[sec][key]:
-                out.append(f"[{sec}] {key} (campaign: {a[sec][key]!r}, requested: "
-                           f"{b[sec][key]!r})")
-    return out
-
-
 def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
     """``new``, ``complete`` (the same request: reused) or ``incomplete`` (resumed);
     RunFolderError if the folder holds a run for another request or is not ours."""
@@ -155,8 +142,7 @@ def run_task(config_toml: str, gains: str, folder: str) -> dict:
         elif state == "new":
             run(cfg, gains, folder)
         metrics = json.loads((Path(folder) / "metrics.json").read_text())
-        return {"status": "complete", "metrics": metrics, "error": "",
-                "state": state, "host": os.uname().nodename}
+        return {"status": "complete", "metrics": metrics, "error": ""}
     except Exception as exc:  # noqa: BLE001 (recorded in windows.csv; the others go on)
         msg = str(exc) if isinstance(exc, USER_ERRORS) else f"{type(exc).__name__}: {exc}"
         return {"status": "failed", "metrics": None, "error": " ".join(msg.split())[:500]}
@@ -183,7 +169,8 @@ def _check_request(cfg: ExperimentConfig, folder: CampaignFolder, resume: bool
         raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the campaign's "
                              "configuration; it cannot be resumed: use another --out")
     old = ExperimentConfig.from_dict(tomllib.loads(text))
-    diff = _campaign_differences(old, cfg)
+    diff = config_differences(old, cfg, label="campaign", ignore=(
+        *(f"campaign.{k}" for k in MAY_CHANGE), *NOT_USED))
     if diff:
         raise RunFolderError(f"the campaign in {folder.path} differs from this request: "
                              f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}. A "
@@ -257,8 +244,7 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
                 for t in todo:  # complete for the same request: read, never recomputed
                     if states[t] == "complete":
                         m = json.loads((folder.path / t.folder / "metrics.json").read_text())
-                        outcomes[t] = {"status": "complete", "metrics": m, "error": "",
-                                       "state": "complete"}
+                        outcomes[t] = {"status": "complete", "metrics": m, "error": ""}
                 try:
                     if pending:
                         _execute(client, pending, texts, folder.path, outcomes, quiet,

@@ -137,14 +137,16 @@ def request(cfg: ExperimentConfig, gains: str) -> dict:
 
 
 def config_differences(old: ExperimentConfig, new: ExperimentConfig,
-                       ignore: tuple[str, ...] = ()) -> list[str]:
-    """``[section] key (run: a, requested: b)`` for every setting that differs."""
+                       ignore: tuple[str, ...] = (), label: str = "run") -> list[str]:
+    """``[section] key (run: a, requested: b)`` for every setting that differs
+    (``ignore``: ``section.key`` names; ``label`` names the old side)."""
     a, b = old.to_dict(), new.to_dict()
     out = []
     for sec in a:
         for key in a[sec]:
             if f"{sec}.{key}" not in ignore and a[sec][key] != b[sec][key]:
-                out.append(f"[{sec}] {key} (run: {a[sec][key]!r}, requested: {b[sec][key]!r})")
+                out.append(f"[{sec}] {key} ({label}: {a[sec][key]!r}, requested: "
+                           f"{b[sec][key]!r})")
     return out
 
 
