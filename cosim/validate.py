@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .metrics import TRANSIENT_S
 from .results import OwnedFolder, RunFolder, RunFolderError, StudyFolder
 from .schema import interval_hours
 
@@ -102,13 +103,18 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
         pB_hi = max(st.get("pred_p_B_high", np.nan), st.get("pred_p_B_low", np.nan))
         inside = (grp["p_B"] >= pB_lo - 1e-6) & (grp["p_B"] <= pB_hi + 1e-6)
         mu = grp["mu"].to_numpy()
+        mu_dev = np.abs(mu - ss.loc[idx, "mu"].to_numpy())
+        first_minute = t <= TRANSIENT_S + 1e-9
         rows.append(
             dict(
                 k=int(k),
                 time_h=dT * k,
                 settling_s=settle,
                 mu_extreme=float(np.max(np.abs(mu))),
-                mu_dev_max=float(np.max(np.abs(mu - ss.loc[idx, "mu"].to_numpy()))),
+                mu_dev_max=float(np.max(mu_dev)),
+                # the update's transient (the first minute) and the rest
+                mu_dev_transient=float(np.max(mu_dev[first_minute], initial=0.0)),
+                mu_dev_steady=float(np.max(mu_dev[~first_minute], initial=0.0)),
                 err_F_mean=float(np.mean(np.abs(e_F[after]))),
                 err_F_max=float(np.max(np.abs(e_F[after]))),
                 err_B_mean=float(np.mean(np.abs(e_B[after]))),
@@ -153,6 +159,8 @@ def summarise(v: pd.DataFrame) -> dict:
         ),
         mu_extreme_rad_s=float(v["mu_extreme"].max()),
         mu_dev_max_rad_s=float(v["mu_dev_max"].max()),
+        mu_dev_transient_max_rad_s=float(v["mu_dev_transient"].max()),
+        mu_dev_steady_max_rad_s=float(v["mu_dev_steady"].max()),
         in_prediction_mean=float(v["in_prediction"].mean()),
     )
 
@@ -281,6 +289,10 @@ def validate(path: Path) -> str:
             ("energy_err_abs_sum_puh", "energy_err_abs_sum_ok_puh"),
         ),
         ("max abs(mu) / max abs(mu - mu_ss) (rad/s)", ("mu_extreme_rad_s", "mu_dev_max_rad_s")),
+        (
+            "max abs(mu - mu_ss), first 60 s after an update / later (rad/s)",
+            ("mu_dev_transient_max_rad_s", "mu_dev_steady_max_rad_s"),
+        ),
         ("share of time p_B within the MPC's cases", ("in_prediction_mean", None)),
     ]
     for label, keys in labels:

@@ -93,3 +93,25 @@ def test_quick_sensitivity_maps_loss_of_synchronism(tmp_path, fmu_path):
     lost = {(r["chi"], r["tau"], r["X"]) for r in res if r["lost_sync"]}
     assert (20.0, 0.5, 0.5) in lost and (0.314, 0.5, 0.1) not in lost
     assert (tmp_path / "sensitivity_tau.png").exists() and "loss of synchronism" in text
+
+
+def test_the_frequency_deviation_splits_into_the_update_minute_and_the_rest(fmu_path):
+    """Interval 1 of the hand run: the update's swing is in its first 60 s; after
+    it, the FC's limit holds mu off the steady state (8)-(9) of the inputs.
+    Recomputed here from the plant rows and plant.steady_state."""
+    from plant import steady_state
+
+    steps, plant = _hand_run(fmu_path)
+    v = validate_frames(steps, plant)
+    for _, row in v.iterrows():
+        assert row["mu_dev_max"] == max(row["mu_dev_transient"], row["mu_dev_steady"])
+    assert v.iloc[0]["mu_dev_transient"] < 1e-9 and v.iloc[0]["mu_dev_steady"] < 1e-9
+    one = plant[plant["k"] == 1]
+    st = steps.iloc[1]
+    ss = steady_state(u_F=st["u_F"], u_B=st["u_B"], u_PV=st["u_PV"], chi_F=st["chi_F"],
+                      chi_B=st["chi_B"], w_PV=0.0, w_L=2.6)
+    dev = np.abs(one["mu"].to_numpy() - ss.mu)
+    minute = (one["t"].to_numpy() - 1800.0) <= 60.0
+    assert v.iloc[1]["mu_dev_transient"] == pytest.approx(dev[minute].max(), abs=1e-12)
+    assert v.iloc[1]["mu_dev_steady"] == pytest.approx(dev[~minute].max(), abs=1e-12)
+    assert v.iloc[1]["mu_dev_steady"] > 0.01  # the saturated FC: not the model's sharing
