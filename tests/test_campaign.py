@@ -138,32 +138,38 @@ def test_a_campaign_on_a_real_scheduler_is_the_runs_it_names_and_idempotent(tmp_
 
 
 def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
-    """kill -9 of a worker (and its nanny) while it runs a task: the scheduler gives
-    the task to the other worker, which resumes the run folder, and every task
-    equals the same run made without any kill."""
-    cfg_file = write_config(tmp_path / "c.toml", hours=12.0)
+    """kill -9 of the worker process that runs a task past its second checkpoint:
+    the scheduler gives the task to a worker again, which resumes the run folder
+    from its checkpoint, and every task equals the same run made without a kill."""
+    from distributed import Client
+
+    cfg_file = write_config(tmp_path / "c.toml", hours=48.0)
     out = tmp_path / "camp"
-    with dask_cluster(tmp_path) as (address, workers):
+    with dask_cluster(tmp_path) as (address, _), Client(address, timeout="30s") as client:
+        pids = client.run(os.getpid)  # worker address -> its process
         proc = subprocess.Popen([*CLI, "campaign", "--out", str(out), "--config",
                                  str(cfg_file), "--scheduler", address, "--quiet"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline, running = time.time() + 300, []
-        while time.time() < deadline and not running:
+        deadline, victim = time.time() + 300, None
+        while time.time() < deadline and victim is None:
             for f in out.glob("runs/*/*/run.json"):
                 with contextlib.suppress(OSError, json.JSONDecodeError):
                     st = json.loads(f.read_text())
-                    if st.get("status") == "running" and st.get("steps_done", 0) >= 2:
-                        running.append(f.parent)
+                    if st.get("status") == "running" and 2 <= st.get("steps_done", 0) <= 60:
+                        name = f"droopmpc-{f.parent.parent.name}-{f.parent.name}-"
+                        for addr, keys in client.processing().items():
+                            if any(str(k).startswith(name) for k in keys):
+                                victim = (f.parent, addr)
             time.sleep(0.02)
-        assert running, "no task was seen running"
-        os.killpg(workers[0].pid, signal.SIGKILL)  # both workers were busy: one task dies
+        assert victim is not None, "no task was seen running on a worker"
+        folder, addr = victim
+        os.kill(pids[addr], signal.SIGKILL)
         _, err = proc.communicate(timeout=600)
         assert proc.returncode == 0, err
     win = pd.read_csv(out / "windows.csv")
     assert (win["status"] == "complete").all() and len(win) == 4
-    resumed = [json.loads((out / f / "run.json").read_text()).get("resumed_at")
-               for f in win["folder"]]
-    assert any(r and r[0] > 0 for r in resumed), resumed  # continued from a checkpoint
+    resumed = json.loads((folder / "run.json").read_text()).get("resumed_at")
+    assert resumed and resumed[0] >= 2, resumed  # continued from a checkpoint
     cfg = ExperimentConfig.from_toml(cfg_file)
     from cosim.campaign import task_config
     from cosim.master import run
