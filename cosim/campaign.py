@@ -149,6 +149,20 @@ def run_task(config_toml: str, gains: str, folder: str) -> dict:
 
 
 # -- the campaign, as the client runs it ----------------------------------------------
+def stored_config(folder: CampaignFolder, st: dict) -> ExperimentConfig:
+    """The configuration a campaign folder's ``campaign.json`` holds (its digest
+    checked); RunFolderError if it is missing or damaged."""
+    request = st.get("request") if isinstance(st.get("request"), dict) else {}
+    text = request.get("config")
+    try:
+        if not isinstance(text, str) or _sha(text) != request.get("config_sha256"):
+            raise ValueError
+        return ExperimentConfig.from_dict(tomllib.loads(text))
+    except (ValueError, tomllib.TOMLDecodeError, ConfigError):
+        raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the campaign's "
+                             "configuration (missing or changed); use another --out") from None
+
+
 def _check_request(cfg: ExperimentConfig, folder: CampaignFolder, resume: bool
                    ) -> ExperimentConfig | None:
     """The stored configuration of a campaign to resume (None for a new one);
@@ -164,11 +178,7 @@ def _check_request(cfg: ExperimentConfig, folder: CampaignFolder, resume: bool
         raise RunFolderError(f"{folder.path} already holds a campaign (status "
                              f"{st.get('status')}); continue or re-check it with --resume, "
                              "or use another --out")
-    text = (st.get("request") or {}).get("config", "")
-    if not text or _sha(text) != st["request"].get("config_sha256"):
-        raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the campaign's "
-                             "configuration; it cannot be resumed: use another --out")
-    old = ExperimentConfig.from_dict(tomllib.loads(text))
+    old = stored_config(folder, st)
     diff = config_differences(old, cfg, label="campaign", ignore=(
         *(f"campaign.{k}" for k in MAY_CHANGE), *NOT_USED))
     if diff:
@@ -203,29 +213,22 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
     folder.check_ours()
     st = folder.status()
     if cfg is None:
-        if resume and st is not None:
-            text = (st.get("request") or {}).get("config", "")
-            try:
-                cfg = ExperimentConfig.from_dict(tomllib.loads(text))
-            except (tomllib.TOMLDecodeError, ConfigError):
-                raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the "
-                                     "campaign's configuration; give --config") from None
-        else:
-            cfg = ExperimentConfig()
+        cfg = stored_config(folder, st) if resume and st is not None else ExperimentConfig()
     _check_request(cfg, folder, resume)
     todo = tasks(cfg)
-    texts = {t.start: task_config(cfg, t.start).to_toml() for t in todo}
+    configs = {s: task_config(cfg, s) for s in cfg.campaign.window_starts()}
+    texts = {s: c.to_toml() for s, c in configs.items()}
     # validate everything before the folder is touched: the data cover the first and
     # the last window (with the forecaster's training days before the first), the FMU
     # builds, and every task folder that exists is ours and holds this request
     starts = cfg.campaign.window_starts()
     for s in {starts[0], starts[-1]}:
-        prepare(task_config(cfg, s), todo[0].configuration)
+        prepare(configs[s], todo[0].configuration)
     states = {}
     for t in todo:
         f = RunFolder(folder.path / t.folder)
-        states[t] = _task_state(f, ExperimentConfig.from_dict(tomllib.loads(texts[t.start])),
-                                t.configuration) if f.path.exists() else "new"
+        states[t] = (_task_state(f, configs[t.start], t.configuration) if f.path.exists()
+                     else "new")
     pending = [t for t in todo if states[t] != "complete"]
     t0 = time.perf_counter()
     # signals are recorded from here on: a Ctrl-C or SIGTERM while the cluster starts
@@ -514,12 +517,7 @@ def write_outputs(outcomes: list[Outcome], cfg: ExperimentConfig, root: Path) ->
 
 def replot(folder: CampaignFolder) -> list[Path]:
     """Redraw ``campaign.png`` from the task folders (``droopmpc plot DIR``)."""
-    st = folder.status() or {}
-    try:
-        cfg = ExperimentConfig.from_dict(tomllib.loads((st.get("request") or {})["config"]))
-    except (KeyError, TypeError, tomllib.TOMLDecodeError, ConfigError):
-        raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the campaign's "
-                             "configuration") from None
+    cfg = stored_config(folder, folder.status() or {})
     folder.may_write("campaign.png")
     outcomes = []
     for t in tasks(cfg):
