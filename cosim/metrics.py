@@ -2,8 +2,9 @@
 run-table schema, so a damaged table is refused, never summarised).
 
 Two rules: time outside the frequency band is split into the transient of an
-MPC update (the first ``TRANSIENT_S`` = 60 s of an interval) and the rest
-(steady: realised inputs outside the forecast bands, limits), with
+MPC update (the first ``TRANSIENT_S`` = 60 s of an interval, less the rest of an
+excursion already under way at the update, :func:`update_transient`) and the
+rest (steady: realised inputs outside the forecast bands, limits), with
 ``frequency_band_violation_s`` their sum; and an FC start-up (from switch-on until
 its power first reaches p_F_min once its own, possibly ramped, reference has) is
 counted as ``fc_startup_s``, not as a limit violation. Every other sample beyond
@@ -76,6 +77,25 @@ def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
     return out
 
 
+def update_transient(plant: pd.DataFrame, band: np.ndarray, interval_s: float) -> np.ndarray:
+    """The samples whose time outside the band an MPC update may have caused: the
+    first ``TRANSIENT_S`` after an update, except the continuation of an excursion
+    that was under way at the update (outside the band on the same side since the
+    last sample before it, which the update did not start and has not yet ended;
+    with ramped references it ends only as the ramp goes on)."""
+    t, k = plant["t"].to_numpy(), plant["k"].to_numpy()
+    mu = plant["mu"].to_numpy()
+    window = t - k * interval_s <= TRANSIENT_S + 1e-9
+    side = np.sign(mu) * band  # +1 above, -1 below the band, 0 inside
+    carried = np.zeros(len(t), dtype=bool)
+    for i in np.flatnonzero(np.diff(k) != 0) + 1:  # first sample after each update
+        j = i
+        while j < len(t) and window[j] and k[j] == k[i] and side[j] != 0 and side[j] == side[i - 1]:
+            carried[j] = True
+            j += 1
+    return window & ~carried
+
+
 def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     steps = folder.read_steps()
     plant = folder.read_plant(len(steps))
@@ -95,8 +115,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         cov[s] = float(np.mean((real >= lo - 1e-9) & (real <= hi + 1e-9)))
     startup = fc_startup(plant, cfg)
     viol = limit_violations(plant, cfg, startup)
-    since = plant["t"].to_numpy() - plant["k"].to_numpy() * mg.interval_s
-    transient = since <= TRANSIENT_S + 1e-9
+    transient = update_transient(plant, band, mg.interval_s)
     solve = steps["solve_time"].to_numpy()
     return {
         "hours": float(len(steps) * mg.dT),

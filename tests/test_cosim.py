@@ -79,8 +79,16 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     mu = plant["mu"].to_numpy()
     outside = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
     assert m["frequency_band_violation_s"] == pytest.approx(float(held[outside].sum()))
-    # split: the first 60 s after each update, and the rest; they add up
+    # split: the first 60 s after each update, less an excursion under way at the
+    # update (outside on the same side since the sample before it), and the rest
     first_minute = (t - plant["k"].to_numpy() * 1800.0) <= 60.0
+    side = np.where(mu > mg.mu_max + 1e-9, 1, np.where(mu < mg.mu_min - 1e-9, -1, 0))
+    for kk in range(1, int(plant["k"].max()) + 1):
+        idx = np.flatnonzero(plant["k"].to_numpy() == kk)
+        for i in idx:
+            if side[idx[0] - 1] == 0 or side[i] != side[idx[0] - 1]:
+                break
+            first_minute[i] = False
     assert m["frequency_band_violation_transient_s"] == pytest.approx(
         float(held[outside & first_minute].sum()))
     assert m["frequency_band_violation_steady_s"] == pytest.approx(

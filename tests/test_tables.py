@@ -146,3 +146,26 @@ def test_with_ramped_references_the_start_up_lasts_until_the_reference_is_up():
     stepped = ExperimentConfig()  # T_ramp = 0: the first touch ends the start-up
     assert fc_startup(plant, stepped).tolist() == [False] * 6
     assert limit_violations(plant, stepped, fc_startup(plant, stepped))["p_F"]["count"] == 2
+
+
+def test_an_excursion_under_way_at_an_update_is_not_the_update_s_transient():
+    """Synthetic mu (band ±0.314): interval 0 ends outside the band above it. In
+    interval 1 (10-s samples) the excursion goes on for two samples (carried: steady),
+    then the frequency comes back and an update-caused swing leaves the band again
+    (transient); interval 2 starts outside the band on the other side (a swing of
+    the update: transient; 20-s samples) and its 80-s sample is past the first
+    minute (steady)."""
+    import pandas as pd
+
+    from cosim.metrics import update_transient
+
+    k = [0, 0, 0, 1, 1, 1, 1, 1, 2, 2, 2, 2]
+    t = [1760.0, 1780.0, 1800.0, 1810.0, 1820.0, 1830.0, 1840.0, 1850.0,
+         3620.0, 3640.0, 3660.0, 3680.0]
+    mu = [0.0, 0.4, 0.45, 0.42, 0.35, 0.1, -0.5, 0.4, -0.4, 0.0, 0.0, 0.5]
+    plant = pd.DataFrame({"t": t, "k": k, "mu": mu})
+    band = np.abs(np.array(mu)) > 0.314
+    got = update_transient(plant, band, 1800.0)
+    assert got.tolist() == [False, False, False, False, False, True, True, True,
+                            True, True, True, False]
+    assert (band & got).tolist() == [False] * 6 + [True, True, True, False, False, False]
