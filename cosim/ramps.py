@@ -1,12 +1,14 @@
 """How long should an update's ramp be? ``T_ramp`` against the gains and X.
 
-The disturbance is an MPC update at its worst, as the year's runs show it: from
-the synchronized steady state of (u_F, u_B) = (1.2, -0.2) pu with 1 pu of load
-and no PV (mu = 0), the update moves 1 pu from the FC to the battery
-(u_F -> p_F_min = 0.2, u_B -> 0.8) and swaps the gains, (chi_F, chi_B) = (a, b)
--> (b, a), for every pair from the paper's range [0.314, 3.141]. Before and
-after, the steady state (8)-(9) has mu = 0 and the FC at or above its minimum,
-so any time outside the frequency band or below p_F_min is the transient.
+The disturbance is an MPC update at its worst. From the synchronized steady
+state (8)-(9) with no PV (mu = 0) an update moves the FC down to p_F_min, the
+battery takes the difference, and the gains swap, (chi_F, chi_B) = (a, b) ->
+(b, a), for every pair from the paper's range [0.314, 3.141]. Two moves
+(``MOVES``): ``1pu``, the year's worst update (u_F 1.2 -> 0.2, u_B -0.2 -> 0.8,
+1 pu of load), and ``full``, the largest the MPC can command (u_F p_F_max = 2.0
+-> 0.2, u_B p_B_min = -1.0 -> 0.8). Before and after, the steady state has
+mu = 0 and the FC at or above its minimum, so any time outside the frequency
+band or below p_F_min is the transient.
 
 Per case (the FMU, plant parameter ``T_ramp``):
 
@@ -14,13 +16,22 @@ Per case (the FMU, plant parameter ``T_ramp``):
 - ``mu_sync_peak``: max |mu - mu_sync|, mu_sync the synchronized motion along the
   ramped references (``u_F_ref`` ...; how far the ramp itself is from quasi-static);
 - ``fc_undershoot``: max(p_F_min - p_F, 0), pu;
+- ``lead``: p_F - u_F_ref halfway through the ramp, pu, against ``lead_closed_form``
+  (:func:`lead_closed_form`);
 - ``settling``: the time after the update until p_F stays within 1 % of the
-  1-pu move of its steady state, s;
+  move of its steady state, s;
 - ``missed_energy``: the FC energy of the interval (30 min) minus what the MPC's
   steady state assumes from the update on, pu h (the ramp delivers the move late).
 
-``choose`` picks the shortest ramp that keeps mu inside the band and the FC above
-its minimum for every gain pair at X = 0.1 pu.
+Why no ramp keeps the FC at or above p_F_min when it ends there: along a ramp of
+rate r = du_F/dt the droop (7a) compares the *filtered* power (7b), which lags
+the power by tau_F r, with the reference, so the power leads its reference by
+the closed form of :func:`lead_closed_form`, about tau_F |r|. The FC therefore
+arrives at p_F_min that much early and dips below it by about tau_F |du_F| /
+T_ramp before it settles, for any finite ramp. ``choose`` applies the README's
+reading of the rule for the default ("Our readings of the paper"): the shortest
+ramp with |mu| <= the band and the FC's power above 0 (it never reverses) for
+every gain pair and both moves at X = 0.1 pu.
 """
 
 from __future__ import annotations
@@ -30,14 +41,33 @@ from pathlib import Path
 
 import numpy as np
 
-T_RAMP = (0.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0)
+T_RAMP = (0.0, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0)
 GAINS = (0.314, 1.0, 3.141)
 X = (0.05, 0.1, 0.2)
-BEFORE = dict(u_F=1.2, u_B=-0.2, u_PV=0.0, w_PV=0.0, w_L=1.0, delta_F=True)
-AFTER = dict(u_F=0.2, u_B=0.8)
+MOVES = {  # name: (inputs before, setpoints after)
+    "1pu": (dict(u_F=1.2, u_B=-0.2, w_L=1.0), dict(u_F=0.2, u_B=0.8)),
+    "full": (dict(u_F=2.0, u_B=-1.0, w_L=1.0), dict(u_F=0.2, u_B=0.8)),
+}
+COMMON = dict(u_PV=0.0, w_PV=0.0, delta_F=True)
 INTERVAL = 1800.0  # s, the MPC interval over which the energy is counted
 MU_MAX = 0.314     # rad/s, Table II's band
 P_F_MIN = 0.2      # pu
+TAU = 0.5          # s, tau_F = tau_B, the plant's default (7b)
+
+
+def lead_closed_form(rate: float, chi_sum: float, p_F: float, p_B: float, X_: float,
+                     tau: float = TAU, V: float = 1.0) -> float:
+    """How far the FC's power runs ahead of a reference ramping at ``rate`` (pu/s)
+    while the battery's ramps at -rate, the load fixed: the ramp's steady motion of
+    (7a)-(7b) linearised. With e = p_F - u_F, the filtered powers lag the powers by
+    tau * rate, and the angle difference phi = theta_F - theta_B must change at
+    rate / K, K = K_F K_B / (K_F + K_B) the synchronising coefficient of the two
+    lines to the PCC (K_i = V_i V_0 cos(theta_i - theta_0) / X_i); so
+    rate / K = -(chi_F + chi_B) (e - tau rate), e = rate (tau - 1 / (K chi_sum))."""
+    k_F = V * V / X_ * np.sqrt(1.0 - (p_F * X_ / V**2) ** 2)
+    k_B = V * V / X_ * np.sqrt(1.0 - (p_B * X_ / V**2) ** 2)
+    K = k_F * k_B / (k_F + k_B)
+    return rate * (tau - 1.0 / (K * chi_sum))
 
 
 def grid(T: float) -> np.ndarray:
@@ -48,14 +78,16 @@ def grid(T: float) -> np.ndarray:
     return np.unique(np.round(np.concatenate([fine, coarse]), 9))
 
 
-def case(T: float, a: float, b: float, X_: float, fmu_path: Path | None = None) -> dict:
+def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
+         fmu_path: Path | None = None) -> dict:
     """One update through the FMU; see the module docstring for what is measured."""
     from plant import Plant, PlantError, steady_state
 
-    before = dict(BEFORE, chi_F=a, chi_B=b)
-    after = dict(before, **AFTER, chi_F=b, chi_B=a)
+    start, to = MOVES[move]
+    before = dict(COMMON, **start, chi_F=a, chi_B=b)
+    after = dict(before, **to, chi_F=b, chi_B=a)
     params = dict(T_ramp=T, X_F=X_, X_B=X_, x_0=1.5, p_F_min=P_F_MIN)
-    out = dict(T_ramp=T, chi_from=(a, b), X=X_, lost_sync=False)
+    out = dict(T_ramp=T, chi_from=(a, b), X=X_, move=move, lost_sync=False)
     ss = steady_state(**after)
     t = grid(T)
     names = ("p_F", "mu", "u_F_ref", "u_B_ref", "chi_F_ref", "chi_B_ref")
@@ -68,10 +100,11 @@ def case(T: float, a: float, b: float, X_: float, fmu_path: Path | None = None) 
         return out
     r = dict(zip(names, rows.T, strict=True))
     sync = steady_state(u_F=r["u_F_ref"], u_B=r["u_B_ref"], u_PV=0.0, chi_F=r["chi_F_ref"],
-                        chi_B=r["chi_B_ref"], w_PV=0.0, w_L=BEFORE["w_L"])
+                        chi_B=r["chi_B_ref"], w_PV=0.0, w_L=before["w_L"])
     tt = t[1:]
     dt = np.diff(t)
-    off = np.abs(r["p_F"] - ss.p_F) > 0.01 * abs(BEFORE["u_F"] - AFTER["u_F"])
+    du = after["u_F"] - before["u_F"]
+    off = np.abs(r["p_F"] - ss.p_F) > 0.01 * abs(du)
     out.update(
         mu_peak=float(np.max(np.abs(r["mu"] - ss.mu))),
         mu_sync_peak=float(np.max(np.abs(r["mu"] - sync.mu))),
@@ -80,50 +113,69 @@ def case(T: float, a: float, b: float, X_: float, fmu_path: Path | None = None) 
         # the held sample over each step (the master's convention)
         missed_energy=float(np.sum((r["p_F"] - ss.p_F) * dt) / 3600.0),
     )
+    if T > 0:  # halfway through the ramp, where its motion is steady
+        i = int(np.argmin(np.abs(tt - T / 2)))
+        u_mid = before["u_F"] + du * tt[i] / T
+        out.update(lead=float(r["p_F"][i] - r["u_F_ref"][i]),
+                   lead_closed_form=float(lead_closed_form(
+                       du / T, a + b, u_mid, before["w_L"] - u_mid, X_)))
     return out
 
 
 def sweep(cases: list[tuple], workers: int | None = None, fmu_path: Path | None = None
           ) -> list[dict]:
-    """:func:`case` for every (T_ramp, a, b, X) of ``cases``, in a process pool."""
+    """:func:`case` for every (T_ramp, a, b, X, move) of ``cases``, in a process pool."""
     from .sensitivity import sweep as pool_sweep
 
     return pool_sweep(cases, workers, fmu_path, case=case)
 
 
 def choose(results: list[dict], X_: float = 0.1) -> float | None:
-    """The shortest T_ramp whose every gain pair at X keeps |mu| <= MU_MAX and the
-    FC at or above its minimum (None if no swept ramp does)."""
+    """The shortest T_ramp whose every gain pair and move at X keeps |mu| <= MU_MAX
+    and the FC's power above 0, i.e. its undershoot below p_F_min smaller than
+    p_F_min (None if no swept ramp does). Why not "at or above p_F_min": see the
+    module docstring; the undershoot is reported in full."""
     for T in sorted({r["T_ramp"] for r in results}):
         rows = [r for r in results if r["T_ramp"] == T and r["X"] == X_]
         if rows and all(not r["lost_sync"] and r["mu_peak"] <= MU_MAX
-                        and r["fc_undershoot"] <= 1e-6 for r in rows):
+                        and r["fc_undershoot"] < P_F_MIN for r in rows):
             return T
     return None
 
 
 def table(results: list[dict]) -> str:
-    """Markdown: per X and T_ramp, the worst case over the gain pairs."""
-    lines = ["| X (pu) | T_ramp (s) | max mu_peak (rad/s) | max mu_sync_peak (rad/s) | "
-             "max FC undershoot (pu) | max settling (s) | missed FC energy, mean abs (pu h) "
-             "| lost sync |", "|---|---|---|---|---|---|---|---|"]
-    for X_ in sorted({r["X"] for r in results}):
-        for T in sorted({r["T_ramp"] for r in results}):
-            rows = [r for r in results if r["X"] == X_ and r["T_ramp"] == T]
-            ok = [r for r in rows if not r["lost_sync"]]
-            if not ok:
-                lines.append(f"| {X_:g} | {T:g} | – | – | – | – | – | {len(rows)} |")
-                continue
-            lines.append(
-                f"| {X_:g} | {T:g} | {max(r['mu_peak'] for r in ok):.3f} | "
-                f"{max(r['mu_sync_peak'] for r in ok):.3f} | "
-                f"{max(r['fc_undershoot'] for r in ok):.3f} | "
-                f"{max(r['settling'] for r in ok):.1f} | "
-                f"{np.mean([abs(r['missed_energy']) for r in ok]):.4f} | "
-                f"{len(rows) - len(ok)} |")
+    """Markdown: per move, X and T_ramp, the worst case over the gain pairs."""
+    lines = ["| move | X (pu) | T_ramp (s) | max mu_peak (rad/s) | max mu_sync_peak (rad/s) "
+             "| max FC undershoot (pu) | tau_F du_F / T_ramp (pu) | max lead error of the "
+             "closed form | max settling (s) | missed FC energy, mean abs (pu h) "
+             "| lost sync |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for move in [m for m in MOVES if any(r["move"] == m for r in results)]:
+        du = abs(MOVES[move][1]["u_F"] - MOVES[move][0]["u_F"])
+        for X_ in sorted({r["X"] for r in results}):
+            for T in sorted({r["T_ramp"] for r in results}):
+                rows = [r for r in results
+                        if r["move"] == move and r["X"] == X_ and r["T_ramp"] == T]
+                ok = [r for r in rows if not r["lost_sync"]]
+                if not rows:
+                    continue
+                if not ok:
+                    lines.append(f"| {move} | {X_:g} | {T:g} | – | – | – | – | – | – | – "
+                                 f"| {len(rows)} |")
+                    continue
+                bound = f"{TAU * du / T:.3f}" if T > 0 else "–"
+                lead = (f"{max(abs(r['lead'] - r['lead_closed_form']) for r in ok):.4f}"
+                        if T > 0 else "–")
+                lines.append(
+                    f"| {move} | {X_:g} | {T:g} | {max(r['mu_peak'] for r in ok):.3f} | "
+                    f"{max(r['mu_sync_peak'] for r in ok):.3f} | "
+                    f"{max(r['fc_undershoot'] for r in ok):.3f} | {bound} | {lead} | "
+                    f"{max(r['settling'] for r in ok):.1f} | "
+                    f"{np.mean([abs(r['missed_energy']) for r in ok]):.4f} | "
+                    f"{len(rows) - len(ok)} |")
     T = choose(results)
-    lines += ["", f"Band ±{MU_MAX} rad/s, p_F_min = {P_F_MIN} pu. Shortest ramp that keeps "
-              "every gain pair at X = 0.1 pu inside both: "
+    lines += ["", f"Band ±{MU_MAX} rad/s, p_F_min = {P_F_MIN} pu, tau_F = {TAU} s. Shortest "
+              "ramp that keeps every gain pair and move at X = 0.1 pu inside the band with "
+              "the FC's power above 0: "
               + (f"**T_ramp = {T:g} s**." if T is not None else "none of those swept.")]
     return "\n".join(lines) + "\n"
 
@@ -134,24 +186,30 @@ def plot(results: list[dict], out: Path) -> list[Path]:
     from .plots import STYLE, save
 
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, 3, figsize=(7.0, 2.3))
-        for X_ in sorted({r["X"] for r in results}):
-            Ts = sorted({r["T_ramp"] for r in results})
-            for ax, key in zip(axes, ("mu_peak", "fc_undershoot", "missed_energy"),
-                               strict=True):
-                worst = []
-                for T in Ts:
-                    v = [abs(r[key]) for r in results if r["X"] == X_ and r["T_ramp"] == T
-                         and not r["lost_sync"]]
-                    worst.append(max(v) if v else np.nan)
-                ax.plot(Ts, worst, marker="o", ms=2, label=f"X = {X_:g} pu")
+        fig, axes = plt.subplots(1, 3, figsize=(7.0, 2.4))
+        Ts = sorted({r["T_ramp"] for r in results})
+        for j, X_ in enumerate(sorted({r["X"] for r in results})):
+            for move, ls in (("1pu", "-"), ("full", "--")):
+                for ax, key in zip(axes, ("mu_peak", "fc_undershoot", "missed_energy"),
+                                   strict=True):
+                    worst = []
+                    for T in Ts:
+                        v = [abs(r[key]) for r in results if r["X"] == X_ and r["T_ramp"] == T
+                             and r["move"] == move and not r["lost_sync"]]
+                        worst.append(max(v) if v else np.nan)
+                    if not np.all(np.isnan(worst)):
+                        ax.plot(Ts, worst, ls=ls, color=f"C{j}", marker="o", ms=2,
+                                label=f"X = {X_:g} pu, {move}")
         axes[0].axhline(MU_MAX, color="k", ls=":", lw=0.5)
+        axes[1].axhline(P_F_MIN, color="k", ls=":", lw=0.5)
         for ax, lab in zip(axes, (r"worst $|\mu - \mu_{ss}|$ (rad/s)",
                                   r"worst FC undershoot (pu)",
                                   r"worst missed FC energy (pu h)"), strict=True):
             ax.set_xlabel(r"$T_{ramp}$ (s)")
             ax.set_ylabel(lab)
-        axes[0].legend()
+        for ax in axes[:2]:
+            ax.set_yscale("log")
+        axes[0].legend(fontsize=5)
         fig.tight_layout()
     return save(fig, out / "ramps")
 
@@ -166,8 +224,9 @@ def update_figure(out: Path, Ts=(0.0, 5.0, 30.0), gains=(0.314, 3.141), X_: floa
     from .plots import STYLE, save
 
     a, b = gains
-    before = dict(BEFORE, chi_F=a, chi_B=b)
-    after = {**AFTER, "chi_F": b, "chi_B": a}
+    start, to = MOVES["1pu"]
+    before = dict(COMMON, **start, chi_F=a, chi_B=b)
+    after = {**to, "chi_F": b, "chi_B": a}
     t = np.arange(0, 60.0 + 1e-9, 0.02)
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(2, 1, figsize=(3.5, 3.4), sharex=True)
@@ -201,10 +260,11 @@ def ramps(out: Path, quick: bool = False, workers: int | None = None,
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise RunFolderError(f"--out {out} exists and is not an empty folder; the sweep "
                              "never overwrites results: choose a new --out")
-    Ts = (0.0, 30.0) if quick else T_RAMP
+    Ts = (0.0, 5.0, 30.0) if quick else T_RAMP
     gains = (0.314, 3.141) if quick else GAINS
     xs = (0.1,) if quick else X
-    cases = [(T, a, b, X_) for X_ in xs for T in Ts for a in gains for b in gains]
+    cases = [(T, a, b, X_, m) for m in MOVES for X_ in xs for T in Ts for a in gains
+             for b in gains]
     results = sweep(cases, workers, fmu_path)
     out.mkdir(parents=True, exist_ok=True)
     (out / "ramps.json").write_text(json.dumps(results, indent=1, default=float))

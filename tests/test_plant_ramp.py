@@ -135,13 +135,20 @@ def test_a_ramp_that_ends_inside_a_communication_step(fmu_path, base_inputs):
 
 
 def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path):
-    """`droopmpc ramps --quick`: the gain swap with a 1-pu move (the year's worst
-    update) leaves the band and drives the FC far below its minimum when stepped;
-    a 30-s ramp keeps mu inside the band; the missed FC energy of a ramp is its
-    closed form, the 1-pu move delivered late by T/2, 1 pu x 15 s = 0.00417 pu h,
-    less the droop loop's lag behind the ramp (under a second at 1/30 pu/s: < 5 %)."""
+    """`droopmpc ramps --quick`: the gain swap with the year's worst move (1 pu) and
+    the largest the MPC can command (1.8 pu), both ending at p_F_min. Stepped, mu
+    leaves the band and the FC falls far below its minimum; a 30-s ramp keeps mu
+    inside the band. Along a ramp the FC's power runs ahead of its reference by the
+    closed form rate (tau - 1/(K chi_sum)) of the linearised droop (7a)-(7b)
+    (:func:`cosim.ramps.lead_closed_form`, to 1e-3 at 30 s, where the ramp's motion
+    is steady by its middle), and that lead is why it dips below p_F_min at the end
+    of any ramp: by less than tau_F du_F / T_ramp. The missed FC energy is the
+    move delivered late by T/2, du x 15 s, less the droop loop's lag behind the
+    ramp (< 5 %). The rule picks 5 s: with 3 s the FC's power would reverse."""
     import json
     import subprocess
+
+    from cosim.ramps import MOVES, TAU, case, choose
 
     out = tmp_path / "ramps"
     res = subprocess.run([sys.executable, "-m", "cosim.cli", "ramps", "--out", str(out),
@@ -150,12 +157,21 @@ def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path
     assert res.returncode == 0, res.stderr
     rows = json.loads((out / "ramps.json").read_text())
     assert (out / "ramps_update.png").stat().st_size > 10000  # stepped vs ramped
+    assert {r["move"] for r in rows} == set(MOVES) and len(rows) == 2 * 3 * 4
     step = [r for r in rows if r["T_ramp"] == 0.0 and r["chi_from"][0] != r["chi_from"][1]]
-    ramped = [r for r in rows if r["T_ramp"] == 30.0]
     assert all(r["mu_peak"] > 0.314 and r["fc_undershoot"] > 1.0 for r in step)
-    assert all(r["mu_peak"] < 0.05 for r in ramped)
-    for r in ramped:  # u_F falls by 1 pu over 30 s: the FC delivers 15 pu s more
-        assert 0.95 * 15.0 / 3600 < r["missed_energy"] < 15.0 / 3600
+    for r in (r for r in rows if r["T_ramp"] > 0):
+        before, after = MOVES[r["move"]]
+        du, T = before["u_F"] - after["u_F"], r["T_ramp"]
+        assert 0.0 < r["fc_undershoot"] < TAU * du / T
+        if T == 30.0:
+            assert r["mu_peak"] < 0.05
+            assert r["lead"] == pytest.approx(r["lead_closed_form"], rel=1e-3)
+            # u_F falls by du over 30 s: the FC delivers du x 15 pu s more
+            assert 0.95 * du * 15.0 / 3600 < r["missed_energy"] < du * 15.0 / 3600
+    assert choose(rows) == 5.0 and "**T_ramp = 5 s**" in (out / "ramps.md").read_text()
+    shorter = case(3.0, 3.141, 3.141, 0.1, "full")  # 3 s: the FC's power reverses
+    assert shorter["fc_undershoot"] > 0.2 and choose(rows + [shorter]) == 5.0
     again = subprocess.run([sys.executable, "-m", "cosim.cli", "ramps", "--out", str(out),
                             "--quick"], capture_output=True, text=True, timeout=300)
     assert again.returncode == 2 and "never overwrites results" in again.stderr
