@@ -157,7 +157,7 @@ def stored_config(folder: CampaignFolder, st: dict) -> ExperimentConfig:
     try:
         if not isinstance(text, str) or _sha(text) != request.get("config_sha256"):
             raise ValueError
-        return ExperimentConfig.from_dict(tomllib.loads(text))
+        return ExperimentConfig.from_stored(text)
     except (ValueError, tomllib.TOMLDecodeError, ConfigError):
         raise RunFolderError(f"{folder.path / 'campaign.json'} does not hold the campaign's "
                              "configuration (missing or changed); use another --out") from None

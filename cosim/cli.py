@@ -163,12 +163,12 @@ def cmd_plot(args) -> int:
         made = replot(CampaignFolder(path))
     elif (path / "adaptive").is_dir() and (path / "fixed").is_dir():
         folders = {g: RunFolder(path / g) for g in ("adaptive", "fixed")}
-        cfg = ExperimentConfig.from_toml(path / "adaptive" / "config.toml")
+        cfg = ExperimentConfig.from_run_folder(path / "adaptive")
         made = plot_study(folders, cfg, path)
         for f in folders.values():
             made += plot_run(f, cfg)
     elif (path / "config.toml").is_file():
-        made = plot_run(RunFolder(path), ExperimentConfig.from_toml(path / "config.toml"))
+        made = plot_run(RunFolder(path), ExperimentConfig.from_run_folder(path))
     else:
         raise UserError(f"{path} is neither a run folder nor a study folder")
     for p in made:

@@ -52,8 +52,17 @@ class RunSettings:
                               f"comm_step = {self.comm_step!r}")
 
 
+@dataclass(frozen=True)
 class PlantSettings(PlantDynamics):
-    """FMU parameters not already set by [microgrid] (see the README's table)."""
+    """FMU parameters not already set by [microgrid] (see the README's table).
+
+    Their defaults are the FMU's start values (:class:`PlantDynamics`) but one: the
+    experiments ramp every update over ``T_ramp`` = 5 s, the shortest ramp that
+    keeps the frequency in its band and the FC's power from reversing on the worst
+    update (``droopmpc ramps``; README, "Ramped references"). The FMU on
+    its own, and ``T_ramp = 0``, is the paper's model with stepped references."""
+
+    T_ramp: float = 5.0
 
     def __post_init__(self) -> None:
         try:
@@ -151,6 +160,11 @@ class CampaignSettings:
 
 # limits and the initial SoC that the FMU takes from [microgrid]
 SHARED_WITH_PLANT = ("x_0", "x_min", "x_max", "p_F_min", "p_F_max", "p_B_min", "p_B_max")
+
+# Settings a stored configuration (a run's config.toml and run.json, a campaign's
+# campaign.json) may lack because it was written before they existed, with the
+# value that held then: before [plant] T_ramp, every update stepped.
+BEFORE_THEY_EXISTED = {("plant", "T_ramp"): 0.0}
 
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
             "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings,
@@ -271,6 +285,32 @@ class ExperimentConfig:
         except OSError as exc:
             raise ConfigError(f"config file {path} cannot be read: {exc.strerror}") from None
         return cls.from_dict(data)
+
+    @classmethod
+    def from_stored(cls, text: str) -> ExperimentConfig:
+        """The configuration a saved run or campaign was made with, from the TOML it
+        stored. A setting it lacks because it was written before the setting
+        existed takes the value that held then (``BEFORE_THEY_EXISTED``), not
+        today's default: a run made before ``T_ramp`` stepped its updates."""
+        data = tomllib.loads(text)
+        for (section, key), value in BEFORE_THEY_EXISTED.items():
+            table = data.setdefault(section, {})
+            if isinstance(table, dict):
+                table.setdefault(key, value)
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_run_folder(cls, path: str | Path) -> ExperimentConfig:
+        """:meth:`from_stored` of the ``config.toml`` in the run folder ``path``."""
+        p = Path(path) / "config.toml"
+        try:
+            return cls.from_stored(p.read_text())
+        except FileNotFoundError:
+            raise ConfigError(f"{p} does not exist: not a droopmpc run folder") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{p} cannot be read: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p} is not valid TOML: {exc}") from None
 
     def with_hours(self, hours: float | None) -> ExperimentConfig:
         if hours is None:

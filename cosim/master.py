@@ -31,7 +31,6 @@ import signal
 import subprocess
 import threading
 import time
-import tomllib
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -194,7 +193,7 @@ def _differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
         raise RunFolderError(f"{folder.path / 'run.json'} does not hold the run's "
                              "configuration: the run can be neither resumed nor reused; "
                              "start over with --restart")
-    old = ExperimentConfig.from_dict(tomllib.loads(req["config"]))
+    old = ExperimentConfig.from_stored(req["config"])
     diff = []
     if gains is not None and gains != st.get("gains"):
         diff.append(f"--gains {gains} (the run's gains are {st.get('gains')})")

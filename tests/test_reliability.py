@@ -475,3 +475,33 @@ def test_the_communication_grid_ends_exactly_on_the_interval(run, interval):
     assert np.diff(g).max() <= rs.comm_step + 1e-9
     fine = g[g <= rs.fine_window + 1e-9]
     assert np.allclose(np.diff(fine), rs.fine_step) or len(fine) <= 1 or rs.fine_window == 0
+
+
+def test_a_run_made_before_t_ramp_existed_keeps_its_stepped_updates(tmp_path, reference):
+    """A stored configuration without [plant] T_ramp was written when every update
+    stepped: read back it has T_ramp = 0, not today's default of 5 s, so resuming
+    it with today's defaults is refused naming the setting, and validate reads it.
+    A user's own TOML without the key gets the default."""
+    import hashlib
+    import shutil
+    import tomllib
+
+    out = tmp_path / "old"
+    shutil.copytree(reference / "fixed", out)
+    text = (out / "config.toml").read_text()
+    assert "T_ramp = 5.0\n" in text
+    old = text.replace("T_ramp = 5.0\n", "")
+    (out / "config.toml").write_text(old)
+    st = json.loads((out / "run.json").read_text())
+    st["request"].update(config=old, config_sha256=hashlib.sha256(old.encode()).hexdigest())
+    (out / "run.json").write_text(json.dumps(st))
+    assert ExperimentConfig.from_stored(old).plant.T_ramp == 0.0
+    assert ExperimentConfig.from_run_folder(out).plant.T_ramp == 0.0
+    assert ExperimentConfig.from_dict(tomllib.loads(old)).plant.T_ramp == 5.0
+    assert ExperimentConfig.from_stored(ExperimentConfig().to_toml()) == ExperimentConfig()
+    today = tmp_path / "today.toml"
+    today.write_text(f"[run]\nhours = {float(HOURS) + 1}\n")
+    line = one_error_line(cli("run", "--out", str(out), "--resume", "--config", str(today)))
+    assert "[plant] T_ramp (run: 0.0, requested: 5.0)" in line
+    res = cli("validate", str(out))
+    assert res.returncode == 0, res.stderr
