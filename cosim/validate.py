@@ -8,6 +8,10 @@ no MPC). Per interval:
 - ``settling_s``: time after the MPC update until both units' powers stay
   within 1 % of their steady-state change (band floored at 1e-3 pu);
 - ``mu_extreme``: largest |mu| (rad/s) and ``mu_dev_max`` = max |mu - mu_ss|;
+- ``mu_dev_transient`` / ``mu_dev_steady``: that maximum in the first minute after
+  the update and later; ``mu_sync_dev_transient``: the first minute's max |mu -
+  mu_sync|, mu_sync the synchronized motion along the ramped references (``[plant]
+  T_ramp``; mu_sync = mu_ss with stepped updates);
 - ``err_F_mean``, ``err_F_max``, ``err_B_mean``, ``err_B_max``: |p - p_ss| after
   settling (pu);
 - ``energy_err_F``, ``energy_err_B``: integral of p - p_ss over the interval
@@ -27,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .config import ExperimentConfig
 from .metrics import TRANSIENT_S
 from .results import OwnedFolder, RunFolder, RunFolderError, StudyFolder
 from .schema import interval_hours
@@ -48,16 +53,55 @@ PLANT_COLS = (
 )
 
 
-def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame) -> pd.DataFrame:
+RAMPED = ("u_F", "u_B", "u_PV", "chi_F", "chi_B")
+
+
+def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
+               ) -> dict[str, np.ndarray]:
+    """The references the FMU's units use at every saved sample (its outputs
+    ``u_F_ref`` ..., stated here in closed form from the applied inputs): at the
+    update of interval k each moves linearly from the previous interval's input to
+    the new one over ``T_ramp`` (<= the interval, so a ramp ends by the next
+    update); an FC switched on ramps u_F from 0 and uses its gain at once; the
+    first interval is where the FMU starts, in the steady state of its inputs."""
+    s = steps.set_index("k")
+    k = plant["k"].to_numpy()
+    applied = {n: s.loc[k, n].to_numpy(dtype=float) for n in RAMPED}
+    if not T_ramp > 0:
+        return applied
+    ks = np.sort(steps["k"].to_numpy())
+    prev = {n: s[n].reindex(ks - 1).to_numpy(dtype=float) for n in RAMPED}
+    switched_on = ((s.loc[ks, "delta_F"].to_numpy() > 0.5)
+                   & (s.loc[ks, "delta_F_prev"].to_numpy() < 0.5))
+    prev["u_F"] = np.where(switched_on, 0.0, prev["u_F"])
+    prev["chi_F"] = np.where(switched_on, s.loc[ks, "chi_F"].to_numpy(), prev["chi_F"])
+    pos = np.searchsorted(ks, k)
+    L = interval_hours(plant) * 3600.0
+    frac = np.clip((plant["t"].to_numpy() - k * L) / T_ramp, 0.0, 1.0)
+    out = {}
+    for n in RAMPED:
+        start = prev[n][pos]
+        start = np.where(np.isnan(start), applied[n], start)  # the first interval
+        out[n] = np.where(frac >= 1.0, applied[n], start + (applied[n] - start) * frac)
+    return out
+
+
+def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
+                 ) -> pd.DataFrame:
     """Eq. (8)-(9) (:func:`plant.steady_state`) for every saved sample, from the
-    applied setpoints and the realised inputs held over that sample's step."""
+    applied setpoints and the realised inputs held over that sample's step:
+    ``p_F``, ``p_B``, ``mu``, the steady state the MPC plans with; and ``mu_sync``,
+    the synchronized motion along the references in use (:func:`references`;
+    equal to ``mu`` once a ramp is over, and always with T_ramp = 0)."""
     from plant import steady_state
 
     s = steps.set_index("k").loc[plant["k"].to_numpy()]
-    col = {n: s[n].to_numpy() for n in ("u_F", "u_B", "u_PV", "chi_F", "chi_B")}
-    ss = steady_state(**col, w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy(),
-                      delta_F=s["delta_F"].to_numpy() > 0.5)
-    return pd.DataFrame({"p_F": ss.p_F, "p_B": ss.p_B, "mu": ss.mu}, index=plant.index)
+    on = s["delta_F"].to_numpy() > 0.5
+    w = dict(w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy(), delta_F=on)
+    ss = steady_state(**{n: s[n].to_numpy() for n in RAMPED}, **w)
+    sync = steady_state(**references(plant, steps, T_ramp), **w) if T_ramp > 0 else ss
+    return pd.DataFrame({"p_F": ss.p_F, "p_B": ss.p_B, "mu": ss.mu, "mu_sync": sync.mu},
+                        index=plant.index)
 
 
 def _check(df: pd.DataFrame, cols, name: str) -> None:
@@ -68,7 +112,10 @@ def _check(df: pd.DataFrame, cols, name: str) -> None:
         )
 
 
-def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
+def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, T_ramp: float = 0.0
+                    ) -> pd.DataFrame:
+    """Per interval, the measures of the module docstring; ``T_ramp``, the run's
+    ``[plant] T_ramp``, for the synchronized motion along the ramps."""
     _check(steps, STEP_COLS, "steps.csv")
     _check(plant, PLANT_COLS, "plant.csv.gz")
     if plant.empty or steps.empty:
@@ -80,7 +127,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
         raise RunFolderError(
             "plant.csv.gz has intervals that steps.csv lacks: the run folder is inconsistent"
         )
-    ss = steady_frame(plant, steps)
+    ss = steady_frame(plant, steps, T_ramp)
     rows = []
     prev_ss = None
     for k, grp in plant.groupby("k", sort=True):
@@ -104,6 +151,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
         inside = (grp["p_B"] >= pB_lo - 1e-6) & (grp["p_B"] <= pB_hi + 1e-6)
         mu = grp["mu"].to_numpy()
         mu_dev = np.abs(mu - ss.loc[idx, "mu"].to_numpy())
+        mu_swing = np.abs(mu - ss.loc[idx, "mu_sync"].to_numpy())
         first_minute = t <= TRANSIENT_S + 1e-9
         rows.append(
             dict(
@@ -115,6 +163,8 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame) -> pd.DataFrame:
                 # the update's transient (the first minute) and the rest
                 mu_dev_transient=float(np.max(mu_dev[first_minute], initial=0.0)),
                 mu_dev_steady=float(np.max(mu_dev[~first_minute], initial=0.0)),
+                # the swing about the synchronized motion along the ramps
+                mu_sync_dev_transient=float(np.max(mu_swing[first_minute], initial=0.0)),
                 err_F_mean=float(np.mean(np.abs(e_F[after]))),
                 err_F_max=float(np.max(np.abs(e_F[after]))),
                 err_B_mean=float(np.mean(np.abs(e_B[after]))),
@@ -161,6 +211,7 @@ def summarise(v: pd.DataFrame) -> dict:
         mu_dev_max_rad_s=float(v["mu_dev_max"].max()),
         mu_dev_transient_max_rad_s=float(v["mu_dev_transient"].max()),
         mu_dev_steady_max_rad_s=float(v["mu_dev_steady"].max()),
+        mu_sync_dev_transient_max_rad_s=float(v["mu_sync_dev_transient"].max()),
         in_prediction_mean=float(v["in_prediction"].mean()),
     )
 
@@ -273,7 +324,8 @@ def validate(path: Path) -> str:
     for g, f in folders.items():  # read and check everything before writing anything
         steps = f.read_steps()
         plant = f.read_plant(len(steps))
-        runs[g] = (steps, plant, validate_frames(steps, plant))
+        T_ramp = ExperimentConfig.from_run_folder(f.path).plant.T_ramp
+        runs[g] = (steps, plant, validate_frames(steps, plant, T_ramp))
         summary[g] = summarise(runs[g][2])
         summary[g]["run_status"] = (f.status() or {}).get("status")
     lines = ["| | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
@@ -293,6 +345,10 @@ def validate(path: Path) -> str:
             "max abs(mu - mu_ss), first 60 s after an update / later (rad/s)",
             ("mu_dev_transient_max_rad_s", "mu_dev_steady_max_rad_s"),
         ),
+        (
+            "max abs(mu - mu_sync) along the ramped references, first 60 s (rad/s)",
+            ("mu_sync_dev_transient_max_rad_s", None),
+        ),
         ("share of time p_B within the MPC's cases", ("in_prediction_mean", None)),
     ]
     for label, keys in labels:
@@ -302,8 +358,10 @@ def validate(path: Path) -> str:
                 cells.append(
                     f"{s['intervals']} ({s['saturated']} / {s['fc_switch']} / {s['shed']})"
                 )
-            elif keys[1] is None:
+            elif keys[1] is None and keys[0] == "in_prediction_mean":
                 cells.append(f"{s[keys[0]]:.1%}")
+            elif keys[1] is None:
+                cells.append(f"{s[keys[0]]:.3g}")
             else:
                 a, b = s[keys[0]], s[keys[1]]
                 cells.append(f"{a:.3g} / {b:.3g}" if a is not None else "–")

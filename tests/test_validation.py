@@ -115,3 +115,49 @@ def test_the_frequency_deviation_splits_into_the_update_minute_and_the_rest(fmu_
     assert v.iloc[1]["mu_dev_transient"] == pytest.approx(dev[minute].max(), abs=1e-12)
     assert v.iloc[1]["mu_dev_steady"] == pytest.approx(dev[~minute].max(), abs=1e-12)
     assert v.iloc[1]["mu_dev_steady"] > 0.01  # the saturated FC: not the model's sharing
+
+
+def test_the_references_validate_uses_are_the_fmus(fmu_path):
+    """validate's closed form of the ramped references (cosim.validate.references)
+    against the FMU's own outputs u_F_ref ... chi_B_ref, T_ramp = 300 s over four
+    30-min intervals: a steady start, setpoint and gain moves, the FC off, and the
+    FC switched on again (u_F from 0, its gain at once). Exact to rounding."""
+    from cosim.validate import RAMPED, references, steady_frame
+
+    T = 300.0
+    plan = [dict(u_F=1.0, u_B=0.2, u_PV=0.5, chi_F=0.5, chi_B=0.5, delta_F=True),
+            dict(u_F=0.4, u_B=0.6, u_PV=0.3, chi_F=2.0, chi_B=0.314, delta_F=True),
+            dict(u_F=0.3, u_B=1.0, u_PV=0.2, chi_F=1.0, chi_B=1.0, delta_F=False),
+            dict(u_F=0.8, u_B=0.2, u_PV=0.2, chi_F=3.0, chi_B=0.5, delta_F=True)]
+    names = tuple(f"{n}_ref" for n in RAMPED)
+    grid = np.arange(0.0, 1800.0 + 1e-9, 20.0)
+    frames, steps, prev = [], [], True
+    with Plant(fmu_path, parameters={"T_ramp": T, "x_0": 1.5},
+               inputs={**plan[0], "w_PV": 0.3, "w_L": 1.0}) as p:
+        for k, u in enumerate(plan):
+            p.set(**u)
+            rows, _ = p.sweep(k * 1800.0 + grid, {"w_PV": np.full(len(grid), 0.3),
+                                                  "w_L": np.full(len(grid), 1.0)}, names)
+            f = pd.DataFrame(rows, columns=list(names))
+            f.insert(0, "t", k * 1800.0 + grid[1:])
+            f.insert(1, "k", k)
+            f["w_PV"], f["w_L"] = 0.3, 1.0
+            frames.append(f)
+            steps.append(dict(k=k, **u, delta_F_prev=int(prev)))
+            prev = u["delta_F"]
+    plant, steps = pd.concat(frames, ignore_index=True), pd.DataFrame(steps)
+    steps["delta_F"] = steps["delta_F"].astype(int)
+    got = references(plant, steps, T)
+    on = plant["k"].to_numpy() != 2  # the FC's references do not matter while it is off
+    for n in RAMPED:
+        sel = on if n in ("u_F", "chi_F") else slice(None)
+        assert np.allclose(got[n][sel], plant[f"{n}_ref"].to_numpy()[sel], rtol=0,
+                           atol=1e-12), n
+    moving = (plant["t"] - plant["k"] * 1800.0 < T).to_numpy() & (plant["k"] > 0).to_numpy()
+    assert np.ptp(got["u_B"][moving]) > 0.3  # the test sees ramps, not only end values
+    ss = steady_frame(plant, steps, T)  # after the ramps, along-ramp = plan
+    assert np.array_equal(ss["mu"].to_numpy()[~moving], ss["mu_sync"].to_numpy()[~moving])
+    assert not np.allclose(ss["mu"].to_numpy()[moving], ss["mu_sync"].to_numpy()[moving])
+    stepped = references(plant, steps, 0.0)
+    assert all(np.array_equal(stepped[n], steps.set_index("k").loc[plant["k"], n])
+               for n in RAMPED)
