@@ -212,6 +212,8 @@ def summarise(v: pd.DataFrame) -> dict:
         mu_dev_transient_max_rad_s=float(v["mu_dev_transient"].max()),
         mu_dev_steady_max_rad_s=float(v["mu_dev_steady"].max()),
         mu_sync_dev_transient_max_rad_s=float(v["mu_sync_dev_transient"].max()),
+        mu_sync_dev_transient_max_ok_rad_s=float(ok["mu_sync_dev_transient"].max())
+        if len(ok) else None,
         in_prediction_mean=float(v["in_prediction"].mean()),
     )
 
@@ -346,8 +348,9 @@ def validate(path: Path) -> str:
             ("mu_dev_transient_max_rad_s", "mu_dev_steady_max_rad_s"),
         ),
         (
-            "max abs(mu - mu_sync) along the ramped references, first 60 s (rad/s)",
-            ("mu_sync_dev_transient_max_rad_s", None),
+            "max abs(mu - mu_sync) along the ramped references, first 60 s, all / "
+            "unflagged (rad/s)",
+            ("mu_sync_dev_transient_max_rad_s", "mu_sync_dev_transient_max_ok_rad_s"),
         ),
         ("share of time p_B within the MPC's cases", ("in_prediction_mean", None)),
     ]
@@ -358,10 +361,8 @@ def validate(path: Path) -> str:
                 cells.append(
                     f"{s['intervals']} ({s['saturated']} / {s['fc_switch']} / {s['shed']})"
                 )
-            elif keys[1] is None and keys[0] == "in_prediction_mean":
-                cells.append(f"{s[keys[0]]:.1%}")
             elif keys[1] is None:
-                cells.append(f"{s[keys[0]]:.3g}")
+                cells.append(f"{s[keys[0]]:.1%}")
             else:
                 a, b = s[keys[0]], s[keys[1]]
                 cells.append(f"{a:.3g} / {b:.3g}" if a is not None else "–")
