@@ -62,8 +62,10 @@ def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
     ``u_F_ref`` ..., stated here in closed form from the applied inputs): at the
     update of interval k each moves linearly from the previous interval's input to
     the new one over ``T_ramp`` (<= the interval, so a ramp ends by the next
-    update); an FC switched on ramps u_F from 0 and uses its gain at once; the
-    first interval is where the FMU starts, in the steady state of its inputs."""
+    update); the PV limit ramps between the limits in effect, min(u_PV, w_PV)
+    with w_PV at the update, and is u_PV once the ramp is over; an FC switched on
+    ramps u_F from 0 and uses its gain at once; the first interval is where the
+    FMU starts, in the steady state of its inputs."""
     s = steps.set_index("k")
     k = plant["k"].to_numpy()
     applied = {n: s.loc[k, n].to_numpy(dtype=float) for n in RAMPED}
@@ -78,11 +80,15 @@ def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
     pos = np.searchsorted(ks, k)
     L = interval_hours(plant) * 3600.0
     frac = np.clip((plant["t"].to_numpy() - k * L) / T_ramp, 0.0, 1.0)
+    first = plant.groupby("k")["w_PV"].transform("first").to_numpy()  # at the update
     out = {}
     for n in RAMPED:
-        start = prev[n][pos]
-        start = np.where(np.isnan(start), applied[n], start)  # the first interval
-        out[n] = np.where(frac >= 1.0, applied[n], start + (applied[n] - start) * frac)
+        start, aim = prev[n][pos], applied[n]
+        if n == "u_PV":  # between the limits in effect at the update
+            start, aim = np.minimum(start, first), np.minimum(aim, first)
+        ramped = start + (aim - start) * frac
+        # no ramp in the first interval (start is NaN: no interval before it)
+        out[n] = np.where((frac >= 1.0) | np.isnan(start), applied[n], ramped)
     return out
 
 

@@ -49,21 +49,33 @@ def test_T_ramp_0_is_the_step_model_bit_for_bit(fmu_path):
 
 def test_a_ramp_follows_its_closed_form_and_the_plant_follows_the_ramp(fmu_path,
                                                                       base_inputs):
+    """u_B and chi_B ramp from input to input. The PV limit ramps between the limits
+    in effect, min(u_PV, w_PV) with w_PV = 0.8: 1.0 -> 0.5 ramps 0.8 -> 0.5, so the
+    curtailment starts at once, at the ramp's rate; 0.5 -> 1.2 ramps 0.5 -> 0.8 and
+    the reference is the input 1.2 once the ramp is over."""
     T = 20.0
     with Plant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
         p.advance(10.0, 1.0)
         p.set(u_B=-0.3, chi_B=2.0, u_PV=0.5)
         t, rows = p.advance(40.0, 0.5, record=RECORD)
         got = dict(zip(RECORD, rows.T, strict=True))
+        p.set(u_PV=1.2)
+        t2, rows2 = p.advance(40.0, 0.5, record=RECORD)  # from t = 50 s
+        up = dict(zip(RECORD, rows2.T, strict=True))
     for name, a, b in (("u_B_ref", 0.2, -0.3), ("chi_B_ref", 0.5, 2.0),
-                       ("u_PV_ref", 1.0, 0.5)):
+                       ("u_PV_ref", 0.8, 0.5)):
         assert np.allclose(got[name], ramp(a, b, 10.0, T, t), rtol=0, atol=1e-15), name
     assert np.all(got["u_F_ref"] == 1.0) and np.all(got["chi_F_ref"] == 0.5)
-    # the PV follows its ramped limit min(u_PV_ref, w_PV) through its lag: it starts
-    # falling only when the limit drops below w_PV = 0.8, at 1/0.5 * 0.2 * 20 = 8 s in
-    before = t < 10.0 + 8.0
-    assert np.allclose(got["p_PV"][before], 0.8, atol=1e-6)
+    # the PV follows its ramped limit through its lag tau_PV = 1 s: a ramp at rate
+    # r = 0.3/20 pu/s is followed tau_PV * r behind once its start has decayed
+    mid = (t > 10.0 + 8.0) & (t <= 10.0 + T)
+    assert np.allclose(got["p_PV"][mid], got["u_PV_ref"][mid] + 1.0 * 0.3 / T, atol=1e-3)
     assert got["p_PV"][-1] == pytest.approx(0.5, abs=1e-6)
+    during = t2 < 50.0 + T
+    assert np.allclose(up["u_PV_ref"][during], ramp(0.5, 0.8, 50.0, T, t2[during]),
+                       rtol=0, atol=1e-15)
+    assert np.all(up["u_PV_ref"][~during] == 1.2)
+    assert up["p_PV"][-1] == pytest.approx(0.8, abs=1e-6)  # all the available PV
 
 
 def test_a_change_in_the_middle_of_a_ramp_ramps_on_from_where_it_is(fmu_path, base_inputs):
