@@ -450,7 +450,7 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
             ("FC start-up below p_F_min (s)", lambda g: f"{total(g, 'fc_startup_s'):.1f}"),
             ("Time outside the frequency band (s)",
              lambda g: f"{total(g, 'frequency_band_violation_s'):.1f}"),
-            ("… in the 60 s after an update (s)",
+            ("… an update's transient (first 60 s) (s)",
              lambda g: f"{total(g, 'frequency_band_violation_transient_s'):.1f}"),
             ("Mean MPC solve time (s)", lambda g: (
                 f"{np.mean([o.result['metrics']['solve_time_mean_s'] for o in ok if o.task.configuration == g]):.4f}"  # noqa: E501

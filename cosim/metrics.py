@@ -186,7 +186,7 @@ def comparison_table(metrics: dict[str, dict]) -> str:
              ("Plant limit violations (samples)", "limit_violations", "{}"),
              ("FC start-up below p_F_min (s)", "fc_startup_s", "{:.1f}"),
              ("Time outside the frequency band (s)", "frequency_band_violation_s", "{:.1f}"),
-             ("… in the 60 s after an update / later (s)", None, None)]
+             ("… an update's transient (first 60 s) / the rest (s)", None, None)]
     for label, key, fmt in extra:
         if key is None and label.startswith("FC"):
             va = f"{a['fc_starts']} / {a['fc_on_hours']:.1f}"

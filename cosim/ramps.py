@@ -207,6 +207,9 @@ def plot(results: list[dict], out: Path) -> list[Path]:
                                   r"worst missed FC energy (pu h)"), strict=True):
             ax.set_xlabel(r"$T_{ramp}$ (s)")
             ax.set_ylabel(lab)
+        for ax in axes:
+            ax.set_xscale("symlog", linthresh=1.0)  # the step (0) and 1-120 s
+            ax.set_xlim(0.0, 1.3 * max(r["T_ramp"] for r in results))
         for ax in axes[:2]:
             ax.set_yscale("log")
         axes[0].legend(fontsize=5)

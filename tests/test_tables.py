@@ -38,7 +38,7 @@ TABLE = """\
 | Plant limit violations (samples) | 22 | 20 | – | – |
 | FC start-up below p_F_min (s) | 7.5 | 0.0 | – | – |
 | Time outside the frequency band (s) | 420.1 | 3421.2 | – | – |
-| … in the 60 s after an update / later (s) | 400.0 / 20.1 | 3000.0 / 421.2 | – | – |
+| … an update's transient (first 60 s) / the rest (s) | 400.0 / 20.1 | 3000.0 / 421.2 | – | – |
 | Forecast coverage PV / load (1st step) | 95% / 93% | 90% / 80% | – | – |
 
 Adaptive vs fixed: PV energy +9.3%, FC energy -11.3% (paper: +7.5 %, −6 %).
