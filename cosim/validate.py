@@ -62,8 +62,9 @@ def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
     ``u_F_ref`` ..., stated here in closed form from the applied inputs): at the
     update of interval k each moves linearly from the previous interval's input to
     the new one over ``T_ramp`` (<= the interval, so a ramp ends by the next
-    update); the PV limit ramps between the limits in effect, min(u_PV, w_PV)
-    with w_PV at the update, and is u_PV once the ramp is over; an FC switched on
+    update); the PV limit ramps between the limits in effect, from min(u_PV,
+    w_PV) with w_PV at the update to min(u_PV, w_PV) with w_PV of the sample, and
+    is u_PV once the ramp is over; an FC switched on
     ramps u_F from 0 and uses its gain at once; the first interval is where the
     FMU starts, in the steady state of its inputs."""
     s = steps.set_index("k")
@@ -84,8 +85,8 @@ def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
     out = {}
     for n in RAMPED:
         start, aim = prev[n][pos], applied[n]
-        if n == "u_PV":  # between the limits in effect at the update
-            start, aim = np.minimum(start, first), np.minimum(aim, first)
+        if n == "u_PV":  # from the limit in effect at the update to the one now
+            start, aim = np.minimum(start, first), np.minimum(aim, plant["w_PV"].to_numpy())
         ramped = start + (aim - start) * frac
         # no ramp in the first interval (start is NaN: no interval before it)
         out[n] = np.where((frac >= 1.0) | np.isnan(start), applied[n], ramped)

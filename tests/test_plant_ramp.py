@@ -187,3 +187,24 @@ def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path
     again = subprocess.run([sys.executable, "-m", "cosim.cli", "ramps", "--out", str(out),
                             "--quick"], capture_output=True, text=True, timeout=300)
     assert again.returncode == 2 and "never overwrites results" in again.stderr
+
+
+def test_a_pv_ramp_under_moving_sunshine_ends_without_a_jump(fmu_path, base_inputs):
+    """The PV limit rises from 0.2 pu past the available power while w_PV rises at
+    every 0.1-s step, and the ramp ends on a communication point. The limit in
+    effect, min(u_PV_ref, w_PV), is continuous there (a first version jumped by
+    the change of w_PV over the ramp and stopped the solver with a step-size
+    underflow in the year), and p_PV follows the available power afterwards."""
+    T = 5.0
+    with Plant(fmu_path, parameters={"T_ramp": T},
+               inputs={**base_inputs, "u_PV": 0.2}) as p:
+        p.set(u_PV=1.2)
+        t = np.round(np.arange(0.0, 20.0 + 1e-9, 0.1), 9)
+        w = 0.7 + 0.01 * t  # rising through the ramp
+        rows, _ = p.sweep(t, {"w_PV": w}, ("u_PV_ref", "p_PV"))
+    ref, p_pv = rows.T
+    effective = np.minimum(ref, w[:-1])  # each row's w_PV is held over its step
+    # the ramp moves (0.75 - 0.2)/5 s x 0.1 s = 0.011 per step, the sun 0.001; no jump
+    assert np.max(np.abs(np.diff(effective))) < 0.013
+    assert np.all(ref[t[1:] >= T] == 1.2)
+    assert np.allclose(p_pv[-20:], w[-21:-1], atol=0.011)  # 1 s (tau_PV) behind

@@ -121,7 +121,8 @@ def test_the_references_validate_uses_are_the_fmus(fmu_path):
     """validate's closed form of the ramped references (cosim.validate.references)
     against the FMU's own outputs u_F_ref ... chi_B_ref, T_ramp = 300 s over four
     30-min intervals: a steady start, setpoint and gain moves, the FC off, and the
-    FC switched on again (u_F from 0, its gain at once). Exact to rounding."""
+    FC switched on again (u_F from 0, its gain at once); the PV limit above and
+    below an available power that moves during the ramps. Exact to rounding."""
     from cosim.validate import RAMPED, references, steady_frame
 
     T = 300.0
@@ -136,12 +137,13 @@ def test_the_references_validate_uses_are_the_fmus(fmu_path):
                inputs={**plan[0], "w_PV": 0.3, "w_L": 1.0}) as p:
         for k, u in enumerate(plan):
             p.set(**u)
-            rows, _ = p.sweep(k * 1800.0 + grid, {"w_PV": np.full(len(grid), 0.3),
+            w_pv = 0.3 + 0.1 * np.sin((k * 1800.0 + grid) / 97.0)  # moves during ramps
+            rows, _ = p.sweep(k * 1800.0 + grid, {"w_PV": w_pv,
                                                   "w_L": np.full(len(grid), 1.0)}, names)
             f = pd.DataFrame(rows, columns=list(names))
             f.insert(0, "t", k * 1800.0 + grid[1:])
             f.insert(1, "k", k)
-            f["w_PV"], f["w_L"] = 0.3, 1.0
+            f["w_PV"], f["w_L"] = w_pv[:-1], 1.0  # held over each step, as the master saves
             frames.append(f)
             steps.append(dict(k=k, **u, delta_F_prev=int(prev)))
             prev = u["delta_F"]

@@ -70,9 +70,9 @@ typedef struct {
     /* discrete state: FC connected to the PCC */
     int fc_on;
     /* discrete state: the ramps of the references, each from ramp_from at
-     * ramp_t0 to ramp_aim at ramp_t0 + T_ramp, and ramp_to (the input as last
-     * seen) from then on; ramp_aim = ramp_to but for the PV limit (model.c) */
-    double ramp_from[N_RAMPED], ramp_aim[N_RAMPED], ramp_to[N_RAMPED], ramp_t0[N_RAMPED];
+     * ramp_t0 to ramp_to (the input as last seen) at ramp_t0 + T_ramp; the
+     * PV limit ramps to min(ramp_to, w_PV) (model.c) */
+    double ramp_from[N_RAMPED], ramp_to[N_RAMPED], ramp_t0[N_RAMPED];
     /* continuous states */
     double s[N_STATES];
     /* outputs (algebraic, evaluated after every step) */

@@ -118,12 +118,13 @@ const size_t model_n_variables = sizeof(model_variables) / sizeof(model_variable
  * A change during a ramp starts a new ramp from the reference's current value.
  * Switching the FC on ramps u_F from 0 (its power starts at 0, a start-up); its
  * gain takes the new value at once (a droop with chi_F ramped from 0 would let
- * the angle drift). The PV limit ramps between the limits in effect,
- * min(u_PV, w_PV) at the ramp's start: a limit above the available power does
- * not bind, and ramping through that part would first delay a curtailment and
- * then apply it faster than T_ramp (the droop units would take the difference);
- * when the ramp ends the reference is u_PV itself. T_ramp = 0 is the paper's
- * step, bit for bit. */
+ * the angle drift). The PV limit ramps between the limits in effect: from
+ * min(ref, w_PV) at the ramp's start to min(u_PV, w_PV) with w_PV as it is
+ * (the input held over the step), and is u_PV itself once the ramp is over. A
+ * limit above the available power does not bind, and ramping through that part
+ * would first delay a curtailment and then apply it faster than T_ramp (the
+ * droop units would take the difference). T_ramp = 0 is the paper's step, bit
+ * for bit. */
 typedef struct { double v[N_RAMPED]; } Refs;
 
 static double *ramped_input(ModelData *m, int j) {
@@ -137,11 +138,14 @@ static double *ramped_input(ModelData *m, int j) {
 }
 
 static double ramp_value(const ModelData *m, int j, double t) {
-    double frac;
+    double frac, aim;
     if (!(m->T_ramp > 0.0) || t >= m->ramp_t0[j] + m->T_ramp) return m->ramp_to[j];
     frac = (t - m->ramp_t0[j]) / m->T_ramp;
     if (frac < 0.0) frac = 0.0;
-    return m->ramp_from[j] + (m->ramp_aim[j] - m->ramp_from[j]) * frac;
+    /* the PV limit heads for the limit in effect now, so that the limit in
+     * effect, min(ref, w_PV), is continuous where the ramp ends */
+    aim = j == R_U_PV ? fmin(m->ramp_to[j], m->w_PV) : m->ramp_to[j];
+    return m->ramp_from[j] + (aim - m->ramp_from[j]) * frac;
 }
 
 static void refs_at(const ModelData *m, double t, Refs *r) {
@@ -153,19 +157,14 @@ static void refs_at(const ModelData *m, double t, Refs *r) {
 static void ramps_settle(ModelData *m) {
     int j;
     for (j = 0; j < N_RAMPED; j++) {
-        m->ramp_to[j] = m->ramp_from[j] = m->ramp_aim[j] = *ramped_input(m, j);
+        m->ramp_to[j] = m->ramp_from[j] = *ramped_input(m, j);
         m->ramp_t0[j] = -DBL_MAX;
     }
 }
 
 static void ramp_start(ModelData *m, int j, double from, double t) {
     m->ramp_to[j] = *ramped_input(m, j);
-    m->ramp_from[j] = from;
-    m->ramp_aim[j] = m->ramp_to[j];
-    if (j == R_U_PV) {  /* between the limits in effect */
-        m->ramp_from[j] = fmin(from, m->w_PV);
-        m->ramp_aim[j] = fmin(m->ramp_to[j], m->w_PV);
-    }
+    m->ramp_from[j] = j == R_U_PV ? fmin(from, m->w_PV) : from;  /* the limit in effect */
     m->ramp_t0[j] = t;
 }
 
