@@ -171,6 +171,23 @@ SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": Plant
             "campaign": CampaignSettings}
 
 
+def _load_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of a TOML file, or a one-line ConfigError naming the file."""
+    try:
+        with open(Path(path), "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} does not exist") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file {path} is a folder, not a TOML file") from None
+    except PermissionError:
+        raise ConfigError(f"config file {path} cannot be read (permission denied)") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise ConfigError(f"config file {path} cannot be read: {exc.strerror}") from None
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     run: RunSettings = field(default_factory=RunSettings)
@@ -270,21 +287,8 @@ class ExperimentConfig:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ExperimentConfig:
-        p = Path(path)
-        try:
-            with open(p, "rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise ConfigError(f"config file {path} does not exist") from None
-        except IsADirectoryError:
-            raise ConfigError(f"config file {path} is a folder, not a TOML file") from None
-        except PermissionError:
-            raise ConfigError(f"config file {path} cannot be read (permission denied)") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
-        except OSError as exc:
-            raise ConfigError(f"config file {path} cannot be read: {exc.strerror}") from None
-        return cls.from_dict(data)
+        """A user's configuration file: what it does not set takes today's default."""
+        return cls.from_dict(_load_toml(path))
 
     @classmethod
     def from_stored(cls, text: str) -> ExperimentConfig:
@@ -292,25 +296,20 @@ class ExperimentConfig:
         stored. A setting it lacks because it was written before the setting
         existed takes the value that held then (``BEFORE_THEY_EXISTED``), not
         today's default: a run made before ``T_ramp`` stepped its updates."""
-        data = tomllib.loads(text)
+        return cls._as_stored(tomllib.loads(text))
+
+    @classmethod
+    def from_run_folder(cls, path: str | Path) -> ExperimentConfig:
+        """:meth:`from_stored` of the ``config.toml`` in the run folder ``path``."""
+        return cls._as_stored(_load_toml(Path(path) / "config.toml"))
+
+    @classmethod
+    def _as_stored(cls, data: dict[str, Any]) -> ExperimentConfig:
         for (section, key), value in BEFORE_THEY_EXISTED.items():
             table = data.setdefault(section, {})
             if isinstance(table, dict):
                 table.setdefault(key, value)
         return cls.from_dict(data)
-
-    @classmethod
-    def from_run_folder(cls, path: str | Path) -> ExperimentConfig:
-        """:meth:`from_stored` of the ``config.toml`` in the run folder ``path``."""
-        p = Path(path) / "config.toml"
-        try:
-            return cls.from_stored(p.read_text())
-        except FileNotFoundError:
-            raise ConfigError(f"{p} does not exist: not a droopmpc run folder") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{p} cannot be read: {exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p} is not valid TOML: {exc}") from None
 
     def with_hours(self, hours: float | None) -> ExperimentConfig:
         if hours is None:

@@ -41,6 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
+from controller import MicrogridParameters
+from plant.parameters import PlantDynamics
+
 T_RAMP = (0.0, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0)
 GAINS = (0.314, 1.0, 3.141)
 X = (0.05, 0.1, 0.2)
@@ -50,9 +53,9 @@ MOVES = {  # name: (inputs before, setpoints after)
 }
 COMMON = dict(u_PV=0.0, w_PV=0.0, delta_F=True)
 INTERVAL = 1800.0  # s, the MPC interval over which the energy is counted
-MU_MAX = 0.314     # rad/s, Table II's band
-P_F_MIN = 0.2      # pu
-TAU = 0.5          # s, tau_F = tau_B, the plant's default (7b)
+MU_MAX = MicrogridParameters().mu_max    # rad/s, Table II's band
+P_F_MIN = MicrogridParameters().p_F_min  # pu
+TAU = PlantDynamics().tau_F              # s, tau_F = tau_B, the plant's default (7b)
 
 
 def lead_closed_form(rate: float, chi_sum: float, p_F: float, p_B: float, X_: float,

@@ -64,9 +64,9 @@ def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
     the new one over ``T_ramp`` (<= the interval, so a ramp ends by the next
     update); the PV limit ramps between the limits in effect, from min(u_PV,
     w_PV) with w_PV at the update to min(u_PV, w_PV) with w_PV of the sample, and
-    is u_PV once the ramp is over; an FC switched on
-    ramps u_F from 0 and uses its gain at once; the first interval is where the
-    FMU starts, in the steady state of its inputs."""
+    is u_PV once the ramp is over; an FC switched on ramps u_F from 0 and uses
+    its gain at once; the first interval is where the FMU starts, in the steady
+    state of its inputs."""
     s = steps.set_index("k")
     k = plant["k"].to_numpy()
     applied = {n: s.loc[k, n].to_numpy(dtype=float) for n in RAMPED}
