@@ -97,9 +97,10 @@ def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
                  ) -> pd.DataFrame:
     """Eq. (8)-(9) (:func:`plant.steady_state`) for every saved sample, from the
     applied setpoints and the realised inputs held over that sample's step:
-    ``p_F``, ``p_B``, ``mu``, the steady state the MPC plans with; and ``mu_sync``,
-    the synchronized motion along the references in use (:func:`references`;
-    equal to ``mu`` once a ramp is over, and always with T_ramp = 0)."""
+    ``p_F``, ``p_B``, ``mu``, the steady state the MPC plans with; and ``p_F_sync``,
+    ``p_B_sync``, ``mu_sync``, the synchronized motion along the references in use
+    (:func:`references`; equal to the plan once a ramp is over, and always with
+    T_ramp = 0)."""
     from plant import steady_state
 
     s = steps.set_index("k").loc[plant["k"].to_numpy()]
@@ -107,8 +108,8 @@ def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
     w = dict(w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy(), delta_F=on)
     ss = steady_state(**{n: s[n].to_numpy() for n in RAMPED}, **w)
     sync = steady_state(**references(plant, steps, T_ramp), **w) if T_ramp > 0 else ss
-    return pd.DataFrame({"p_F": ss.p_F, "p_B": ss.p_B, "mu": ss.mu, "mu_sync": sync.mu},
-                        index=plant.index)
+    return pd.DataFrame({"p_F": ss.p_F, "p_B": ss.p_B, "mu": ss.mu, "p_F_sync": sync.p_F,
+                         "p_B_sync": sync.p_B, "mu_sync": sync.mu}, index=plant.index)
 
 
 def _check(df: pd.DataFrame, cols, name: str) -> None:
@@ -243,8 +244,12 @@ def _zoom_candidates(v: pd.DataFrame) -> dict[str, int]:
 
 
 def plot_validation(
-    runs: dict[str, tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]], out: Path
+    runs: dict[str, tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]], out: Path,
+    T_ramp: float = 0.0,
 ) -> list[Path]:
+    """The zooms (the first run's largest setpoint change, FC switch and saturation:
+    the FMU, the plan's steady state and, with ramped updates, the synchronized
+    motion along the ramps) and the error per interval of every run."""
     import matplotlib.pyplot as plt
 
     from .plots import COLOURS, STYLE, save
@@ -252,7 +257,7 @@ def plot_validation(
     paths = []
     name, (steps, plant, v) = next(iter(runs.items()))
     picks = _zoom_candidates(v)
-    ss = steady_frame(plant, steps)
+    ss = steady_frame(plant, steps, T_ramp)
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
             len(picks), 1, figsize=(3.5, 1.6 * max(len(picks), 1)), squeeze=False
@@ -273,9 +278,12 @@ def plot_validation(
                     lw=0.6,
                     label=f"$p_{unit}$ steady state (8)",
                 )
+                if T_ramp > 0:
+                    ax.plot(t, ss.loc[sel, f"p_{unit}_sync"], color=COLOURS[unit], ls=":",
+                            lw=0.8, label=f"$p_{unit}$ (8) along the ramps")
             ax.set_title(f"{name}, interval k = {k} ({label})")
             ax.set_ylabel("power (pu)")
-            ax.legend(ncol=2, loc="best")
+            ax.legend(ncol=2, loc="best", fontsize=5)
         axes[-1, 0].set_xlabel("time after the MPC update (s)")
         fig.tight_layout()
     paths += save(fig, out / "validation_zoom")
@@ -329,12 +337,12 @@ def validate(path: Path) -> str:
         top = run_folder
     else:
         raise RunFolderError(f"{path} is not a run or study folder")
-    runs, summary = {}, {}
+    runs, summary, ramps = {}, {}, {}
     for g, f in folders.items():  # read and check everything before writing anything
         steps = f.read_steps()
         plant = f.read_plant(len(steps))
-        T_ramp = ExperimentConfig.from_run_folder(f.path).plant.T_ramp
-        runs[g] = (steps, plant, validate_frames(steps, plant, T_ramp))
+        ramps[g] = ExperimentConfig.from_run_folder(f.path).plant.T_ramp
+        runs[g] = (steps, plant, validate_frames(steps, plant, ramps[g]))
         summary[g] = summarise(runs[g][2])
         summary[g]["run_status"] = (f.status() or {}).get("status")
     lines = ["| | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
@@ -387,7 +395,7 @@ def validate(path: Path) -> str:
             runs[g][2].to_csv(f.path / "validation.csv", index=False)
             f.wrote("validation.csv")
         (path / "validation.json").write_text(json.dumps(summary, indent=1))
-        plot_validation(runs, path)
+        plot_validation(runs, path, next(iter(ramps.values())))  # the zooms' run
         (path / "validation.md").write_text(table)
         if top.status() is not None:
             top.wrote(*TOP_FILES)
