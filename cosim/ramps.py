@@ -81,29 +81,41 @@ def grid(T: float) -> np.ndarray:
     return np.unique(np.round(np.concatenate([fine, coarse]), 9))
 
 
-def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
-         fmu_path: Path | None = None) -> dict:
-    """One update through the FMU; see the module docstring for what is measured."""
-    from plant import Plant, PlantError, steady_state
+def update(T: float, a: float, b: float, X_: float, move: str, t: np.ndarray,
+           names: tuple[str, ...], fmu_path: Path | None = None
+           ) -> tuple[dict, dict, np.ndarray]:
+    """The inputs before and after the update (``move``, the gains (a, b) swapped)
+    and the FMU's ``names`` at the communication points ``t`` after it."""
+    from plant import Plant
 
     start, to = MOVES[move]
     before = dict(COMMON, **start, chi_F=a, chi_B=b)
     after = dict(before, **to, chi_F=b, chi_B=a)
     params = dict(T_ramp=T, X_F=X_, X_B=X_, x_0=1.5, p_F_min=P_F_MIN)
+    with Plant(fmu_path, parameters=params, inputs=before) as p:
+        p.set(**{k: after[k] for k in ("u_F", "u_B", "chi_F", "chi_B")})
+        rows, _ = p.sweep(t, {}, names)
+    return before, after, rows
+
+
+def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
+         fmu_path: Path | None = None) -> dict:
+    """One update through the FMU; see the module docstring for what is measured."""
+    from plant import PlantError, steady_state
+
     out = dict(T_ramp=T, chi_from=(a, b), X=X_, move=move, lost_sync=False)
-    ss = steady_state(**after)
     t = grid(T)
     names = ("p_F", "mu", "u_F_ref", "u_B_ref", "chi_F_ref", "chi_B_ref")
     try:
-        with Plant(fmu_path, parameters=params, inputs=before) as p:
-            p.set(**{k: after[k] for k in ("u_F", "u_B", "chi_F", "chi_B")})
-            rows, _ = p.sweep(t, {}, names)
+        before, after, rows = update(T, a, b, X_, move, t, names, fmu_path)
     except PlantError as exc:
         out.update(lost_sync=True, message=str(exc).splitlines()[-1][:200])
         return out
+    ss = steady_state(**after)
     r = dict(zip(names, rows.T, strict=True))
-    sync = steady_state(u_F=r["u_F_ref"], u_B=r["u_B_ref"], u_PV=0.0, chi_F=r["chi_F_ref"],
-                        chi_B=r["chi_B_ref"], w_PV=0.0, w_L=before["w_L"])
+    sync = steady_state(u_F=r["u_F_ref"], u_B=r["u_B_ref"], u_PV=before["u_PV"],
+                        chi_F=r["chi_F_ref"], chi_B=r["chi_B_ref"], w_PV=before["w_PV"],
+                        w_L=before["w_L"])
     tt = t[1:]
     dt = np.diff(t)
     du = after["u_F"] - before["u_F"]
@@ -225,22 +237,14 @@ def update_figure(out: Path, Ts=(0.0, 5.0, 30.0), gains=(0.314, 3.141), X_: floa
     """One update, stepped and ramped: mu and p_F over the first minute."""
     import matplotlib.pyplot as plt
 
-    from plant import Plant
-
     from .plots import STYLE, save
 
     a, b = gains
-    start, to = MOVES["1pu"]
-    before = dict(COMMON, **start, chi_F=a, chi_B=b)
-    after = {**to, "chi_F": b, "chi_B": a}
     t = np.arange(0, 60.0 + 1e-9, 0.02)
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(2, 1, figsize=(3.5, 3.4), sharex=True)
         for T in Ts:
-            with Plant(fmu_path, parameters=dict(T_ramp=T, X_F=X_, X_B=X_, x_0=1.5,
-                                                 p_F_min=P_F_MIN), inputs=before) as p:
-                p.set(**after)
-                rows, _ = p.sweep(t, {}, ("mu", "p_F"))
+            _, _, rows = update(T, a, b, X_, "1pu", t, ("mu", "p_F"), fmu_path)
             label = "stepped" if T == 0 else f"ramped, T_ramp = {T:g} s"
             axes[0].plot(t[1:], rows[:, 0], label=label)
             axes[1].plot(t[1:], rows[:, 1], label=label)
