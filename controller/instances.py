@@ -8,9 +8,12 @@ charge and the previous FC state.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .parameters import MicrogridParameters
+from .topology import Battery, FuelCell, Topology
 
 
 def random_instance(rng: np.random.Generator, params: MicrogridParameters | None = None
@@ -66,3 +69,51 @@ def hard_instance(rng: np.random.Generator, params: MicrogridParameters | None =
         x0 = rng.uniform(P.x_min + 0.3, P.x_max - 0.3)
     return dict(x0=float(x0), delta_F_prev=int(night or rng.uniform() < 0.5),
                 w_PV_low=w_PV_low, w_PV_high=w_PV_high, w_L_low=w_L_low, w_L_high=w_L_high)
+
+
+def scaled_topology(n_fc: int, n_bat: int) -> Topology:
+    """``n_fc`` fuel cells and ``n_bat`` batteries of different sizes and costs, each
+    of the paper's size class (Table II): FC i has p_max = 2 (1 + 0.25 i') pu for
+    i' = 0, -1, +1, -2, ... (alternating around the paper's 2 pu), p_min = 10 % of
+    it and a per-pu cost 1.56 (1 + 0.08 i); battery k has the paper's +-1 pu and
+    0.2-3 pu h scaled alike and c_B = 0.1 (1 + 0.1 k). Different sizes avoid the
+    symmetric twins a branch and bound would explore twice. Used by the scaling
+    benchmark and the tests of larger microgrids."""
+    def size(i: int) -> float:
+        step = (i + 1) // 2 * (1 if i % 2 else -1)       # 0, +1, -1, +2, -2, ...
+        return max(0.25, 1.0 + 0.25 * step)
+
+    fcs = tuple(FuelCell(f"F{i + 1}", p_min=0.2 * size(i), p_max=2.0 * size(i),
+                         c_Fru=0.13 * size(i), c_Fru_lin=1.56 * (1 + 0.08 * i), c_Fsw=0.9)
+                for i in range(n_fc))
+    bats = tuple(Battery(f"B{k + 1}", p_min=-1.0 * size(k), p_max=1.0 * size(k),
+                         x_min=0.2 * size(k), x_max=3.0 * size(k), x_0=0.3 * size(k),
+                         c_B=0.1 * (1 + 0.1 * k))
+                 for k in range(n_bat))
+    return Topology(fcs, bats)
+
+
+def scaled_parameters(topology: Topology, params: MicrogridParameters | None = None
+                      ) -> MicrogridParameters:
+    """Table II with the PV rating scaled to the topology's FC capacity (the paper's
+    4 pu PV beside a 2 pu FC)."""
+    P = params or MicrogridParameters()
+    scale = sum(u.p_max for u in topology.fuel_cells) / P.p_F_max
+    return replace(P, p_PV_max=P.p_PV_max * scale)
+
+
+def topology_instance(rng: np.random.Generator, topology: Topology,
+                      params: MicrogridParameters | None = None, hard: bool = False) -> dict:
+    """An instance of :func:`random_instance` (or :func:`hard_instance`) for a larger
+    microgrid: PV and load scaled by the FC capacity against the paper's 2 pu, each
+    battery's state of charge drawn within its range, each FC's previous state
+    drawn (on with probability 0.7); ``x0`` and ``delta_F_prev`` by unit name."""
+    P = params or MicrogridParameters()
+    scale = sum(u.p_max for u in topology.fuel_cells) / P.p_F_max
+    base = (hard_instance if hard else random_instance)(rng, MicrogridParameters())
+    inst = {k: np.asarray(base[k]) * scale
+            for k in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")}
+    inst["x0"] = {b.name: float(b.x_min + (b.x_max - b.x_min) * rng.beta(1.2, 3.0))
+                  for b in topology.batteries}
+    inst["delta_F_prev"] = {f.name: int(rng.uniform() < 0.7) for f in topology.fuel_cells}
+    return inst

@@ -29,6 +29,7 @@ import numpy as np
 from .backends import BackendUnavailable, RawResult, make_backend
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
 from .problem import Problem1
+from .topology import Topology
 
 # how far a backend's point may violate a constraint (relative to max(1, |bound|)), a
 # bound or integrality and still be applied: above SCIP's feastol 1e-7 and its
@@ -38,14 +39,16 @@ FEASIBILITY_TOL = 1e-5
 
 @dataclass
 class Decision:
-    """First-step inputs v(k) and everything needed to audit them."""
+    """First-step inputs v(k) and everything needed to audit them.
 
-    u_F: float
-    u_B: float
+    Per unit, by the unit's name (controller.topology): ``u`` the setpoints of the
+    grid-forming units (0 for an FC that is off), ``delta`` the FCs' on/off bits,
+    ``chi`` the droop gains (0 for an FC that is off, as the paper reports it)."""
+
+    u: dict[str, float]
     u_PV: float
-    delta_F: int
-    chi_F: float          # 0 when the FC is off (as the paper reports it)
-    chi_B: float
+    delta: dict[str, int]
+    chi: dict[str, float]
     objective: float
     status: str           # backend status of the solve that produced the plan
     gap: float
@@ -56,9 +59,31 @@ class Decision:
     trajectories: dict[str, np.ndarray] = field(default_factory=dict)
 
     def inputs(self) -> dict[str, float]:
-        """The plant inputs this decision sets."""
-        return dict(u_F=self.u_F, u_B=self.u_B, u_PV=self.u_PV, delta_F=self.delta_F,
-                    chi_F=self.chi_F, chi_B=self.chi_B)
+        """The plant inputs this decision sets, by their plant names (u_F, u_B, u_PV,
+        delta_F, chi_F, chi_B for the paper's topology)."""
+        return {**{f"u_{n}": v for n, v in self.u.items()}, "u_PV": self.u_PV,
+                **{f"delta_{n}": v for n, v in self.delta.items()},
+                **{f"chi_{n}": v for n, v in self.chi.items()}}
+
+
+# the names trajectories had before the topology generalisation (one FC F, one
+# battery B): what a checkpoint of an older run holds
+_OLD_TRAJECTORY_NAMES = {"x_high": "x_B_high", "x_low": "x_B_low", "switch": "switch_F"}
+
+
+def _upgraded(d):
+    """A Decision pickled before units had names (fields u_F, u_B, delta_F, chi_F,
+    chi_B) as today's Decision of the paper's topology."""
+    if d is None or hasattr(d, "u"):
+        return d
+    old = d.__dict__
+    tr = {_OLD_TRAJECTORY_NAMES.get(k, k): v for k, v in old.get("trajectories", {}).items()}
+    return Decision(u={"F": old["u_F"], "B": old["u_B"]}, u_PV=old["u_PV"],
+                    delta={"F": old["delta_F"]}, chi={"F": old["chi_F"], "B": old["chi_B"]},
+                    objective=old["objective"], status=old["status"], gap=old["gap"],
+                    solve_time=old["solve_time"], path=old["path"],
+                    relaxation=old.get("relaxation", {}), message=old.get("message", ""),
+                    trajectories=tr)
 
 
 def _vector(name: str, value, J: int, lo: float = 0.0) -> np.ndarray:
@@ -81,11 +106,15 @@ class MinmaxMPC:
     >>> mpc = MinmaxMPC(MicrogridParameters(), gains="adaptive", solver="scip")
     >>> d = mpc.solve(x0=0.3, delta_F_prev=1, w_PV_low=[0]*6, w_PV_high=[0]*6,
     ...               w_L_low=[0.8]*6, w_L_high=[1.0]*6)      # doctest: +SKIP
+
+    ``topology`` (default: the paper's, :meth:`Topology.paper` of ``params``) lists
+    the grid-forming units; with several batteries or FCs, ``x0`` and
+    ``delta_F_prev`` are mappings by unit name.
     """
 
     def __init__(self, params: MicrogridParameters | None = None, gains: str = "adaptive",
                  solver: str | None = None, settings: SolverSettings | None = None,
-                 formulation: str | None = None):
+                 formulation: str | None = None, topology: Topology | None = None):
         if gains not in ("adaptive", "fixed"):
             raise ParameterError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
         self.params = params or MicrogridParameters()
@@ -96,9 +125,11 @@ class MinmaxMPC:
             settings = SolverSettings(**{**settings.__dict__, "formulation": formulation})
         self.settings = settings
         self.gains = gains
-        self.problem = Problem1(self.params, gains, formulation=settings.formulation)
+        self.topology = topology if topology is not None else Topology.paper(self.params)
+        self.problem = Problem1(self.params, gains, formulation=settings.formulation,
+                                topology=self.topology)
         # TIE_BREAK_NOTE (problem.py): a Pareto robustly optimal plan among the optima
-        self._tie = (Problem1(self.params, gains, tie_break=True)
+        self._tie = (Problem1(self.params, gains, tie_break=True, topology=self.topology)
                      if settings.tie_break and settings.formulation == "shares" else None)
         self._soft: Problem1 | None = None
         try:
@@ -114,6 +145,7 @@ class MinmaxMPC:
         if self._soft is None:
             self._soft = Problem1(self.params, self.gains, soft=True,
                                   formulation=self.settings.formulation,
+                                  topology=self.topology,
                                   soft_penalty=self.settings.soft_penalty,
                                   shed_penalty=self.settings.shed_penalty)
         return self._soft
@@ -128,18 +160,31 @@ class MinmaxMPC:
         return (self._last, None if self._last_x is None else self._last_x.copy(), self._shift)
 
     def restore_plan(self, state: tuple) -> None:
-        """Continue from a :meth:`plan_state` (e.g. when resuming a killed run)."""
-        self._last, self._last_x, self._shift = state
+        """Continue from a :meth:`plan_state` (e.g. when resuming a killed run); a
+        plan saved by a release before units had names is read as the paper's."""
+        last, x, shift = state
+        self._last, self._last_x, self._shift = _upgraded(last), x, shift
 
     # -- the step ----------------------------------------------------------------------
-    def solve(self, x0: float, delta_F_prev: int, w_PV_low, w_PV_high, w_L_low,
-              w_L_high) -> Decision:
-        """Solve Problem 1 at one step for the forecast intervals of the J steps."""
-        J, P = self.params.J, self.params
-        if not (isinstance(x0, int | float | np.floating) and math.isfinite(x0) and x0 >= 0):
-            raise ParameterError(f"x0 = {x0!r} must be a finite number >= 0 pu h")
-        if delta_F_prev not in (0, 1, True, False):
-            raise ParameterError(f"delta_F_prev = {delta_F_prev!r} must be 0 or 1")
+    def solve(self, x0, delta_F_prev, w_PV_low, w_PV_high, w_L_low, w_L_high) -> Decision:
+        """Solve Problem 1 at one step for the forecast intervals of the J steps.
+
+        ``x0``: the batteries' states of charge (pu h), ``delta_F_prev``: the FCs'
+        on/off bits of the previous step; a number each for the paper's topology,
+        else mappings by unit name."""
+        J, P, T = self.params.J, self.params, self.topology
+        x0s = T.per_unit("x0", x0, "battery")
+        dps = T.per_unit("delta_F_prev", delta_F_prev, "fc")
+        for U, v in zip(T.batteries, x0s, strict=True):
+            if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v >= 0):
+                name = "x0" if len(T.batteries) == 1 else f"x0[{U.name}]"
+                raise ParameterError(f"{name} = {v!r} must be a finite number >= 0 pu h")
+        for U, v in zip(T.fuel_cells, dps, strict=True):
+            if v not in (0, 1, True, False):
+                name = "delta_F_prev" if len(T.fuel_cells) == 1 else f"delta_F_prev[{U.name}]"
+                raise ParameterError(f"{name} = {v!r} must be 0 or 1")
+        x0 = dict(zip([U.name for U in T.batteries], map(float, x0s), strict=True))
+        delta_F_prev = dict(zip([U.name for U in T.fuel_cells], map(int, dps), strict=True))
         w = {n: _vector(n, v, J) for n, v in (("w_PV_low", w_PV_low), ("w_PV_high", w_PV_high),
                                               ("w_L_low", w_L_low), ("w_L_high", w_L_high))}
         for kind in ("PV", "L"):
@@ -151,7 +196,7 @@ class MinmaxMPC:
         # PV availability beyond the unit's rating cannot be used: clip to p_PV_max
         for n in ("w_PV_low", "w_PV_high"):
             w[n] = np.minimum(w[n], P.p_PV_max)
-        pvec = self.problem.parameter_vector(float(x0), int(delta_F_prev), w["w_PV_low"],
+        pvec = self.problem.parameter_vector(x0, delta_F_prev, w["w_PV_low"],
                                              w["w_PV_high"], w["w_L_low"], w["w_L_high"])
         t0 = time.perf_counter()
         warm = self._warm_start(self.problem) if self.settings.warm_start else None
@@ -249,34 +294,37 @@ class MinmaxMPC:
             # how far the planned mu^sigma (as applied) leave the band (13)
             mu = np.concatenate([traj["mu_high"], traj["mu_low"]])
             relaxation["mu"] = float(max(0.0, np.max(mu) - P.mu_max, P.mu_min - np.min(mu)))
-        on = bool(traj["delta_F"][0] > 0.5)
         if problem is self.problem:
             self._last_x = raw.x.copy()
-        return Decision(
-            u_F=float(traj["u_F"][0]) if on else 0.0, u_B=float(traj["u_B"][0]),
-            u_PV=float(traj["u_PV"][0]), delta_F=int(on),
-            chi_F=float(traj["chi_F"][0]), chi_B=float(traj["chi_B"][0]),
-            objective=float(raw.objective), status=raw.status, gap=float(raw.gap),
-            solve_time=time.perf_counter() - t0, path=path, relaxation=relaxation,
-            message="", trajectories=traj)
+        return Decision(**self._step(traj, 0), objective=float(raw.objective),
+                        status=raw.status, gap=float(raw.gap),
+                        solve_time=time.perf_counter() - t0, path=path, relaxation=relaxation,
+                        message="", trajectories=traj)
+
+    def _step(self, tr: dict[str, np.ndarray], j: int) -> dict:
+        """The inputs of step j of a plan's trajectories (Decision's unit fields)."""
+        T = self.topology
+        delta = {U.name: int(tr[f"delta_{U.name}"][j] > 0.5) for U in T.fuel_cells}
+        return dict(u={U.name: float(tr[f"u_{U.name}"][j]) if delta.get(U.name, 1) else 0.0
+                       for U in T.units},
+                    u_PV=float(tr["u_PV"][j]), delta=delta,
+                    chi={U.name: float(tr[f"chi_{U.name}"][j]) for U in T.units})
 
     def _shifted(self, t0: float) -> Decision:
         last = self._last
         self._shift += 1
         j = min(self._shift, self.params.J - 1)
         tr = last.trajectories
-        on = bool(tr["delta_F"][j] > 0.5)
-        return Decision(
-            u_F=float(tr["u_F"][j]) if on else 0.0, u_B=float(tr["u_B"][j]),
-            u_PV=float(tr["u_PV"][j]), delta_F=int(on), chi_F=float(tr["chi_F"][j]),
-            chi_B=float(tr["chi_B"][j]), objective=math.nan, status="fallback", gap=math.nan,
-            solve_time=time.perf_counter() - t0, path="shifted",
-            message=f"step {j} of the plan from {self._shift} step(s) ago",
-            trajectories={k: v.copy() for k, v in tr.items()})
+        return Decision(**self._step(tr, j), objective=math.nan, status="fallback",
+                        gap=math.nan, solve_time=time.perf_counter() - t0, path="shifted",
+                        message=f"step {j} of the plan from {self._shift} step(s) ago",
+                        trajectories={k: v.copy() for k, v in tr.items()})
 
     def _heuristic(self, t0: float) -> Decision:
-        P = self.params
-        return Decision(u_F=P.p_F_max, u_B=0.0, u_PV=P.p_PV_max, delta_F=1,
-                        chi_F=P.chi_fixed, chi_B=P.chi_fixed, objective=math.nan,
+        P, T = self.params, self.topology
+        return Decision(u={**{U.name: U.p_max for U in T.fuel_cells},
+                           **{U.name: 0.0 for U in T.batteries}}, u_PV=P.p_PV_max,
+                        delta={U.name: 1 for U in T.fuel_cells},
+                        chi={U.name: P.chi_fixed for U in T.units}, objective=math.nan,
                         status="fallback", gap=math.nan, solve_time=time.perf_counter() - t0,
                         path="heuristic", message="no previous plan: FC at maximum")

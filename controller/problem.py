@@ -11,6 +11,14 @@ exactly: every constraint is at most quadratic, so its constant, its gradient at
 Cases sigma (README, "Our readings of the paper"): ``high`` pairs w_PV^high with w_L^low (largest
 surplus), ``low`` pairs w_PV^low with w_L^high (largest deficit).
 
+The grid-forming units come from a :class:`~controller.topology.Topology`
+(default: the paper's FC ``F`` and battery ``B``): every FC has its on/off
+binary, switching cost and limits, every battery its SoC dynamics and bounds,
+and one mu^sigma per case is shared by all connected units. Variables and rows
+are named and ordered so that the paper's topology builds exactly the problem
+of the paper's two units (tests/test_topology.py compares it coefficient for
+coefficient).
+
 The sharing (10)-(13) (formulation ``"shares"``, the default, see
 :data:`SHARES_NOTE`): the gains chi_F, chi_B, the frequency deviations mu^sigma
 and the setpoints u_F, u_B occur nowhere else, so they are projected out exactly.
@@ -51,6 +59,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .parameters import MicrogridParameters
+from .topology import Topology
 
 SIGMAS = ("high", "low")
 FORMULATIONS = ("shares", "paper")
@@ -100,6 +109,15 @@ def sharing_big_m(e_F, mu, delta_F, m_F, M_F) -> tuple:
     CasADi symbols alike (the tests check validity and tightness on floats)."""
     return (e_F - M_F * delta_F, m_F * delta_F - e_F, e_F - mu + m_F * (1 - delta_F),
             mu - e_F - M_F * (1 - delta_F))
+
+
+def _sum(terms: list):
+    """Left to right, without a leading zero: the expression the paper's two-unit
+    rows had, term for term."""
+    total = terms[0]
+    for term in terms[1:]:
+        total = total + term
+    return total
 
 
 class _Builder:
@@ -168,7 +186,8 @@ class Problem1:
 
     def __init__(self, params: MicrogridParameters, gains: str = "adaptive",
                  soft: bool = False, soft_penalty: float = 1e3, shed_penalty: float = 1e4,
-                 cuts: bool = True, formulation: str = "shares", tie_break: bool = False):
+                 cuts: bool = True, formulation: str = "shares", tie_break: bool = False,
+                 topology: Topology | None = None):
         if gains not in ("adaptive", "fixed"):
             raise ValueError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
         if formulation not in FORMULATIONS:
@@ -178,28 +197,32 @@ class Problem1:
             raise ValueError("the tie-break stage is defined for the nominal shares form")
         self.params, self.gains, self.soft, self.cuts = params, gains, soft, cuts
         self.formulation, self.tie_break = formulation, tie_break
+        self.topology = T = topology if topology is not None else Topology.paper(params)
         shares = formulation == "shares"
-        # the only non-convex terms: chi_B d_B and chi_F d_F of the paper's adaptive form
+        # the only non-convex terms: chi_i d_i of the paper's adaptive form
         self.convex = shares or gains == "fixed"
         P, J = params, params.J
+        fcs, bats = T.fuel_cells, T.batteries
+        # the sharing rows run over the batteries first (always connected), then the FCs
+        sharing_order = bats + fcs
         b = _Builder()
 
-        # parameters: x(k), delta_F(k-1), forecast bounds
-        x0 = ca.SX.sym("x0")
-        dprev = ca.SX.sym("delta_F_prev")
+        # parameters: x(k) of every battery, delta(k-1) of every FC, forecast bounds
+        x0 = {u.name: ca.SX.sym(f"x0_{u.name}") for u in bats}
+        dprev = {u.name: ca.SX.sym(f"delta_prev_{u.name}") for u in fcs}
         w = {n: ca.SX.sym(n, J) for n in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")}
-        self.p = ca.vertcat(x0, dprev, w["w_PV_low"], w["w_PV_high"], w["w_L_low"],
-                            w["w_L_high"])
+        self.p = ca.vertcat(*x0.values(), *dprev.values(), w["w_PV_low"], w["w_PV_high"],
+                            w["w_L_low"], w["w_L_high"])
         w_pv = {"high": w["w_PV_high"], "low": w["w_PV_low"]}
         w_l = {"high": w["w_L_low"], "low": w["w_L_high"]}
 
         chi_lo = P.chi_min if gains == "adaptive" else P.chi_fixed
         chi_hi = P.chi_max if gains == "adaptive" else P.chi_fixed
         # softened, mu may leave its band; mu = chi_B d_B still bounds it physically
-        mu_soft = chi_hi * (P.p_B_max - P.p_B_min)
+        mu_soft = chi_hi * max(u.spread for u in bats)
         # d_i = p_i - u_i = mu / chi_i, (10)-(13): d_i in [mu_min, mu_max] / chi_lo,
         # intersected with what the unit's range allows
-        d_rng = {"B": P.p_B_max - P.p_B_min, "F": P.p_F_max}
+        d_rng = {u.name: u.spread for u in T.units}
         d_lo = {i: max(P.mu_min / chi_lo, -r) for i, r in d_rng.items()}
         d_hi = {i: min(P.mu_max / chi_lo, r) for i, r in d_rng.items()}
         if soft:
@@ -207,35 +230,40 @@ class Problem1:
             d_hi = dict(d_rng)
 
         cost_terms, stage_costs = [], []
-        x_prev = {s: x0 for s in SIGMAS}
-        delta_prev = dprev
+        x_prev = {s: dict(x0) for s in SIGMAS}
+        delta_prev = dict(dprev)
         for j in range(J):
-            if not shares:  # "shares": u_F, u_B are recovered after the solve
-                u_F = b.var(f"u_F[{j}]", 0.0, P.p_F_max)
-                u_B = b.var(f"u_B[{j}]", P.p_B_min, P.p_B_max)              # (4b)
+            u, chi, dlt, sw = {}, {}, {}, {}
+            if not shares:  # "shares": the setpoints are recovered after the solve
+                for U in fcs + bats:
+                    u[U.name] = b.var(f"u_{U.name}[{j}]", U.p_lo, U.p_max)   # (4b)
             u_PV = b.var(f"u_PV[{j}]", P.p_PV_min, P.p_PV_max)              # (1b)
-            d_F = b.var(f"delta_F[{j}]", 0.0, 1.0, integer=True)
+            for U in fcs:
+                dlt[U.name] = b.var(f"delta_{U.name}[{j}]", 0.0, 1.0, integer=True)
             if not shares:  # "shares": the gains are recovered after the solve
-                if gains == "fixed":
-                    chi_F = chi_B = P.chi_fixed
-                else:
-                    chi_F = b.var(f"chi_F[{j}]", P.chi_min, P.chi_max)      # (12a)
-                    chi_B = b.var(f"chi_B[{j}]", P.chi_min, P.chi_max)      # (12b)
-            sw = b.var(f"switch[{j}]", 0.0, 1.0)
+                for U in fcs + bats:
+                    chi[U.name] = (P.chi_fixed if gains == "fixed" else
+                                   b.var(f"chi_{U.name}[{j}]", P.chi_min, P.chi_max))  # (12)
+            for U in fcs:
+                sw[U.name] = b.var(f"switch_{U.name}[{j}]", 0.0, 1.0)
             t = b.var(f"t[{j}]", 0.0, np.inf)
-            if not shares:
-                b.le(d_F * P.p_F_min - u_F)                                  # (5b)
-                b.le(u_F - P.p_F_max * d_F)
-            b.ge(sw - (d_F - delta_prev))                                    # (15), linear
-            b.ge(sw - (delta_prev - d_F))
+            for U in fcs:
+                n = U.name
+                if not shares:
+                    b.le(dlt[n] * U.p_min - u[n])                            # (5b)
+                    b.le(u[n] - U.p_max * dlt[n])
+                b.ge(sw[n] - (dlt[n] - delta_prev[n]))                       # (15), linear
+                b.ge(sw[n] - (delta_prev[n] - dlt[n]))
             ordered = {}
             for s in SIGMAS:
-                p_F = b.var(f"p_F_{s}[{j}]", 0.0, P.p_F_max)
-                p_B = b.var(f"p_B_{s}[{j}]", P.p_B_min, P.p_B_max)          # (4a)
+                p = {U.name: b.var(f"p_{U.name}_{s}[{j}]", U.p_lo, U.p_max)  # (4a), (5a)
+                     for U in fcs + bats}
                 p_PV = b.var(f"p_PV_{s}[{j}]", P.p_PV_min, P.p_PV_max)      # (1a)
                 d_PV = b.var(f"delta_PV_{s}[{j}]", 0.0, 1.0, integer=True)
-                x_next = b.var(f"x_{s}[{j + 1}]", -np.inf if soft else P.x_min,
-                               np.inf if soft else P.x_max)                 # (3b)
+                x_next = {U.name: b.var(f"x_{U.name}_{s}[{j + 1}]",
+                                        -np.inf if soft else U.x_min,
+                                        np.inf if soft else U.x_max)        # (3b)
+                          for U in bats}
                 wpv, wl = w_pv[s][j], w_l[s][j]
                 # (2): p_PV = min(u_PV, w_PV) by big-M. delta_PV = 1 forces p_PV =
                 # w_PV, so (2a) needs M_PV >= u_PV - w_PV, u_PV <= p_PV_max;
@@ -256,25 +284,31 @@ class Problem1:
                 # then enters linear rows only, the quadratic cost rows are constant
                 curt = b.var(f"curt_{s}[{j}]", 0.0, P.p_PV_max)
                 b.eq(curt + p_PV - wpv)
-                b.eq(x_next - x_prev[s] + P.dT * p_B)                        # (3a)
-                b.le(d_F * P.p_F_min - p_F)                                  # (5a)
-                b.le(p_F - P.p_F_max * d_F)
+                for U in bats:
+                    b.eq(x_next[U.name] - x_prev[s][U.name] + P.dT * p[U.name])  # (3a)
+                for U in fcs:
+                    b.le(dlt[U.name] * U.p_min - p[U.name])                  # (5a)
+                    b.le(p[U.name] - U.p_max * dlt[U.name])
+                supply = _sum([p[U.name] for U in fcs + bats] + [p_PV])
                 if soft:
                     shed = b.var(f"shed_{s}[{j}]", 0.0, np.inf)
-                    b.eq(p_F + p_B + p_PV + shed - wl)                       # (6a) softened
-                    sx = b.var(f"slack_x_{s}[{j + 1}]", 0.0, np.inf)
-                    b.ge(x_next + sx, P.x_min)
-                    b.le(x_next - sx, P.x_max)
-                    cost_terms.append(soft_penalty * sx + shed_penalty * shed)
+                    b.eq(supply + shed - wl)                                 # (6a) softened
+                    slack_x = []
+                    for U in bats:
+                        sx = b.var(f"slack_x_{U.name}_{s}[{j + 1}]", 0.0, np.inf)
+                        b.ge(x_next[U.name] + sx, U.x_min)
+                        b.le(x_next[U.name] - sx, U.x_max)
+                        slack_x.append(sx)
+                    cost_terms.append(soft_penalty * _sum(slack_x) + shed_penalty * shed)
                 else:
-                    b.eq(p_F + p_B + p_PV - wl)                              # (6a)
+                    b.eq(supply - wl)                                        # (6a)
                 if shares:
-                    ordered[s] = (p_B, p_F)
+                    ordered[s] = p
                 else:
-                    dev_B = b.var(f"d_B_{s}[{j}]", d_lo["B"], d_hi["B"])
-                    dev_F = b.var(f"d_F_{s}[{j}]", d_lo["F"], d_hi["F"])
-                    b.eq(dev_B - (p_B - u_B))
-                    b.eq(dev_F - (p_F - u_F))
+                    dev = {U.name: b.var(f"d_{U.name}_{s}[{j}]", d_lo[U.name], d_hi[U.name])
+                           for U in sharing_order}
+                    for U in sharing_order:
+                        b.eq(dev[U.name] - (p[U.name] - u[U.name]))
                     mu = b.var(f"mu_{s}[{j}]", *((-mu_soft, mu_soft) if soft else
                                                  (P.mu_min, P.mu_max)))     # (13)
                     if soft:
@@ -282,52 +316,62 @@ class Problem1:
                         b.ge(mu + smu, P.mu_min)
                         b.le(mu - smu, P.mu_max)
                         cost_terms.append(soft_penalty * smu)
-                    b.eq(chi_B * dev_B - mu)                                 # (10)
+                    for U in bats:
+                        b.eq(chi[U.name] * dev[U.name] - mu)                 # (10)
                     # (11a-d), tightest big-Ms M_F = mu_max, m_F = mu_min
                     # (MicrogridParameters.M_F): with delta_F = 0, p_F = u_F = 0 and
                     # (11c,d) reduce to m_F <= mu <= M_F, i.e. (13).
                     mF, MF = (-mu_soft, mu_soft) if soft else (P.m_F, P.M_F)
-                    for row in sharing_big_m(chi_F * dev_F, mu, d_F, mF, MF):
-                        b.le(row)                                            # (11a-d)
-                    ordered[s] = (mu, dev_B, dev_F)
+                    for U in fcs:
+                        for row in sharing_big_m(chi[U.name] * dev[U.name], mu, dlt[U.name],
+                                                 mF, MF):
+                            b.le(row)                                        # (11a-d)
+                    ordered[s] = (mu, *dev.values())
                 # stage cost (14)-(18); t >= l^sigma (19)
-                l_s = (P.c_Fru * d_F + P.c_Fru_lin * p_F + P.c_Fsw * sw
-                       + P.c_B * p_B**2 + P.c_PV * curt**2)
+                l_s = _sum([U.c_Fru * dlt[U.name] + U.c_Fru_lin * p[U.name]
+                            + U.c_Fsw * sw[U.name] for U in fcs]
+                           + [U.c_B * p[U.name]**2 for U in bats] + [P.c_PV * curt**2])
                 b.ge(t - l_s)
                 stage_costs.append((j, l_s))
                 x_prev[s] = x_next
             if shares:
                 # (10)-(13), (4b), (5b) projected onto the case powers (SHARES_NOTE):
                 # each unit's difference between the cases D_i is >= 0, at most W (the
-                # band (13); softened: W + the slack) and D_B / D_F lies in
-                # [chi_lo / chi_hi, chi_hi / chi_lo] when the FC is on (D_F = 0 when off)
-                D_B = ordered["low"][0] - ordered["high"][0]
-                D_F = ordered["low"][1] - ordered["high"][1]
+                # band (13); softened: W + the slack), and D_i / D_k lies in
+                # [chi_lo / chi_hi, chi_hi / chi_lo] for every pair of connected units
+                # (relaxed by a big-M where unit i is an FC that is off, D_i = 0 then)
+                D = {U.name: ordered["low"][U.name] - ordered["high"][U.name]
+                     for U in sharing_order}
                 W = (P.mu_max - P.mu_min) / chi_lo
-                M_s = P.p_B_max - P.p_B_min
                 r = chi_lo / chi_hi
-                b.ge(D_B)
-                b.ge(D_F)
-                b.ge(D_B - r * D_F)
-                b.ge(D_F - r * D_B + r * M_s * (1 - d_F))
+                for U in sharing_order:
+                    b.ge(D[U.name])
+                for U in sharing_order:
+                    for V in sharing_order:
+                        if V is U:
+                            continue
+                        row = D[U.name] - r * D[V.name]
+                        if U.kind == "fc":
+                            row = row + r * V.spread * (1 - dlt[U.name])
+                        b.ge(row)
                 if soft:
-                    # the two cases' slacks of (13) add up to the excess of the larger
-                    # share over the band: s = max(0, chi_lo max(D_B, D_F) - (mu_max -
+                    # the two cases' slacks of (13) add up to the excess of the largest
+                    # share over the band: s = max(0, chi_lo max_i D_i - (mu_max -
                     # mu_min)), split evenly by recover_setpoints
                     smu = b.var(f"slack_mu[{j}]", 0.0, np.inf)
-                    b.le(chi_lo * D_B - smu, P.mu_max - P.mu_min)
-                    b.le(chi_lo * D_F - smu, P.mu_max - P.mu_min)
+                    for U in sharing_order:
+                        b.le(chi_lo * D[U.name] - smu, P.mu_max - P.mu_min)
                     cost_terms.append(soft_penalty * smu)
                 else:
-                    b.le(D_B, W)
-                    b.le(D_F, W)
+                    for U in sharing_order:
+                        b.le(D[U.name], W)
             elif cuts and not soft:
                 # valid ordering of the cases (module docstring): Delta^high <= Delta^low
-                # and every unit takes a positive share, so mu, d_B, d_F are ordered too
+                # and every unit takes a positive share, so mu and every d_i are ordered
                 for hi_v, lo_v in zip(ordered["high"], ordered["low"], strict=True):
                     b.le(hi_v - lo_v)
             cost_terms.append(P.gamma ** (j + 1) * t)                        # (20)
-            delta_prev = d_F
+            delta_prev = dlt
 
         f = ca.sum1(ca.vertcat(*cost_terms))
         if tie_break:
@@ -391,33 +435,40 @@ class Problem1:
         return float(self._f_fun(x, pvec))
 
     def trajectories(self, x: np.ndarray) -> dict[str, np.ndarray]:
-        """Named trajectories of a solution vector, gains and mu included."""
-        P, J, ix = self.params, self.params.J, self.index
+        """Named trajectories of a solution vector, setpoints, gains and mu included:
+        ``u_<unit>``, ``chi_<unit>`` (0 while an FC is off), ``delta_<fc>``,
+        ``p_<unit>_<sigma>``, ``x_<battery>_<sigma>`` (entry 0 is NaN: the state of
+        step j + 1 at index j + 1), ``d_<unit>_<sigma>``, ``mu_<sigma>``."""
+        P, J, ix, T = self.params, self.params.J, self.index, self.topology
 
         def series(base: str, start: int = 0) -> np.ndarray:
             return np.array([x[ix[f"{base}[{j}]"]] for j in range(start, start + J)])
 
-        tr: dict[str, np.ndarray] = {n: series(n) for n in
-                                     ("u_PV", "delta_F", "t", "switch")}
-        on = np.round(tr["delta_F"]) > 0.5
-        tr["delta_F"] = on.astype(float)
+        tr: dict[str, np.ndarray] = {n: series(n) for n in ("u_PV", "t")}
+        on = {}
+        for U in T.fuel_cells:
+            on[U.name] = np.round(series(f"delta_{U.name}")) > 0.5
+            tr[f"delta_{U.name}"] = on[U.name].astype(float)
+            tr[f"switch_{U.name}"] = series(f"switch_{U.name}")
         for s in SIGMAS:
-            for n in ("p_F", "p_B", "p_PV", "delta_PV"):
+            for U in T.units:
+                tr[f"p_{U.name}_{s}"] = series(f"p_{U.name}_{s}")
+            for n in ("p_PV", "delta_PV"):
                 tr[f"{n}_{s}"] = series(f"{n}_{s}")
-            tr[f"x_{s}"] = np.concatenate([[np.nan], series(f"x_{s}", 1)])
+            for U in T.batteries:
+                tr[f"x_{U.name}_{s}"] = np.concatenate([[np.nan], series(f"x_{U.name}_{s}", 1)])
         if self.formulation == "shares":
-            tr.update(recover_setpoints(P, tr, on, self.gains))
+            tr.update(recover_setpoints(P, T, tr, self.gains))
             return tr
-        tr["u_F"], tr["u_B"] = series("u_F"), series("u_B")
+        for U in T.units:
+            tr[f"u_{U.name}"] = series(f"u_{U.name}")
+            for s in SIGMAS:
+                tr[f"d_{U.name}_{s}"] = series(f"d_{U.name}_{s}")
+            chi = (np.full(J, P.chi_fixed) if self.gains == "fixed" else
+                   series(f"chi_{U.name}"))
+            tr[f"chi_{U.name}"] = np.where(on[U.name], chi, 0.0) if U.kind == "fc" else chi
         for s in SIGMAS:
-            for n in ("d_B", "d_F", "mu"):
-                tr[f"{n}_{s}"] = series(f"{n}_{s}")
-        if self.gains == "fixed":
-            chi_F = chi_B = np.full(J, P.chi_fixed)
-        else:
-            chi_F, chi_B = series("chi_F"), series("chi_B")
-        tr["chi_F"] = np.where(on, chi_F, 0.0)
-        tr["chi_B"] = chi_B
+            tr[f"mu_{s}"] = series(f"mu_{s}")
         return tr
 
     # -- exact quadratic extraction --------------------------------------------------
@@ -459,9 +510,15 @@ class Problem1:
         the integers of ``x`` (a point of the nominal problem, same variable order)."""
         return np.concatenate([pvec, [z], np.round(x[self.integer[: len(x)]])])
 
-    def parameter_vector(self, x0: float, delta_F_prev: int, w_PV_low, w_PV_high, w_L_low,
+    def parameter_vector(self, x0, delta_F_prev, w_PV_low, w_PV_high, w_L_low,
                          w_L_high) -> np.ndarray:
-        return np.concatenate([[x0, delta_F_prev], w_PV_low, w_PV_high, w_L_low, w_L_high])
+        """The parameters of an instance: the batteries' states of charge ``x0`` and the
+        FCs' previous on/off bits ``delta_F_prev`` (a number each where the microgrid
+        has one such unit, else mappings by unit name), then the forecast bounds."""
+        T = self.topology
+        return np.concatenate([T.per_unit("x0", x0, "battery"),
+                               T.per_unit("delta_F_prev", delta_F_prev, "fc"),
+                               w_PV_low, w_PV_high, w_L_low, w_L_high]).astype(float)
 
     def qcqp(self, pvec: np.ndarray) -> QCQP:
         """Numeric QCQP data of the instance with parameter vector ``pvec``."""
@@ -497,6 +554,14 @@ So (10)-(13) are equivalent to: alpha in its interval, d_B = alpha Delta when on
 chi_min d_i in [mu_min, mu_max]. The cost does not involve chi or mu. Of the gains
 that realise a solution, recover_gains picks the smallest (largest K): the smallest
 frequency deviation |mu| and the most damping for the same power sharing.
+
+N units (controller.topology: any number of FCs and batteries, one mu per case
+shared by every connected unit, chi_i d_i^s = mu^s): d_i^s = beta_i Delta^s with
+beta_i = (1/chi_i) / sum_k (1/chi_k) over the connected units k. Gains in
+[chi_min, chi_max] realise the shares iff beta_i >= (chi_min / chi_max) beta_k for
+every pair (chi_i = c / beta_i with c in [chi_min max beta, chi_max min beta]);
+the smallest are chi_i = chi_min max_k beta_k / beta_i. The paper's two units are
+the case beta_B = alpha, beta_F = 1 - alpha.
 """
 
 
@@ -504,20 +569,40 @@ frequency deviation |mu| and the most damping for the same power sharing.
 SPREAD_TOL = 1e-7
 
 
-def recover_gains(P: MicrogridParameters, alpha: np.ndarray, on: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """Smallest droop gains (chi_F, chi_B) that realise ``alpha`` = chi_F / (chi_F +
-    chi_B), the battery's share of the deviation (d_B = alpha Delta).
+def recover_gains(P: MicrogridParameters, beta: np.ndarray, connected: np.ndarray
+                  ) -> np.ndarray:
+    """Smallest droop gains that realise the shares ``beta`` of the deviation (one
+    row per unit, one column per step; d_i = beta_i Delta, the shares of the
+    connected units summing to 1): chi_i beta_i is common, so chi_i = chi_min
+    max_k beta_k / beta_i and the unit carrying the largest share runs at chi_min.
 
-    See :data:`PROJECTION_NOTE`: K = min(1/(chi_min alpha), 1/(chi_min (1 - alpha)))
-    so the unit carrying the larger share runs at chi_min. FC off: chi_B = chi_min.
-    """
-    alpha = np.clip(alpha, P.chi_min / (P.chi_min + P.chi_max),
-                    P.chi_max / (P.chi_min + P.chi_max))
-    K = np.minimum(1 / (P.chi_min * alpha), 1 / (P.chi_min * (1 - alpha)))
-    chi_B = np.where(on, 1 / (alpha * K), P.chi_min)
-    chi_F = np.where(on, 1 / ((1 - alpha) * K), 0.0)
-    return chi_F, chi_B
+    See :data:`PROJECTION_NOTE`. Shares a solver's tolerance beyond what the gain
+    range realises (beta_i >= chi_min / chi_max max_k beta_k) are brought back:
+    each share but the last connected unit's is clipped to what one of n units can
+    carry, [chi_min / (chi_min + (n - 1) chi_max), chi_max / (chi_max + (n - 1)
+    chi_min)], and the last takes the rest. For two units that is exact (the
+    battery's share clipped to its interval, the FC's 1 minus it); for more, where
+    the rest still breaks the ratio, the shares below chi_min / chi_max of the
+    largest are raised to it and all are rescaled to sum to 1. Units that are not
+    connected (an FC off) get 0."""
+    beta = np.asarray(beta, dtype=float)
+    r = P.chi_min / P.chi_max
+    n = connected.sum(axis=0)
+    lo = P.chi_min / (P.chi_min + (n - 1) * P.chi_max)
+    hi = P.chi_max / (P.chi_max + (n - 1) * P.chi_min)
+    last = connected & (np.cumsum(connected[::-1], axis=0)[::-1] == 1)
+    others = np.where(connected & ~last, np.clip(beta, lo, hi), 0.0)
+    clipped = np.where(last, 1.0 - others.sum(axis=0), others)
+    b_max = np.where(connected, clipped, 0.0).max(axis=0)
+    broken = np.any(connected & (clipped < r * b_max * (1 - 1e-12)), axis=0)
+    if np.any(broken):
+        raw = np.where(connected, np.maximum(beta, 0.0), 0.0)
+        raised = np.where(connected, np.maximum(raw, r * raw.max(axis=0)), 0.0)
+        clipped = np.where(broken, raised / raised.sum(axis=0), clipped)
+    K = 1 / (P.chi_min * np.where(connected, clipped, 0.0).max(axis=0))  # 1/chi_F + 1/chi_B
+    with np.errstate(divide="ignore"):
+        chi = np.where(n == 1, P.chi_min, 1 / (clipped * K))   # one unit alone: chi_min
+    return np.where(connected, chi, 0.0)
 
 
 SHARES_NOTE = """
@@ -546,6 +631,15 @@ smallest gains (recover_gains) and the slide that centres the two cases' frequen
 deviations in the band: mu^high + mu^low = mu_min + mu_max (for the symmetric band
 u_i = (p_i^high + p_i^low) / 2, the powers at the centre of the forecast interval).
 Where D = 0 (no spread), alpha is not determined by the powers; alpha = 1/2 is used.
+
+N units: the same argument with beta_i = D_i / D. The shares exist in the gain
+range iff D_i >= 0 and D_i >= (chi_lo / chi_hi) D_k for every ordered pair of
+connected units (PROJECTION_NOTE); where unit i is an FC that is off (D_i = 0)
+the row is relaxed by (chi_lo / chi_hi) M_k (1 - delta_i), with M_k >= D_k the
+largest difference unit k's range allows, so N (N - 1) rows per step. The band
+needs chi_lo max_i D_i <= mu_max - mu_min, i.e. D_i <= W for every unit; the
+slide t in [-D, 0] keeps every u_i between its two cases' powers. Fixed gains:
+D_i = D_k for connected pairs. With no spread the shares are equal (1/n each).
 """
 
 
@@ -565,30 +659,42 @@ the MPC reports is that of Problem 1.
 """
 
 
-def recover_setpoints(P: MicrogridParameters, tr: dict[str, np.ndarray], on: np.ndarray,
+def recover_setpoints(P: MicrogridParameters, T: Topology, tr: dict[str, np.ndarray],
                       gains: str) -> dict[str, np.ndarray]:
-    """Setpoints u_F, u_B, gains chi_F, chi_B, deviations d_i^s and mu^s that realise
-    the case powers of a "shares" solution (:data:`SHARES_NOTE`)."""
-    pBh, pBl, pFh, pFl = tr["p_B_high"], tr["p_B_low"], tr["p_F_high"], tr["p_F_low"]
-    pFh, pFl = np.where(on, pFh, 0.0), np.where(on, pFl, 0.0)
-    DB, DF = np.maximum(pBl - pBh, 0.0), np.maximum(pFl - pFh, 0.0)
-    D = DB + DF
+    """Setpoints u_i, gains chi_i, deviations d_i^s and mu^s that realise the case
+    powers of a "shares" solution (:data:`SHARES_NOTE`), for every unit i."""
+    order = T.batteries + T.fuel_cells          # the sharing rows' order (Problem1)
+    J = P.J
+    connected = np.array([tr[f"delta_{U.name}"] > 0.5 if U.kind == "fc" else
+                          np.ones(J, dtype=bool) for U in order])
+    p_hi = np.where(connected, [tr[f"p_{U.name}_high"] for U in order], 0.0)
+    p_lo = np.where(connected, [tr[f"p_{U.name}_low"] for U in order], 0.0)
+    Di = np.maximum(p_lo - p_hi, 0.0)
+    D = Di.sum(axis=0)
     spread = D > SPREAD_TOL
+    n_on = connected.sum(axis=0)
+    even = np.where(connected, 1.0 / n_on, 0.0)
     if gains == "fixed":
-        alpha = np.full(len(D), 0.5)
-        chi_F = np.where(on, P.chi_fixed, 0.0)
-        chi_B = np.full(len(D), P.chi_fixed)
+        beta = even
+        chi = np.where(connected, P.chi_fixed, 0.0)
     else:
-        alpha = np.where(spread, DB / np.where(spread, D, 1.0), 0.5)
-        chi_F, chi_B = recover_gains(P, alpha, on)
-    beta_B = np.where(on, alpha, 1.0)
-    beta_F = 1.0 - beta_B
-    K = 1.0 / (chi_B * beta_B)                   # mu^s = Delta^s / K
+        # the shares D_i / D; the last connected unit takes the rest (1 - the others),
+        # so that they sum to 1 exactly
+        last = connected & (np.cumsum(connected[::-1], axis=0)[::-1] == 1)
+        frac = np.where(connected & ~last, Di / np.where(spread, D, 1.0), 0.0)
+        beta = np.where(last, 1.0 - frac.sum(axis=0), frac)
+        beta = np.where(spread, beta, even)
+        chi = recover_gains(P, beta, connected)
+    # mu^s = chi_i beta_i Delta^s = Delta^s / K (common to the connected units;
+    # read off the first battery, which is always connected)
+    K = 1.0 / (chi[0] * beta[0])
     t = np.clip(0.5 * K * (P.mu_min + P.mu_max) - 0.5 * D, -D, 0.0)
-    out = {"u_B": pBh - beta_B * t, "u_F": np.where(on, pFh - beta_F * t, 0.0),
-           "chi_F": np.where(on, chi_F, 0.0), "chi_B": chi_B}
+    out: dict[str, np.ndarray] = {}
+    for n, U in enumerate(order):
+        out[f"u_{U.name}"] = np.where(connected[n], p_hi[n] - beta[n] * t, 0.0)
+        out[f"chi_{U.name}"] = chi[n]
+        for s, delta in (("high", t), ("low", t + D)):
+            out[f"d_{U.name}_{s}"] = beta[n] * delta
     for s, delta in (("high", t), ("low", t + D)):
-        out[f"d_B_{s}"] = beta_B * delta
-        out[f"d_F_{s}"] = beta_F * delta
         out[f"mu_{s}"] = delta / K
     return out

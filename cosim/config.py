@@ -210,6 +210,8 @@ class ExperimentConfig:
             if not isinstance(table, dict):
                 raise ConfigError(f"[{name}] must be a table")
             known = {f.name: f for f in fields(klass)}
+            if name == "microgrid" and "unit" in table:
+                _refuse_unit_tables(table["unit"])
             bad = sorted(set(table) - set(known))
             if bad:
                 raise ConfigError(f"unknown key(s) in [{name}]: {', '.join(bad)}; allowed: "
@@ -327,6 +329,25 @@ class ExperimentConfig:
             for key, value in table.items():
                 lines.append(f"{key} = {_toml_value(value)}")
         return "\n".join(lines) + "\n"
+
+
+def _refuse_unit_tables(tables: Any) -> None:
+    """``[[microgrid.unit]]`` tables describe a larger microgrid (controller.topology).
+    Problem 1 solves any topology, but the plant FMU, the master and the metrics of
+    this release are the paper's two units: refuse the tables (after checking them,
+    so a mistake in them is named first) rather than run the paper's microgrid."""
+    from controller.topology import Topology
+
+    try:
+        T = Topology.from_tables(tables)
+    except ParameterError as exc:
+        raise ConfigError(str(exc)) from None
+    raise ConfigError(
+        f"[[microgrid.unit]]: {len(T.fuel_cells)} fuel cell(s) and {len(T.batteries)} "
+        "batter(y/ies) given, but the closed loop (plant FMU, master, metrics) of this "
+        "release runs only the paper's one FC and one battery; remove the unit tables, or "
+        "solve Problem 1 for this topology from Python: "
+        "controller.MinmaxMPC(..., topology=controller.Topology.from_tables(...))")
 
 
 def _toml_value(v: Any) -> str:

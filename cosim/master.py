@@ -359,7 +359,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             folder.append_plant(table, len(grid) - 1)
             folder.append_step(step_row(k, x_k, delta_prev, d, b, forecaster.realised(k), J,
                                         mg.dT), columns)
-            delta_prev = d.delta_F
+            delta_prev = d.delta["F"]
             folder.save_checkpoint(k + 1, plant.serialize(), plant.time, mpc.plan_state(),
                                    {"delta_prev": int(delta_prev)})
             folder.set_status(steps_done=k + 1, last_solve_s=round(d.solve_time, 4),
@@ -406,8 +406,7 @@ def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int
              dT: float) -> dict:
     tr = d.trajectories
     row = dict(k=k, time_h=k * dT, x_measured=float(x_k), delta_F_prev=int(delta_prev),
-               u_F=d.u_F, u_B=d.u_B, u_PV=d.u_PV, delta_F=d.delta_F, chi_F=d.chi_F,
-               chi_B=d.chi_B, objective=d.objective, gap=d.gap, solve_time=d.solve_time,
+               **d.inputs(), objective=d.objective, gap=d.gap, solve_time=d.solve_time,
                path=d.path, status=d.status,
                relaxation=max(d.relaxation.values()) if d.relaxation else 0.0,
                w_PV_real=float(real["w_PV"][0]), w_L_real=float(real["w_L"][0]))
@@ -418,7 +417,7 @@ def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int
         for n in ("p_F", "p_B", "p_PV", "mu"):
             v = tr.get(f"{n}_{s}")
             row[f"pred_{n}_{s}"] = float(v[0]) if v is not None else np.nan
-        v = tr.get(f"x_{s}")
+        v = tr.get(f"x_B_{s}")
         row[f"pred_x_{s}"] = float(v[1]) if v is not None else np.nan
     row["message"] = d.message.replace("\n", " ").replace("\r", " ")[:300]
     return row

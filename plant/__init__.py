@@ -2,7 +2,7 @@
 
 from .build import PlantBuildError, build_fmu
 from .fmu import INPUTS, Plant, PlantError
-from .steady_state import SteadyState, steady_state
+from .steady_state import SteadyState, droop_sharing, steady_state
 
 __all__ = ["INPUTS", "Plant", "PlantBuildError", "PlantError", "SteadyState", "build_fmu",
-           "steady_state"]
+           "droop_sharing", "steady_state"]

@@ -13,7 +13,9 @@ the reference the FMU is checked against; it ignores the plant's limiters.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,22 +28,54 @@ class SteadyState:
     mu: float | np.ndarray  # omega_d - omega, rad/s
 
 
+def droop_sharing(inputs: Mapping[str, Any], w_PV, w_L) -> tuple[dict, Any, Any]:
+    """Synchronized-motion sharing, eq. (8)-(9), among any number of grid-forming
+    units: the powers ``{unit: p_i}``, p_PV and mu.
+
+    ``inputs`` holds the plant inputs by name: ``u_PV`` and, for every unit n,
+    ``u_<n>`` and ``chi_<n>``; a fuel cell also has its on/off bit ``delta_<n>``
+    (a battery has none and is always connected). Connected units share
+    chi_i (p_i - u_i) = mu; an FC that is off delivers 0 and its gain is ignored.
+    Scalars or arrays (one entry per sample)."""
+    names = [k[2:] for k in inputs if k.startswith("u_") and k != "u_PV"]
+    # batteries first, then the FCs: the order of the sums of the paper's formula
+    names = ([n for n in names if f"delta_{n}" not in inputs]
+             + [n for n in names if f"delta_{n}" in inputs])
+    if not any(f"delta_{n}" not in inputs for n in names):
+        raise ValueError("droop_sharing needs at least one battery (a unit without delta_)")
+    on, chi = {}, {}
+    for n in names:
+        on[n] = np.asarray(inputs.get(f"delta_{n}", True), dtype=bool)
+        g = np.asarray(inputs[f"chi_{n}"], dtype=float)
+        if not np.all(g[...] > 0, where=on[n]):
+            raise ValueError(f"chi_{n} = {g} must be > 0 rad/(s pu) while unit {n} is "
+                             "connected")
+        chi[n] = np.where(on[n], g, 1.0)  # no division by an unused zero gain
+    p_pv = np.minimum(inputs["u_PV"], w_PV)
+    inv = 1.0 / chi[names[0]]                   # a battery: always connected
+    for n in names[1:]:
+        inv = inv + np.where(on[n], 1.0 / chi[n], 0.0)
+    net = np.asarray(w_L) - p_pv
+    for n in names:
+        net = net - np.where(on[n], inputs[f"u_{n}"], 0.0)
+    mu = net / inv
+    p = {n: np.where(on[n], inputs[f"u_{n}"] + mu / chi[n], 0.0) for n in names}
+    return p, p_pv, mu
+
+
 def steady_state(u_F, u_B, u_PV, chi_F, chi_B, w_PV, w_L, delta_F=True) -> SteadyState:
-    """Steady-state powers and frequency deviation for constant inputs, eq. (8)-(9).
+    """Steady-state powers and frequency deviation for constant inputs, eq. (8)-(9),
+    of the paper's two units (:func:`droop_sharing` for any number).
 
     Scalars give floats; arrays (one entry per sample) give arrays. chi_F is
     ignored where the FC is off (the MPC reports it as 0 there).
     """
-    on = np.asarray(delta_F, dtype=bool)
-    chi_F, chi_B = np.asarray(chi_F, dtype=float), np.asarray(chi_B, dtype=float)
-    if not np.all(chi_B > 0):
+    if not np.all(np.asarray(chi_B, dtype=float) > 0):
         raise ValueError(f"chi_B = {chi_B} must be > 0 rad/(s pu)")
-    if not np.all(chi_F[...] > 0, where=on):
+    on = np.asarray(delta_F, dtype=bool)
+    if not np.all(np.asarray(chi_F, dtype=float)[...] > 0, where=on):
         raise ValueError(f"chi_F = {chi_F} must be > 0 rad/(s pu) while the FC is on")
-    chi_F_on = np.where(on, chi_F, 1.0)  # no division by an unused zero gain
-    p_pv = np.minimum(u_PV, w_PV)
-    inv = 1.0 / chi_B + np.where(on, 1.0 / chi_F_on, 0.0)
-    mu = (np.asarray(w_L) - p_pv - u_B - np.where(on, u_F, 0.0)) / inv
-    p_f = np.where(on, u_F + mu / chi_F_on, 0.0)
-    values = (p_f, u_B + mu / chi_B, p_pv, mu)
+    p, p_pv, mu = droop_sharing(dict(u_F=u_F, u_B=u_B, u_PV=u_PV, delta_F=delta_F,
+                                     chi_F=chi_F, chi_B=chi_B), w_PV, w_L)
+    values = (p["F"], p["B"], p_pv, mu)
     return SteadyState(*(float(v) if np.ndim(v) == 0 else v for v in values))

@@ -36,7 +36,7 @@ def test_adaptive_value_never_above_fixed(mpcs):
     for inst in instances(20):
         a, f = mpcs["adaptive"].solve(**inst), mpcs["fixed"].solve(**inst)
         assert f.path == "optimal"
-        assert f.chi_B == P.chi_fixed and f.chi_F in (0.0, P.chi_fixed)  # really fixed
+        assert f.chi["B"] == P.chi_fixed and f.chi["F"] in (0.0, P.chi_fixed)  # really fixed
         if a.path == "optimal":
             compared += 1
             assert a.objective <= f.objective * (1 + 1e-6) + 1e-9
@@ -51,7 +51,8 @@ def test_adaptive_with_collapsed_gain_bounds_equals_fixed():
         a, f = ad.solve(**inst), fx.solve(**inst)
         assert a.path == f.path == "optimal"
         assert close(a.objective, f.objective)
-        assert a.chi_B == pytest.approx(0.5) and (a.chi_F == 0 or a.chi_F == pytest.approx(0.5))
+        assert a.chi["B"] == pytest.approx(0.5)
+        assert a.chi["F"] == 0 or a.chi["F"] == pytest.approx(0.5)
 
 
 def pvec_of(problem, inst) -> np.ndarray:
@@ -142,12 +143,13 @@ def test_recovered_setpoints_reproduce_both_cases(gains):
                              ("low", inst["w_PV_low"][0], inst["w_L_high"][0])):
             ss = steady_state(**d.inputs(), w_PV=min(w_pv, P.p_PV_max), w_L=w_l)
             assert ss.p_B == pytest.approx(tr[f"p_B_{s}"][0], abs=1e-6)
-            assert ss.p_F == pytest.approx(tr[f"p_F_{s}"][0] if d.delta_F else 0.0, abs=1e-6)
+            assert ss.p_F == pytest.approx(tr[f"p_F_{s}"][0] if d.delta["F"] else 0.0, abs=1e-6)
             assert ss.mu == pytest.approx(tr[f"mu_{s}"][0], abs=1e-6)
-        assert d.u_B == pytest.approx(0.5 * (tr["p_B_high"][0] + tr["p_B_low"][0]))
+        assert d.u["B"] == pytest.approx(0.5 * (tr["p_B_high"][0] + tr["p_B_low"][0]))
         assert tr["mu_high"][0] == pytest.approx(-tr["mu_low"][0])
         if gains == "adaptive":
-            assert min(d.chi_B, d.chi_F if d.delta_F else np.inf) == pytest.approx(P.chi_min)
+            on_F = d.chi["F"] if d.delta["F"] else np.inf
+            assert min(d.chi["B"], on_F) == pytest.approx(P.chi_min)
 
 
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
@@ -168,7 +170,7 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
                 p_PV = x[ix[f"p_PV_{s}[{j}]"]]
                 total += P.gamma ** (j + 1) * (
                     P.c_Fru * x[ix[f"delta_F[{j}]"]] + P.c_Fru_lin * x[ix[f"p_F_{s}[{j}]"]]
-                    + P.c_Fsw * x[ix[f"switch[{j}]"]] + P.c_B * x[ix[f"p_B_{s}[{j}]"]] ** 2
+                    + P.c_Fsw * x[ix[f"switch_F[{j}]"]] + P.c_B * x[ix[f"p_B_{s}[{j}]"]] ** 2
                     + P.c_PV * (min(w[j], P.p_PV_max) - p_PV) ** 2)
         return total
 
@@ -333,10 +335,10 @@ def test_hand_checked_night_with_empty_battery(mpcs, gains):
     expected = (P.c_Fru + P.c_Fru_lin * 1.0) * g * (1 - g**J) / (1 - g)
     assert d.path == "optimal"
     assert d.objective == pytest.approx(expected, rel=1e-6)
-    assert d.delta_F == 1
+    assert d.delta["F"] == 1
     assert d.trajectories["p_B_low"] == pytest.approx(np.zeros(J), abs=1e-6)
     assert d.trajectories["p_F_low"] == pytest.approx(np.ones(J), abs=1e-6)
-    assert d.trajectories["x_low"][1:] == pytest.approx(np.full(J, P.x_min), abs=1e-6)
+    assert d.trajectories["x_B_low"][1:] == pytest.approx(np.full(J, P.x_min), abs=1e-6)
 
 
 def test_infeasible_start_returns_a_soft_decision(mpcs):
@@ -345,7 +347,7 @@ def test_infeasible_start_returns_a_soft_decision(mpcs):
                                w_PV_high=[0] * J, w_L_low=[3.4] * J, w_L_high=[3.6] * J)
     assert d.path == "soft"
     assert max(d.relaxation.values()) > 0.1
-    assert all(np.isfinite([d.u_F, d.u_B, d.u_PV, d.chi_B]))
+    assert all(np.isfinite([d.u["F"], d.u["B"], d.u_PV, d.chi["B"]]))
     assert "infeasible" in d.message
 
 
@@ -386,7 +388,36 @@ def test_backend_failures_fall_back_without_raising(monkeypatch):
     assert d.path == "shifted" and "numerical trouble" in d.message
     mpc.reset()
     d = mpc.solve(**inst)
-    assert d.path == "heuristic" and d.delta_F == 1 and d.u_F == P.p_F_max
+    assert d.path == "heuristic" and d.delta["F"] == 1 and d.u["F"] == P.p_F_max
+
+
+def test_a_plan_saved_before_units_had_names_still_shifts(monkeypatch):
+    """A checkpoint of an older release holds a Decision with the fields u_F, u_B,
+    delta_F, chi_F, chi_B and the trajectories x_high, switch: restored, its plan
+    is the shifted fallback's, as it was when it was saved."""
+    from controller.mpc import Decision
+
+    mpc = MinmaxMPC(P, gains="fixed", settings=FAST)
+    inst = instances(1, seed=1)[0]
+    d = mpc.solve(**inst)
+    tr = {{"x_B_high": "x_high", "x_B_low": "x_low", "switch_F": "switch"}.get(k, k): v
+          for k, v in d.trajectories.items()}
+    old = Decision.__new__(Decision)   # what unpickling an old checkpoint gives
+    old.__dict__.update(u_F=d.u["F"], u_B=d.u["B"], u_PV=d.u_PV, delta_F=d.delta["F"],
+                        chi_F=d.chi["F"], chi_B=d.chi["B"], objective=d.objective,
+                        status=d.status, gap=d.gap, solve_time=d.solve_time, path=d.path,
+                        relaxation={}, message="", trajectories=tr)
+    fresh = MinmaxMPC(P, gains="fixed", settings=FAST)
+    fresh.restore_plan((old, None, 0))
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("numerical trouble")
+
+    monkeypatch.setattr(fresh.backend, "solve", broken)
+    monkeypatch.setattr(mpc.backend, "solve", broken)
+    a, b = fresh.solve(**inst), mpc.solve(**inst)
+    assert a.path == b.path == "shifted" and a.inputs() == b.inputs()
+    assert a.trajectories["x_B_low"] == pytest.approx(b.trajectories["x_B_low"], nan_ok=True)
 
 
 def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6) -> None:
@@ -397,7 +428,7 @@ def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6
         w_pv = rng.uniform(inst["w_PV_low"][0], inst["w_PV_high"][0])
         w_l = rng.uniform(inst["w_L_low"][0], inst["w_L_high"][0])
         ss = steady_state(**u, w_PV=w_pv, w_L=w_l)
-        if d.delta_F:
+        if d.delta["F"]:
             assert P.p_F_min - tol <= ss.p_F <= P.p_F_max + tol
         else:
             assert ss.p_F == 0.0

@@ -1,0 +1,276 @@
+"""Larger microgrids: the topology description and Problem 1 with N units.
+
+The paper's topology written as unit tables must be today's problem bit for bit;
+larger ones are checked against an independent statement of the synchronized
+sharing (plant.droop_sharing, eq. (8)-(9) for N units), against the paper's
+literal bilinear form, and against invariants (adaptive <= fixed, the order of
+the units does not matter)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controller import MicrogridParameters, MinmaxMPC, ParameterError, SolverSettings
+from controller.instances import (
+    hard_instance,
+    random_instance,
+    scaled_parameters,
+    scaled_topology,
+    topology_instance,
+)
+from controller.problem import Problem1
+from controller.topology import Battery, FuelCell, Topology
+from plant import droop_sharing
+
+P = MicrogridParameters()
+FAST = SolverSettings(time_limit=5.0, warm_start=False)
+FC = dict(name="F1", kind="fc", p_min=0.2, p_max=2.0, c_Fru=0.13, c_Fru_lin=1.56, c_Fsw=0.9)
+BAT = dict(name="B1", kind="battery", p_min=-1.0, p_max=1.0, x_min=0.2, x_max=3.0, x_0=0.3,
+           c_B=0.1)
+
+
+@pytest.mark.parametrize("tables, match", [
+    ([FC], r"1 fuel cell\(s\) and 0 batter.*at least one of each"),
+    ([BAT], r"0 fuel cell\(s\) and 1 batter"),
+    ([FC, dict(BAT, name="F1")], r"unit name = 'F1' is used twice"),
+    ([dict(FC, name="PV"), BAT], r"unit name = 'PV' is taken"),
+    ([dict(FC, name="F_1"), BAT], r"unit name = 'F_1' must be a letter followed by"),
+    ([dict(FC, kind="diesel"), BAT], r"unit F1: kind = 'diesel' must be one of 'fc', 'battery'"),
+    ([dict(FC, x_0=0.3), BAT], r"unit F1: unknown key\(s\) x_0; allowed for kind = 'fc'"),
+    ([{k: v for k, v in FC.items() if k != "c_Fsw"}, BAT], r"unit F1: missing key\(s\) c_Fsw"),
+    ([dict(FC, p_min=3.0), BAT], r"unit F1 p: the interval \[3, 2\] is empty"),
+    ([dict(FC, p_min=0.0), BAT], r"unit F1 p_min = 0.0 is outside the allowed range \(0, inf\)"),
+    ([FC, dict(BAT, x_0=5.0)], r"unit B1 x_0 = 5.0 is outside the allowed range \[0.2, 3\]"),
+    ([FC, dict(BAT, p_min=0.5)], r"unit B1 p_min = 0.5 is outside the allowed range"),
+    ([FC, dict(BAT, c_B="cheap")], r"unit B1 c_B must be a number, got 'cheap'"),
+    ([FC, dict(BAT, c_B=float("nan"))], r"unit B1 c_B must be finite"),
+    ([FC, "B1"], r"entry 2 must be a table"),
+])
+def test_unit_tables_are_refused_with_the_field_and_its_range(tables, match):
+    with pytest.raises(ParameterError, match=match):
+        Topology.from_tables(tables)
+
+
+def test_a_topology_round_trips_through_its_tables():
+    T = scaled_topology(2, 2)
+    assert Topology.from_tables(T.to_tables()) == T
+    assert Topology.from_tables(T.to_tables()).digest() == T.digest()
+    assert scaled_topology(2, 3).digest() != T.digest()
+    assert [u.name for u in T.units] == ["F1", "F2", "B1", "B2"]
+
+
+def _qcqp_arrays(problem: Problem1, pvec: np.ndarray) -> list[np.ndarray]:
+    q = problem.qcqp(pvec)
+    return [q.lbx, q.ubx, q.integer, np.array([q.c0]), q.c, q.g0, q.A.toarray(), q.q_row,
+            q.q_j, q.q_k, q.q_val, q.lbg, q.ubg]
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_the_papers_topology_as_unit_tables_is_the_default_problem_bit_for_bit(gains):
+    """No unit tables means Topology.paper (the units F and B of Table II); the same
+    two units given as tables build the same problem, coefficient for coefficient,
+    and the MPC takes the same decisions to the last bit."""
+    T = Topology.from_tables([dict(FC, name="F"), dict(BAT, name="B")])
+    assert Topology.paper(P) == T and [u.name for u in T.units] == ["F", "B"]
+    rng = np.random.default_rng(17)
+    insts = [random_instance(rng, P) for _ in range(6)] + [hard_instance(rng, P)
+                                                          for _ in range(4)]
+    for soft, form in ((False, "shares"), (True, "shares"), (False, "paper")):
+        a, b = (Problem1(P, gains, soft=soft, formulation=form, topology=t) for t in (None, T))
+        assert a.names == b.names
+        pv = a.parameter_vector(0.7, 1, *(np.ones(P.J),) * 4)
+        for x, y in zip(_qcqp_arrays(a, pv), _qcqp_arrays(b, pv), strict=True):
+            assert np.array_equal(x, y)
+    default, tables = MinmaxMPC(P, gains, settings=FAST), MinmaxMPC(P, gains, settings=FAST,
+                                                                    topology=T)
+    for inst in insts:
+        d, e = default.solve(**inst), tables.solve(**inst)
+        assert d.inputs() == e.inputs() and d.objective == e.objective and d.path == e.path
+        assert list(d.inputs()) == ["u_F", "u_B", "u_PV", "delta_F", "chi_F", "chi_B"]
+
+
+def test_per_unit_arguments_name_the_units():
+    T = scaled_topology(2, 2)
+    mpc = MinmaxMPC(scaled_parameters(T), "fixed", settings=FAST, topology=T)
+    inst = topology_instance(np.random.default_rng(0), T, mpc.params)
+    with pytest.raises(ParameterError, match=r"x0 must be a mapping by unit name \(B1, B2\)"):
+        mpc.solve(**dict(inst, x0=0.5))
+    with pytest.raises(ParameterError, match=r"delta_F_prev must give a value for each of "
+                                             r"F1, F2, got F1"):
+        mpc.solve(**dict(inst, delta_F_prev={"F1": 1}))
+    with pytest.raises(ParameterError, match=r"x0\[B2\] = -1.0 must be a finite number"):
+        mpc.solve(**dict(inst, x0={"B1": 0.5, "B2": -1.0}))
+    with pytest.raises(ParameterError, match=r"delta_F_prev\[F2\] = 2 must be 0 or 1"):
+        mpc.solve(**dict(inst, delta_F_prev={"F1": 1, "F2": 2}))
+
+
+def _case_study(n_fc: int, n_bat: int, n: int, seed: int):
+    T = scaled_topology(n_fc, n_bat)
+    Ps = scaled_parameters(T)
+    rng = np.random.default_rng(seed)
+    return T, Ps, [topology_instance(rng, T, Ps, hard=i % 2 == 1) for i in range(n)]
+
+
+def assert_first_step_robust_n(T: Topology, Ps: MicrogridParameters, inst: dict, d, rng,
+                               n: int = 300, tol: float = 1e-6) -> None:
+    """Independent of the solver and of Problem 1: realisations inside the first
+    interval (the corners included), the N-unit synchronized sharing of the plant
+    package, every unit's limits, the band and every battery's next SoC."""
+    u = d.inputs()
+    lo_pv, hi_pv = inst["w_PV_low"][0], min(inst["w_PV_high"][0], Ps.p_PV_max)
+    corners = [(pv, wl) for pv in (lo_pv, hi_pv) for wl in (inst["w_L_low"][0],
+                                                             inst["w_L_high"][0])]
+    samples = corners + [(rng.uniform(lo_pv, hi_pv), rng.uniform(inst["w_L_low"][0],
+                                                                 inst["w_L_high"][0]))
+                         for _ in range(n)]
+    for w_pv, w_l in samples:
+        p, p_pv, mu = droop_sharing(u, w_PV=min(w_pv, Ps.p_PV_max), w_L=w_l)
+        for U in T.fuel_cells:
+            if u[f"delta_{U.name}"]:
+                assert U.p_min - tol <= p[U.name] <= U.p_max + tol, (U.name, p[U.name])
+            else:
+                assert p[U.name] == 0.0
+        for U in T.batteries:
+            assert U.p_min - tol <= p[U.name] <= U.p_max + tol, (U.name, p[U.name])
+            x_next = inst["x0"][U.name] - Ps.dT * p[U.name]
+            assert U.x_min - tol <= x_next <= U.x_max + tol, (U.name, x_next)
+        assert Ps.p_PV_min - tol <= p_pv <= Ps.p_PV_max + tol
+        assert Ps.mu_min - tol <= mu <= Ps.mu_max + tol
+        assert float(sum(p.values()) + p_pv) == pytest.approx(w_l, abs=1e-9)
+
+
+@pytest.mark.parametrize("n_fc, n_bat", [(2, 1), (2, 2)])
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_larger_microgrids_first_step_is_robustly_feasible(n_fc, n_bat, gains):
+    T, Ps, insts = _case_study(n_fc, n_bat, 8, seed=5 + n_fc + n_bat)
+    mpc = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    rng = np.random.default_rng(99)
+    optimal = 0
+    for inst in insts:
+        d = mpc.solve(**inst)
+        if d.path == "optimal":
+            optimal += 1
+            assert_first_step_robust_n(T, Ps, inst, d, rng)
+    assert optimal >= 7
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_recovered_setpoints_reproduce_both_cases_for_four_units(gains):
+    """The setpoints and gains of a 4-unit plan give, through the independent N-unit
+    sharing, exactly the planned powers and mu of both cases; chi_i d_i = mu for
+    every connected unit (one frequency) and the gains lie in their range."""
+    T, Ps, insts = _case_study(2, 2, 6, seed=23)
+    mpc = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    for inst in insts:
+        d = mpc.solve(**inst)
+        tr = d.trajectories
+        for s, w_pv, w_l in (("high", inst["w_PV_high"][0], inst["w_L_low"][0]),
+                             ("low", inst["w_PV_low"][0], inst["w_L_high"][0])):
+            p, _, mu = droop_sharing(d.inputs(), w_PV=min(w_pv, Ps.p_PV_max), w_L=w_l)
+            assert mu == pytest.approx(tr[f"mu_{s}"][0], abs=1e-6)
+            for U in T.units:
+                on = d.delta.get(U.name, 1)
+                assert p[U.name] == pytest.approx(tr[f"p_{U.name}_{s}"][0] if on else 0.0,
+                                                  abs=1e-6)
+                if on:
+                    assert d.chi[U.name] * (p[U.name] - d.u[U.name]) == pytest.approx(
+                        mu, abs=1e-6)
+        gains_on = [d.chi[U.name] for U in T.units if d.delta.get(U.name, 1)]
+        if gains == "fixed":
+            assert gains_on == pytest.approx([Ps.chi_fixed] * len(gains_on))
+        else:
+            assert min(gains_on) == pytest.approx(Ps.chi_min)
+            assert max(gains_on) <= Ps.chi_max * (1 + 1e-9)
+        assert all(d.chi[U.name] == 0.0 for U in T.fuel_cells if not d.delta[U.name])
+
+
+def test_four_unit_adaptive_value_never_above_fixed():
+    """The adaptive feasible set contains the fixed one (every gain at 0.5)."""
+    T, Ps, insts = _case_study(2, 2, 10, seed=31)
+    ad = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=T)
+    fx = MinmaxMPC(Ps, "fixed", settings=FAST, topology=T)
+    better = 0
+    for inst in insts:
+        a, f = ad.solve(**inst), fx.solve(**inst)
+        assert a.path == f.path == "optimal"
+        assert a.objective <= f.objective * (1 + 1e-6) + 1e-9
+        better += a.objective < f.objective * (1 - 1e-4)
+    assert better >= 1  # not vacuous: the gains matter on some instances
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_three_units_shares_form_has_the_papers_bilinear_optimum(gains):
+    """The projection (SHARES_NOTE) for N units against the paper's literal form with
+    chi_i, mu and the setpoints as variables and chi_i d_i = mu for every unit."""
+    T, Ps, insts = _case_study(2, 1, 6, seed=3)
+    lit = MinmaxMPC(Ps, gains, settings=FAST, formulation="paper", topology=T)
+    shares = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    assert lit.problem.convex == (gains == "fixed")
+    compared = 0
+    for inst in insts:
+        a, b = shares.solve(**inst), lit.solve(**inst)
+        if a.path == b.path == "optimal":
+            compared += 1
+            assert abs(a.objective - b.objective) <= 2e-6 * abs(b.objective) + 1e-9
+    assert compared >= 5
+
+
+def test_the_order_of_the_units_does_not_change_the_optimum():
+    """Listing the same units in another order permutes rows and columns only."""
+    T, Ps, insts = _case_study(2, 2, 5, seed=41)
+    R = Topology(T.fuel_cells[::-1], T.batteries[::-1])
+    a = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=T)
+    b = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=R)
+    for inst in insts:
+        da, db = a.solve(**inst), b.solve(**inst)
+        assert abs(da.objective - db.objective) <= 1e-6 * abs(da.objective) + 1e-9
+        assert da.delta == db.delta
+
+
+def test_an_expensive_fc_stays_off_when_a_cheap_one_can_carry_the_load():
+    """Two FCs alike but for their per-pu cost, a night-time load one FC can carry
+    alone with the battery: the plan never runs the dear one without the cheap one,
+    and the cheap one carries at least as much in both cases."""
+    cheap = FuelCell("Fc", 0.2, 2.0, 0.13, 1.0, 0.9)
+    dear = FuelCell("Fd", 0.2, 2.0, 0.13, 3.0, 0.9)
+    T = Topology((dear, cheap), (Battery("B", -1.0, 1.0, 0.2, 3.0, 1.5, 0.1),))
+    mpc = MinmaxMPC(P, "adaptive", settings=FAST, topology=T)
+    J = P.J
+    d = mpc.solve(x0=1.5, delta_F_prev={"Fc": 1, "Fd": 1}, w_PV_low=np.zeros(J),
+                  w_PV_high=np.zeros(J), w_L_low=np.full(J, 0.9), w_L_high=np.full(J, 1.1))
+    tr = d.trajectories
+    assert d.path == "optimal" and d.delta == {"Fd": 0, "Fc": 1}
+    assert np.all(tr["delta_Fd"] <= tr["delta_Fc"])
+    for s in ("high", "low"):
+        assert np.all(tr[f"p_Fc_{s}"] >= tr[f"p_Fd_{s}"] - 1e-9)
+
+
+def test_unit_tables_in_an_experiment_config_are_checked_then_refused(tmp_path):
+    """The closed loop runs the paper's two units in this release: unit tables in a
+    configuration are refused with one line (naming a mistake in them first), and
+    the CLI writes nothing."""
+    import subprocess
+    import sys
+
+    from cosim.config import ConfigError, ExperimentConfig
+
+    good = [FC, BAT, dict(FC, name="F2", p_max=1.0)]
+    with pytest.raises(ConfigError, match=r"\[\[microgrid.unit\]\]: 2 fuel cell\(s\) and 1 "
+                                          r"batter.*runs only the paper's one FC"):
+        ExperimentConfig.from_dict({"microgrid": {"unit": good}})
+    with pytest.raises(ConfigError, match=r"unit F2 p_min = -1.0 is outside"):
+        ExperimentConfig.from_dict({"microgrid": {"unit": [FC, BAT, dict(FC, name="F2",
+                                                                          p_min=-1.0)]}})
+    cfg = tmp_path / "four.toml"
+    cfg.write_text('[[microgrid.unit]]\nname = "F1"\nkind = "fc"\np_min = 0.2\np_max = 2.0\n'
+                   'c_Fru = 0.13\nc_Fru_lin = 1.56\nc_Fsw = 0.9\n'
+                   '[[microgrid.unit]]\nname = "B1"\nkind = "battery"\np_min = -1.0\n'
+                   'p_max = 1.0\nx_min = 0.2\nx_max = 3.0\nx_0 = 0.3\nc_B = 0.1\n')
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "--gains", "adaptive",
+                        "--config", str(cfg),
+                        "--out", str(out), "--hours", "1"], capture_output=True, text=True)
+    assert r.returncode != 0 and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "[[microgrid.unit]]" in r.stderr
+    assert not out.exists()
