@@ -274,3 +274,48 @@ def test_unit_tables_in_an_experiment_config_are_checked_then_refused(tmp_path):
     assert r.returncode != 0 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "[[microgrid.unit]]" in r.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
+    """On feasible 4-unit instances the softened problem has the nominal optimum
+    and uses no slack; a load beyond every unit's capacity gives a soft decision
+    that says how much load it sheds."""
+    T, Ps, insts = _case_study(2, 2, 3, seed=61)
+    mpc = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    for inst in insts:
+        d = mpc.solve(**inst)
+        assert d.path == "optimal"
+        pvec = mpc.problem.parameter_vector(inst["x0"], inst["delta_F_prev"],
+                                            np.minimum(inst["w_PV_low"], Ps.p_PV_max),
+                                            np.minimum(inst["w_PV_high"], Ps.p_PV_max),
+                                            inst["w_L_low"], inst["w_L_high"])
+        soft = mpc.soft_problem
+        raw = mpc.backend.solve(soft, pvec, None)
+        x = soft.polish(raw.x)
+        slacks = [x[i] for n, i in soft.index.items() if n.startswith(("slack", "shed"))]
+        assert raw.status == "optimal" and max(slacks) < 1e-7
+        assert abs(soft.objective(x, pvec) - d.objective) <= 1e-5 * abs(d.objective) + 1e-9
+    J = Ps.J
+    capacity = sum(U.p_max for U in T.units)
+    d = mpc.solve(x0={U.name: U.x_min for U in T.batteries},
+                  delta_F_prev={U.name: 1 for U in T.fuel_cells}, w_PV_low=[0] * J,
+                  w_PV_high=[0] * J, w_L_low=[capacity + 0.5] * J,
+                  w_L_high=[capacity + 0.7] * J)
+    assert d.path == "soft" and d.relaxation["shed"] > 0.5
+    assert all(d.delta.values())
+
+
+def test_four_unit_tie_break_keeps_the_optimum():
+    """TIE_BREAK_NOTE for N units: the tie-break stage is applied, and the plan it
+    gives has the plain optimum's value of Problem 1 (within its 1e-7 and the gap)."""
+    T, Ps, insts = _case_study(2, 2, 6, seed=71)
+    tied = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=T)
+    plain = MinmaxMPC(Ps, "adaptive", settings=SolverSettings(warm_start=False,
+                                                              tie_break=False), topology=T)
+    assert tied._tie is not None and plain._tie is None
+    for inst in insts:
+        a, b = tied.solve(**inst), plain.solve(**inst)
+        assert "tie-break stage not applied" not in a.message
+        assert a.objective <= b.objective * (1 + 2e-7) + 1e-9
+        assert b.objective <= a.objective * (1 + 1e-6) + 1e-9
