@@ -110,10 +110,37 @@ def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str) -> None:
         raise PlantBuildError(f"the build made no {platform_dir()}/{binary_name()} (log: {log})")
 
 
+def topology_sources(units, shared, build_dir: Path | None = None,
+                     source_dir: Path = FMU_SOURCE_DIR) -> Path:
+    """A source tree for the topology ``units`` (plant.generate.PlantUnit) beside the
+    build cache: the generic sources and model.c of ``source_dir`` with the
+    topology's generated config.h and modelDescription.xml. Named by the
+    topology's digest; rewritten only when its content would change."""
+    from .generate import config_header, model_description, topology_digest
+
+    build_dir = Path(build_dir) if build_dir else default_build_dir()
+    tree = build_dir / "topologies" / topology_digest(units, shared)[:16]
+    files = {rel: (Path(source_dir) / rel).read_bytes()
+             for rel in [CMAKE_LISTS, *SOURCES.values()] if not rel.endswith("config.h")}
+    files[SOURCES["config.h"]] = config_header(units, shared).encode()
+    files[DESCRIPTION] = model_description(units, shared).encode()
+    for rel, data in files.items():
+        path = tree / rel
+        if not path.is_file() or path.read_bytes() != data:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            partial = path.with_suffix(path.suffix + ".part")
+            partial.write_bytes(data)
+            os.replace(partial, path)
+    return tree
+
+
 def build_fmu(build_dir: Path | None = None, force: bool = False,
-              source_dir: Path = FMU_SOURCE_DIR) -> Path:
+              source_dir: Path = FMU_SOURCE_DIR, topology=None) -> Path:
     """Return the path of an up-to-date ``DroopMicrogrid.fmu``, building it if needed.
 
+    ``topology``: ``(units, shared)`` of plant.generate for a microgrid other than
+    the paper's; its FMU is ``DroopMicrogrid-<digest>.fmu``, built from the
+    generated sources (:func:`topology_sources`) and cached like the paper's.
     Safe to call from several processes at once (a file lock serialises builds).
     """
     build_dir = Path(build_dir) if build_dir else default_build_dir()
@@ -121,8 +148,17 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
         build_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise PlantBuildError(f"cannot create the FMU build folder {build_dir}: {exc}") from None
-    fmu_path = build_dir / f"{MODEL_IDENTIFIER}.fmu"
-    stamp = build_dir / f"{MODEL_IDENTIFIER}.sha256"
+    name = MODEL_IDENTIFIER
+    if topology is not None:
+        from .generate import topology_digest
+
+        with open(build_dir / ".lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            source_dir = topology_sources(*topology, build_dir=build_dir,
+                                          source_dir=source_dir)
+        name = f"{MODEL_IDENTIFIER}-{topology_digest(*topology)[:16]}"
+    fmu_path = build_dir / f"{name}.fmu"
+    stamp = build_dir / f"{name}.sha256"
     source_dir = Path(source_dir)
     digest = source_digest(source_dir)
     with open(build_dir / ".lock", "w") as lock:
@@ -135,7 +171,7 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
             shutil.copy(source_dir / DESCRIPTION, unzipdir / "modelDescription.xml")
             for name, rel in SOURCES.items():
                 shutil.copy(source_dir / rel, unzipdir / "sources" / name)
-            _compile(source_dir, unzipdir, build_dir / "build.log", digest)
+            _compile(source_dir, unzipdir, build_dir / f"{name}.build.log", digest)
             partial = fmu_path.with_suffix(".fmu.part")
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
                 for path in sorted(unzipdir.rglob("*")):

@@ -36,6 +36,7 @@ from fmpy.fmi2 import (
 
 from .build import build_fmu
 
+# the inputs of the paper's topology (a larger microgrid's: Plant.inputs)
 INPUTS = ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "w_PV", "w_L", "delta_F")
 
 
@@ -113,6 +114,7 @@ class Plant:
             for v in md.modelVariables
         }
         self.outputs = tuple(n for n, v in self.variables.items() if v.causality == "output")
+        self.inputs = tuple(n for n, v in self.variables.items() if v.causality == "input")
         self.parameters = tuple(n for n, v in self.variables.items() if v.causality == "parameter")
         self._messages: list[str] = []
         self._vr_cache: dict[tuple, list[int]] = {}
@@ -158,7 +160,7 @@ class Plant:
         var = self.variables.get(name)
         if var is None:
             raise PlantError(f"the plant has no variable {name!r}; "
-                             f"inputs are {', '.join(INPUTS)}")
+                             f"inputs are {', '.join(self.inputs)}")
         if var.causality not in allowed:
             article = "an" if var.causality[0] in "aeiou" else "a"
             raise PlantError(f"{name!r} is {article} {var.causality} and cannot be set here "

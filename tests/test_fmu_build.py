@@ -51,10 +51,14 @@ def test_sources_compile_warning_free_with_plain_gcc(tmp_path):
 
 
 def test_model_description_matches_c_variable_table(fmu_path):
-    src = (FMU_SOURCE_DIR / SOURCES["model.c"]).read_text()
-    enum = {k: int(v) for k, v in
-            re.findall(r"(vr_\w+) = (\d+)", (FMU_SOURCE_DIR / SOURCES["config.h"]).read_text())}
-    rows = re.findall(r'VAR\((vr_\w+), "(\w+)", T_(\w+), K_(\w+), \w+, ([^,]+), ([^)]+)\)', src)
+    """The FMU's model description against the C variable table it was compiled with
+    (config.h's MODEL_VARIABLES): names, value references, types, causalities and
+    accepted ranges."""
+    src = (FMU_SOURCE_DIR / SOURCES["config.h"]).read_text()
+    enum = {k: int(v) for k, v in re.findall(r"(vr_\w+) = (\d+)", src)}
+    rows = re.findall(r'ENTRY\((vr_\w+), "(\w+)", T_(\w+), K_(\w+), [\w\[\]]+, ([^,]+), '
+                      r'([^)]+)\)', src)
+    assert len(rows) == len(enum) > 50
     kinds = {"INPUT": "input", "PARAMETER": "parameter", "OUTPUT": "output"}
     c_table = {name: (enum[vr], typ.capitalize(), kinds[kind], float(lo), float(hi))
                for vr, name, typ, kind, lo, hi in rows}
@@ -69,6 +73,18 @@ def test_model_description_matches_c_variable_table(fmu_path):
             if causality != "output":
                 assert (float(v.min), float(v.max)) == (lo, hi), v.name
     assert md.defaultExperiment is not None
+
+
+def test_the_committed_config_and_model_description_are_the_generators(tmp_path):
+    """fmu/DroopMicrogrid/config.h and modelDescription.xml are plant.generate's
+    output for the paper's topology: regenerated, they are byte for byte the same."""
+    from plant.generate import write_sources
+
+    write_sources(tmp_path)
+    for name in ("config.h", "modelDescription.xml"):
+        assert (tmp_path / name).read_text() == (
+            FMU_SOURCE_DIR / "DroopMicrogrid" / name).read_text(), (
+            f"{name} is out of date: run python -m plant.generate")
 
 
 def test_build_is_cached_and_rebuilt_when_a_source_changes(tmp_path):

@@ -4,7 +4,7 @@
   modelName="DroopMicrogrid"
   guid="{6d0f4f0e-3b1a-4c55-9a57-4d4750440002}"
   description="Standalone microgrid: droop-controlled fuel cell and battery, curtailable PV, load (droopmpc)"
-  generationTool="droopmpc (hand-written C)"
+  generationTool="droopmpc (model.c; config.h and this file from plant/generate.py)"
   variableNamingConvention="flat"
   numberOfEventIndicators="0">
   <CoSimulation

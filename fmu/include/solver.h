@@ -5,7 +5,7 @@
 #ifndef DROOP_SOLVER_H
 #define DROOP_SOLVER_H
 
-#define SOLVER_MAX_STATES 32
+#define SOLVER_MAX_STATES 128
 
 /* Right-hand side: returns 0 on success, the model's error code otherwise. */
 typedef int (*SolverRhs)(void *ctx, double t, const double *y, double *dy);

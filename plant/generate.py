@@ -1,0 +1,589 @@
+"""The FMU's topology-specific sources, generated from one description.
+
+``fmu/DroopMicrogrid/model.c`` is written once for N_FC fuel cells and N_BAT
+batteries. What depends on the topology (the unit counts, the value
+references, the variable table, the start values, the GUID) is generated here
+into ``config.h`` and ``modelDescription.xml``, both from the same list of
+:class:`PlantUnit`. The files in ``fmu/DroopMicrogrid/`` are this generator's
+output for the paper's topology (one FC ``F``, one battery ``B``, the defaults
+of :class:`controller.MicrogridParameters` and :class:`plant.parameters.PlantDynamics`);
+``tests/test_fmu_build.py`` checks that they are up to date.
+
+Names. A unit's signals carry its name: ``u_<n>``, ``chi_<n>``, ``p_<n>``,
+``pm_<n>``, ``mu_<n>``, ``E_<n>``, ``lim_<n>``, ``u_<n>_ref``, ``chi_<n>_ref``,
+``tau_<n>``, ``X_<n>``, ``V_<n>``, ``p_<n>_min``, ``p_<n>_max``, and an FC's
+on/off input ``delta_<n>``. A battery's state of charge is ``x_<n>`` (with
+``x_<n>_0``, ``x_<n>_min``, ``x_<n>_max``, ``lim_soc_<n>``) when the microgrid
+has several batteries; with one battery it keeps the paper's ``x`` (``x_0``,
+``x_min``, ``x_max``, ``lim_soc``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import uuid
+from dataclasses import asdict, dataclass, fields
+
+PAPER_GUID = "{6d0f4f0e-3b1a-4c55-9a57-4d4750440002}"
+# value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
+# the step counter from 240 (or the next free ones in a larger microgrid)
+VR_INPUTS, VR_PARAMETERS, VR_OUTPUTS, VR_FLAGS, VR_COUNTER = 1, 100, 200, 230, 240
+# the generic solver's state arrays (fmu/include/solver.h SOLVER_MAX_STATES)
+MAX_STATES = 128
+
+
+@dataclass(frozen=True)
+class PlantUnit:
+    """One grid-forming unit as the plant sees it: limits, filter, coupling."""
+
+    name: str
+    kind: str            # "fc" or "battery"
+    p_min: float         # pu
+    p_max: float
+    tau: float           # s, measurement filter (7b)
+    X: float             # pu, coupling reactance to the PCC
+    V: float = 1.0       # pu, voltage magnitude
+    x_0: float | None = None    # pu h, batteries only
+    x_min: float | None = None
+    x_max: float | None = None
+
+
+@dataclass(frozen=True)
+class Shared:
+    """Start values that are the microgrid's, not a unit's."""
+
+    tau_PV: float = 1.0
+    V_0: float = 1.0
+    x_band: float = 0.01
+    k_lim: float = 0.5
+    rtol: float = 1e-8
+    atol: float = 1e-10
+    h_max: float = 1.0
+    T_ramp: float = 0.0
+    chi: float = 0.5
+
+
+def paper_units(mg=None, dyn=None) -> tuple[tuple[PlantUnit, ...], Shared]:
+    """The paper's FC ``F`` and battery ``B`` with the MPC's limits (Table II) and
+    the plant's dynamics defaults."""
+    from controller import MicrogridParameters
+
+    from .parameters import PlantDynamics
+
+    mg = mg or MicrogridParameters()
+    dyn = dyn or PlantDynamics()
+    units = (PlantUnit("F", "fc", mg.p_F_min, mg.p_F_max, dyn.tau_F, dyn.X_F, dyn.V_F),
+             PlantUnit("B", "battery", mg.p_B_min, mg.p_B_max, dyn.tau_B, dyn.X_B, dyn.V_B,
+                       mg.x_0, mg.x_min, mg.x_max))
+    shared = Shared(**{f.name: getattr(dyn, f.name) for f in fields(Shared)
+                       if hasattr(dyn, f.name)})
+    return units, shared
+
+
+def plant_units(topology, dynamics=None, per_unit=None) -> tuple[tuple[PlantUnit, ...], Shared]:
+    """The plant of a :class:`controller.Topology`: each unit's limits (and a
+    battery's energy range) from the topology, its filter ``tau``, reactance ``X``
+    and voltage ``V`` from ``per_unit[name]`` where given, else the plant's
+    defaults for its kind (``tau_F``, ``X_F``, ``V_F`` for an FC; ``_B`` for a
+    battery); the shared values from ``dynamics`` (PlantDynamics)."""
+    from .parameters import PlantDynamics
+
+    dyn = dynamics or PlantDynamics()
+    per_unit = per_unit or {}
+    out = []
+    for u in topology.units:
+        k = "F" if u.kind == "fc" else "B"
+        d = {"tau": getattr(dyn, f"tau_{k}"), "X": getattr(dyn, f"X_{k}"),
+             "V": getattr(dyn, f"V_{k}"), **per_unit.get(u.name, {})}
+        soc = dict(x_0=u.x_0, x_min=u.x_min, x_max=u.x_max) if u.kind == "battery" else {}
+        out.append(PlantUnit(u.name, u.kind, u.p_min, u.p_max, d["tau"], d["X"], d["V"], **soc))
+    shared = Shared(**{f.name: getattr(dyn, f.name) for f in fields(Shared)
+                       if hasattr(dyn, f.name)})
+    return tuple(out), shared
+
+
+def topology_digest(units, shared: Shared) -> str:
+    text = json.dumps([[asdict(u) for u in units], asdict(shared)], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _is_paper(units) -> bool:
+    return [(u.name, u.kind) for u in units] == [("F", "fc"), ("B", "battery")]
+
+
+def _order(units) -> list[PlantUnit]:
+    fcs = [u for u in units if u.kind == "fc"]
+    bats = [u for u in units if u.kind == "battery"]
+    if not fcs or not bats or len(fcs) + len(bats) != len(units):
+        raise ValueError("the plant needs at least one unit of kind 'fc' and one 'battery'")
+    return fcs + bats
+
+
+class _Table:
+    """Variables in modelDescription order, with their C fields."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict] = []
+
+    def add(self, name, vr, causality, field, type_="Real", unit=None, lo=None, hi=None,
+            start=None, description="", variability=None):
+        self.rows.append(dict(name=name, vr=vr, causality=causality, field=field, type=type_,
+                              unit=unit, lo=lo, hi=hi, start=start, description=description,
+                              variability=variability))
+
+
+def _labels(units):
+    fcs = [u for u in units if u.kind == "fc"]
+    bats = [u for u in units if u.kind == "battery"]
+
+    def label(u, lower=False):
+        alone = (fcs if u.kind == "fc" else bats) == [u]
+        word = "FC" if u.kind == "fc" else ("battery" if lower else "Battery")
+        if alone:
+            return f"the {word}" if lower else word
+        return f"{word} {u.name}"
+    return label
+
+
+def soc_names(units) -> dict[str, dict[str, str]]:
+    """Per battery: the names of its state of charge, its bounds and its flag."""
+    bats = [u for u in units if u.kind == "battery"]
+    if len(bats) == 1:
+        return {bats[0].name: dict(x="x", x_0="x_0", x_min="x_min", x_max="x_max",
+                                   lim_soc="lim_soc")}
+    return {b.name: dict(x=f"x_{b.name}", x_0=f"x_{b.name}_0", x_min=f"x_{b.name}_min",
+                         x_max=f"x_{b.name}_max", lim_soc=f"lim_soc_{b.name}") for b in bats}
+
+
+def _variables(units, shared: Shared) -> _Table:
+    units = _order(units)
+    label = _labels(units)
+    soc = soc_names(units)
+    bats = [u for u in units if u.kind == "battery"]
+    fcs = [u for u in units if u.kind == "fc"]
+    idx = {u.name: i for i, u in enumerate(units)}
+    bidx = {u.name: i for i, u in enumerate(bats)}
+    t = _Table()
+    vr = VR_INPUTS
+    for u in units:
+        extra = "; > 0 discharges" if u.kind == "battery" else ""
+        t.add(f"u_{u.name}", vr, "input", f"u[{idx[u.name]}]", unit="pu", lo=-10, hi=10,
+              start=0.0, description=f"{label(u)} power setpoint u_{u.name} (eq. (7a)){extra}")
+        vr += 1
+    t.add("u_PV", vr, "input", "u_PV", unit="pu", lo=0, hi=100, start=0.0,
+          description="PV curtailment setpoint u_PV (eq. (2))")
+    vr += 1
+    for u in units:
+        t.add(f"chi_{u.name}", vr, "input", f"chi[{idx[u.name]}]", unit="rad/(s.pu)",
+              lo=0 if u.kind == "fc" else 1e-6, hi=100, start=shared.chi,
+              description=f"{label(u)} droop gain chi_{u.name} (eq. (7a))")
+        vr += 1
+    t.add("w_PV", vr, "input", "w_PV", unit="pu", lo=0, hi=100, start=0.0,
+          description="Available PV power w_PV")
+    vr += 1
+    t.add("w_L", vr, "input", "w_L", unit="pu", lo=0, hi=100, start=0.0,
+          description="Load demand w_L (consumption, >= 0)")
+    vr += 1
+    for u in fcs:
+        t.add(f"delta_{u.name}", vr, "input", f"delta[{idx[u.name]}]", type_="Boolean",
+              start=False, variability="discrete",
+              description=f"{label(u)} on (true) or disconnected (false)")
+        vr += 1
+
+    vr = VR_PARAMETERS
+
+    def param(name, field, unit, lo, hi, start, description):
+        nonlocal vr
+        t.add(name, vr, "parameter", field, unit=unit, lo=lo, hi=hi, start=start,
+              description=description)
+        vr += 1
+
+    for u in units:
+        param(f"tau_{u.name}", f"tau[{idx[u.name]}]", "s", 1e-3, 100, u.tau,
+              f"{label(u)} power measurement filter time constant (eq. (7b))")
+    param("tau_PV", "tau_PV", "s", 1e-3, 100, shared.tau_PV,
+          "PV current-control lag time constant")
+    for u in units:
+        param(f"X_{u.name}", f"X[{idx[u.name]}]", "pu", 1e-3, 10, u.X,
+              f"{label(u)} coupling reactance to the PCC")
+    for u in units:
+        param(f"V_{u.name}", f"V[{idx[u.name]}]", "pu", 0.5, 1.5, u.V,
+              f"{label(u)} voltage magnitude")
+    param("V_0", "V_0", "pu", 0.5, 1.5, shared.V_0, "PCC voltage magnitude")
+    one = len(bats) == 1
+    for b in bats:
+        param(soc[b.name]["x_0"], f"x_0[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_0,
+              "Initial battery energy x(0)" if one else
+              f"Initial energy of battery {b.name}, {soc[b.name]['x']}(0)")
+    for b in bats:
+        param(soc[b.name]["x_min"], f"x_min[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_min,
+              "Minimum battery energy (eq. (3b))" if one else
+              f"Minimum energy of battery {b.name} (eq. (3b))")
+    for b in bats:
+        param(soc[b.name]["x_max"], f"x_max[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_max,
+              "Maximum battery energy (eq. (3b))" if one else
+              f"Maximum energy of battery {b.name} (eq. (3b))")
+    param("x_band", "x_band", "pu.h", 1e-6, 1, shared.x_band,
+          "Width of the SoC band over which the battery power limit ramps to zero")
+    for u in units:
+        i = idx[u.name]
+        if u.kind == "fc":
+            param(f"p_{u.name}_min", f"p_min[{i}]", "pu", 0, 100, u.p_min,
+                  f"{label(u)} minimum power when on (eq. (5a))")
+            param(f"p_{u.name}_max", f"p_max[{i}]", "pu", 0, 100, u.p_max,
+                  f"{label(u)} maximum power (eq. (5a))")
+        else:
+            param(f"p_{u.name}_min", f"p_min[{i}]", "pu", -100, 0, u.p_min,
+                  f"{label(u)} minimum power (charging limit, eq. (4a))")
+            param(f"p_{u.name}_max", f"p_max[{i}]", "pu", 0, 100, u.p_max,
+                  f"{label(u)} maximum power (discharging limit, eq. (4a))")
+    param("k_lim", "k_lim", "1/s", 1e-3, 1000, shared.k_lim,
+          "Integral gain of the units' power limiters (stable iff k_lim tau_i < 1)")
+    param("rtol", "rtol", "1", 1e-14, 1e-2, shared.rtol,
+          "Relative tolerance of the internal Dormand-Prince 5(4) solver; a tolerance given "
+          "to fmi2SetupExperiment sets it too (same range), unless this parameter is set "
+          "itself")
+    param("atol", "atol", "1", 1e-16, 1e-2, shared.atol,
+          "Absolute tolerance of the internal solver")
+    param("h_max", "h_max", "s", 1e-4, 1800, shared.h_max,
+          "Largest internal step of the solver")
+    t_ramp_vr = vr
+
+    vr = VR_OUTPUTS
+
+    def out(name, field, unit, description, type_="Real"):
+        nonlocal vr
+        t.add(name, vr, "output", field, type_=type_, unit=unit, description=description,
+              variability="discrete" if type_ != "Real" else "continuous")
+        vr += 1
+
+    for u in units:
+        out(f"p_{u.name}", f"p[{idx[u.name]}]", "pu",
+            f"{label(u)} power injected at the PCC" +
+            (" (> 0 discharging)" if u.kind == "battery" else ""))
+    out("p_PV", "p_PV", "pu", "PV power injected at the PCC (after extra curtailment)")
+    for u in units:
+        out(f"pm_{u.name}", f"pm[{idx[u.name]}]", "pu",
+            f"{label(u)} measured (filtered) power p_{u.name}^m")
+    out("mu", "mu", "rad/s", "Frequency deviation mu = omega_d - omega at the PCC")
+    for u in units:
+        out(f"mu_{u.name}", f"mu_unit[{idx[u.name]}]", "rad/s",
+            f"Frequency deviation of {label(u, lower=True)}" +
+            (" (0 when off)" if u.kind == "fc" else ""))
+    for b in bats:
+        out(soc[b.name]["x"], f"x[{bidx[b.name]}]", "pu.h",
+            "Battery energy (state of charge)" if one else
+            f"Energy of battery {b.name} (state of charge)")
+    for u in units:
+        out(f"E_{u.name}", f"E[{idx[u.name]}]", "pu.h",
+            f"{label(u)} energy since start" if u.kind == "fc" else
+            f"{label(u)} energy delivered since start (> 0 discharged)")
+    out("E_PV", "E_PV", "pu.h", "PV energy injected since start")
+    out("E_L", "E_L", "pu.h", "Load energy demanded since start")
+    out("E_shed", "E_shed", "pu.h", "Load energy shed since start")
+    out("E_curt", "E_curt", "pu.h", "Extra PV energy curtailed by the plant since start")
+    out("p_shed", "p_shed", "pu", "Load shed because no unit could take it")
+    out("p_curt", "p_curt", "pu", "PV power curtailed beyond u_PV because no unit could "
+        "absorb it")
+    out("theta_0", "theta_0", "rad", "PCC voltage angle in the frame rotating at omega_d")
+    refs = []
+    for u in units:
+        refs.append((f"u_{u.name}_ref", f"u_ref[{idx[u.name]}]", "pu",
+                     f"{label(u)} power reference the droop follows (ramped u_{u.name})"))
+    refs.append(("u_PV_ref", "u_PV_ref", "pu",
+                 "PV curtailment limit the PV control follows (ramped u_PV)"))
+    for u in units:
+        refs.append((f"chi_{u.name}_ref", f"chi_ref[{idx[u.name]}]", "rad/(s.pu)",
+                     f"{label(u)} droop gain in use (ramped chi_{u.name})"))
+    ref_vrs = list(range(vr, vr + len(refs)))
+    vr = max(VR_FLAGS, vr + len(refs))
+    for u in units:
+        out(f"lim_{u.name}", f"lim[{idx[u.name]}]", None,
+            f"{label(u)} power limiter active" if u.kind == "fc" else
+            f"{label(u)} power or energy limiter active", type_="Boolean")
+    for b in bats:
+        out(soc[b.name]["lim_soc"], f"lim_soc[{bidx[b.name]}]", None,
+            "Battery energy within x_band of x_min or x_max" if one else
+            f"Energy of battery {b.name} within x_band of {soc[b.name]['x_min']} or "
+            f"{soc[b.name]['x_max']}", type_="Boolean")
+    out("shedding", "shedding", None, "Load shedding or extra curtailment active",
+        type_="Boolean")
+    vr = max(VR_COUNTER, vr)
+    out("n_steps", "n_steps", None, "Accepted internal solver steps since start",
+        type_="Integer")
+    t.add("T_ramp", t_ramp_vr, "parameter", "T_ramp", unit="s", lo=0, hi=1800,
+          start=shared.T_ramp,
+          description="Ramp time of every reference change (setpoints, gains); 0 steps them")
+    for (name, field, unit, description), v in zip(refs, ref_vrs, strict=True):
+        t.add(name, v, "output", field, unit=unit, description=description,
+              variability="continuous")
+    return t
+
+
+def _num(v) -> str:
+    """A number as the model description writes ranges (shortest %g form)."""
+    return f"{v:g}"
+
+
+def _start(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return repr(float(v))
+
+
+def _xml_escape(text: str) -> str:
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace('"', "&quot;")
+
+
+def guid(units, shared: Shared) -> str:
+    if _is_paper(units):
+        return PAPER_GUID
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "droopmpc:" +
+                                topology_digest(units, shared))) + "}"
+
+
+def model_description(units, shared: Shared) -> str:
+    units = _order(units)
+    t = _variables(units, shared)
+    fcs = [u for u in units if u.kind == "fc"]
+    bats = [u for u in units if u.kind == "battery"]
+    if _is_paper(units):
+        what = "droop-controlled fuel cell and battery"
+    else:
+        what = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
+                f"({', '.join(u.name for u in fcs)}) and {len(bats)} "
+                f"batter{'ies' if len(bats) > 1 else 'y'} ({', '.join(u.name for u in bats)})")
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<fmiModelDescription",
+             '  fmiVersion="2.0"', '  modelName="DroopMicrogrid"',
+             f'  guid="{guid(units, shared)}"',
+             f'  description="Standalone microgrid: {what}, curtailable PV, load (droopmpc)"',
+             '  generationTool="droopmpc (model.c; config.h and this file from '
+             'plant/generate.py)"',
+             '  variableNamingConvention="flat"', '  numberOfEventIndicators="0">',
+             "  <CoSimulation", '    modelIdentifier="DroopMicrogrid"',
+             '    canHandleVariableCommunicationStepSize="true"',
+             '    canGetAndSetFMUstate="true"', '    canSerializeFMUstate="true"',
+             '    canNotUseMemoryManagementFunctions="false">', "    <SourceFiles>",
+             '      <File name="model.c"/>', '      <File name="solver.c"/>',
+             '      <File name="fmi2Functions.c"/>', "    </SourceFiles>", "  </CoSimulation>",
+             "  <UnitDefinitions>", '    <Unit name="1"></Unit>',
+             '    <Unit name="1/s"><BaseUnit s="-1"/></Unit>', '    <Unit name="pu"></Unit>',
+             '    <Unit name="pu.h"></Unit>', '    <Unit name="rad"><BaseUnit rad="1"/></Unit>',
+             '    <Unit name="rad/(s.pu)"></Unit>',
+             '    <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>',
+             '    <Unit name="s"><BaseUnit s="1"/></Unit>', "  </UnitDefinitions>",
+             "  <LogCategories>",
+             '    <Category name="logStatusError" description="Every call that returns '
+             'fmi2Error says why"/>', "  </LogCategories>",
+             '  <DefaultExperiment startTime="0" stopTime="3600" stepSize="1"/>',
+             "  <ModelVariables>"]
+    outputs = []
+    for n, r in enumerate(t.rows, start=1):
+        c = r["causality"]
+        var = r["variability"] or ("fixed" if c == "parameter" else "continuous")
+        init = {"parameter": ' initial="exact"', "output": ' initial="calculated"'}.get(c, "")
+        lines.append(f'    <!-- index {n} --><ScalarVariable name="{r["name"]}" '
+                     f'valueReference="{r["vr"]}" causality="{c}" variability="{var}"'
+                     f'{init} description="{_xml_escape(r["description"])}">')
+        if r["type"] == "Real":
+            attrs = f'unit="{r["unit"]}"'
+            if c != "output":
+                attrs += (f' min="{_num(r["lo"])}" max="{_num(r["hi"])}" '
+                          f'start="{_start(r["start"])}"')
+            lines.append(f"      <Real {attrs}/>")
+        elif r["type"] == "Boolean":
+            lines.append(f'      <Boolean start="{_start(r["start"])}"/>' if c == "input"
+                         else "      <Boolean/>")
+        else:
+            lines.append("      <Integer/>")
+        lines.append("    </ScalarVariable>")
+        if c == "output":
+            outputs.append(n)
+    lines += ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
+    lines += [f'      <Unknown index="{n}" dependencies=""/>' for n in outputs]
+    lines += ["    </Outputs>", "    <InitialUnknowns>"]
+    lines += [f'      <Unknown index="{n}"/>' for n in outputs]
+    lines += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>"]
+    return "\n".join(lines) + "\n"
+
+
+def _c_list(values) -> str:
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+
+
+def _c_names(names) -> str:
+    return "{" + ", ".join(f'"{n}"' for n in names) + "}"
+
+
+def config_header(units, shared: Shared) -> str:
+    units = _order(units)
+    t = _variables(units, shared)
+    fcs = [u for u in units if u.kind == "fc"]
+    bats = [u for u in units if u.kind == "battery"]
+    soc = soc_names(units)
+    n_states = 5 * len(units) + len(bats) + 5
+    if n_states > MAX_STATES:
+        raise ValueError(f"the plant of {len(units)} units has {n_states} states, more than "
+                         f"the solver's {MAX_STATES} (fmu/include/solver.h)")
+    enum_rows = []
+    for r in t.rows:
+        enum_rows.append(f"    vr_{r['name']} = {r['vr']},")
+    enum_rows[-1] = enum_rows[-1].rstrip(",")
+    var_rows = []
+    for r in sorted(t.rows, key=lambda r: r["vr"]):
+        kind = {"input": "K_INPUT", "parameter": "K_PARAMETER", "output": "K_OUTPUT"}[
+            r["causality"]]
+        typ = {"Real": "T_REAL", "Boolean": "T_BOOLEAN", "Integer": "T_INTEGER"}[r["type"]]
+        lo = repr(float(r["lo"])) if r["lo"] is not None else "0"
+        hi = repr(float(r["hi"])) if r["hi"] is not None else "0"
+        if r["type"] == "Boolean" and r["causality"] == "input":
+            lo, hi = "0.0", "1.0"
+        var_rows.append(f'    ENTRY(vr_{r["name"]}, "{r["name"]}", {typ}, {kind}, {r["field"]}, '
+                        f'{lo}, {hi})')
+    var_block = " \\\n".join(var_rows)
+    weights = ["1"] * n_states
+    weights[len(fcs)] = "0"   # the reference battery's absolute angle
+    names = [u.name for u in units]
+    return f"""/*
+ * DroopMicrogrid: everything topology-specific the generic FMI layer, the solver
+ * and model.c need, and the model's constants: identifier, GUID, the units,
+ * value references, the variable table, states, the model data and the
+ * defaults (the start values of modelDescription.xml).
+ *
+ * Generated by plant/generate.py from the topology ({', '.join(f"{u.name}: {u.kind}"
+                                                             for u in units)});
+ * do not edit: change the description and regenerate.
+ *
+ * Units: powers in pu (10 kW base), angles in rad, frequencies in rad/s,
+ * droop gains in rad/(s pu), energies in pu h, time in s.
+ */
+#ifndef DROOP_CONFIG_H
+#define DROOP_CONFIG_H
+
+#define MODEL_IDENTIFIER "DroopMicrogrid"
+#define MODEL_GUID "{guid(units, shared)}"
+/* Identity of this build, stored in serialized FMU states so that a state
+ * from another build is refused. The build passes the SHA-256 of the sources;
+ * a rebuild from the FMU's sources/ by another tool falls back to the GUID. */
+#ifndef MODEL_BUILD_ID
+#define MODEL_BUILD_ID MODEL_GUID
+#endif
+
+/* The grid-forming units, index i: the fuel cells, then the batteries. The
+ * first battery (REF) is always connected and carries the absolute angle. */
+#define N_FC {len(fcs)}
+#define N_BAT {len(bats)}
+#define N_UNITS (N_FC + N_BAT)
+#define REF N_FC
+
+/* Value references. Inputs {VR_INPUTS}.., parameters {VR_PARAMETERS}.., outputs {VR_OUTPUTS}.. */
+typedef enum {{
+{chr(10).join(enum_rows)}
+}} ValueReference;
+
+/* The parameter that fmi2SetupExperiment's tolerance sets, unless the parameter
+ * itself was set (an explicit parameter wins over the experiment tolerance). */
+#define TOLERANCE_VR vr_rtol
+
+/* The variable table: ENTRY(value reference, name, type, causality, ModelData
+ * field, lowest and highest accepted value). */
+#define MODEL_VARIABLES(ENTRY) \\
+{var_block}
+
+/* Continuous states, in this order: the angles (the reference battery's
+ * absolute, every other unit's relative to it, phi_i = theta_i - theta_REF),
+ * the filtered powers, the PV power, the batteries' energies, the limiter
+ * states (up, lo) per unit, the energy integrals. */
+enum {{
+    S_ANG = 0, S_PM = S_ANG + N_UNITS, S_PV = S_PM + N_UNITS, S_X = S_PV + 1,
+    S_XI = S_X + N_BAT, S_E = S_XI + 2 * N_UNITS, S_E_PV = S_E + N_UNITS,
+    S_E_L, S_E_SHED, S_E_CURT, N_STATES
+}};
+#define ERROR_WEIGHTS {{{', '.join(weights)}}}
+
+/* The references a unit's controller ramps (T_ramp): the setpoints, the PV
+ * limit, the gains. */
+enum {{ R_U = 0, R_U_PV = R_U + N_UNITS, R_CHI = R_U_PV + 1, N_RAMPED = R_CHI + N_UNITS }};
+
+typedef struct {{
+    /* parameters */
+    double tau[N_UNITS], X[N_UNITS], V[N_UNITS], tau_PV, V_0;
+    double x_0[N_BAT], x_min[N_BAT], x_max[N_BAT], x_band;
+    double p_min[N_UNITS], p_max[N_UNITS], k_lim;
+    double rtol, atol, h_max;
+    double T_ramp;  /* s, a reference moves linearly to a new input over T_ramp */
+    /* inputs */
+    double u[N_UNITS], chi[N_UNITS], u_PV, w_PV, w_L;
+    int delta[N_FC];
+    /* discrete state: FC connected to the PCC */
+    int fc_on[N_FC];
+    /* discrete state: the ramps of the references, each from ramp_from at
+     * ramp_t0 to ramp_to (the input as last seen) at ramp_t0 + T_ramp; the
+     * PV limit ramps to min(ramp_to, w_PV) (model.c) */
+    double ramp_from[N_RAMPED], ramp_to[N_RAMPED], ramp_t0[N_RAMPED];
+    /* continuous states */
+    double s[N_STATES];
+    /* outputs (algebraic, evaluated after every step) */
+    double p[N_UNITS], pm[N_UNITS], mu_unit[N_UNITS], E[N_UNITS];
+    double p_PV, mu, p_shed, p_curt, theta_0, x[N_BAT], E_PV, E_L, E_shed, E_curt;
+    double u_ref[N_UNITS], chi_ref[N_UNITS], u_PV_ref;
+    int lim[N_UNITS], lim_soc[N_BAT], shedding, n_steps;
+}} ModelData;
+
+/* Defaults: the start values of modelDescription.xml, per unit in unit order. */
+#define DEFAULT_TAU {_c_list(u.tau for u in units)}      /* s, filters (7b) */
+#define DEFAULT_X {_c_list(u.X for u in units)}        /* pu, coupling reactances */
+#define DEFAULT_V {_c_list(u.V for u in units)}        /* pu, voltage magnitudes */
+#define DEFAULT_P_MIN {_c_list(u.p_min for u in units)}   /* pu */
+#define DEFAULT_P_MAX {_c_list(u.p_max for u in units)}    /* pu */
+#define DEFAULT_X_0 {_c_list(b.x_0 for b in bats)}        /* pu h, initial SoC */
+#define DEFAULT_X_MIN {_c_list(b.x_min for b in bats)}      /* pu h */
+#define DEFAULT_X_MAX {_c_list(b.x_max for b in bats)}      /* pu h */
+#define DEFAULT_TAU_PV {shared.tau_PV!r}    /* s, PV current-control lag */
+#define DEFAULT_V_0 {shared.V_0!r}       /* pu */
+#define DEFAULT_X_BAND {shared.x_band!r}   /* pu h, SoC band of the energy limiter */
+#define DEFAULT_K_LIM {shared.k_lim!r}     /* 1/s, limiter gain (stable iff k_lim tau < 1) */
+#define DEFAULT_RTOL {shared.rtol!r}
+#define DEFAULT_ATOL {shared.atol!r}
+#define DEFAULT_H_MAX {shared.h_max!r}     /* s */
+#define DEFAULT_CHI {shared.chi!r}       /* rad/(s pu) */
+#define DEFAULT_T_RAMP {shared.T_ramp!r}    /* s: 0, references step, as the paper's model */
+
+/* Names for messages, per unit in unit order (per battery for the SoC) */
+#define NAMES_P {_c_names(f"p_{n}" for n in names)}
+#define NAMES_CHI {_c_names(f"chi_{n}" for n in names)}
+#define NAMES_P_MIN {_c_names(f"p_{n}_min" for n in names)}
+#define NAMES_P_MAX {_c_names(f"p_{n}_max" for n in names)}
+#define NAMES_X_0 {_c_names(soc[b.name]["x_0"] for b in bats)}
+#define NAMES_X_MIN {_c_names(soc[b.name]["x_min"] for b in bats)}
+#define NAMES_X_MAX {_c_names(soc[b.name]["x_max"] for b in bats)}
+#define TAU_NAMES "{', '.join(f"tau_{n}" for n in names)}"
+
+/* pu past an energy limit over which a held battery's angle is drawn in to
+ * follow its leader's (see evaluate() in model.c) */
+#define PIN_DEPTH 0.01
+/* limiter states below this magnitude count as inactive for the limit flags */
+#define LIMITER_ACTIVE 1e-9
+
+#endif
+"""
+
+
+def write_sources(folder, units=None, shared: Shared | None = None) -> None:
+    """Write ``config.h`` and ``modelDescription.xml`` of the topology (default: the
+    paper's) into ``folder`` (for the paper's: ``fmu/DroopMicrogrid``)."""
+    from pathlib import Path
+
+    if units is None:
+        units, shared = paper_units()
+    shared = shared or Shared()
+    folder = Path(folder)
+    (folder / "config.h").write_text(config_header(units, shared))
+    (folder / "modelDescription.xml").write_text(model_description(units, shared))
+
+
+if __name__ == "__main__":   # python -m plant.generate: regenerate the paper's files
+    from .resources import fmu_source_dir
+
+    write_sources(fmu_source_dir() / "DroopMicrogrid")
