@@ -18,9 +18,13 @@ growth exponent b of a least-squares fit median ~ N^b over the N measured.
                                  [--csv FILE]
 
 The goals of issue 14: N = 4 adaptive mean <= 0.5 s with global optimality;
-N = 8 solved to gap <= 1e-4 within 5 s on >= 95 % of instances. The FMU half of
-the issue's benchmark (48 h of plant time against N) needs the N-unit FMU and is
-not measured here.
+N = 8 solved to gap <= 1e-4 within 5 s on >= 95 % of instances.
+
+``--fmu``: also 48 h of the generated FMU for each N (the study's data, PV and
+load scaled with the FC capacity, every FC on, setpoints the capacity shares of
+the net load updated every 30 min, gains 0.5, a 10-s communication grid),
+median of ``--repeats`` runs, its ratio to N = 2 and the fitted growth (goal: no
+worse than linear in N).
 """
 
 from __future__ import annotations
@@ -67,6 +71,38 @@ def gurobi_admits(mpc: MinmaxMPC) -> bool:
                for pr in problems)
 
 
+def fmu_48h(n: int, repeats: int) -> tuple[float, int]:
+    """Median wall time (s) of 48 h of the N-unit FMU, and its solver steps."""
+    import time
+
+    from controller.data import MicrogridData
+    from plant import Plant
+    from plant.build import build_fmu
+    from plant.generate import plant_units
+
+    T = topology_of(n)
+    fmu = build_fmu(topology=plant_units(T))
+    cap = sum(u.p_max for u in T.units)
+    scale = sum(u.p_max for u in T.fuel_cells) / 2.0
+    data = MicrogridData(load_scale=0.9 * scale, p_PV_peak=4.0 * scale)
+    grid = np.arange(0.0, 1800.0 + 1e-9, 10.0)
+    walls, steps = [], 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        inputs = {**{f"delta_{u.name}": True for u in T.fuel_cells},
+                  **{f"chi_{u.name}": 0.5 for u in T.units}, "u_PV": 4.0 * scale}
+        with Plant(fmu, inputs={**inputs, "w_L": 0.5 * scale, "w_PV": 0.0}) as p:
+            for k in range(96):
+                times = k * 1800.0 + grid
+                w_pv, w_l = data.pv_available(times), data.load(times)
+                net = float(w_l[0] - min(w_pv[0], 4.0 * scale))
+                p.set(**{f"u_{u.name}": net * u.p_max / cap for u in T.units})
+                p.sweep(times, {"w_PV": w_pv, "w_L": w_l}, ("mu",))
+            steps = int(p.get("n_steps")["n_steps"])
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), steps
+
+
 def fit_exponent(sizes: list[int], medians: list[float]) -> float:
     b, _ = np.polyfit(np.log(sizes), np.log(medians), 1)
     return float(b)
@@ -78,6 +114,8 @@ def main() -> None:
     ap.add_argument("--sizes", default="2,3,4,6,8", help="numbers of grid-forming units")
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--csv", help="one row per instance and solver")
+    ap.add_argument("--fmu", action="store_true", help="also time 48 h of the FMU per N")
+    ap.add_argument("--repeats", type=int, default=3, help="FMU runs per N (median)")
     args = ap.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     backends = ["scip"] + (["gurobi"] if importlib.util.find_spec("gurobipy") else [])
@@ -132,6 +170,17 @@ def main() -> None:
         print(f"goal N = 8 gap <= 1e-4 within {args.time_limit:g} s on >= 95 %: "
               f"{goal8['good']}/{args.n} ({100 * goal8['good'] / args.n:.0f} %) adaptive, "
               f"{summary[(8, 'fixed', 'scip')]['good']}/{args.n} fixed")
+    if args.fmu:
+        print("\n| N | FMU 48 h, median wall s | solver steps | ratio to N = 2 |")
+        print("|---|---|---|---|")
+        walls = {}
+        for n in sizes:
+            walls[n], st = fmu_48h(n, args.repeats)
+            print(f"| {n} | {walls[n]:.3f} | {st} | {walls[n] / walls[sizes[0]]:.2f} |",
+                  flush=True)
+        if len(sizes) >= 2:
+            print(f"FMU 48 h grows as N^{fit_exponent(sizes, [walls[n] for n in sizes]):.2f} "
+                  f"over N = {', '.join(map(str, sizes))} (goal: exponent <= 1)")
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))

@@ -220,6 +220,10 @@ class Topology:
         text = json.dumps(self.to_tables(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
 
+    def x0(self) -> dict[str, float]:
+        """Initial states of charge by battery name."""
+        return {b.name: b.x_0 for b in self.batteries}
+
     def per_unit(self, field: str, value: Any, kind: str) -> list[Any]:
         """``value`` for every unit of ``kind`` ("fc" or "battery"), in the units'
         order: one number where there is one such unit, or a mapping by unit name."""

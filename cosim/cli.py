@@ -9,7 +9,7 @@
                     [--quiet]            many windows x configurations on a Dask cluster
   droopmpc plot DIR                          redraw the plots of a run, study or campaign
   droopmpc config                            print the default configuration (TOML)
-  droopmpc build-fmu                         build the plant FMU, print its path
+  droopmpc build-fmu [--config F]            build the plant FMU (of F's topology), print its path
   droopmpc validate DIR                      synchronized-motion check of a saved run
   droopmpc sensitivity --out DIR             gain / filter / reactance sweep of the plant
   droopmpc ramps --out DIR [--quick]         how long an update's ramp (T_ramp) should be
@@ -186,7 +186,8 @@ def cmd_config(args) -> int:
 def cmd_build_fmu(args) -> int:
     from plant.build import build_fmu
 
-    print(build_fmu(force=args.force))
+    cfg = _config(args)
+    print(build_fmu(force=args.force, topology=cfg.plant_topology() if cfg else None))
     return 0
 
 
@@ -269,6 +270,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("build-fmu", help="build the plant FMU and print its path")
     b.add_argument("--force", action="store_true")
+    b.add_argument("--config", help="experiment TOML: the FMU of its [[microgrid.unit]] "
+                                    "topology (default: the paper's)")
     b.set_defaults(func=cmd_build_fmu)
 
     v = sub.add_parser("validate", help="synchronized-motion validation of a saved run")

@@ -197,6 +197,9 @@ class ExperimentConfig:
     forecast: ForecastSettings = field(default_factory=ForecastSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
     campaign: CampaignSettings = field(default_factory=CampaignSettings)
+    # [[microgrid.unit]] tables (validated, in the file's order): a larger microgrid;
+    # none is the paper's one FC and one battery of [microgrid]
+    units: tuple[dict[str, Any], ...] = ()
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
@@ -204,14 +207,16 @@ class ExperimentConfig:
         if unknown:
             raise ConfigError(f"unknown section(s) {', '.join(f'[{u}]' for u in unknown)}; "
                               f"allowed: {', '.join(f'[{s}]' for s in SECTIONS)}")
-        parts = {}
+        parts: dict[str, Any] = {}
+        units: tuple = ()
         for name, klass in SECTIONS.items():
             table = data.get(name, {})
             if not isinstance(table, dict):
                 raise ConfigError(f"[{name}] must be a table")
             known = {f.name: f for f in fields(klass)}
             if name == "microgrid" and "unit" in table:
-                _refuse_unit_tables(table["unit"])
+                table = dict(table)
+                units = _unit_tables(table.pop("unit"), table)
             bad = sorted(set(table) - set(known))
             if bad:
                 raise ConfigError(f"unknown key(s) in [{name}]: {', '.join(bad)}; allowed: "
@@ -238,7 +243,7 @@ class ExperimentConfig:
             except (ParameterError, DataError, ConfigError) as exc:
                 msg = str(exc)
                 raise ConfigError(msg if msg.startswith("[") else f"[{name}] {msg}") from None
-        return cls(**parts)
+        return cls(**parts, units=units)
 
     def __post_init__(self) -> None:
         """Checks across sections: everything that depends on the MPC interval dT,
@@ -265,8 +270,11 @@ class ExperimentConfig:
         from plant.parameters import check_plant_parameters, fmu_ranges
 
         try:
-            check_plant_parameters({k: getattr(mg, k) for k in SHARED_WITH_PLANT},
-                                   where="[microgrid]")
+            if self.units:
+                self._check_units()
+            else:
+                check_plant_parameters({k: getattr(mg, k) for k in SHARED_WITH_PLANT},
+                                       where="[microgrid]")
             # the MPC's gains and setpoints must be inputs the FMU accepts
             ranges = fmu_ranges()
             for key, var in (("chi_max", "chi_B"), ("p_F_max", "u_F"), ("p_PV_max", "u_PV")):
@@ -277,15 +285,71 @@ class ExperimentConfig:
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 
+    def _check_units(self) -> None:
+        """Every unit's values within what the generated FMU accepts (its paper
+        counterpart's declared range), and each limiter stable (k_lim tau < 1)."""
+        from plant.parameters import fmu_ranges
+
+        ranges = fmu_ranges()
+        units, _ = self.plant_topology()
+        for u in units:
+            k = "F" if u.kind == "fc" else "B"
+            checks = [("p_min", f"p_{k}_min"), ("p_max", f"p_{k}_max")]
+            if u.kind == "battery":
+                checks += [("x_0", "x_0"), ("x_min", "x_min"), ("x_max", "x_max")]
+            for key, var in checks:
+                _, lo, hi = ranges[var]
+                v = getattr(u, key)
+                if not lo <= v <= hi:
+                    raise ValueError(f"[[microgrid.unit]] unit {u.name} {key} = {v!r} is "
+                                     f"outside the FMU's allowed range [{lo:g}, {hi:g}]")
+            if not self.plant.k_lim * u.tau < 1.0:
+                raise ValueError(f"[[microgrid.unit]] unit {u.name}: k_lim * tau = "
+                                 f"{self.plant.k_lim * u.tau:g} must be < 1 (the power "
+                                 f"limiter is unstable otherwise): tau < {1 / self.plant.k_lim:g}")
+
     @property
     def steps(self) -> int:
         """Number of MPC steps: hours / dT."""
         return int(round(self.run.hours / self.microgrid.dT))
 
     def plant_parameters(self) -> dict[str, float]:
-        """Every FMU parameter: [plant] plus the limits shared with [microgrid]."""
+        """Every FMU parameter: [plant] plus the limits shared with [microgrid]. With
+        unit tables, the FMU is generated with each unit's values as its start
+        values (:meth:`plant_topology`), so only the microgrid-wide ones are set."""
         mg = self.microgrid
+        if self.units:
+            from plant.generate import Shared
+
+            shared = {f.name for f in fields(Shared)}
+            return {k: v for k, v in asdict(self.plant).items() if k in shared}
         return {**asdict(self.plant), **{k: getattr(mg, k) for k in SHARED_WITH_PLANT}}
+
+    @property
+    def topology(self):
+        """The grid-forming units (controller.Topology): the unit tables, or the
+        paper's FC and battery of [microgrid]."""
+        from controller.topology import Topology
+
+        if not self.units:
+            return Topology.paper(self.microgrid)
+        return Topology.from_tables([{k: v for k, v in t.items() if k not in UNIT_PLANT_KEYS}
+                                     for t in self.units])
+
+    def plant_topology(self):
+        """``(units, shared)`` of plant.generate for the FMU of the unit tables (each
+        unit's X, tau, V, or [plant]'s X_F, tau_F, V_F / _B for its kind; the
+        microgrid-wide start values the FMU's own), or None for the paper's
+        topology (the FMU of fmu/ as it is)."""
+        if not self.units:
+            return None
+        from plant.generate import Shared, plant_units
+
+        per_unit = {t["name"]: {k: t[k] for k in UNIT_PLANT_KEYS if k in t} for t in self.units}
+        units, _ = plant_units(self.topology, self.plant, per_unit)
+        # microgrid-wide values are set as parameters (plant_parameters), so the FMU
+        # keeps its own start values and is not rebuilt when one of them changes
+        return units, Shared()
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ExperimentConfig:
@@ -320,34 +384,67 @@ class ExperimentConfig:
                                                                      "hours": hours}})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
-        return {name: asdict(getattr(self, name)) for name in SECTIONS}
+        out = {name: asdict(getattr(self, name)) for name in SECTIONS}
+        if self.units:
+            out["microgrid"]["unit"] = [dict(t) for t in self.units]
+            for key in PAPER_UNIT_KEYS:   # the units' own values replace them
+                del out["microgrid"][key]
+        return out
 
     def to_toml(self) -> str:
         lines = ["# droopmpc experiment configuration (defaults reproduce the paper's study)"]
         for name, table in self.to_dict().items():
             lines.append(f"\n[{name}]")
             for key, value in table.items():
-                lines.append(f"{key} = {_toml_value(value)}")
+                if key != "unit":
+                    lines.append(f"{key} = {_toml_value(value)}")
+            for unit in table.get("unit", []) if name == "microgrid" else []:
+                lines.append("\n[[microgrid.unit]]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in unit.items()]
         return "\n".join(lines) + "\n"
 
 
-def _refuse_unit_tables(tables: Any) -> None:
-    """``[[microgrid.unit]]`` tables describe a larger microgrid (controller.topology).
-    Problem 1 solves any topology, but the plant FMU, the master and the metrics of
-    this release are the paper's two units: refuse the tables (after checking them,
-    so a mistake in them is named first) rather than run the paper's microgrid."""
-    from controller.topology import Topology
+# the plant's keys of a unit table (the rest is controller.topology's) and the
+# [plant] defaults they fall back to, per kind
+UNIT_PLANT_KEYS = {"X": ("X_F", "X_B"), "tau": ("tau_F", "tau_B"), "V": ("V_F", "V_B")}
+# [microgrid] keys that describe the paper's two units: with unit tables they would
+# be ignored, so they are refused
+PAPER_UNIT_KEYS = ("p_F_min", "p_F_max", "p_B_min", "p_B_max", "x_min", "x_max", "x_0",
+                   "c_B", "c_Fru", "c_Fru_lin", "c_Fsw")
 
+
+def _unit_tables(tables: Any, microgrid: dict[str, Any]) -> tuple[dict[str, Any], ...]:
+    """``[[microgrid.unit]]`` tables, checked: the MPC's keys by controller.topology,
+    the plant's (X, tau, V; optional, [plant]'s X_F, tau_F, V_F or _B by default)
+    against the FMU's ranges. [microgrid] keys of the paper's two units are
+    refused beside them (they would be ignored)."""
+    from controller.topology import Topology
+    from plant.parameters import fmu_ranges
+
+    set_too = [k for k in PAPER_UNIT_KEYS if k in microgrid]
+    if set_too:
+        raise ConfigError(f"[microgrid] {', '.join(set_too)} describe the paper's FC and "
+                          "battery; with [[microgrid.unit]] tables each unit has its own: "
+                          "remove them from [microgrid]")
+    if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+        raise ConfigError("[[microgrid.unit]] must be a list of tables, one per unit")
+    ranges = fmu_ranges()
+    mpc = []
+    for n, t in enumerate(tables):
+        name = t.get("name", f"#{n + 1}")
+        for key, (fc_var, _) in UNIT_PLANT_KEYS.items():
+            if key in t:
+                _, lo, hi = ranges[fc_var]
+                v = t[key]
+                if isinstance(v, bool) or not isinstance(v, int | float) or not (lo <= v <= hi):
+                    raise ConfigError(f"[[microgrid.unit]] unit {name} {key} = {v!r} is "
+                                      f"outside the FMU's allowed range [{lo:g}, {hi:g}]")
+        mpc.append({k: v for k, v in t.items() if k not in UNIT_PLANT_KEYS})
     try:
-        T = Topology.from_tables(tables)
+        Topology.from_tables(mpc)
     except ParameterError as exc:
         raise ConfigError(str(exc)) from None
-    raise ConfigError(
-        f"[[microgrid.unit]]: {len(T.fuel_cells)} fuel cell(s) and {len(T.batteries)} "
-        "batter(y/ies) given, but the closed loop (plant FMU, master, metrics) of this "
-        "release runs only the paper's one FC and one battery; remove the unit tables, or "
-        "solve Problem 1 for this topology from Python: "
-        "controller.MinmaxMPC(..., topology=controller.Topology.from_tables(...))")
+    return tuple(dict(t) for t in tables)
 
 
 def _toml_value(v: Any) -> str:

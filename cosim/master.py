@@ -45,7 +45,7 @@ from plant.build import build_fmu, fmu_checksum, source_digest
 
 from .config import ExperimentConfig
 from .results import Interrupted, RunFolder, RunFolderError, atomic_write, io_message
-from .schema import BOUND_KEYS, CONFIGURATIONS, FLAGS, RECORD, step_columns
+from .schema import BOUND_KEYS, CONFIGURATIONS, PAPER, RunSchema
 
 # the files of a run folder; claimed in run.json when the run starts
 RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "checkpoint",
@@ -96,8 +96,9 @@ def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
     forecaster = Forecaster(data, J=mg.J, hours=cfg.run.hours, p_PV_max=mg.p_PV_max,
                             settings=cfg.forecast, dT=mg.dT)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
-    mpc = MinmaxMPC(mg, gains=CONFIGURATIONS[gains][0], settings=cfg.solver)
-    return Setup(cfg, gains, data, forecaster, mpc, build_fmu(),
+    mpc = MinmaxMPC(mg, gains=CONFIGURATIONS[gains][0], settings=cfg.solver,
+                    topology=cfg.topology)
+    return Setup(cfg, gains, data, forecaster, mpc, build_fmu(topology=cfg.plant_topology()),
                  comm_grid(cfg.run, mg.interval_s))
 
 
@@ -142,10 +143,11 @@ def config_differences(old: ExperimentConfig, new: ExperimentConfig,
     a, b = old.to_dict(), new.to_dict()
     out = []
     for sec in a:
-        for key in a[sec]:
-            if f"{sec}.{key}" not in ignore and a[sec][key] != b[sec][key]:
-                out.append(f"[{sec}] {key} ({label}: {a[sec][key]!r}, requested: "
-                           f"{b[sec][key]!r})")
+        for key in dict.fromkeys([*a[sec], *b[sec]]):
+            va, vb = a[sec].get(key), b[sec].get(key)
+            if f"{sec}.{key}" not in ignore and va != vb:
+                name = "[[microgrid.unit]] tables" if key == "unit" else f"[{sec}] {key}"
+                out.append(f"{name} ({label}: {va!r}, requested: {vb!r})")
     return out
 
 
@@ -317,29 +319,39 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
     K, J, L = cfg.steps, mg.J, mg.interval_s
     plant: Plant | None = None
     k0 = k = 0
-    delta_prev = mg.delta_F_0
-    columns = step_columns(J)
+    topo = cfg.topology
+    schema = RunSchema.of(topo)
+    fcs, bats = schema.fcs, schema.batteries
+    # every FC starts in [microgrid] delta_F_0
+    delta_prev = {f: mg.delta_F_0 for f in fcs}
+    columns = schema.step_columns(J)
     timing = dict.fromkeys(("forecast", "mpc", "fmu", "io"), 0.0)
     clock = time.perf_counter
     t_run = clock()
     try:
         if verified is not None:
             meta, fmu_state, mpc_state = verified
-            k0, delta_prev = int(meta["k_done"]), meta["delta_prev"]
+            k0, saved = int(meta["k_done"]), meta["delta_prev"]
+            # a checkpoint of the paper's topology before units had names holds one bit
+            delta_prev = saved if isinstance(saved, dict) else {fcs[0]: int(saved)}
             mpc.restore_plan(mpc_state)
+            # any valid start: the saved state replaces it
             plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
-                          inputs={"delta_F": True, "w_L": 0.5, "u_B": 0.5})
+                          inputs={**{f"delta_{f}": True for f in fcs}, "w_L": 0.5,
+                                  f"u_{bats[0]}": 0.5})
             plant.deserialize(fmu_state, meta["fmu_time"])
         t_setup = clock() - t_start
         k = k0
         for k in range(k0, K):
             stop.check()  # between steps: a step is written whole or not at all
             t0 = k * L
-            x_k = plant.get("x")["x"] if plant is not None else mg.x_0
+            x_k = (dict(zip(bats, plant.get_vector(schema.soc), strict=True))
+                   if plant is not None else topo.x0())
             c0 = clock()
             b = forecaster.bounds(k, CONFIGURATIONS[setup.gains][1])
             c1 = clock()
-            d = mpc.solve(x0=float(x_k), delta_F_prev=int(delta_prev), **b)
+            d = mpc.solve(x0={n: float(v) for n, v in x_k.items()},
+                          delta_F_prev={n: int(v) for n, v in delta_prev.items()}, **b)
             c2 = clock()
             timing["forecast"] += c1 - c0
             timing["mpc"] += c2 - c1
@@ -350,18 +362,19 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                 plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
                               inputs={**inputs, "w_PV": w_pv[0], "w_L": w_l[0]})
             plant.set(**inputs)
-            rows, flags = plant.sweep(times, {"w_PV": w_pv, "w_L": w_l}, RECORD, FLAGS)
+            rows, flags = plant.sweep(times, {"w_PV": w_pv, "w_L": w_l}, schema.record,
+                                      schema.flags)
             c3 = clock()
             timing["fmu"] += c3 - c2
             table = {"t": times[1:], "k": k, "w_PV": w_pv[:-1], "w_L": w_l[:-1],
-                     **{name: rows[:, j] for j, name in enumerate(RECORD)}, **inputs,
-                     **{name: flags[:, j] for j, name in enumerate(FLAGS)}}
+                     **{name: rows[:, j] for j, name in enumerate(schema.record)}, **inputs,
+                     **{name: flags[:, j] for j, name in enumerate(schema.flags)}}
             folder.append_plant(table, len(grid) - 1)
             folder.append_step(step_row(k, x_k, delta_prev, d, b, forecaster.realised(k), J,
-                                        mg.dT), columns)
-            delta_prev = d.delta["F"]
+                                        mg.dT, schema), columns)
+            delta_prev = dict(d.delta)
             folder.save_checkpoint(k + 1, plant.serialize(), plant.time, mpc.plan_state(),
-                                   {"delta_prev": int(delta_prev)})
+                                   {"delta_prev": delta_prev})
             folder.set_status(steps_done=k + 1, last_solve_s=round(d.solve_time, 4),
                               last_path=d.path)
             timing["io"] += clock() - c3
@@ -402,10 +415,15 @@ def _mark(folder: RunFolder, status: str, error: str) -> None:
         folder.set_status(status=status, error=error)
 
 
-def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int,
-             dT: float) -> dict:
+def step_row(k: int, x_k: dict, delta_prev: dict, d, b: dict, real: dict, J: int,
+             dT: float, schema: RunSchema = PAPER) -> dict:
+    """One row of ``steps.csv`` (columns: ``schema.step_columns(J)``)."""
     tr = d.trajectories
-    row = dict(k=k, time_h=k * dT, x_measured=float(x_k), delta_F_prev=int(delta_prev),
+    row = dict(k=k, time_h=k * dT,
+               **{c: float(x_k[n]) for c, n in zip(schema.measured, schema.batteries,
+                                                    strict=True)},
+               **{c: int(delta_prev[n]) for c, n in zip(schema.previous, schema.fcs,
+                                                        strict=True)},
                **d.inputs(), objective=d.objective, gap=d.gap, solve_time=d.solve_time,
                path=d.path, status=d.status,
                relaxation=max(d.relaxation.values()) if d.relaxation else 0.0,
@@ -414,10 +432,11 @@ def step_row(k: int, x_k: float, delta_prev: int, d, b: dict, real: dict, J: int
         for j in range(J):
             row[f"{key}_{j}"] = float(b[key][j])
     for s in ("high", "low"):
-        for n in ("p_F", "p_B", "p_PV", "mu"):
+        for n in (*(f"p_{u}" for u in schema.units), "p_PV", "mu"):
             v = tr.get(f"{n}_{s}")
             row[f"pred_{n}_{s}"] = float(v[0]) if v is not None else np.nan
-        v = tr.get(f"x_B_{s}")
-        row[f"pred_x_{s}"] = float(v[1]) if v is not None else np.nan
+        for col, bat in zip(schema.soc, schema.batteries, strict=True):
+            v = tr.get(f"x_{bat}_{s}")
+            row[f"pred_{col}_{s}"] = float(v[1]) if v is not None else np.nan
     row["message"] = d.message.replace("\n", " ").replace("\r", " ")[:300]
     return row

@@ -17,6 +17,7 @@ import pandas as pd
 
 from .config import ExperimentConfig
 from .results import RunFolder
+from .schema import RunSchema
 
 TOL = 1e-6  # pu: what counts as a limit violation in the plant
 TRANSIENT_S = 60.0  # s after an MPC update: its transient (frequency band split)
@@ -27,49 +28,62 @@ def _durations(plant: pd.DataFrame) -> np.ndarray:
     return np.diff(np.concatenate([[t[0] - (t[1] - t[0]) if len(t) > 1 else 0.0], t]))
 
 
-def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig) -> np.ndarray:
-    """The samples of FC start-ups. In an interval where the FC is switched on
-    (off in the interval before), the start-up lasts from the switch-on until its
-    power first reaches p_F_min once its own reference has: connected at zero
-    power, the FC must pass below its minimum, and with ramped references
-    (``[plant] T_ramp``) its setpoint rises from 0 and passes p_F_min only after
-    T_ramp * p_F_min / u_F. A start-up is not a violation (``limit_violations``).
-    With T_ramp = 0 the start-up ends when the power first reaches p_F_min."""
+def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig, fc=None) -> np.ndarray:
+    """The samples of FC start-ups (of every FC, or of ``fc``, a FuelCell of the
+    run's topology). In an interval where the FC is switched on (off in the
+    interval before), the start-up lasts from the switch-on until its power first
+    reaches p_F_min once its own reference has: connected at zero power, the FC
+    must pass below its minimum, and with ramped references (``[plant] T_ramp``)
+    its setpoint rises from 0 and passes p_F_min only after T_ramp * p_F_min / u_F.
+    A start-up is not a violation (``limit_violations``). With T_ramp = 0 the
+    start-up ends when the power first reaches p_F_min."""
     mg = cfg.microgrid
+    if fc is None:
+        mask = np.zeros(len(plant), dtype=bool)
+        for f in cfg.topology.fuel_cells:
+            mask |= fc_startup(plant, cfg, f)
+        return mask
     k = plant["k"].to_numpy()
     t = plant["t"].to_numpy()
-    on = plant["delta_F"].to_numpy() > 0.5
-    p_F, u_F = plant["p_F"].to_numpy(), plant["u_F"].to_numpy()
+    on = plant[f"delta_{fc.name}"].to_numpy() > 0.5
+    p_F, u_F = plant[f"p_{fc.name}"].to_numpy(), plant[f"u_{fc.name}"].to_numpy()
     T = cfg.plant.T_ramp
     mask = np.zeros(len(plant), dtype=bool)
     starts = np.flatnonzero(np.diff(k) != 0) + 1  # first row of every interval but k0
     for i in starts:
         if on[i] and not on[i - 1]:
             rows = np.arange(i, len(k))[k[i:] == k[i]]
-            t_ref = k[i] * mg.interval_s + T * min(mg.p_F_min / u_F[i], 1.0) if (
+            t_ref = k[i] * mg.interval_s + T * min(fc.p_min / u_F[i], 1.0) if (
                 u_F[i] > 0) else np.inf
-            reached = np.flatnonzero((p_F[rows] >= mg.p_F_min - TOL)
+            reached = np.flatnonzero((p_F[rows] >= fc.p_min - TOL)
                                      & (t[rows] >= t_ref - 1e-9))
             mask[rows[:reached[0]] if len(reached) else rows] = True
     return mask
 
 
 def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
-                     startup: np.ndarray | None = None) -> dict:
-    """Samples where the plant left a limit by more than TOL, and the largest excess.
-    FC start-up samples (``startup``, see :func:`fc_startup`) are not counted
-    below p_F_min."""
-    mg = cfg.microgrid
-    on = plant["delta_F"].to_numpy() > 0.5
-    below = mg.p_F_min - plant["p_F"].to_numpy()
-    if startup is not None:
-        below = np.where(startup, -np.inf, below)
-    excess = {
-        "p_F": np.where(on, np.maximum(plant["p_F"] - mg.p_F_max, below),
-                        np.abs(plant["p_F"])),
-        "p_B": np.maximum(plant["p_B"] - mg.p_B_max, mg.p_B_min - plant["p_B"]),
-        "x": np.maximum(plant["x"] - mg.x_max, mg.x_min - plant["x"]),
-    }
+                     startup: dict | np.ndarray | None = None) -> dict:
+    """Samples where the plant left a limit by more than TOL, and the largest excess,
+    per unit power (``p_<unit>``) and state of charge (``x``, or ``x_<battery>``).
+    FC start-up samples (``startup``: a mask per FC name, see :func:`fc_startup`)
+    are not counted below the FC's p_min."""
+    T = cfg.topology
+    schema = RunSchema.of(T)
+    if startup is not None and not isinstance(startup, dict):  # one mask for every FC
+        startup = {f.name: startup for f in T.fuel_cells}
+    excess = {}
+    for f in T.fuel_cells:
+        p = plant[f"p_{f.name}"]
+        on = plant[f"delta_{f.name}"].to_numpy() > 0.5
+        below = f.p_min - p.to_numpy()
+        if startup is not None:
+            below = np.where(startup[f.name], -np.inf, below)
+        excess[f"p_{f.name}"] = np.where(on, np.maximum(p - f.p_max, below), np.abs(p))
+    for b in T.batteries:
+        p = plant[f"p_{b.name}"]
+        excess[f"p_{b.name}"] = np.maximum(p - b.p_max, b.p_min - p)
+    for b, col in zip(T.batteries, schema.soc, strict=True):
+        excess[col] = np.maximum(plant[col] - b.x_max, b.x_min - plant[col])
     out = {}
     for name, e in excess.items():
         e = np.asarray(e, dtype=float)
@@ -96,16 +110,39 @@ def update_transient(plant: pd.DataFrame, band: np.ndarray, interval_s: float) -
     return window & ~carried
 
 
+def _total(values):
+    """A sum from its first term (for one unit: that unit's value, bit for bit)."""
+    values = list(values)
+    total = values[0]
+    for v in values[1:]:
+        total = total + v
+    return total
+
+
 def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
+    """The run's metrics: totals over the units (FC energy of every FC, SoC of the
+    stored energy of every battery, ...) and, under ``units``, each unit's own."""
     steps = folder.read_steps()
     plant = folder.read_plant(len(steps))
     mg = cfg.microgrid
+    T = cfg.topology
+    schema = RunSchema.of(T)
     last = plant.iloc[-1]
     dt = _durations(plant)
     # available PV over the run: integral of the held w_PV, limited by the rating
     pv_avail = float(np.sum(np.minimum(plant["w_PV"], mg.p_PV_max) * dt) / 3600)
-    delta = steps["delta_F"].to_numpy()
-    prev = np.concatenate([[steps["delta_F_prev"].iloc[0]], delta[:-1]])
+    units: dict[str, dict] = {}
+    for f, prev_col in zip(T.fuel_cells, schema.previous, strict=True):
+        delta = steps[f"delta_{f.name}"].to_numpy()
+        prev = np.concatenate([[steps[prev_col].iloc[0]], delta[:-1]])
+        units[f.name] = {"kind": "fc", "energy_puh": float(last[f"E_{f.name}"]),
+                         "starts": int(np.sum((delta == 1) & (prev == 0))),
+                         "on_hours": float(np.sum(delta) * mg.dT)}
+    for b, col in zip(T.batteries, schema.soc, strict=True):
+        units[b.name] = {"kind": "battery", "energy_puh": float(last[f"E_{b.name}"]),
+                         "soc_min": float(plant[col].min()), "soc_max": float(plant[col].max()),
+                         "soc_final": float(last[col])}
+    stored = _total(plant[col] for col in schema.soc)
     mu = plant["mu"].to_numpy()
     band = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
     cov = {}
@@ -113,25 +150,32 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         lo, hi = steps[f"w_{s}_low_0"], steps[f"w_{s}_high_0"]
         real = steps[f"w_{s}_real"]
         cov[s] = float(np.mean((real >= lo - 1e-9) & (real <= hi + 1e-9)))
-    startup = fc_startup(plant, cfg)
-    viol = limit_violations(plant, cfg, startup)
+    startups = {f.name: fc_startup(plant, cfg, f) for f in T.fuel_cells}
+    startup = np.logical_or.reduce(list(startups.values()))
+    viol = limit_violations(plant, cfg, startups)
+    for name, u in units.items():
+        u["limit_violations"] = viol[f"p_{name}"]["count"]
+        if u["kind"] == "fc":
+            u["startup_s"] = float(np.sum(dt[startups[name]]))
     transient = update_transient(plant, band, mg.interval_s)
     solve = steps["solve_time"].to_numpy()
+    e_units = _total(last[f"E_{n}"] for n in schema.units)
     return {
         "hours": float(len(steps) * mg.dT),
         "pv_energy_puh": float(last["E_PV"]),
-        "fc_energy_puh": float(last["E_F"]),
-        "battery_energy_puh": float(last["E_B"]),
+        "fc_energy_puh": float(_total(last[f"E_{n}"] for n in schema.fcs)),
+        "battery_energy_puh": float(_total(last[f"E_{n}"] for n in schema.batteries)),
         "load_energy_puh": float(last["E_L"]),
         "pv_available_puh": pv_avail,
         "curtailment_share": float(1 - last["E_PV"] / pv_avail) if pv_avail > 0 else 0.0,
         "extra_curtailment_puh": float(last["E_curt"]),
         "shed_energy_puh": float(last["E_shed"]),
-        "fc_starts": int(np.sum((delta == 1) & (prev == 0))),
-        "fc_on_hours": float(np.sum(delta) * mg.dT),
-        "soc_min": float(plant["x"].min()),
-        "soc_max": float(plant["x"].max()),
-        "soc_final": float(last["x"]),
+        "fc_starts": sum(u["starts"] for u in units.values() if u["kind"] == "fc"),
+        "fc_on_hours": float(_total(u["on_hours"] for u in units.values()
+                                    if u["kind"] == "fc")),
+        "soc_min": float(stored.min()),
+        "soc_max": float(stored.max()),
+        "soc_final": float(stored.iloc[-1]),
         "solve_time_mean_s": float(solve.mean()),
         "solve_time_median_s": float(np.median(solve)),
         "solve_time_max_s": float(solve.max()),
@@ -148,8 +192,9 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "fc_startup_s": float(np.sum(dt[startup])),
         "frequency_extreme_rad_s": float(np.max(np.abs(mu))),
         "forecast_coverage": {"pv": cov["PV"], "load": cov["L"]},
-        "energy_balance_error_puh": float(last["E_F"] + last["E_B"] + last["E_PV"]
+        "energy_balance_error_puh": float(e_units + last["E_PV"]
                                           - (last["E_L"] - last["E_shed"])),
+        "units": units,
     }
 
 
@@ -159,9 +204,13 @@ PAPER_TABLE_III = {"adaptive": {"pv_energy_puh": 24.18, "fc_energy_puh": 26.734,
                              "solve_time_mean_s": 0.013, "solve_time_max_s": 0.1079}}
 
 
-def comparison_table(metrics: dict[str, dict]) -> str:
-    """Markdown: the paper's Table III next to ours, plus what the paper did not report."""
+def comparison_table(metrics: dict[str, dict], paper: bool = True) -> str:
+    """Markdown: the paper's Table III next to ours, plus what the paper did not report.
+    ``paper = False`` (another topology than the paper's): ours only, with a row per
+    unit."""
     a, f = metrics["adaptive"], metrics["fixed"]
+    if not paper:
+        return _units_table(a, f)
     pa, pf = PAPER_TABLE_III["adaptive"], PAPER_TABLE_III["fixed"]
     rows = [
         ("Cumulative PV energy (pu h)", "pv_energy_puh", "{:.3f}"),
@@ -209,4 +258,45 @@ def comparison_table(metrics: dict[str, dict]) -> str:
     lines.append("")
     lines.append(f"Adaptive vs fixed: PV energy {rel('pv_energy_puh')}, FC energy "
                  f"{rel('fc_energy_puh')} (paper: +7.5 %, −6 %).")
+    return "\n".join(lines) + "\n"
+
+
+def _units_table(a: dict, f: dict) -> str:
+    """Adaptive vs fixed for a microgrid other than the paper's: totals, then each
+    unit (FC: energy, starts / on-hours; battery: energy delivered, SoC range)."""
+    def rel(x: float, y: float) -> str:
+        return f"{x / y - 1:+.1%}" if abs(y) > 1e-9 else "n/a"
+
+    lines = ["| | Adaptive | Fixed | adaptive vs fixed |", "|---|---|---|---|"]
+    for label, key in (("PV energy (pu h)", "pv_energy_puh"),
+                       ("FC energy, all FCs (pu h)", "fc_energy_puh"),
+                       ("Battery energy delivered, all (pu h)", "battery_energy_puh")):
+        lines.append(f"| {label} | {a[key]:.3f} | {f[key]:.3f} | {rel(a[key], f[key])} |")
+    lines.append(f"| Curtailment share | {a['curtailment_share']:.1%} | "
+                 f"{f['curtailment_share']:.1%} | |")
+    for name, ua in a["units"].items():
+        uf = f["units"][name]
+        if ua["kind"] == "fc":
+            lines.append(f"| FC {name}: energy (pu h) | {ua['energy_puh']:.3f} | "
+                         f"{uf['energy_puh']:.3f} | {rel(ua['energy_puh'], uf['energy_puh'])} |")
+            lines.append(f"| FC {name}: starts / on-hours | {ua['starts']} / "
+                         f"{ua['on_hours']:.1f} | {uf['starts']} / {uf['on_hours']:.1f} | |")
+        else:
+            lines.append(f"| battery {name}: energy delivered (pu h) | {ua['energy_puh']:.3f} | "
+                         f"{uf['energy_puh']:.3f} | |")
+            lines.append(f"| battery {name}: SoC range (pu h) | {ua['soc_min']:.3f} – "
+                         f"{ua['soc_max']:.3f} | {uf['soc_min']:.3f} – {uf['soc_max']:.3f} | |")
+    for label, key, fmt in (("Mean / max solve time (s)", None, None),
+                            ("Steps not solved to optimality", "fallback_steps", "{}"),
+                            ("Shed load (pu h)", "shed_energy_puh", "{:.4f}"),
+                            ("Plant limit violations (samples)", "limit_violations", "{}"),
+                            ("FC start-ups below p_min (s)", "fc_startup_s", "{:.1f}"),
+                            ("Time outside the frequency band (s)",
+                             "frequency_band_violation_s", "{:.1f}")):
+        if key is None:
+            va = f"{a['solve_time_mean_s']:.3f} / {a['solve_time_max_s']:.3f}"
+            vf = f"{f['solve_time_mean_s']:.3f} / {f['solve_time_max_s']:.3f}"
+        else:
+            va, vf = fmt.format(a[key]), fmt.format(f[key])
+        lines.append(f"| {label} | {va} | {vf} | |")
     return "\n".join(lines) + "\n"

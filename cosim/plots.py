@@ -53,15 +53,40 @@ def _coarse(plant: pd.DataFrame, every_s: float = 60.0) -> pd.DataFrame:
     return plant[keep]
 
 
+def unit_colours(topology) -> dict[str, str]:
+    """A colour per unit: blues for the fuel cells, reds for the batteries (the
+    paper's two units keep F blue, B red)."""
+    blues = ["#1f77b4", "#17becf", "#393b79", "#6baed6", "#08519c", "#9ecae1"]
+    reds = ["#d62728", "#ff9896", "#8c2d04", "#e377c2", "#a50f15", "#fcae91"]
+    out = {}
+    for i, u in enumerate(topology.fuel_cells):
+        out[u.name] = blues[i % len(blues)]
+    for i, u in enumerate(topology.batteries):
+        out[u.name] = reds[i % len(reds)]
+    return out
+
+
+def _sub(name: str) -> str:
+    return f"_{{{name}}}"
+
+
 def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
                title: str = ""):
+    """Fig. 3 of one run: PV and load, one panel per kind of grid-forming unit (its
+    units overlaid: power solid, setpoint dashed), the batteries' SoC, the gains,
+    mu and the forecast bands."""
+    from .schema import RunSchema
+
     mg = cfg.microgrid
+    T = cfg.topology
+    schema = RunSchema.of(T)
+    colour = unit_colours(T)
     regs = regions(steps, mg.p_PV_max, mg.dT)
     p = _coarse(plant)
     th = p["t"] / 3600
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(6, 1, figsize=(3.5, 7.2), sharex=True,
-                                 gridspec_kw={"height_ratios": [1.4, 1.4, 1, 1, 1, 1]})
+        fig, axes = plt.subplots(7, 1, figsize=(3.5, 8.2), sharex=True,
+                                 gridspec_kw={"height_ratios": [1.4, 1.2, 1.2, 1, 1, 1, 1]})
         ax = axes[0]
         _shade(ax, regs)
         ax.plot(th, p["w_PV"].clip(upper=mg.p_PV_max), color=COLOURS["PV"], ls=":", lw=0.6,
@@ -71,33 +96,41 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
         ax.plot(th, p["w_L"], color=COLOURS["L"], lw=0.6, label="$w_L$")
         ax.set_ylabel("PV, load (pu)")
         ax.legend(ncol=4, loc="upper left")
-        ax = axes[1]
-        _shade(ax, regs)
-        ax.plot(th, p["p_F"], color=COLOURS["F"], label="$p_F$")
-        _stairs(ax, steps, "u_F", mg.dT, color=COLOURS["F"], ls="--", lw=0.6, label="$u_F$")
-        ax.plot(th, p["p_B"], color=COLOURS["B"], label="$p_B$")
-        _stairs(ax, steps, "u_B", mg.dT, color=COLOURS["B"], ls="--", lw=0.6, label="$u_B$")
-        ax.set_ylabel("FC, battery (pu)")
-        ax.legend(ncol=4, loc="upper left")
-        ax = axes[2]
-        _shade(ax, regs)
-        ax.plot(plant["t"] / 3600, plant["x"], color="k")
-        for lim in (mg.x_min, mg.x_max):
-            ax.axhline(lim, color="k", ls=":", lw=0.5)
-        ax.set_ylabel("SoC $x$ (pu h)")
+        for ax, units, label in ((axes[1], T.fuel_cells, "FC (pu)"),
+                                 (axes[2], T.batteries, "battery (pu)")):
+            _shade(ax, regs)
+            for u in units:
+                n = u.name
+                ax.plot(th, p[f"p_{n}"], color=colour[n], label=f"$p{_sub(n)}$")
+                _stairs(ax, steps, f"u_{n}", mg.dT, color=colour[n], ls="--", lw=0.6,
+                        label=f"$u{_sub(n)}$")
+            ax.set_ylabel(label)
+            ax.legend(ncol=4, loc="upper left")
         ax = axes[3]
         _shade(ax, regs)
-        _stairs(ax, steps, "chi_F", mg.dT, color=COLOURS["F"], label=r"$\chi_F$")
-        _stairs(ax, steps, "chi_B", mg.dT, color=COLOURS["B"], label=r"$\chi_B$")
-        ax.set_ylabel(r"gain (rad/(s pu))")
-        ax.legend(ncol=2, loc="upper left")
+        for u, col in zip(T.batteries, schema.soc, strict=True):
+            ax.plot(plant["t"] / 3600, plant[col], color=colour[u.name] if len(T.batteries) > 1
+                    else "k", label=f"$x{_sub(u.name)}$")
+            for lim in (u.x_min, u.x_max):
+                ax.axhline(lim, color=colour[u.name] if len(T.batteries) > 1 else "k", ls=":",
+                           lw=0.5)
+        ax.set_ylabel("SoC $x$ (pu h)")
+        if len(T.batteries) > 1:
+            ax.legend(ncol=4, loc="upper left")
         ax = axes[4]
+        _shade(ax, regs)
+        for u in T.units:
+            _stairs(ax, steps, f"chi_{u.name}", mg.dT, color=colour[u.name],
+                    label=rf"$\chi{_sub(u.name)}$")
+        ax.set_ylabel(r"gain (rad/(s pu))")
+        ax.legend(ncol=4, loc="upper left")
+        ax = axes[5]
         _shade(ax, regs)
         ax.plot(plant["t"] / 3600, plant["mu"], color="k", lw=0.5)
         for lim in (mg.mu_min, mg.mu_max):
             ax.axhline(lim, color="k", ls=":", lw=0.5)
         ax.set_ylabel(r"$\mu$ (rad/s)")
-        ax = axes[5]
+        ax = axes[6]
         _shade(ax, regs)
         t = np.append(steps["time_h"].to_numpy(), steps["time_h"].iloc[-1] + mg.dT)
         for s, col in (("PV", COLOURS["PV"]), ("L", COLOURS["L"])):
@@ -131,9 +164,16 @@ def plot_run(folder: RunFolder, cfg: ExperimentConfig) -> list[Path]:
 
 
 def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) -> list[Path]:
-    """Both configurations in one column: energies, SoC, gains, mu."""
+    """Both configurations in one column: power and energy of PV and of all FCs
+    together, the batteries' stored energy, every unit's gain, mu."""
+    from .schema import RunSchema
+
     data = {g: (f.read_steps(), f.read_plant()) for g, f in folders.items()}
     mg = cfg.microgrid
+    T = cfg.topology
+    schema = RunSchema.of(T)
+    colour = unit_colours(T)
+    F = "F" if len(T.fuel_cells) == 1 else "F,\\Sigma"
     steps0 = next(iter(data.values()))[0]
     regs = regions(steps0, mg.p_PV_max, mg.dT)
     style = {"adaptive": "-", "fixed": "--"}
@@ -144,21 +184,24 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
         for g, (steps, plant) in data.items():
             p = _coarse(plant)
             th = p["t"] / 3600
+            p_F = sum(p[f"p_{n}"] for n in schema.fcs)
+            E_F = sum(p[f"E_{n}"] for n in schema.fcs)
             axes[0].plot(th, p["p_PV"], color=COLOURS["PV"], ls=style[g], label=f"$p_{{PV}}$ {g}")
-            axes[0].plot(th, p["p_F"], color=COLOURS["F"], ls=style[g], label=f"$p_F$ {g}")
+            axes[0].plot(th, p_F, color=COLOURS["F"], ls=style[g], label=f"$p_{{{F}}}$ {g}")
             axes[1].plot(th, p["E_PV"], color=COLOURS["PV"], ls=style[g], label=f"$E_{{PV}}$ {g}")
-            axes[1].plot(th, p["E_F"], color=COLOURS["F"], ls=style[g], label=f"$E_F$ {g}")
-            axes[2].plot(plant["t"] / 3600, plant["x"], color="k", ls=style[g], label=g)
-            _stairs(axes[3], steps, "chi_F", mg.dT, color=COLOURS["F"], ls=style[g],
-                    label=rf"$\chi_F$ {g}")
-            _stairs(axes[3], steps, "chi_B", mg.dT, color=COLOURS["B"], ls=style[g],
-                    label=rf"$\chi_B$ {g}")
+            axes[1].plot(th, E_F, color=COLOURS["F"], ls=style[g], label=f"$E_{{{F}}}$ {g}")
+            axes[2].plot(plant["t"] / 3600, sum(plant[c] for c in schema.soc), color="k",
+                         ls=style[g], label=g)
+            for u in T.units:
+                _stairs(axes[3], steps, f"chi_{u.name}", mg.dT, color=colour[u.name],
+                        ls=style[g], label=rf"$\chi{_sub(u.name)}$ {g}")
             axes[4].plot(p["t"] / 3600, p["mu"], color="k" if g == "adaptive" else "0.5",
                          lw=0.5, label=g)
         for lim in (mg.mu_min, mg.mu_max):
             axes[4].axhline(lim, color="k", ls=":", lw=0.5)
-        labels = ["power (pu)", "energy (pu h)", "SoC (pu h)", r"gain (rad/(s pu))",
-                  r"$\mu$ (rad/s)"]
+        labels = ["power (pu)", "energy (pu h)",
+                  "SoC (pu h)" if len(T.batteries) == 1 else "stored, all (pu h)",
+                  r"gain (rad/(s pu))", r"$\mu$ (rad/s)"]
         for ax, lab in zip(axes, labels, strict=True):
             ax.set_ylabel(lab)
             ax.legend(ncol=2, loc="upper left")

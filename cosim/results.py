@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .schema import PLANT_COLUMNS, TableError, check_plant, check_steps, step_columns
+from .schema import PAPER, RunSchema, TableError, check_plant, check_steps, step_columns
 
 LOCK = ".lock"
 
@@ -263,9 +263,27 @@ class RunFolder(OwnedFolder):
     WHAT = "run"
     TABLES = ("steps.csv", "plant.csv.gz")
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, schema: RunSchema | None = None):
         super().__init__(path)
         self._hash = {n: hashlib.sha256() for n in self.TABLES}
+        self._schema = schema
+
+    @property
+    def schema(self) -> RunSchema:
+        """The columns of this run's tables: those of the topology in its own
+        config.toml (the paper's where the folder has none)."""
+        if self._schema is None:
+            if (self.path / "config.toml").is_file():
+                from .config import ConfigError, ExperimentConfig
+
+                try:
+                    cfg = ExperimentConfig.from_run_folder(self.path)
+                except ConfigError as exc:
+                    raise RunFolderError(f"{self.path / 'config.toml'}: {exc}") from None
+                self._schema = RunSchema.of(cfg.topology)
+            else:
+                self._schema = PAPER
+        return self._schema
 
     @property
     def steps_file(self) -> Path:
@@ -293,11 +311,11 @@ class RunFolder(OwnedFolder):
         self._append("steps.csv", _csv_bytes([row], columns, header=new))
 
     def append_plant(self, table: dict[str, Any], n_rows: int) -> None:
-        """Append one interval's plant rows: ``table`` maps every column of
-        :data:`~cosim.schema.PLANT_COLUMNS`, in order, to ``n_rows`` values or to
-        one value held over the interval. Written as one gzip member."""
-        if tuple(table) != PLANT_COLUMNS:
-            raise ValueError("plant table columns differ from schema.PLANT_COLUMNS")
+        """Append one interval's plant rows: ``table`` maps every column of the run's
+        :attr:`schema` (``plant_columns``), in order, to ``n_rows`` values or to one
+        value held over the interval. Written as one gzip member."""
+        if tuple(table) != self.schema.plant_columns:
+            raise ValueError("plant table columns differ from the run's schema")
         new = not self.plant_file.exists() or self.plant_file.stat().st_size == 0
         text = csv_text(table, n_rows, header=new)
         self._append("plant.csv.gz", gzip.compress(text.encode(), compresslevel=1, mtime=0))
@@ -398,7 +416,7 @@ class RunFolder(OwnedFolder):
                     raise TableError("its last row is cut (no line end)")
             df = pd.read_csv(self.steps_file)
             J = sum(1 for c in df.columns if re.fullmatch(r"w_PV_low_\d+", str(c)))
-            return check_steps(df, J, name=str(self.steps_file))
+            return check_steps(df, J, name=str(self.steps_file), schema=self.schema)
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError,
                 TableError) as exc:
             raise RunFolderError(f"{self.steps_file} is damaged: {exc}") from None
@@ -411,7 +429,7 @@ class RunFolder(OwnedFolder):
             n_steps = len(self.read_steps())
         try:
             df = pd.read_csv(self.plant_file)
-            return check_plant(df, n_steps, name=str(self.plant_file))
+            return check_plant(df, n_steps, name=str(self.plant_file), schema=self.schema)
         except (OSError, EOFError, zlib.error, pd.errors.ParserError,
                 pd.errors.EmptyDataError, UnicodeDecodeError, TableError) as exc:
             raise RunFolderError(f"{self.plant_file} is damaged or incomplete: {exc}") from None

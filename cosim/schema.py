@@ -10,6 +10,8 @@ metrics, plots and validation never summarise a broken run.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pandas as pd
 
@@ -21,30 +23,98 @@ CONFIGURATIONS = {"adaptive": ("adaptive", "interval"), "fixed": ("fixed", "inte
                   "adaptive_ce": ("adaptive", "median"),
                   "adaptive_prescient": ("adaptive", "prescient")}
 
-# plant outputs recorded after every communication step (Real, then Boolean flags)
-RECORD = ("p_F", "p_B", "p_PV", "pm_F", "pm_B", "mu", "mu_F", "mu_B", "x", "E_F", "E_B",
-          "E_PV", "E_L", "E_shed", "E_curt", "p_shed", "p_curt")
-FLAGS = ("lim_F", "lim_B", "lim_soc", "shedding")
-# the MPC decision applied to the plant over one interval (Decision.inputs())
-APPLIED = ("u_F", "u_B", "u_PV", "delta_F", "chi_F", "chi_B")
+@dataclass(frozen=True)
+class RunSchema:
+    """The columns of one topology's run tables (controller.topology; the paper's
+    topology gives the paper's names, :data:`PAPER`). Per unit n: p_n, pm_n, mu_n,
+    E_n, lim_n recorded, u_n, chi_n (and delta_n for an FC) applied; per battery its
+    state of charge (``x`` where there is one battery, else x_<n>)."""
+
+    units: tuple[str, ...]          # every grid-forming unit, FCs first
+    fcs: tuple[str, ...]
+    batteries: tuple[str, ...]
+    soc: tuple[str, ...]            # the batteries' state-of-charge columns
+    soc_flags: tuple[str, ...]
+
+    @classmethod
+    def of(cls, topology) -> RunSchema:
+        fcs = tuple(u.name for u in topology.fuel_cells)
+        bats = tuple(u.name for u in topology.batteries)
+        one = len(bats) == 1
+        return cls(fcs + bats, fcs, bats,
+                   ("x",) if one else tuple(f"x_{b}" for b in bats),
+                   ("lim_soc",) if one else tuple(f"lim_soc_{b}" for b in bats))
+
+    @property
+    def record(self) -> tuple[str, ...]:
+        """Plant outputs recorded after every communication step (Real)."""
+        u = self.units
+        return (*(f"p_{n}" for n in u), "p_PV", *(f"pm_{n}" for n in u), "mu",
+                *(f"mu_{n}" for n in u), *self.soc, *(f"E_{n}" for n in u), "E_PV", "E_L",
+                "E_shed", "E_curt", "p_shed", "p_curt")
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        """Plant flags recorded after every communication step (Boolean)."""
+        return (*(f"lim_{n}" for n in self.units), *self.soc_flags, "shedding")
+
+    @property
+    def applied(self) -> tuple[str, ...]:
+        """The MPC decision applied to the plant over one interval (Decision.inputs())."""
+        u = self.units
+        return (*(f"u_{n}" for n in u), "u_PV", *(f"delta_{n}" for n in self.fcs),
+                *(f"chi_{n}" for n in u))
+
+    @property
+    def plant_columns(self) -> tuple[str, ...]:
+        return ("t", "k", "w_PV", "w_L", *self.record, *self.applied, *self.flags)
+
+    @property
+    def measured(self) -> tuple[str, ...]:
+        """steps.csv: the state of charge each MPC step started from, per battery."""
+        return ("x_measured",) if len(self.soc) == 1 else tuple(
+            f"x_measured_{b}" for b in self.batteries)
+
+    @property
+    def previous(self) -> tuple[str, ...]:
+        """steps.csv: the FCs' on/off bits of the step before, per FC."""
+        return ("delta_F_prev",) if self.fcs == ("F",) else tuple(
+            f"delta_prev_{f}" for f in self.fcs)
+
+    @property
+    def predicted(self) -> tuple[str, ...]:
+        return tuple(f"pred_{n}_{s}" for s in ("high", "low") for n in (
+            *(f"p_{u}" for u in self.units), "p_PV", "mu", *self.soc))
+
+    def step_columns(self, J: int) -> tuple[str, ...]:
+        """Columns of ``steps.csv`` for horizon J, in the order they are written."""
+        bounds = tuple(f"{key}_{j}" for key in BOUND_KEYS for j in range(J))
+        head = ("k", "time_h", *self.measured, *self.previous, *self.applied, "objective",
+                "gap", "solve_time", "path", "status", "relaxation", "w_PV_real", "w_L_real")
+        return (*head, *bounds, *self.predicted, "message")
+
+
 BOUND_KEYS = ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")
 PATHS = ("optimal", "time_limit", "soft", "shifted", "heuristic")
 
-PLANT_COLUMNS = ("t", "k", "w_PV", "w_L", *RECORD, *APPLIED, *FLAGS)
 
-_STEP_HEAD = ("k", "time_h", "x_measured", "delta_F_prev", "u_F", "u_B", "u_PV", "delta_F",
-              "chi_F", "chi_B", "objective", "gap", "solve_time", "path", "status",
-              "relaxation", "w_PV_real", "w_L_real")
-_PRED = tuple(f"pred_{n}_{s}" for s in ("high", "low") for n in ("p_F", "p_B", "p_PV", "mu", "x"))
+def _paper() -> RunSchema:
+    from controller.topology import Topology
+
+    return RunSchema.of(Topology.paper())
+
+
+PAPER = _paper()
+# the paper's topology's columns (a larger microgrid's: RunSchema.of(topology))
+RECORD, FLAGS, APPLIED = PAPER.record, PAPER.flags, PAPER.applied
+PLANT_COLUMNS = PAPER.plant_columns
 # step columns that are text, and numeric ones that may be empty (no plan, no gap)
 STEP_TEXT = ("path", "status", "message")
-STEP_MAY_BE_EMPTY = ("objective", "gap", *_PRED)
 
 
-def step_columns(J: int) -> tuple[str, ...]:
+def step_columns(J: int, schema: RunSchema = PAPER) -> tuple[str, ...]:
     """Columns of ``steps.csv`` for horizon J, in the order they are written."""
-    bounds = tuple(f"{key}_{j}" for key in BOUND_KEYS for j in range(J))
-    return (*_STEP_HEAD, *bounds, *_PRED, "message")
+    return schema.step_columns(J)
 
 
 class TableError(ValueError):
@@ -75,11 +145,13 @@ def _columns(df: pd.DataFrame, name: str, expected) -> None:
         raise TableError(f"{name} is damaged or not a droopmpc table: it {what}")
 
 
-def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv") -> pd.DataFrame:
+def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv",
+                schema: RunSchema = PAPER) -> pd.DataFrame:
     """Check a read ``steps.csv``: columns, numeric cells, k = 0, 1, ... in order."""
-    cols = step_columns(J)
+    cols = schema.step_columns(J)
     _columns(df, name, cols)
-    _numeric(df, name, [c for c in cols if c not in STEP_TEXT], STEP_MAY_BE_EMPTY)
+    _numeric(df, name, [c for c in cols if c not in STEP_TEXT],
+             ("objective", "gap", *schema.predicted))
     k = df["k"].to_numpy()
     if len(k) and not np.array_equal(k, np.arange(len(k))):
         row = int(np.argmax(k != np.arange(len(k))))
@@ -93,11 +165,12 @@ def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv") -> pd.DataFra
     return df
 
 
-def check_plant(df: pd.DataFrame, n_steps: int, name: str = "plant.csv.gz") -> pd.DataFrame:
+def check_plant(df: pd.DataFrame, n_steps: int, name: str = "plant.csv.gz",
+                schema: RunSchema = PAPER) -> pd.DataFrame:
     """Check a read ``plant.csv.gz``: columns, numeric cells, time strictly increasing,
     and intervals k = 0 .. n_steps-1 each present, in order."""
-    _columns(df, name, PLANT_COLUMNS)
-    _numeric(df, name, PLANT_COLUMNS)
+    _columns(df, name, schema.plant_columns)
+    _numeric(df, name, schema.plant_columns)
     t, k = df["t"].to_numpy(), df["k"].to_numpy()
     if len(t) > 1 and np.any(np.diff(t) <= 0):
         row = int(np.argmax(np.diff(t) <= 0)) + 1

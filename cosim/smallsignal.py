@@ -123,3 +123,67 @@ def overshoot(err: np.ndarray, step: float) -> float:
     if abs(step) < 1e-12:
         return 0.0
     return float(max(0.0, np.max(np.sign(step) * np.asarray(err))) / abs(step))
+
+
+UNITS_NOTE = """
+Any number of connected grid-forming units i (the FCs that are on and every
+battery), each with a_i = V_i V_0 / X_i and k_i = a_i cos(theta_i - theta_0) at the
+equilibrium. The PCC carries sum_i p_i = P, so sum_i dp_i = 0 gives
+d theta_0 = sum_i k_i d theta_i / sum_i k_i and dp = L d theta with
+L = diag(k) - k k^T / sum(k) (symmetric, L 1 = 0: a common rotation changes no
+power). With (7a,b) the state (d theta, dpm) obeys
+
+    d theta/dt = -diag(chi) dpm + diag(chi) du
+    dpm/dt = diag(1/tau) (L d theta - dpm)
+
+whose 2N eigenvalues are the N-unit modes and one 0 (the common rotation, no
+power flows). For the paper's two units the others are those of state_matrix.
+"""
+
+
+def unit_coefficients(p: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """k_i = a_i cos(theta_i - theta_0) = sqrt(a_i^2 - p_i^2) at the powers p."""
+    return np.sqrt(np.maximum(np.asarray(a, float) ** 2 - np.asarray(p, float) ** 2, 0.0))
+
+
+def units_state_matrix(chi, tau, k) -> np.ndarray:
+    """The 2N x 2N matrix of UNITS_NOTE for the connected units' gains, filters
+    and synchronising coefficients."""
+    chi, tau, k = (np.asarray(v, dtype=float) for v in (chi, tau, k))
+    n = len(k)
+    L = np.diag(k) - np.outer(k, k) / k.sum()
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = -np.diag(chi)
+    A[n:, :n] = L / tau[:, None]
+    A[n:, n:] = -np.diag(1.0 / tau)
+    return A
+
+
+def units_modes(chi, tau, k) -> Modes:
+    """The N-unit modes (UNITS_NOTE), the common rotation's zero eigenvalue left out."""
+    A = units_state_matrix(chi, tau, k)
+    lam = np.linalg.eigvals(A)
+    keep = np.ones(len(lam), dtype=bool)
+    keep[int(np.argmin(np.abs(lam)))] = False
+    m = modes(np.diag(lam[keep]))
+    return Modes(lam[keep], m.zeta, m.omega_n, m.sigma_min)
+
+
+def units_step_response(chi, tau, k, du, t: np.ndarray) -> np.ndarray:
+    """Deviation of every unit's power from its old equilibrium after a step du in
+    the setpoints at t = 0, by the linear model (rows: times, columns: units)."""
+    chi, du = np.asarray(chi, float), np.asarray(du, float)
+    n = len(chi)
+    A = units_state_matrix(chi, tau, k)
+    b = np.concatenate([chi * du, np.zeros(n)])
+    # x' = A x + b, x(0) = 0; A is singular (common rotation): integrate on its
+    # eigenbasis, where the zero mode grows linearly with t
+    lam, V = np.linalg.eig(A)
+    c = np.linalg.solve(V, b.astype(complex))
+    small = np.abs(lam) < 1e-9
+    lam_safe = np.where(small, 1.0, lam)
+    coef = np.where(small[None, :], t[:, None] + 0j,
+                    (np.exp(np.outer(t, lam)) - 1.0) / lam_safe[None, :])
+    x = (V[None, :, :] * (c * coef)[:, None, :]).sum(axis=2).real
+    L = np.diag(np.asarray(k, float)) - np.outer(k, k) / np.sum(k)
+    return x[:, :n] @ L.T

@@ -112,7 +112,7 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
             "timing.json": json.dumps({"study_wall_time_s": time.perf_counter() - t0,
                                        **{g: (f.status() or {}).get("timing_s")
                                           for g, f in runs.items()}}, indent=1),
-            "table.md": comparison_table(metrics)}
+            "table.md": comparison_table(metrics, paper=not cfg.units)}
         for name, text in write.items():
             atomic_write(folder.path / name, text.encode())
         plot_study(runs, cfg, folder.path)

@@ -5,19 +5,20 @@ computed from the setpoints applied and the realised inputs of every saved
 sample, is compared with the FMU trajectory saved in the run (no re-simulation,
 no MPC). Per interval:
 
-- ``settling_s``: time after the MPC update until both units' powers stay
-  within 1 % of their steady-state change (band floored at 1e-3 pu);
+- ``settling_s``: time after the MPC update until every unit's power stays
+  within 1 % of its steady-state change (band floored at 1e-3 pu);
 - ``mu_extreme``: largest |mu| (rad/s) and ``mu_dev_max`` = max |mu - mu_ss|;
 - ``mu_dev_transient`` / ``mu_dev_steady``: that maximum in the first minute after
   the update and later; ``mu_sync_dev_transient``: the first minute's max |mu -
   mu_sync|, mu_sync the synchronized motion along the ramped references (``[plant]
   T_ramp``; mu_sync = mu_ss with stepped updates);
-- ``err_F_mean``, ``err_F_max``, ``err_B_mean``, ``err_B_max``: |p - p_ss| after
-  settling (pu);
-- ``energy_err_F``, ``energy_err_B``: integral of p - p_ss over the interval
-  (pu h), i.e. the energy error of the steady-state model;
-- ``in_prediction``: share of the interval in which the battery power lay
-  between the MPC's two predicted cases (the paper's Remark 1);
+- ``err_F_mean``, ``err_F_max``, ``err_B_mean``, ``err_B_max`` (``err_<unit>_...``
+  for every unit of a larger microgrid): |p - p_ss| after settling (pu);
+- ``energy_err_F``, ``energy_err_B`` (``energy_err_<unit>``): integral of
+  p - p_ss over the interval (pu h), i.e. the energy error of the steady-state
+  model;
+- ``in_prediction``: share of the interval in which the battery power (every
+  battery's) lay between the MPC's two predicted cases (the paper's Remark 1);
 - flags where the assumption cannot hold: ``saturated`` (a limiter active),
   ``fc_switch`` (FC switched on or off), ``shed`` (load shed or extra curtailment).
 """
@@ -32,58 +33,57 @@ import numpy as np
 import pandas as pd
 
 from .config import ExperimentConfig
-from .metrics import TRANSIENT_S
+from .metrics import TRANSIENT_S, _total
 from .results import OwnedFolder, RunFolder, RunFolderError, StudyFolder
-from .schema import interval_hours
-
-STEP_COLS = ("k", "u_F", "u_B", "u_PV", "chi_F", "chi_B", "delta_F", "delta_F_prev")
-PLANT_COLS = (
-    "t",
-    "k",
-    "w_PV",
-    "w_L",
-    "p_F",
-    "p_B",
-    "mu",
-    "lim_F",
-    "lim_B",
-    "lim_soc",
-    "shedding",
-    "p_shed",
-)
+from .schema import PAPER, RunSchema, interval_hours
 
 
+def _columns(schema: RunSchema) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
+    """What validate reads of steps.csv and plant.csv.gz, and the references the
+    units ramp (setpoints, the PV limit, gains), for the run's units."""
+    u = schema.units
+    steps = ("k", *schema.applied, *schema.previous)
+    plant = ("t", "k", "w_PV", "w_L", *(f"p_{n}" for n in u), "mu", *(f"lim_{n}" for n in u),
+             *schema.soc_flags, "shedding", "p_shed")
+    ramped = (*(f"u_{n}" for n in u), "u_PV", *(f"chi_{n}" for n in u))
+    return steps, plant, ramped
+
+
+# the references the paper's units ramp (a larger microgrid's: _columns(schema)[2])
 RAMPED = ("u_F", "u_B", "u_PV", "chi_F", "chi_B")
 
 
-def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
-               ) -> dict[str, np.ndarray]:
+def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0,
+               schema: RunSchema = PAPER) -> dict[str, np.ndarray]:
     """The references the FMU's units use at every saved sample (its outputs
     ``u_F_ref`` ..., stated here in closed form from the applied inputs): at the
     update of interval k each moves linearly from the previous interval's input to
     the new one over ``T_ramp`` (<= the interval, so a ramp ends by the next
     update); the PV limit ramps between the limits in effect, from min(u_PV,
     w_PV) with w_PV at the update to min(u_PV, w_PV) with w_PV of the sample, and
-    is u_PV once the ramp is over; an FC switched on ramps u_F from 0 and uses
-    its gain at once; the first interval is where the FMU starts, in the steady
-    state of its inputs."""
+    is u_PV once the ramp is over; an FC switched on ramps its setpoint from 0
+    and uses its gain at once; the first interval is where the FMU starts, in the
+    steady state of its inputs."""
+    ramped_names = _columns(schema)[2]
     s = steps.set_index("k")
     k = plant["k"].to_numpy()
-    applied = {n: s.loc[k, n].to_numpy(dtype=float) for n in RAMPED}
+    applied = {n: s.loc[k, n].to_numpy(dtype=float) for n in ramped_names}
     if not T_ramp > 0:
         return applied
     ks = np.sort(steps["k"].to_numpy())
-    prev = {n: s[n].reindex(ks - 1).to_numpy(dtype=float) for n in RAMPED}
-    switched_on = ((s.loc[ks, "delta_F"].to_numpy() > 0.5)
-                   & (s.loc[ks, "delta_F_prev"].to_numpy() < 0.5))
-    prev["u_F"] = np.where(switched_on, 0.0, prev["u_F"])
-    prev["chi_F"] = np.where(switched_on, s.loc[ks, "chi_F"].to_numpy(), prev["chi_F"])
+    prev = {n: s[n].reindex(ks - 1).to_numpy(dtype=float) for n in ramped_names}
+    for f, prev_col in zip(schema.fcs, schema.previous, strict=True):
+        switched_on = ((s.loc[ks, f"delta_{f}"].to_numpy() > 0.5)
+                       & (s.loc[ks, prev_col].to_numpy() < 0.5))
+        prev[f"u_{f}"] = np.where(switched_on, 0.0, prev[f"u_{f}"])
+        prev[f"chi_{f}"] = np.where(switched_on, s.loc[ks, f"chi_{f}"].to_numpy(),
+                                    prev[f"chi_{f}"])
     pos = np.searchsorted(ks, k)
     L = interval_hours(plant) * 3600.0
     frac = np.clip((plant["t"].to_numpy() - k * L) / T_ramp, 0.0, 1.0)
     first = plant.groupby("k")["w_PV"].transform("first").to_numpy()  # at the update
     out = {}
-    for n in RAMPED:
+    for n in ramped_names:
         start, aim = prev[n][pos], applied[n]
         if n == "u_PV":  # from the limit in effect at the update to the one now
             start, aim = np.minimum(start, first), np.minimum(aim, plant["w_PV"].to_numpy())
@@ -93,23 +93,28 @@ def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
     return out
 
 
-def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0
-                 ) -> pd.DataFrame:
-    """Eq. (8)-(9) (:func:`plant.steady_state`) for every saved sample, from the
-    applied setpoints and the realised inputs held over that sample's step:
-    ``p_F``, ``p_B``, ``mu``, the steady state the MPC plans with; and ``p_F_sync``,
-    ``p_B_sync``, ``mu_sync``, the synchronized motion along the references in use
-    (:func:`references`; equal to the plan once a ramp is over, and always with
-    T_ramp = 0)."""
-    from plant import steady_state
+def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0,
+                 schema: RunSchema = PAPER) -> pd.DataFrame:
+    """Eq. (8)-(9) (:func:`plant.droop_sharing`) for every saved sample, from the
+    applied setpoints and the realised inputs held over that sample's step: per
+    unit ``p_<unit>`` and ``mu``, the steady state the MPC plans with; and
+    ``p_<unit>_sync``, ``mu_sync``, the synchronized motion along the references
+    in use (:func:`references`; equal to the plan once a ramp is over, and always
+    with T_ramp = 0)."""
+    from plant import droop_sharing
 
+    ramped_names = _columns(schema)[2]
     s = steps.set_index("k").loc[plant["k"].to_numpy()]
-    on = s["delta_F"].to_numpy() > 0.5
-    w = dict(w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy(), delta_F=on)
-    ss = steady_state(**{n: s[n].to_numpy() for n in RAMPED}, **w)
-    sync = steady_state(**references(plant, steps, T_ramp), **w) if T_ramp > 0 else ss
-    return pd.DataFrame({"p_F": ss.p_F, "p_B": ss.p_B, "mu": ss.mu, "p_F_sync": sync.p_F,
-                         "p_B_sync": sync.p_B, "mu_sync": sync.mu}, index=plant.index)
+    on = {f"delta_{f}": s[f"delta_{f}"].to_numpy() > 0.5 for f in schema.fcs}
+    w = dict(w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy())
+    p, _, mu = droop_sharing({**{n: s[n].to_numpy() for n in ramped_names}, **on}, **w)
+    if T_ramp > 0:
+        q, _, mu_sync = droop_sharing({**references(plant, steps, T_ramp, schema), **on}, **w)
+    else:
+        q, mu_sync = p, mu
+    return pd.DataFrame({**{f"p_{n}": p[n] for n in schema.units}, "mu": mu,
+                         **{f"p_{n}_sync": q[n] for n in schema.units}, "mu_sync": mu_sync},
+                        index=plant.index)
 
 
 def _check(df: pd.DataFrame, cols, name: str) -> None:
@@ -120,12 +125,14 @@ def _check(df: pd.DataFrame, cols, name: str) -> None:
         )
 
 
-def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, T_ramp: float = 0.0
-                    ) -> pd.DataFrame:
-    """Per interval, the measures of the module docstring; ``T_ramp``, the run's
-    ``[plant] T_ramp``, for the synchronized motion along the ramps."""
-    _check(steps, STEP_COLS, "steps.csv")
-    _check(plant, PLANT_COLS, "plant.csv.gz")
+def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, T_ramp: float = 0.0,
+                    schema: RunSchema = PAPER) -> pd.DataFrame:
+    """Per interval, the measures of the module docstring (per unit n: err_<n>_mean,
+    err_<n>_max, energy_err_<n>); ``T_ramp``, the run's ``[plant] T_ramp``, for the
+    synchronized motion along the ramps."""
+    step_cols, plant_cols, _ = _columns(schema)
+    _check(steps, step_cols, "steps.csv")
+    _check(plant, plant_cols, "plant.csv.gz")
     if plant.empty or steps.empty:
         raise RunFolderError("the run has no completed interval")
     dT = interval_hours(plant)
@@ -135,66 +142,78 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, T_ramp: float = 0.
         raise RunFolderError(
             "plant.csv.gz has intervals that steps.csv lacks: the run folder is inconsistent"
         )
-    ss = steady_frame(plant, steps, T_ramp)
+    units = schema.units
+    ss = steady_frame(plant, steps, T_ramp, schema)
     rows = []
     prev_ss = None
     for k, grp in plant.groupby("k", sort=True):
         idx = grp.index
         t = grp["t"].to_numpy() - L * k
-        e_F = grp["p_F"].to_numpy() - ss.loc[idx, "p_F"].to_numpy()
-        e_B = grp["p_B"].to_numpy() - ss.loc[idx, "p_B"].to_numpy()
+        e = {n: grp[f"p_{n}"].to_numpy() - ss.loc[idx, f"p_{n}"].to_numpy() for n in units}
         st = steps.loc[steps["k"] == k].iloc[0]
         first = ss.loc[idx[0]]
-        d_F = abs(first["p_F"] - prev_ss["p_F"]) if prev_ss is not None else 0.0
-        d_B = abs(first["p_B"] - prev_ss["p_B"]) if prev_ss is not None else 0.0
-        band_F, band_B = 0.01 * max(d_F, 0.1), 0.01 * max(d_B, 0.1)
-        outside = (np.abs(e_F) > band_F) | (np.abs(e_B) > band_B)
+        d = {n: abs(first[f"p_{n}"] - prev_ss[f"p_{n}"]) if prev_ss is not None else 0.0
+             for n in units}
+        outside = np.zeros(len(t), dtype=bool)
+        for n in units:
+            outside |= np.abs(e[n]) > 0.01 * max(d[n], 0.1)
         early = t <= 120.0  # settling after the update, not the later small input steps
         late = np.flatnonzero(outside & early)
         settle = 0.0 if len(late) == 0 else float(t[min(late[-1] + 1, len(t) - 1)])
         after = t >= settle
         dt = np.diff(np.concatenate([[0.0], t]))
-        pB_lo = min(st.get("pred_p_B_high", np.nan), st.get("pred_p_B_low", np.nan))
-        pB_hi = max(st.get("pred_p_B_high", np.nan), st.get("pred_p_B_low", np.nan))
-        inside = (grp["p_B"] >= pB_lo - 1e-6) & (grp["p_B"] <= pB_hi + 1e-6)
+        inside = np.ones(len(t), dtype=bool)
+        for b in schema.batteries:  # every battery between its two predicted cases
+            lo = min(st.get(f"pred_p_{b}_high", np.nan), st.get(f"pred_p_{b}_low", np.nan))
+            hi = max(st.get(f"pred_p_{b}_high", np.nan), st.get(f"pred_p_{b}_low", np.nan))
+            inside &= ((grp[f"p_{b}"] >= lo - 1e-6) & (grp[f"p_{b}"] <= hi + 1e-6)).to_numpy()
         mu = grp["mu"].to_numpy()
         mu_dev = np.abs(mu - ss.loc[idx, "mu"].to_numpy())
         mu_swing = np.abs(mu - ss.loc[idx, "mu_sync"].to_numpy())
         first_minute = t <= TRANSIENT_S + 1e-9
-        rows.append(
-            dict(
-                k=int(k),
-                time_h=dT * k,
-                settling_s=settle,
-                mu_extreme=float(np.max(np.abs(mu))),
-                mu_dev_max=float(np.max(mu_dev)),
-                # the update's transient (the first minute) and the rest
-                mu_dev_transient=float(np.max(mu_dev[first_minute], initial=0.0)),
-                mu_dev_steady=float(np.max(mu_dev[~first_minute], initial=0.0)),
-                # the swing about the synchronized motion along the ramps
-                mu_sync_dev_transient=float(np.max(mu_swing[first_minute], initial=0.0)),
-                err_F_mean=float(np.mean(np.abs(e_F[after]))),
-                err_F_max=float(np.max(np.abs(e_F[after]))),
-                err_B_mean=float(np.mean(np.abs(e_B[after]))),
-                err_B_max=float(np.max(np.abs(e_B[after]))),
-                energy_err_F=float(np.sum(e_F * dt) / 3600),
-                energy_err_B=float(np.sum(e_B * dt) / 3600),
-                in_prediction=float(np.sum(dt[inside.to_numpy()]) / np.sum(dt)),
-                saturated=bool((grp["lim_F"] | grp["lim_B"] | grp["lim_soc"]).any()),
-                fc_switch=bool(int(st["delta_F"]) != int(st["delta_F_prev"])),
-                fc_on=bool(int(st["delta_F"])),
-                shed=bool(grp["shedding"].any() or (grp["p_shed"] > 0).any()),
-                setpoint_change=float(d_F + d_B),
-            )
+        limited = np.zeros(len(grp), dtype=bool)
+        for c in (*(f"lim_{n}" for n in units), *schema.soc_flags):
+            limited |= grp[c].to_numpy() > 0.5
+        row = dict(
+            k=int(k),
+            time_h=dT * k,
+            settling_s=settle,
+            mu_extreme=float(np.max(np.abs(mu))),
+            mu_dev_max=float(np.max(mu_dev)),
+            # the update's transient (the first minute) and the rest
+            mu_dev_transient=float(np.max(mu_dev[first_minute], initial=0.0)),
+            mu_dev_steady=float(np.max(mu_dev[~first_minute], initial=0.0)),
+            # the swing about the synchronized motion along the ramps
+            mu_sync_dev_transient=float(np.max(mu_swing[first_minute], initial=0.0)),
         )
+        for n in units:
+            row[f"err_{n}_mean"] = float(np.mean(np.abs(e[n][after])))
+            row[f"err_{n}_max"] = float(np.max(np.abs(e[n][after])))
+        for n in units:
+            row[f"energy_err_{n}"] = float(np.sum(e[n] * dt) / 3600)
+        row.update(
+            in_prediction=float(np.sum(dt[inside]) / np.sum(dt)),
+            saturated=bool(limited.any()),
+            fc_switch=any(int(st[f"delta_{f}"]) != int(st[c])
+                          for f, c in zip(schema.fcs, schema.previous, strict=True)),
+            fc_on=any(bool(int(st[f"delta_{f}"])) for f in schema.fcs),
+            shed=bool(grp["shedding"].any() or (grp["p_shed"] > 0).any()),
+            setpoint_change=float(_total(d[n] for n in units)),
+        )
+        rows.append(row)
         prev_ss = ss.loc[idx[-1]]
     out = pd.DataFrame(rows)
     out["assumption_can_hold"] = ~(out["saturated"] | out["fc_switch"] | out["shed"])
     return out
 
 
+def _units_of(v: pd.DataFrame) -> list[str]:
+    return [c[4:-5] for c in v.columns if c.startswith("err_") and c.endswith("_mean")]
+
+
 def summarise(v: pd.DataFrame) -> dict:
     ok = v[v["assumption_can_hold"]]
+    units = _units_of(v)
     return dict(
         intervals=int(len(v)),
         flagged=int((~v["assumption_can_hold"]).sum()),
@@ -204,16 +223,18 @@ def summarise(v: pd.DataFrame) -> dict:
         settling_median_s=float(ok["settling_s"].median()) if len(ok) else None,
         settling_max_s=float(ok["settling_s"].max()) if len(ok) else None,
         err_after_settling_median_pu=float(
-            np.median(np.maximum(ok["err_F_mean"], ok["err_B_mean"]))
+            np.median(np.max([ok[f"err_{n}_mean"] for n in units], axis=0))
         )
         if len(ok)
         else None,
-        err_after_settling_max_pu=float(np.max(np.maximum(ok["err_F_max"], ok["err_B_max"])))
+        err_after_settling_max_pu=float(np.max(np.max([ok[f"err_{n}_max"] for n in units],
+                                                      axis=0)))
         if len(ok)
         else None,
-        energy_err_abs_sum_puh=float(np.sum(np.abs(v["energy_err_F"]) + np.abs(v["energy_err_B"]))),
+        energy_err_abs_sum_puh=float(np.sum(_total(np.abs(v[f"energy_err_{n}"])
+                                                   for n in units))),
         energy_err_abs_sum_ok_puh=float(
-            np.sum(np.abs(ok["energy_err_F"]) + np.abs(ok["energy_err_B"]))
+            np.sum(_total(np.abs(ok[f"energy_err_{n}"]) for n in units))
         ),
         mu_extreme_rad_s=float(v["mu_extreme"].max()),
         mu_dev_max_rad_s=float(v["mu_dev_max"].max()),
@@ -245,19 +266,22 @@ def _zoom_candidates(v: pd.DataFrame) -> dict[str, int]:
 
 def plot_validation(
     runs: dict[str, tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]], out: Path,
-    T_ramp: float = 0.0,
+    T_ramp: float = 0.0, topology=None,
 ) -> list[Path]:
     """The zooms (the first run's largest setpoint change, FC switch and saturation:
     the FMU, the plan's steady state and, with ramped updates, the synchronized
     motion along the ramps) and the error per interval of every run."""
     import matplotlib.pyplot as plt
 
-    from .plots import COLOURS, STYLE, save
+    from .plots import COLOURS, STYLE, save, unit_colours
+
+    schema = RunSchema.of(topology) if topology is not None else PAPER
 
     paths = []
     name, (steps, plant, v) = next(iter(runs.items()))
     picks = _zoom_candidates(v)
-    ss = steady_frame(plant, steps, T_ramp)
+    ss = steady_frame(plant, steps, T_ramp, schema)
+    colour = unit_colours(topology) if topology is not None else COLOURS
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
             len(picks), 1, figsize=(3.5, 1.6 * max(len(picks), 1)), squeeze=False
@@ -266,21 +290,22 @@ def plot_validation(
             L = interval_hours(plant) * 3600.0
             sel = (plant["k"] == k) & (plant["t"] - L * k <= 30)
             t = plant.loc[sel, "t"] - L * k
-            for unit in ("F", "B"):
+            for unit in schema.units:
+                sub = f"_{{{unit}}}"
                 ax.plot(
-                    t, plant.loc[sel, f"p_{unit}"], color=COLOURS[unit], label=f"$p_{unit}$ FMU"
+                    t, plant.loc[sel, f"p_{unit}"], color=colour[unit], label=f"$p{sub}$ FMU"
                 )
                 ax.plot(
                     t,
                     ss.loc[sel, f"p_{unit}"],
-                    color=COLOURS[unit],
+                    color=colour[unit],
                     ls="--",
                     lw=0.6,
-                    label=f"$p_{unit}$ steady state (8)",
+                    label=f"$p{sub}$ steady state (8)",
                 )
                 if T_ramp > 0:
-                    ax.plot(t, ss.loc[sel, f"p_{unit}_sync"], color=COLOURS[unit], ls=":",
-                            lw=0.8, label=f"$p_{unit}$ (8) along the ramps")
+                    ax.plot(t, ss.loc[sel, f"p_{unit}_sync"], color=colour[unit], ls=":",
+                            lw=0.8, label=f"$p{sub}$ (8) along the ramps")
             ax.set_title(f"{name}, interval k = {k} ({label})")
             ax.set_ylabel("power (pu)")
             ax.legend(ncol=2, loc="best", fontsize=5)
@@ -291,16 +316,17 @@ def plot_validation(
         fig, axes = plt.subplots(2, 1, figsize=(3.5, 3.0), sharex=True)
         for g, (_, _, vv) in runs.items():
             ls = "-" if g == "adaptive" else "--"
+            units = _units_of(vv)
             axes[0].semilogy(
                 vv["time_h"],
-                np.maximum(vv["err_F_max"], vv["err_B_max"]) + 1e-12,
+                np.max([vv[f"err_{n}_max"] for n in units], axis=0) + 1e-12,
                 ls=ls,
                 color="k" if g == "adaptive" else "0.5",
                 label=g,
             )
             axes[1].plot(
                 vv["time_h"],
-                (vv["energy_err_F"].abs() + vv["energy_err_B"].abs()) * 1e3,
+                _total(vv[f"energy_err_{n}"].abs() for n in units) * 1e3,
                 ls=ls,
                 color="k" if g == "adaptive" else "0.5",
                 label=g,
@@ -337,12 +363,14 @@ def validate(path: Path) -> str:
         top = run_folder
     else:
         raise RunFolderError(f"{path} is not a run or study folder")
-    runs, summary, ramps = {}, {}, {}
+    runs, summary, ramps, topologies = {}, {}, {}, {}
     for g, f in folders.items():  # read and check everything before writing anything
         steps = f.read_steps()
         plant = f.read_plant(len(steps))
-        ramps[g] = ExperimentConfig.from_run_folder(f.path).plant.T_ramp
-        runs[g] = (steps, plant, validate_frames(steps, plant, ramps[g]))
+        cfg = ExperimentConfig.from_run_folder(f.path)
+        topologies[g] = cfg.topology
+        ramps[g] = cfg.plant.T_ramp
+        runs[g] = (steps, plant, validate_frames(steps, plant, ramps[g], f.schema))
         summary[g] = summarise(runs[g][2])
         summary[g]["run_status"] = (f.status() or {}).get("status")
     lines = ["| | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
@@ -395,7 +423,8 @@ def validate(path: Path) -> str:
             runs[g][2].to_csv(f.path / "validation.csv", index=False)
             f.wrote("validation.csv")
         (path / "validation.json").write_text(json.dumps(summary, indent=1))
-        plot_validation(runs, path, next(iter(ramps.values())))  # the zooms' run
+        plot_validation(runs, path, next(iter(ramps.values())),  # the zooms' run
+                        next(iter(topologies.values())))
         (path / "validation.md").write_text(table)
         if top.status() is not None:
             top.wrote(*TOP_FILES)

@@ -161,6 +161,12 @@ def rhs_units(t: float, s: np.ndarray, u: dict, units, shared, k_lim: float = 0.
         p = np.where(held != 0, fixed, 0.0)
         p[free] = pf
         p_net = np.where(held != 0, p_net, p)
+    if np.sum(held != 0) > 1:  # each held battery's network power with it alone free
+        for i in np.flatnonzero(held):
+            free = on & ((held == 0) | (np.arange(n) == i))
+            others = (held != 0) & (np.arange(n) != i)
+            _, pf = network_units(th[free], a[free], P - p[others].sum())
+            p_net[i] = pf[np.flatnonzero(free).tolist().index(i)]
     d = np.zeros_like(s)
     dth = np.where(on, -np.array([u[f"chi_{U.name}"] for U in units]) * (
         pm - np.array([u[f"u_{U.name}"] for U in units]) + xi[:, 0] + xi[:, 1]), 0.0)

@@ -173,3 +173,30 @@ def test_a_battery_parameter_out_of_range_is_named(four):
     path, _, _ = four
     with pytest.raises(PlantError, match=r"x_B2_0 = 9 must lie in \[x_B2_min, x_B2_max\]"):
         Plant(path, parameters={"x_B2_0": 9.0}, inputs=inputs4())
+
+
+@pytest.mark.parametrize("gains", [(0.5, 0.5, 0.5, 0.5), (3.141, 0.314, 0.314, 2.0)])
+def test_four_unit_small_signal_model_predicts_the_fmus_transient(four, gains):
+    """cosim.smallsignal for N units (UNITS_NOTE): after a small setpoint step the
+    FMU's unit powers follow the linear model's response, and its modes (the 2N
+    eigenvalues less the common rotation) are stable."""
+    from cosim.smallsignal import unit_coefficients, units_modes, units_step_response
+
+    path, units, shared = four
+    chi = dict(zip(("chi_F1", "chi_F2", "chi_B1", "chi_B2"), gains, strict=True))
+    start = inputs4(**chi)
+    p0, _, _ = droop_sharing(start, w_PV=start["w_PV"], w_L=start["w_L"])
+    names = [u.name for u in units]
+    a = np.array([u.V * shared.V_0 / u.X for u in units])
+    k = unit_coefficients(np.array([float(p0[n]) for n in names]), a)
+    tau = [u.tau for u in units]
+    du = np.array([0.01, 0.0, 0.0, -0.005])
+    m = units_modes(gains, tau, k)
+    assert len(m.eigenvalues) == 7 and m.sigma_min > 0
+    with Plant(path, inputs=start) as p:
+        p.set(u_F1=start["u_F1"] + du[0], u_B2=start["u_B2"] + du[3])
+        times, data = p.advance(8.0, 0.05, tuple(f"p_{n}" for n in names))
+    lin = units_step_response(gains, tau, k, du, np.asarray(times))
+    got = data - np.array([float(p0[n]) for n in names])
+    assert np.abs(got - lin).max() < 2e-3 * np.abs(du).max(), np.abs(got - lin).max()
+    assert np.abs(got).max() > 0.3 * np.abs(du).max()  # not vacuous: the powers move

@@ -246,36 +246,6 @@ def test_an_expensive_fc_stays_off_when_a_cheap_one_can_carry_the_load():
         assert np.all(tr[f"p_Fc_{s}"] >= tr[f"p_Fd_{s}"] - 1e-9)
 
 
-def test_unit_tables_in_an_experiment_config_are_checked_then_refused(tmp_path):
-    """The closed loop runs the paper's two units in this release: unit tables in a
-    configuration are refused with one line (naming a mistake in them first), and
-    the CLI writes nothing."""
-    import subprocess
-    import sys
-
-    from cosim.config import ConfigError, ExperimentConfig
-
-    good = [FC, BAT, dict(FC, name="F2", p_max=1.0)]
-    with pytest.raises(ConfigError, match=r"\[\[microgrid.unit\]\]: 2 fuel cell\(s\) and 1 "
-                                          r"batter.*runs only the paper's one FC"):
-        ExperimentConfig.from_dict({"microgrid": {"unit": good}})
-    with pytest.raises(ConfigError, match=r"unit F2 p_min = -1.0 is outside"):
-        ExperimentConfig.from_dict({"microgrid": {"unit": [FC, BAT, dict(FC, name="F2",
-                                                                          p_min=-1.0)]}})
-    cfg = tmp_path / "four.toml"
-    cfg.write_text('[[microgrid.unit]]\nname = "F1"\nkind = "fc"\np_min = 0.2\np_max = 2.0\n'
-                   'c_Fru = 0.13\nc_Fru_lin = 1.56\nc_Fsw = 0.9\n'
-                   '[[microgrid.unit]]\nname = "B1"\nkind = "battery"\np_min = -1.0\n'
-                   'p_max = 1.0\nx_min = 0.2\nx_max = 3.0\nx_0 = 0.3\nc_B = 0.1\n')
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "--gains", "adaptive",
-                        "--config", str(cfg),
-                        "--out", str(out), "--hours", "1"], capture_output=True, text=True)
-    assert r.returncode != 0 and "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1 and "[[microgrid.unit]]" in r.stderr
-    assert not out.exists()
-
-
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
     """On feasible 4-unit instances the softened problem has the nominal optimum

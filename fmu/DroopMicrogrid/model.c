@@ -312,6 +312,31 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
         for (i = 0; i < N_UNITS; i++)
             if (!a->pinned[i]) a->p_net[i] = a->p[i];
     }
+    /* What the network would give a held battery: its power with it free and the
+     * other held ones held. With one held, the full solution above; with several,
+     * each is solved apart, so that p_net does not depend on the order in which
+     * they were found (it reaches the limit exactly where the battery is
+     * released, and the follow term of evaluate() stays continuous). */
+    if (a->n_pinned > 1) {
+        int j;
+        for (i = 0; i < N_UNITS; i++) {
+            double Wr = 0.0, Wi = 0.0, Pr = a->P, Rr, q, c, st, ct;
+            if (!a->pinned[i]) continue;
+            for (j = 0; j < N_UNITS; j++) {
+                if (j != i && a->pinned[j]) { Pr -= a->p[j]; continue; }
+                if (!connected(m, j)) continue;
+                Wr += a->a[j] * cphi[j];
+                Wi += a->a[j] * sphi[j];
+            }
+            Rr = sqrt(Wr * Wr + Wi * Wi);
+            if (!(fabs(Pr) < Rr)) { a->p_net[i] = a->p[i]; continue; }
+            q = Pr / Rr;
+            c = sqrt(1.0 - q * q);
+            st = (Wi * c - Wr * q) / Rr;
+            ct = (Wr * c + Wi * q) / Rr;
+            a->p_net[i] = a->a[i] * (sphi[i] * ct - cphi[i] * st);
+        }
+    }
     return MODEL_OK;
 }
 
