@@ -166,30 +166,29 @@ def _variables(units, shared: Shared) -> _Table:
     bidx = {u.name: i for i, u in enumerate(bats)}
     t = _Table()
     vr = VR_INPUTS
+
+    def inp(name, field, **kw):
+        nonlocal vr
+        t.add(name, vr, "input", field, **kw)
+        vr += 1
+
     for u in units:
         extra = "; > 0 discharges" if u.kind == "battery" else ""
-        t.add(f"u_{u.name}", vr, "input", f"u[{idx[u.name]}]", unit="pu", lo=-10, hi=10,
-              start=0.0, description=f"{label(u)} power setpoint u_{u.name} (eq. (7a)){extra}")
-        vr += 1
-    t.add("u_PV", vr, "input", "u_PV", unit="pu", lo=0, hi=100, start=0.0,
-          description="PV curtailment setpoint u_PV (eq. (2))")
-    vr += 1
+        inp(f"u_{u.name}", f"u[{idx[u.name]}]", unit="pu", lo=-10, hi=10, start=0.0,
+            description=f"{label(u)} power setpoint u_{u.name} (eq. (7a)){extra}")
+    inp("u_PV", "u_PV", unit="pu", lo=0, hi=100, start=0.0,
+        description="PV curtailment setpoint u_PV (eq. (2))")
     for u in units:
-        t.add(f"chi_{u.name}", vr, "input", f"chi[{idx[u.name]}]", unit="rad/(s.pu)",
-              lo=0 if u.kind == "fc" else 1e-6, hi=100, start=shared.chi,
-              description=f"{label(u)} droop gain chi_{u.name} (eq. (7a))")
-        vr += 1
-    t.add("w_PV", vr, "input", "w_PV", unit="pu", lo=0, hi=100, start=0.0,
-          description="Available PV power w_PV")
-    vr += 1
-    t.add("w_L", vr, "input", "w_L", unit="pu", lo=0, hi=100, start=0.0,
-          description="Load demand w_L (consumption, >= 0)")
-    vr += 1
+        inp(f"chi_{u.name}", f"chi[{idx[u.name]}]", unit="rad/(s.pu)",
+            lo=0 if u.kind == "fc" else 1e-6, hi=100, start=shared.chi,
+            description=f"{label(u)} droop gain chi_{u.name} (eq. (7a))")
+    inp("w_PV", "w_PV", unit="pu", lo=0, hi=100, start=0.0,
+        description="Available PV power w_PV")
+    inp("w_L", "w_L", unit="pu", lo=0, hi=100, start=0.0,
+        description="Load demand w_L (consumption, >= 0)")
     for u in fcs:
-        t.add(f"delta_{u.name}", vr, "input", f"delta[{idx[u.name]}]", type_="Boolean",
-              start=False, variability="discrete",
-              description=f"{label(u)} on (true) or disconnected (false)")
-        vr += 1
+        inp(f"delta_{u.name}", f"delta[{idx[u.name]}]", type_="Boolean", start=False,
+            variability="discrete", description=f"{label(u)} on (true) or disconnected (false)")
 
     vr = VR_PARAMETERS
 
