@@ -66,11 +66,7 @@ class FuelCell:
     kind = "fc"
 
     def __post_init__(self) -> None:
-        _check_name(self.name)
-        where = f"unit {self.name}"
-        for f in fields(self):
-            if f.name != "name":
-                check_number(f"{where} {f.name}", getattr(self, f.name))
+        where = _check_unit(self)
         check_number(f"{where} p_min", self.p_min, 0.0, None, lo_open=True)
         _interval(f"{where} p", self.p_min, self.p_max, allow_equal=False)
         for n in ("c_Fru", "c_Fru_lin", "c_Fsw"):
@@ -103,11 +99,7 @@ class Battery:
     kind = "battery"
 
     def __post_init__(self) -> None:
-        _check_name(self.name)
-        where = f"unit {self.name}"
-        for f in fields(self):
-            if f.name != "name":
-                check_number(f"{where} {f.name}", getattr(self, f.name))
+        where = _check_unit(self)
         check_number(f"{where} p_min", self.p_min, None, 0.0, hi_open=True)
         check_number(f"{where} p_max", self.p_max, 0.0, None, lo_open=True)
         check_number(f"{where} x_min", self.x_min, 0.0, None, lo_open=True)
@@ -126,6 +118,17 @@ class Battery:
 
 
 Unit = FuelCell | Battery
+
+
+def _check_unit(unit) -> str:
+    """The unit's name and that every other field is a finite number; returns the
+    ``unit <name>`` that prefixes its error messages."""
+    _check_name(unit.name)
+    where = f"unit {unit.name}"
+    for f in fields(unit):
+        if f.name != "name":
+            check_number(f"{where} {f.name}", getattr(unit, f.name))
+    return where
 
 
 def _check_name(name: Any) -> None:
