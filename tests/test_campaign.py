@@ -210,11 +210,16 @@ def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_pa
     with open(busy / ".lock", "a+") as fh:  # nobody holds it any more
         fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         fcntl.flock(fh, fcntl.LOCK_UN)
+    k_done = json.loads((busy / "checkpoint" / "checkpoint.json").read_text())["k_done"]
     res = cli("campaign", "--out", str(out), "--resume", "--workers", "2", "--quiet")
     assert res.returncode == 0, res.stderr
     win = pd.read_csv(out / "windows.csv")
     assert (win["status"] == "complete").all() and len(win) == 2
-    assert json.loads((busy / "run.json").read_text())["resumed_at"] == [st["steps_done"]]
+    # resumed from the last durable step: the checkpoint, which the master writes
+    # before it counts the step in run.json, so a worker stopped between the two
+    # writes leaves run.json one step behind (seen once on a fresh clone: 116 / 115)
+    assert json.loads((busy / "run.json").read_text())["resumed_at"] == [k_done]
+    assert st["steps_done"] <= k_done <= st["steps_done"] + 1
 
 
 def test_a_failed_task_is_recorded_and_rerun_by_resume(tmp_path):
