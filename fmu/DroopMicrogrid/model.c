@@ -174,10 +174,22 @@ typedef struct {
 /* sin and cos of theta_0' = psi - beta, sin(beta) = P/R, for Z = R e^{j psi} =
  * Zr + j Zi, without inverse trigonometry: sin theta_0' = (Zi c - Zr q) / R,
  * cos theta_0' = (Zr c + Zi q) / R with q = P/R and c = sqrt(1 - q^2). */
-static void pcc_angle(double Zr, double Zi, double R, double P, Algebra *a) {
+static void pcc_angle(double Zr, double Zi, double R, double P, double *st, double *ct) {
     const double q = P / R, c = sqrt(1.0 - q * q);
-    a->sin_t0 = (Zi * c - Zr * q) / R;
-    a->cos_t0 = (Zr * c + Zi * q) / R;
+    *st = (Zi * c - Zr * q) / R;
+    *ct = (Zr * c + Zi * q) / R;
+}
+
+/* The PCC frequency deviation -(d theta_REF/dt + d theta_0'/dt) for theta_0' =
+ * psi - asin(P / R) of the phasor Z = Zr + j Zi (rate dZr + j dZi) of the units
+ * that set the angle, P their power (rate dP); w_ref = d theta_REF/dt. */
+static double pcc_mu(double w_ref, double Zr, double Zi, double dZr, double dZi, double R,
+                     double P, double dP) {
+    const double dR = (Zr * dZr + Zi * dZi) / R;
+    const double dpsi = (Zr * dZi - Zi * dZr) / (R * R);
+    const double q = P / R;
+    const double dq = (dP * R - P * dR) / (R * R);
+    return -(w_ref + dpsi - dq / sqrt(1.0 - q * q));
 }
 
 /* Network solution and balance. Returns MODEL_LOSS_OF_SYNC when |P| >= R. */
@@ -245,7 +257,7 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
     }
     a->R = sqrt(Zr * Zr + Zi * Zi);
     if (!(fabs(a->P) < a->R)) return MODEL_LOSS_OF_SYNC;
-    pcc_angle(Zr, Zi, a->R, a->P, a);
+    pcc_angle(Zr, Zi, a->R, a->P, &a->sin_t0, &a->cos_t0);
     for (i = 0; i < N_UNITS; i++) {
         a->p[i] = i == REF ? -a->a[i] * a->sin_t0
                            : a->a[i] * (sphi[i] * a->cos_t0 - cphi[i] * a->sin_t0);
@@ -302,7 +314,7 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
         } else {
             Rr = sqrt(Wr * Wr + Wi * Wi);
             if (!(fabs(Pr) < Rr)) return MODEL_LOSS_OF_SYNC;
-            pcc_angle(Wr, Wi, Rr, Pr, a);
+            pcc_angle(Wr, Wi, Rr, Pr, &a->sin_t0, &a->cos_t0);
             for (i = 0; i < N_UNITS; i++)
                 if (!a->pinned[i] && connected(m, i))
                     a->p[i] = i == REF ? -a->a[i] * a->sin_t0
@@ -320,7 +332,7 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
     if (a->n_pinned > 1) {
         int j;
         for (i = 0; i < N_UNITS; i++) {
-            double Wr = 0.0, Wi = 0.0, Pr = a->P, Rr, q, c, st, ct;
+            double Wr = 0.0, Wi = 0.0, Pr = a->P, Rr, st, ct;
             if (!a->pinned[i]) continue;
             for (j = 0; j < N_UNITS; j++) {
                 if (j != i && a->pinned[j]) { Pr -= a->p[j]; continue; }
@@ -330,10 +342,7 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
             }
             Rr = sqrt(Wr * Wr + Wi * Wi);
             if (!(fabs(Pr) < Rr)) { a->p_net[i] = a->p[i]; continue; }
-            q = Pr / Rr;
-            c = sqrt(1.0 - q * q);
-            st = (Wi * c - Wr * q) / Rr;
-            ct = (Wr * c + Wi * q) / Rr;
+            pcc_angle(Wr, Wi, Rr, Pr, &st, &ct);
             a->p_net[i] = a->a[i] * (sphi[i] * ct - cphi[i] * st);
         }
     }
@@ -429,7 +438,7 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     double ds[N_STATES];
     Algebra a;
     const double *s = m->s;
-    double dZr = 0.0, dZi = 0.0, Zr = 0.0, Zi = 0.0, dR, dpsi, q, dq;
+    double dZr = 0.0, dZi = 0.0, Zr = 0.0, Zi = 0.0;
     Refs r;
     int status, i;
     refs_at(m, t, &r);
@@ -442,7 +451,7 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
      * The units that are not held set the angle; for the paper's two units the
      * sums below are the two-term expressions. */
     {
-        double Pf = a.P, dPf = a.dP, Rf;
+        double Pf = a.P, dPf = a.dP;
         for (i = 0; i < N_UNITS; i++) {
             if (a.pinned[i]) {
                 Pf -= a.p[i];
@@ -456,11 +465,7 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
             dZi += a.a[i] * cos(s[S_ANG + i]) * ds[S_ANG + i];
         }
         if (a.n_pinned == 0) {
-            dR = (Zr * dZr + Zi * dZi) / a.R;
-            dpsi = (Zr * dZi - Zi * dZr) / (a.R * a.R);
-            q = a.P / a.R;
-            dq = (a.dP * a.R - a.P * dR) / (a.R * a.R);
-            m->mu = -(ds[S_ANG + REF] + dpsi - dq / sqrt(1.0 - q * q));
+            m->mu = pcc_mu(ds[S_ANG + REF], Zr, Zi, dZr, dZi, a.R, a.P, a.dP);
         } else {
             /* units held: the free ones set the angle. One free unit k: theta_0' =
              * phi_k - asin((P - held) / a_k) as in algebra(); several: their phasor
@@ -473,12 +478,8 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
                 const double dphi_k = k == REF ? 0.0 : ds[S_ANG + k];
                 m->mu = -(ds[S_ANG + REF] + dphi_k - dPf / a.a[k] / sqrt(1.0 - qF * qF));
             } else {
-                Rf = sqrt(Zr * Zr + Zi * Zi);
-                dR = (Zr * dZr + Zi * dZi) / Rf;
-                dpsi = (Zr * dZi - Zi * dZr) / (Rf * Rf);
-                q = Pf / Rf;
-                dq = (dPf * Rf - Pf * dR) / (Rf * Rf);
-                m->mu = -(ds[S_ANG + REF] + dpsi - dq / sqrt(1.0 - q * q));
+                m->mu = pcc_mu(ds[S_ANG + REF], Zr, Zi, dZr, dZi, sqrt(Zr * Zr + Zi * Zi), Pf,
+                               dPf);
             }
         }
     }
