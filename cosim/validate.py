@@ -273,7 +273,7 @@ def plot_validation(
     motion along the ramps) and the error per interval of every run."""
     import matplotlib.pyplot as plt
 
-    from .plots import COLOURS, STYLE, save, unit_colours
+    from .plots import COLOURS, STYLE, _sub, save, unit_colours
 
     schema = RunSchema.of(topology) if topology is not None else PAPER
 
@@ -291,7 +291,7 @@ def plot_validation(
             sel = (plant["k"] == k) & (plant["t"] - L * k <= 30)
             t = plant.loc[sel, "t"] - L * k
             for unit in schema.units:
-                sub = f"_{{{unit}}}"
+                sub = _sub(unit)
                 ax.plot(
                     t, plant.loc[sel, f"p_{unit}"], color=colour[unit], label=f"$p{sub}$ FMU"
                 )
