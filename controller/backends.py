@@ -27,20 +27,28 @@ import numpy as np
 from .parameters import ParameterError, SolverSettings
 from .problem import QCQP, Problem1
 
+# a solve cut short with an incumbent: by the time limit, or by a work limit (nodes,
+# solutions, stalled nodes) set through [solver] options. A work limit does not
+# depend on the machine's speed, so a run limited that way is the same everywhere
+STOPPED = ("time_limit", "work_limit")
+APPLICABLE = ("optimal", *STOPPED)
+SCIP_WORK_LIMITS = ("nodelimit", "totalnodelimit", "stallnodelimit", "sollimit",
+                    "bestsollimit")
+
 
 @dataclass
 class RawResult:
     x: np.ndarray | None
     objective: float
-    status: str          # optimal | time_limit | infeasible | error
+    status: str          # optimal | time_limit | work_limit | infeasible | error
     gap: float           # relative gap (nan where the backend has none)
     time: float          # wall time in the backend, model building included
     solver_time: float   # the solver's own time
     message: str = ""
 
     def __post_init__(self) -> None:
-        if self.status == "time_limit" and self.x is None:
-            self.status = "error"  # a time limit without an incumbent gives no plan
+        if self.status in STOPPED and self.x is None:
+            self.status = "error"  # a limit hit without an incumbent gives no plan
 
 
 class BackendUnavailable(RuntimeError):  # noqa: N818 (reads as a state, not an error kind)
@@ -139,7 +147,8 @@ class ScipBackend:
             obj = m.getSolObjVal(best)
             gap = m.getGap()
         kind = {"optimal": "optimal", "gaplimit": "optimal", "timelimit": "time_limit",
-                "infeasible": "infeasible"}.get(status, "error")
+                "infeasible": "infeasible", **dict.fromkeys(SCIP_WORK_LIMITS, "work_limit")
+                }.get(status, "error")
         return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.getSolvingTime(),
                          f"SCIP status {status}")
 
@@ -340,7 +349,9 @@ class GurobiBackend:
             obj = m.ObjVal
             gap = m.MIPGap
         kind = {GRB.OPTIMAL: "optimal", GRB.TIME_LIMIT: "time_limit", GRB.INFEASIBLE:
-                "infeasible", GRB.INF_OR_UNBD: "infeasible"}.get(m.Status, "error")
+                "infeasible", GRB.INF_OR_UNBD: "infeasible", GRB.NODE_LIMIT: "work_limit",
+                GRB.SOLUTION_LIMIT: "work_limit", GRB.ITERATION_LIMIT: "work_limit"
+                }.get(m.Status, "error")
         return RawResult(x, obj, kind, gap, time.perf_counter() - t0, m.Runtime,
                          f"Gurobi status {m.Status}")
 

@@ -5,6 +5,8 @@ decision records the path that produced it:
 
 1. ``optimal``: Problem 1 solved with gap <= ``settings.gap``;
 2. ``time_limit``: the time limit hit with a feasible incumbent (its gap is kept);
+   ``work_limit`` likewise for a node or solution limit set through the backend's
+   options (a limit that, unlike time, gives the same plan on every machine);
 3. ``soft``: Problem 1 infeasible or failed; the softened problem (slacks on the
    state bounds (3b), the frequency band (13) and load shedding in (6a), exact L1
    penalties) solved instead. ``relaxation`` says by how much bounds were relaxed;
@@ -26,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .backends import BackendUnavailable, RawResult, make_backend
+from .backends import APPLICABLE, BackendUnavailable, RawResult, make_backend
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
 from .problem import Problem1
 from .topology import Topology
@@ -226,7 +228,7 @@ class MinmaxMPC:
             messages.append(f"{self.backend.name} failed on {'soft' if problem.soft else 'nominal'}"
                             f" problem: {type(exc).__name__}: {exc}")
             return None
-        if raw.status not in ("optimal", "time_limit"):
+        if raw.status not in APPLICABLE:
             messages.append(f"{'soft' if problem.soft else 'nominal'} problem: {raw.message}")
         return raw
 
@@ -255,7 +257,7 @@ class MinmaxMPC:
                    messages: list[str]) -> bool:
         """A plan is applied only if its point satisfies every constraint, bound and
         integrality of the problem (within FEASIBILITY_TOL), whatever the backend said."""
-        if raw is None or raw.status not in ("optimal", "time_limit") or raw.x is None:
+        if raw is None or raw.status not in APPLICABLE or raw.x is None:
             return False
         worst, what = problem.violation(np.asarray(raw.x, dtype=float), pvec)
         if worst > FEASIBILITY_TOL:

@@ -68,8 +68,10 @@ def _bar(p) -> None:
 
 def _fallback_warning(name: str, m: dict) -> None:
     """Say on stderr when steps were not solved as planned (the run still completed)."""
+    from .schema import PATHS
+
     paths = m.get("paths", {})
-    fell = {p: paths[p] for p in ("soft", "shifted", "heuristic", "time_limit") if paths.get(p)}
+    fell = {p: paths[p] for p in PATHS if p != "optimal" and paths.get(p)}
     if fell:
         total = sum(paths.values())
         detail = ", ".join(f"{p}: {n}" for p, n in fell.items())

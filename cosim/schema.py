@@ -95,7 +95,7 @@ class RunSchema:
 
 
 BOUND_KEYS = ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")
-PATHS = ("optimal", "time_limit", "soft", "shifted", "heuristic")
+PATHS = ("optimal", "time_limit", "work_limit", "soft", "shifted", "heuristic")
 
 
 def _paper() -> RunSchema:
