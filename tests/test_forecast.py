@@ -156,16 +156,15 @@ def test_planning_for_the_median_never_costs_more_than_for_the_interval(fc):
     """The median lies inside the interval, and the stage cost is convex in the
     realisation: Problem 1's value for the median bounds is at most its value for
     eq. (21)'s interval, for the same state (adaptive and fixed gains)."""
+    from exact import EXACT, assert_optimal
+
     from controller import MicrogridParameters, MinmaxMPC
 
     P = MicrogridParameters()
-    compared = 0
     for gains in ("adaptive", "fixed"):
-        mpc = MinmaxMPC(P, gains=gains)
+        mpc = MinmaxMPC(P, gains=gains, settings=EXACT)
         for k, x0 in ((14, 1.2), (24, 2.5), (40, 0.6), (60, 1.8)):
             a = mpc.solve(x0=x0, delta_F_prev=1, **fc.bounds(k))
             b = mpc.solve(x0=x0, delta_F_prev=1, **fc.bounds(k, "median"))
-            if a.path == b.path == "optimal":
-                compared += 1
-                assert b.objective <= a.objective * (1 + 2e-6) + 1e-9
-    assert compared >= 6
+            assert_optimal(a, b)
+            assert b.objective <= a.objective * (1 + 2e-6) + 1e-9

@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import importlib.util
+from dataclasses import replace
 
 import numpy as np
 import pytest
+from exact import EXACT, assert_optimal
 
 from controller import MicrogridParameters, MinmaxMPC, ParameterError, SolverSettings
 from controller.instances import random_instance
 from plant import steady_state
 
 P = MicrogridParameters()
-FAST = SolverSettings(time_limit=5.0, warm_start=False)
 HAS_GUROBI = importlib.util.find_spec("gurobipy") is not None
 
 
@@ -27,26 +28,22 @@ def close(a: float, b: float, rel: float = 1e-6) -> bool:
 
 @pytest.fixture(scope="module")
 def mpcs():
-    return {g: MinmaxMPC(P, gains=g, settings=FAST) for g in ("fixed", "adaptive")}
+    return {g: MinmaxMPC(P, gains=g, settings=EXACT) for g in ("fixed", "adaptive")}
 
 
 def test_adaptive_value_never_above_fixed(mpcs):
     """The adaptive feasible set contains the fixed one (chi = 0.5 is admissible)."""
-    compared = 0
     for inst in instances(20):
         a, f = mpcs["adaptive"].solve(**inst), mpcs["fixed"].solve(**inst)
-        assert f.path == "optimal"
+        assert_optimal(a, f)
         assert f.chi["B"] == P.chi_fixed and f.chi["F"] in (0.0, P.chi_fixed)  # really fixed
-        if a.path == "optimal":
-            compared += 1
-            assert a.objective <= f.objective * (1 + 1e-6) + 1e-9
-    assert compared >= 17
+        assert a.objective <= f.objective * (1 + 1e-6) + 1e-9
 
 
 def test_adaptive_with_collapsed_gain_bounds_equals_fixed():
     Pc = MicrogridParameters(chi_min=0.5, chi_max=0.5)
-    ad = MinmaxMPC(Pc, gains="adaptive", settings=FAST)
-    fx = MinmaxMPC(Pc, gains="fixed", settings=FAST)
+    ad = MinmaxMPC(Pc, gains="adaptive", settings=EXACT)
+    fx = MinmaxMPC(Pc, gains="fixed", settings=EXACT)
     for inst in instances(6, seed=5):
         a, f = ad.solve(**inst), fx.solve(**inst)
         assert a.path == f.path == "optimal"
@@ -72,18 +69,15 @@ def hard_instances(n: int, seed: int = 0) -> list[dict]:
 def test_shares_form_has_the_papers_optimum(gains):
     """SHARES_NOTE: projecting chi, mu and the setpoints out of (10)-(13) leaves the
     optimum unchanged (the paper's literal form solved by Gurobi where installed)."""
-    lit = MinmaxMPC(P, gains=gains, settings=FAST, formulation="paper",
+    lit = MinmaxMPC(P, gains=gains, settings=EXACT, formulation="paper",
                     solver="gurobi" if HAS_GUROBI else "scip")
-    shares = MinmaxMPC(P, gains=gains, settings=FAST)
+    shares = MinmaxMPC(P, gains=gains, settings=EXACT)
     assert shares.problem.formulation == "shares" and shares.problem.convex
     assert lit.problem.convex == (gains == "fixed")
-    compared = 0
     for inst in instances(8, seed=11) + hard_instances(6):
         a, b = shares.solve(**inst), lit.solve(**inst)
-        if a.path == b.path == "optimal":
-            compared += 1
-            assert close(a.objective, b.objective, 2e-6), (a.objective, b.objective)
-    assert compared >= 12
+        assert_optimal(a, b)
+        assert close(a.objective, b.objective, 2e-6), (a.objective, b.objective)
 
 
 def paper_point(paper, shares_problem, x: np.ndarray, tr: dict) -> np.ndarray:
@@ -109,9 +103,9 @@ def test_the_projection_maps_feasible_points_both_ways(gains):
     restricted to the powers, is feasible for the shares form at the same cost,
     and every shares solution with recover_setpoints' setpoints, gains,
     deviations and mu is feasible for the paper's form at the same cost."""
-    lit = MinmaxMPC(P, gains=gains, settings=FAST, formulation="paper",
+    lit = MinmaxMPC(P, gains=gains, settings=EXACT, formulation="paper",
                     solver="gurobi" if HAS_GUROBI else "scip")
-    shares = MinmaxMPC(P, gains=gains, settings=FAST)
+    shares = MinmaxMPC(P, gains=gains, settings=EXACT)
     ps, pp = shares.problem, lit.problem
     for inst in instances(5, seed=31) + hard_instances(4, seed=3):
         pv = pvec_of(ps, inst)
@@ -135,7 +129,7 @@ def test_recovered_setpoints_reproduce_both_cases(gains):
     the setpoints and gains give exactly the planned powers in both cases sigma,
     the setpoints are the centre of the two cases (symmetric band), the gains are
     the smallest that realise the share, and mu^high = -mu^low."""
-    mpc = MinmaxMPC(P, gains=gains, settings=FAST)
+    mpc = MinmaxMPC(P, gains=gains, settings=EXACT)
     for inst in instances(6, seed=41) + hard_instances(4, seed=4):
         d = mpc.solve(**inst)
         tr = d.trajectories
@@ -157,9 +151,8 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
     """TIE_BREAK_NOTE: the tie-break plan has Problem 1's value (within 1e-7 of the
     optimum and the feasibility tolerance), the optimum's binaries, and a cost of
     both cases no higher than the plain optimum's: a Pareto robustly optimal plan."""
-    plain = MinmaxMPC(P, gains=gains, settings=SolverSettings(warm_start=False,
-                                                              tie_break=False))
-    tied = MinmaxMPC(P, gains=gains, settings=FAST)
+    plain = MinmaxMPC(P, gains=gains, settings=replace(EXACT, tie_break=False))
+    tied = MinmaxMPC(P, gains=gains, settings=EXACT)
     assert tied.settings.tie_break
     ix = plain.problem.index
 
@@ -197,9 +190,9 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
     bit for bit what a model built afresh gives (else a resumed run, which starts
     with fresh models, could differ from an uninterrupted one). Day and night
     instances, the nominal and the tie-break model."""
-    persistent = MinmaxMPC(P, gains=gains, settings=FAST)
+    persistent = MinmaxMPC(P, gains=gains, settings=EXACT)
     for inst in instances(8, seed=61) + hard_instances(8, seed=6):
-        fresh = MinmaxMPC(P, gains=gains, settings=FAST)
+        fresh = MinmaxMPC(P, gains=gains, settings=EXACT)
         a, b = persistent.solve(**inst), fresh.solve(**inst)
         assert np.array_equal(persistent.plan_state()[1], fresh.plan_state()[1])
         assert a.inputs() == b.inputs()
@@ -211,7 +204,7 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
         flipped = dict(inst, delta_F_prev=1 - inst["delta_F_prev"])
         persistent.solve(**inst)
         persistent.solve(**flipped)
-        fresh = MinmaxMPC(P, gains=gains, settings=FAST)
+        fresh = MinmaxMPC(P, gains=gains, settings=EXACT)
         fresh.solve(**flipped)
         assert np.array_equal(persistent.plan_state()[1], fresh.plan_state()[1])
 
@@ -222,7 +215,7 @@ def test_a_model_left_half_changed_is_never_reused(monkeypatch):
     solve is bit for bit a fresh one."""
     from controller import backends
 
-    mpc = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    mpc = MinmaxMPC(P, gains="adaptive", settings=EXACT)
     first, second, third = instances(3, seed=81)
     mpc.solve(**first)
     original = backends._ScipModel.update
@@ -244,7 +237,7 @@ def test_a_model_left_half_changed_is_never_reused(monkeypatch):
     assert d.path == "soft" and "trouble mid-update" in d.message  # soft: a fresh model
     monkeypatch.setattr(backends._ScipModel, "update", original)
     mpc.solve(**third)
-    fresh = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    fresh = MinmaxMPC(P, gains="adaptive", settings=EXACT)
     fresh.solve(**third)
     assert np.array_equal(mpc.plan_state()[1], fresh.plan_state()[1])
 
@@ -253,8 +246,8 @@ def test_warm_started_solves_stay_optimal(capfd):
     """[solver] warm_start = true (the previous plan as a partial solution) on a
     sequence of solves: every one optimal, with the cold optimum, and SCIP
     reports no error (partial solutions piling up in a reused model did)."""
-    warm = MinmaxMPC(P, gains="adaptive", settings=SolverSettings(warm_start=True))
-    cold = MinmaxMPC(P, gains="adaptive", settings=FAST)
+    warm = MinmaxMPC(P, gains="adaptive", settings=replace(EXACT, warm_start=True))
+    cold = MinmaxMPC(P, gains="adaptive", settings=EXACT)
     for inst in instances(12, seed=71):
         a, b = warm.solve(**inst), cold.solve(**inst)
         assert a.path == "optimal", a.message
@@ -274,8 +267,8 @@ def test_softened_forms_agree_where_softening_is_needed():
              dict(x0=1.5, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                   w_L_low=[0.1] * J, w_L_high=[2.9] * J)]
     for gains in ("fixed", "adaptive"):
-        shares = MinmaxMPC(P, gains=gains, settings=FAST)
-        lit = MinmaxMPC(P, gains=gains, settings=FAST, formulation="paper",
+        shares = MinmaxMPC(P, gains=gains, settings=EXACT)
+        lit = MinmaxMPC(P, gains=gains, settings=EXACT, formulation="paper",
                         solver="gurobi" if HAS_GUROBI else "scip")
         for inst in cases:
             a, b = shares.solve(**inst), lit.solve(**inst)
@@ -288,7 +281,7 @@ def test_softened_forms_agree_where_softening_is_needed():
 
 
 def test_scip_and_bonmin_agree_on_the_convex_fixed_problem(mpcs):
-    bonmin = MinmaxMPC(P, gains="fixed", solver="bonmin", settings=FAST)
+    bonmin = MinmaxMPC(P, gains="fixed", solver="bonmin", settings=EXACT)
     for inst in instances(8, seed=3):
         s, b = mpcs["fixed"].solve(**inst), bonmin.solve(**inst)
         assert s.path == b.path == "optimal"
@@ -298,14 +291,11 @@ def test_scip_and_bonmin_agree_on_the_convex_fixed_problem(mpcs):
 @pytest.mark.skipif(not HAS_GUROBI, reason="gurobipy is not installed")
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_scip_and_gurobi_agree(mpcs, gains):
-    gurobi = MinmaxMPC(P, gains=gains, solver="gurobi", settings=FAST)
-    compared = 0
+    gurobi = MinmaxMPC(P, gains=gains, solver="gurobi", settings=EXACT)
     for inst in instances(8, seed=4):
         s, g = mpcs[gains].solve(**inst), gurobi.solve(**inst)
-        if s.path == g.path == "optimal":
-            compared += 1
-            assert close(s.objective, g.objective, 2e-6), (s.objective, g.objective)
-    assert compared >= 6  # not vacuous: most instances are solved by both
+        assert_optimal(s, g)
+        assert close(s.objective, g.objective, 2e-6), (s.objective, g.objective)
 
 
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
@@ -376,7 +366,7 @@ def test_soft_problem_is_an_exact_penalty(mpcs, gains):
 
 
 def test_backend_failures_fall_back_without_raising(monkeypatch):
-    mpc = MinmaxMPC(P, gains="fixed", settings=FAST)
+    mpc = MinmaxMPC(P, gains="fixed", settings=EXACT)
     inst = instances(1, seed=1)[0]
     assert mpc.solve(**inst).path == "optimal"
 
@@ -397,7 +387,7 @@ def test_a_plan_saved_before_units_had_names_still_shifts(monkeypatch):
     is the shifted fallback's, as it was when it was saved."""
     from controller.mpc import Decision
 
-    mpc = MinmaxMPC(P, gains="fixed", settings=FAST)
+    mpc = MinmaxMPC(P, gains="fixed", settings=EXACT)
     inst = instances(1, seed=1)[0]
     d = mpc.solve(**inst)
     tr = {{"x_B_high": "x_high", "x_B_low": "x_low", "switch_F": "switch"}.get(k, k): v
@@ -407,7 +397,7 @@ def test_a_plan_saved_before_units_had_names_still_shifts(monkeypatch):
                         chi_F=d.chi["F"], chi_B=d.chi["B"], objective=d.objective,
                         status=d.status, gap=d.gap, solve_time=d.solve_time, path=d.path,
                         relaxation={}, message="", trajectories=tr)
-    fresh = MinmaxMPC(P, gains="fixed", settings=FAST)
+    fresh = MinmaxMPC(P, gains="fixed", settings=EXACT)
     fresh.restore_plan((old, None, 0))
 
     def broken(*args, **kwargs):
@@ -439,19 +429,21 @@ def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6
         assert P.x_min - tol <= x_next <= P.x_max + tol
 
 
-def test_time_limit_keeps_the_incumbent():
+def test_a_solve_cut_short_keeps_the_incumbent():
     """An instance SCIP needs about 1 s for in the paper's bilinear form, stopped at
-    0.08 s: it has an incumbent by then (root heuristics), which is applied with its
-    gap, and is feasible."""
+    its first solution (a work limit, the same on every machine, where a time
+    limit would stop at another point on a busy machine): the incumbent is applied
+    with its gap, and is feasible. The time limit takes the same path in the
+    backend (a status of 'stopped with an incumbent')."""
     rng = np.random.default_rng(12345)
     hard = [random_instance(rng, P) for _ in range(43)][-1]
-    full = MinmaxMPC(P, gains="adaptive", settings=FAST, formulation="paper").solve(**hard)
-    assert full.path == "optimal"
+    full = MinmaxMPC(P, gains="adaptive", settings=EXACT, formulation="paper").solve(**hard)
+    assert_optimal(full)
     mpc = MinmaxMPC(P, gains="adaptive", formulation="paper",
-                    settings=SolverSettings(time_limit=0.08, warm_start=False))
+                    settings=replace(EXACT, options={"limits/solutions": 1}))
     d = mpc.solve(**hard)
-    assert d.path == "time_limit", d.message
-    assert FAST.gap < d.gap < 1.0  # stopped early, with a real incumbent
+    assert d.path == "work_limit", d.message
+    assert EXACT.gap < d.gap < 1.0  # stopped early, with a real incumbent
     assert d.objective >= full.objective * (1 - 1e-6)
     worst, what = mpc.problem.violation(mpc.plan_state()[1], mpc.problem.parameter_vector(
         hard["x0"], hard["delta_F_prev"], *(np.minimum(hard[k], P.p_PV_max) if "PV" in k
@@ -487,7 +479,7 @@ def test_a_point_that_violates_the_constraints_is_never_applied(monkeypatch):
     """Whatever a backend reports, its point must satisfy Problem 1 to be applied."""
     from controller.backends import RawResult
 
-    mpc = MinmaxMPC(P, gains="fixed", settings=FAST)
+    mpc = MinmaxMPC(P, gains="fixed", settings=EXACT)
     inst = instances(1, seed=3)[0]
     good = mpc.solve(**inst)
     assert good.path == "optimal"

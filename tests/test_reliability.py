@@ -306,24 +306,39 @@ def test_a_signal_stops_the_run_and_resume_is_bit_identical(tmp_path, reference,
 def test_sigint_during_a_scip_solve_interrupts_the_run_not_the_solver():
     """With SCIP's own handler the solve ended early as 'userinterrupt' and the
     step was solved again as 'soft'; now the solve finishes and the run stops."""
+    from exact import EXACT
+
     from controller import MicrogridParameters, MinmaxMPC
     from controller.instances import random_instance
 
     rng = np.random.default_rng(12345)
     hard = [random_instance(rng) for _ in range(43)][-1]  # about 1 s of SCIP here
-    mpc = MinmaxMPC(MicrogridParameters(), gains="adaptive", settings=None)
+    mpc = MinmaxMPC(MicrogridParameters(), gains="adaptive", settings=EXACT)
     t0 = time.perf_counter()
     assert mpc.solve(**hard).path == "optimal"
     solve_time = time.perf_counter() - t0
-    mpc.reset()
-    timer = threading.Timer(solve_time / 5, os.kill, (os.getpid(), signal.SIGINT))
-    with pytest.raises(Interrupted) as info, stop_on_signals() as stop:
-        timer.start()
-        d = mpc.solve(**hard)
-        timer.join()
-        assert d.path == "optimal"  # SCIP did not catch the signal and stop early
-        stop.check()  # the run stops at its next step boundary
-    assert info.value.signum == signal.SIGINT
+    # the signal must arrive while SCIP solves: when it was sent after the solve
+    # ended (the machine's speed changed between the two solves), it is sent again
+    # earlier, so the verdict is about SCIP and not about the machine
+    for fraction in (5, 20, 100):
+        mpc.reset()
+        sent = []
+        timer = threading.Timer(solve_time / fraction,
+                                lambda sent=sent: (sent.append(time.perf_counter()),
+                                                   os.kill(os.getpid(), signal.SIGINT)))
+        with pytest.raises(Interrupted) as info, stop_on_signals() as stop:
+            timer.start()
+            d = mpc.solve(**hard)
+            ended = time.perf_counter()
+            timer.join()
+            assert d.path == "optimal"  # SCIP did not catch the signal and stop early
+            stop.check()  # the run stops at its next step boundary
+        assert info.value.signum == signal.SIGINT
+        if sent[0] < ended:
+            break
+    else:
+        pytest.fail("the signal never arrived during the solve, not even at 1/100 of "
+                    f"its measured {solve_time:.2f} s")
 
 
 def _tmpfs(path: Path, size: str) -> None:

@@ -8,10 +8,13 @@ the units does not matter)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+from exact import EXACT, assert_optimal
 
-from controller import MicrogridParameters, MinmaxMPC, ParameterError, SolverSettings
+from controller import MicrogridParameters, MinmaxMPC, ParameterError
 from controller.instances import (
     hard_instance,
     random_instance,
@@ -24,7 +27,6 @@ from controller.topology import Battery, FuelCell, Topology
 from plant import droop_sharing
 
 P = MicrogridParameters()
-FAST = SolverSettings(time_limit=5.0, warm_start=False)
 FC = dict(name="F1", kind="fc", p_min=0.2, p_max=2.0, c_Fru=0.13, c_Fru_lin=1.56, c_Fsw=0.9)
 BAT = dict(name="B1", kind="battery", p_min=-1.0, p_max=1.0, x_min=0.2, x_max=3.0, x_0=0.3,
            c_B=0.1)
@@ -82,7 +84,7 @@ def test_the_papers_topology_as_unit_tables_is_the_default_problem_bit_for_bit(g
         pv = a.parameter_vector(0.7, 1, *(np.ones(P.J),) * 4)
         for x, y in zip(_qcqp_arrays(a, pv), _qcqp_arrays(b, pv), strict=True):
             assert np.array_equal(x, y)
-    default, tables = MinmaxMPC(P, gains, settings=FAST), MinmaxMPC(P, gains, settings=FAST,
+    default, tables = MinmaxMPC(P, gains, settings=EXACT), MinmaxMPC(P, gains, settings=EXACT,
                                                                     topology=T)
     for inst in insts:
         d, e = default.solve(**inst), tables.solve(**inst)
@@ -92,7 +94,7 @@ def test_the_papers_topology_as_unit_tables_is_the_default_problem_bit_for_bit(g
 
 def test_per_unit_arguments_name_the_units():
     T = scaled_topology(2, 2)
-    mpc = MinmaxMPC(scaled_parameters(T), "fixed", settings=FAST, topology=T)
+    mpc = MinmaxMPC(scaled_parameters(T), "fixed", settings=EXACT, topology=T)
     inst = topology_instance(np.random.default_rng(0), T, mpc.params)
     with pytest.raises(ParameterError, match=r"x0 must be a mapping by unit name \(B1, B2\)"):
         mpc.solve(**dict(inst, x0=0.5))
@@ -144,7 +146,7 @@ def assert_first_step_robust_n(T: Topology, Ps: MicrogridParameters, inst: dict,
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_larger_microgrids_first_step_is_robustly_feasible(n_fc, n_bat, gains):
     T, Ps, insts = _case_study(n_fc, n_bat, 8, seed=5 + n_fc + n_bat)
-    mpc = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    mpc = MinmaxMPC(Ps, gains, settings=EXACT, topology=T)
     rng = np.random.default_rng(99)
     optimal = 0
     for inst in insts:
@@ -161,7 +163,7 @@ def test_recovered_setpoints_reproduce_both_cases_for_four_units(gains):
     sharing, exactly the planned powers and mu of both cases; chi_i d_i = mu for
     every connected unit (one frequency) and the gains lie in their range."""
     T, Ps, insts = _case_study(2, 2, 6, seed=23)
-    mpc = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    mpc = MinmaxMPC(Ps, gains, settings=EXACT, topology=T)
     for inst in insts:
         d = mpc.solve(**inst)
         tr = d.trajectories
@@ -188,8 +190,8 @@ def test_recovered_setpoints_reproduce_both_cases_for_four_units(gains):
 def test_four_unit_adaptive_value_never_above_fixed():
     """The adaptive feasible set contains the fixed one (every gain at 0.5)."""
     T, Ps, insts = _case_study(2, 2, 10, seed=31)
-    ad = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=T)
-    fx = MinmaxMPC(Ps, "fixed", settings=FAST, topology=T)
+    ad = MinmaxMPC(Ps, "adaptive", settings=EXACT, topology=T)
+    fx = MinmaxMPC(Ps, "fixed", settings=EXACT, topology=T)
     better = 0
     for inst in insts:
         a, f = ad.solve(**inst), fx.solve(**inst)
@@ -203,25 +205,25 @@ def test_four_unit_adaptive_value_never_above_fixed():
 def test_three_units_shares_form_has_the_papers_bilinear_optimum(gains):
     """The projection (SHARES_NOTE) for N units against the paper's literal form with
     chi_i, mu and the setpoints as variables and chi_i d_i = mu for every unit."""
-    T, Ps, insts = _case_study(2, 1, 6, seed=3)
-    lit = MinmaxMPC(Ps, gains, settings=FAST, formulation="paper", topology=T)
-    shares = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    T, Ps, insts = _case_study(2, 1, 16, seed=3)
+    # the instances the bilinear adaptive form solves in under 0.4 s on an idle 2-core
+    # machine (the others of the 16 take 2-5 s, one over a minute)
+    insts = [insts[i] for i in (1, 3, 6, 8, 9, 10, 13, 14, 15)]
+    lit = MinmaxMPC(Ps, gains, settings=EXACT, formulation="paper", topology=T)
+    shares = MinmaxMPC(Ps, gains, settings=EXACT, topology=T)
     assert lit.problem.convex == (gains == "fixed")
-    compared = 0
     for inst in insts:
         a, b = shares.solve(**inst), lit.solve(**inst)
-        if a.path == b.path == "optimal":
-            compared += 1
-            assert abs(a.objective - b.objective) <= 2e-6 * abs(b.objective) + 1e-9
-    assert compared >= 5
+        assert_optimal(a, b)
+        assert abs(a.objective - b.objective) <= 2e-6 * abs(b.objective) + 1e-9
 
 
 def test_the_order_of_the_units_does_not_change_the_optimum():
     """Listing the same units in another order permutes rows and columns only."""
     T, Ps, insts = _case_study(2, 2, 5, seed=41)
     R = Topology(T.fuel_cells[::-1], T.batteries[::-1])
-    a = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=T)
-    b = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=R)
+    a = MinmaxMPC(Ps, "adaptive", settings=EXACT, topology=T)
+    b = MinmaxMPC(Ps, "adaptive", settings=EXACT, topology=R)
     for inst in insts:
         da, db = a.solve(**inst), b.solve(**inst)
         assert abs(da.objective - db.objective) <= 1e-6 * abs(da.objective) + 1e-9
@@ -235,7 +237,7 @@ def test_an_expensive_fc_stays_off_when_a_cheap_one_can_carry_the_load():
     cheap = FuelCell("Fc", 0.2, 2.0, 0.13, 1.0, 0.9)
     dear = FuelCell("Fd", 0.2, 2.0, 0.13, 3.0, 0.9)
     T = Topology((dear, cheap), (Battery("B", -1.0, 1.0, 0.2, 3.0, 1.5, 0.1),))
-    mpc = MinmaxMPC(P, "adaptive", settings=FAST, topology=T)
+    mpc = MinmaxMPC(P, "adaptive", settings=EXACT, topology=T)
     J = P.J
     d = mpc.solve(x0=1.5, delta_F_prev={"Fc": 1, "Fd": 1}, w_PV_low=np.zeros(J),
                   w_PV_high=np.zeros(J), w_L_low=np.full(J, 0.9), w_L_high=np.full(J, 1.1))
@@ -252,7 +254,7 @@ def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
     and uses no slack; a load beyond every unit's capacity gives a soft decision
     that says how much load it sheds."""
     T, Ps, insts = _case_study(2, 2, 3, seed=61)
-    mpc = MinmaxMPC(Ps, gains, settings=FAST, topology=T)
+    mpc = MinmaxMPC(Ps, gains, settings=EXACT, topology=T)
     for inst in insts:
         d = mpc.solve(**inst)
         assert d.path == "optimal"
@@ -280,9 +282,8 @@ def test_four_unit_tie_break_keeps_the_optimum():
     """TIE_BREAK_NOTE for N units: the tie-break stage is applied, and the plan it
     gives has the plain optimum's value of Problem 1 (within its 1e-7 and the gap)."""
     T, Ps, insts = _case_study(2, 2, 6, seed=71)
-    tied = MinmaxMPC(Ps, "adaptive", settings=FAST, topology=T)
-    plain = MinmaxMPC(Ps, "adaptive", settings=SolverSettings(warm_start=False,
-                                                              tie_break=False), topology=T)
+    tied = MinmaxMPC(Ps, "adaptive", settings=EXACT, topology=T)
+    plain = MinmaxMPC(Ps, "adaptive", settings=replace(EXACT, tie_break=False), topology=T)
     assert tied._tie is not None and plain._tie is None
     for inst in insts:
         a, b = tied.solve(**inst), plain.solve(**inst)
