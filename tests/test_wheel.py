@@ -1,10 +1,15 @@
 """The package works outside the checkout: a wheel, a fresh venv, an empty folder.
 
 The wheel is built from a copy of the tracked files and installed (without
-dependencies: the venv sees this machine's installed ones, as a user's pip would
-install them) into a new venv. A 2-h study then runs from an empty folder with a
-fresh per-user cache: the FMU sources and data come from the installed package,
-the FMU is built into the cache, and nothing is read from the checkout.
+dependencies, offline) into a new venv. The dependencies come from the
+environment that runs the suite, whatever it is (the system Python, a venv, a
+conda environment): its import path, less the checkout, is appended to the new
+venv's as plain directories, so the new venv has numpy, fmpy, ... but never this
+checkout's package (an editable install's finder lives in a .pth file of the
+running environment, and .pth files of appended directories are not run). A 2-h
+study then runs from an empty folder with a fresh per-user cache: the FMU
+sources and data come from the installed package, the FMU is built into the
+cache, and nothing is read from the checkout.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -53,11 +59,37 @@ def test_the_wheel_carries_the_fmu_sources_and_the_data(wheel):
         assert rel in names, rel
 
 
+def _dependency_dirs() -> list[str]:
+    """The running interpreter's import path without the checkout and the standard
+    library (the new venv has its own): where the project's dependencies are."""
+    stdlib = {Path(sysconfig.get_paths()[k]).resolve() for k in ("stdlib", "platstdlib")}
+
+    def in_stdlib(path: Path) -> bool:  # site-packages sits inside lib/pythonX.Y too
+        return "site-packages" not in path.parts and any(
+            path == s or s in path.parents for s in stdlib)
+
+    keep = []
+    for entry in sys.path:
+        path = Path(entry or ".").resolve()
+        if path.is_dir() and path != REPO and REPO not in path.parents and not in_stdlib(path):
+            keep.append(str(path))
+    return keep
+
+
+def test_the_dependency_path_leaves_the_checkout_out():
+    dirs = _dependency_dirs()
+    assert dirs and not any(d == str(REPO) or d.startswith(str(REPO) + os.sep) for d in dirs)
+    assert any(Path(d, "numpy").is_dir() for d in dirs)
+
+
 def test_an_installed_wheel_runs_a_study_from_an_empty_folder(wheel, tmp_path):
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
-                   check=True)
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     py, exe = venv / "bin" / "python", venv / "bin" / "droopmpc"
+    purelib = subprocess.run([str(py), "-c", "import sysconfig; "
+                              "print(sysconfig.get_paths()['purelib'])"],
+                             capture_output=True, text=True, check=True).stdout.strip()
+    Path(purelib, "zz_test_dependencies.pth").write_text("\n".join(_dependency_dirs()) + "\n")
     res = subprocess.run([str(py), "-m", "pip", "install", "--no-deps", "--no-index", "-q",
                           str(wheel)], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
