@@ -25,15 +25,30 @@ can still carry at night.
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from plant.resources import data_dir
 
-DATA_DIR = data_dir()  # the repository's data/ in a checkout, else the wheel's package data
+def find_data_dir() -> Path:
+    """The real data extracts and their NOTICE: the repository's ``data/`` in a
+    checkout (and an editable install), else the package data
+    ``controller._data`` of an installed wheel (``pyproject.toml`` maps ``data/``
+    there; a namespace package, so its folder comes from its import spec)."""
+    repo = Path(__file__).resolve().parent.parent
+    if (repo / "pyproject.toml").is_file() and (repo / "data").is_dir():
+        return repo / "data"
+    spec = importlib.util.find_spec("controller._data")
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError("the package data controller._data is missing: reinstall "
+                                "droopmpc")
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+DATA_DIR = find_data_dir()
 GHI_FILE = "nsrdb_golden_ghi_30min.csv.gz"
 LOAD_FILE = "simbench_h0_load_15min.csv.gz"
 HOUSEHOLDS = ("H0-A", "H0-B", "H0-C", "H0-G", "H0-H", "H0-L")

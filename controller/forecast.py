@@ -30,6 +30,7 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from .data import DataError, MicrogridData
 
@@ -138,8 +139,6 @@ class Forecaster:
     @property
     def start_key(self) -> int:
         """The window start as whole minutes since 1900-01-01 (a seed entry: >= 0)."""
-        import pandas as pd
-
         return int((self.data.t0 - pd.Timestamp("1900-01-01")) // pd.Timedelta(minutes=1))
 
     def scenarios(self, k: int) -> tuple[np.ndarray, np.ndarray]:

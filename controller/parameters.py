@@ -40,10 +40,15 @@ def check_number(name: str, value: Any, lo: float | None = None, hi: float | Non
                              f"{left}{lo_s}, {hi_s}{right}")
 
 
-def _interval(name: str, lo: float, hi: float, *, allow_equal: bool = True) -> None:
+def check_interval(name: str, lo: float, hi: float, *, allow_equal: bool = True) -> None:
     if lo > hi or (not allow_equal and lo == hi):
         raise ParameterError(f"{name}: the interval [{lo:g}, {hi:g}] is empty "
                              f"({name}_min must be {'<=' if allow_equal else '<'} {name}_max)")
+
+
+# the two statements of the sharing (10)-(13) that Problem1 can build (problem.py):
+# "shares", the exact convex projection, and "paper", the literal bilinear form
+FORMULATIONS = ("shares", "paper")
 
 
 @dataclass(frozen=True)
@@ -89,16 +94,16 @@ class MicrogridParameters:
         check_number("p_B_min", self.p_B_min, None, 0.0, hi_open=True)
         check_number("p_B_max", self.p_B_max, 0.0, None, lo_open=True)
         check_number("p_F_min", self.p_F_min, 0.0, None)
-        _interval("p_F", self.p_F_min, self.p_F_max, allow_equal=False)
+        check_interval("p_F", self.p_F_min, self.p_F_max, allow_equal=False)
         check_number("p_PV_min", self.p_PV_min, 0.0, None)
-        _interval("p_PV", self.p_PV_min, self.p_PV_max, allow_equal=False)
+        check_interval("p_PV", self.p_PV_min, self.p_PV_max, allow_equal=False)
         check_number("x_min", self.x_min, 0.0, None, lo_open=True)
-        _interval("x", self.x_min, self.x_max, allow_equal=False)
+        check_interval("x", self.x_min, self.x_max, allow_equal=False)
         check_number("x_0", self.x_0, self.x_min, self.x_max)
         check_number("mu_min", self.mu_min, None, 0.0)
         check_number("mu_max", self.mu_max, 0.0, None)
         check_number("chi_min", self.chi_min, 0.0, None, lo_open=True)
-        _interval("chi", self.chi_min, self.chi_max)
+        check_interval("chi", self.chi_min, self.chi_max)
         # the deviation bounds of problem.py (chi_min d in [mu_min, mu_max]) hold only
         # for gains of at least chi_min, so the fixed gain must lie in the range too
         check_number("chi_fixed", self.chi_fixed, self.chi_min, self.chi_max)
@@ -182,7 +187,6 @@ class SolverSettings:
         if self.backend not in self.BACKENDS:
             raise ParameterError(f"backend = {self.backend!r} is not one of "
                                  f"{', '.join(self.BACKENDS)}")
-        from .problem import FORMULATIONS
         if self.formulation not in FORMULATIONS:
             raise ParameterError(f"formulation = {self.formulation!r} is not one of "
                                  f"{', '.join(FORMULATIONS)}")

@@ -58,11 +58,10 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
-from .parameters import MicrogridParameters
+from .parameters import FORMULATIONS, MicrogridParameters
 from .topology import Topology
 
 SIGMAS = ("high", "low")
-FORMULATIONS = ("shares", "paper")
 # smallest |big-M| of the PV law (2), pu: valid (any larger M is) and never zero
 BIG_M_FLOOR = 1e-3
 

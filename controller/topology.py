@@ -45,7 +45,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from .parameters import MicrogridParameters, ParameterError, _interval, check_number
+from .parameters import MicrogridParameters, ParameterError, check_interval, check_number
 
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9]{0,15}")
 RESERVED_NAMES = ("PV", "L")
@@ -68,7 +68,7 @@ class FuelCell:
     def __post_init__(self) -> None:
         where = _check_unit(self)
         check_number(f"{where} p_min", self.p_min, 0.0, None, lo_open=True)
-        _interval(f"{where} p", self.p_min, self.p_max, allow_equal=False)
+        check_interval(f"{where} p", self.p_min, self.p_max, allow_equal=False)
         for n in ("c_Fru", "c_Fru_lin", "c_Fsw"):
             check_number(f"{where} {n}", getattr(self, n), 0.0, None)
 
@@ -103,7 +103,7 @@ class Battery:
         check_number(f"{where} p_min", self.p_min, None, 0.0, hi_open=True)
         check_number(f"{where} p_max", self.p_max, 0.0, None, lo_open=True)
         check_number(f"{where} x_min", self.x_min, 0.0, None, lo_open=True)
-        _interval(f"{where} x", self.x_min, self.x_max, allow_equal=False)
+        check_interval(f"{where} x", self.x_min, self.x_max, allow_equal=False)
         check_number(f"{where} x_0", self.x_0, self.x_min, self.x_max)
         check_number(f"{where} c_B", self.c_B, 0.0, None)
 

@@ -19,17 +19,17 @@ import tempfile
 import zipfile
 from pathlib import Path
 
-from .resources import default_build_dir, fmu_source_dir
+import fmpy
 
-MODEL_IDENTIFIER = "DroopMicrogrid"
-# the source tree (fmu/): generic FMI layer and solver apart from the model
-DESCRIPTION = f"{MODEL_IDENTIFIER}/modelDescription.xml"
-CMAKE_LISTS = "CMakeLists.txt"
-# in the FMU every source sits flat in sources/, so any FMI tool can rebuild it
-SOURCES = {"fmi2Functions.c": "src/fmi2Functions.c", "solver.c": "src/solver.c",
-           "model.c": f"{MODEL_IDENTIFIER}/model.c", "model.h": "include/model.h",
-           "solver.h": "include/solver.h", "config.h": f"{MODEL_IDENTIFIER}/config.h"}
-FMU_SOURCE_DIR = fmu_source_dir()
+from .generate import config_header, model_description, topology_digest
+from .resources import (
+    CMAKE_LISTS,
+    DESCRIPTION,
+    FMU_SOURCE_DIR,
+    MODEL_IDENTIFIER,
+    SOURCES,
+    default_build_dir,
+)
 
 
 class PlantBuildError(RuntimeError):
@@ -43,14 +43,10 @@ def fmi_headers_dir() -> Path:
 
 def platform_dir() -> str:
     """``binaries/<platform>`` of the FMI 2.0 standard for this machine (e.g. linux64)."""
-    import fmpy
-
     return f"binaries/{fmpy.platform}"
 
 
 def binary_name() -> str:
-    import fmpy
-
     ext = {"windows": ".dll", "darwin": ".dylib"}.get(fmpy.system, ".so")
     return f"{MODEL_IDENTIFIER}{ext}"
 
@@ -116,8 +112,6 @@ def topology_sources(units, shared, build_dir: Path | None = None,
     build cache: the generic sources and model.c of ``source_dir`` with the
     topology's generated config.h and modelDescription.xml. Named by the
     topology's digest; rewritten only when its content would change."""
-    from .generate import config_header, model_description, topology_digest
-
     build_dir = Path(build_dir) if build_dir else default_build_dir()
     tree = build_dir / "topologies" / topology_digest(units, shared)[:16]
     files = {rel: (Path(source_dir) / rel).read_bytes()
@@ -150,8 +144,6 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
         raise PlantBuildError(f"cannot create the FMU build folder {build_dir}: {exc}") from None
     name = MODEL_IDENTIFIER
     if topology is not None:
-        from .generate import topology_digest
-
         with open(build_dir / ".lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             source_dir = topology_sources(*topology, build_dir=build_dir,

@@ -24,6 +24,9 @@ import hashlib
 import json
 import uuid
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from .parameters import PlantDynamics
 
 PAPER_GUID = "{6d0f4f0e-3b1a-4c55-9a57-4d4750440002}"
 # value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
@@ -64,31 +67,12 @@ class Shared:
     chi: float = 0.5
 
 
-def paper_units(mg=None, dyn=None) -> tuple[tuple[PlantUnit, ...], Shared]:
-    """The paper's FC ``F`` and battery ``B`` with the MPC's limits (Table II) and
-    the plant's dynamics defaults."""
-    from controller import MicrogridParameters
-
-    from .parameters import PlantDynamics
-
-    mg = mg or MicrogridParameters()
-    dyn = dyn or PlantDynamics()
-    units = (PlantUnit("F", "fc", mg.p_F_min, mg.p_F_max, dyn.tau_F, dyn.X_F, dyn.V_F),
-             PlantUnit("B", "battery", mg.p_B_min, mg.p_B_max, dyn.tau_B, dyn.X_B, dyn.V_B,
-                       mg.x_0, mg.x_min, mg.x_max))
-    shared = Shared(**{f.name: getattr(dyn, f.name) for f in fields(Shared)
-                       if hasattr(dyn, f.name)})
-    return units, shared
-
-
 def plant_units(topology, dynamics=None, per_unit=None) -> tuple[tuple[PlantUnit, ...], Shared]:
     """The plant of a :class:`controller.Topology`: each unit's limits (and a
     battery's energy range) from the topology, its filter ``tau``, reactance ``X``
     and voltage ``V`` from ``per_unit[name]`` where given, else the plant's
     defaults for its kind (``tau_F``, ``X_F``, ``V_F`` for an FC; ``_B`` for a
     battery); the shared values from ``dynamics`` (PlantDynamics)."""
-    from .parameters import PlantDynamics
-
     dyn = dynamics or PlantDynamics()
     per_unit = per_unit or {}
     out = []
@@ -569,20 +553,9 @@ typedef struct {{
 """
 
 
-def write_sources(folder, units=None, shared: Shared | None = None) -> None:
-    """Write ``config.h`` and ``modelDescription.xml`` of the topology (default: the
-    paper's) into ``folder`` (for the paper's: ``fmu/DroopMicrogrid``)."""
-    from pathlib import Path
-
-    if units is None:
-        units, shared = paper_units()
-    shared = shared or Shared()
+def write_sources(folder, units, shared: Shared) -> None:
+    """Write ``config.h`` and ``modelDescription.xml`` of the topology into ``folder``
+    (for the paper's: ``fmu/DroopMicrogrid``, by scripts/regenerate_fmu_sources.py)."""
     folder = Path(folder)
     (folder / "config.h").write_text(config_header(units, shared))
     (folder / "modelDescription.xml").write_text(model_description(units, shared))
-
-
-if __name__ == "__main__":   # python -m plant.generate: regenerate the paper's files
-    from .resources import fmu_source_dir
-
-    write_sources(fmu_source_dir() / "DroopMicrogrid")

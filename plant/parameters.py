@@ -14,13 +14,13 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
+from .resources import DESCRIPTION, FMU_SOURCE_DIR
+
 
 @functools.cache
 def fmu_ranges() -> dict[str, tuple[str, float, float]]:
     """(causality, min, max) of every Real input and parameter, as the FMU's model
     description declares them: the ranges the FMU itself enforces."""
-    from .build import DESCRIPTION, FMU_SOURCE_DIR
-
     root = ET.parse(FMU_SOURCE_DIR / DESCRIPTION).getroot()
     out = {}
     for sv in root.iter("ScalarVariable"):

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .parameters import PlantDynamics
+from .steady_state import droop_sharing, steady_state
 
 PIN_DEPTH = 0.01  # pu past an energy limit over which a held battery follows the FC
 
@@ -87,8 +88,6 @@ def rhs(t: float, s: np.ndarray, u: dict, prm: PlantParameters) -> np.ndarray:
 
 def steady_start(u: dict, x0: float, prm: PlantParameters) -> np.ndarray:
     """State vector of the synchronized steady state (eq. (8)-(9)) for inputs u."""
-    from .steady_state import steady_state
-
     ss = steady_state(**u)
     th_B = np.arcsin(ss.p_B * prm.X_B / (prm.V_B * prm.V_0))
     th_F = np.arcsin(ss.p_F * prm.X_F / (prm.V_F * prm.V_0)) if u["delta_F"] else 0.0
@@ -189,8 +188,6 @@ def rhs_units(t: float, s: np.ndarray, u: dict, units, shared, k_lim: float = 0.
 def steady_start_units(u: dict, units, shared) -> np.ndarray:
     """State of the synchronized steady state (eq. (8)-(9), N units) for inputs u,
     the batteries at their x_0."""
-    from .steady_state import droop_sharing
-
     p, p_pv, _ = droop_sharing(u, u["w_PV"], u["w_L"])
     n = len(units)
     th = np.array([np.arcsin(float(p[U.name]) * U.X / (U.V * shared.V_0)) for U in units])

@@ -1,11 +1,12 @@
-"""Where the FMU sources and the data extracts live: a checkout or an installed wheel.
+"""Where the FMU sources live: a checkout or an installed wheel.
 
 In a checkout (and an editable install) they are the repository's top-level
-``fmu/`` and ``data/``. A wheel ships the same folders as package data of
-``plant._fmu`` and ``controller._data`` (``pyproject.toml`` maps them), found with
-:mod:`importlib.util`. The FMU is built into ``build/fmu`` of a checkout,
-or into a per-user cache for an installed package, whose own folder may be
-read-only; ``$DROOPMPC_BUILD_DIR`` overrides both.
+``fmu/``. A wheel ships the same folder as package data of ``plant._fmu``
+(``pyproject.toml`` maps it), found with :mod:`importlib.util` (the data
+extracts likewise, by :func:`controller.data.find_data_dir`). The FMU is built
+into ``build/fmu`` of a checkout, or into a per-user cache for an installed
+package, whose own folder may be read-only; ``$DROOPMPC_BUILD_DIR`` overrides
+both.
 """
 
 from __future__ import annotations
@@ -15,6 +16,14 @@ import os
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+MODEL_IDENTIFIER = "DroopMicrogrid"
+# the source tree (fmu/): generic FMI layer and solver apart from the model
+DESCRIPTION = f"{MODEL_IDENTIFIER}/modelDescription.xml"
+CMAKE_LISTS = "CMakeLists.txt"
+# in the FMU every source sits flat in sources/, so any FMI tool can rebuild it
+SOURCES = {"fmi2Functions.c": "src/fmi2Functions.c", "solver.c": "src/solver.c",
+           "model.c": f"{MODEL_IDENTIFIER}/model.c", "model.h": "include/model.h",
+           "solver.h": "include/solver.h", "config.h": f"{MODEL_IDENTIFIER}/config.h"}
 
 
 def in_checkout() -> bool:
@@ -42,9 +51,7 @@ def fmu_source_dir() -> Path:
     return _resource("fmu", "plant._fmu")
 
 
-def data_dir() -> Path:
-    """The real data extracts and their NOTICE."""
-    return _resource("data", "controller._data")
+FMU_SOURCE_DIR = fmu_source_dir()
 
 
 def default_build_dir() -> Path:

@@ -78,13 +78,14 @@ def test_model_description_matches_c_variable_table(fmu_path):
 def test_the_committed_config_and_model_description_are_the_generators(tmp_path):
     """fmu/DroopMicrogrid/config.h and modelDescription.xml are plant.generate's
     output for the paper's topology: regenerated, they are byte for byte the same."""
-    from plant.generate import write_sources
+    from controller.topology import Topology
+    from plant.generate import plant_units, write_sources
 
-    write_sources(tmp_path)
+    write_sources(tmp_path, *plant_units(Topology.paper()))
     for name in ("config.h", "modelDescription.xml"):
         assert (tmp_path / name).read_text() == (
             FMU_SOURCE_DIR / "DroopMicrogrid" / name).read_text(), (
-            f"{name} is out of date: run python -m plant.generate")
+            f"{name} is out of date: run python scripts/regenerate_fmu_sources.py")
 
 
 def test_build_is_cached_and_rebuilt_when_a_source_changes(tmp_path):
