@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.campaign import campaign, tasks
 from cosim.config import ExperimentConfig
+from cosim.studies.campaign import campaign, tasks
 
 YEAR_STEPS = 52 * 336  # per configuration
 

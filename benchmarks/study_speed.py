@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from cosim.config import ExperimentConfig
-from cosim.study import study
+from cosim.studies.study import study
 
 
 def one(cfg, workers: int) -> tuple[float, dict]:

@@ -22,24 +22,7 @@ import json
 import sys
 from pathlib import Path
 
-
-class UserError(Exception):
-    """A problem the user can fix; printed as one line, exit status 2."""
-
-
-def _user_errors() -> tuple[type[BaseException], ...]:
-    from controller import ParameterError
-    from controller.data import DataError
-    from plant import PlantBuildError, PlantError
-
-    from .config import ConfigError
-    from .results import RunFolderError
-
-    return (UserError, ConfigError, ParameterError, DataError, RunFolderError,
-            PlantBuildError, PlantError)
-
-
-USER_ERRORS = _user_errors()
+from .errors import USER_ERRORS, Interrupted, UserError
 
 
 def _config(args):
@@ -68,7 +51,7 @@ def _bar(p) -> None:
 
 def _fallback_warning(name: str, m: dict) -> None:
     """Say on stderr when steps were not solved as planned (the run still completed)."""
-    from .schema import PATHS
+    from .engine.schema import PATHS
 
     paths = m.get("paths", {})
     fell = {p: paths[p] for p in PATHS if p != "optimal" and paths.get(p)}
@@ -81,7 +64,7 @@ def _fallback_warning(name: str, m: dict) -> None:
 
 
 def cmd_run(args) -> int:
-    from .master import run
+    from .studies.closed_loop import run
 
     _check_flags(args)
     if not args.resume and args.gains is None:
@@ -103,7 +86,7 @@ def cmd_run(args) -> int:
 
 def cmd_study(args) -> int:
     from .config import ExperimentConfig
-    from .study import study
+    from .studies.study import study
 
     _check_flags(args)
     cfg = _config(args) or ExperimentConfig().with_hours(args.hours)
@@ -125,7 +108,7 @@ def _campaign_note(cfg) -> None:
 
 
 def cmd_campaign(args) -> int:
-    from .campaign import campaign
+    from .studies.campaign import campaign
 
     cfg = _config(args)
     if cfg is not None:
@@ -154,13 +137,13 @@ def cmd_campaign(args) -> int:
 
 
 def cmd_plot(args) -> int:
+    from .analyses.plots import plot_run, plot_study
     from .config import ExperimentConfig
-    from .plots import plot_run, plot_study
-    from .results import RunFolder
+    from .engine.folders import RunFolder
 
     path = Path(args.dir)
     if (path / "campaign.json").is_file():
-        from .campaign import CampaignFolder, replot
+        from .studies.campaign import CampaignFolder, replot
 
         made = replot(CampaignFolder(path))
     elif (path / "adaptive").is_dir() and (path / "fixed").is_dir():
@@ -194,7 +177,7 @@ def cmd_build_fmu(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .validate import validate
+    from .analyses.validate import validate
 
     summary = validate(Path(args.dir))
     print(summary)
@@ -202,14 +185,14 @@ def cmd_validate(args) -> int:
 
 
 def cmd_sensitivity(args) -> int:
-    from .sensitivity import sensitivity
+    from .studies.sensitivity import sensitivity
 
     print(sensitivity(Path(args.out), quick=args.quick, workers=args.workers))
     return 0
 
 
 def cmd_ramps(args) -> int:
-    from .ramps import ramps
+    from .studies.ramps import ramps
 
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers = {args.workers} must be an integer >= 1")
@@ -218,7 +201,7 @@ def cmd_ramps(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
-    from .schema import CONFIGURATIONS
+    from .config import CONFIGURATIONS
 
     p = argparse.ArgumentParser(prog="droopmpc", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -295,7 +278,6 @@ def make_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .results import Interrupted
 
     args = make_parser().parse_args(argv)
     import matplotlib

@@ -17,15 +17,25 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.data import DataError
 from controller.forecast import ForecastSettings
 from controller.parameters import check_number
-from plant.parameters import PlantDynamics
+from controller.topology import Topology
+from plant.generate import Shared, plant_units
+from plant.parameters import PlantDynamics, check_plant_parameters, fmu_ranges
 
+from .errors import ConfigError
 
-class ConfigError(ValueError):
-    """The experiment configuration is invalid; the message names the key."""
+# the configurations a run can have (run.json "gains", droopmpc run --gains): the
+# gains of Problem 1 and the forecast bounds it plans with (Forecaster.bounds). The
+# paper's two, and two baselines that are the same Problem 1 with degenerate
+# bounds: certainty equivalence (the scenarios' median) and perfect foresight
+CONFIGURATIONS = {"adaptive": ("adaptive", "interval"), "fixed": ("fixed", "interval"),
+                  "adaptive_ce": ("adaptive", "median"),
+                  "adaptive_prescient": ("adaptive", "prescient")}
 
 
 @dataclass(frozen=True)
@@ -78,8 +88,6 @@ class DataSettings:
     p_PV_peak: float = 4.0
 
     def __post_init__(self) -> None:
-        import pandas as pd
-
         try:
             if not self.start.strip():
                 raise ValueError
@@ -111,10 +119,6 @@ class CampaignSettings:
     MAX_WINDOWS = 10_000
 
     def __post_init__(self) -> None:
-        import pandas as pd
-
-        from .schema import CONFIGURATIONS
-
         if isinstance(self.configurations, list):
             object.__setattr__(self, "configurations", tuple(self.configurations))
         try:
@@ -151,8 +155,6 @@ class CampaignSettings:
 
     def window_starts(self) -> list:
         """The windows' start times (pandas Timestamps), in order."""
-        import pandas as pd
-
         t0 = pd.Timestamp(self.start)
         step = pd.Timedelta(minutes=round(self.stride_hours * 60))
         return [t0 + i * step for i in range(self.windows)]
@@ -267,8 +269,6 @@ class ExperimentConfig:
         if rs.fine_window > mg.interval_s:
             raise ConfigError(f"[run] fine_window = {rs.fine_window!r} must not exceed the "
                               f"{mg.interval_s:g} s MPC interval")
-        from plant.parameters import check_plant_parameters, fmu_ranges
-
         try:
             if self.units:
                 self._check_units()
@@ -288,8 +288,6 @@ class ExperimentConfig:
     def _check_units(self) -> None:
         """Every unit's values within what the generated FMU accepts (its paper
         counterpart's declared range), and each limiter stable (k_lim tau < 1)."""
-        from plant.parameters import fmu_ranges
-
         ranges = fmu_ranges()
         units, _ = self.plant_topology()
         for u in units:
@@ -319,8 +317,6 @@ class ExperimentConfig:
         values (:meth:`plant_topology`), so only the microgrid-wide ones are set."""
         mg = self.microgrid
         if self.units:
-            from plant.generate import Shared
-
             shared = {f.name for f in fields(Shared)}
             return {k: v for k, v in asdict(self.plant).items() if k in shared}
         return {**asdict(self.plant), **{k: getattr(mg, k) for k in SHARED_WITH_PLANT}}
@@ -329,8 +325,6 @@ class ExperimentConfig:
     def topology(self):
         """The grid-forming units (controller.Topology): the unit tables, or the
         paper's FC and battery of [microgrid]."""
-        from controller.topology import Topology
-
         if not self.units:
             return Topology.paper(self.microgrid)
         return Topology.from_tables([{k: v for k, v in t.items() if k not in UNIT_PLANT_KEYS}
@@ -343,8 +337,6 @@ class ExperimentConfig:
         topology (the FMU of fmu/ as it is)."""
         if not self.units:
             return None
-        from plant.generate import Shared, plant_units
-
         per_unit = {t["name"]: {k: t[k] for k in UNIT_PLANT_KEYS if k in t} for t in self.units}
         units, _ = plant_units(self.topology, self.plant, per_unit)
         # microgrid-wide values are set as parameters (plant_parameters), so the FMU
@@ -418,9 +410,6 @@ def _unit_tables(tables: Any, microgrid: dict[str, Any]) -> tuple[dict[str, Any]
     the plant's (X, tau, V; optional, [plant]'s X_F, tau_F, V_F or _B by default)
     against the FMU's ranges. [microgrid] keys of the paper's two units are
     refused beside them (they would be ignored)."""
-    from controller.topology import Topology
-    from plant.parameters import fmu_ranges
-
     set_too = [k for k in PAPER_UNIT_KEYS if k in microgrid]
     if set_too:
         raise ConfigError(f"[microgrid] {', '.join(set_too)} describe the paper's FC and "

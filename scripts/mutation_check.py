@@ -3,7 +3,7 @@
     pip install mutmut && python scripts/mutation_check.py
 
 mutmut (configured in pyproject.toml, [tool.mutmut]) mutates
-controller/problem.py, plant/steady_state.py and cosim/metrics.py one change at
+controller/problem.py, plant/steady_state.py and cosim/analyses/metrics.py one change at
 a time in a copy under mutants/, and runs the tests that cover each changed
 function. A mutant that no test notices "survived". This script runs it and
 prints the score per file and the surviving mutants; `mutmut show NAME` shows

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 from controller.data import MicrogridData  # noqa: E402
 from controller.forecast import Forecaster  # noqa: E402
-from cosim.plots import COLOURS, STYLE, save  # noqa: E402
+from cosim.analyses.plots import COLOURS, STYLE, save  # noqa: E402
 
 
 def main() -> None:

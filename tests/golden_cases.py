@@ -115,7 +115,7 @@ TIMING_KEYS = ("solve_time_mean_s", "solve_time_median_s", "solve_time_max_s")
 
 def closed_loop(base: Path) -> dict[tuple[str, str], tuple[pd.DataFrame, pd.DataFrame, Path]]:
     """(steps, plant every 60 s, run folder) per (window, gains), run into ``base``."""
-    from cosim.master import run
+    from cosim.studies.closed_loop import run
 
     out = {}
     for w, g in CASES:
@@ -130,8 +130,8 @@ def closed_loop(base: Path) -> dict[tuple[str, str], tuple[pd.DataFrame, pd.Data
 
 def run_metrics(folder: Path, window: str) -> dict:
     """The metrics of a golden run, recomputed from its folder, without timings."""
-    from cosim.metrics import compute_metrics
-    from cosim.results import RunFolder
+    from cosim.analyses.metrics import compute_metrics
+    from cosim.engine.folders import RunFolder
 
     metrics = compute_metrics(RunFolder(folder), config(window))
     return json.loads(json.dumps({k: v for k, v in metrics.items() if k not in TIMING_KEYS}))

@@ -19,8 +19,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.campaign import Outcome, Task, bootstrap_ci, campaign, summary_markdown, tasks
+from cosim.analyses.windows import Outcome, Task, bootstrap_ci, summary_markdown
 from cosim.config import ExperimentConfig
+from cosim.studies.campaign import campaign, tasks
 
 CLI = [sys.executable, "-m", "cosim.cli"]
 
@@ -171,8 +172,8 @@ def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
     resumed = json.loads((folder / "run.json").read_text()).get("resumed_at")
     assert resumed and resumed[0] >= 2, resumed  # continued from a checkpoint
     cfg = ExperimentConfig.from_toml(cfg_file)
-    from cosim.campaign import task_config
-    from cosim.master import run
+    from cosim.studies.campaign import task_config
+    from cosim.studies.closed_loop import run
 
     for t in tasks(cfg):
         ref = tmp_path / "ref" / t.folder

@@ -14,7 +14,7 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from cosim.config import ConfigError, ExperimentConfig
-from cosim.master import run
+from cosim.studies.closed_loop import run
 
 EXAMPLE = Path(__file__).parent.parent / "examples" / "four_units.toml"
 FC = dict(name="F1", kind="fc", p_min=0.2, p_max=2.0, c_Fru=0.13, c_Fru_lin=1.56, c_Fsw=0.9)
@@ -97,7 +97,7 @@ def test_a_four_unit_run_resumed_is_the_uninterrupted_run_bit_for_bit(four_run, 
 def test_validate_checks_every_unit_against_the_synchronized_sharing(four_run):
     """droopmpc validate on a 4-unit run: per-unit errors against the N-unit steady
     state (8)-(9); where the assumption can hold, every unit settles onto it."""
-    from cosim.validate import validate
+    from cosim.analyses.validate import validate
 
     _, folder = four_run
     text = validate(folder.path)

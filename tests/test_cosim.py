@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from cosim.config import ConfigError, ExperimentConfig
-from cosim.study import study
+from cosim.studies.study import study
 
 CLI = [sys.executable, "-m", "cosim.cli"]
 
@@ -196,7 +196,8 @@ def test_baseline_configurations_run_like_any_run(tmp_path, configuration, mode)
     """The baselines are normal runs: the bounds recorded in steps.csv are the
     forecaster's degenerate ones, adaptive gains, a complete run folder that resumes."""
     from controller.forecast import Forecaster
-    from cosim.master import prepare, run
+    from cosim.engine.loop import prepare
+    from cosim.studies.closed_loop import run
 
     cfg = ExperimentConfig().with_hours(1.5)
     folder = run(cfg, configuration, tmp_path / configuration)
@@ -216,8 +217,8 @@ def test_baseline_configurations_run_like_any_run(tmp_path, configuration, mode)
 
 
 def test_unknown_configuration_is_one_line_naming_the_allowed_ones():
-    from cosim.master import prepare
-    from cosim.results import RunFolderError
+    from cosim.engine.loop import prepare
+    from cosim.errors import RunFolderError
 
     with pytest.raises(RunFolderError, match="--gains must be one of adaptive, fixed, "
                                              "adaptive_ce, adaptive_prescient, got 'ce'"):

@@ -152,7 +152,7 @@ def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path
     leaves the band and the FC falls far below its minimum; a 30-s ramp keeps mu
     inside the band. Along a ramp the FC's power runs ahead of its reference by the
     closed form rate (tau - 1/(K chi_sum)) of the linearised droop (7a)-(7b)
-    (:func:`cosim.ramps.lead_closed_form`, to 1e-3 at 30 s, where the ramp's motion
+    (:func:`cosim.studies.ramps.lead_closed_form`, to 1e-3 at 30 s, where the ramp's motion
     is steady by its middle), and that lead is why it dips below p_F_min at the end
     of any ramp: by less than tau_F du_F / T_ramp. The missed FC energy is the
     move delivered late by T/2, du x 15 s, less the droop loop's lag behind the
@@ -160,7 +160,7 @@ def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path
     import json
     import subprocess
 
-    from cosim.ramps import MOVES, TAU, case, choose
+    from cosim.studies.ramps import MOVES, TAU, case, choose
 
     out = tmp_path / "ramps"
     res = subprocess.run([sys.executable, "-m", "cosim.cli", "ramps", "--out", str(out),

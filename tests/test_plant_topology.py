@@ -177,10 +177,10 @@ def test_a_battery_parameter_out_of_range_is_named(four):
 
 @pytest.mark.parametrize("gains", [(0.5, 0.5, 0.5, 0.5), (3.141, 0.314, 0.314, 2.0)])
 def test_four_unit_small_signal_model_predicts_the_fmus_transient(four, gains):
-    """cosim.smallsignal for N units (UNITS_NOTE): after a small setpoint step the
+    """cosim.analyses.smallsignal for N units (UNITS_NOTE): after a small setpoint step the
     FMU's unit powers follow the linear model's response, and its modes (the 2N
     eigenvalues less the common rotation) are stable."""
-    from cosim.smallsignal import unit_coefficients, units_modes, units_step_response
+    from cosim.analyses.smallsignal import unit_coefficients, units_modes, units_step_response
 
     path, units, shared = four
     chi = dict(zip(("chi_F1", "chi_F2", "chi_B1", "chi_B2"), gains, strict=True))

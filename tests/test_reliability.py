@@ -24,8 +24,9 @@ import pandas as pd
 import pytest
 
 from cosim.config import ExperimentConfig
-from cosim.master import comm_grid, stop_on_signals
-from cosim.results import Interrupted
+from cosim.engine.loop import comm_grid
+from cosim.engine.signals import stop_on_signals
+from cosim.errors import Interrupted
 
 CLI = [sys.executable, "-m", "cosim.cli"]
 HOURS = "3"  # 6 MPC steps: the reference runs

@@ -7,7 +7,7 @@ import pytest
 
 from controller import MicrogridParameters
 from controller.problem import recover_gains
-from cosim.metrics import comparison_table
+from cosim.analyses.metrics import comparison_table
 
 ADAPTIVE = {"pv_energy_puh": 28.3, "fc_energy_puh": 18.9, "solve_time_mean_s": 0.082,
             "solve_time_max_s": 0.706, "pv_available_puh": 49.01, "curtailment_share": 0.422,
@@ -114,7 +114,7 @@ def test_plant_csv_text_is_byte_for_byte_what_pandas_writes():
 
     import pandas as pd
 
-    from cosim.results import csv_text
+    from cosim.engine.folders import csv_text
 
     rng = np.random.default_rng(7)
     n = 64
@@ -147,8 +147,8 @@ def test_an_fc_start_up_is_not_a_violation_but_a_later_dip_is():
     switched on in 1; its power rises 0 -> 0.1 -> 0.19 -> 0.25 (start-up until it
     reaches p_F_min = 0.2), then dips to 0.15 (a violation) and recovers; in
     interval 2 (on before) a dip counts from its first sample."""
+    from cosim.analyses.metrics import fc_startup, limit_violations
     from cosim.config import ExperimentConfig
-    from cosim.metrics import fc_startup, limit_violations
 
     cfg = ExperimentConfig()
     plant = _plant(p_F=[0.0, 0.0, 0.0, 0.0, 0.1, 0.19, 0.25, 0.15, 0.3, 0.1, 0.5],
@@ -166,8 +166,8 @@ def test_with_ramped_references_the_start_up_lasts_until_the_reference_is_up():
     """T_ramp = 30 s and u_F = 0.2: the FC's own reference reaches p_F_min 30 s
     after the switch-on. A power that touches p_F_min earlier (pushed by the other
     unit's ramp) and falls back is still starting up; after 30 s a dip counts."""
+    from cosim.analyses.metrics import fc_startup, limit_violations
     from cosim.config import ExperimentConfig
-    from cosim.metrics import fc_startup, limit_violations
 
     ramped = ExperimentConfig.from_dict({"plant": {"T_ramp": 30.0}})
     plant = _plant(p_F=[0.0, 0.25, 0.15, 0.22, 0.18, 0.3],
@@ -189,7 +189,7 @@ def test_an_excursion_under_way_at_an_update_is_not_the_update_s_transient():
     minute (steady)."""
     import pandas as pd
 
-    from cosim.metrics import update_transient
+    from cosim.analyses.metrics import update_transient
 
     k = [0, 0, 0, 1, 1, 1, 1, 1, 2, 2, 2, 2]
     t = [1760.0, 1780.0, 1800.0, 1810.0, 1820.0, 1830.0, 1840.0, 1850.0,

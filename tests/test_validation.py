@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from cosim.results import RunFolderError
-from cosim.sensitivity import one_case, sensitivity
-from cosim.smallsignal import coefficients, plant_modes
-from cosim.validate import validate, validate_frames
+from cosim.analyses.smallsignal import coefficients, plant_modes
+from cosim.analyses.validate import validate, validate_frames
+from cosim.errors import RunFolderError
+from cosim.studies.sensitivity import one_case, sensitivity
 from plant import Plant
 
 
@@ -118,12 +118,12 @@ def test_the_frequency_deviation_splits_into_the_update_minute_and_the_rest(fmu_
 
 
 def test_the_references_validate_uses_are_the_fmus(fmu_path):
-    """validate's closed form of the ramped references (cosim.validate.references)
+    """validate's closed form of the ramped references (cosim.analyses.validate.references)
     against the FMU's own outputs u_F_ref ... chi_B_ref, T_ramp = 300 s over four
     30-min intervals: a steady start, setpoint and gain moves, the FC off, and the
     FC switched on again (u_F from 0, its gain at once); the PV limit above and
     below an available power that moves during the ramps. Exact to rounding."""
-    from cosim.validate import RAMPED, references, steady_frame
+    from cosim.analyses.validate import RAMPED, references, steady_frame
 
     T = 300.0
     plan = [dict(u_F=1.0, u_B=0.2, u_PV=0.5, chi_F=0.5, chi_B=0.5, delta_F=True),

@@ -3,7 +3,7 @@
 ``droopmpc campaign --out DIR`` runs every task of ``[campaign]`` (one window
 start x one configuration) as a normal run folder,
 ``DIR/runs/<configuration>/<YYYYmmddTHHMM>/``, written by the same
-:func:`cosim.master.run` as ``droopmpc run``: a task's configuration is the
+:func:`cosim.studies.closed_loop.run` as ``droopmpc run``: a task's configuration is the
 campaign's with ``[data] start`` = the window start, ``[run] hours`` =
 ``window_hours`` and ``[campaign]`` at its defaults (a single run does not read
 it), so ``droopmpc run --config DIR/runs/<c>/<w>/config.toml`` reproduces the
@@ -33,21 +33,25 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
+import logging
 import os
 import sys
 import time
 import tomllib
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Any
 
-import numpy as np
+import matplotlib
 
-from .config import CampaignSettings, ConfigError, DataSettings, ExperimentConfig
-from .master import _differences, _sha, config_differences, prepare, stop_on_signals
-from .results import OwnedFolder, RunFolder, RunFolderError, atomic_write
-from .schema import PATHS
+from ..analyses.plots import plot_campaign
+from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
+from ..config import CampaignSettings, DataSettings, ExperimentConfig
+from ..engine.folders import OwnedFolder, RunFolder, atomic_write
+from ..engine.loop import prepare
+from ..engine.policy import config_differences, differences, sha256_text
+from ..engine.signals import stop_on_signals
+from ..errors import USER_ERRORS, ConfigError, RunFolderError
+from .closed_loop import run
 
 CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png")
 # [campaign] keys a resumed campaign may change: they add or drop tasks, or only
@@ -55,34 +59,11 @@ CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png")
 MAY_CHANGE = ("windows", "configurations", "bootstrap_seed")
 # what each task sets for itself: the window start and window_hours
 NOT_USED = ("data.start", "run.hours")
-BOOTSTRAP_RESAMPLES = 10_000
-# the head of windows.csv; the flattened metrics follow
-HEAD = ("window_start", "configuration", "status", "folder", "error")
 
 
 class CampaignFolder(OwnedFolder):
     MARKER = "campaign.json"
     WHAT = "campaign"
-
-
-@dataclass(frozen=True)
-class Task:
-    """One window x one configuration: a run folder under ``runs/``."""
-
-    configuration: str
-    start: Any  # pandas.Timestamp
-
-    @property
-    def stamp(self) -> str:
-        return self.start.strftime("%Y%m%dT%H%M")
-
-    @property
-    def folder(self) -> str:
-        return f"runs/{self.configuration}/{self.stamp}"
-
-    @property
-    def start_text(self) -> str:
-        return self.start.strftime("%Y-%m-%d %H:%M")
 
 
 def tasks(cfg: ExperimentConfig) -> list[Task]:
@@ -105,7 +86,7 @@ def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
     st = folder.status()
     if st is None:
         return "new"
-    diff, old = _differences(folder, st, cfg, gains)
+    diff, old = differences(folder, st, cfg, gains)
     if old.run.hours != cfg.run.hours:
         diff.append(f"[run] hours (run: {old.run.hours!r}, requested: {cfg.run.hours!r})")
     if diff:
@@ -122,12 +103,7 @@ def run_task(config_toml: str, gains: str, folder: str) -> dict:
     """Run (or resume, or reuse) one task's run folder; never raises for a run that
     fails: returns ``{"status": "complete", "metrics": {...}}`` or
     ``{"status": "failed", "error": "..."}``. Executed on a Dask worker."""
-    import matplotlib
-
     matplotlib.use("Agg")
-    from .cli import USER_ERRORS
-    from .master import run
-
     try:
         cfg = ExperimentConfig.from_dict(tomllib.loads(config_toml))
         f = RunFolder(folder)
@@ -155,7 +131,7 @@ def stored_config(folder: CampaignFolder, st: dict) -> ExperimentConfig:
     request = st.get("request") if isinstance(st.get("request"), dict) else {}
     text = request.get("config")
     try:
-        if not isinstance(text, str) or _sha(text) != request.get("config_sha256"):
+        if not isinstance(text, str) or sha256_text(text) != request.get("config_sha256"):
             raise ValueError
         return ExperimentConfig.from_stored(text)
     except (ValueError, tomllib.TOMLDecodeError, ConfigError):
@@ -187,12 +163,6 @@ def _check_request(cfg: ExperimentConfig, folder: CampaignFolder, resume: bool
                              "resumed campaign may add or drop windows and configurations "
                              "only: use another --out")
     return old
-
-
-@dataclass
-class Outcome:
-    task: Task
-    result: dict
 
 
 def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | None = None,
@@ -241,7 +211,7 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
                 folder.may_write(*CAMPAIGN_FILES)
                 folder.set_status(status="running", error=None, files=list(CAMPAIGN_FILES),
                                   request={"config": cfg.to_toml(),
-                                           "config_sha256": _sha(cfg.to_toml())},
+                                           "config_sha256": sha256_text(cfg.to_toml())},
                                   tasks=len(todo))
                 outcomes: dict[Task, dict] = {}
                 for t in todo:  # complete for the same request: read, never recomputed
@@ -276,9 +246,7 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
 def _client(scheduler: str | None, workers: int | None):
     """A Dask client: on the named scheduler, or on a new LocalCluster of
     single-threaded worker processes (one per core by default)."""
-    import logging
-
-    from distributed import Client, LocalCluster
+    from distributed import Client, LocalCluster  # Dask only where a campaign runs
 
     if scheduler is not None:
         try:
@@ -301,7 +269,7 @@ def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dic
     futures = {}
     try:
         for t in pending:
-            key = f"droopmpc-{t.configuration}-{t.stamp}-{_sha(texts[t.start])[:12]}"
+            key = f"droopmpc-{t.configuration}-{t.stamp}-{sha256_text(texts[t.start])[:12]}"
             futures[client.submit(run_task, texts[t.start], t.configuration,
                                   str(root / t.folder), key=key, pure=False)] = t
         done_before = total - len(pending)
@@ -347,171 +315,13 @@ def _progress(done: int, total: int, n_done: int, left: int, elapsed: float,
           flush=True)
 
 
-# -- outputs -------------------------------------------------------------------------------
-def _flatten(m: dict, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in m.items():
-        name = f"{prefix}{key}"
-        if key == "paths" and not prefix:  # every path, so the columns never depend on luck
-            for p in PATHS:
-                out[f"paths.{p}"] = int(value.get(p, 0))
-        elif isinstance(value, dict):
-            out.update(_flatten(value, f"{name}."))
-        else:
-            out[name] = value
-    return out
-
-
-def windows_table(outcomes: list[Outcome]) -> tuple[tuple[str, ...], list[dict]]:
-    """The columns and rows of ``windows.csv``."""
-    rows, columns = [], list(HEAD)
-    for o in outcomes:
-        flat = _flatten(o.result["metrics"]) if o.result.get("metrics") else {}
-        for c in flat:
-            if c not in columns:
-                columns.append(c)
-        rows.append({"window_start": o.task.start_text, "configuration": o.task.configuration,
-                     "status": o.result["status"], "folder": o.task.folder,
-                     "error": o.result.get("error", ""), **flat})
-    return tuple(columns), rows
-
-
-def _windows_csv(outcomes: list[Outcome]) -> str:
-    import csv
-    import io
-
-    columns, rows = windows_table(outcomes)
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n", restval="")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (repr(v) if isinstance(v, float) else "" if v is None else v)
-                    for k, v in r.items()})
-    return buf.getvalue()
-
-
-def bootstrap_ci(diff: np.ndarray, seed: int, resamples: int = BOOTSTRAP_RESAMPLES,
-                 level: float = 0.95) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of ``diff`` (seeded)."""
-    diff = np.asarray(diff, dtype=float)
-    if len(diff) < 2:
-        return (math.nan, math.nan)
-    rng = np.random.default_rng(seed)
-    means = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(axis=1)
-    a = (1 - level) / 2
-    return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
-
-
-def paired(outcomes: list[Outcome], configuration: str, key: str, base: str = "fixed"
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(window available PV, configuration's value, base's value) over the windows
-    where both runs are complete, in time order."""
-    by = {(o.task.configuration, o.task.start): o.result.get("metrics") for o in outcomes
-          if o.result["status"] == "complete"}
-    starts = sorted({o.task.start for o in outcomes})
-    pv, a, b = [], [], []
-    for s in starts:
-        ma, mb = by.get((configuration, s)), by.get((base, s))
-        if ma and mb:
-            pv.append(mb["pv_available_puh"])
-            a.append(ma[key])
-            b.append(mb[key])
-    return np.array(pv), np.array(a), np.array(b)
-
-
-def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
-    c = cfg.campaign
-    confs = list(c.configurations)
-    ok = [o for o in outcomes if o.result["status"] == "complete"]
-    failed = len(outcomes) - len(ok)
-    lines = [f"# Campaign: {c.windows} windows of {c.window_hours:g} h, every "
-             f"{c.stride_hours:g} h from {c.start}", "",
-             f"{len(ok)} of {len(outcomes)} tasks complete"
-             + (f", {failed} failed (see windows.csv)" if failed else "") + ".", "",
-             "## Totals over all windows", "",
-             "| | " + " | ".join(confs) + " |", "|---|" + "---|" * len(confs)]
-
-    def total(conf: str, key: str) -> float:
-        return sum(o.result["metrics"][key] for o in ok if o.task.configuration == conf)
-
-
-    rows = [("Windows complete", lambda g: str(sum(o.task.configuration == g for o in ok))),
-            ("PV energy (pu h)", lambda g: f"{total(g, 'pv_energy_puh'):.2f}"),
-            ("FC energy (pu h)", lambda g: f"{total(g, 'fc_energy_puh'):.2f}"),
-            ("PV available (pu h)", lambda g: f"{total(g, 'pv_available_puh'):.2f}"),
-            ("Curtailment share", lambda g: (
-                f"{1 - total(g, 'pv_energy_puh') / total(g, 'pv_available_puh'):.1%}"
-                if total(g, "pv_available_puh") > 0 else "–")),
-            ("Shed load (pu h)", lambda g: f"{total(g, 'shed_energy_puh'):.4f}"),
-            ("FC starts", lambda g: f"{total(g, 'fc_starts'):.0f}"),
-            ("Steps not solved to optimality", lambda g: f"{total(g, 'fallback_steps'):.0f}"),
-            ("Plant limit violations (samples)",
-             lambda g: f"{total(g, 'limit_violations'):.0f}"),
-            ("FC start-up below p_F_min (s)", lambda g: f"{total(g, 'fc_startup_s'):.1f}"),
-            ("Time outside the frequency band (s)",
-             lambda g: f"{total(g, 'frequency_band_violation_s'):.1f}"),
-            ("… an update's transient (first 60 s) (s)",
-             lambda g: f"{total(g, 'frequency_band_violation_transient_s'):.1f}"),
-            ("Mean MPC solve time (s)", lambda g: (
-                f"{np.mean([o.result['metrics']['solve_time_mean_s'] for o in ok if o.task.configuration == g]):.4f}"  # noqa: E501
-                if any(o.task.configuration == g for o in ok) else "–"))]
-    for label, fn in rows:
-        lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
-    for base, title in (("fixed", "fixed gains"),
-                        ("adaptive_prescient", "perfect foresight (adaptive_prescient)")):
-        others = [g for g in confs if g != base]
-        if base not in confs or not others:
-            if base == "fixed":
-                lines += ["", "(no comparison: the campaign needs `fixed` and another "
-                          "configuration)"]
-            continue
-        lines += ["", f"## Against {title}: mean per-window difference (95 % bootstrap "
-                  f"interval, {BOOTSTRAP_RESAMPLES} resamples, seed {c.bootstrap_seed})", ""]
-        lines += differences(outcomes, others, base, c.bootstrap_seed)
-    lines += ["", "Differences are per window (configuration minus base, same window and "
-              "seed); the interval resamples windows; the percentages are of the base's "
-              "totals. The thirds split the windows by their available PV."]
-    return "\n".join(lines) + "\n"
-
-
-def differences(outcomes: list[Outcome], configurations: list[str], base: str,
-                seed: int) -> list[str]:
-    """Markdown rows: each configuration minus ``base``, paired by window."""
-    lines = [f"| configuration − {base} | windows | PV (pu h) | FC (pu h) | PV (%) | FC (%) |"
-             " low-PV third: PV / FC (pu h) | high-PV third: PV / FC (pu h) |",
-             "|---|---|---|---|---|---|---|---|"]
-    for g in configurations:
-        pv_av, a_pv, f_pv = paired(outcomes, g, "pv_energy_puh", base)
-        _, a_fc, f_fc = paired(outcomes, g, "fc_energy_puh", base)
-        n = len(pv_av)
-        if n == 0:
-            lines.append(f"| {g} | 0 | – | – | – | – | – | – |")
-            continue
-        cells = []
-        for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
-            d = a - f
-            lo, hi = bootstrap_ci(d, seed)
-            cells.append(f"{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]" if n > 1 else
-                         f"{d.mean():+.3f}")
-        for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
-            cells.append(f"{a.sum() / f.sum() - 1:+.1%}" if f.sum() > 0 else "–")
-        order = np.argsort(pv_av, kind="stable")
-        third = max(n // 3, 1)
-        for idx in (order[:third], order[-third:]):
-            cells.append(f"{(a_pv - f_pv)[idx].mean():+.3f} / {(a_fc - f_fc)[idx].mean():+.3f}")
-        lines.append(f"| {g} | {n} | " + " | ".join(cells) + " |")
-    return lines
-
-
 def write_outputs(outcomes: list[Outcome], cfg: ExperimentConfig, root: Path) -> None:
     """windows.csv (only if its bytes change), summary.md and campaign.png."""
-    text = _windows_csv(outcomes)
+    text = windows_csv(outcomes)
     f = root / "windows.csv"
     if not f.is_file() or f.read_text() != text:
         atomic_write(f, text.encode())
     atomic_write(root / "summary.md", summary_markdown(outcomes, cfg).encode())
-    from .plots import plot_campaign
-
     plot_campaign(outcomes, cfg, root / "campaign.png")
 
 
@@ -526,10 +336,8 @@ def replot(folder: CampaignFolder) -> list[Path]:
         ok = run_st is not None and run_st.get("status") == "complete"
         outcomes.append(Outcome(t, {"status": "complete" if ok else "missing",
                                     "metrics": json.loads(f.read_text()) if ok else None}))
-    from .plots import plot_campaign
-
     return plot_campaign(outcomes, cfg, folder.path / "campaign.png")
 
 
-__all__ = ["CampaignFolder", "Outcome", "Task", "bootstrap_ci", "campaign", "run_task",
-           "summary_markdown", "task_config", "tasks", "windows_table"]
+__all__ = ["CampaignFolder", "campaign", "replot", "run_task", "stored_config", "task_config",
+           "tasks"]

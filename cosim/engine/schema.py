@@ -1,4 +1,4 @@
-"""The run tables, declared once: what the master writes and every reader checks.
+"""The run tables, declared once: what the loop writes and every reader checks.
 
 ``steps.csv`` has one row per MPC step, ``plant.csv.gz`` one row per
 communication step. :func:`step_columns` and :data:`PLANT_COLUMNS` fix their
@@ -15,13 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-# the configurations a run can have (run.json "gains", droopmpc run --gains): the
-# gains of Problem 1 and the forecast bounds it plans with (Forecaster.bounds). The
-# paper's two, and two baselines that are the same Problem 1 with degenerate
-# bounds: certainty equivalence (the scenarios' median) and perfect foresight
-CONFIGURATIONS = {"adaptive": ("adaptive", "interval"), "fixed": ("fixed", "interval"),
-                  "adaptive_ce": ("adaptive", "median"),
-                  "adaptive_prescient": ("adaptive", "prescient")}
+from controller.topology import Topology
+
 
 @dataclass(frozen=True)
 class RunSchema:
@@ -99,8 +94,6 @@ PATHS = ("optimal", "time_limit", "work_limit", "soft", "shifted", "heuristic")
 
 
 def _paper() -> RunSchema:
-    from controller.topology import Topology
-
     return RunSchema.of(Topology.paper())
 
 

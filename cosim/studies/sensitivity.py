@@ -7,7 +7,8 @@ update brings: ``STEP`` pu of setpoint moved from the battery to the FC
 (u_F + STEP, u_B - STEP), which excites the units' relative swing (a load step
 is shared in proportion and barely does). Measured: damping ratio (log
 decrement), 1 % settling time, overshoot, loss of synchronism. Drawn over
-them: the linearised estimates of :mod:`cosim.smallsignal`. Independent runs go to a process pool.
+them: the linearised estimates of :mod:`cosim.analyses.smallsignal`. Independent
+runs go to a process pool.
 """
 
 from __future__ import annotations
@@ -19,9 +20,14 @@ import multiprocessing as mp
 import os
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
-from .smallsignal import (
+from plant import Plant, PlantError, steady_state
+from plant.build import build_fmu
+
+from ..analyses.plots import STYLE, save
+from ..analyses.smallsignal import (
     coefficients,
     damping_from_peaks,
     linear_response,
@@ -42,7 +48,6 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
              fmu_path: Path | None = None) -> dict:
     """One setpoint redistribution through the FMU (``fmu_path``, default: the
     cached build) against the small-signal model."""
-    from plant import Plant, PlantError, steady_state
 
     inputs = dict(BASE, chi_F=chi, chi_B=chi)
     new = dict(inputs, u_F=BASE["u_F"] + STEP, u_B=BASE["u_B"] - STEP)
@@ -100,7 +105,6 @@ def sweep(cases: list[tuple], workers: int | None = None, fmu_path: Path | None 
           case=None) -> list[dict]:
     """``case(*c, fmu_path=...)`` for every tuple c of ``cases`` (default:
     :func:`one_case`), in a spawn-started process pool of ``workers``."""
-    from plant.build import build_fmu
 
     fmu_path = fmu_path or build_fmu()  # once, not in every worker
     run = functools.partial(case or one_case, fmu_path=fmu_path)
@@ -131,9 +135,6 @@ def _heatmap(ax, results, xkey, xs, ykey, ys, value, lin_value, title):
 
 
 def plot(results: list[dict], out: Path) -> list[Path]:
-    import matplotlib.pyplot as plt
-
-    from .plots import STYLE, save
 
     paths = []
     taus = sorted({r["tau"] for r in results if r["X"] == 0.1})

@@ -39,10 +39,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from controller import MicrogridParameters
+from plant import Plant, PlantError, steady_state
 from plant.parameters import PlantDynamics
+
+from ..analyses.plots import STYLE, save
+from ..errors import RunFolderError
+from .sensitivity import sweep as pool_sweep
 
 T_RAMP = (0.0, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0)
 GAINS = (0.314, 1.0, 3.141)
@@ -86,7 +92,6 @@ def update(T: float, a: float, b: float, X_: float, move: str, t: np.ndarray,
            ) -> tuple[dict, dict, np.ndarray]:
     """The inputs before and after the update (``move``, the gains (a, b) swapped)
     and the FMU's ``names`` at the communication points ``t`` after it."""
-    from plant import Plant
 
     start, to = MOVES[move]
     before = dict(COMMON, **start, chi_F=a, chi_B=b)
@@ -101,7 +106,6 @@ def update(T: float, a: float, b: float, X_: float, move: str, t: np.ndarray,
 def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
          fmu_path: Path | None = None) -> dict:
     """One update through the FMU; see the module docstring for what is measured."""
-    from plant import PlantError, steady_state
 
     out = dict(T_ramp=T, chi_from=(a, b), X=X_, move=move, lost_sync=False)
     t = grid(T)
@@ -140,7 +144,6 @@ def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
 def sweep(cases: list[tuple], workers: int | None = None, fmu_path: Path | None = None
           ) -> list[dict]:
     """:func:`case` for every (T_ramp, a, b, X, move) of ``cases``, in a process pool."""
-    from .sensitivity import sweep as pool_sweep
 
     return pool_sweep(cases, workers, fmu_path, case=case)
 
@@ -196,9 +199,6 @@ def table(results: list[dict]) -> str:
 
 
 def plot(results: list[dict], out: Path) -> list[Path]:
-    import matplotlib.pyplot as plt
-
-    from .plots import STYLE, save
 
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(1, 3, figsize=(7.0, 2.4))
@@ -235,9 +235,6 @@ def plot(results: list[dict], out: Path) -> list[Path]:
 def update_figure(out: Path, Ts=(0.0, 5.0, 30.0), gains=(0.314, 3.141), X_: float = 0.1,
                   fmu_path: Path | None = None) -> list[Path]:
     """One update, stepped and ramped: mu and p_F over the first minute."""
-    import matplotlib.pyplot as plt
-
-    from .plots import STYLE, save
 
     a, b = gains
     t = np.arange(0, 60.0 + 1e-9, 0.02)
@@ -264,7 +261,6 @@ def update_figure(out: Path, Ts=(0.0, 5.0, 30.0), gains=(0.314, 3.141), X_: floa
 def ramps(out: Path, quick: bool = False, workers: int | None = None,
           fmu_path: Path | None = None) -> str:
     """Run the sweep into the new or empty folder ``out``; returns the table."""
-    from .results import RunFolderError
 
     out = Path(out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):

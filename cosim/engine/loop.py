@@ -15,7 +15,8 @@ realised signals are held over each communication step at their value at its
 start; between samples the data are linear, and the load changes by at most
 about 0.006 pu in 10 s, far below the forecast bands.
 
-Run folders (:mod:`cosim.results`) are written by one process at a time, checked
+Run folders (:mod:`cosim.engine.folders`, whose policy is
+:mod:`cosim.engine.policy`) are written by one process at a time, checked
 before they are touched, and resumable after any stop: SIGINT and SIGTERM end a
 run as ``interrupted`` (exit 130 / 143) at the next step boundary, a write error
 as ``failed``.
@@ -24,12 +25,6 @@ as ``failed``.
 from __future__ import annotations
 
 import contextlib
-import hashlib
-import importlib.metadata
-import platform
-import signal
-import subprocess
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -41,15 +36,17 @@ from controller import MinmaxMPC
 from controller.data import MicrogridData
 from controller.forecast import Forecaster
 from plant import Plant
-from plant.build import build_fmu, fmu_checksum, source_digest
+from plant.build import build_fmu
 
-from .config import ExperimentConfig
-from .results import Interrupted, RunFolder, RunFolderError, atomic_write, io_message
-from .schema import BOUND_KEYS, CONFIGURATIONS, PAPER, RunSchema
+from ..config import CONFIGURATIONS, ExperimentConfig
+from ..errors import Interrupted, RunFolderError
+from . import policy
+from .folders import RunFolder, io_message
+from .schema import BOUND_KEYS, PAPER, RunSchema
+from .signals import Stop, stop_on_signals
 
-# the files of a run folder; claimed in run.json when the run starts
-RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "checkpoint",
-             "metrics.json", "fig3.png", "fig3.pdf")
+# what a run's analyses write once its last step is done (metrics.json, figures)
+Finish = Callable[[RunFolder, ExperimentConfig], None]
 
 
 @dataclass
@@ -104,144 +101,10 @@ def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
 
 
 
-def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
-    versions = {}
-    for pkg in ("numpy", "scipy", "pandas", "casadi", "pyscipopt", "fmpy", "statsmodels",
-                "matplotlib", "gurobipy"):
-        with contextlib.suppress(importlib.metadata.PackageNotFoundError):
-            versions[pkg] = importlib.metadata.version(pkg)
-    try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=5).stdout.strip() or None
-        dirty = bool(subprocess.run(["git", "status", "--porcelain"], capture_output=True,
-                                    text=True, cwd=Path(__file__).parent,
-                                    timeout=5).stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        rev, dirty = None, None
-    return dict(gains=gains, seed=cfg.forecast.seed, fmu=str(fmu),
-                fmu_sha256=fmu_checksum(fmu), fmu_source_sha256=source_digest(),
-                git_revision=rev, git_dirty=dirty, python=platform.python_version(),
-                platform=platform.platform(), packages=versions,
-                config_sha256=_sha(cfg.to_toml()))
-
-
-def _sha(text: str) -> str:
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def request(cfg: ExperimentConfig, gains: str) -> dict:
-    """What a run folder's results depend on, as stored in run.json."""
-    text = cfg.to_toml()
-    return dict(gains=gains, hours=cfg.run.hours, config_sha256=_sha(text),
-                fmu_source_sha256=source_digest(), config=text)
-
-
-def config_differences(old: ExperimentConfig, new: ExperimentConfig,
-                       ignore: tuple[str, ...] = (), label: str = "run") -> list[str]:
-    """``[section] key (run: a, requested: b)`` for every setting that differs
-    (``ignore``: ``section.key`` names; ``label`` names the old side)."""
-    a, b = old.to_dict(), new.to_dict()
-    out = []
-    for sec in a:
-        for key in dict.fromkeys([*a[sec], *b[sec]]):
-            va, vb = a[sec].get(key), b[sec].get(key)
-            if f"{sec}.{key}" not in ignore and va != vb:
-                name = "[[microgrid.unit]] tables" if key == "unit" else f"[{sec}] {key}"
-                out.append(f"{name} ({label}: {va!r}, requested: {vb!r})")
-    return out
-
-
-class Stop:
-    """Which signal asked the run to stop. The handler only records it: raising from
-    a signal handler lets C extensions that poll for signals (CasADi does) swallow
-    the exception, and the run went on as if nothing had happened."""
-
-    def __init__(self) -> None:
-        self.signum: int | None = None
-
-    def check(self) -> None:
-        """Raise :class:`Interrupted` if SIGINT or SIGTERM arrived."""
-        if self.signum is not None:
-            raise Interrupted(self.signum)
-
-
-@contextlib.contextmanager
-def stop_on_signals():
-    """SIGINT and SIGTERM are recorded (main thread only); ``check()`` raises
-    :class:`Interrupted` at a safe point, and leaving the block does too."""
-    stop = Stop()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-
-    def handler(signum, frame):
-        stop.signum = signum
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-        stop.check()
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
-def _differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
-                 gains: str | None) -> tuple[list[str], ExperimentConfig]:
-    """How the run in ``folder`` differs from a request, hours aside (gains, an edited
-    config.toml, the FMU sources, every setting); and the run's own configuration."""
-    req = st.get("request") or {}
-    if "config" not in req or _sha(req["config"]) != req.get("config_sha256"):
-        raise RunFolderError(f"{folder.path / 'run.json'} does not hold the run's "
-                             "configuration: the run can be neither resumed nor reused; "
-                             "start over with --restart")
-    old = ExperimentConfig.from_stored(req["config"])
-    diff = []
-    if gains is not None and gains != st.get("gains"):
-        diff.append(f"--gains {gains} (the run's gains are {st.get('gains')})")
-    with contextlib.suppress(FileNotFoundError):  # a kill before it was written: rewritten
-        if _sha((folder.path / "config.toml").read_text(errors="replace")) != req[
-                "config_sha256"]:
-            diff.append("config.toml was changed after the run started (SHA-256 differs "
-                        "from run.json; restore it)")
-    if req.get("fmu_source_sha256") != source_digest():
-        diff.append("the FMU sources changed since the run started (its saved plant state "
-                    "belongs to the old build)")
-    if cfg is not None:
-        diff += config_differences(old, cfg, ignore=("run.hours",))
-    return diff, old
-
-
-def _resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
-             gains: str | None, hours: float | None) -> tuple[ExperimentConfig, str]:
-    """The configuration a resumed run continues with; refuses what it cannot honour."""
-    path = folder.path
-    if st is None:
-        raise RunFolderError(f"{path} holds no run to resume; start one without --resume")
-    diff, old = _differences(folder, st, cfg, gains)
-    if diff:
-        raise RunFolderError(f"the run in {path} differs from this request: "
-                             f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}. A "
-                             "resumed run keeps its configuration, gains and FMU build: use "
-                             "another --out, or start over with --restart")
-    if cfg is not None and hours is None and cfg.run.hours != old.run.hours:
-        hours = cfg.run.hours
-    done_h = st.get("steps_done", 0) * old.microgrid.dT
-    if hours is not None and hours != old.run.hours:
-        if hours < done_h:
-            raise RunFolderError(f"--hours {hours:g} is less than the {done_h:g} h the run in "
-                                 f"{path} has done already")
-        return old.with_hours(hours), st["gains"]
-    if st.get("status") == "complete":
-        raise RunFolderError(f"the run in {path} is already complete (give --hours above "
-                             f"{old.run.hours:g} to extend it)")
-    return old, st["gains"]
-
-
 def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
         resume: bool = False, restart: bool = False,
         progress: Callable[[Progress], None] | None = None, hours: float | None = None,
-        reuse_complete: bool = False) -> RunFolder:
+        reuse_complete: bool = False, finish: Finish | None = None) -> RunFolder:
     """Run one closed-loop co-simulation into the folder ``out``.
 
     A new run needs ``gains``; ``cfg`` defaults to the paper's study and ``hours``
@@ -249,7 +112,13 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
     configuration and gains it started with: a ``cfg`` or ``gains`` given must
     equal them (except hours: more hours extend the run, also a complete one).
     ``restart`` discards an incomplete run of ours in ``out`` and starts again.
-    ``reuse_complete`` returns a complete run for the same request untouched.
+    ``reuse_complete`` returns a complete run for the same request untouched
+    (:mod:`cosim.engine.policy` decides all of these).
+
+    ``finish(folder, cfg)`` writes what the run's analyses make of its tables
+    (metrics.json, the figure: :func:`cosim.studies.closed_loop.run` passes it)
+    after the last step and before the run is marked complete, so a complete
+    run always has them.
     """
     t_start = time.perf_counter()
     folder = RunFolder(out)
@@ -260,57 +129,17 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
         setup = prepare(cfg, gains)
     with stop_on_signals() as stop, folder.locked():
         st = folder.status()
-        if reuse_complete and st is not None and st.get("status") == "complete":
-            diff, old = _differences(folder, st, cfg, gains)
-            old_hours = old.run.hours
-            if not diff and old_hours == cfg.run.hours:
-                return folder
-            if diff or not (resume and cfg.run.hours > old_hours):
-                diff += [f"[run] hours (run: {old_hours!r}, requested: {cfg.run.hours!r})"
-                         ] if old_hours != cfg.run.hours else []
-                raise RunFolderError(
-                    f"{folder.path} holds a complete run for another request: "
-                    f"{'; '.join(diff[:3])}; use another --out"
-                    + (" (or --resume to extend it)" if cfg.run.hours > old_hours else ""))
+        if reuse_complete and policy.reusable(folder, st, cfg, gains, resume):
+            return folder
         if resume:
-            cfg, gains = _resumed(folder, st, cfg, gains, hours)
+            cfg, gains = policy.resumed(folder, st, cfg, gains, hours)
             setup = prepare(cfg, gains)
-            verified = folder.verify_checkpoint()
-            folder.may_write(*RUN_FILES)
-            # everything checked: now touch
-            folder.cut_to_checkpoint(verified[0] if verified else None)
-            if cfg.run.hours != st["request"]["hours"]:
-                ext = st.get("hours_history", [st["request"]["hours"]])
-                folder.set_status(request=request(cfg, gains),
-                                  hours_history=[*ext, cfg.run.hours])
-            atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
-            if not (folder.path / "provenance.json").is_file():  # killed before it was written
-                folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
-            folder.set_status(status="running", error=None, steps=cfg.steps,
-                              resumed_at=[*st.get("resumed_at", []),
-                                          int(verified[0]["k_done"]) if verified else 0])
-        else:
-            if st is not None:
-                if not restart:
-                    raise RunFolderError(
-                        f"{folder.path} already holds a run (status {st.get('status')}); "
-                        "continue it with --resume, start it over with --restart, or use "
-                        "another --out")
-                if st.get("status") == "complete":
-                    raise RunFolderError(f"{folder.path} holds a complete run, which --restart "
-                                         "never discards; use another --out")
-                folder.remove_own_files()
-            verified = None
-            folder.may_write(*RUN_FILES)
-            folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,
-                              request=request(cfg, gains), files=list(RUN_FILES))
-            atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
-            folder.write_json("provenance.json", provenance(cfg, setup.fmu, gains))
-        return _loop(folder, setup, verified, progress, t_start, stop)
+        verified = policy.begin(folder, st, cfg, gains, setup.fmu, resume, restart)
+        return _loop(folder, setup, verified, progress, t_start, stop, finish)
 
 
 def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
-          stop: Stop) -> RunFolder:
+          stop: Stop, finish: Finish | None) -> RunFolder:
     """The MPC steps from the checkpoint (or 0) to the end; ``t_start`` is when the
     request arrived, so the set-up time includes data, forecasts, MPC and FMU."""
     cfg, mpc, data, forecaster, grid = (setup.cfg, setup.mpc, setup.data, setup.forecaster,
@@ -381,13 +210,9 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             if progress:
                 progress(Progress(k + 1, K, d.solve_time, d.path, time.perf_counter() - t_run))
         stop.check()
-        from .metrics import compute_metrics
-        from .plots import plot_run
-
         c4 = clock()
-        metrics = compute_metrics(folder, cfg)
-        folder.write_json("metrics.json", metrics)
-        plot_run(folder, cfg)
+        if finish is not None:
+            finish(folder, cfg)
         timing["metrics_plots"] = clock() - c4
         timing["setup"] = t_setup
         timing["loop"] = c4 - t_run

@@ -51,27 +51,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..config import ExperimentConfig
+from ..errors import ConfigError, RunFolderError
 from .schema import PAPER, RunSchema, TableError, check_plant, check_steps, step_columns
 
 LOCK = ".lock"
-
-
-class RunFolderError(RuntimeError):
-    """The run folder cannot be used as asked; the message says why."""
-
-
-class Interrupted(BaseException):  # noqa: N818 (like KeyboardInterrupt: not an Exception)
-    """SIGINT or SIGTERM arrived; the run stops as ``interrupted`` and can be resumed.
-
-    A BaseException, so that no ``except Exception`` (a solver fallback) swallows it."""
-
-    def __init__(self, signum: int):
-        self.signum = signum
-        super().__init__(f"signal {signum}")
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + self.signum
 
 
 def io_message(exc: OSError, what: str) -> str:
@@ -274,8 +258,6 @@ class RunFolder(OwnedFolder):
         config.toml (the paper's where the folder has none)."""
         if self._schema is None:
             if (self.path / "config.toml").is_file():
-                from .config import ConfigError, ExperimentConfig
-
                 try:
                     cfg = ExperimentConfig.from_run_folder(self.path)
                 except ConfigError as exc:
@@ -440,5 +422,5 @@ class StudyFolder(OwnedFolder):
     WHAT = "study"
 
 
-__all__ = ["Interrupted", "OwnedFolder", "RunFolder", "RunFolderError", "StudyFolder",
+__all__ = ["OwnedFolder", "RunFolder", "StudyFolder",
            "atomic_write", "io_message", "step_columns"]

@@ -15,9 +15,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .config import ExperimentConfig
-from .results import RunFolder
-from .schema import RunSchema
+from ..config import ExperimentConfig
+from ..engine.folders import RunFolder
+from ..engine.schema import RunSchema
 
 TOL = 1e-6  # pu: what counts as a limit violation in the plant
 TRANSIENT_S = 60.0  # s after an MPC update: its transient (frequency band split)
@@ -110,7 +110,7 @@ def update_transient(plant: pd.DataFrame, band: np.ndarray, interval_s: float) -
     return window & ~carried
 
 
-def _total(values):
+def ordered_sum(values):
     """A sum from its first term (for one unit: that unit's value, bit for bit)."""
     values = list(values)
     total = values[0]
@@ -142,7 +142,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         units[b.name] = {"kind": "battery", "energy_puh": float(last[f"E_{b.name}"]),
                          "soc_min": float(plant[col].min()), "soc_max": float(plant[col].max()),
                          "soc_final": float(last[col])}
-    stored = _total(plant[col] for col in schema.soc)
+    stored = ordered_sum(plant[col] for col in schema.soc)
     mu = plant["mu"].to_numpy()
     band = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
     cov = {}
@@ -159,19 +159,19 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
             u["startup_s"] = float(np.sum(dt[startups[name]]))
     transient = update_transient(plant, band, mg.interval_s)
     solve = steps["solve_time"].to_numpy()
-    e_units = _total(last[f"E_{n}"] for n in schema.units)
+    e_units = ordered_sum(last[f"E_{n}"] for n in schema.units)
     return {
         "hours": float(len(steps) * mg.dT),
         "pv_energy_puh": float(last["E_PV"]),
-        "fc_energy_puh": float(_total(last[f"E_{n}"] for n in schema.fcs)),
-        "battery_energy_puh": float(_total(last[f"E_{n}"] for n in schema.batteries)),
+        "fc_energy_puh": float(ordered_sum(last[f"E_{n}"] for n in schema.fcs)),
+        "battery_energy_puh": float(ordered_sum(last[f"E_{n}"] for n in schema.batteries)),
         "load_energy_puh": float(last["E_L"]),
         "pv_available_puh": pv_avail,
         "curtailment_share": float(1 - last["E_PV"] / pv_avail) if pv_avail > 0 else 0.0,
         "extra_curtailment_puh": float(last["E_curt"]),
         "shed_energy_puh": float(last["E_shed"]),
         "fc_starts": sum(u["starts"] for u in units.values() if u["kind"] == "fc"),
-        "fc_on_hours": float(_total(u["on_hours"] for u in units.values()
+        "fc_on_hours": float(ordered_sum(u["on_hours"] for u in units.values()
                                     if u["kind"] == "fc")),
         "soc_min": float(stored.min()),
         "soc_max": float(stored.max()),

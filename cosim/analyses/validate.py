@@ -29,13 +29,18 @@ import contextlib
 import json
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from .config import ExperimentConfig
-from .metrics import TRANSIENT_S, _total
-from .results import OwnedFolder, RunFolder, RunFolderError, StudyFolder
-from .schema import PAPER, RunSchema, interval_hours
+from plant import droop_sharing
+
+from ..config import ExperimentConfig
+from ..engine.folders import OwnedFolder, RunFolder, StudyFolder
+from ..engine.schema import PAPER, RunSchema, interval_hours
+from ..errors import RunFolderError
+from .metrics import TRANSIENT_S, ordered_sum
+from .plots import COLOURS, STYLE, save, subscript, unit_colours
 
 
 def _columns(schema: RunSchema) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
@@ -101,7 +106,6 @@ def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0,
     ``p_<unit>_sync``, ``mu_sync``, the synchronized motion along the references
     in use (:func:`references`; equal to the plan once a ramp is over, and always
     with T_ramp = 0)."""
-    from plant import droop_sharing
 
     ramped_names = _columns(schema)[2]
     s = steps.set_index("k").loc[plant["k"].to_numpy()]
@@ -198,7 +202,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, T_ramp: float = 0.
                           for f, c in zip(schema.fcs, schema.previous, strict=True)),
             fc_on=any(bool(int(st[f"delta_{f}"])) for f in schema.fcs),
             shed=bool(grp["shedding"].any() or (grp["p_shed"] > 0).any()),
-            setpoint_change=float(_total(d[n] for n in units)),
+            setpoint_change=float(ordered_sum(d[n] for n in units)),
         )
         rows.append(row)
         prev_ss = ss.loc[idx[-1]]
@@ -231,10 +235,10 @@ def summarise(v: pd.DataFrame) -> dict:
                                                       axis=0)))
         if len(ok)
         else None,
-        energy_err_abs_sum_puh=float(np.sum(_total(np.abs(v[f"energy_err_{n}"])
+        energy_err_abs_sum_puh=float(np.sum(ordered_sum(np.abs(v[f"energy_err_{n}"])
                                                    for n in units))),
         energy_err_abs_sum_ok_puh=float(
-            np.sum(_total(np.abs(ok[f"energy_err_{n}"]) for n in units))
+            np.sum(ordered_sum(np.abs(ok[f"energy_err_{n}"]) for n in units))
         ),
         mu_extreme_rad_s=float(v["mu_extreme"].max()),
         mu_dev_max_rad_s=float(v["mu_dev_max"].max()),
@@ -271,9 +275,6 @@ def plot_validation(
     """The zooms (the first run's largest setpoint change, FC switch and saturation:
     the FMU, the plan's steady state and, with ramped updates, the synchronized
     motion along the ramps) and the error per interval of every run."""
-    import matplotlib.pyplot as plt
-
-    from .plots import COLOURS, STYLE, _sub, save, unit_colours
 
     schema = RunSchema.of(topology) if topology is not None else PAPER
 
@@ -291,7 +292,7 @@ def plot_validation(
             sel = (plant["k"] == k) & (plant["t"] - L * k <= 30)
             t = plant.loc[sel, "t"] - L * k
             for unit in schema.units:
-                sub = _sub(unit)
+                sub = subscript(unit)
                 ax.plot(
                     t, plant.loc[sel, f"p_{unit}"], color=colour[unit], label=f"$p{sub}$ FMU"
                 )
@@ -326,7 +327,7 @@ def plot_validation(
             )
             axes[1].plot(
                 vv["time_h"],
-                _total(vv[f"energy_err_{n}"].abs() for n in units) * 1e3,
+                ordered_sum(vv[f"energy_err_{n}"].abs() for n in units) * 1e3,
                 ls=ls,
                 color="k" if g == "adaptive" else "0.5",
                 label=g,

@@ -13,8 +13,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from .config import ExperimentConfig
-from .results import RunFolder
+from ..config import ExperimentConfig
+from ..engine.folders import RunFolder
+from ..engine.schema import RunSchema
+from .windows import paired
 
 STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
          "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 0.8,
@@ -66,7 +68,7 @@ def unit_colours(topology) -> dict[str, str]:
     return out
 
 
-def _sub(name: str) -> str:
+def subscript(name: str) -> str:
     return f"_{{{name}}}"
 
 
@@ -75,7 +77,6 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
     """Fig. 3 of one run: PV and load, one panel per kind of grid-forming unit (its
     units overlaid: power solid, setpoint dashed), the batteries' SoC, the gains,
     mu and the forecast bands."""
-    from .schema import RunSchema
 
     mg = cfg.microgrid
     T = cfg.topology
@@ -101,16 +102,16 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
             _shade(ax, regs)
             for u in units:
                 n = u.name
-                ax.plot(th, p[f"p_{n}"], color=colour[n], label=f"$p{_sub(n)}$")
+                ax.plot(th, p[f"p_{n}"], color=colour[n], label=f"$p{subscript(n)}$")
                 _stairs(ax, steps, f"u_{n}", mg.dT, color=colour[n], ls="--", lw=0.6,
-                        label=f"$u{_sub(n)}$")
+                        label=f"$u{subscript(n)}$")
             ax.set_ylabel(label)
             ax.legend(ncol=4, loc="upper left")
         ax = axes[3]
         _shade(ax, regs)
         for u, col in zip(T.batteries, schema.soc, strict=True):
             ax.plot(plant["t"] / 3600, plant[col], color=colour[u.name] if len(T.batteries) > 1
-                    else "k", label=f"$x{_sub(u.name)}$")
+                    else "k", label=f"$x{subscript(u.name)}$")
             for lim in (u.x_min, u.x_max):
                 ax.axhline(lim, color=colour[u.name] if len(T.batteries) > 1 else "k", ls=":",
                            lw=0.5)
@@ -121,7 +122,7 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
         _shade(ax, regs)
         for u in T.units:
             _stairs(ax, steps, f"chi_{u.name}", mg.dT, color=colour[u.name],
-                    label=rf"$\chi{_sub(u.name)}$")
+                    label=rf"$\chi{subscript(u.name)}$")
         ax.set_ylabel(r"gain (rad/(s pu))")
         ax.legend(ncol=4, loc="upper left")
         ax = axes[5]
@@ -166,7 +167,6 @@ def plot_run(folder: RunFolder, cfg: ExperimentConfig) -> list[Path]:
 def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) -> list[Path]:
     """Both configurations in one column: power and energy of PV and of all FCs
     together, the batteries' stored energy, every unit's gain, mu."""
-    from .schema import RunSchema
 
     data = {g: (f.read_steps(), f.read_plant()) for g, f in folders.items()}
     mg = cfg.microgrid
@@ -194,7 +194,7 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
                          ls=style[g], label=g)
             for u in T.units:
                 _stairs(axes[3], steps, f"chi_{u.name}", mg.dT, color=colour[u.name],
-                        ls=style[g], label=rf"$\chi{_sub(u.name)}$ {g}")
+                        ls=style[g], label=rf"$\chi{subscript(u.name)}$ {g}")
             axes[4].plot(p["t"] / 3600, p["mu"], color="k" if g == "adaptive" else "0.5",
                          lw=0.5, label=g)
         for lim in (mg.mu_min, mg.mu_max):
@@ -219,7 +219,6 @@ def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
     """Per-window PV and FC energy of every configuration minus fixed gains, against
     the window's available PV (the paper's claim: adaptivity helps most when PV
     is scarce)."""
-    from .campaign import paired
 
     confs = [g for g in cfg.campaign.configurations if g != "fixed"]
     with plt.rc_context(STYLE):

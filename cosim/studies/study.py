@@ -19,13 +19,17 @@ import signal
 import sys
 import threading
 import time
+import tomllib
 from pathlib import Path
 
-from .config import ExperimentConfig
-from .master import prepare, stop_on_signals
-from .metrics import comparison_table
-from .plots import plot_study
-from .results import Interrupted, RunFolder, RunFolderError, StudyFolder, atomic_write
+from ..analyses.metrics import comparison_table
+from ..analyses.plots import plot_study
+from ..config import ExperimentConfig
+from ..engine.folders import RunFolder, StudyFolder, atomic_write
+from ..engine.loop import prepare
+from ..engine.signals import stop_on_signals
+from ..errors import USER_ERRORS, Interrupted, RunFolderError
+from .closed_loop import run
 
 CONFIGURATIONS = ("adaptive", "fixed")
 STUDY_FILES = ("adaptive", "fixed", "metrics.json", "timing.json", "table.md", "study.png",
@@ -49,10 +53,6 @@ def _die_with_parent(parent: int) -> None:
 
 def _worker(cfg_toml: str, gains: str, out: str, resume: bool, restart: bool, parent: int,
             conn) -> None:
-    import tomllib
-
-    from .master import run
-
     code = 0
     # until run() installs its own: the parent's handler (inherited through fork)
     # records signals in the parent's copy, which nobody here would check
@@ -67,8 +67,6 @@ def _worker(cfg_toml: str, gains: str, out: str, resume: bool, restart: bool, pa
         conn.send(("interrupted", f"signal {exc.signum}"))
         code = exc.exit_code
     except BaseException as exc:  # noqa: BLE001 (reported to the parent, which raises)
-        from .cli import USER_ERRORS
-
         conn.send(("error", str(exc) if isinstance(exc, USER_ERRORS) else
                    f"{type(exc).__name__}: {exc}"))
         code = 1

@@ -1,0 +1,14 @@
+"""What a finished run's analyses write into its folder: ``metrics.json`` and the
+paper's Fig. 3 (``fig3.png``, ``fig3.pdf``), from its tables alone."""
+
+from __future__ import annotations
+
+from ..config import ExperimentConfig
+from ..engine.folders import RunFolder
+from .metrics import compute_metrics
+from .plots import plot_run
+
+
+def write_run_outputs(folder: RunFolder, cfg: ExperimentConfig) -> None:
+    folder.write_json("metrics.json", compute_metrics(folder, cfg))
+    plot_run(folder, cfg)

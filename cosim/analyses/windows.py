@@ -1,0 +1,203 @@
+"""A campaign's windows: its tasks and their outcomes, the per-window table and
+the paired statistics of the summary (:mod:`cosim.studies.campaign` runs them).
+
+Each configuration is compared with a base (``fixed``) window by window: the
+same window and seed, so the difference is paired; its mean gets a seeded
+percentile bootstrap interval over the windows.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..config import ExperimentConfig
+from ..engine.schema import PATHS
+
+BOOTSTRAP_RESAMPLES = 10_000
+# the head of windows.csv; the flattened metrics follow
+HEAD = ("window_start", "configuration", "status", "folder", "error")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One window x one configuration: a run folder under ``runs/``."""
+
+    configuration: str
+    start: Any  # pandas.Timestamp
+
+    @property
+    def stamp(self) -> str:
+        return self.start.strftime("%Y%m%dT%H%M")
+
+    @property
+    def folder(self) -> str:
+        return f"runs/{self.configuration}/{self.stamp}"
+
+    @property
+    def start_text(self) -> str:
+        return self.start.strftime("%Y-%m-%d %H:%M")
+
+
+@dataclass
+class Outcome:
+    task: Task
+    result: dict
+
+
+def flatten(m: dict, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in m.items():
+        name = f"{prefix}{key}"
+        if key == "paths" and not prefix:  # every path, so the columns never depend on luck
+            for p in PATHS:
+                out[f"paths.{p}"] = int(value.get(p, 0))
+        elif isinstance(value, dict):
+            out.update(flatten(value, f"{name}."))
+        else:
+            out[name] = value
+    return out
+
+
+def windows_table(outcomes: list[Outcome]) -> tuple[tuple[str, ...], list[dict]]:
+    """The columns and rows of ``windows.csv``."""
+    rows, columns = [], list(HEAD)
+    for o in outcomes:
+        flat = flatten(o.result["metrics"]) if o.result.get("metrics") else {}
+        for c in flat:
+            if c not in columns:
+                columns.append(c)
+        rows.append({"window_start": o.task.start_text, "configuration": o.task.configuration,
+                     "status": o.result["status"], "folder": o.task.folder,
+                     "error": o.result.get("error", ""), **flat})
+    return tuple(columns), rows
+
+
+def windows_csv(outcomes: list[Outcome]) -> str:
+    """``windows.csv``: floats as repr, so the text round-trips exactly."""
+    columns, rows = windows_table(outcomes)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n", restval="")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (repr(v) if isinstance(v, float) else "" if v is None else v)
+                    for k, v in r.items()})
+    return buf.getvalue()
+
+
+def bootstrap_ci(diff: np.ndarray, seed: int, resamples: int = BOOTSTRAP_RESAMPLES,
+                 level: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of ``diff`` (seeded)."""
+    diff = np.asarray(diff, dtype=float)
+    if len(diff) < 2:
+        return (math.nan, math.nan)
+    rng = np.random.default_rng(seed)
+    means = diff[rng.integers(0, len(diff), (resamples, len(diff)))].mean(axis=1)
+    a = (1 - level) / 2
+    return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
+
+
+def paired(outcomes: list[Outcome], configuration: str, key: str, base: str = "fixed"
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(window available PV, configuration's value, base's value) over the windows
+    where both runs are complete, in time order."""
+    by = {(o.task.configuration, o.task.start): o.result.get("metrics") for o in outcomes
+          if o.result["status"] == "complete"}
+    starts = sorted({o.task.start for o in outcomes})
+    pv, a, b = [], [], []
+    for s in starts:
+        ma, mb = by.get((configuration, s)), by.get((base, s))
+        if ma and mb:
+            pv.append(mb["pv_available_puh"])
+            a.append(ma[key])
+            b.append(mb[key])
+    return np.array(pv), np.array(a), np.array(b)
+
+
+def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
+    c = cfg.campaign
+    confs = list(c.configurations)
+    ok = [o for o in outcomes if o.result["status"] == "complete"]
+    failed = len(outcomes) - len(ok)
+    lines = [f"# Campaign: {c.windows} windows of {c.window_hours:g} h, every "
+             f"{c.stride_hours:g} h from {c.start}", "",
+             f"{len(ok)} of {len(outcomes)} tasks complete"
+             + (f", {failed} failed (see windows.csv)" if failed else "") + ".", "",
+             "## Totals over all windows", "",
+             "| | " + " | ".join(confs) + " |", "|---|" + "---|" * len(confs)]
+
+    def total(conf: str, key: str) -> float:
+        return sum(o.result["metrics"][key] for o in ok if o.task.configuration == conf)
+
+
+    rows = [("Windows complete", lambda g: str(sum(o.task.configuration == g for o in ok))),
+            ("PV energy (pu h)", lambda g: f"{total(g, 'pv_energy_puh'):.2f}"),
+            ("FC energy (pu h)", lambda g: f"{total(g, 'fc_energy_puh'):.2f}"),
+            ("PV available (pu h)", lambda g: f"{total(g, 'pv_available_puh'):.2f}"),
+            ("Curtailment share", lambda g: (
+                f"{1 - total(g, 'pv_energy_puh') / total(g, 'pv_available_puh'):.1%}"
+                if total(g, "pv_available_puh") > 0 else "–")),
+            ("Shed load (pu h)", lambda g: f"{total(g, 'shed_energy_puh'):.4f}"),
+            ("FC starts", lambda g: f"{total(g, 'fc_starts'):.0f}"),
+            ("Steps not solved to optimality", lambda g: f"{total(g, 'fallback_steps'):.0f}"),
+            ("Plant limit violations (samples)",
+             lambda g: f"{total(g, 'limit_violations'):.0f}"),
+            ("FC start-up below p_F_min (s)", lambda g: f"{total(g, 'fc_startup_s'):.1f}"),
+            ("Time outside the frequency band (s)",
+             lambda g: f"{total(g, 'frequency_band_violation_s'):.1f}"),
+            ("… an update's transient (first 60 s) (s)",
+             lambda g: f"{total(g, 'frequency_band_violation_transient_s'):.1f}"),
+            ("Mean MPC solve time (s)", lambda g: (
+                f"{np.mean([o.result['metrics']['solve_time_mean_s'] for o in ok if o.task.configuration == g]):.4f}"  # noqa: E501
+                if any(o.task.configuration == g for o in ok) else "–"))]
+    for label, fn in rows:
+        lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
+    for base, title in (("fixed", "fixed gains"),
+                        ("adaptive_prescient", "perfect foresight (adaptive_prescient)")):
+        others = [g for g in confs if g != base]
+        if base not in confs or not others:
+            if base == "fixed":
+                lines += ["", "(no comparison: the campaign needs `fixed` and another "
+                          "configuration)"]
+            continue
+        lines += ["", f"## Against {title}: mean per-window difference (95 % bootstrap "
+                  f"interval, {BOOTSTRAP_RESAMPLES} resamples, seed {c.bootstrap_seed})", ""]
+        lines += differences(outcomes, others, base, c.bootstrap_seed)
+    lines += ["", "Differences are per window (configuration minus base, same window and "
+              "seed); the interval resamples windows; the percentages are of the base's "
+              "totals. The thirds split the windows by their available PV."]
+    return "\n".join(lines) + "\n"
+
+
+def differences(outcomes: list[Outcome], configurations: list[str], base: str,
+                seed: int) -> list[str]:
+    """Markdown rows: each configuration minus ``base``, paired by window."""
+    lines = [f"| configuration − {base} | windows | PV (pu h) | FC (pu h) | PV (%) | FC (%) |"
+             " low-PV third: PV / FC (pu h) | high-PV third: PV / FC (pu h) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for g in configurations:
+        pv_av, a_pv, f_pv = paired(outcomes, g, "pv_energy_puh", base)
+        _, a_fc, f_fc = paired(outcomes, g, "fc_energy_puh", base)
+        n = len(pv_av)
+        if n == 0:
+            lines.append(f"| {g} | 0 | – | – | – | – | – | – |")
+            continue
+        cells = []
+        for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
+            d = a - f
+            lo, hi = bootstrap_ci(d, seed)
+            cells.append(f"{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]" if n > 1 else
+                         f"{d.mean():+.3f}")
+        for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
+            cells.append(f"{a.sum() / f.sum() - 1:+.1%}" if f.sum() > 0 else "–")
+        order = np.argsort(pv_av, kind="stable")
+        third = max(n // 3, 1)
+        for idx in (order[:third], order[-third:]):
+            cells.append(f"{(a_pv - f_pv)[idx].mean():+.3f} / {(a_fc - f_fc)[idx].mean():+.3f}")
+        lines.append(f"| {g} | {n} | " + " | ".join(cells) + " |")
+    return lines

@@ -1,0 +1,194 @@
+"""What a run folder may become: the policy of new, resume, restart and reuse.
+
+A request (a configuration, gains and hours) meets a folder that is new, holds an
+incomplete run, or a complete one. This module decides, before anything is
+written, whether the request may start, continue, extend, restart or reuse the
+run there, and refuses with one line naming what differs; then it writes the
+folder's claim (``run.json``), ``config.toml`` and ``provenance.json``. The
+closed loop itself (:mod:`cosim.engine.loop`) only appends steps.
+
+- **new**: an empty folder, or ``restart`` of an incomplete run of ours (a
+  complete run is never discarded);
+- **resume**: the run's stored configuration, gains and FMU sources; a request
+  that gives any of them must equal them, except ``[run] hours``: more hours
+  extend the run (also a complete one), fewer than done are refused;
+- **reuse**: a complete run of the same request is returned untouched
+  (``reuse_complete``: a study or campaign asked again).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.metadata
+import platform
+import subprocess
+from pathlib import Path
+
+from plant.build import fmu_checksum, source_digest
+
+from ..config import ExperimentConfig
+from ..errors import RunFolderError
+from .folders import RunFolder, atomic_write
+
+# the files of a run folder; claimed in run.json when the run starts
+RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "checkpoint",
+             "metrics.json", "fig3.png", "fig3.pdf")
+
+
+def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
+    versions = {}
+    for pkg in ("numpy", "scipy", "pandas", "casadi", "pyscipopt", "fmpy", "statsmodels",
+                "matplotlib", "gurobipy"):
+        with contextlib.suppress(importlib.metadata.PackageNotFoundError):
+            versions[pkg] = importlib.metadata.version(pkg)
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).parent, timeout=5).stdout.strip() or None
+        dirty = bool(subprocess.run(["git", "status", "--porcelain"], capture_output=True,
+                                    text=True, cwd=Path(__file__).parent,
+                                    timeout=5).stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        rev, dirty = None, None
+    return dict(gains=gains, seed=cfg.forecast.seed, fmu=str(fmu),
+                fmu_sha256=fmu_checksum(fmu), fmu_source_sha256=source_digest(),
+                git_revision=rev, git_dirty=dirty, python=platform.python_version(),
+                platform=platform.platform(), packages=versions,
+                config_sha256=sha256_text(cfg.to_toml()))
+
+
+def sha256_text(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def request(cfg: ExperimentConfig, gains: str) -> dict:
+    """What a run folder's results depend on, as stored in run.json."""
+    text = cfg.to_toml()
+    return dict(gains=gains, hours=cfg.run.hours, config_sha256=sha256_text(text),
+                fmu_source_sha256=source_digest(), config=text)
+
+
+def config_differences(old: ExperimentConfig, new: ExperimentConfig,
+                       ignore: tuple[str, ...] = (), label: str = "run") -> list[str]:
+    """``[section] key (run: a, requested: b)`` for every setting that differs
+    (``ignore``: ``section.key`` names; ``label`` names the old side)."""
+    a, b = old.to_dict(), new.to_dict()
+    out = []
+    for sec in a:
+        for key in dict.fromkeys([*a[sec], *b[sec]]):
+            va, vb = a[sec].get(key), b[sec].get(key)
+            if f"{sec}.{key}" not in ignore and va != vb:
+                name = "[[microgrid.unit]] tables" if key == "unit" else f"[{sec}] {key}"
+                out.append(f"{name} ({label}: {va!r}, requested: {vb!r})")
+    return out
+
+
+def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
+                 gains: str | None) -> tuple[list[str], ExperimentConfig]:
+    """How the run in ``folder`` differs from a request, hours aside (gains, an edited
+    config.toml, the FMU sources, every setting); and the run's own configuration."""
+    req = st.get("request") or {}
+    if "config" not in req or sha256_text(req["config"]) != req.get("config_sha256"):
+        raise RunFolderError(f"{folder.path / 'run.json'} does not hold the run's "
+                             "configuration: the run can be neither resumed nor reused; "
+                             "start over with --restart")
+    old = ExperimentConfig.from_stored(req["config"])
+    diff = []
+    if gains is not None and gains != st.get("gains"):
+        diff.append(f"--gains {gains} (the run's gains are {st.get('gains')})")
+    with contextlib.suppress(FileNotFoundError):  # a kill before it was written: rewritten
+        if sha256_text((folder.path / "config.toml").read_text(errors="replace")) != req[
+                "config_sha256"]:
+            diff.append("config.toml was changed after the run started (SHA-256 differs "
+                        "from run.json; restore it)")
+    if req.get("fmu_source_sha256") != source_digest():
+        diff.append("the FMU sources changed since the run started (its saved plant state "
+                    "belongs to the old build)")
+    if cfg is not None:
+        diff += config_differences(old, cfg, ignore=("run.hours",))
+    return diff, old
+
+
+def resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
+             gains: str | None, hours: float | None) -> tuple[ExperimentConfig, str]:
+    """The configuration a resumed run continues with; refuses what it cannot honour."""
+    path = folder.path
+    if st is None:
+        raise RunFolderError(f"{path} holds no run to resume; start one without --resume")
+    diff, old = differences(folder, st, cfg, gains)
+    if diff:
+        raise RunFolderError(f"the run in {path} differs from this request: "
+                             f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}. A "
+                             "resumed run keeps its configuration, gains and FMU build: use "
+                             "another --out, or start over with --restart")
+    if cfg is not None and hours is None and cfg.run.hours != old.run.hours:
+        hours = cfg.run.hours
+    done_h = st.get("steps_done", 0) * old.microgrid.dT
+    if hours is not None and hours != old.run.hours:
+        if hours < done_h:
+            raise RunFolderError(f"--hours {hours:g} is less than the {done_h:g} h the run in "
+                                 f"{path} has done already")
+        return old.with_hours(hours), st["gains"]
+    if st.get("status") == "complete":
+        raise RunFolderError(f"the run in {path} is already complete (give --hours above "
+                             f"{old.run.hours:g} to extend it)")
+    return old, st["gains"]
+
+
+def reusable(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str | None,
+             resume: bool) -> bool:
+    """True if ``folder`` holds a complete run of this very request (to be returned
+    untouched); RunFolderError if it holds a complete run of another request
+    (unless ``resume`` asks to extend it by more hours)."""
+    if st is None or st.get("status") != "complete":
+        return False
+    diff, old = differences(folder, st, cfg, gains)
+    old_hours = old.run.hours
+    if not diff and old_hours == cfg.run.hours:
+        return True
+    if diff or not (resume and cfg.run.hours > old_hours):
+        diff += [f"[run] hours (run: {old_hours!r}, requested: {cfg.run.hours!r})"
+                 ] if old_hours != cfg.run.hours else []
+        raise RunFolderError(
+            f"{folder.path} holds a complete run for another request: "
+            f"{'; '.join(diff[:3])}; use another --out"
+            + (" (or --resume to extend it)" if cfg.run.hours > old_hours else ""))
+    return False
+
+
+def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str, fmu: Path,
+          resume: bool, restart: bool):
+    """Claim the folder for the run (everything checked first, then touched) and
+    return the verified checkpoint to continue from (None: from step 0)."""
+    if resume:
+        verified = folder.verify_checkpoint()
+        folder.may_write(*RUN_FILES)
+        # everything checked: now touch
+        folder.cut_to_checkpoint(verified[0] if verified else None)
+        if cfg.run.hours != st["request"]["hours"]:
+            ext = st.get("hours_history", [st["request"]["hours"]])
+            folder.set_status(request=request(cfg, gains),
+                              hours_history=[*ext, cfg.run.hours])
+        atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
+        if not (folder.path / "provenance.json").is_file():  # killed before it was written
+            folder.write_json("provenance.json", provenance(cfg, fmu, gains))
+        folder.set_status(status="running", error=None, steps=cfg.steps,
+                          resumed_at=[*st.get("resumed_at", []),
+                                      int(verified[0]["k_done"]) if verified else 0])
+        return verified
+    if st is not None:
+        if not restart:
+            raise RunFolderError(
+                f"{folder.path} already holds a run (status {st.get('status')}); "
+                "continue it with --resume, start it over with --restart, or use "
+                "another --out")
+        if st.get("status") == "complete":
+            raise RunFolderError(f"{folder.path} holds a complete run, which --restart "
+                                 "never discards; use another --out")
+        folder.remove_own_files()
+    folder.may_write(*RUN_FILES)
+    folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,
+                      request=request(cfg, gains), files=list(RUN_FILES))
+    atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
+    folder.write_json("provenance.json", provenance(cfg, fmu, gains))
+    return None
