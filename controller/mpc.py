@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,7 +56,7 @@ class Decision:
     status: str           # backend status of the solve that produced the plan
     gap: float
     solve_time: float     # wall time of solve() (all attempts)
-    path: str             # optimal | time_limit | soft | shifted | heuristic
+    path: str             # optimal | time_limit | work_limit | soft | shifted | heuristic
     relaxation: dict[str, float] = field(default_factory=dict)
     message: str = ""
     trajectories: dict[str, np.ndarray] = field(default_factory=dict)
@@ -67,25 +68,31 @@ class Decision:
                 **{f"delta_{n}": v for n, v in self.delta.items()},
                 **{f"chi_{n}": v for n, v in self.chi.items()}}
 
+    # a decision as named arrays, for checkpoints: no pickled object, so a checkpoint
+    # is read by any version that knows these names, and refused cleanly otherwise
+    _MAPS = ("u", "delta", "chi", "relaxation", "trajectories")
+    _SCALARS = ("u_PV", "objective", "status", "gap", "solve_time", "path", "message")
 
-# the names trajectories had before the topology generalisation (one FC F, one
-# battery B): what a checkpoint of an older run holds
-_OLD_TRAJECTORY_NAMES = {"x_high": "x_B_high", "x_low": "x_B_low", "switch": "switch_F"}
+    def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
+        """Every field as a numpy array named ``<prefix><field>`` (``<prefix><field>.
+        <key>`` for the per-unit maps and the trajectories); exact (float64, int64,
+        str), so :meth:`from_arrays` gives the same decision to the last bit."""
+        out = {f"{prefix}{f}": np.asarray(getattr(self, f)) for f in self._SCALARS}
+        for f in self._MAPS:
+            out.update({f"{prefix}{f}.{k}": np.asarray(v) for k, v in getattr(self, f).items()})
+        return out
 
+    @classmethod
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray], prefix: str = "") -> Decision:
+        def scalar(v: np.ndarray):
+            return v.item() if v.dtype.kind != "U" else str(v)
 
-def _upgraded(d):
-    """A Decision pickled before units had names (fields u_F, u_B, delta_F, chi_F,
-    chi_B) as today's Decision of the paper's topology."""
-    if d is None or hasattr(d, "u"):
-        return d
-    old = d.__dict__
-    tr = {_OLD_TRAJECTORY_NAMES.get(k, k): v for k, v in old.get("trajectories", {}).items()}
-    return Decision(u={"F": old["u_F"], "B": old["u_B"]}, u_PV=old["u_PV"],
-                    delta={"F": old["delta_F"]}, chi={"F": old["chi_F"], "B": old["chi_B"]},
-                    objective=old["objective"], status=old["status"], gap=old["gap"],
-                    solve_time=old["solve_time"], path=old["path"],
-                    relaxation=old.get("relaxation", {}), message=old.get("message", ""),
-                    trajectories=tr)
+        kw = {f: scalar(arrays[f"{prefix}{f}"]) for f in cls._SCALARS}
+        for f in cls._MAPS:
+            head = f"{prefix}{f}."
+            kw[f] = {k[len(head):]: (np.array(v) if f == "trajectories" else scalar(v))
+                     for k, v in arrays.items() if k.startswith(head)}
+        return cls(**kw)
 
 
 def _vector(name: str, value, J: int, lo: float = 0.0) -> np.ndarray:
@@ -156,16 +163,28 @@ class MinmaxMPC:
         """Forget the previous plan (no warm start, no shifted fallback)."""
         self._last, self._last_x, self._shift = None, None, 0
 
-    def plan_state(self) -> tuple:
-        """What the next solve depends on besides its arguments (previous plan for
-        the warm start and the shifted fallback): picklable, for checkpoints."""
-        return (self._last, None if self._last_x is None else self._last_x.copy(), self._shift)
+    @property
+    def last_point(self) -> np.ndarray | None:
+        """The solution vector of Problem 1 (``problem.names``) of the last solve
+        that was not a fallback to the previous plan or the heuristic."""
+        return None if self._last_x is None else self._last_x.copy()
 
-    def restore_plan(self, state: tuple) -> None:
-        """Continue from a :meth:`plan_state` (e.g. when resuming a killed run); a
-        plan saved by a release before units had names is read as the paper's."""
-        last, x, shift = state
-        self._last, self._last_x, self._shift = _upgraded(last), x, shift
+    def plan_state(self) -> dict[str, np.ndarray]:
+        """What the next solve depends on besides its arguments (the previous plan,
+        for the warm start and the shifted fallback), as named arrays for a
+        checkpoint: ``shift``, ``x`` (if any) and ``last.<field>`` (if any)."""
+        out = {"shift": np.asarray(self._shift)}
+        if self._last_x is not None:
+            out["x"] = self._last_x.copy()
+        if self._last is not None:
+            out.update(self._last.to_arrays("last."))
+        return out
+
+    def restore_plan(self, state: Mapping[str, np.ndarray]) -> None:
+        """Continue from a :meth:`plan_state` (e.g. when resuming a killed run)."""
+        self._shift = int(state["shift"])
+        self._last_x = np.array(state["x"]) if "x" in state else None
+        self._last = Decision.from_arrays(state, "last.") if "last.path" in state else None
 
     # -- the step ----------------------------------------------------------------------
     def solve(self, x0, delta_F_prev, w_PV_low, w_PV_high, w_L_low, w_L_high) -> Decision:

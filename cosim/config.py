@@ -163,11 +163,6 @@ class CampaignSettings:
 # limits and the initial SoC that the FMU takes from [microgrid]
 SHARED_WITH_PLANT = ("x_0", "x_min", "x_max", "p_F_min", "p_F_max", "p_B_min", "p_B_max")
 
-# Settings a stored configuration (a run's config.toml and run.json, a campaign's
-# campaign.json) may lack because it was written before they existed, with the
-# value that held then: before [plant] T_ramp, every update stepped.
-BEFORE_THEY_EXISTED = {("plant", "T_ramp"): 0.0}
-
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
             "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings,
             "campaign": CampaignSettings}
@@ -269,6 +264,12 @@ class ExperimentConfig:
         if rs.fine_window > mg.interval_s:
             raise ConfigError(f"[run] fine_window = {rs.fine_window!r} must not exceed the "
                               f"{mg.interval_s:g} s MPC interval")
+        # a ramp ends before the next update: validation and the start-up rule read
+        # each interval's references as one ramp from its update
+        if self.plant.T_ramp > mg.interval_s:
+            raise ConfigError(f"[plant] T_ramp = {self.plant.T_ramp!r} must not exceed the "
+                              f"{mg.interval_s:g} s MPC interval ([microgrid] dT = "
+                              f"{mg.dT:g} h)")
         try:
             if self.units:
                 self._check_units()
@@ -351,23 +352,14 @@ class ExperimentConfig:
     @classmethod
     def from_stored(cls, text: str) -> ExperimentConfig:
         """The configuration a saved run or campaign was made with, from the TOML it
-        stored. A setting it lacks because it was written before the setting
-        existed takes the value that held then (``BEFORE_THEY_EXISTED``), not
-        today's default: a run made before ``T_ramp`` stepped its updates."""
-        return cls._as_stored(tomllib.loads(text))
+        stored (every setting written out, so no default of today's code enters;
+        a folder of another format is refused before this is read)."""
+        return cls.from_dict(tomllib.loads(text))
 
     @classmethod
     def from_run_folder(cls, path: str | Path) -> ExperimentConfig:
         """:meth:`from_stored` of the ``config.toml`` in the run folder ``path``."""
-        return cls._as_stored(_load_toml(Path(path) / "config.toml"))
-
-    @classmethod
-    def _as_stored(cls, data: dict[str, Any]) -> ExperimentConfig:
-        for (section, key), value in BEFORE_THEY_EXISTED.items():
-            table = data.setdefault(section, {})
-            if isinstance(table, dict):
-                table.setdefault(key, value)
-        return cls.from_dict(data)
+        return cls.from_dict(_load_toml(Path(path) / "config.toml"))
 
     def with_hours(self, hours: float | None) -> ExperimentConfig:
         if hours is None:

@@ -110,13 +110,13 @@ def test_the_projection_maps_feasible_points_both_ways(gains):
     for inst in instances(5, seed=31) + hard_instances(4, seed=3):
         pv = pvec_of(ps, inst)
         a = shares.solve(**inst)
-        xa = shares.plan_state()[1]
+        xa = shares.last_point
         xp = paper_point(pp, ps, xa, a.trajectories)
         worst, what = pp.violation(xp, pv)
         assert worst < 1e-6, what
         assert close(pp.objective(xp, pv), ps.objective(xa, pv), 1e-9)
         b = lit.solve(**inst)
-        xb = lit.plan_state()[1]
+        xb = lit.last_point
         xs = np.array([xb[pp.index[n]] for n in ps.names])
         worst, what = ps.violation(xs, pv)
         assert worst < 1e-5, what
@@ -174,7 +174,7 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
         # z = optimum (1 + 1e-7), met within SCIP's feasibility tolerance 1e-7
         assert b.objective <= a.objective * (1 + 1e-7) + 1e-7
         assert b.objective >= a.objective * (1 - 2e-6)
-        xa, xb = plain.plan_state()[1], tied.plan_state()[1]
+        xa, xb = plain.last_point, tied.last_point
         ints = plain.problem.integer
         assert np.array_equal(np.round(xa[ints]), np.round(xb[ints]))
         ca, cb = both_cases_cost(xa, inst), both_cases_cost(xb, inst)
@@ -194,7 +194,7 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
     for inst in instances(8, seed=61) + hard_instances(8, seed=6):
         fresh = MinmaxMPC(P, gains=gains, settings=EXACT)
         a, b = persistent.solve(**inst), fresh.solve(**inst)
-        assert np.array_equal(persistent.plan_state()[1], fresh.plan_state()[1])
+        assert np.array_equal(persistent.last_point, fresh.last_point)
         assert a.inputs() == b.inputs()
     # really changed in place: one build per problem (nominal, tie-break), then updates
     assert persistent.backend.builds == 2 and persistent.backend.updates >= 28
@@ -206,7 +206,7 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
         persistent.solve(**flipped)
         fresh = MinmaxMPC(P, gains=gains, settings=EXACT)
         fresh.solve(**flipped)
-        assert np.array_equal(persistent.plan_state()[1], fresh.plan_state()[1])
+        assert np.array_equal(persistent.last_point, fresh.last_point)
 
 
 def test_a_model_left_half_changed_is_never_reused(monkeypatch):
@@ -239,7 +239,7 @@ def test_a_model_left_half_changed_is_never_reused(monkeypatch):
     mpc.solve(**third)
     fresh = MinmaxMPC(P, gains="adaptive", settings=EXACT)
     fresh.solve(**third)
-    assert np.array_equal(mpc.plan_state()[1], fresh.plan_state()[1])
+    assert np.array_equal(mpc.last_point, fresh.last_point)
 
 
 def test_warm_started_solves_stay_optimal(capfd):
@@ -381,24 +381,27 @@ def test_backend_failures_fall_back_without_raising(monkeypatch):
     assert d.path == "heuristic" and d.delta["F"] == 1 and d.u["F"] == P.p_F_max
 
 
-def test_a_plan_saved_before_units_had_names_still_shifts(monkeypatch):
-    """A checkpoint of an older release holds a Decision with the fields u_F, u_B,
-    delta_F, chi_F, chi_B and the trajectories x_high, switch: restored, its plan
-    is the shifted fallback's, as it was when it was saved."""
-    from controller.mpc import Decision
+def test_a_restored_plan_shifts_as_the_saved_one(monkeypatch):
+    """A plan written as a checkpoint's named arrays (through numpy's .npz, no
+    pickle) and restored in a fresh MPC is the same plan: its shifted fallback
+    gives the inputs and trajectories the MPC that saved it gives."""
+    import io
 
     mpc = MinmaxMPC(P, gains="fixed", settings=EXACT)
     inst = instances(1, seed=1)[0]
     d = mpc.solve(**inst)
-    tr = {{"x_B_high": "x_high", "x_B_low": "x_low", "switch_F": "switch"}.get(k, k): v
-          for k, v in d.trajectories.items()}
-    old = Decision.__new__(Decision)   # what unpickling an old checkpoint gives
-    old.__dict__.update(u_F=d.u["F"], u_B=d.u["B"], u_PV=d.u_PV, delta_F=d.delta["F"],
-                        chi_F=d.chi["F"], chi_B=d.chi["B"], objective=d.objective,
-                        status=d.status, gap=d.gap, solve_time=d.solve_time, path=d.path,
-                        relaxation={}, message="", trajectories=tr)
+    buf = io.BytesIO()
+    np.savez(buf, **mpc.plan_state())
+    with np.load(io.BytesIO(buf.getvalue()), allow_pickle=False) as npz:
+        state = {n: npz[n] for n in npz.files}
     fresh = MinmaxMPC(P, gains="fixed", settings=EXACT)
-    fresh.restore_plan((old, None, 0))
+    fresh.restore_plan(state)
+    again = fresh.plan_state()
+    assert again.keys() == state.keys() and "last.path" in state
+    for n, v in state.items():
+        assert np.array_equal(again[n], v, equal_nan=v.dtype.kind == "f"), n
+    assert state["last.objective"] == d.objective and np.array_equal(fresh.last_point,
+                                                                      mpc.last_point)
 
     def broken(*args, **kwargs):
         raise RuntimeError("numerical trouble")
@@ -407,7 +410,8 @@ def test_a_plan_saved_before_units_had_names_still_shifts(monkeypatch):
     monkeypatch.setattr(mpc.backend, "solve", broken)
     a, b = fresh.solve(**inst), mpc.solve(**inst)
     assert a.path == b.path == "shifted" and a.inputs() == b.inputs()
-    assert a.trajectories["x_B_low"] == pytest.approx(b.trajectories["x_B_low"], nan_ok=True)
+    for name, v in b.trajectories.items():
+        assert np.array_equal(a.trajectories[name], v, equal_nan=True), name
 
 
 def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6) -> None:
@@ -445,7 +449,7 @@ def test_a_solve_cut_short_keeps_the_incumbent():
     assert d.path == "work_limit", d.message
     assert EXACT.gap < d.gap < 1.0  # stopped early, with a real incumbent
     assert d.objective >= full.objective * (1 - 1e-6)
-    worst, what = mpc.problem.violation(mpc.plan_state()[1], mpc.problem.parameter_vector(
+    worst, what = mpc.problem.violation(mpc.last_point, mpc.problem.parameter_vector(
         hard["x0"], hard["delta_F_prev"], *(np.minimum(hard[k], P.p_PV_max) if "PV" in k
                                             else np.asarray(hard[k]) for k in
                                             ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high"))))

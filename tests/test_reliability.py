@@ -240,6 +240,11 @@ def test_damaged_checkpoints_are_refused_before_anything_is_cut(stopped):
         "bytes": lambda: ck.write_text(json.dumps({**meta, "steps_bytes": 10})),
         "cell": lambda: (out / "steps.csv").write_bytes(
             (out / "steps.csv").read_bytes().replace(b",optimal,", b",optimaX,", 1)),
+        # the MPC plan's arrays cut short, or holding an object (never unpickled)
+        "plan": lambda: (out / "checkpoint" / f"mpc_{meta['k_done']}.npz").write_bytes(
+            (out / "checkpoint" / f"mpc_{meta['k_done']}.npz").read_bytes()[:100]),
+        "object": lambda: np.savez(out / "checkpoint" / f"mpc_{meta['k_done']}.npz",
+                                   shift=np.array([{"a": 1}], dtype=object)),
     }
     for name, damage in cases.items():
         good = snapshot(out)
@@ -393,6 +398,8 @@ def test_a_full_disk_fails_cleanly_and_resume_completes_once_there_is_room(tmp_p
     ("[run]\nhours = 1e9\n", "[run] hours = 1000000000.0 is outside the allowed range"),
     ("[run]\ncomm_step = 7.0\n", "must divide the 1800 s MPC interval"),
     ("[microgrid]\ndT = 0.7\n", "dT = 0.7 h must divide 24 h"),
+    ("[microgrid]\ndT = 0.25\n[plant]\nT_ramp = 1000.0\n",
+     "[plant] T_ramp = 1000.0 must not exceed the 900 s MPC interval"),
     ("[microgrid]\nJ = 60\n", "J = 60 is outside the allowed range"),
 ])
 def test_bad_configuration_is_refused_before_any_folder_exists(tmp_path, toml, message):
@@ -493,31 +500,28 @@ def test_the_communication_grid_ends_exactly_on_the_interval(run, interval):
     assert np.allclose(np.diff(fine), rs.fine_step) or len(fine) <= 1 or rs.fine_window == 0
 
 
-def test_a_run_made_before_t_ramp_existed_keeps_its_stepped_updates(tmp_path, reference):
-    """A stored configuration without [plant] T_ramp was written when every update
-    stepped: read back it has T_ramp = 0, not today's default of 5 s, so resuming
-    it with today's defaults is refused naming the setting, and validate reads it.
-    A user's own TOML without the key gets the default."""
-    import hashlib
+@pytest.mark.parametrize("format_", [None, 1, 3])
+def test_a_folder_of_another_format_is_refused_untouched(tmp_path, reference, format_):
+    """run.json without "format" (written with a pickled checkpoint) or of a format
+    this version does not know: --resume, --hours to extend it, plot and validate
+    each refuse with one line naming both formats, and nothing in the folder
+    changes."""
     import shutil
-    import tomllib
 
     out = tmp_path / "old"
     shutil.copytree(reference / "fixed", out)
-    text = (out / "config.toml").read_text()
-    assert "T_ramp = 5.0\n" in text
-    old = text.replace("T_ramp = 5.0\n", "")
-    (out / "config.toml").write_text(old)
     st = json.loads((out / "run.json").read_text())
-    st["request"].update(config=old, config_sha256=hashlib.sha256(old.encode()).hexdigest())
+    assert st["format"] == 2
+    if format_ is None:
+        del st["format"]
+    else:
+        st["format"] = format_
     (out / "run.json").write_text(json.dumps(st))
-    assert ExperimentConfig.from_stored(old).plant.T_ramp == 0.0
-    assert ExperimentConfig.from_run_folder(out).plant.T_ramp == 0.0
-    assert ExperimentConfig.from_dict(tomllib.loads(old)).plant.T_ramp == 5.0
-    assert ExperimentConfig.from_stored(ExperimentConfig().to_toml()) == ExperimentConfig()
-    today = tmp_path / "today.toml"
-    today.write_text(f"[run]\nhours = {float(HOURS) + 1}\n")
-    line = one_error_line(cli("run", "--out", str(out), "--resume", "--config", str(today)))
-    assert "[plant] T_ramp (run: 0.0, requested: 5.0)" in line
-    res = cli("validate", str(out))
-    assert res.returncode == 0, res.stderr
+    before = snapshot(out)
+    found = 1 if format_ is None else format_
+    for args in (("run", "--out", str(out), "--resume", "--quiet"),
+                 ("run", "--out", str(out), "--resume", "--hours", "4", "--quiet"),
+                 ("plot", str(out)), ("validate", str(out))):
+        line = one_error_line(cli(*args))
+        assert f"is of folder format {found}; this droopmpc reads format 2 only" in line, args
+    assert snapshot(out) == before

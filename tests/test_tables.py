@@ -134,12 +134,18 @@ def test_plant_csv_text_is_byte_for_byte_what_pandas_writes():
         csv_text({"t": np.zeros(3)}, 4, True)
 
 
-def _plant(p_F, k, on, u_F):
+def _plant(p_F, k, on, u_F, T_ramp=0.0):
+    """Plant rows with the FC's reference as the FMU records it: ramped from 0 over
+    T_ramp after a switch-on, else the setpoint."""
     import pandas as pd
 
     t = [kk * 1800.0 + 10.0 * (1 + [x for x in k[:n]].count(kk)) for n, kk in enumerate(k)]
+    first = [k.index(kk) for kk in k]  # the first row of each row's interval
+    switched_on = [bool(on[n]) and f > 0 and not on[f - 1] for n, f in enumerate(first)]
+    ref = [u * min((tt - kk * 1800.0) / T_ramp, 1.0) if T_ramp and sw else u
+           for u, sw, kk, tt in zip(u_F, switched_on, k, t, strict=True)]
     return pd.DataFrame({"t": t, "k": k, "delta_F": on, "p_F": p_F, "u_F": u_F,
-                         "p_B": 0.0, "x": 1.0})
+                         "u_F_ref": ref, "p_B": 0.0, "x": 1.0})
 
 
 def test_an_fc_start_up_is_not_a_violation_but_a_later_dip_is():
@@ -169,15 +175,17 @@ def test_with_ramped_references_the_start_up_lasts_until_the_reference_is_up():
     from cosim.analyses.metrics import fc_startup, limit_violations
     from cosim.config import ExperimentConfig
 
-    ramped = ExperimentConfig.from_dict({"plant": {"T_ramp": 30.0}})
-    plant = _plant(p_F=[0.0, 0.25, 0.15, 0.22, 0.18, 0.3],
-                   k=[0, 1, 1, 1, 1, 1], on=[0, 1, 1, 1, 1, 1], u_F=[0.0] + [0.2] * 5)
+    cfg = ExperimentConfig()
+    args = dict(p_F=[0.0, 0.25, 0.15, 0.22, 0.18, 0.3], k=[0, 1, 1, 1, 1, 1],
+                on=[0, 1, 1, 1, 1, 1], u_F=[0.0] + [0.2] * 5)
+    ramped = _plant(**args, T_ramp=30.0)
+    assert ramped["u_F_ref"].tolist()[1:4] == pytest.approx([0.2 / 3, 0.4 / 3, 0.2])
     # samples at 1810 s (0.25), 1820 (0.15), 1830 (0.22: reference up), 1840 (0.18)
-    assert fc_startup(plant, ramped).tolist() == [False, True, True, False, False, False]
-    assert limit_violations(plant, ramped, fc_startup(plant, ramped))["p_F"]["count"] == 1
-    stepped = ExperimentConfig()  # T_ramp = 0: the first touch ends the start-up
-    assert fc_startup(plant, stepped).tolist() == [False] * 6
-    assert limit_violations(plant, stepped, fc_startup(plant, stepped))["p_F"]["count"] == 2
+    assert fc_startup(ramped, cfg).tolist() == [False, True, True, False, False, False]
+    assert limit_violations(ramped, cfg, fc_startup(ramped, cfg))["p_F"]["count"] == 1
+    stepped = _plant(**args)  # T_ramp = 0: the first touch ends the start-up
+    assert fc_startup(stepped, cfg).tolist() == [False] * 6
+    assert limit_violations(stepped, cfg, fc_startup(stepped, cfg))["p_F"]["count"] == 2
 
 
 def test_an_excursion_under_way_at_an_update_is_not_the_update_s_transient():

@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 
 from cosim.analyses.smallsignal import coefficients, plant_modes
-from cosim.analyses.validate import validate, validate_frames
+from cosim.analyses.validate import references, steady_frame, validate, validate_frames
+from cosim.engine.schema import PAPER, RunSchema, interval_hours
 from cosim.errors import RunFolderError
 from cosim.studies.sensitivity import one_case, sensitivity
 from plant import Plant
@@ -40,7 +41,7 @@ def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
     the FC may take at its share, so its limiter saturates."""
     inputs = dict(u_F=1.0, u_B=0.2, u_PV=0.0, chi_F=0.5, chi_B=0.5, delta_F=True,
                   w_PV=0.0, w_L=1.2)
-    cols = ("p_F", "p_B", "mu", "p_shed")
+    cols = ("p_F", "p_B", "mu", "p_shed", *PAPER.references)
     flags = ("lim_F", "lim_B", "lim_soc", "shedding")
     steps, frames = [], []
     with Plant(fmu_path, parameters={"x_0": 1.5}, inputs=inputs) as p:
@@ -117,20 +118,58 @@ def test_the_frequency_deviation_splits_into_the_update_minute_and_the_rest(fmu_
     assert v.iloc[1]["mu_dev_steady"] > 0.01  # the saturated FC: not the model's sharing
 
 
-def test_the_references_validate_uses_are_the_fmus(fmu_path):
-    """validate's closed form of the ramped references (cosim.analyses.validate.references)
-    against the FMU's own outputs u_F_ref ... chi_B_ref, T_ramp = 300 s over four
+def ramp_closed_form(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float,
+                     schema: RunSchema = PAPER) -> dict[str, np.ndarray]:
+    """The references the FMU's units use at every saved sample, stated in closed
+    form from the applied inputs, independently of model.c: at the
+    update of interval k each moves linearly from the previous interval's input to
+    the new one over ``T_ramp`` (<= the interval, so a ramp ends by the next
+    update); the PV limit ramps between the limits in effect, from min(u_PV,
+    w_PV) with w_PV at the update to min(u_PV, w_PV) with w_PV of the sample, and
+    is u_PV once the ramp is over; an FC switched on ramps its setpoint from 0
+    and uses its gain at once; the first interval is where the FMU starts, in the
+    steady state of its inputs."""
+    ramped_names = schema.ramped
+    s = steps.set_index("k")
+    k = plant["k"].to_numpy()
+    applied = {n: s.loc[k, n].to_numpy(dtype=float) for n in ramped_names}
+    if not T_ramp > 0:
+        return applied
+    ks = np.sort(steps["k"].to_numpy())
+    prev = {n: s[n].reindex(ks - 1).to_numpy(dtype=float) for n in ramped_names}
+    for f, prev_col in zip(schema.fcs, schema.previous, strict=True):
+        switched_on = ((s.loc[ks, f"delta_{f}"].to_numpy() > 0.5)
+                       & (s.loc[ks, prev_col].to_numpy() < 0.5))
+        prev[f"u_{f}"] = np.where(switched_on, 0.0, prev[f"u_{f}"])
+        prev[f"chi_{f}"] = np.where(switched_on, s.loc[ks, f"chi_{f}"].to_numpy(),
+                                    prev[f"chi_{f}"])
+    pos = np.searchsorted(ks, k)
+    L = interval_hours(plant) * 3600.0
+    frac = np.clip((plant["t"].to_numpy() - k * L) / T_ramp, 0.0, 1.0)
+    first = plant.groupby("k")["w_PV"].transform("first").to_numpy()  # at the update
+    out = {}
+    for n in ramped_names:
+        start, aim = prev[n][pos], applied[n]
+        if n == "u_PV":  # from the limit in effect at the update to the one now
+            start, aim = np.minimum(start, first), np.minimum(aim, plant["w_PV"].to_numpy())
+        ramped = start + (aim - start) * frac
+        # no ramp in the first interval (start is NaN: no interval before it)
+        out[n] = np.where((frac >= 1.0) | np.isnan(start), applied[n], ramped)
+    return out
+
+
+def test_the_fmus_references_are_the_closed_form_of_the_ramps(fmu_path):
+    """The FMU's outputs u_F_ref ... chi_B_ref, which validate reads (they are
+    recorded in plant.csv.gz), against the closed form of the ramps, T_ramp = 300 s over four
     30-min intervals: a steady start, setpoint and gain moves, the FC off, and the
     FC switched on again (u_F from 0, its gain at once); the PV limit above and
     below an available power that moves during the ramps. Exact to rounding."""
-    from cosim.analyses.validate import RAMPED, references, steady_frame
-
     T = 300.0
     plan = [dict(u_F=1.0, u_B=0.2, u_PV=0.5, chi_F=0.5, chi_B=0.5, delta_F=True),
             dict(u_F=0.4, u_B=0.6, u_PV=0.3, chi_F=2.0, chi_B=0.314, delta_F=True),
             dict(u_F=0.3, u_B=1.0, u_PV=0.2, chi_F=1.0, chi_B=1.0, delta_F=False),
             dict(u_F=0.8, u_B=0.2, u_PV=0.2, chi_F=3.0, chi_B=0.5, delta_F=True)]
-    names = tuple(f"{n}_ref" for n in RAMPED)
+    names = PAPER.references
     grid = np.arange(0.0, 1800.0 + 1e-9, 20.0)
     frames, steps, prev = [], [], True
     with Plant(fmu_path, parameters={"T_ramp": T, "x_0": 1.5},
@@ -149,17 +188,18 @@ def test_the_references_validate_uses_are_the_fmus(fmu_path):
             prev = u["delta_F"]
     plant, steps = pd.concat(frames, ignore_index=True), pd.DataFrame(steps)
     steps["delta_F"] = steps["delta_F"].astype(int)
-    got = references(plant, steps, T)
+    got = ramp_closed_form(plant, steps, T)
     on = plant["k"].to_numpy() != 2  # the FC's references do not matter while it is off
-    for n in RAMPED:
+    for n in PAPER.ramped:
         sel = on if n in ("u_F", "chi_F") else slice(None)
         assert np.allclose(got[n][sel], plant[f"{n}_ref"].to_numpy()[sel], rtol=0,
                            atol=1e-12), n
     moving = (plant["t"] - plant["k"] * 1800.0 < T).to_numpy() & (plant["k"] > 0).to_numpy()
     assert np.ptp(got["u_B"][moving]) > 0.3  # the test sees ramps, not only end values
-    ss = steady_frame(plant, steps, T)  # after the ramps, along-ramp = plan
+    assert all(np.array_equal(references(plant)[n], plant[f"{n}_ref"]) for n in PAPER.ramped)
+    ss = steady_frame(plant, steps)  # after the ramps, along-ramp = plan
     assert np.array_equal(ss["mu"].to_numpy()[~moving], ss["mu_sync"].to_numpy()[~moving])
     assert not np.allclose(ss["mu"].to_numpy()[moving], ss["mu_sync"].to_numpy()[moving])
-    stepped = references(plant, steps, 0.0)
+    stepped = ramp_closed_form(plant, steps, 0.0)
     assert all(np.array_equal(stepped[n], steps.set_index("k").loc[plant["k"], n])
-               for n in RAMPED)
+               for n in PAPER.ramped)

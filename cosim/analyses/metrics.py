@@ -20,6 +20,7 @@ from ..engine.folders import RunFolder
 from ..engine.schema import RunSchema
 
 TOL = 1e-6  # pu: what counts as a limit violation in the plant
+REF_TOL = 1e-12  # pu: a reference this close to a threshold has reached it
 TRANSIENT_S = 60.0  # s after an MPC update: its transient (frequency band split)
 
 
@@ -32,31 +33,31 @@ def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig, fc=None) -> np.ndarra
     """The samples of FC start-ups (of every FC, or of ``fc``, a FuelCell of the
     run's topology). In an interval where the FC is switched on (off in the
     interval before), the start-up lasts from the switch-on until its power first
-    reaches p_F_min once its own reference has: connected at zero power, the FC
-    must pass below its minimum, and with ramped references (``[plant] T_ramp``)
-    its setpoint rises from 0 and passes p_F_min only after T_ramp * p_F_min / u_F.
-    A start-up is not a violation (``limit_violations``). With T_ramp = 0 the
-    start-up ends when the power first reaches p_F_min."""
-    mg = cfg.microgrid
+    reaches p_F_min once its own reference has (``u_<fc>_ref``, as the FMU
+    recorded it): connected at zero power, the FC must pass below its minimum,
+    and with ramped references (``[plant] T_ramp``) its setpoint rises from 0 and
+    passes p_F_min only after T_ramp * p_F_min / u_F. A start-up is not a
+    violation (``limit_violations``). With T_ramp = 0 the start-up ends when the
+    power first reaches p_F_min."""
     if fc is None:
         mask = np.zeros(len(plant), dtype=bool)
         for f in cfg.topology.fuel_cells:
             mask |= fc_startup(plant, cfg, f)
         return mask
     k = plant["k"].to_numpy()
-    t = plant["t"].to_numpy()
     on = plant[f"delta_{fc.name}"].to_numpy() > 0.5
     p_F, u_F = plant[f"p_{fc.name}"].to_numpy(), plant[f"u_{fc.name}"].to_numpy()
-    T = cfg.plant.T_ramp
+    u_ref = plant[f"u_{fc.name}_ref"].to_numpy()
     mask = np.zeros(len(plant), dtype=bool)
     starts = np.flatnonzero(np.diff(k) != 0) + 1  # first row of every interval but k0
     for i in starts:
         if on[i] and not on[i - 1]:
             rows = np.arange(i, len(k))[k[i:] == k[i]]
-            t_ref = k[i] * mg.interval_s + T * min(fc.p_min / u_F[i], 1.0) if (
-                u_F[i] > 0) else np.inf
-            reached = np.flatnonzero((p_F[rows] >= fc.p_min - TOL)
-                                     & (t[rows] >= t_ref - 1e-9))
+            # the reference is up at p_F_min, or at a setpoint below it (its ramp's
+            # end); REF_TOL absorbs the rounding of a sample on the crossing itself
+            up = (u_ref[rows] >= min(fc.p_min, u_F[i]) - REF_TOL if u_F[i] > 0
+                  else np.zeros(len(rows), dtype=bool))
+            reached = np.flatnonzero((p_F[rows] >= fc.p_min - TOL) & up)
             mask[rows[:reached[0]] if len(reached) else rows] = True
     return mask
 

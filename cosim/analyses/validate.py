@@ -43,79 +43,37 @@ from .metrics import TRANSIENT_S, ordered_sum
 from .plots import COLOURS, STYLE, save, subscript, unit_colours
 
 
-def _columns(schema: RunSchema) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]:
-    """What validate reads of steps.csv and plant.csv.gz, and the references the
-    units ramp (setpoints, the PV limit, gains), for the run's units."""
+def _columns(schema: RunSchema) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """What validate reads of steps.csv and plant.csv.gz for the run's units."""
     u = schema.units
     steps = ("k", *schema.applied, *schema.previous)
     plant = ("t", "k", "w_PV", "w_L", *(f"p_{n}" for n in u), "mu", *(f"lim_{n}" for n in u),
-             *schema.soc_flags, "shedding", "p_shed")
-    ramped = (*(f"u_{n}" for n in u), "u_PV", *(f"chi_{n}" for n in u))
-    return steps, plant, ramped
+             *schema.soc_flags, "shedding", "p_shed", *schema.references)
+    return steps, plant
 
 
-# the references the paper's units ramp (a larger microgrid's: _columns(schema)[2])
-RAMPED = ("u_F", "u_B", "u_PV", "chi_F", "chi_B")
+def references(plant: pd.DataFrame, schema: RunSchema = PAPER) -> dict[str, np.ndarray]:
+    """The references the FMU's units used at every saved sample, as the FMU output
+    them (``u_F_ref`` ..., :attr:`RunSchema.references`), by input name: after an
+    update each ramps over ``[plant] T_ramp`` from the previous input to the new
+    one (the FMU's model.c states how; tests/test_validation.py checks its
+    outputs against a closed form), and is the input itself once the ramp is over."""
+    return {n: plant[f"{n}_ref"].to_numpy() for n in schema.ramped}
 
 
-def references(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0,
-               schema: RunSchema = PAPER) -> dict[str, np.ndarray]:
-    """The references the FMU's units use at every saved sample (its outputs
-    ``u_F_ref`` ..., stated here in closed form from the applied inputs): at the
-    update of interval k each moves linearly from the previous interval's input to
-    the new one over ``T_ramp`` (<= the interval, so a ramp ends by the next
-    update); the PV limit ramps between the limits in effect, from min(u_PV,
-    w_PV) with w_PV at the update to min(u_PV, w_PV) with w_PV of the sample, and
-    is u_PV once the ramp is over; an FC switched on ramps its setpoint from 0
-    and uses its gain at once; the first interval is where the FMU starts, in the
-    steady state of its inputs."""
-    ramped_names = _columns(schema)[2]
-    s = steps.set_index("k")
-    k = plant["k"].to_numpy()
-    applied = {n: s.loc[k, n].to_numpy(dtype=float) for n in ramped_names}
-    if not T_ramp > 0:
-        return applied
-    ks = np.sort(steps["k"].to_numpy())
-    prev = {n: s[n].reindex(ks - 1).to_numpy(dtype=float) for n in ramped_names}
-    for f, prev_col in zip(schema.fcs, schema.previous, strict=True):
-        switched_on = ((s.loc[ks, f"delta_{f}"].to_numpy() > 0.5)
-                       & (s.loc[ks, prev_col].to_numpy() < 0.5))
-        prev[f"u_{f}"] = np.where(switched_on, 0.0, prev[f"u_{f}"])
-        prev[f"chi_{f}"] = np.where(switched_on, s.loc[ks, f"chi_{f}"].to_numpy(),
-                                    prev[f"chi_{f}"])
-    pos = np.searchsorted(ks, k)
-    L = interval_hours(plant) * 3600.0
-    frac = np.clip((plant["t"].to_numpy() - k * L) / T_ramp, 0.0, 1.0)
-    first = plant.groupby("k")["w_PV"].transform("first").to_numpy()  # at the update
-    out = {}
-    for n in ramped_names:
-        start, aim = prev[n][pos], applied[n]
-        if n == "u_PV":  # from the limit in effect at the update to the one now
-            start, aim = np.minimum(start, first), np.minimum(aim, plant["w_PV"].to_numpy())
-        ramped = start + (aim - start) * frac
-        # no ramp in the first interval (start is NaN: no interval before it)
-        out[n] = np.where((frac >= 1.0) | np.isnan(start), applied[n], ramped)
-    return out
-
-
-def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float = 0.0,
-                 schema: RunSchema = PAPER) -> pd.DataFrame:
+def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, schema: RunSchema = PAPER
+                 ) -> pd.DataFrame:
     """Eq. (8)-(9) (:func:`plant.droop_sharing`) for every saved sample, from the
     applied setpoints and the realised inputs held over that sample's step: per
     unit ``p_<unit>`` and ``mu``, the steady state the MPC plans with; and
     ``p_<unit>_sync``, ``mu_sync``, the synchronized motion along the references
     in use (:func:`references`; equal to the plan once a ramp is over, and always
     with T_ramp = 0)."""
-
-    ramped_names = _columns(schema)[2]
     s = steps.set_index("k").loc[plant["k"].to_numpy()]
     on = {f"delta_{f}": s[f"delta_{f}"].to_numpy() > 0.5 for f in schema.fcs}
     w = dict(w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy())
-    p, _, mu = droop_sharing({**{n: s[n].to_numpy() for n in ramped_names}, **on}, **w)
-    if T_ramp > 0:
-        q, _, mu_sync = droop_sharing({**references(plant, steps, T_ramp, schema), **on}, **w)
-    else:
-        q, mu_sync = p, mu
+    p, _, mu = droop_sharing({**{n: s[n].to_numpy() for n in schema.ramped}, **on}, **w)
+    q, _, mu_sync = droop_sharing({**references(plant, schema), **on}, **w)
     return pd.DataFrame({**{f"p_{n}": p[n] for n in schema.units}, "mu": mu,
                          **{f"p_{n}_sync": q[n] for n in schema.units}, "mu_sync": mu_sync},
                         index=plant.index)
@@ -129,12 +87,12 @@ def _check(df: pd.DataFrame, cols, name: str) -> None:
         )
 
 
-def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, T_ramp: float = 0.0,
-                    schema: RunSchema = PAPER) -> pd.DataFrame:
+def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema = PAPER
+                    ) -> pd.DataFrame:
     """Per interval, the measures of the module docstring (per unit n: err_<n>_mean,
-    err_<n>_max, energy_err_<n>); ``T_ramp``, the run's ``[plant] T_ramp``, for the
-    synchronized motion along the ramps."""
-    step_cols, plant_cols, _ = _columns(schema)
+    err_<n>_max, energy_err_<n>), the synchronized motion along the references
+    the FMU recorded."""
+    step_cols, plant_cols = _columns(schema)
     _check(steps, step_cols, "steps.csv")
     _check(plant, plant_cols, "plant.csv.gz")
     if plant.empty or steps.empty:
@@ -147,7 +105,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, T_ramp: float = 0.
             "plant.csv.gz has intervals that steps.csv lacks: the run folder is inconsistent"
         )
     units = schema.units
-    ss = steady_frame(plant, steps, T_ramp, schema)
+    ss = steady_frame(plant, steps, schema)
     rows = []
     prev_ss = None
     for k, grp in plant.groupby("k", sort=True):
@@ -281,7 +239,7 @@ def plot_validation(
     paths = []
     name, (steps, plant, v) = next(iter(runs.items()))
     picks = _zoom_candidates(v)
-    ss = steady_frame(plant, steps, T_ramp, schema)
+    ss = steady_frame(plant, steps, schema)
     colour = unit_colours(topology) if topology is not None else COLOURS
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
@@ -371,7 +329,7 @@ def validate(path: Path) -> str:
         cfg = ExperimentConfig.from_run_folder(f.path)
         topologies[g] = cfg.topology
         ramps[g] = cfg.plant.T_ramp
-        runs[g] = (steps, plant, validate_frames(steps, plant, ramps[g], f.schema))
+        runs[g] = (steps, plant, validate_frames(steps, plant, f.schema))
         summary[g] = summarise(runs[g][2])
         summary[g]["run_status"] = (f.status() or {}).get("status")
     lines = ["| | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]

@@ -41,8 +41,8 @@ import hashlib
 import io
 import json
 import os
-import pickle
 import re
+import zipfile
 import zlib
 from collections.abc import Iterator
 from pathlib import Path
@@ -56,6 +56,12 @@ from ..errors import ConfigError, RunFolderError
 from .schema import PAPER, RunSchema, TableError, check_plant, check_steps, step_columns
 
 LOCK = ".lock"
+# the layout of every folder this tool writes, in its marker ("format" of run.json,
+# study.json, campaign.json). A folder of another format is refused, never
+# upgraded in place. 2: a checkpoint's MPC plan as named arrays (.npz, no pickled
+# objects), and plant.csv.gz records the references the FMU's units follow
+# (<input>_ref); 1 (no "format" key): a pickled plan, no references recorded
+FORMAT = 2
 
 
 def io_message(exc: OSError, what: str) -> str:
@@ -158,9 +164,23 @@ class OwnedFolder:
             raise RunFolderError(io_message(exc, f"cannot read {f}")) from None
 
     def set_status(self, **fields: Any) -> None:
-        current = self.status() or {}
+        current = self.status() or {"format": FORMAT}
         current.update(fields)
         atomic_write(self.path / self.MARKER, json.dumps(current, indent=1).encode())
+
+    def check_format(self, st: dict | None = None) -> None:
+        """Refuse a folder written in another folder format (``st``: its marker, if
+        already read), naming both formats, before anything is read or written."""
+        st = self.status() if st is None else st
+        if st is None:
+            return
+        found = st.get("format", 1)
+        if found != FORMAT:
+            raise RunFolderError(
+                f"{self.path / self.MARKER} is of folder format {found!r}; this droopmpc "
+                f"reads format {FORMAT} only, so the {self.WHAT} there can be neither "
+                "resumed nor read: use the droopmpc that wrote it, or run it again into "
+                "another --out")
 
     def check_ours(self) -> None:
         """Refuse a folder that exists, is not empty and holds no marker of ours."""
@@ -308,7 +328,9 @@ class RunFolder(OwnedFolder):
         d = self.checkpoint_dir
         d.mkdir(exist_ok=True)
         atomic_write(d / f"fmu_{k_done}.bin", fmu_state)
-        atomic_write(d / f"mpc_{k_done}.pkl", pickle.dumps(mpc_state))
+        buf = io.BytesIO()
+        np.savez(buf, **mpc_state)  # named arrays only: read back with allow_pickle=False
+        atomic_write(d / f"mpc_{k_done}.npz", buf.getvalue())
         meta = dict(k_done=k_done, fmu_time=fmu_time,
                     steps_bytes=self.steps_file.stat().st_size,
                     plant_bytes=self.plant_file.stat().st_size,
@@ -334,11 +356,13 @@ class RunFolder(OwnedFolder):
             meta = json.loads(meta_file.read_text())
             k = int(meta["k_done"])
             fmu_state = (d / f"fmu_{k}.bin").read_bytes()
-            mpc_state = pickle.loads((d / f"mpc_{k}.pkl").read_bytes())
+            with np.load(io.BytesIO((d / f"mpc_{k}.npz").read_bytes()),
+                         allow_pickle=False) as npz:
+                mpc_state = {name: npz[name] for name in npz.files}
             sizes = {n: int(meta[f"{n.split('.')[0]}_bytes"]) for n in self.TABLES}
             digests = {n: meta[f"{n.split('.')[0]}_sha256"] for n in self.TABLES}
         except (OSError, KeyError, TypeError, ValueError, json.JSONDecodeError,
-                pickle.UnpicklingError, EOFError) as exc:
+                EOFError, zipfile.BadZipFile) as exc:
             raise RunFolderError(f"the checkpoint in {d} is missing or damaged ({exc}); "
                                  "nothing was changed") from None
         kept: dict[str, bytes] = {}
@@ -391,6 +415,7 @@ class RunFolder(OwnedFolder):
         """``steps.csv``, checked against the schema (RunFolderError if damaged)."""
         if not self.steps_file.is_file():
             raise RunFolderError(f"{self.path} has no steps.csv: not a run folder")
+        self.check_format()
         try:
             with open(self.steps_file, "rb") as fh:
                 fh.seek(max(self.steps_file.stat().st_size - 1, 0))

@@ -160,9 +160,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
     try:
         if verified is not None:
             meta, fmu_state, mpc_state = verified
-            k0, saved = int(meta["k_done"]), meta["delta_prev"]
-            # a checkpoint of the paper's topology before units had names holds one bit
-            delta_prev = saved if isinstance(saved, dict) else {fcs[0]: int(saved)}
+            k0, delta_prev = int(meta["k_done"]), meta["delta_prev"]
             mpc.restore_plan(mpc_state)
             # any valid start: the saved state replaces it
             plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),

@@ -87,6 +87,7 @@ def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
                  gains: str | None) -> tuple[list[str], ExperimentConfig]:
     """How the run in ``folder`` differs from a request, hours aside (gains, an edited
     config.toml, the FMU sources, every setting); and the run's own configuration."""
+    folder.check_format(st)
     req = st.get("request") or {}
     if "config" not in req or sha256_text(req["config"]) != req.get("config_sha256"):
         raise RunFolderError(f"{folder.path / 'run.json'} does not hold the run's "

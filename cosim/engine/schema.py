@@ -41,12 +41,25 @@ class RunSchema:
                    ("lim_soc",) if one else tuple(f"lim_soc_{b}" for b in bats))
 
     @property
+    def ramped(self) -> tuple[str, ...]:
+        """The inputs the FMU ramps over ``[plant] T_ramp`` after an update: every
+        unit's setpoint, the PV limit, every unit's gain."""
+        u = self.units
+        return (*(f"u_{n}" for n in u), "u_PV", *(f"chi_{n}" for n in u))
+
+    @property
+    def references(self) -> tuple[str, ...]:
+        """The FMU's outputs of the references in use, ``<input>_ref`` of
+        :attr:`ramped` (what the units' droop laws follow at each instant)."""
+        return tuple(f"{n}_ref" for n in self.ramped)
+
+    @property
     def record(self) -> tuple[str, ...]:
         """Plant outputs recorded after every communication step (Real)."""
         u = self.units
         return (*(f"p_{n}" for n in u), "p_PV", *(f"pm_{n}" for n in u), "mu",
                 *(f"mu_{n}" for n in u), *self.soc, *(f"E_{n}" for n in u), "E_PV", "E_L",
-                "E_shed", "E_curt", "p_shed", "p_curt")
+                "E_shed", "E_curt", "p_shed", "p_curt", *self.references)
 
     @property
     def flags(self) -> tuple[str, ...]:

@@ -128,6 +128,8 @@ def run_task(config_toml: str, gains: str, folder: str) -> dict:
 def stored_config(folder: CampaignFolder, st: dict) -> ExperimentConfig:
     """The configuration a campaign folder's ``campaign.json`` holds (its digest
     checked); RunFolderError if it is missing or damaged."""
+    if st:
+        folder.check_format(st)
     request = st.get("request") if isinstance(st.get("request"), dict) else {}
     text = request.get("config")
     try:
@@ -145,6 +147,7 @@ def _check_request(cfg: ExperimentConfig, folder: CampaignFolder, resume: bool
     refuses what a campaign cannot honour, before anything is written."""
     folder.check_ours()
     st = folder.status()
+    folder.check_format(st)
     if st is None:
         if resume:
             raise RunFolderError(f"{folder.path} holds no campaign to resume; start one "

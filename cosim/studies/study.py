@@ -86,8 +86,10 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
         raise RunFolderError(f"workers = {workers!r} must be an integer >= 1")
     folder = StudyFolder(out)
     folder.check_ours()
+    folder.check_format()
     for g in CONFIGURATIONS:
         RunFolder(folder.path / g).check_ours()
+        RunFolder(folder.path / g).check_format()
     prepare(cfg, "adaptive")  # validate everything before the folder is touched
     t0 = time.perf_counter()
     with stop_on_signals() as stop, folder.locked():
