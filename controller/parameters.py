@@ -170,7 +170,11 @@ class SolverSettings:
 
     backend: str = "scip"
     formulation: str = "shares"  # sharing (10)-(13): "shares" (exact, convex) or "paper"
-    time_limit: float = 5.0        # s, per solve (the MPC interval is 1800 s)
+    # s, per solve: far inside the 1800-s MPC interval, and far above the slowest
+    # solve of the studies on a machine kept busy by other work (2.2 s measured,
+    # four units, 2 cores shared with 2 CPU-bound processes and two test suites),
+    # so a run's plans do not depend on how busy its machine is
+    time_limit: float = 60.0
     gap: float = 1e-6              # relative optimality gap that counts as optimal
     soft_penalty: float = 1e3      # exact L1 penalty on softened bounds (fallback)
     shed_penalty: float = 1e4      # penalty on unserved load in the softened problem
