@@ -16,6 +16,12 @@ from dataclasses import dataclass, fields
 
 from .resources import DESCRIPTION, FMU_SOURCE_DIR
 
+# Constants of model.c that are not parameters, defined here once: the generator
+# writes them into config.h and the reference ODE uses them.
+PIN_DEPTH = 0.01        # pu past an energy limit over which a held battery's angle is
+                        # drawn in to follow its leader's (evaluate() in model.c)
+LIMITER_ACTIVE = 1e-9   # limiter states below this magnitude count as inactive (flags)
+
 
 @functools.cache
 def fmu_ranges() -> dict[str, tuple[str, float, float]]:

@@ -15,10 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .parameters import PlantDynamics
+from .parameters import PIN_DEPTH, PlantDynamics
 from .steady_state import droop_sharing, steady_state
-
-PIN_DEPTH = 0.01  # pu past an energy limit over which a held battery follows the FC
 
 
 @dataclass(frozen=True)

@@ -51,7 +51,8 @@ def wheel(tmp_path_factory) -> Path:
 
 def test_the_wheel_carries_the_fmu_sources_and_the_data(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    for rel in ("plant/_fmu/CMakeLists.txt", "plant/_fmu/src/fmi2Functions.c",
+    for rel in ("plant/templates/config.h.in", "plant/_fmu/CMakeLists.txt",
+                "plant/_fmu/src/fmi2Functions.c",
                 "plant/_fmu/include/model.h", "plant/_fmu/DroopMicrogrid/config.h",
                 "plant/_fmu/DroopMicrogrid/modelDescription.xml",
                 "controller/_data/NOTICE.md", "controller/_data/nsrdb_golden_ghi_30min.csv.gz",
