@@ -57,15 +57,16 @@ class PlantUnit:
 class Shared:
     """Start values that are the microgrid's, not a unit's."""
 
-    tau_PV: float = 1.0
-    V_0: float = 1.0
-    x_band: float = 0.01
-    k_lim: float = 0.5
-    rtol: float = 1e-8
-    atol: float = 1e-10
-    h_max: float = 1.0
-    T_ramp: float = 0.0
-    chi: float = 0.5
+    # the plant's own defaults (PlantDynamics), not a second copy of them
+    tau_PV: float = PlantDynamics.tau_PV
+    V_0: float = PlantDynamics.V_0
+    x_band: float = PlantDynamics.x_band
+    k_lim: float = PlantDynamics.k_lim
+    rtol: float = PlantDynamics.rtol
+    atol: float = PlantDynamics.atol
+    h_max: float = PlantDynamics.h_max
+    T_ramp: float = PlantDynamics.T_ramp
+    chi: float = 0.5  # rad/(s pu), every gain before the first input (the fixed gain)
 
 
 def plant_units(topology, dynamics=None, per_unit=None) -> tuple[tuple[PlantUnit, ...], Shared]:

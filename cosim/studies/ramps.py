@@ -50,17 +50,18 @@ from ..analyses.plots import STYLE, save
 from ..errors import RunFolderError
 from .sensitivity import sweep as pool_sweep
 
+PAPER = MicrogridParameters()  # Table II: the band, p_F_min, the gain range, dT
 T_RAMP = (0.0, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0)
-GAINS = (0.314, 1.0, 3.141)
+GAINS = (PAPER.chi_min, 1.0, PAPER.chi_max)
 X = (0.05, 0.1, 0.2)
 MOVES = {  # name: (inputs before, setpoints after)
     "1pu": (dict(u_F=1.2, u_B=-0.2, w_L=1.0), dict(u_F=0.2, u_B=0.8)),
     "full": (dict(u_F=2.0, u_B=-1.0, w_L=1.0), dict(u_F=0.2, u_B=0.8)),
 }
 COMMON = dict(u_PV=0.0, w_PV=0.0, delta_F=True)
-INTERVAL = 1800.0  # s, the MPC interval over which the energy is counted
-MU_MAX = MicrogridParameters().mu_max    # rad/s, Table II's band
-P_F_MIN = MicrogridParameters().p_F_min  # pu
+INTERVAL = PAPER.interval_s  # s, the MPC interval over which the energy is counted
+MU_MAX = PAPER.mu_max        # rad/s, Table II's band
+P_F_MIN = PAPER.p_F_min      # pu
 TAU = PlantDynamics().tau_F              # s, tau_F = tau_B, the plant's default (7b)
 
 
@@ -232,8 +233,8 @@ def plot(results: list[dict], out: Path) -> list[Path]:
     return save(fig, out / "ramps")
 
 
-def update_figure(out: Path, Ts=(0.0, 5.0, 30.0), gains=(0.314, 3.141), X_: float = 0.1,
-                  fmu_path: Path | None = None) -> list[Path]:
+def update_figure(out: Path, Ts=(0.0, 5.0, 30.0), gains=(PAPER.chi_min, PAPER.chi_max),
+                  X_: float = 0.1, fmu_path: Path | None = None) -> list[Path]:
     """One update, stepped and ramped: mu and p_F over the first minute."""
 
     a, b = gains
@@ -267,7 +268,7 @@ def ramps(out: Path, quick: bool = False, workers: int | None = None,
         raise RunFolderError(f"--out {out} exists and is not an empty folder; the sweep "
                              "never overwrites results: choose a new --out")
     Ts = (0.0, 5.0, 30.0) if quick else T_RAMP
-    gains = (0.314, 3.141) if quick else GAINS
+    gains = (PAPER.chi_min, PAPER.chi_max) if quick else GAINS
     xs = (0.1,) if quick else X
     cases = [(T, a, b, X_, m) for m in MOVES for X_ in xs for T in Ts for a in gains
              for b in gains]

@@ -23,6 +23,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from controller import MicrogridParameters
 from plant import Plant, PlantError, steady_state
 from plant.build import build_fmu
 
@@ -39,7 +40,8 @@ from ..analyses.smallsignal import (
 
 STEP = 1.0  # pu of setpoint moved from the battery to the FC
 BASE = dict(u_F=0.8, u_B=0.2, u_PV=0.0, w_PV=0.0, w_L=1.0, delta_F=True)
-CHI = (0.1, 0.314, 1.0, 3.141, 6.0, 10.0, 20.0)
+PAPER = MicrogridParameters()  # Table II's gain range, inside the swept one
+CHI = (0.1, PAPER.chi_min, 1.0, PAPER.chi_max, 6.0, 10.0, 20.0)
 TAU = (0.1, 0.25, 0.5, 1.0, 2.0)
 X = (0.05, 0.1, 0.2, 0.3, 0.5)
 
@@ -170,7 +172,7 @@ def sensitivity(out: Path, quick: bool = False, workers: int | None = None,
                 fmu_path: Path | None = None) -> str:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    chis = (0.314, 3.141, 20.0) if quick else CHI
+    chis = (PAPER.chi_min, PAPER.chi_max, 20.0) if quick else CHI
     taus = (0.1, 0.5, 2.0) if quick else TAU
     xs = (0.05, 0.1, 0.5) if quick else X
     cases = sorted(
