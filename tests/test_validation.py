@@ -65,7 +65,7 @@ def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 def test_no_change_interval_is_exact_and_saturation_is_flagged(fmu_path):
     steps, plant = _hand_run(fmu_path)
-    v = validate_frames(steps, plant)
+    v = validate_frames(steps, plant, PAPER)
     quiet, sat = v.iloc[0], v.iloc[1]
     assert max(quiet["err_F_max"], quiet["err_B_max"]) < 1e-9
     assert abs(quiet["energy_err_F"]) < 1e-9 and quiet["assumption_can_hold"]
@@ -81,7 +81,7 @@ def test_damaged_or_incomplete_folder_gives_a_clear_message(tmp_path, fmu_path):
         validate(tmp_path)
     steps, plant = _hand_run(fmu_path)
     with pytest.raises(RunFolderError, match="lacks column"):
-        validate_frames(steps.drop(columns=["chi_B"]), plant)
+        validate_frames(steps.drop(columns=["chi_B"]), plant, PAPER)
     res = subprocess.run([sys.executable, "-m", "cosim.cli", "validate", str(tmp_path / "nope")],
                          capture_output=True, text=True)
     assert res.returncode == 2 and "not a run or study folder" in res.stderr
@@ -103,7 +103,7 @@ def test_the_frequency_deviation_splits_into_the_update_minute_and_the_rest(fmu_
     from plant import steady_state
 
     steps, plant = _hand_run(fmu_path)
-    v = validate_frames(steps, plant)
+    v = validate_frames(steps, plant, PAPER)
     for _, row in v.iterrows():
         assert row["mu_dev_max"] == max(row["mu_dev_transient"], row["mu_dev_steady"])
     assert v.iloc[0]["mu_dev_transient"] < 1e-9 and v.iloc[0]["mu_dev_steady"] < 1e-9
@@ -196,8 +196,8 @@ def test_the_fmus_references_are_the_closed_form_of_the_ramps(fmu_path):
                            atol=1e-12), n
     moving = (plant["t"] - plant["k"] * 1800.0 < T).to_numpy() & (plant["k"] > 0).to_numpy()
     assert np.ptp(got["u_B"][moving]) > 0.3  # the test sees ramps, not only end values
-    assert all(np.array_equal(references(plant)[n], plant[f"{n}_ref"]) for n in PAPER.ramped)
-    ss = steady_frame(plant, steps)  # after the ramps, along-ramp = plan
+    assert all(np.array_equal(references(plant, PAPER)[n], plant[f"{n}_ref"]) for n in PAPER.ramped)
+    ss = steady_frame(plant, steps, PAPER)  # after the ramps, along-ramp = plan
     assert np.array_equal(ss["mu"].to_numpy()[~moving], ss["mu_sync"].to_numpy()[~moving])
     assert not np.allclose(ss["mu"].to_numpy()[moving], ss["mu_sync"].to_numpy()[moving])
     stepped = ramp_closed_form(plant, steps, 0.0)

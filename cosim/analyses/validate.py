@@ -52,7 +52,7 @@ def _columns(schema: RunSchema) -> tuple[tuple[str, ...], tuple[str, ...]]:
     return steps, plant
 
 
-def references(plant: pd.DataFrame, schema: RunSchema = PAPER) -> dict[str, np.ndarray]:
+def references(plant: pd.DataFrame, schema: RunSchema) -> dict[str, np.ndarray]:
     """The references the FMU's units used at every saved sample, as the FMU output
     them (``u_F_ref`` ..., :attr:`RunSchema.references`), by input name: after an
     update each ramps over ``[plant] T_ramp`` from the previous input to the new
@@ -61,7 +61,7 @@ def references(plant: pd.DataFrame, schema: RunSchema = PAPER) -> dict[str, np.n
     return {n: plant[f"{n}_ref"].to_numpy() for n in schema.ramped}
 
 
-def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, schema: RunSchema = PAPER
+def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, schema: RunSchema
                  ) -> pd.DataFrame:
     """Eq. (8)-(9) (:func:`plant.droop_sharing`) for every saved sample, from the
     applied setpoints and the realised inputs held over that sample's step: per
@@ -87,7 +87,7 @@ def _check(df: pd.DataFrame, cols, name: str) -> None:
         )
 
 
-def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema = PAPER
+def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema
                     ) -> pd.DataFrame:
     """Per interval, the measures of the module docstring (per unit n: err_<n>_mean,
     err_<n>_max, energy_err_<n>), the synchronized motion along the references

@@ -53,7 +53,7 @@ import pandas as pd
 
 from ..config import ExperimentConfig
 from ..errors import ConfigError, RunFolderError
-from .schema import PAPER, RunSchema, TableError, check_plant, check_steps, step_columns
+from .schema import RunSchema, TableError, check_plant, check_steps
 
 LOCK = ".lock"
 # the layout of every folder this tool writes, in its marker ("format" of run.json,
@@ -275,16 +275,16 @@ class RunFolder(OwnedFolder):
     @property
     def schema(self) -> RunSchema:
         """The columns of this run's tables: those of the topology in its own
-        config.toml (the paper's where the folder has none)."""
+        config.toml (written before the first step)."""
         if self._schema is None:
-            if (self.path / "config.toml").is_file():
-                try:
-                    cfg = ExperimentConfig.from_run_folder(self.path)
-                except ConfigError as exc:
-                    raise RunFolderError(f"{self.path / 'config.toml'}: {exc}") from None
-                self._schema = RunSchema.of(cfg.topology)
-            else:
-                self._schema = PAPER
+            if not (self.path / "config.toml").is_file():
+                raise RunFolderError(f"{self.path} has no config.toml: not a complete run "
+                                     "folder")
+            try:
+                cfg = ExperimentConfig.from_run_folder(self.path)
+            except ConfigError as exc:
+                raise RunFolderError(f"{self.path / 'config.toml'}: {exc}") from None
+            self._schema = RunSchema.of(cfg.topology)
         return self._schema
 
     @property
@@ -448,4 +448,4 @@ class StudyFolder(OwnedFolder):
 
 
 __all__ = ["OwnedFolder", "RunFolder", "StudyFolder",
-           "atomic_write", "io_message", "step_columns"]
+           "atomic_write", "io_message"]

@@ -42,7 +42,7 @@ from ..config import CONFIGURATIONS, ExperimentConfig
 from ..errors import Interrupted, RunFolderError
 from . import policy
 from .folders import RunFolder, io_message
-from .schema import BOUND_KEYS, PAPER, RunSchema
+from .schema import BOUND_KEYS, RunSchema
 from .signals import Stop, stop_on_signals
 
 # what a run's analyses write once its last step is done (metrics.json, figures)
@@ -239,7 +239,7 @@ def _mark(folder: RunFolder, status: str, error: str) -> None:
 
 
 def step_row(k: int, x_k: dict, delta_prev: dict, d, b: dict, real: dict, J: int,
-             dT: float, schema: RunSchema = PAPER) -> dict:
+             dT: float, schema: RunSchema) -> dict:
     """One row of ``steps.csv`` (columns: ``schema.step_columns(J)``)."""
     tr = d.trajectories
     row = dict(k=k, time_h=k * dT,

@@ -1,7 +1,7 @@
 """The run tables, declared once: what the loop writes and every reader checks.
 
 ``steps.csv`` has one row per MPC step, ``plant.csv.gz`` one row per
-communication step. :func:`step_columns` and :data:`PLANT_COLUMNS` fix their
+communication step. :meth:`RunSchema.step_columns` and :attr:`RunSchema.plant_columns` fix their
 columns and order; :func:`check_steps` and :func:`check_plant` refuse a table
 that is damaged (a text cell in a numeric column, a cut last row, steps out of
 order, two runs mixed) with one line naming the table, column and row, so that
@@ -112,15 +112,8 @@ def _paper() -> RunSchema:
 
 PAPER = _paper()
 # the paper's topology's columns (a larger microgrid's: RunSchema.of(topology))
-RECORD, FLAGS, APPLIED = PAPER.record, PAPER.flags, PAPER.applied
-PLANT_COLUMNS = PAPER.plant_columns
 # step columns that are text, and numeric ones that may be empty (no plan, no gap)
 STEP_TEXT = ("path", "status", "message")
-
-
-def step_columns(J: int, schema: RunSchema = PAPER) -> tuple[str, ...]:
-    """Columns of ``steps.csv`` for horizon J, in the order they are written."""
-    return schema.step_columns(J)
 
 
 class TableError(ValueError):
@@ -151,8 +144,8 @@ def _columns(df: pd.DataFrame, name: str, expected) -> None:
         raise TableError(f"{name} is damaged or not a droopmpc table: it {what}")
 
 
-def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv",
-                schema: RunSchema = PAPER) -> pd.DataFrame:
+def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv", *,
+                schema: RunSchema) -> pd.DataFrame:
     """Check a read ``steps.csv``: columns, numeric cells, k = 0, 1, ... in order."""
     cols = schema.step_columns(J)
     _columns(df, name, cols)
@@ -171,8 +164,8 @@ def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv",
     return df
 
 
-def check_plant(df: pd.DataFrame, n_steps: int, name: str = "plant.csv.gz",
-                schema: RunSchema = PAPER) -> pd.DataFrame:
+def check_plant(df: pd.DataFrame, n_steps: int, name: str = "plant.csv.gz", *,
+                schema: RunSchema) -> pd.DataFrame:
     """Check a read ``plant.csv.gz``: columns, numeric cells, time strictly increasing,
     and intervals k = 0 .. n_steps-1 each present, in order."""
     _columns(df, name, schema.plant_columns)
