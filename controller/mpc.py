@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -69,16 +69,21 @@ class Decision:
                 **{f"chi_{n}": v for n, v in self.chi.items()}}
 
     # a decision as named arrays, for checkpoints: no pickled object, so a checkpoint
-    # is read by any version that knows these names, and refused cleanly otherwise
-    _MAPS = ("u", "delta", "chi", "relaxation", "trajectories")
-    _SCALARS = ("u_PV", "objective", "status", "gap", "solve_time", "path", "message")
+    # is read by any version that knows these names, and refused cleanly otherwise.
+    # The fields come from the dataclass itself, so a new field is never left out
+    @classmethod
+    def _fields(cls) -> tuple[list[str], list[str]]:
+        """(scalar fields, mapping fields): the dict-typed ones are mappings."""
+        names = [(f.name, str(f.type).startswith("dict")) for f in fields(cls)]
+        return [n for n, m in names if not m], [n for n, m in names if m]
 
     def to_arrays(self, prefix: str = "") -> dict[str, np.ndarray]:
         """Every field as a numpy array named ``<prefix><field>`` (``<prefix><field>.
         <key>`` for the per-unit maps and the trajectories); exact (float64, int64,
         str), so :meth:`from_arrays` gives the same decision to the last bit."""
-        out = {f"{prefix}{f}": np.asarray(getattr(self, f)) for f in self._SCALARS}
-        for f in self._MAPS:
+        scalars, maps = self._fields()
+        out = {f"{prefix}{f}": np.asarray(getattr(self, f)) for f in scalars}
+        for f in maps:
             out.update({f"{prefix}{f}.{k}": np.asarray(v) for k, v in getattr(self, f).items()})
         return out
 
@@ -87,8 +92,9 @@ class Decision:
         def scalar(v: np.ndarray):
             return v.item() if v.dtype.kind != "U" else str(v)
 
-        kw = {f: scalar(arrays[f"{prefix}{f}"]) for f in cls._SCALARS}
-        for f in cls._MAPS:
+        scalars, maps = cls._fields()
+        kw = {f: scalar(arrays[f"{prefix}{f}"]) for f in scalars}
+        for f in maps:
             head = f"{prefix}{f}."
             kw[f] = {k[len(head):]: (np.array(v) if f == "trajectories" else scalar(v))
                      for k, v in arrays.items() if k.startswith(head)}
