@@ -39,12 +39,12 @@ def input_sequence(hours: float, seed: int = 1) -> list[dict]:
 
 
 def run_fmu(fmu, seq) -> tuple[float, float]:
-    with Plant(fmu, parameters={"x_0": 1.5}, inputs=seq[0]) as p:
+    with Plant(fmu, parameters={"x_0_B": 1.5}, inputs=seq[0]) as p:
         w0, c0 = time.perf_counter(), time.process_time()
         for u in seq:
             p.set(**u)
             p.step(60.0)
-            p.get_vector(("p_F", "p_B", "x"))
+            p.get_vector(("p_F", "p_B", "x_B"))
         return time.perf_counter() - w0, time.process_time() - c0
 
 

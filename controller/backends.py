@@ -180,7 +180,7 @@ class _ScipModel:
         if persistent:
             # a persistent model must not remember earlier instances' solutions: SCIP
             # keeps them in the original problem across freeTransform and starts from
-            # any that is still feasible (a flipped delta_F_prev made 6 of 20 solves
+            # any that is still feasible (a flipped delta_prev made 6 of 20 solves
             # differ from a fresh model's). The same limit caps partial solutions,
             # so a warm-started model (used once) keeps the default
             m.setParam("limits/maxorigsol", 0)

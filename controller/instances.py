@@ -35,7 +35,7 @@ def random_instance(rng: np.random.Generator, params: MicrogridParameters | None
     w_L_low = np.clip(load - load_half, 0.05, None)
     w_L_high = load + load_half
     x0 = float(P.x_min + (P.x_max - P.x_min) * rng.beta(1.2, 3.0))
-    return dict(x0=x0, delta_F_prev=int(rng.uniform() < 0.7), w_PV_low=w_PV_low,
+    return dict(x0=x0, delta_prev=int(rng.uniform() < 0.7), w_PV_low=w_PV_low,
                 w_PV_high=w_PV_high, w_L_low=w_L_low, w_L_high=w_L_high)
 
 
@@ -67,7 +67,7 @@ def hard_instance(rng: np.random.Generator, params: MicrogridParameters | None =
     x0 = P.x_max - rng.uniform(0, 0.15) if near_max else P.x_min + rng.uniform(0, 0.15)
     if night:
         x0 = rng.uniform(P.x_min + 0.3, P.x_max - 0.3)
-    return dict(x0=float(x0), delta_F_prev=int(night or rng.uniform() < 0.5),
+    return dict(x0=float(x0), delta_prev=int(night or rng.uniform() < 0.5),
                 w_PV_low=w_PV_low, w_PV_high=w_PV_high, w_L_low=w_L_low, w_L_high=w_L_high)
 
 
@@ -107,7 +107,7 @@ def topology_instance(rng: np.random.Generator, topology: Topology,
     """An instance of :func:`random_instance` (or :func:`hard_instance`) for a larger
     microgrid: PV and load scaled by the FC capacity against the paper's 2 pu, each
     battery's state of charge drawn within its range, each FC's previous state
-    drawn (on with probability 0.7); ``x0`` and ``delta_F_prev`` by unit name."""
+    drawn (on with probability 0.7); ``x0`` and ``delta_prev`` by unit name."""
     P = params or MicrogridParameters()
     scale = sum(u.p_max for u in topology.fuel_cells) / P.p_F_max
     base = (hard_instance if hard else random_instance)(rng, MicrogridParameters())
@@ -115,5 +115,5 @@ def topology_instance(rng: np.random.Generator, topology: Topology,
             for k in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")}
     inst["x0"] = {b.name: float(b.x_min + (b.x_max - b.x_min) * rng.beta(1.2, 3.0))
                   for b in topology.batteries}
-    inst["delta_F_prev"] = {f.name: int(rng.uniform() < 0.7) for f in topology.fuel_cells}
+    inst["delta_prev"] = {f.name: int(rng.uniform() < 0.7) for f in topology.fuel_cells}
     return inst

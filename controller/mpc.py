@@ -119,12 +119,12 @@ class MinmaxMPC:
     """Robust minmax MPC with fixed or adaptive droop gains.
 
     >>> mpc = MinmaxMPC(MicrogridParameters(), gains="adaptive", solver="scip")
-    >>> d = mpc.solve(x0=0.3, delta_F_prev=1, w_PV_low=[0]*6, w_PV_high=[0]*6,
+    >>> d = mpc.solve(x0=0.3, delta_prev=1, w_PV_low=[0]*6, w_PV_high=[0]*6,
     ...               w_L_low=[0.8]*6, w_L_high=[1.0]*6)      # doctest: +SKIP
 
     ``topology`` (default: the paper's, :meth:`Topology.paper` of ``params``) lists
     the grid-forming units; with several batteries or FCs, ``x0`` and
-    ``delta_F_prev`` are mappings by unit name.
+    ``delta_prev`` are mappings by unit name.
     """
 
     def __init__(self, params: MicrogridParameters | None = None, gains: str = "adaptive",
@@ -193,25 +193,25 @@ class MinmaxMPC:
         self._last = Decision.from_arrays(state, "last.") if "last.path" in state else None
 
     # -- the step ----------------------------------------------------------------------
-    def solve(self, x0, delta_F_prev, w_PV_low, w_PV_high, w_L_low, w_L_high) -> Decision:
+    def solve(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low, w_L_high) -> Decision:
         """Solve Problem 1 at one step for the forecast intervals of the J steps.
 
-        ``x0``: the batteries' states of charge (pu h), ``delta_F_prev``: the FCs'
+        ``x0``: the batteries' states of charge (pu h), ``delta_prev``: the FCs'
         on/off bits of the previous step; a number each for the paper's topology,
         else mappings by unit name."""
         J, P, T = self.params.J, self.params, self.topology
         x0s = T.per_unit("x0", x0, "battery")
-        dps = T.per_unit("delta_F_prev", delta_F_prev, "fc")
+        dps = T.per_unit("delta_prev", delta_prev, "fc")
         for U, v in zip(T.batteries, x0s, strict=True):
             if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v >= 0):
                 name = "x0" if len(T.batteries) == 1 else f"x0[{U.name}]"
                 raise ParameterError(f"{name} = {v!r} must be a finite number >= 0 pu h")
         for U, v in zip(T.fuel_cells, dps, strict=True):
             if v not in (0, 1, True, False):
-                name = "delta_F_prev" if len(T.fuel_cells) == 1 else f"delta_F_prev[{U.name}]"
+                name = "delta_prev" if len(T.fuel_cells) == 1 else f"delta_prev[{U.name}]"
                 raise ParameterError(f"{name} = {v!r} must be 0 or 1")
         x0 = dict(zip([U.name for U in T.batteries], map(float, x0s), strict=True))
-        delta_F_prev = dict(zip([U.name for U in T.fuel_cells], map(int, dps), strict=True))
+        delta_prev = dict(zip([U.name for U in T.fuel_cells], map(int, dps), strict=True))
         w = {n: _vector(n, v, J) for n, v in (("w_PV_low", w_PV_low), ("w_PV_high", w_PV_high),
                                               ("w_L_low", w_L_low), ("w_L_high", w_L_high))}
         for kind in ("PV", "L"):
@@ -223,7 +223,7 @@ class MinmaxMPC:
         # PV availability beyond the unit's rating cannot be used: clip to p_PV_max
         for n in ("w_PV_low", "w_PV_high"):
             w[n] = np.minimum(w[n], P.p_PV_max)
-        pvec = self.problem.parameter_vector(x0, delta_F_prev, w["w_PV_low"],
+        pvec = self.problem.parameter_vector(x0, delta_prev, w["w_PV_low"],
                                              w["w_PV_high"], w["w_L_low"], w["w_L_high"])
         t0 = time.perf_counter()
         warm = self._warm_start(self.problem) if self.settings.warm_start else None

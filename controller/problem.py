@@ -509,14 +509,14 @@ class Problem1:
         the integers of ``x`` (a point of the nominal problem, same variable order)."""
         return np.concatenate([pvec, [z], np.round(x[self.integer[: len(x)]])])
 
-    def parameter_vector(self, x0, delta_F_prev, w_PV_low, w_PV_high, w_L_low,
+    def parameter_vector(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low,
                          w_L_high) -> np.ndarray:
         """The parameters of an instance: the batteries' states of charge ``x0`` and the
-        FCs' previous on/off bits ``delta_F_prev`` (a number each where the microgrid
+        FCs' previous on/off bits ``delta_prev`` (a number each where the microgrid
         has one such unit, else mappings by unit name), then the forecast bounds."""
         T = self.topology
         return np.concatenate([T.per_unit("x0", x0, "battery"),
-                               T.per_unit("delta_F_prev", delta_F_prev, "fc"),
+                               T.per_unit("delta_prev", delta_prev, "fc"),
                                w_PV_low, w_PV_high, w_L_low, w_L_high]).astype(float)
 
     def qcqp(self, pvec: np.ndarray) -> QCQP:

@@ -161,7 +161,9 @@ class CampaignSettings:
 
 
 # limits and the initial SoC that the FMU takes from [microgrid]
-SHARED_WITH_PLANT = ("x_0", "x_min", "x_max", "p_F_min", "p_F_max", "p_B_min", "p_B_max")
+SHARED_WITH_PLANT = {"x_0": "x_0_B", "x_min": "x_min_B", "x_max": "x_max_B",
+                     "p_F_min": "p_min_F", "p_F_max": "p_max_F", "p_B_min": "p_min_B",
+                     "p_B_max": "p_max_B"}
 
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
             "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings,
@@ -274,7 +276,7 @@ class ExperimentConfig:
             if self.units:
                 self._check_units()
             else:
-                check_plant_parameters({k: getattr(mg, k) for k in SHARED_WITH_PLANT},
+                check_plant_parameters({v: getattr(mg, k) for k, v in SHARED_WITH_PLANT.items()},
                                        where="[microgrid]")
             # the MPC's gains and setpoints must be inputs the FMU accepts
             ranges = fmu_ranges()
@@ -293,9 +295,9 @@ class ExperimentConfig:
         units, _ = self.plant_topology()
         for u in units:
             k = "F" if u.kind == "fc" else "B"
-            checks = [("p_min", f"p_{k}_min"), ("p_max", f"p_{k}_max")]
+            checks = [("p_min", f"p_min_{k}"), ("p_max", f"p_max_{k}")]
             if u.kind == "battery":
-                checks += [("x_0", "x_0"), ("x_min", "x_min"), ("x_max", "x_max")]
+                checks += [("x_0", "x_0_B"), ("x_min", "x_min_B"), ("x_max", "x_max_B")]
             for key, var in checks:
                 _, lo, hi = ranges[var]
                 v = getattr(u, key)
@@ -320,7 +322,7 @@ class ExperimentConfig:
         if self.units:
             shared = {f.name for f in fields(Shared)}
             return {k: v for k, v in asdict(self.plant).items() if k in shared}
-        return {**asdict(self.plant), **{k: getattr(mg, k) for k in SHARED_WITH_PLANT}}
+        return {**asdict(self.plant), **{v: getattr(mg, k) for k, v in SHARED_WITH_PLANT.items()}}
 
     @property
     def topology(self):

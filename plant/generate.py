@@ -9,13 +9,13 @@ output for the paper's topology (one FC ``F``, one battery ``B``, the defaults
 of :class:`controller.MicrogridParameters` and :class:`plant.parameters.PlantDynamics`);
 ``tests/test_fmu_build.py`` checks that they are up to date.
 
-Names. A unit's signals carry its name: ``u_<n>``, ``chi_<n>``, ``p_<n>``,
-``pm_<n>``, ``mu_<n>``, ``E_<n>``, ``lim_<n>``, ``u_<n>_ref``, ``chi_<n>_ref``,
-``tau_<n>``, ``X_<n>``, ``V_<n>``, ``p_<n>_min``, ``p_<n>_max``, and an FC's
-on/off input ``delta_<n>``. A battery's state of charge is ``x_<n>`` (with
-``x_<n>_0``, ``x_<n>_min``, ``x_<n>_max``, ``lim_soc_<n>``) when the microgrid
-has several batteries; with one battery it keeps the paper's ``x`` (``x_0``,
-``x_min``, ``x_max``, ``lim_soc``).
+Names. Every per-unit signal is ``<symbol>_<unit>``, the unit's name last, for
+any number of units and with no special case for one: ``u_<n>``, ``chi_<n>``,
+``p_<n>``, ``pm_<n>``, ``mu_<n>``, ``E_<n>``, ``lim_<n>``, ``u_ref_<n>``,
+``chi_ref_<n>``, ``tau_<n>``, ``X_<n>``, ``V_<n>``, ``p_min_<n>``, ``p_max_<n>``,
+an FC's on/off input ``delta_<n>``, a battery's state of charge ``x_<n>`` with
+``x_0_<n>``, ``x_min_<n>``, ``x_max_<n>`` and ``lim_soc_<n>``. The PV unit is
+``PV`` (``u_PV``, ``u_ref_PV``).
 """
 
 from __future__ import annotations
@@ -29,7 +29,6 @@ from pathlib import Path
 
 from .parameters import LIMITER_ACTIVE, PIN_DEPTH, PlantDynamics
 
-PAPER_GUID = "{6d0f4f0e-3b1a-4c55-9a57-4d4750440002}"
 # value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
 # the step counter from 240 (or the next free ones in a larger microgrid)
 VR_INPUTS, VR_PARAMETERS, VR_OUTPUTS, VR_FLAGS, VR_COUNTER = 1, 100, 200, 230, 240
@@ -94,10 +93,6 @@ def topology_digest(units, shared: Shared) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _is_paper(units) -> bool:
-    return [(u.name, u.kind) for u in units] == [("F", "fc"), ("B", "battery")]
-
-
 def _order(units) -> list[PlantUnit]:
     fcs = [u for u in units if u.kind == "fc"]
     bats = [u for u in units if u.kind == "battery"]
@@ -119,33 +114,15 @@ class _Table:
                               variability=variability))
 
 
-def _labels(units):
-    fcs = [u for u in units if u.kind == "fc"]
-    bats = [u for u in units if u.kind == "battery"]
-
-    def label(u, lower=False):
-        alone = (fcs if u.kind == "fc" else bats) == [u]
-        word = "FC" if u.kind == "fc" else ("battery" if lower else "Battery")
-        if alone:
-            return f"the {word}" if lower else word
-        return f"{word} {u.name}"
-    return label
-
-
-def soc_names(units) -> dict[str, dict[str, str]]:
-    """Per battery: the names of its state of charge, its bounds and its flag."""
-    bats = [u for u in units if u.kind == "battery"]
-    if len(bats) == 1:
-        return {bats[0].name: dict(x="x", x_0="x_0", x_min="x_min", x_max="x_max",
-                                   lim_soc="lim_soc")}
-    return {b.name: dict(x=f"x_{b.name}", x_0=f"x_{b.name}_0", x_min=f"x_{b.name}_min",
-                         x_max=f"x_{b.name}_max", lim_soc=f"lim_soc_{b.name}") for b in bats}
+def _label(u, lower: bool = False) -> str:
+    """How a description names the unit: "FC F1", "battery B" ("Battery B")."""
+    word = "FC" if u.kind == "fc" else ("battery" if lower else "Battery")
+    return f"{word} {u.name}"
 
 
 def _variables(units, shared: Shared) -> _Table:
     units = _order(units)
-    label = _labels(units)
-    soc = soc_names(units)
+    label = _label
     bats = [u for u in units if u.kind == "battery"]
     fcs = [u for u in units if u.kind == "fc"]
     idx = {u.name: i for i, u in enumerate(units)}
@@ -196,32 +173,28 @@ def _variables(units, shared: Shared) -> _Table:
         param(f"V_{u.name}", f"V[{idx[u.name]}]", "pu", 0.5, 1.5, u.V,
               f"{label(u)} voltage magnitude")
     param("V_0", "V_0", "pu", 0.5, 1.5, shared.V_0, "PCC voltage magnitude")
-    one = len(bats) == 1
     for b in bats:
-        param(soc[b.name]["x_0"], f"x_0[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_0,
-              "Initial battery energy x(0)" if one else
-              f"Initial energy of battery {b.name}, {soc[b.name]['x']}(0)")
+        param(f"x_0_{b.name}", f"x_0[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_0,
+              f"Initial energy of battery {b.name}, x_{b.name}(0)")
     for b in bats:
-        param(soc[b.name]["x_min"], f"x_min[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_min,
-              "Minimum battery energy (eq. (3b))" if one else
+        param(f"x_min_{b.name}", f"x_min[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_min,
               f"Minimum energy of battery {b.name} (eq. (3b))")
     for b in bats:
-        param(soc[b.name]["x_max"], f"x_max[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_max,
-              "Maximum battery energy (eq. (3b))" if one else
+        param(f"x_max_{b.name}", f"x_max[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_max,
               f"Maximum energy of battery {b.name} (eq. (3b))")
     param("x_band", "x_band", "pu.h", 1e-6, 1, shared.x_band,
           "Width of the SoC band over which the battery power limit ramps to zero")
     for u in units:
         i = idx[u.name]
         if u.kind == "fc":
-            param(f"p_{u.name}_min", f"p_min[{i}]", "pu", 0, 100, u.p_min,
+            param(f"p_min_{u.name}", f"p_min[{i}]", "pu", 0, 100, u.p_min,
                   f"{label(u)} minimum power when on (eq. (5a))")
-            param(f"p_{u.name}_max", f"p_max[{i}]", "pu", 0, 100, u.p_max,
+            param(f"p_max_{u.name}", f"p_max[{i}]", "pu", 0, 100, u.p_max,
                   f"{label(u)} maximum power (eq. (5a))")
         else:
-            param(f"p_{u.name}_min", f"p_min[{i}]", "pu", -100, 0, u.p_min,
+            param(f"p_min_{u.name}", f"p_min[{i}]", "pu", -100, 0, u.p_min,
                   f"{label(u)} minimum power (charging limit, eq. (4a))")
-            param(f"p_{u.name}_max", f"p_max[{i}]", "pu", 0, 100, u.p_max,
+            param(f"p_max_{u.name}", f"p_max[{i}]", "pu", 0, 100, u.p_max,
                   f"{label(u)} maximum power (discharging limit, eq. (4a))")
     param("k_lim", "k_lim", "1/s", 1e-3, 1000, shared.k_lim,
           "Integral gain of the units' power limiters (stable iff k_lim tau_i < 1)")
@@ -257,8 +230,7 @@ def _variables(units, shared: Shared) -> _Table:
             f"Frequency deviation of {label(u, lower=True)}" +
             (" (0 when off)" if u.kind == "fc" else ""))
     for b in bats:
-        out(soc[b.name]["x"], f"x[{bidx[b.name]}]", "pu.h",
-            "Battery energy (state of charge)" if one else
+        out(f"x_{b.name}", f"x[{bidx[b.name]}]", "pu.h",
             f"Energy of battery {b.name} (state of charge)")
     for u in units:
         out(f"E_{u.name}", f"E[{idx[u.name]}]", "pu.h",
@@ -274,12 +246,12 @@ def _variables(units, shared: Shared) -> _Table:
     out("theta_0", "theta_0", "rad", "PCC voltage angle in the frame rotating at omega_d")
     refs = []
     for u in units:
-        refs.append((f"u_{u.name}_ref", f"u_ref[{idx[u.name]}]", "pu",
+        refs.append((f"u_ref_{u.name}", f"u_ref[{idx[u.name]}]", "pu",
                      f"{label(u)} power reference the droop follows (ramped u_{u.name})"))
-    refs.append(("u_PV_ref", "u_PV_ref", "pu",
+    refs.append(("u_ref_PV", "u_PV_ref", "pu",
                  "PV curtailment limit the PV control follows (ramped u_PV)"))
     for u in units:
-        refs.append((f"chi_{u.name}_ref", f"chi_ref[{idx[u.name]}]", "rad/(s.pu)",
+        refs.append((f"chi_ref_{u.name}", f"chi_ref[{idx[u.name]}]", "rad/(s.pu)",
                      f"{label(u)} droop gain in use (ramped chi_{u.name})"))
     ref_vrs = list(range(vr, vr + len(refs)))
     vr = max(VR_FLAGS, vr + len(refs))
@@ -288,10 +260,9 @@ def _variables(units, shared: Shared) -> _Table:
             f"{label(u)} power limiter active" if u.kind == "fc" else
             f"{label(u)} power or energy limiter active", type_="Boolean")
     for b in bats:
-        out(soc[b.name]["lim_soc"], f"lim_soc[{bidx[b.name]}]", None,
-            "Battery energy within x_band of x_min or x_max" if one else
-            f"Energy of battery {b.name} within x_band of {soc[b.name]['x_min']} or "
-            f"{soc[b.name]['x_max']}", type_="Boolean")
+        out(f"lim_soc_{b.name}", f"lim_soc[{bidx[b.name]}]", None,
+            f"Energy of battery {b.name} within x_band of x_min_{b.name} or "
+            f"x_max_{b.name}", type_="Boolean")
     out("shedding", "shedding", None, "Load shedding or extra curtailment active",
         type_="Boolean")
     vr = max(VR_COUNTER, vr)
@@ -322,8 +293,8 @@ def _xml_escape(text: str) -> str:
 
 
 def guid(units, shared: Shared) -> str:
-    if _is_paper(units):
-        return PAPER_GUID
+    """The FMU's GUID: a name-based UUID of everything the sources are made from, so
+    two different microgrids never share one and the same one always gets it."""
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "droopmpc:" +
                                 topology_digest(units, shared))) + "}"
 
@@ -333,12 +304,9 @@ def model_description(units, shared: Shared) -> str:
     t = _variables(units, shared)
     fcs = [u for u in units if u.kind == "fc"]
     bats = [u for u in units if u.kind == "battery"]
-    if _is_paper(units):
-        what = "droop-controlled fuel cell and battery"
-    else:
-        what = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
-                f"({', '.join(u.name for u in fcs)}) and {len(bats)} "
-                f"batter{'ies' if len(bats) > 1 else 'y'} ({', '.join(u.name for u in bats)})")
+    what = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
+            f"({', '.join(u.name for u in fcs)}) and {len(bats)} "
+            f"batter{'ies' if len(bats) > 1 else 'y'} ({', '.join(u.name for u in bats)})")
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<fmiModelDescription",
              '  fmiVersion="2.0"', '  modelName="DroopMicrogrid"',
              f'  guid="{guid(units, shared)}"',
@@ -418,7 +386,6 @@ def config_header(units, shared: Shared) -> str:
     t = _variables(units, shared)
     fcs = [u for u in units if u.kind == "fc"]
     bats = [u for u in units if u.kind == "battery"]
-    soc = soc_names(units)
     n_states = 5 * len(units) + len(bats) + 5
     if n_states > MAX_STATES:
         raise ValueError(f"the plant of {len(units)} units has {n_states} states, more than "
@@ -454,11 +421,11 @@ def config_header(units, shared: Shared) -> str:
         default_x_max=_c_list(b.x_max for b in bats),
         **{f"default_{f.name.lower()}": repr(getattr(shared, f.name)) for f in fields(Shared)},
         names_p=_c_names(f"p_{n}" for n in names), names_chi=_c_names(f"chi_{n}" for n in names),
-        names_p_min=_c_names(f"p_{n}_min" for n in names),
-        names_p_max=_c_names(f"p_{n}_max" for n in names),
-        names_x_0=_c_names(soc[b.name]["x_0"] for b in bats),
-        names_x_min=_c_names(soc[b.name]["x_min"] for b in bats),
-        names_x_max=_c_names(soc[b.name]["x_max"] for b in bats),
+        names_p_min=_c_names(f"p_min_{n}" for n in names),
+        names_p_max=_c_names(f"p_max_{n}" for n in names),
+        names_x_0=_c_names(f"x_0_{b.name}" for b in bats),
+        names_x_min=_c_names(f"x_min_{b.name}" for b in bats),
+        names_x_max=_c_names(f"x_max_{b.name}" for b in bats),
         tau_names=", ".join(f"tau_{n}" for n in names),
         pin_depth=_c_number(PIN_DEPTH), limiter_active=_c_number(LIMITER_ACTIVE))
 

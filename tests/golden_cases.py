@@ -45,7 +45,7 @@ SEQUENCE = (
     (360.0, dict(w_L=0.5, w_PV=1.5, u_PV=1.5)),                   # battery fills up
 )
 FMU_END = 900.0
-FMU_PARAMETERS = {"x_0": 2.98}
+FMU_PARAMETERS = {"x_0_B": 2.98}
 
 
 def versions() -> dict:
@@ -90,11 +90,11 @@ def fmu_sequence(fmu_path: Path | None = None) -> pd.DataFrame:
 
 
 # closed loop: what is compared, and how closely (see tests/test_golden.py)
-STEP_EXACT = ("k", "delta_F", "delta_F_prev", "path")
-STEP_CLOSE = ("x_measured", "u_F", "u_B", "objective", "pred_p_F_high", "pred_p_B_high",
-              "pred_p_PV_high", "pred_x_high", "pred_p_F_low", "pred_p_B_low",
-              "pred_p_PV_low", "pred_x_low")
-PLANT_CLOSE = ("t", "k", "w_PV", "w_L", "p_F", "p_B", "p_PV", "x", "E_F", "E_B", "E_PV", "E_L",
+STEP_EXACT = ("k", "delta_F", "delta_prev_F", "path")
+STEP_CLOSE = ("x_measured_B", "u_F", "u_B", "objective", "pred_p_F_high", "pred_p_B_high",
+              "pred_p_PV_high", "pred_x_B_high", "pred_p_F_low", "pred_p_B_low",
+              "pred_p_PV_low", "pred_x_B_low")
+PLANT_CLOSE = ("t", "k", "w_PV", "w_L", "p_F", "p_B", "p_PV", "x_B", "E_F", "E_B", "E_PV", "E_L",
                "E_shed", "E_curt")
 
 

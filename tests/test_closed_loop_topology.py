@@ -104,10 +104,10 @@ def test_validate_checks_every_unit_against_the_synchronized_sharing(four_run):
     assert "median / max settling time" in text
     v = pd.read_csv(folder.path / "validation.csv")
     for n in ("F1", "F2", "B1", "B2"):
-        assert {f"err_{n}_mean", f"err_{n}_max", f"energy_err_{n}"} <= set(v.columns)
+        assert {f"err_mean_{n}", f"err_max_{n}", f"energy_err_{n}"} <= set(v.columns)
     ok = v[v["assumption_can_hold"]]
     assert len(ok) >= 3
-    assert ok[[f"err_{n}_max" for n in ("F1", "F2", "B1", "B2")]].to_numpy().max() < 1e-2
+    assert ok[[f"err_max_{n}" for n in ("F1", "F2", "B1", "B2")]].to_numpy().max() < 1e-2
     assert (folder.path / "validation_zoom.png").is_file()
 
 

@@ -33,7 +33,7 @@ def test_energy_balance_closes_from_the_plant_integrals(study3, gains):
     last = plant.iloc[-1]
     assert last["E_F"] + last["E_B"] + last["E_PV"] == pytest.approx(
         last["E_L"] - last["E_shed"], abs=1e-6)
-    assert last["x"] == pytest.approx(0.3 - last["E_B"], abs=1e-6)
+    assert last["x_B"] == pytest.approx(0.3 - last["E_B"], abs=1e-6)
     assert plant["t"].iloc[-1] == pytest.approx(3 * 3600)
 
 
@@ -55,7 +55,7 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     trapz = float(np.sum(0.5 * (p_F[1:] + p_F[:-1]) * np.diff(t)) / 3600)
     assert m["fc_energy_puh"] == pytest.approx(trapz, abs=5e-3)
     # FC starts: 0 -> 1 transitions of the decisions, the first against delta_F(0)
-    seq = [int(steps["delta_F_prev"].iloc[0]), *steps["delta_F"].astype(int)]
+    seq = [int(steps["delta_prev_F"].iloc[0]), *steps["delta_F"].astype(int)]
     assert m["fc_starts"] == sum(1 for a, b in zip(seq, seq[1:], strict=False) if (a, b) == (0, 1))
     assert m["fc_on_hours"] == pytest.approx(mg.dT * steps["delta_F"].sum())
     # FC start-ups: in an interval whose FC was off in the interval before, the
@@ -73,7 +73,7 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     out_F = np.where(on, ((p_F < mg.p_F_min - tol) & ~startup) | (p_F > mg.p_F_max + tol),
                      np.abs(p_F) > tol)
     out_B = (plant["p_B"] < mg.p_B_min - tol) | (plant["p_B"] > mg.p_B_max + tol)
-    out_x = (plant["x"] < mg.x_min - tol) | (plant["x"] > mg.x_max + tol)
+    out_x = (plant["x_B"] < mg.x_min - tol) | (plant["x_B"] > mg.x_max + tol)
     assert m["limit_violations"] == int(out_F.sum() + out_B.sum() + out_x.sum())
     # time outside the frequency band, each sample held over its step
     mu = plant["mu"].to_numpy()
@@ -99,8 +99,8 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     assert m["solve_time_max_s"] == pytest.approx(steps["solve_time"].max())
     assert m["fallback_steps"] == int((steps["path"] != "optimal").sum())
     # the measured SoC fed back at step k is the plant's SoC at the end of step k-1
-    ends = plant.groupby("k")["x"].last().to_numpy()
-    assert steps["x_measured"].to_numpy()[1:] == pytest.approx(ends[:-1], abs=1e-12)
+    ends = plant.groupby("k")["x_B"].last().to_numpy()
+    assert steps["x_measured_B"].to_numpy()[1:] == pytest.approx(ends[:-1], abs=1e-12)
     assert "| Cumulative FC energy (pu h) |" in (study3 / "table.md").read_text()
     assert (study3 / gains / "fig3.png").stat().st_size > 10000
 
@@ -151,7 +151,7 @@ def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
 def test_unwritable_output_folder(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    res = _run_cli("run", "--gains", "fixed", "--hours", "1", "--out", str(blocker / "x"))
+    res = _run_cli("run", "--gains", "fixed", "--hours", "1", "--out", str(blocker / "x_B"))
     assert res.returncode == 2 and "cannot write to the output folder" in res.stderr
     assert "Traceback" not in res.stderr
 

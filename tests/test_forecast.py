@@ -164,7 +164,7 @@ def test_planning_for_the_median_never_costs_more_than_for_the_interval(fc):
     for gains in ("adaptive", "fixed"):
         mpc = MinmaxMPC(P, gains=gains, settings=EXACT)
         for k, x0 in ((14, 1.2), (24, 2.5), (40, 0.6), (60, 1.8)):
-            a = mpc.solve(x0=x0, delta_F_prev=1, **fc.bounds(k))
-            b = mpc.solve(x0=x0, delta_F_prev=1, **fc.bounds(k, "median"))
+            a = mpc.solve(x0=x0, delta_prev=1, **fc.bounds(k))
+            b = mpc.solve(x0=x0, delta_prev=1, **fc.bounds(k, "median"))
             assert_optimal(a, b)
             assert b.objective <= a.objective * (1 + 2e-6) + 1e-9

@@ -55,7 +55,7 @@ def test_adaptive_with_collapsed_gain_bounds_equals_fixed():
 def pvec_of(problem, inst) -> np.ndarray:
     w = [np.minimum(inst[k], P.p_PV_max) if "PV" in k else np.asarray(inst[k], dtype=float)
          for k in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")]
-    return problem.parameter_vector(inst["x0"], inst["delta_F_prev"], *w)
+    return problem.parameter_vector(inst["x0"], inst["delta_prev"], *w)
 
 
 def hard_instances(n: int, seed: int = 0) -> list[dict]:
@@ -201,7 +201,7 @@ def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
     # an instance for which the previous instance's optimum is still feasible (only
     # delta_F(k-1) flipped): a model that remembered it would start from it
     for inst in instances(6, seed=62):
-        flipped = dict(inst, delta_F_prev=1 - inst["delta_F_prev"])
+        flipped = dict(inst, delta_prev=1 - inst["delta_prev"])
         persistent.solve(**inst)
         persistent.solve(**flipped)
         fresh = MinmaxMPC(P, gains=gains, settings=EXACT)
@@ -260,11 +260,11 @@ def test_softened_forms_agree_where_softening_is_needed():
     empty battery: the SoC bound; a spread too wide for the band): the softened
     shares form reaches the softened paper form's optimum."""
     J = P.J
-    cases = [dict(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+    cases = [dict(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                   w_L_low=[3.4] * J, w_L_high=[3.6] * J),
-             dict(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+             dict(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                   w_L_low=[2.3] * J, w_L_high=[2.4] * J),
-             dict(x0=1.5, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+             dict(x0=1.5, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                   w_L_low=[0.1] * J, w_L_high=[2.9] * J)]
     for gains in ("fixed", "adaptive"):
         shares = MinmaxMPC(P, gains=gains, settings=EXACT)
@@ -320,7 +320,7 @@ def test_hand_checked_night_with_empty_battery(mpcs, gains):
     off (the battery alone cannot carry 0.8 pu). Objective = 1.69 sum_j gamma^(j+1).
     """
     J, g = P.J, P.gamma
-    d = mpcs[gains].solve(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+    d = mpcs[gains].solve(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                           w_L_low=[0.8] * J, w_L_high=[1.0] * J)
     expected = (P.c_Fru + P.c_Fru_lin * 1.0) * g * (1 - g**J) / (1 - g)
     assert d.path == "optimal"
@@ -333,7 +333,7 @@ def test_hand_checked_night_with_empty_battery(mpcs, gains):
 
 def test_infeasible_start_returns_a_soft_decision(mpcs):
     J = P.J
-    d = mpcs["adaptive"].solve(x0=P.x_min, delta_F_prev=1, w_PV_low=[0] * J,
+    d = mpcs["adaptive"].solve(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J,
                                w_PV_high=[0] * J, w_L_low=[3.4] * J, w_L_high=[3.6] * J)
     assert d.path == "soft"
     assert max(d.relaxation.values()) > 0.1
@@ -348,7 +348,7 @@ def test_soft_problem_is_an_exact_penalty(mpcs, gains):
     mpc = mpcs[gains]
     for inst in instances(3, seed=21):
         d = mpc.solve(**inst)
-        pvec = mpc.problem.parameter_vector(inst["x0"], inst["delta_F_prev"],
+        pvec = mpc.problem.parameter_vector(inst["x0"], inst["delta_prev"],
                                             inst["w_PV_low"], inst["w_PV_high"],
                                             inst["w_L_low"], inst["w_L_high"])
         soft = mpc.soft_problem
@@ -450,7 +450,7 @@ def test_a_solve_cut_short_keeps_the_incumbent():
     assert EXACT.gap < d.gap < 1.0  # stopped early, with a real incumbent
     assert d.objective >= full.objective * (1 - 1e-6)
     worst, what = mpc.problem.violation(mpc.last_point, mpc.problem.parameter_vector(
-        hard["x0"], hard["delta_F_prev"], *(np.minimum(hard[k], P.p_PV_max) if "PV" in k
+        hard["x0"], hard["delta_prev"], *(np.minimum(hard[k], P.p_PV_max) if "PV" in k
                                             else np.asarray(hard[k]) for k in
                                             ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high"))))
     assert worst <= 1e-5, what
@@ -462,12 +462,12 @@ def test_a_solve_cut_short_keeps_the_incumbent():
     (dict(w_PV_high=[np.nan] * 6), "w_PV_high contains NaN"),
     (dict(w_L_low=[2.0] * 6), r"w_L_low\[0\] = 2 exceeds w_L_high\[0\]"),
     (dict(x0=float("nan")), "x0 = nan must be a finite number"),
-    (dict(delta_F_prev=2), "delta_F_prev = 2 must be 0 or 1"),
+    (dict(delta_prev=2), "delta_prev = 2 must be 0 or 1"),
     (dict(w_PV_low=[-1.0] * 6), "w_PV_low must be >= 0"),
 ])
 def test_bad_arguments_name_the_field(mpcs, bad, match):
     J = P.J
-    args = dict(x0=0.5, delta_F_prev=1, w_PV_low=[0.0] * J, w_PV_high=[0.5] * J,
+    args = dict(x0=0.5, delta_prev=1, w_PV_low=[0.0] * J, w_PV_high=[0.5] * J,
                 w_L_low=[0.8] * J, w_L_high=[1.0] * J)
     args.update(bad)
     with pytest.raises(ParameterError, match=match):

@@ -10,7 +10,7 @@ from fmpy.fmi1 import FMICallException
 
 from plant import Plant, PlantError
 
-RECORD = ("p_F", "p_B", "p_PV", "mu", "x", "E_F", "E_B", "pm_F", "pm_B")
+RECORD = ("p_F", "p_B", "p_PV", "mu", "x_B", "E_F", "E_B", "pm_F", "pm_B")
 
 
 def test_nan_and_infinite_inputs_are_rejected_by_name(fmu_path, base_inputs):
@@ -60,12 +60,12 @@ def test_outputs_and_fixed_parameters_cannot_be_set(fmu_path, base_inputs):
 
 
 def test_invalid_parameters_fail_initialisation_with_a_reason(fmu_path, base_inputs):
-    with pytest.raises(PlantError, match=r"x_0 = 5 must lie in \[x_min, x_max\]"):
-        Plant(fmu_path, parameters={"x_0": 5.0}, inputs=base_inputs)
+    with pytest.raises(PlantError, match=r"x_0_B = 5 must lie in \[x_min_B, x_max_B\]"):
+        Plant(fmu_path, parameters={"x_0_B": 5.0}, inputs=base_inputs)
 
 
 def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path, base_inputs):
-    params = {"X_B": 1.0, "p_B_max": 5.0}  # one unit can carry at most V^2/X = 1 pu
+    params = {"X_B": 1.0, "p_max_B": 5.0}  # one unit can carry at most V^2/X = 1 pu
     inputs = dict(base_inputs, delta_F=False, w_L=0.5, u_B=0.5, w_PV=0.0)
     with Plant(fmu_path, parameters=params, inputs=inputs) as p:
         p.step(10.0)
@@ -124,7 +124,7 @@ def test_a_closed_plant_raises_instead_of_crashing(fmu_path, base_inputs):
     p = Plant(fmu_path, inputs=base_inputs)
     state = p.serialize()
     p.close()
-    for call in (lambda: p.step(1.0), lambda: p.get("x"), lambda: p.set(w_L=1.0),
+    for call in (lambda: p.step(1.0), lambda: p.get("x_B"), lambda: p.set(w_L=1.0),
                  lambda: p.get_vector(("p_F",)), lambda: p.serialize(),
                  lambda: p.deserialize(state, 0.0), lambda: p.advance(10.0, 1.0)):
         with pytest.raises(PlantError, match="the plant is closed"):
@@ -203,7 +203,7 @@ def test_each_call_is_allowed_only_in_its_states(fmu_path, tmp_path):
     assert f.getReal([r.vr["p_F"]]) == [0.0]
     f.terminate()
     assert "fmi2DoStep is not allowed in state 'terminated'" in r.refused(f.doStep, 0.0, 1.0)
-    assert f.getReal([r.vr["x"]])[0] == pytest.approx(0.3)  # readable after the end
+    assert f.getReal([r.vr["x_B"]])[0] == pytest.approx(0.3)  # readable after the end
     f.freeInstance()
 
 
@@ -216,7 +216,7 @@ def test_string_calls_say_string_and_terminated_status_is_answered(fmu_path, tmp
     r.start()
     msg = r.refused(r.fmu.getString, [7])
     assert "unknown String value reference 7" in msg and "Real" not in msg
-    assert "unknown String value reference 7" in r.refused(r.fmu.setString, [7], ["x"])
+    assert "unknown String value reference 7" in r.refused(r.fmu.setString, [7], ["x_B"])
     value = ctypes.c_int(7)
     assert r.fmu.fmi2GetBooleanStatus(r.fmu.component, fmi2Terminated,
                                       ctypes.byref(value)) == 0
@@ -273,7 +273,7 @@ def test_sweep_makes_the_same_calls_as_the_step_loop(fmu_path, base_inputs):
     n = len(times) - 1
     w_l = np.where(np.arange(n) < 10, 2.0, 6.0)  # a step the units cannot carry
     w_pv = np.linspace(0.0, 1.5, n)
-    flags = ("lim_F", "lim_B", "lim_soc", "shedding")
+    flags = ("lim_F", "lim_B", "lim_soc_B", "shedding")
     with Plant(fmu_path, inputs=base_inputs) as a, Plant(fmu_path, inputs=base_inputs) as b:
         rows, fl = a.sweep(times, {"w_PV": w_pv, "w_L": w_l}, RECORD, flags)
         ref_rows, ref_fl = [], []

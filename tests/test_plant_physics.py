@@ -40,7 +40,7 @@ def test_matches_radau_reference_for_any_communication_step(fmu_path, dt, base_i
                     method="Radau", rtol=1e-10, atol=1e-12, dense_output=True)
     with Plant(fmu_path, inputs=start) as p:
         p.set(**new)
-        times, data = p.advance(60.0, dt, ("p_F", "p_B", "pm_F", "pm_B", "x"))
+        times, data = p.advance(60.0, dt, ("p_F", "p_B", "pm_F", "pm_B", "x_B"))
     expect = np.array([[*powers(ref.sol(t), new, prm), *ref.sol(t)[[2, 3, 5]]] for t in times])
     assert np.abs(data - expect).max() < 1e-6
 
@@ -52,25 +52,25 @@ def test_one_long_communication_step_matches_reference(fmu_path, base_inputs):
     new = dict(start, w_L=1.7, u_B=0.5, u_F=0.6)
     ref = solve_ivp(rhs, (0, 1800), steady_start(start, 2.0, prm), args=(new, prm),
                     method="Radau", rtol=1e-10, atol=1e-12)
-    with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=start) as p:
+    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=start) as p:
         p.set(**new)
         p.step(1800.0)
-        out = p.get("p_F", "p_B", "x")
+        out = p.get("p_F", "p_B", "x_B")
     p_F, p_B = powers(ref.y[:, -1], new, prm)
     assert out["p_F"] == pytest.approx(p_F, abs=1e-6)
     assert out["p_B"] == pytest.approx(p_B, abs=1e-6)
-    assert out["x"] == pytest.approx(ref.y[5, -1], abs=1e-9)
+    assert out["x_B"] == pytest.approx(ref.y[5, -1], abs=1e-9)
 
 
 def test_soc_after_one_hour_at_constant_battery_power(fmu_path, base_inputs):
     """FC off, no PV: the battery carries the load alone, x(1 h) = x_0 - p_B * 1 h."""
     inputs = dict(base_inputs, delta_F=False, u_PV=0.0, w_PV=0.0, w_L=0.6, u_B=0.6)
-    with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=inputs) as p:
+    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
         p.advance(3600.0, 60.0)
-        out = p.get("x", "p_B", "p_F", "E_B", "E_L", "E_F")
+        out = p.get("x_B", "p_B", "p_F", "E_B", "E_L", "E_F")
     assert out["p_F"] == 0.0
     assert out["p_B"] == pytest.approx(0.6, abs=1e-9)
-    assert out["x"] == pytest.approx(2.0 - 0.6 * 1.0, abs=1e-9)
+    assert out["x_B"] == pytest.approx(2.0 - 0.6 * 1.0, abs=1e-9)
     assert out["E_B"] == pytest.approx(0.6, abs=1e-9)
     assert out["E_L"] == pytest.approx(0.6, abs=1e-9)
 
@@ -90,13 +90,13 @@ def test_energy_integrals_equal_integrals_of_the_powers(fmu_path, base_inputs):
             first = p.get_vector(names)
             _, d = p.advance(20.0, 0.01, names)
             totals += simpson(np.vstack([first, d]), dx=0.01, axis=0) / 3600
-        out = p.get("E_F", "E_B", "E_PV", "E_L", "E_shed", "x")
+        out = p.get("E_F", "E_B", "E_PV", "E_L", "E_shed", "x_B")
     for k, name in enumerate(("E_F", "E_B", "E_PV", "E_L")):
         assert out[name] == pytest.approx(totals[k], abs=1e-8), name
     # balance identity: E_F + E_B + E_PV = E_L - E_shed, and the SoC follows E_B
     assert out["E_F"] + out["E_B"] + out["E_PV"] == pytest.approx(
         out["E_L"] - out["E_shed"], abs=1e-9)
-    assert out["x"] == pytest.approx(0.3 - out["E_B"], abs=1e-9)
+    assert out["x_B"] == pytest.approx(0.3 - out["E_B"], abs=1e-9)
 
 
 def test_fc_off_battery_carries_the_whole_deviation(fmu_path, base_inputs):
@@ -132,18 +132,18 @@ def test_fc_switched_on_mid_run_settles_to_sharing(fmu_path, base_inputs):
 
 def test_battery_at_x_min_stops_discharging_and_fc_picks_up(fmu_path, base_inputs):
     inputs = dict(base_inputs, u_B=0.6, u_F=0.8, w_L=1.4, w_PV=0.0, u_PV=0.0)
-    with Plant(fmu_path, parameters={"x_0": 0.2 + 0.6 * 60 / 3600}, inputs=inputs) as p:
-        _, d = p.advance(600.0, 1.0, ("x", "p_B", "p_F"))
-        flags = p.get("lim_B", "lim_soc")
+    with Plant(fmu_path, parameters={"x_0_B": 0.2 + 0.6 * 60 / 3600}, inputs=inputs) as p:
+        _, d = p.advance(600.0, 1.0, ("x_B", "p_B", "p_F"))
+        flags = p.get("lim_B", "lim_soc_B")
     assert d[:, 0].min() >= 0.2 - 1e-6
     assert d[-1, 1] == pytest.approx(0.0, abs=1e-6)
     assert d[-1, 2] == pytest.approx(1.4, abs=1e-6)
-    assert flags["lim_B"] and flags["lim_soc"]
+    assert flags["lim_B"] and flags["lim_soc_B"]
 
 
 def test_fc_saturates_and_battery_picks_up(fmu_path, base_inputs):
     inputs = dict(base_inputs, u_F=1.8, u_B=0.0, w_L=2.0, w_PV=0.0, u_PV=0.0)
-    with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=inputs) as p:
+    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
         p.set(w_L=2.8)  # sharing would put p_F = 2.2 > p_F_max = 2
         p.advance(60.0, 1.0)
         out = p.get("p_F", "p_B", "p_shed", "lim_F")
@@ -154,7 +154,7 @@ def test_fc_saturates_and_battery_picks_up(fmu_path, base_inputs):
 
 def test_both_saturated_load_shedding_closes_the_balance(fmu_path, base_inputs):
     inputs = dict(base_inputs, u_F=1.8, u_B=0.8, w_L=2.6, w_PV=0.0, u_PV=0.0)
-    with Plant(fmu_path, parameters={"x_0": 2.0}, inputs=inputs) as p:
+    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
         p.set(w_L=3.5)
         p.advance(60.0, 1.0)
         out = p.get("p_F", "p_B", "p_PV", "p_shed", "w_L", "shedding", "lim_F", "lim_B")
@@ -195,12 +195,12 @@ def test_soc_never_leaves_its_bounds_and_matches_the_reference(fmu_path, x0, cha
     new = dict(base_inputs, **change)
     ref = solve_ivp(rhs, (0, 1800), steady_start(start, x0, prm), args=(new, prm),
                     method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
-    with Plant(fmu_path, parameters={"x_0": x0}, inputs=start) as p:
+    with Plant(fmu_path, parameters={"x_0_B": x0}, inputs=start) as p:
         p.set(**new)
-        times, d = p.advance(1800.0, 0.5, ("x", "p_B"))
+        times, d = p.advance(1800.0, 0.5, ("x_B", "p_B"))
         held = p.get_flags(("lim_B",))[0]
         p.set(**release)  # the MPC turns the battery around: it leaves the limit
-        _, d2 = p.advance(600.0, 0.5, ("x", "p_B"))
+        _, d2 = p.advance(600.0, 0.5, ("x_B", "p_B"))
     assert np.all(d[:, 0] <= prm.x_max + 1e-9) and np.all(d[:, 0] >= prm.x_min - 1e-9)
     assert np.all(d2[:, 0] <= prm.x_max + 1e-9) and np.all(d2[:, 0] >= prm.x_min - 1e-9)
     assert abs(d[-1, 1]) < 1e-6 and held == 1  # held on the limit at the end
@@ -219,7 +219,7 @@ def test_states_that_decay_to_zero_skip_the_subnormal_doubles(fmu_path, base_inp
     with Plant(fmu_path, inputs=base_inputs) as p:
         p.set(w_PV=0.0, u_PV=0.0, w_L=1.0)
         p0, tau = p.get("p_PV")["p_PV"], p.get("tau_PV")["tau_PV"]
-        t, rows = p.advance(3600.0, 10.0, record=("p_PV", "x"))
+        t, rows = p.advance(3600.0, 10.0, record=("p_PV", "x_B"))
         pv = rows[:, 0]
         assert np.all((pv == 0.0) | (np.abs(pv) >= tiny)), "p_PV went subnormal"
         assert pv[-1] == 0.0 and pv[0] > 0.0

@@ -17,8 +17,8 @@ from plant import Plant
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from golden_cases import FMU_PARAMETERS, GOLDEN, START, fmu_sequence  # noqa: E402
 
-REFS = ("u_F_ref", "u_B_ref", "u_PV_ref", "chi_F_ref", "chi_B_ref")
-RECORD = ("p_F", "p_B", "p_PV", "mu", "x", "pm_F", "pm_B", *REFS)
+REFS = ("u_ref_F", "u_ref_B", "u_ref_PV", "chi_ref_F", "chi_ref_B")
+RECORD = ("p_F", "p_B", "p_PV", "mu", "x_B", "pm_F", "pm_B", *REFS)
 
 
 def ramp(from_: float, to: float, t0: float, T: float, t: np.ndarray) -> np.ndarray:
@@ -62,19 +62,19 @@ def test_a_ramp_follows_its_closed_form_and_the_plant_follows_the_ramp(fmu_path,
         p.set(u_PV=1.2)
         t2, rows2 = p.advance(40.0, 0.5, record=RECORD)  # from t = 50 s
         up = dict(zip(RECORD, rows2.T, strict=True))
-    for name, a, b in (("u_B_ref", 0.2, -0.3), ("chi_B_ref", 0.5, 2.0),
-                       ("u_PV_ref", 0.8, 0.5)):
+    for name, a, b in (("u_ref_B", 0.2, -0.3), ("chi_ref_B", 0.5, 2.0),
+                       ("u_ref_PV", 0.8, 0.5)):
         assert np.allclose(got[name], ramp(a, b, 10.0, T, t), rtol=0, atol=1e-15), name
-    assert np.all(got["u_F_ref"] == 1.0) and np.all(got["chi_F_ref"] == 0.5)
+    assert np.all(got["u_ref_F"] == 1.0) and np.all(got["chi_ref_F"] == 0.5)
     # the PV follows its ramped limit through its lag tau_PV = 1 s: a ramp at rate
     # r = 0.3/20 pu/s is followed tau_PV * r behind once its start has decayed
     mid = (t > 10.0 + 8.0) & (t <= 10.0 + T)
-    assert np.allclose(got["p_PV"][mid], got["u_PV_ref"][mid] + 1.0 * 0.3 / T, atol=1e-3)
+    assert np.allclose(got["p_PV"][mid], got["u_ref_PV"][mid] + 1.0 * 0.3 / T, atol=1e-3)
     assert got["p_PV"][-1] == pytest.approx(0.5, abs=1e-6)
     during = t2 < 50.0 + T
-    assert np.allclose(up["u_PV_ref"][during], ramp(0.5, 0.8, 50.0, T, t2[during]),
+    assert np.allclose(up["u_ref_PV"][during], ramp(0.5, 0.8, 50.0, T, t2[during]),
                        rtol=0, atol=1e-15)
-    assert np.all(up["u_PV_ref"][~during] == 1.2)
+    assert np.all(up["u_ref_PV"][~during] == 1.2)
     assert up["p_PV"][-1] == pytest.approx(0.8, abs=1e-6)  # all the available PV
 
 
@@ -83,11 +83,11 @@ def test_a_change_in_the_middle_of_a_ramp_ramps_on_from_where_it_is(fmu_path, ba
     with Plant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
         p.advance(10.0, 1.0)
         p.set(u_B=-0.3)
-        t1, r1 = p.advance(10.0, 0.5, record=("u_B_ref",))  # to t = 20: half way
+        t1, r1 = p.advance(10.0, 0.5, record=("u_ref_B",))  # to t = 20: half way
         mid = -0.05
         assert r1[-1, 0] == pytest.approx(mid, abs=1e-15)
         p.set(u_B=0.5)
-        t2, r2 = p.advance(30.0, 0.5, record=("u_B_ref",))
+        t2, r2 = p.advance(30.0, 0.5, record=("u_ref_B",))
     assert np.allclose(r2[:, 0], ramp(mid, 0.5, 20.0, T, t2), rtol=0, atol=1e-15)
     assert r2[-1, 0] == 0.5
 
@@ -106,9 +106,9 @@ def test_switching_the_fc_on_ramps_its_setpoint_from_zero(fmu_path, base_inputs)
             t, rows = p.advance(60.0, 0.1, record=RECORD)
             runs[t_ramp] = dict(zip(RECORD, rows.T, strict=True))
     got, step = runs[T], runs[0.0]
-    assert np.allclose(got["u_F_ref"], ramp(0.0, 1.2, 10.0, T, t), rtol=0, atol=1e-15)
-    assert np.all(step["u_F_ref"] == 1.2)
-    assert np.all(got["chi_F_ref"] == 2.0)
+    assert np.allclose(got["u_ref_F"], ramp(0.0, 1.2, 10.0, T, t), rtol=0, atol=1e-15)
+    assert np.all(step["u_ref_F"] == 1.2)
+    assert np.all(got["chi_ref_F"] == 2.0)
     early = t < 15.0
     assert step["p_F"][early].max() > 2.0 > 3 * got["p_F"][early].max()
     assert np.abs(got["mu"]).max() < 0.6 * np.abs(step["mu"]).max()
@@ -141,7 +141,7 @@ def test_a_ramp_that_ends_inside_a_communication_step(fmu_path, base_inputs):
         with Plant(fmu_path, parameters={"T_ramp": 23.7}, inputs=base_inputs) as p:
             p.set(u_B=-0.5, chi_B=2.5, u_F=1.4)
             p.advance(100.0, dt)
-            out.append(p.get_vector(("p_F", "p_B", "x", "E_F", "E_B", "u_B_ref")))
+            out.append(p.get_vector(("p_F", "p_B", "x_B", "E_F", "E_B", "u_ref_B")))
     assert np.allclose(out[0], out[1], rtol=1e-7, atol=1e-9)
     assert out[0][-1] == -0.5
 
@@ -201,7 +201,7 @@ def test_a_pv_ramp_under_moving_sunshine_ends_without_a_jump(fmu_path, base_inpu
         p.set(u_PV=1.2)
         t = np.round(np.arange(0.0, 20.0 + 1e-9, 0.1), 9)
         w = 0.7 + 0.01 * t  # rising through the ramp
-        rows, _ = p.sweep(t, {"w_PV": w}, ("u_PV_ref", "p_PV"))
+        rows, _ = p.sweep(t, {"w_PV": w}, ("u_ref_PV", "p_PV"))
     ref, p_pv = rows.T
     effective = np.minimum(ref, w[:-1])  # each row's w_PV is held over its step
     # the ramp moves (0.75 - 0.2)/5 s x 0.1 s = 0.011 per step, the sun 0.001; no jump

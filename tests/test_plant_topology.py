@@ -44,14 +44,15 @@ def test_generated_fmus_validate_and_name_their_units(four, tmp_path):
         assert p.inputs == ("u_F1", "u_F2", "u_B1", "u_B2", "u_PV", "chi_F1", "chi_F2",
                             "chi_B1", "chi_B2", "w_PV", "w_L", "delta_F1", "delta_F2")
         for name in ("p_F2", "pm_B2", "mu_F1", "x_B1", "x_B2", "lim_soc_B2", "E_F2",
-                     "u_B2_ref", "chi_F2_ref", "lim_F1", "p_B2_min", "x_B2_0", "X_F2"):
+                     "u_ref_B2", "chi_ref_F2", "lim_F1", "p_min_B2", "x_0_B2", "X_F2"):
             assert name in p.variables, name
-        assert p.get("X_F2", "tau_B2", "x_B2_max") == {"X_F2": 0.15, "tau_B2": 0.3,
-                                                       "x_B2_max": 3.0 * 1.25}
+        assert p.get("X_F2", "tau_B2", "x_max_B2") == {"X_F2": 0.15, "tau_B2": 0.3,
+                                                       "x_max_B2": 3.0 * 1.25}
     with Plant(three, inputs=dict(u_F1=1.0, u_F2=0.5, u_B1=0.0, u_PV=0.0, w_PV=0.0, w_L=1.4,
                                   chi_F1=0.5, chi_F2=0.5, chi_B1=0.5, delta_F1=True,
                                   delta_F2=False)) as p:
-        assert "x" in p.variables and "x_B1" not in p.variables  # one battery: the paper's x
+        # one battery is named like any other: no special case for the paper's one
+        assert "x_B1" in p.variables and "x" not in p.variables and "lim_soc_B1" in p.variables
 
 
 @pytest.mark.parametrize("gains", [(0.5, 0.5, 0.5, 0.5), (3.141, 0.314, 1.2, 2.0),
@@ -124,7 +125,7 @@ def test_a_full_battery_is_held_while_the_other_charges(four):
     path, units, shared = four
     x_max = 3.0 * 1.25
     start = inputs4(u_B1=-0.3, u_B2=-0.3, u_F2=1.0, w_PV=1.5, u_PV=1.5, w_L=1.6)
-    with Plant(path, parameters={"x_B2_0": x_max}, inputs=start) as p:
+    with Plant(path, parameters={"x_0_B2": x_max}, inputs=start) as p:
         times, data = p.advance(120.0, 1.0, ("p_B2", "x_B2"))
         out = p.get("p_F1", "p_F2", "p_B1", "p_B2", "mu", "mu_F1", "mu_B1", "lim_B2",
                     "lim_soc_B2")
@@ -171,8 +172,8 @@ def test_loss_of_synchronism_is_detected_for_four_units(tmp_path):
 
 def test_a_battery_parameter_out_of_range_is_named(four):
     path, _, _ = four
-    with pytest.raises(PlantError, match=r"x_B2_0 = 9 must lie in \[x_B2_min, x_B2_max\]"):
-        Plant(path, parameters={"x_B2_0": 9.0}, inputs=inputs4())
+    with pytest.raises(PlantError, match=r"x_0_B2 = 9 must lie in \[x_min_B2, x_max_B2\]"):
+        Plant(path, parameters={"x_0_B2": 9.0}, inputs=inputs4())
 
 
 @pytest.mark.parametrize("gains", [(0.5, 0.5, 0.5, 0.5), (3.141, 0.314, 0.314, 2.0)])

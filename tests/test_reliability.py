@@ -24,6 +24,7 @@ import pandas as pd
 import pytest
 
 from cosim.config import ExperimentConfig
+from cosim.engine.folders import FORMAT
 from cosim.engine.loop import comm_grid
 from cosim.engine.signals import stop_on_signals
 from cosim.errors import Interrupted
@@ -476,8 +477,8 @@ def test_a_15_min_mpc_runs_at_15_min(tmp_path):
     assert m["hours"] == 1.0
     assert m["fc_on_hours"] == pytest.approx(0.25 * steps["delta_F"].sum())
     # the SoC the MPC predicts one step ahead is 15 min of battery power away
-    x_pred = steps["x_measured"] - 0.25 * steps["pred_p_B_high"]
-    assert steps["pred_x_high"].to_numpy() == pytest.approx(x_pred.to_numpy(), abs=1e-6)
+    x_pred = steps["x_measured_B"] - 0.25 * steps["pred_p_B_high"]
+    assert steps["pred_x_B_high"].to_numpy() == pytest.approx(x_pred.to_numpy(), abs=1e-6)
 
 
 def test_fine_window_25_keeps_the_plant_clock_on_the_interval(tmp_path):
@@ -500,10 +501,11 @@ def test_the_communication_grid_ends_exactly_on_the_interval(run, interval):
     assert np.allclose(np.diff(fine), rs.fine_step) or len(fine) <= 1 or rs.fine_window == 0
 
 
-@pytest.mark.parametrize("format_", [None, 1, 3])
+@pytest.mark.parametrize("format_", [None, 1, FORMAT - 1, FORMAT + 1])
 def test_a_folder_of_another_format_is_refused_untouched(tmp_path, reference, format_):
-    """run.json without "format" (written with a pickled checkpoint) or of a format
-    this version does not know: --resume, --hours to extend it, plot and validate
+    """run.json without "format" (written with a pickled checkpoint), of an earlier
+    format (other column names) or of a format this version does not know:
+    --resume, --hours to extend it, plot and validate
     each refuse with one line naming both formats, and nothing in the folder
     changes."""
     import shutil
@@ -511,7 +513,7 @@ def test_a_folder_of_another_format_is_refused_untouched(tmp_path, reference, fo
     out = tmp_path / "old"
     shutil.copytree(reference / "fixed", out)
     st = json.loads((out / "run.json").read_text())
-    assert st["format"] == 2
+    assert st["format"] == FORMAT
     if format_ is None:
         del st["format"]
     else:
@@ -523,5 +525,6 @@ def test_a_folder_of_another_format_is_refused_untouched(tmp_path, reference, fo
                  ("run", "--out", str(out), "--resume", "--hours", "4", "--quiet"),
                  ("plot", str(out)), ("validate", str(out))):
         line = one_error_line(cli(*args))
-        assert f"is of folder format {found}; this droopmpc reads format 2 only" in line, args
+        expect = f"is of folder format {found}; this droopmpc reads format {FORMAT} only"
+        assert expect in line, args
     assert snapshot(out) == before

@@ -121,14 +121,14 @@ def test_plant_csv_text_is_byte_for_byte_what_pandas_writes():
     awkward = np.array([5e-324, 1.7976931348623157e308, -0.0, 0.1 + 0.2, np.nan, 1e16,
                         123456789.0, -1e-5])
     table = {"t": np.cumsum(rng.uniform(0.01, 10, n)), "k": 3,
-             "x": np.concatenate([awkward, rng.normal(0, 1e3, n - len(awkward))]),
+             "x_B": np.concatenate([awkward, rng.normal(0, 1e3, n - len(awkward))]),
              "y": rng.lognormal(0, 20, n), "u": 0.30000000000000004, "on": True,
              "flag": rng.integers(0, 2, n), "b": rng.integers(0, 2, n).astype(bool)}
     frame = pd.DataFrame({k: (v if np.ndim(v) else [v] * n) for k, v in table.items()})
     for header in (True, False):
         assert csv_text(table, n, header) == frame.to_csv(index=False, header=header)
     back = pd.read_csv(io.StringIO(csv_text(table, n, True)))
-    assert np.array_equal(back["x"].to_numpy(), table["x"], equal_nan=True)
+    assert np.array_equal(back["x_B"].to_numpy(), table["x_B"], equal_nan=True)
     assert np.array_equal(back["y"].to_numpy(), table["y"])
     with pytest.raises(ValueError, match="column t has shape"):
         csv_text({"t": np.zeros(3)}, 4, True)
@@ -145,7 +145,7 @@ def _plant(p_F, k, on, u_F, T_ramp=0.0):
     ref = [u * min((tt - kk * 1800.0) / T_ramp, 1.0) if T_ramp and sw else u
            for u, sw, kk, tt in zip(u_F, switched_on, k, t, strict=True)]
     return pd.DataFrame({"t": t, "k": k, "delta_F": on, "p_F": p_F, "u_F": u_F,
-                         "u_F_ref": ref, "p_B": 0.0, "x": 1.0})
+                         "u_ref_F": ref, "p_B": 0.0, "x_B": 1.0})
 
 
 def test_an_fc_start_up_is_not_a_violation_but_a_later_dip_is():
@@ -179,7 +179,7 @@ def test_with_ramped_references_the_start_up_lasts_until_the_reference_is_up():
     args = dict(p_F=[0.0, 0.25, 0.15, 0.22, 0.18, 0.3], k=[0, 1, 1, 1, 1, 1],
                 on=[0, 1, 1, 1, 1, 1], u_F=[0.0] + [0.2] * 5)
     ramped = _plant(**args, T_ramp=30.0)
-    assert ramped["u_F_ref"].tolist()[1:4] == pytest.approx([0.2 / 3, 0.4 / 3, 0.2])
+    assert ramped["u_ref_F"].tolist()[1:4] == pytest.approx([0.2 / 3, 0.4 / 3, 0.2])
     # samples at 1810 s (0.25), 1820 (0.15), 1830 (0.22: reference up), 1840 (0.18)
     assert fc_startup(ramped, cfg).tolist() == [False, True, True, False, False, False]
     assert limit_violations(ramped, cfg, fc_startup(ramped, cfg))["p_F"]["count"] == 1

@@ -98,13 +98,13 @@ def test_per_unit_arguments_name_the_units():
     inst = topology_instance(np.random.default_rng(0), T, mpc.params)
     with pytest.raises(ParameterError, match=r"x0 must be a mapping by unit name \(B1, B2\)"):
         mpc.solve(**dict(inst, x0=0.5))
-    with pytest.raises(ParameterError, match=r"delta_F_prev must give a value for each of "
+    with pytest.raises(ParameterError, match=r"delta_prev must give a value for each of "
                                              r"F1, F2, got F1"):
-        mpc.solve(**dict(inst, delta_F_prev={"F1": 1}))
+        mpc.solve(**dict(inst, delta_prev={"F1": 1}))
     with pytest.raises(ParameterError, match=r"x0\[B2\] = -1.0 must be a finite number"):
         mpc.solve(**dict(inst, x0={"B1": 0.5, "B2": -1.0}))
-    with pytest.raises(ParameterError, match=r"delta_F_prev\[F2\] = 2 must be 0 or 1"):
-        mpc.solve(**dict(inst, delta_F_prev={"F1": 1, "F2": 2}))
+    with pytest.raises(ParameterError, match=r"delta_prev\[F2\] = 2 must be 0 or 1"):
+        mpc.solve(**dict(inst, delta_prev={"F1": 1, "F2": 2}))
 
 
 def _case_study(n_fc: int, n_bat: int, n: int, seed: int):
@@ -239,7 +239,7 @@ def test_an_expensive_fc_stays_off_when_a_cheap_one_can_carry_the_load():
     T = Topology((dear, cheap), (Battery("B", -1.0, 1.0, 0.2, 3.0, 1.5, 0.1),))
     mpc = MinmaxMPC(P, "adaptive", settings=EXACT, topology=T)
     J = P.J
-    d = mpc.solve(x0=1.5, delta_F_prev={"Fc": 1, "Fd": 1}, w_PV_low=np.zeros(J),
+    d = mpc.solve(x0=1.5, delta_prev={"Fc": 1, "Fd": 1}, w_PV_low=np.zeros(J),
                   w_PV_high=np.zeros(J), w_L_low=np.full(J, 0.9), w_L_high=np.full(J, 1.1))
     tr = d.trajectories
     assert d.path == "optimal" and d.delta == {"Fd": 0, "Fc": 1}
@@ -258,7 +258,7 @@ def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
     for inst in insts:
         d = mpc.solve(**inst)
         assert d.path == "optimal"
-        pvec = mpc.problem.parameter_vector(inst["x0"], inst["delta_F_prev"],
+        pvec = mpc.problem.parameter_vector(inst["x0"], inst["delta_prev"],
                                             np.minimum(inst["w_PV_low"], Ps.p_PV_max),
                                             np.minimum(inst["w_PV_high"], Ps.p_PV_max),
                                             inst["w_L_low"], inst["w_L_high"])
@@ -271,7 +271,7 @@ def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
     J = Ps.J
     capacity = sum(U.p_max for U in T.units)
     d = mpc.solve(x0={U.name: U.x_min for U in T.batteries},
-                  delta_F_prev={U.name: 1 for U in T.fuel_cells}, w_PV_low=[0] * J,
+                  delta_prev={U.name: 1 for U in T.fuel_cells}, w_PV_low=[0] * J,
                   w_PV_high=[0] * J, w_L_low=[capacity + 0.5] * J,
                   w_L_high=[capacity + 0.7] * J)
     assert d.path == "soft" and d.relaxation["shed"] > 0.5

@@ -12,7 +12,7 @@ import pytest
 
 from cosim.analyses.smallsignal import coefficients, plant_modes
 from cosim.analyses.validate import references, steady_frame, validate, validate_frames
-from cosim.engine.schema import PAPER, RunSchema, interval_hours
+from cosim.engine.schema import PAPER, RunSchema, interval_hours, reference
 from cosim.errors import RunFolderError
 from cosim.studies.sensitivity import one_case, sensitivity
 from plant import Plant
@@ -42,9 +42,9 @@ def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
     inputs = dict(u_F=1.0, u_B=0.2, u_PV=0.0, chi_F=0.5, chi_B=0.5, delta_F=True,
                   w_PV=0.0, w_L=1.2)
     cols = ("p_F", "p_B", "mu", "p_shed", *PAPER.references)
-    flags = ("lim_F", "lim_B", "lim_soc", "shedding")
+    flags = ("lim_F", "lim_B", "lim_soc_B", "shedding")
     steps, frames = [], []
-    with Plant(fmu_path, parameters={"x_0": 1.5}, inputs=inputs) as p:
+    with Plant(fmu_path, parameters={"x_0_B": 1.5}, inputs=inputs) as p:
         for k, change in enumerate([{}, {"u_F": 1.9, "u_B": 0.0, "w_L": 2.6}]):
             inputs.update(change)
             p.set(**{n: v for n, v in inputs.items()})
@@ -59,7 +59,7 @@ def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
             frames.append(f)
             steps.append(dict(k=k, **{n: inputs[n] for n in ("u_F", "u_B", "u_PV", "chi_F",
                                                               "chi_B")},
-                              delta_F=1, delta_F_prev=1))
+                              delta_F=1, delta_prev_F=1))
     return pd.DataFrame(steps), pd.concat(frames, ignore_index=True)
 
 
@@ -67,10 +67,10 @@ def test_no_change_interval_is_exact_and_saturation_is_flagged(fmu_path):
     steps, plant = _hand_run(fmu_path)
     v = validate_frames(steps, plant, PAPER)
     quiet, sat = v.iloc[0], v.iloc[1]
-    assert max(quiet["err_F_max"], quiet["err_B_max"]) < 1e-9
+    assert max(quiet["err_max_F"], quiet["err_max_B"]) < 1e-9
     assert abs(quiet["energy_err_F"]) < 1e-9 and quiet["assumption_can_hold"]
     assert sat["saturated"] and not sat["assumption_can_hold"]
-    assert sat["err_F_max"] > 0.01  # the steady-state model ignores the FC limit
+    assert sat["err_max_F"] > 0.01  # the steady-state model ignores the FC limit
 
 
 def test_damaged_or_incomplete_folder_gives_a_clear_message(tmp_path, fmu_path):
@@ -172,7 +172,7 @@ def test_the_fmus_references_are_the_closed_form_of_the_ramps(fmu_path):
     names = PAPER.references
     grid = np.arange(0.0, 1800.0 + 1e-9, 20.0)
     frames, steps, prev = [], [], True
-    with Plant(fmu_path, parameters={"T_ramp": T, "x_0": 1.5},
+    with Plant(fmu_path, parameters={"T_ramp": T, "x_0_B": 1.5},
                inputs={**plan[0], "w_PV": 0.3, "w_L": 1.0}) as p:
         for k, u in enumerate(plan):
             p.set(**u)
@@ -184,7 +184,7 @@ def test_the_fmus_references_are_the_closed_form_of_the_ramps(fmu_path):
             f.insert(1, "k", k)
             f["w_PV"], f["w_L"] = w_pv[:-1], 1.0  # held over each step, as the master saves
             frames.append(f)
-            steps.append(dict(k=k, **u, delta_F_prev=int(prev)))
+            steps.append(dict(k=k, **u, delta_prev_F=int(prev)))
             prev = u["delta_F"]
     plant, steps = pd.concat(frames, ignore_index=True), pd.DataFrame(steps)
     steps["delta_F"] = steps["delta_F"].astype(int)
@@ -192,11 +192,12 @@ def test_the_fmus_references_are_the_closed_form_of_the_ramps(fmu_path):
     on = plant["k"].to_numpy() != 2  # the FC's references do not matter while it is off
     for n in PAPER.ramped:
         sel = on if n in ("u_F", "chi_F") else slice(None)
-        assert np.allclose(got[n][sel], plant[f"{n}_ref"].to_numpy()[sel], rtol=0,
+        assert np.allclose(got[n][sel], plant[reference(n)].to_numpy()[sel], rtol=0,
                            atol=1e-12), n
     moving = (plant["t"] - plant["k"] * 1800.0 < T).to_numpy() & (plant["k"] > 0).to_numpy()
     assert np.ptp(got["u_B"][moving]) > 0.3  # the test sees ramps, not only end values
-    assert all(np.array_equal(references(plant, PAPER)[n], plant[f"{n}_ref"]) for n in PAPER.ramped)
+    refs = references(plant, PAPER)
+    assert all(np.array_equal(refs[n], plant[reference(n)]) for n in PAPER.ramped)
     ss = steady_frame(plant, steps, PAPER)  # after the ramps, along-ramp = plan
     assert np.array_equal(ss["mu"].to_numpy()[~moving], ss["mu_sync"].to_numpy()[~moving])
     assert not np.allclose(ss["mu"].to_numpy()[moving], ss["mu_sync"].to_numpy()[moving])

@@ -33,7 +33,7 @@ def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig, fc=None) -> np.ndarra
     """The samples of FC start-ups (of every FC, or of ``fc``, a FuelCell of the
     run's topology). In an interval where the FC is switched on (off in the
     interval before), the start-up lasts from the switch-on until its power first
-    reaches p_F_min once its own reference has (``u_<fc>_ref``, as the FMU
+    reaches p_F_min once its own reference has (``u_ref_<fc>``, as the FMU
     recorded it): connected at zero power, the FC must pass below its minimum,
     and with ramped references (``[plant] T_ramp``) its setpoint rises from 0 and
     passes p_F_min only after T_ramp * p_F_min / u_F. A start-up is not a
@@ -47,7 +47,7 @@ def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig, fc=None) -> np.ndarra
     k = plant["k"].to_numpy()
     on = plant[f"delta_{fc.name}"].to_numpy() > 0.5
     p_F, u_F = plant[f"p_{fc.name}"].to_numpy(), plant[f"u_{fc.name}"].to_numpy()
-    u_ref = plant[f"u_{fc.name}_ref"].to_numpy()
+    u_ref = plant[f"u_ref_{fc.name}"].to_numpy()
     mask = np.zeros(len(plant), dtype=bool)
     starts = np.flatnonzero(np.diff(k) != 0) + 1  # first row of every interval but k0
     for i in starts:

@@ -37,7 +37,7 @@ from plant import droop_sharing
 
 from ..config import ExperimentConfig
 from ..engine.folders import OwnedFolder, RunFolder, StudyFolder
-from ..engine.schema import PAPER, RunSchema, interval_hours
+from ..engine.schema import PAPER, RunSchema, interval_hours, reference
 from ..errors import RunFolderError
 from .metrics import TRANSIENT_S, ordered_sum
 from .plots import COLOURS, STYLE, save, subscript, unit_colours
@@ -54,11 +54,11 @@ def _columns(schema: RunSchema) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
 def references(plant: pd.DataFrame, schema: RunSchema) -> dict[str, np.ndarray]:
     """The references the FMU's units used at every saved sample, as the FMU output
-    them (``u_F_ref`` ..., :attr:`RunSchema.references`), by input name: after an
+    them (``u_ref_F`` ..., :attr:`RunSchema.references`), by input name: after an
     update each ramps over ``[plant] T_ramp`` from the previous input to the new
     one (the FMU's model.c states how; tests/test_validation.py checks its
     outputs against a closed form), and is the input itself once the ramp is over."""
-    return {n: plant[f"{n}_ref"].to_numpy() for n in schema.ramped}
+    return {n: plant[reference(n)].to_numpy() for n in schema.ramped}
 
 
 def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, schema: RunSchema
@@ -149,8 +149,8 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema
             mu_sync_dev_transient=float(np.max(mu_swing[first_minute], initial=0.0)),
         )
         for n in units:
-            row[f"err_{n}_mean"] = float(np.mean(np.abs(e[n][after])))
-            row[f"err_{n}_max"] = float(np.max(np.abs(e[n][after])))
+            row[f"err_mean_{n}"] = float(np.mean(np.abs(e[n][after])))
+            row[f"err_max_{n}"] = float(np.max(np.abs(e[n][after])))
         for n in units:
             row[f"energy_err_{n}"] = float(np.sum(e[n] * dt) / 3600)
         row.update(
@@ -170,7 +170,9 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema
 
 
 def _units_of(v: pd.DataFrame) -> list[str]:
-    return [c[4:-5] for c in v.columns if c.startswith("err_") and c.endswith("_mean")]
+    """The units of a validation table, from its err_mean_<unit> columns."""
+    head = "err_mean_"
+    return [c[len(head):] for c in v.columns if c.startswith(head)]
 
 
 def summarise(v: pd.DataFrame) -> dict:
@@ -185,11 +187,11 @@ def summarise(v: pd.DataFrame) -> dict:
         settling_median_s=float(ok["settling_s"].median()) if len(ok) else None,
         settling_max_s=float(ok["settling_s"].max()) if len(ok) else None,
         err_after_settling_median_pu=float(
-            np.median(np.max([ok[f"err_{n}_mean"] for n in units], axis=0))
+            np.median(np.max([ok[f"err_mean_{n}"] for n in units], axis=0))
         )
         if len(ok)
         else None,
-        err_after_settling_max_pu=float(np.max(np.max([ok[f"err_{n}_max"] for n in units],
+        err_after_settling_max_pu=float(np.max(np.max([ok[f"err_max_{n}"] for n in units],
                                                       axis=0)))
         if len(ok)
         else None,
@@ -278,7 +280,7 @@ def plot_validation(
             units = _units_of(vv)
             axes[0].semilogy(
                 vv["time_h"],
-                np.max([vv[f"err_{n}_max"] for n in units], axis=0) + 1e-12,
+                np.max([vv[f"err_max_{n}"] for n in units], axis=0) + 1e-12,
                 ls=ls,
                 color="k" if g == "adaptive" else "0.5",
                 label=g,

@@ -178,7 +178,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             b = forecaster.bounds(k, CONFIGURATIONS[setup.gains][1])
             c1 = clock()
             d = mpc.solve(x0={n: float(v) for n, v in x_k.items()},
-                          delta_F_prev={n: int(v) for n, v in delta_prev.items()}, **b)
+                          delta_prev={n: int(v) for n, v in delta_prev.items()}, **b)
             c2 = clock()
             timing["forecast"] += c1 - c0
             timing["mpc"] += c2 - c1

@@ -20,10 +20,10 @@ from controller.topology import Topology
 
 @dataclass(frozen=True)
 class RunSchema:
-    """The columns of one topology's run tables (controller.topology; the paper's
-    topology gives the paper's names, :data:`PAPER`). Per unit n: p_n, pm_n, mu_n,
-    E_n, lim_n recorded, u_n, chi_n (and delta_n for an FC) applied; per battery its
-    state of charge (``x`` where there is one battery, else x_<n>)."""
+    """The columns of one topology's run tables (controller.topology). Every
+    per-unit column is ``<symbol>_<unit>``, as the FMU's variables: per unit n
+    p_n, pm_n, mu_n, E_n, lim_n, u_ref_n, chi_ref_n recorded, u_n, chi_n (and
+    delta_n for an FC) applied; per battery its state of charge x_n and lim_soc_n."""
 
     units: tuple[str, ...]          # every grid-forming unit, FCs first
     fcs: tuple[str, ...]
@@ -35,10 +35,8 @@ class RunSchema:
     def of(cls, topology) -> RunSchema:
         fcs = tuple(u.name for u in topology.fuel_cells)
         bats = tuple(u.name for u in topology.batteries)
-        one = len(bats) == 1
-        return cls(fcs + bats, fcs, bats,
-                   ("x",) if one else tuple(f"x_{b}" for b in bats),
-                   ("lim_soc",) if one else tuple(f"lim_soc_{b}" for b in bats))
+        return cls(fcs + bats, fcs, bats, tuple(f"x_{b}" for b in bats),
+                   tuple(f"lim_soc_{b}" for b in bats))
 
     @property
     def ramped(self) -> tuple[str, ...]:
@@ -49,9 +47,10 @@ class RunSchema:
 
     @property
     def references(self) -> tuple[str, ...]:
-        """The FMU's outputs of the references in use, ``<input>_ref`` of
-        :attr:`ramped` (what the units' droop laws follow at each instant)."""
-        return tuple(f"{n}_ref" for n in self.ramped)
+        """The FMU's outputs of the references in use, ``u_ref_<n>``, ``u_ref_PV``,
+        ``chi_ref_<n>``, in the order of :attr:`ramped` (what the units' droop laws
+        follow at each instant)."""
+        return tuple(reference(n) for n in self.ramped)
 
     @property
     def record(self) -> tuple[str, ...]:
@@ -80,17 +79,17 @@ class RunSchema:
     @property
     def measured(self) -> tuple[str, ...]:
         """steps.csv: the state of charge each MPC step started from, per battery."""
-        return ("x_measured",) if len(self.soc) == 1 else tuple(
-            f"x_measured_{b}" for b in self.batteries)
+        return tuple(f"x_measured_{b}" for b in self.batteries)
 
     @property
     def previous(self) -> tuple[str, ...]:
         """steps.csv: the FCs' on/off bits of the step before, per FC."""
-        return ("delta_F_prev",) if self.fcs == ("F",) else tuple(
-            f"delta_prev_{f}" for f in self.fcs)
+        return tuple(f"delta_prev_{f}" for f in self.fcs)
 
     @property
     def predicted(self) -> tuple[str, ...]:
+        """steps.csv: the first step's prediction of each case, ``pred_<signal>_<case>``
+        (a case, like a horizon step, is appended to the whole signal)."""
         return tuple(f"pred_{n}_{s}" for s in ("high", "low") for n in (
             *(f"p_{u}" for u in self.units), "p_PV", "mu", *self.soc))
 
@@ -100,6 +99,13 @@ class RunSchema:
         head = ("k", "time_h", *self.measured, *self.previous, *self.applied, "objective",
                 "gap", "solve_time", "path", "status", "relaxation", "w_PV_real", "w_L_real")
         return (*head, *bounds, *self.predicted, "message")
+
+
+def reference(name: str) -> str:
+    """The FMU output of the reference in use of the input ``name`` (``u_F`` ->
+    ``u_ref_F``, ``chi_B1`` -> ``chi_ref_B1``, ``u_PV`` -> ``u_ref_PV``)."""
+    symbol, unit = name.split("_", 1)
+    return f"{symbol}_ref_{unit}"
 
 
 BOUND_KEYS = ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")

@@ -14,9 +14,9 @@ Per case (the FMU, plant parameter ``T_ramp``):
 
 - ``mu_peak``: max |mu - mu_ss| with mu_ss = 0 of the new inputs (the MPC's view);
 - ``mu_sync_peak``: max |mu - mu_sync|, mu_sync the synchronized motion along the
-  ramped references (``u_F_ref`` ...; how far the ramp itself is from quasi-static);
+  ramped references (``u_ref_F`` ...; how far the ramp itself is from quasi-static);
 - ``fc_undershoot``: max(p_F_min - p_F, 0), pu;
-- ``lead``: p_F - u_F_ref halfway through the ramp, pu, against ``lead_closed_form``
+- ``lead``: p_F - u_ref_F halfway through the ramp, pu, against ``lead_closed_form``
   (:func:`lead_closed_form`);
 - ``settling``: the time after the update until p_F stays within 1 % of the
   move of its steady state, s;
@@ -97,7 +97,7 @@ def update(T: float, a: float, b: float, X_: float, move: str, t: np.ndarray,
     start, to = MOVES[move]
     before = dict(COMMON, **start, chi_F=a, chi_B=b)
     after = dict(before, **to, chi_F=b, chi_B=a)
-    params = dict(T_ramp=T, X_F=X_, X_B=X_, x_0=1.5, p_F_min=P_F_MIN)
+    params = dict(T_ramp=T, X_F=X_, X_B=X_, x_0_B=1.5, p_min_F=P_F_MIN)
     with Plant(fmu_path, parameters=params, inputs=before) as p:
         p.set(**{k: after[k] for k in ("u_F", "u_B", "chi_F", "chi_B")})
         rows, _ = p.sweep(t, {}, names)
@@ -110,7 +110,7 @@ def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
 
     out = dict(T_ramp=T, chi_from=(a, b), X=X_, move=move, lost_sync=False)
     t = grid(T)
-    names = ("p_F", "mu", "u_F_ref", "u_B_ref", "chi_F_ref", "chi_B_ref")
+    names = ("p_F", "mu", "u_ref_F", "u_ref_B", "chi_ref_F", "chi_ref_B")
     try:
         before, after, rows = update(T, a, b, X_, move, t, names, fmu_path)
     except PlantError as exc:
@@ -118,8 +118,8 @@ def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
         return out
     ss = steady_state(**after)
     r = dict(zip(names, rows.T, strict=True))
-    sync = steady_state(u_F=r["u_F_ref"], u_B=r["u_B_ref"], u_PV=before["u_PV"],
-                        chi_F=r["chi_F_ref"], chi_B=r["chi_B_ref"], w_PV=before["w_PV"],
+    sync = steady_state(u_F=r["u_ref_F"], u_B=r["u_ref_B"], u_PV=before["u_PV"],
+                        chi_F=r["chi_ref_F"], chi_B=r["chi_ref_B"], w_PV=before["w_PV"],
                         w_L=before["w_L"])
     tt = t[1:]
     dt = np.diff(t)
@@ -136,7 +136,7 @@ def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
     if T > 0:  # halfway through the ramp, where its motion is steady
         i = int(np.argmin(np.abs(tt - T / 2)))
         u_mid = before["u_F"] + du * tt[i] / T
-        out.update(lead=float(r["p_F"][i] - r["u_F_ref"][i]),
+        out.update(lead=float(r["p_F"][i] - r["u_ref_F"][i]),
                    lead_closed_form=float(lead_closed_form(
                        du / T, a + b, u_mid, before["w_L"] - u_mid, X_)))
     return out

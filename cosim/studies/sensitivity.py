@@ -59,11 +59,11 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
         tau_B=tau,
         X_F=X_,
         X_B=X_,
-        x_0=1.5,
+        x_0_B=1.5,
         k_lim=min(0.5, 0.5 / tau),
-        p_F_max=10.0,
-        p_B_max=10.0,
-        p_B_min=-10.0,
+        p_max_F=10.0,
+        p_max_B=10.0,
+        p_min_B=-10.0,
     )
     old = steady_state(**inputs)
     step = ss.p_F - old.p_F

@@ -14,7 +14,7 @@
 #define DROOP_CONFIG_H
 
 #define MODEL_IDENTIFIER "DroopMicrogrid"
-#define MODEL_GUID "{6d0f4f0e-3b1a-4c55-9a57-4d4750440002}"
+#define MODEL_GUID "{82f92f62-f3a4-5fe5-8eb2-af0e97e49269}"
 /* Identity of this build, stored in serialized FMU states so that a state
  * from another build is refused. The build passes the SHA-256 of the sources;
  * a rebuild from the FMU's sources/ by another tool falls back to the GUID. */
@@ -47,14 +47,14 @@ typedef enum {
     vr_V_F = 105,
     vr_V_B = 106,
     vr_V_0 = 107,
-    vr_x_0 = 108,
-    vr_x_min = 109,
-    vr_x_max = 110,
+    vr_x_0_B = 108,
+    vr_x_min_B = 109,
+    vr_x_max_B = 110,
     vr_x_band = 111,
-    vr_p_F_min = 112,
-    vr_p_F_max = 113,
-    vr_p_B_min = 114,
-    vr_p_B_max = 115,
+    vr_p_min_F = 112,
+    vr_p_max_F = 113,
+    vr_p_min_B = 114,
+    vr_p_max_B = 115,
     vr_k_lim = 116,
     vr_rtol = 117,
     vr_atol = 118,
@@ -67,7 +67,7 @@ typedef enum {
     vr_mu = 205,
     vr_mu_F = 206,
     vr_mu_B = 207,
-    vr_x = 208,
+    vr_x_B = 208,
     vr_E_F = 209,
     vr_E_B = 210,
     vr_E_PV = 211,
@@ -79,15 +79,15 @@ typedef enum {
     vr_theta_0 = 217,
     vr_lim_F = 230,
     vr_lim_B = 231,
-    vr_lim_soc = 232,
+    vr_lim_soc_B = 232,
     vr_shedding = 233,
     vr_n_steps = 240,
     vr_T_ramp = 120,
-    vr_u_F_ref = 218,
-    vr_u_B_ref = 219,
-    vr_u_PV_ref = 220,
-    vr_chi_F_ref = 221,
-    vr_chi_B_ref = 222
+    vr_u_ref_F = 218,
+    vr_u_ref_B = 219,
+    vr_u_ref_PV = 220,
+    vr_chi_ref_F = 221,
+    vr_chi_ref_B = 222
 } ValueReference;
 
 /* The parameter that fmi2SetupExperiment's tolerance sets, unless the parameter
@@ -113,14 +113,14 @@ typedef enum {
     ENTRY(vr_V_F, "V_F", T_REAL, K_PARAMETER, V[0], 0.5, 1.5) \
     ENTRY(vr_V_B, "V_B", T_REAL, K_PARAMETER, V[1], 0.5, 1.5) \
     ENTRY(vr_V_0, "V_0", T_REAL, K_PARAMETER, V_0, 0.5, 1.5) \
-    ENTRY(vr_x_0, "x_0", T_REAL, K_PARAMETER, x_0[0], 0.0, 1000.0) \
-    ENTRY(vr_x_min, "x_min", T_REAL, K_PARAMETER, x_min[0], 0.0, 1000.0) \
-    ENTRY(vr_x_max, "x_max", T_REAL, K_PARAMETER, x_max[0], 0.0, 1000.0) \
+    ENTRY(vr_x_0_B, "x_0_B", T_REAL, K_PARAMETER, x_0[0], 0.0, 1000.0) \
+    ENTRY(vr_x_min_B, "x_min_B", T_REAL, K_PARAMETER, x_min[0], 0.0, 1000.0) \
+    ENTRY(vr_x_max_B, "x_max_B", T_REAL, K_PARAMETER, x_max[0], 0.0, 1000.0) \
     ENTRY(vr_x_band, "x_band", T_REAL, K_PARAMETER, x_band, 1e-06, 1.0) \
-    ENTRY(vr_p_F_min, "p_F_min", T_REAL, K_PARAMETER, p_min[0], 0.0, 100.0) \
-    ENTRY(vr_p_F_max, "p_F_max", T_REAL, K_PARAMETER, p_max[0], 0.0, 100.0) \
-    ENTRY(vr_p_B_min, "p_B_min", T_REAL, K_PARAMETER, p_min[1], -100.0, 0.0) \
-    ENTRY(vr_p_B_max, "p_B_max", T_REAL, K_PARAMETER, p_max[1], 0.0, 100.0) \
+    ENTRY(vr_p_min_F, "p_min_F", T_REAL, K_PARAMETER, p_min[0], 0.0, 100.0) \
+    ENTRY(vr_p_max_F, "p_max_F", T_REAL, K_PARAMETER, p_max[0], 0.0, 100.0) \
+    ENTRY(vr_p_min_B, "p_min_B", T_REAL, K_PARAMETER, p_min[1], -100.0, 0.0) \
+    ENTRY(vr_p_max_B, "p_max_B", T_REAL, K_PARAMETER, p_max[1], 0.0, 100.0) \
     ENTRY(vr_k_lim, "k_lim", T_REAL, K_PARAMETER, k_lim, 0.001, 1000.0) \
     ENTRY(vr_rtol, "rtol", T_REAL, K_PARAMETER, rtol, 1e-14, 0.01) \
     ENTRY(vr_atol, "atol", T_REAL, K_PARAMETER, atol, 1e-16, 0.01) \
@@ -134,7 +134,7 @@ typedef enum {
     ENTRY(vr_mu, "mu", T_REAL, K_OUTPUT, mu, 0, 0) \
     ENTRY(vr_mu_F, "mu_F", T_REAL, K_OUTPUT, mu_unit[0], 0, 0) \
     ENTRY(vr_mu_B, "mu_B", T_REAL, K_OUTPUT, mu_unit[1], 0, 0) \
-    ENTRY(vr_x, "x", T_REAL, K_OUTPUT, x[0], 0, 0) \
+    ENTRY(vr_x_B, "x_B", T_REAL, K_OUTPUT, x[0], 0, 0) \
     ENTRY(vr_E_F, "E_F", T_REAL, K_OUTPUT, E[0], 0, 0) \
     ENTRY(vr_E_B, "E_B", T_REAL, K_OUTPUT, E[1], 0, 0) \
     ENTRY(vr_E_PV, "E_PV", T_REAL, K_OUTPUT, E_PV, 0, 0) \
@@ -144,14 +144,14 @@ typedef enum {
     ENTRY(vr_p_shed, "p_shed", T_REAL, K_OUTPUT, p_shed, 0, 0) \
     ENTRY(vr_p_curt, "p_curt", T_REAL, K_OUTPUT, p_curt, 0, 0) \
     ENTRY(vr_theta_0, "theta_0", T_REAL, K_OUTPUT, theta_0, 0, 0) \
-    ENTRY(vr_u_F_ref, "u_F_ref", T_REAL, K_OUTPUT, u_ref[0], 0, 0) \
-    ENTRY(vr_u_B_ref, "u_B_ref", T_REAL, K_OUTPUT, u_ref[1], 0, 0) \
-    ENTRY(vr_u_PV_ref, "u_PV_ref", T_REAL, K_OUTPUT, u_PV_ref, 0, 0) \
-    ENTRY(vr_chi_F_ref, "chi_F_ref", T_REAL, K_OUTPUT, chi_ref[0], 0, 0) \
-    ENTRY(vr_chi_B_ref, "chi_B_ref", T_REAL, K_OUTPUT, chi_ref[1], 0, 0) \
+    ENTRY(vr_u_ref_F, "u_ref_F", T_REAL, K_OUTPUT, u_ref[0], 0, 0) \
+    ENTRY(vr_u_ref_B, "u_ref_B", T_REAL, K_OUTPUT, u_ref[1], 0, 0) \
+    ENTRY(vr_u_ref_PV, "u_ref_PV", T_REAL, K_OUTPUT, u_PV_ref, 0, 0) \
+    ENTRY(vr_chi_ref_F, "chi_ref_F", T_REAL, K_OUTPUT, chi_ref[0], 0, 0) \
+    ENTRY(vr_chi_ref_B, "chi_ref_B", T_REAL, K_OUTPUT, chi_ref[1], 0, 0) \
     ENTRY(vr_lim_F, "lim_F", T_BOOLEAN, K_OUTPUT, lim[0], 0, 0) \
     ENTRY(vr_lim_B, "lim_B", T_BOOLEAN, K_OUTPUT, lim[1], 0, 0) \
-    ENTRY(vr_lim_soc, "lim_soc", T_BOOLEAN, K_OUTPUT, lim_soc[0], 0, 0) \
+    ENTRY(vr_lim_soc_B, "lim_soc_B", T_BOOLEAN, K_OUTPUT, lim_soc[0], 0, 0) \
     ENTRY(vr_shedding, "shedding", T_BOOLEAN, K_OUTPUT, shedding, 0, 0) \
     ENTRY(vr_n_steps, "n_steps", T_INTEGER, K_OUTPUT, n_steps, 0, 0)
 
@@ -217,11 +217,11 @@ typedef struct {
 /* Names for messages, per unit in unit order (per battery for the SoC) */
 #define NAMES_P {"p_F", "p_B"}
 #define NAMES_CHI {"chi_F", "chi_B"}
-#define NAMES_P_MIN {"p_F_min", "p_B_min"}
-#define NAMES_P_MAX {"p_F_max", "p_B_max"}
-#define NAMES_X_0 {"x_0"}
-#define NAMES_X_MIN {"x_min"}
-#define NAMES_X_MAX {"x_max"}
+#define NAMES_P_MIN {"p_min_F", "p_min_B"}
+#define NAMES_P_MAX {"p_max_F", "p_max_B"}
+#define NAMES_X_0 {"x_0_B"}
+#define NAMES_X_MIN {"x_min_B"}
+#define NAMES_X_MAX {"x_max_B"}
 #define TAU_NAMES "tau_F, tau_B"
 
 /* pu past an energy limit over which a held battery's angle is drawn in to
