@@ -17,8 +17,9 @@ import warnings
 
 from statsmodels.tsa.statespace.sarimax import SARIMAX
 
+from controller import MicrogridParameters
 from controller.data import MicrogridData
-from controller.forecast import SEASON, Forecaster
+from controller.forecast import Forecaster
 
 
 def main() -> None:
@@ -28,7 +29,8 @@ def main() -> None:
     args = ap.parse_args()
     data = MicrogridData()
     t0 = time.perf_counter()
-    fc = Forecaster(data, J=6, hours=args.steps / 2, p_PV_max=4.0)
+    P = MicrogridParameters()   # Table II: J = 6, dT = 0.5 h
+    fc = Forecaster(data, P, hours=args.steps * P.dT)
     fit = time.perf_counter() - t0
     per = []
     for k in range(args.steps):
@@ -42,7 +44,7 @@ def main() -> None:
     # baseline: statsmodels' simulation smoother for the same fitted models
     models = []
     for y, ar, m in ((fc.ghi, 1, fc.pv_model), (fc.w_L, 0, fc.load_model)):
-        mod = SARIMAX(y[: fc.n_train], order=(ar, 0, 0), seasonal_order=(0, 1, 0, SEASON),
+        mod = SARIMAX(y[: fc.n_train], order=(ar, 0, 0), seasonal_order=(0, 1, 0, P.steps_per_day),
                       trend="n")
         params = [m.phi, m.sigma2] if ar else [m.sigma2]
         models.append((y, mod.filter(params)))

@@ -17,8 +17,10 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from microgrid import paper
 from plant import Plant, build_fmu
-from plant.reference_ode import PlantParameters, rhs, steady_start
+from plant.parameters import PlantDynamics
+from plant.reference_ode import rhs, steady_start
 
 
 def input_sequence(hours: float, seed: int = 1) -> list[dict]:
@@ -49,11 +51,11 @@ def run_fmu(fmu, seq) -> tuple[float, float]:
 
 
 def run_scipy(seq, method: str) -> float:
-    prm = PlantParameters()
-    s = steady_start(seq[0], 1.5, prm)
+    topology, dynamics = paper({"microgrid": {"x_0": 1.5}}), PlantDynamics()
+    s = steady_start(seq[0], topology, dynamics)
     w0 = time.perf_counter()
     for u in seq:
-        s = solve_ivp(rhs, (0, 60), s, args=(u, prm), method=method, rtol=1e-8,
+        s = solve_ivp(rhs, (0, 60), s, args=(u, topology, dynamics), method=method, rtol=1e-8,
                       atol=1e-10).y[:, -1]
     return time.perf_counter() - w0
 

@@ -52,7 +52,7 @@ def topology_of(n: int):
 
 def instances_of(T, P, n: int, seed: int) -> list[dict]:
     rng = np.random.default_rng(seed)
-    return [topology_instance(rng, T, P, hard=i % 2 == 1) for i in range(n)]
+    return [topology_instance(rng, T, hard=i % 2 == 1) for i in range(n)]
 
 
 def measure(mpc: MinmaxMPC, insts: list[dict]) -> dict:
@@ -78,18 +78,17 @@ def fmu_48h(n: int, repeats: int) -> tuple[float, int]:
     from controller.data import MicrogridData
     from plant import Plant
     from plant.build import build_fmu
-    from plant.generate import plant_units
 
     T = topology_of(n)
-    fmu = build_fmu(topology=plant_units(T))
+    fmu = build_fmu(topology=T)
     cap = sum(u.p_max for u in T.units)
-    scale = sum(u.p_max for u in T.fuel_cells) / 2.0
+    scale = sum(u.p_max for u in T.switched) / 2.0
     data = MicrogridData(load_scale=0.9 * scale, p_PV_peak=4.0 * scale)
     grid = np.arange(0.0, 1800.0 + 1e-9, 10.0)
     walls, steps = [], 0
     for _ in range(repeats):
         t0 = time.perf_counter()
-        inputs = {**{f"delta_{u.name}": True for u in T.fuel_cells},
+        inputs = {**{f"delta_{u.name}": True for u in T.switched},
                   **{f"chi_{u.name}": 0.5 for u in T.units}, "u_PV": 4.0 * scale}
         with Plant(fmu, inputs={**inputs, "w_L": 0.5 * scale, "w_PV": 0.0}) as p:
             for k in range(96):
@@ -135,7 +134,7 @@ def main() -> None:
                 mpc = MinmaxMPC(P, gains, solver=backend, settings=settings, topology=T)
                 size = f"{len(mpc.problem.names)} / {len(mpc.problem.lbg)}"
                 if backend == "gurobi" and not gurobi_admits(mpc):
-                    print(f"| {n} | {len(T.fuel_cells)}+{len(T.batteries)} | {gains} | "
+                    print(f"| {n} | {len(T.switched)}+{len(T.storage)} | {gains} | "
                           f"gurobi | {size} | (beyond the size-limited licence) |||||| ")
                     continue
                 r = measure(mpc, insts)
@@ -146,7 +145,7 @@ def main() -> None:
                                                     median=statistics.median(t), max=max(t),
                                                     optimal=opt, good=good)
                 base = summary.get((sizes[0], gains, backend), summary[(n, gains, backend)])
-                print(f"| {n} | {len(T.fuel_cells)}+{len(T.batteries)} | {gains} | {backend} "
+                print(f"| {n} | {len(T.switched)}+{len(T.storage)} | {gains} | {backend} "
                       f"| {size} | {statistics.mean(t):.3f} | {statistics.median(t):.3f} | "
                       f"{max(t):.3f} | {opt}/{len(t)} | {good}/{len(t)} | "
                       f"{statistics.median(t) / base['median']:.2f} |", flush=True)

@@ -169,7 +169,7 @@ class MicrogridData:
         return self.load_scale * np.interp(lt, self._l_t, self.load_raw.to_numpy())
 
     # -- interval means for forecasting and judging --------------------------------------
-    def interval_means(self, k0: int, n: int, dT: float = 0.5) -> dict[str, np.ndarray]:
+    def interval_means(self, k0: int, n: int, dT: float) -> dict[str, np.ndarray]:
         """Means over MPC intervals k0 .. k0+n-1 of length dT hours (k = 0 starts at
         ``start``; k0 may be negative for training) of w_PV, w_L, GHI and clear-sky GHI.
 

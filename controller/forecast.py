@@ -33,8 +33,7 @@ import numpy as np
 import pandas as pd
 
 from .data import DataError, MicrogridData
-
-SEASON = 48  # intervals per day at the paper's dT = 30 min; in general 24 h / dT
+from .parameters import MicrogridParameters
 
 
 @dataclass(frozen=True)
@@ -65,10 +64,10 @@ class SeasonalAR:
     phi: float
     sigma2: float
     ar_order: int
-    season: int = SEASON
+    season: int            # the daily season in MPC intervals, 24 h / dT
 
     @classmethod
-    def fit(cls, y: np.ndarray, ar_order: int, name: str, season: int = SEASON) -> SeasonalAR:
+    def fit(cls, y: np.ndarray, ar_order: int, name: str, season: int) -> SeasonalAR:
         from statsmodels.tsa.statespace.sarimax import SARIMAX
 
         y = np.asarray(y, dtype=float)
@@ -119,11 +118,14 @@ class Forecaster:
     ``w_PV_low, w_PV_high, w_L_low, w_L_high``.
     """
 
-    def __init__(self, data: MicrogridData, J: int, hours: float, p_PV_max: float,
-                 settings: ForecastSettings | None = None, dT: float = 0.5):
-        self.data, self.J, self.p_PV_max = data, J, p_PV_max
+    def __init__(self, data: MicrogridData, params: MicrogridParameters, hours: float,
+                 settings: ForecastSettings | None = None):
+        """Fit the models for ``hours`` of the MPC of ``params`` (its horizon J,
+        interval dT and PV limit p_PV_max) from ``data``'s start."""
+        J, dT = params.J, params.dT
+        self.data, self.J, self.p_PV_max = data, J, params.p_PV_max
         self.settings = settings or ForecastSettings()
-        season = int(round(24.0 / dT))  # the daily season in MPC intervals
+        season = params.steps_per_day  # the daily season in MPC intervals
         n_train = int(round(self.settings.train_days * season))
         n_sim = int(np.ceil(hours / dT - 1e-9)) + J
         self.n_train = n_train

@@ -12,8 +12,13 @@ from dataclasses import replace
 
 import numpy as np
 
+from microgrid import Battery, FuelCell, Topology, paper
+
 from .parameters import MicrogridParameters
-from .topology import Battery, FuelCell, Topology
+
+# the paper's FC and battery (Table II): the instances of the paper's microgrid
+# are drawn against their limits
+F, B = paper().units
 
 
 def random_instance(rng: np.random.Generator, params: MicrogridParameters | None = None
@@ -34,7 +39,7 @@ def random_instance(rng: np.random.Generator, params: MicrogridParameters | None
     w_PV_high = np.clip(pv + pv_half, 0, P.p_PV_max)
     w_L_low = np.clip(load - load_half, 0.05, None)
     w_L_high = load + load_half
-    x0 = float(P.x_min + (P.x_max - P.x_min) * rng.beta(1.2, 3.0))
+    x0 = float(B.x_min + (B.x_max - B.x_min) * rng.beta(1.2, 3.0))
     return dict(x0=x0, delta_prev=int(rng.uniform() < 0.7), w_PV_low=w_PV_low,
                 w_PV_high=w_PV_high, w_L_low=w_L_low, w_L_high=w_L_high)
 
@@ -59,14 +64,14 @@ def hard_instance(rng: np.random.Generator, params: MicrogridParameters | None =
     w_PV_high = np.clip(pv + pv_half, 0, P.p_PV_max) * np.ones(J)
     # load a little above what PV leaves for the FC at its minimum: on/off is close;
     # capped so that the FC alone carries the worst case (feasible whatever the SoC)
-    load = np.maximum(pv + P.p_F_min + rng.normal(0, 0.15, J), 0.3)
+    load = np.maximum(pv + F.p_min + rng.normal(0, 0.15, J), 0.3)
     load_half = rng.uniform(0.05, 0.12) * widen
-    w_L_high = np.minimum(load + load_half, w_PV_low + P.p_F_max - 0.2)
+    w_L_high = np.minimum(load + load_half, w_PV_low + F.p_max - 0.2)
     w_L_low = np.clip(np.minimum(load - load_half, w_L_high), 0.05, None)
     near_max = rng.uniform() < 0.5
-    x0 = P.x_max - rng.uniform(0, 0.15) if near_max else P.x_min + rng.uniform(0, 0.15)
+    x0 = B.x_max - rng.uniform(0, 0.15) if near_max else B.x_min + rng.uniform(0, 0.15)
     if night:
-        x0 = rng.uniform(P.x_min + 0.3, P.x_max - 0.3)
+        x0 = rng.uniform(B.x_min + 0.3, B.x_max - 0.3)
     return dict(x0=float(x0), delta_prev=int(night or rng.uniform() < 0.5),
                 w_PV_low=w_PV_low, w_PV_high=w_PV_high, w_L_low=w_L_low, w_L_high=w_L_high)
 
@@ -90,7 +95,7 @@ def scaled_topology(n_fc: int, n_bat: int) -> Topology:
                          x_min=0.2 * size(k), x_max=3.0 * size(k), x_0=0.3 * size(k),
                          c_B=0.1 * (1 + 0.1 * k))
                  for k in range(n_bat))
-    return Topology(fcs, bats)
+    return Topology(fcs + bats)
 
 
 def scaled_parameters(topology: Topology, params: MicrogridParameters | None = None
@@ -98,22 +103,21 @@ def scaled_parameters(topology: Topology, params: MicrogridParameters | None = N
     """Table II with the PV rating scaled to the topology's FC capacity (the paper's
     4 pu PV beside a 2 pu FC)."""
     P = params or MicrogridParameters()
-    scale = sum(u.p_max for u in topology.fuel_cells) / P.p_F_max
+    scale = sum(u.p_max for u in topology.switched) / F.p_max
     return replace(P, p_PV_max=P.p_PV_max * scale)
 
 
 def topology_instance(rng: np.random.Generator, topology: Topology,
-                      params: MicrogridParameters | None = None, hard: bool = False) -> dict:
+                      hard: bool = False) -> dict:
     """An instance of :func:`random_instance` (or :func:`hard_instance`) for a larger
     microgrid: PV and load scaled by the FC capacity against the paper's 2 pu, each
     battery's state of charge drawn within its range, each FC's previous state
     drawn (on with probability 0.7); ``x0`` and ``delta_prev`` by unit name."""
-    P = params or MicrogridParameters()
-    scale = sum(u.p_max for u in topology.fuel_cells) / P.p_F_max
+    scale = sum(u.p_max for u in topology.switched) / F.p_max
     base = (hard_instance if hard else random_instance)(rng, MicrogridParameters())
     inst = {k: np.asarray(base[k]) * scale
             for k in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")}
     inst["x0"] = {b.name: float(b.x_min + (b.x_max - b.x_min) * rng.beta(1.2, 3.0))
-                  for b in topology.batteries}
-    inst["delta_prev"] = {f.name: int(rng.uniform() < 0.7) for f in topology.fuel_cells}
+                  for b in topology.storage}
+    inst["delta_prev"] = {f.name: int(rng.uniform() < 0.7) for f in topology.switched}
     return inst

@@ -29,10 +29,11 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from microgrid import Topology, paper
+
 from .backends import APPLICABLE, BackendUnavailable, RawResult, make_backend
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
 from .problem import Problem1
-from .topology import Topology
 
 # how far a backend's point may violate a constraint (relative to max(1, |bound|)), a
 # bound or integrality and still be applied: above SCIP's feastol 1e-7 and its
@@ -44,7 +45,7 @@ FEASIBILITY_TOL = 1e-5
 class Decision:
     """First-step inputs v(k) and everything needed to audit them.
 
-    Per unit, by the unit's name (controller.topology): ``u`` the setpoints of the
+    Per unit, by the unit's name (microgrid.Topology): ``u`` the setpoints of the
     grid-forming units (0 for an FC that is off), ``delta`` the FCs' on/off bits,
     ``chi`` the droop gains (0 for an FC that is off, as the paper reports it)."""
 
@@ -122,7 +123,7 @@ class MinmaxMPC:
     >>> d = mpc.solve(x0=0.3, delta_prev=1, w_PV_low=[0]*6, w_PV_high=[0]*6,
     ...               w_L_low=[0.8]*6, w_L_high=[1.0]*6)      # doctest: +SKIP
 
-    ``topology`` (default: the paper's, :meth:`Topology.paper` of ``params``) lists
+    ``topology`` (default: the paper's, :func:`microgrid.paper`) lists
     the grid-forming units; with several batteries or FCs, ``x0`` and
     ``delta_prev`` are mappings by unit name.
     """
@@ -140,7 +141,7 @@ class MinmaxMPC:
             settings = SolverSettings(**{**settings.__dict__, "formulation": formulation})
         self.settings = settings
         self.gains = gains
-        self.topology = topology if topology is not None else Topology.paper(self.params)
+        self.topology = topology if topology is not None else paper()
         self.problem = Problem1(self.params, gains, formulation=settings.formulation,
                                 topology=self.topology)
         # TIE_BREAK_NOTE (problem.py): a Pareto robustly optimal plan among the optima
@@ -200,18 +201,18 @@ class MinmaxMPC:
         on/off bits of the previous step; a number each for the paper's topology,
         else mappings by unit name."""
         J, P, T = self.params.J, self.params, self.topology
-        x0s = T.per_unit("x0", x0, "battery")
-        dps = T.per_unit("delta_prev", delta_prev, "fc")
-        for U, v in zip(T.batteries, x0s, strict=True):
+        x0s = T.per_unit("x0", x0, T.storage)
+        dps = T.per_unit("delta_prev", delta_prev, T.switched)
+        for U, v in zip(T.storage, x0s, strict=True):
             if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v >= 0):
-                name = "x0" if len(T.batteries) == 1 else f"x0[{U.name}]"
+                name = "x0" if len(T.storage) == 1 else f"x0[{U.name}]"
                 raise ParameterError(f"{name} = {v!r} must be a finite number >= 0 pu h")
-        for U, v in zip(T.fuel_cells, dps, strict=True):
+        for U, v in zip(T.switched, dps, strict=True):
             if v not in (0, 1, True, False):
-                name = "delta_prev" if len(T.fuel_cells) == 1 else f"delta_prev[{U.name}]"
+                name = "delta_prev" if len(T.switched) == 1 else f"delta_prev[{U.name}]"
                 raise ParameterError(f"{name} = {v!r} must be 0 or 1")
-        x0 = dict(zip([U.name for U in T.batteries], map(float, x0s), strict=True))
-        delta_prev = dict(zip([U.name for U in T.fuel_cells], map(int, dps), strict=True))
+        x0 = dict(zip([U.name for U in T.storage], map(float, x0s), strict=True))
+        delta_prev = dict(zip([U.name for U in T.switched], map(int, dps), strict=True))
         w = {n: _vector(n, v, J) for n, v in (("w_PV_low", w_PV_low), ("w_PV_high", w_PV_high),
                                               ("w_L_low", w_L_low), ("w_L_high", w_L_high))}
         for kind in ("PV", "L"):
@@ -331,7 +332,7 @@ class MinmaxMPC:
     def _step(self, tr: dict[str, np.ndarray], j: int) -> dict:
         """The inputs of step j of a plan's trajectories (Decision's unit fields)."""
         T = self.topology
-        delta = {U.name: int(tr[f"delta_{U.name}"][j] > 0.5) for U in T.fuel_cells}
+        delta = {U.name: int(tr[f"delta_{U.name}"][j] > 0.5) for U in T.switched}
         return dict(u={U.name: float(tr[f"u_{U.name}"][j]) if delta.get(U.name, 1) else 0.0
                        for U in T.units},
                     u_PV=float(tr["u_PV"][j]), delta=delta,
@@ -349,9 +350,9 @@ class MinmaxMPC:
 
     def _heuristic(self, t0: float) -> Decision:
         P, T = self.params, self.topology
-        return Decision(u={**{U.name: U.p_max for U in T.fuel_cells},
-                           **{U.name: 0.0 for U in T.batteries}}, u_PV=P.p_PV_max,
-                        delta={U.name: 1 for U in T.fuel_cells},
+        return Decision(u={**{U.name: U.p_max for U in T.switched},
+                           **{U.name: 0.0 for U in T.storage}}, u_PV=P.p_PV_max,
+                        delta={U.name: 1 for U in T.switched},
                         chi={U.name: P.chi_fixed for U in T.units}, objective=math.nan,
                         status="fallback", gap=math.nan, solve_time=time.perf_counter() - t0,
                         path="heuristic", message="no previous plan: FC at maximum")

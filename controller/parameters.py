@@ -1,50 +1,20 @@
-"""Parameters of the microgrid and the MPC (Table II of the paper), validated.
+"""The microgrid-wide parameters of Problem 1 (Table II of the paper), validated.
 
-Every field is checked when the dataclass is constructed; a bad value raises
-:class:`ParameterError` naming the field, the value and the allowed range.
-Defaults reproduce Table II. Everything is per unit (10 kW base), energies in
-pu h, mu in rad/s, chi in rad/(s pu).
+The grid-forming units' own limits and costs are in their records
+(:mod:`microgrid`); what is here holds for the whole microgrid: the PV unit's
+limits and cost, the frequency band, the gain range and the fixed gain, gamma,
+the horizon J and the interval dT. Every field is checked when the dataclass
+is constructed; a bad value raises :class:`ParameterError` naming the field,
+the value and the allowed range. Defaults reproduce Table II. Everything is per
+unit (10 kW base), energies in pu h, mu in rad/s, chi in rad/(s pu).
 """
 
 from __future__ import annotations
 
-import math
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
 from typing import Any
 
-
-class ParameterError(ValueError):
-    """A parameter is outside its allowed range; the message names both."""
-
-
-def check_number(name: str, value: Any, lo: float | None = None, hi: float | None = None, *,
-                 lo_open: bool = False, hi_open: bool = False, integer: bool = False) -> None:
-    """Raise ParameterError naming ``name`` unless ``value`` is a finite number in the
-    range (open or closed at either end, ``None`` for unbounded)."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{name} must be a number, got {value!r}")
-    if integer and not isinstance(value, int):
-        raise ParameterError(f"{name} must be an integer, got {value!r}")
-    if not math.isfinite(value):
-        raise ParameterError(f"{name} must be finite, got {value!r}")
-    lo_ok = lo is None or (value > lo if lo_open else value >= lo)
-    hi_ok = hi is None or (value < hi if hi_open else value <= hi)
-    if not (lo_ok and hi_ok):
-        left = "(" if lo_open or lo is None else "["
-        right = ")" if hi_open or hi is None else "]"
-        lo_s = "-inf" if lo is None else f"{lo:g}"
-        hi_s = "inf" if hi is None else f"{hi:g}"
-        raise ParameterError(f"{name} = {value!r} is outside the allowed range "
-                             f"{left}{lo_s}, {hi_s}{right}")
-
-
-def check_interval(name: str, lo: float, hi: float, *, allow_equal: bool = True) -> None:
-    if lo > hi or (not allow_equal and lo == hi):
-        raise ParameterError(f"{name}: the interval [{lo:g}, {hi:g}] is empty "
-                             f"({name}_min must be {'<=' if allow_equal else '<'} {name}_max)")
-
+from microgrid import ParameterError, check_interval, check_number
 
 # the two statements of the sharing (10)-(13) that Problem1 can build (problem.py):
 # "shares", the exact convex projection, and "paper", the literal bilinear form
@@ -53,19 +23,11 @@ FORMULATIONS = ("shares", "paper")
 
 @dataclass(frozen=True)
 class MicrogridParameters:
-    """Microgrid limits, costs and MPC settings of Problem 1 (Table II)."""
+    """Microgrid-wide limits, costs and MPC settings of Problem 1 (Table II)."""
 
-    # unit limits, eq. (1), (4), (5)
-    p_B_min: float = -1.0
-    p_B_max: float = 1.0
-    p_F_min: float = 0.2
-    p_F_max: float = 2.0
+    # PV limits, eq. (1)
     p_PV_min: float = 0.0
     p_PV_max: float = 4.0
-    # storage, eq. (3)
-    x_min: float = 0.2
-    x_max: float = 3.0
-    x_0: float = 0.3
     # frequency band, eq. (13) (Table II; the paper's text says +-0.5 Hz = +-3.14 rad/s)
     mu_min: float = -0.314
     mu_max: float = 0.314
@@ -74,32 +36,20 @@ class MicrogridParameters:
     chi_max: float = 3.141
     chi_fixed: float = 0.5
     # costs, eq. (14)-(17)
-    c_PV: float = 1.0      # c''_PV
-    c_B: float = 0.1       # c''_B
-    c_Fru: float = 0.13    # c_Fru
-    c_Fru_lin: float = 1.56  # c'_Fru
-    c_Fsw: float = 0.9
+    c_PV: float = 1.0      # c''_PV, eq. (17)
     gamma: float = 0.2
     # MPC
     J: int = 6
     dT: float = 0.5        # h
-    delta_F_0: int = 1
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name in ("J", "delta_F_0"):
+            if f.name == "J":
                 continue
             check_number(f.name, v)
-        check_number("p_B_min", self.p_B_min, None, 0.0, hi_open=True)
-        check_number("p_B_max", self.p_B_max, 0.0, None, lo_open=True)
-        check_number("p_F_min", self.p_F_min, 0.0, None)
-        check_interval("p_F", self.p_F_min, self.p_F_max, allow_equal=False)
         check_number("p_PV_min", self.p_PV_min, 0.0, None)
         check_interval("p_PV", self.p_PV_min, self.p_PV_max, allow_equal=False)
-        check_number("x_min", self.x_min, 0.0, None, lo_open=True)
-        check_interval("x", self.x_min, self.x_max, allow_equal=False)
-        check_number("x_0", self.x_0, self.x_min, self.x_max)
         check_number("mu_min", self.mu_min, None, 0.0)
         check_number("mu_max", self.mu_max, 0.0, None)
         check_number("chi_min", self.chi_min, 0.0, None, lo_open=True)
@@ -107,8 +57,7 @@ class MicrogridParameters:
         # the deviation bounds of problem.py (chi_min d in [mu_min, mu_max]) hold only
         # for gains of at least chi_min, so the fixed gain must lie in the range too
         check_number("chi_fixed", self.chi_fixed, self.chi_min, self.chi_max)
-        for name in ("c_PV", "c_B", "c_Fru", "c_Fru_lin", "c_Fsw"):
-            check_number(name, getattr(self, name), 0.0, None)
+        check_number("c_PV", self.c_PV, 0.0, None)
         check_number("gamma", self.gamma, 0.0, 1.0, lo_open=True)
         check_number("J", self.J, 1, 48, integer=True)
         check_number("dT", self.dT, 0.0, 24.0, lo_open=True)
@@ -119,7 +68,6 @@ class MicrogridParameters:
         if round(per_day) < self.J:
             raise ParameterError(f"J = {self.J} steps of dT = {self.dT:g} h exceed one day "
                                  f"(the forecasts' season): J <= {round(per_day)}")
-        check_number("delta_F_0", self.delta_F_0, 0, 1, integer=True)
 
     @property
     def interval_s(self) -> float:
@@ -143,22 +91,6 @@ class MicrogridParameters:
     def m_F(self) -> float:
         """Lower big-M of (11b,c): symmetric to :attr:`M_F` with mu >= mu_min."""
         return self.mu_min
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any], where: str = "microgrid") -> MicrogridParameters:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ParameterError(f"unknown key(s) in [{where}]: {', '.join(unknown)}; "
-                                 f"allowed: {', '.join(sorted(known))}")
-        return cls(**data)
-
-    @classmethod
-    def from_toml(cls, path: str | Path) -> MicrogridParameters:
-        """Load from a TOML file, from its ``[microgrid]`` table if it has one."""
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-        return cls.from_dict(data.get("microgrid", data))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

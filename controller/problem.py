@@ -11,7 +11,7 @@ exactly: every constraint is at most quadratic, so its constant, its gradient at
 Cases sigma (README, "Our readings of the paper"): ``high`` pairs w_PV^high with w_L^low (largest
 surplus), ``low`` pairs w_PV^low with w_L^high (largest deficit).
 
-The grid-forming units come from a :class:`~controller.topology.Topology`
+The grid-forming units come from a :class:`~microgrid.Topology`
 (default: the paper's FC ``F`` and battery ``B``): every FC has its on/off
 binary, switching cost and limits, every battery its SoC dynamics and bounds,
 and one mu^sigma per case is shared by all connected units. Variables and rows
@@ -58,8 +58,9 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from microgrid import Topology, paper
+
 from .parameters import FORMULATIONS, MicrogridParameters
-from .topology import Topology
 
 SIGMAS = ("high", "low")
 # smallest |big-M| of the PV law (2), pu: valid (any larger M is) and never zero
@@ -196,12 +197,12 @@ class Problem1:
             raise ValueError("the tie-break stage is defined for the nominal shares form")
         self.params, self.gains, self.soft, self.cuts = params, gains, soft, cuts
         self.formulation, self.tie_break = formulation, tie_break
-        self.topology = T = topology if topology is not None else Topology.paper(params)
+        self.topology = T = topology if topology is not None else paper()
         shares = formulation == "shares"
         # the only non-convex terms: chi_i d_i of the paper's adaptive form
         self.convex = shares or gains == "fixed"
         P, J = params, params.J
-        fcs, bats = T.fuel_cells, T.batteries
+        fcs, bats = T.switched, T.storage
         # the sharing rows run over the batteries first (always connected), then the FCs
         sharing_order = bats + fcs
         b = _Builder()
@@ -327,9 +328,8 @@ class Problem1:
                             b.le(row)                                        # (11a-d)
                     ordered[s] = (mu, *dev.values())
                 # stage cost (14)-(18); t >= l^sigma (19)
-                l_s = _sum([U.c_Fru * dlt[U.name] + U.c_Fru_lin * p[U.name]
-                            + U.c_Fsw * sw[U.name] for U in fcs]
-                           + [U.c_B * p[U.name]**2 for U in bats] + [P.c_PV * curt**2])
+                l_s = _sum([U.cost(p[U.name], dlt.get(U.name), sw.get(U.name))
+                            for U in T.units] + [P.c_PV * curt**2])
                 b.ge(t - l_s)
                 stage_costs.append((j, l_s))
                 x_prev[s] = x_next
@@ -350,7 +350,7 @@ class Problem1:
                         if V is U:
                             continue
                         row = D[U.name] - r * D[V.name]
-                        if U.kind == "fc":
+                        if U.switched:
                             row = row + r * V.spread * (1 - dlt[U.name])
                         b.ge(row)
                 if soft:
@@ -445,7 +445,7 @@ class Problem1:
 
         tr: dict[str, np.ndarray] = {n: series(n) for n in ("u_PV", "t")}
         on = {}
-        for U in T.fuel_cells:
+        for U in T.switched:
             on[U.name] = np.round(series(f"delta_{U.name}")) > 0.5
             tr[f"delta_{U.name}"] = on[U.name].astype(float)
             tr[f"switch_{U.name}"] = series(f"switch_{U.name}")
@@ -454,7 +454,7 @@ class Problem1:
                 tr[f"p_{U.name}_{s}"] = series(f"p_{U.name}_{s}")
             for n in ("p_PV", "delta_PV"):
                 tr[f"{n}_{s}"] = series(f"{n}_{s}")
-            for U in T.batteries:
+            for U in T.storage:
                 tr[f"x_{U.name}_{s}"] = np.concatenate([[np.nan], series(f"x_{U.name}_{s}", 1)])
         if self.formulation == "shares":
             tr.update(recover_setpoints(P, T, tr, self.gains))
@@ -465,7 +465,7 @@ class Problem1:
                 tr[f"d_{U.name}_{s}"] = series(f"d_{U.name}_{s}")
             chi = (np.full(J, P.chi_fixed) if self.gains == "fixed" else
                    series(f"chi_{U.name}"))
-            tr[f"chi_{U.name}"] = np.where(on[U.name], chi, 0.0) if U.kind == "fc" else chi
+            tr[f"chi_{U.name}"] = np.where(on[U.name], chi, 0.0) if U.switched else chi
         for s in SIGMAS:
             tr[f"mu_{s}"] = series(f"mu_{s}")
         return tr
@@ -515,8 +515,8 @@ class Problem1:
         FCs' previous on/off bits ``delta_prev`` (a number each where the microgrid
         has one such unit, else mappings by unit name), then the forecast bounds."""
         T = self.topology
-        return np.concatenate([T.per_unit("x0", x0, "battery"),
-                               T.per_unit("delta_prev", delta_prev, "fc"),
+        return np.concatenate([T.per_unit("x0", x0, T.storage),
+                               T.per_unit("delta_prev", delta_prev, T.switched),
                                w_PV_low, w_PV_high, w_L_low, w_L_high]).astype(float)
 
     def qcqp(self, pvec: np.ndarray) -> QCQP:
@@ -554,7 +554,7 @@ chi_min d_i in [mu_min, mu_max]. The cost does not involve chi or mu. Of the gai
 that realise a solution, recover_gains picks the smallest (largest K): the smallest
 frequency deviation |mu| and the most damping for the same power sharing.
 
-N units (controller.topology: any number of FCs and batteries, one mu per case
+N units (microgrid.Topology: any number of FCs and batteries, one mu per case
 shared by every connected unit, chi_i d_i^s = mu^s): d_i^s = beta_i Delta^s with
 beta_i = (1/chi_i) / sum_k (1/chi_k) over the connected units k. Gains in
 [chi_min, chi_max] realise the shares iff beta_i >= (chi_min / chi_max) beta_k for
@@ -662,9 +662,9 @@ def recover_setpoints(P: MicrogridParameters, T: Topology, tr: dict[str, np.ndar
                       gains: str) -> dict[str, np.ndarray]:
     """Setpoints u_i, gains chi_i, deviations d_i^s and mu^s that realise the case
     powers of a "shares" solution (:data:`SHARES_NOTE`), for every unit i."""
-    order = T.batteries + T.fuel_cells          # the sharing rows' order (Problem1)
+    order = T.storage + T.switched          # the sharing rows' order (Problem1)
     J = P.J
-    connected = np.array([tr[f"delta_{U.name}"] > 0.5 if U.kind == "fc" else
+    connected = np.array([tr[f"delta_{U.name}"] > 0.5 if U.switched else
                           np.ones(J, dtype=bool) for U in order])
     p_hi = np.where(connected, [tr[f"p_{U.name}_high"] for U in order], 0.0)
     p_lo = np.where(connected, [tr[f"p_{U.name}_low"] for U in order], 0.0)

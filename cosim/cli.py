@@ -171,8 +171,10 @@ def cmd_config(args) -> int:
 def cmd_build_fmu(args) -> int:
     from plant.build import build_fmu
 
+    from .config import ExperimentConfig
+
     cfg = _config(args)
-    print(build_fmu(force=args.force, topology=cfg.plant_topology() if cfg else None))
+    print(build_fmu(force=args.force, topology=(cfg or ExperimentConfig()).topology))
     return 0
 
 

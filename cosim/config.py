@@ -1,8 +1,12 @@
 """Experiment configuration: one TOML file holds everything a run depends on.
 
 Sections: ``[run]`` (horizon of the study, communication steps, seed),
-``[microgrid]`` (:class:`controller.MicrogridParameters`, Table II), ``[plant]``
-(FMU parameters beyond those shared with the microgrid), ``[data]``,
+``[microgrid]`` (:class:`controller.MicrogridParameters`: the microgrid-wide
+values of Table II) with its ``[[microgrid.unit]]`` tables (the grid-forming
+units, :class:`microgrid.Topology`; without them the paper's two units, whose
+values the paper's names set: ``p_F_max``, ``x_0``, ... in ``[microgrid]``,
+``tau_F``, ``X_B``, ... in ``[plant]``), ``[plant]`` (the plant's parameters
+that hold for the whole microgrid), ``[data]``,
 ``[forecast]``, ``[solver]`` and ``[campaign]`` (the windows and configurations
 of ``droopmpc campaign``; a single run does not read it). Unknown keys, wrong types and out-of-range
 values are rejected with a message naming the key. Defaults reproduce the
@@ -22,10 +26,8 @@ import pandas as pd
 from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.data import DataError
 from controller.forecast import ForecastSettings
-from controller.parameters import check_number
-from controller.topology import Topology
-from plant.generate import Shared, plant_units
-from plant.parameters import PlantDynamics, check_plant_parameters, fmu_ranges
+from microgrid import PAPER_KEYS, Topology, check_number, paper
+from plant.parameters import INPUTS, PlantDynamics, check_microgrid
 
 from .errors import ConfigError
 
@@ -64,13 +66,13 @@ class RunSettings:
 
 @dataclass(frozen=True)
 class PlantSettings(PlantDynamics):
-    """FMU parameters not already set by [microgrid] (see the README's table).
+    """The plant's microgrid-wide parameters (:class:`plant.parameters.PlantDynamics`).
 
-    Their defaults are the FMU's start values (:class:`PlantDynamics`) but one: the
-    experiments ramp every update over ``T_ramp`` = 5 s, the shortest ramp that
-    keeps the frequency in its band and the FC's power from reversing on the worst
-    update (``droopmpc ramps``; README, "Ramped references"). The FMU on
-    its own, and ``T_ramp = 0``, is the paper's model with stepped references."""
+    Their defaults are the FMU's start values but one: the experiments ramp every
+    update over ``T_ramp`` = 5 s, the shortest ramp that keeps the frequency in its
+    band and the FC's power from reversing on the worst update (``droopmpc
+    ramps``; README, "Ramped references"). The FMU on its own, and ``T_ramp = 0``,
+    is the paper's model with stepped references."""
 
     T_ramp: float = 5.0
 
@@ -160,11 +162,6 @@ class CampaignSettings:
         return [t0 + i * step for i in range(self.windows)]
 
 
-# limits and the initial SoC that the FMU takes from [microgrid]
-SHARED_WITH_PLANT = {"x_0": "x_0_B", "x_min": "x_min_B", "x_max": "x_max_B",
-                     "p_F_min": "p_min_F", "p_F_max": "p_max_F", "p_B_min": "p_min_B",
-                     "p_B_max": "p_max_B"}
-
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
             "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings,
             "campaign": CampaignSettings}
@@ -196,9 +193,8 @@ class ExperimentConfig:
     forecast: ForecastSettings = field(default_factory=ForecastSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
     campaign: CampaignSettings = field(default_factory=CampaignSettings)
-    # [[microgrid.unit]] tables (validated, in the file's order): a larger microgrid;
-    # none is the paper's one FC and one battery of [microgrid]
-    units: tuple[dict[str, Any], ...] = ()
+    # the grid-forming units: [[microgrid.unit]] tables, or the paper's two units
+    topology: Topology = field(default_factory=paper)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
@@ -207,19 +203,25 @@ class ExperimentConfig:
             raise ConfigError(f"unknown section(s) {', '.join(f'[{u}]' for u in unknown)}; "
                               f"allowed: {', '.join(f'[{s}]' for s in SECTIONS)}")
         parts: dict[str, Any] = {}
-        units: tuple = ()
+        tables, shorthand = None, {}
         for name, klass in SECTIONS.items():
             table = data.get(name, {})
             if not isinstance(table, dict):
                 raise ConfigError(f"[{name}] must be a table")
             known = {f.name: f for f in fields(klass)}
+            table = dict(table)
             if name == "microgrid" and "unit" in table:
-                table = dict(table)
-                units = _unit_tables(table.pop("unit"), table)
+                tables = table.pop("unit")
+            # the paper's names of its units' values, translated here once
+            if name in PAPER_KEYS:
+                shorthand[name] = {k: table.pop(k) for k in PAPER_KEYS[name] if k in table}
             bad = sorted(set(table) - set(known))
             if bad:
+                also = sorted(PAPER_KEYS.get(name, {}))
                 raise ConfigError(f"unknown key(s) in [{name}]: {', '.join(bad)}; allowed: "
-                                  f"{', '.join(sorted(known))}")
+                                  f"{', '.join(sorted(known))}" + (
+                                      f" and the paper's unit keys {', '.join(also)}"
+                                      if also else ""))
             for key, value in table.items():
                 default = getattr(klass(), key)
                 if isinstance(default, bool) != isinstance(value, bool) or (
@@ -242,7 +244,7 @@ class ExperimentConfig:
             except (ParameterError, DataError, ConfigError) as exc:
                 msg = str(exc)
                 raise ConfigError(msg if msg.startswith("[") else f"[{name}] {msg}") from None
-        return cls(**parts, units=units)
+        return cls(**parts, topology=_topology(tables, shorthand))
 
     def __post_init__(self) -> None:
         """Checks across sections: everything that depends on the MPC interval dT,
@@ -273,41 +275,18 @@ class ExperimentConfig:
                               f"{mg.interval_s:g} s MPC interval ([microgrid] dT = "
                               f"{mg.dT:g} h)")
         try:
-            if self.units:
-                self._check_units()
-            else:
-                check_plant_parameters({v: getattr(mg, k) for k, v in SHARED_WITH_PLANT.items()},
-                                       where="[microgrid]")
+            check_microgrid(self.topology, self.plant)
             # the MPC's gains and setpoints must be inputs the FMU accepts
-            ranges = fmu_ranges()
-            for key, var in (("chi_max", "chi_B"), ("p_F_max", "u_F"), ("p_PV_max", "u_PV")):
-                hi = ranges[var][2]
-                if getattr(mg, key) > hi:
-                    raise ValueError(f"[microgrid] {key} = {getattr(mg, key)!r} exceeds the "
-                                     f"FMU's input range of {var} (at most {hi:g})")
+            limits = [("[microgrid] chi_max", mg.chi_max, INPUTS["chi_storage"], "chi_<unit>"),
+                      ("[microgrid] p_PV_max", mg.p_PV_max, INPUTS["u_PV"], "u_PV")]
+            limits += [(f"unit {u.name} p_max", u.p_max, INPUTS["u"], f"u_{u.name}")
+                       for u in self.topology.units]
+            for key, value, declared, var in limits:
+                if value > declared.hi:
+                    raise ValueError(f"{key} = {value!r} exceeds the FMU's input range of "
+                                     f"{var} (at most {declared.hi:g})")
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-
-    def _check_units(self) -> None:
-        """Every unit's values within what the generated FMU accepts (its paper
-        counterpart's declared range), and each limiter stable (k_lim tau < 1)."""
-        ranges = fmu_ranges()
-        units, _ = self.plant_topology()
-        for u in units:
-            k = "F" if u.kind == "fc" else "B"
-            checks = [("p_min", f"p_min_{k}"), ("p_max", f"p_max_{k}")]
-            if u.kind == "battery":
-                checks += [("x_0", "x_0_B"), ("x_min", "x_min_B"), ("x_max", "x_max_B")]
-            for key, var in checks:
-                _, lo, hi = ranges[var]
-                v = getattr(u, key)
-                if not lo <= v <= hi:
-                    raise ValueError(f"[[microgrid.unit]] unit {u.name} {key} = {v!r} is "
-                                     f"outside the FMU's allowed range [{lo:g}, {hi:g}]")
-            if not self.plant.k_lim * u.tau < 1.0:
-                raise ValueError(f"[[microgrid.unit]] unit {u.name}: k_lim * tau = "
-                                 f"{self.plant.k_lim * u.tau:g} must be < 1 (the power "
-                                 f"limiter is unstable otherwise): tau < {1 / self.plant.k_lim:g}")
 
     @property
     def steps(self) -> int:
@@ -315,36 +294,10 @@ class ExperimentConfig:
         return int(round(self.run.hours / self.microgrid.dT))
 
     def plant_parameters(self) -> dict[str, float]:
-        """Every FMU parameter: [plant] plus the limits shared with [microgrid]. With
-        unit tables, the FMU is generated with each unit's values as its start
-        values (:meth:`plant_topology`), so only the microgrid-wide ones are set."""
-        mg = self.microgrid
-        if self.units:
-            shared = {f.name for f in fields(Shared)}
-            return {k: v for k, v in asdict(self.plant).items() if k in shared}
-        return {**asdict(self.plant), **{v: getattr(mg, k) for k, v in SHARED_WITH_PLANT.items()}}
-
-    @property
-    def topology(self):
-        """The grid-forming units (controller.Topology): the unit tables, or the
-        paper's FC and battery of [microgrid]."""
-        if not self.units:
-            return Topology.paper(self.microgrid)
-        return Topology.from_tables([{k: v for k, v in t.items() if k not in UNIT_PLANT_KEYS}
-                                     for t in self.units])
-
-    def plant_topology(self):
-        """``(units, shared)`` of plant.generate for the FMU of the unit tables (each
-        unit's X, tau, V, or [plant]'s X_F, tau_F, V_F / _B for its kind; the
-        microgrid-wide start values the FMU's own), or None for the paper's
-        topology (the FMU of fmu/ as it is)."""
-        if not self.units:
-            return None
-        per_unit = {t["name"]: {k: t[k] for k in UNIT_PLANT_KEYS if k in t} for t in self.units}
-        units, _ = plant_units(self.topology, self.plant, per_unit)
-        # microgrid-wide values are set as parameters (plant_parameters), so the FMU
-        # keeps its own start values and is not rebuilt when one of them changes
-        return units, Shared()
+        """The FMU parameters a run sets: [plant], the microgrid-wide ones. The FMU is
+        generated from the topology, each unit's values its start values
+        (plant.build.build_fmu), so it is not rebuilt when a [plant] value changes."""
+        return asdict(self.plant)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ExperimentConfig:
@@ -370,11 +323,9 @@ class ExperimentConfig:
                                                                      "hours": hours}})
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Every setting written out, the units as ``[[microgrid.unit]]`` tables."""
         out = {name: asdict(getattr(self, name)) for name in SECTIONS}
-        if self.units:
-            out["microgrid"]["unit"] = [dict(t) for t in self.units]
-            for key in PAPER_UNIT_KEYS:   # the units' own values replace them
-                del out["microgrid"][key]
+        out["microgrid"]["unit"] = self.topology.to_tables()
         return out
 
     def to_toml(self) -> str:
@@ -390,44 +341,23 @@ class ExperimentConfig:
         return "\n".join(lines) + "\n"
 
 
-# the plant's keys of a unit table (the rest is controller.topology's) and the
-# [plant] defaults they fall back to, per kind
-UNIT_PLANT_KEYS = {"X": ("X_F", "X_B"), "tau": ("tau_F", "tau_B"), "V": ("V_F", "V_B")}
-# [microgrid] keys that describe the paper's two units: with unit tables they would
-# be ignored, so they are refused
-PAPER_UNIT_KEYS = ("p_F_min", "p_F_max", "p_B_min", "p_B_max", "x_min", "x_max", "x_0",
-                   "c_B", "c_Fru", "c_Fru_lin", "c_Fsw")
-
-
-def _unit_tables(tables: Any, microgrid: dict[str, Any]) -> tuple[dict[str, Any], ...]:
-    """``[[microgrid.unit]]`` tables, checked: the MPC's keys by controller.topology,
-    the plant's (X, tau, V; optional, [plant]'s X_F, tau_F, V_F or _B by default)
-    against the FMU's ranges. [microgrid] keys of the paper's two units are
-    refused beside them (they would be ignored)."""
-    set_too = [k for k in PAPER_UNIT_KEYS if k in microgrid]
-    if set_too:
-        raise ConfigError(f"[microgrid] {', '.join(set_too)} describe the paper's FC and "
-                          "battery; with [[microgrid.unit]] tables each unit has its own: "
-                          "remove them from [microgrid]")
-    if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
-        raise ConfigError("[[microgrid.unit]] must be a list of tables, one per unit")
-    ranges = fmu_ranges()
-    mpc = []
-    for n, t in enumerate(tables):
-        name = t.get("name", f"#{n + 1}")
-        for key, (fc_var, _) in UNIT_PLANT_KEYS.items():
-            if key in t:
-                _, lo, hi = ranges[fc_var]
-                v = t[key]
-                if isinstance(v, bool) or not isinstance(v, int | float) or not (lo <= v <= hi):
-                    raise ConfigError(f"[[microgrid.unit]] unit {name} {key} = {v!r} is "
-                                      f"outside the FMU's allowed range [{lo:g}, {hi:g}]")
-        mpc.append({k: v for k, v in t.items() if k not in UNIT_PLANT_KEYS})
+def _topology(tables: Any, shorthand: dict[str, dict[str, Any]]) -> Topology:
+    """The microgrid's units: the ``[[microgrid.unit]]`` tables, or the paper's two
+    units with the values its names set (microgrid.paper). Those names are refused
+    beside unit tables, where they would be ignored."""
+    given = [f"[{section}] {key}" for section, keys in shorthand.items() for key in keys]
     try:
-        Topology.from_tables(mpc)
+        if tables is None:
+            return paper(shorthand)
+        if given:
+            raise ConfigError(f"{', '.join(given)} describe the paper's FC and battery; with "
+                              "[[microgrid.unit]] tables each unit has its own: set them in "
+                              "the unit tables")
+        if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+            raise ConfigError("[[microgrid.unit]] must be a list of tables, one per unit")
+        return Topology.from_tables(tables)
     except ParameterError as exc:
         raise ConfigError(str(exc)) from None
-    return tuple(dict(t) for t in tables)
 
 
 def _toml_value(v: Any) -> str:

@@ -21,7 +21,10 @@ from pathlib import Path
 
 import fmpy
 
-from .generate import config_header, model_description, topology_digest
+from microgrid import Topology
+
+from . import generate
+from .parameters import PlantDynamics
 from .resources import (
     CMAKE_LISTS,
     DESCRIPTION,
@@ -106,18 +109,20 @@ def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str) -> None:
         raise PlantBuildError(f"the build made no {platform_dir()}/{binary_name()} (log: {log})")
 
 
-def topology_sources(units, shared, build_dir: Path | None = None,
-                     source_dir: Path = FMU_SOURCE_DIR) -> Path:
-    """A source tree for the topology ``units`` (plant.generate.PlantUnit) beside the
-    build cache: the generic sources and model.c of ``source_dir`` with the
-    topology's generated config.h and modelDescription.xml. Named by the
-    topology's digest; rewritten only when its content would change."""
+def topology_sources(topology: Topology, dynamics: PlantDynamics | None = None,
+                     build_dir: Path | None = None, source_dir: Path = FMU_SOURCE_DIR) -> Path:
+    """A source tree for the microgrid ``topology`` beside the build cache: the
+    generic sources and model.c of ``source_dir`` with the generated config.h and
+    modelDescription.xml (the plant's shared values from ``dynamics``, default
+    PlantDynamics()). Named by their digest; rewritten only when its content
+    would change."""
+    dynamics = dynamics or PlantDynamics()
     build_dir = Path(build_dir) if build_dir else default_build_dir()
-    tree = build_dir / "topologies" / topology_digest(units, shared)[:16]
+    tree = build_dir / "topologies" / generate.digest(topology, dynamics)[:16]
     files = {rel: (Path(source_dir) / rel).read_bytes()
              for rel in [CMAKE_LISTS, *SOURCES.values()] if not rel.endswith("config.h")}
-    files[SOURCES["config.h"]] = config_header(units, shared).encode()
-    files[DESCRIPTION] = model_description(units, shared).encode()
+    files[SOURCES["config.h"]] = generate.config_header(topology, dynamics).encode()
+    files[DESCRIPTION] = generate.model_description(topology, dynamics).encode()
     for rel, data in files.items():
         path = tree / rel
         if not path.is_file() or path.read_bytes() != data:
@@ -129,12 +134,13 @@ def topology_sources(units, shared, build_dir: Path | None = None,
 
 
 def build_fmu(build_dir: Path | None = None, force: bool = False,
-              source_dir: Path = FMU_SOURCE_DIR, topology=None) -> Path:
+              source_dir: Path = FMU_SOURCE_DIR, topology: Topology | None = None) -> Path:
     """Return the path of an up-to-date ``DroopMicrogrid.fmu``, building it if needed.
 
-    ``topology``: ``(units, shared)`` of plant.generate for a microgrid other than
-    the paper's; its FMU is ``DroopMicrogrid-<digest>.fmu``, built from the
-    generated sources (:func:`topology_sources`) and cached like the paper's.
+    ``topology``: the microgrid (:class:`microgrid.Topology`) whose FMU to build:
+    ``DroopMicrogrid-<digest>.fmu``, from the generated sources
+    (:func:`topology_sources`, the plant's default shared values), cached like the
+    committed sources' ``DroopMicrogrid.fmu`` that is built without one.
     Safe to call from several processes at once (a file lock serialises builds).
     """
     build_dir = Path(build_dir) if build_dir else default_build_dir()
@@ -146,9 +152,9 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
     if topology is not None:
         with open(build_dir / ".lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
-            source_dir = topology_sources(*topology, build_dir=build_dir,
+            source_dir = topology_sources(topology, build_dir=build_dir,
                                           source_dir=source_dir)
-        name = f"{MODEL_IDENTIFIER}-{topology_digest(*topology)[:16]}"
+        name = f"{MODEL_IDENTIFIER}-{generate.digest(topology, PlantDynamics())[:16]}"
     fmu_path = build_dir / f"{name}.fmu"
     stamp = build_dir / f"{name}.sha256"
     source_dir = Path(source_dir)
@@ -161,8 +167,8 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
             unzipdir = Path(tmp) / "fmu"
             (unzipdir / "sources").mkdir(parents=True)
             shutil.copy(source_dir / DESCRIPTION, unzipdir / "modelDescription.xml")
-            for name, rel in SOURCES.items():
-                shutil.copy(source_dir / rel, unzipdir / "sources" / name)
+            for file, rel in SOURCES.items():
+                shutil.copy(source_dir / rel, unzipdir / "sources" / file)
             _compile(source_dir, unzipdir, build_dir / f"{name}.build.log", digest)
             partial = fmu_path.with_suffix(".fmu.part")
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:

@@ -1,13 +1,14 @@
 """The FMU's topology-specific sources, generated from one description.
 
 ``fmu/DroopMicrogrid/model.c`` is written once for N_FC fuel cells and N_BAT
-batteries. What depends on the topology (the unit counts, the value
-references, the variable table, the start values, the GUID) is generated here
-into ``config.h`` and ``modelDescription.xml``, both from the same list of
-:class:`PlantUnit`. The files in ``fmu/DroopMicrogrid/`` are this generator's
-output for the paper's topology (one FC ``F``, one battery ``B``, the defaults
-of :class:`controller.MicrogridParameters` and :class:`plant.parameters.PlantDynamics`);
-``tests/test_fmu_build.py`` checks that they are up to date.
+batteries. What depends on the microgrid (the unit counts, the value
+references, the variable table, the model data's parameter fields and their
+defaults, the GUID) is generated here into ``config.h`` and
+``modelDescription.xml``, both from one :class:`microgrid.Topology` and the
+plant's :class:`~plant.parameters.PlantDynamics`, with every parameter as
+declared in :mod:`plant.parameters`. The files in ``fmu/DroopMicrogrid/`` are this
+generator's output for the paper's microgrid (:func:`microgrid.paper` and the
+plant's defaults); ``tests/test_fmu_build.py`` checks that they are up to date.
 
 Names. Every per-unit signal is ``<symbol>_<unit>``, the unit's name last, for
 any number of units and with no special case for one: ``u_<n>``, ``chi_<n>``,
@@ -24,10 +25,20 @@ import hashlib
 import json
 import string
 import uuid
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict
 from pathlib import Path
 
-from .parameters import LIMITER_ACTIVE, PIN_DEPTH, PlantDynamics
+from microgrid import Topology
+
+from .parameters import (
+    CHI_START,
+    INPUTS,
+    LIMITER_ACTIVE,
+    PIN_DEPTH,
+    STORAGE_PARAMETERS,
+    PlantDynamics,
+    unit_parameters,
+)
 
 # value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
 # the step counter from 240 (or the next free ones in a larger microgrid)
@@ -36,69 +47,10 @@ VR_INPUTS, VR_PARAMETERS, VR_OUTPUTS, VR_FLAGS, VR_COUNTER = 1, 100, 200, 230, 2
 MAX_STATES = 128
 
 
-@dataclass(frozen=True)
-class PlantUnit:
-    """One grid-forming unit as the plant sees it: limits, filter, coupling."""
-
-    name: str
-    kind: str            # "fc" or "battery"
-    p_min: float         # pu
-    p_max: float
-    tau: float           # s, measurement filter (7b)
-    X: float             # pu, coupling reactance to the PCC
-    V: float = 1.0       # pu, voltage magnitude
-    x_0: float | None = None    # pu h, batteries only
-    x_min: float | None = None
-    x_max: float | None = None
-
-
-@dataclass(frozen=True)
-class Shared:
-    """Start values that are the microgrid's, not a unit's."""
-
-    # the plant's own defaults (PlantDynamics), not a second copy of them
-    tau_PV: float = PlantDynamics.tau_PV
-    V_0: float = PlantDynamics.V_0
-    x_band: float = PlantDynamics.x_band
-    k_lim: float = PlantDynamics.k_lim
-    rtol: float = PlantDynamics.rtol
-    atol: float = PlantDynamics.atol
-    h_max: float = PlantDynamics.h_max
-    T_ramp: float = PlantDynamics.T_ramp
-    chi: float = 0.5  # rad/(s pu), every gain before the first input (the fixed gain)
-
-
-def plant_units(topology, dynamics=None, per_unit=None) -> tuple[tuple[PlantUnit, ...], Shared]:
-    """The plant of a :class:`controller.Topology`: each unit's limits (and a
-    battery's energy range) from the topology, its filter ``tau``, reactance ``X``
-    and voltage ``V`` from ``per_unit[name]`` where given, else the plant's
-    defaults for its kind (``tau_F``, ``X_F``, ``V_F`` for an FC; ``_B`` for a
-    battery); the shared values from ``dynamics`` (PlantDynamics)."""
-    dyn = dynamics or PlantDynamics()
-    per_unit = per_unit or {}
-    out = []
-    for u in topology.units:
-        k = "F" if u.kind == "fc" else "B"
-        d = {"tau": getattr(dyn, f"tau_{k}"), "X": getattr(dyn, f"X_{k}"),
-             "V": getattr(dyn, f"V_{k}"), **per_unit.get(u.name, {})}
-        soc = dict(x_0=u.x_0, x_min=u.x_min, x_max=u.x_max) if u.kind == "battery" else {}
-        out.append(PlantUnit(u.name, u.kind, u.p_min, u.p_max, d["tau"], d["X"], d["V"], **soc))
-    shared = Shared(**{f.name: getattr(dyn, f.name) for f in fields(Shared)
-                       if hasattr(dyn, f.name)})
-    return tuple(out), shared
-
-
-def topology_digest(units, shared: Shared) -> str:
-    text = json.dumps([[asdict(u) for u in units], asdict(shared)], sort_keys=True)
+def digest(topology: Topology, dynamics: PlantDynamics) -> str:
+    """SHA-256 of everything the generated sources are made from."""
+    text = json.dumps([topology.to_tables(), asdict(dynamics)], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _order(units) -> list[PlantUnit]:
-    fcs = [u for u in units if u.kind == "fc"]
-    bats = [u for u in units if u.kind == "battery"]
-    if not fcs or not bats or len(fcs) + len(bats) != len(units):
-        raise ValueError("the plant needs at least one unit of kind 'fc' and one 'battery'")
-    return fcs + bats
 
 
 class _Table:
@@ -115,98 +67,63 @@ class _Table:
 
 
 def _label(u, lower: bool = False) -> str:
-    """How a description names the unit: "FC F1", "battery B" ("Battery B")."""
-    word = "FC" if u.kind == "fc" else ("battery" if lower else "Battery")
+    """How a description names the unit: "FC F1", "Battery B" ("battery B")."""
+    word = u.label if not lower or u.label.isupper() else u.label.lower()
     return f"{word} {u.name}"
 
 
-def _variables(units, shared: Shared) -> _Table:
-    units = _order(units)
+def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
+    units = topology.units
     label = _label
-    bats = [u for u in units if u.kind == "battery"]
-    fcs = [u for u in units if u.kind == "fc"]
+    bats = topology.storage
     idx = {u.name: i for i, u in enumerate(units)}
     bidx = {u.name: i for i, u in enumerate(bats)}
     t = _Table()
     vr = VR_INPUTS
 
-    def inp(name, field, **kw):
+    def inp(name, field, declared, **kw):
         nonlocal vr
-        t.add(name, vr, "input", field, **kw)
+        t.add(name, vr, "input", field, unit=declared.unit, lo=declared.lo, hi=declared.hi,
+              **kw)
         vr += 1
 
-    for u in units:
-        extra = "; > 0 discharges" if u.kind == "battery" else ""
-        inp(f"u_{u.name}", f"u[{idx[u.name]}]", unit="pu", lo=-10, hi=10, start=0.0,
-            description=f"{label(u)} power setpoint u_{u.name} (eq. (7a)){extra}")
-    inp("u_PV", "u_PV", unit="pu", lo=0, hi=100, start=0.0,
-        description="PV curtailment setpoint u_PV (eq. (2))")
-    for u in units:
-        inp(f"chi_{u.name}", f"chi[{idx[u.name]}]", unit="rad/(s.pu)",
-            lo=0 if u.kind == "fc" else 1e-6, hi=100, start=shared.chi,
-            description=f"{label(u)} droop gain chi_{u.name} (eq. (7a))")
-    inp("w_PV", "w_PV", unit="pu", lo=0, hi=100, start=0.0,
-        description="Available PV power w_PV")
-    inp("w_L", "w_L", unit="pu", lo=0, hi=100, start=0.0,
-        description="Load demand w_L (consumption, >= 0)")
-    for u in fcs:
-        inp(f"delta_{u.name}", f"delta[{idx[u.name]}]", type_="Boolean", start=False,
-            variability="discrete", description=f"{label(u)} on (true) or disconnected (false)")
+    def text(declared, u) -> str:
+        return declared.description.format(unit=label(u), name=u.name)
 
+    for u in units:
+        extra = "; > 0 discharges" if u.stores else ""
+        inp(f"u_{u.name}", f"u[{idx[u.name]}]", INPUTS["u"], start=0.0,
+            description=text(INPUTS["u"], u) + extra)
+    inp("u_PV", "u_PV", INPUTS["u_PV"], start=0.0, description=INPUTS["u_PV"].description)
+    for u in units:
+        d = INPUTS["chi_switched" if u.switched else "chi_storage"]
+        inp(f"chi_{u.name}", f"chi[{idx[u.name]}]", d, start=CHI_START, description=text(d, u))
+    for n in ("w_PV", "w_L"):
+        inp(n, n, INPUTS[n], start=0.0, description=INPUTS[n].description)
+    for u in topology.switched:
+        t.add(f"delta_{u.name}", vr, "input", f"delta[{idx[u.name]}]", type_="Boolean",
+              start=False, variability="discrete",
+              description=f"{label(u)} on (true) or disconnected (false)")
+        vr += 1
+
+    # parameters: per unit (each in unit order, a storage unit's energy range per
+    # storage unit), then the microgrid-wide ones, each as plant.parameters declares it
     vr = VR_PARAMETERS
-
-    def param(name, field, unit, lo, hi, start, description):
-        nonlocal vr
-        t.add(name, vr, "parameter", field, unit=unit, lo=lo, hi=hi, start=start,
-              description=description)
+    fields_of_units = {}
+    for u in units:
+        for name, d in unit_parameters(u).items():
+            fields_of_units.setdefault(name, []).append((u, d))
+    for name, rows in fields_of_units.items():
+        index = bidx if name in STORAGE_PARAMETERS else idx
+        for u, d in rows:
+            t.add(f"{name}_{u.name}", vr, "parameter", f"{name}[{index[u.name]}]",
+                  unit=d.unit, lo=d.lo, hi=d.hi, start=getattr(u, name),
+                  description=text(d, u))
+            vr += 1
+    for name, d in PlantDynamics.declared().items():
+        t.add(name, vr, "parameter", name, unit=d.unit, lo=d.lo, hi=d.hi,
+              start=getattr(dynamics, name), description=d.description)
         vr += 1
-
-    for u in units:
-        param(f"tau_{u.name}", f"tau[{idx[u.name]}]", "s", 1e-3, 100, u.tau,
-              f"{label(u)} power measurement filter time constant (eq. (7b))")
-    param("tau_PV", "tau_PV", "s", 1e-3, 100, shared.tau_PV,
-          "PV current-control lag time constant")
-    for u in units:
-        param(f"X_{u.name}", f"X[{idx[u.name]}]", "pu", 1e-3, 10, u.X,
-              f"{label(u)} coupling reactance to the PCC")
-    for u in units:
-        param(f"V_{u.name}", f"V[{idx[u.name]}]", "pu", 0.5, 1.5, u.V,
-              f"{label(u)} voltage magnitude")
-    param("V_0", "V_0", "pu", 0.5, 1.5, shared.V_0, "PCC voltage magnitude")
-    for b in bats:
-        param(f"x_0_{b.name}", f"x_0[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_0,
-              f"Initial energy of battery {b.name}, x_{b.name}(0)")
-    for b in bats:
-        param(f"x_min_{b.name}", f"x_min[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_min,
-              f"Minimum energy of battery {b.name} (eq. (3b))")
-    for b in bats:
-        param(f"x_max_{b.name}", f"x_max[{bidx[b.name]}]", "pu.h", 0, 1000, b.x_max,
-              f"Maximum energy of battery {b.name} (eq. (3b))")
-    param("x_band", "x_band", "pu.h", 1e-6, 1, shared.x_band,
-          "Width of the SoC band over which the battery power limit ramps to zero")
-    for u in units:
-        i = idx[u.name]
-        if u.kind == "fc":
-            param(f"p_min_{u.name}", f"p_min[{i}]", "pu", 0, 100, u.p_min,
-                  f"{label(u)} minimum power when on (eq. (5a))")
-            param(f"p_max_{u.name}", f"p_max[{i}]", "pu", 0, 100, u.p_max,
-                  f"{label(u)} maximum power (eq. (5a))")
-        else:
-            param(f"p_min_{u.name}", f"p_min[{i}]", "pu", -100, 0, u.p_min,
-                  f"{label(u)} minimum power (charging limit, eq. (4a))")
-            param(f"p_max_{u.name}", f"p_max[{i}]", "pu", 0, 100, u.p_max,
-                  f"{label(u)} maximum power (discharging limit, eq. (4a))")
-    param("k_lim", "k_lim", "1/s", 1e-3, 1000, shared.k_lim,
-          "Integral gain of the units' power limiters (stable iff k_lim tau_i < 1)")
-    param("rtol", "rtol", "1", 1e-14, 1e-2, shared.rtol,
-          "Relative tolerance of the internal Dormand-Prince 5(4) solver; a tolerance given "
-          "to fmi2SetupExperiment sets it too (same range), unless this parameter is set "
-          "itself")
-    param("atol", "atol", "1", 1e-16, 1e-2, shared.atol,
-          "Absolute tolerance of the internal solver")
-    param("h_max", "h_max", "s", 1e-4, 1800, shared.h_max,
-          "Largest internal step of the solver")
-    t_ramp_vr = vr
 
     vr = VR_OUTPUTS
 
@@ -219,7 +136,7 @@ def _variables(units, shared: Shared) -> _Table:
     for u in units:
         out(f"p_{u.name}", f"p[{idx[u.name]}]", "pu",
             f"{label(u)} power injected at the PCC" +
-            (" (> 0 discharging)" if u.kind == "battery" else ""))
+            (" (> 0 discharging)" if u.stores else ""))
     out("p_PV", "p_PV", "pu", "PV power injected at the PCC (after extra curtailment)")
     for u in units:
         out(f"pm_{u.name}", f"pm[{idx[u.name]}]", "pu",
@@ -228,13 +145,13 @@ def _variables(units, shared: Shared) -> _Table:
     for u in units:
         out(f"mu_{u.name}", f"mu_unit[{idx[u.name]}]", "rad/s",
             f"Frequency deviation of {label(u, lower=True)}" +
-            (" (0 when off)" if u.kind == "fc" else ""))
+            (" (0 when off)" if u.switched else ""))
     for b in bats:
         out(f"x_{b.name}", f"x[{bidx[b.name]}]", "pu.h",
             f"Energy of battery {b.name} (state of charge)")
     for u in units:
         out(f"E_{u.name}", f"E[{idx[u.name]}]", "pu.h",
-            f"{label(u)} energy since start" if u.kind == "fc" else
+            f"{label(u)} energy since start" if u.switched else
             f"{label(u)} energy delivered since start (> 0 discharged)")
     out("E_PV", "E_PV", "pu.h", "PV energy injected since start")
     out("E_L", "E_L", "pu.h", "Load energy demanded since start")
@@ -257,7 +174,7 @@ def _variables(units, shared: Shared) -> _Table:
     vr = max(VR_FLAGS, vr + len(refs))
     for u in units:
         out(f"lim_{u.name}", f"lim[{idx[u.name]}]", None,
-            f"{label(u)} power limiter active" if u.kind == "fc" else
+            f"{label(u)} power limiter active" if u.switched else
             f"{label(u)} power or energy limiter active", type_="Boolean")
     for b in bats:
         out(f"lim_soc_{b.name}", f"lim_soc[{bidx[b.name]}]", None,
@@ -268,9 +185,6 @@ def _variables(units, shared: Shared) -> _Table:
     vr = max(VR_COUNTER, vr)
     out("n_steps", "n_steps", None, "Accepted internal solver steps since start",
         type_="Integer")
-    t.add("T_ramp", t_ramp_vr, "parameter", "T_ramp", unit="s", lo=0, hi=1800,
-          start=shared.T_ramp,
-          description="Ramp time of every reference change (setpoints, gains); 0 steps them")
     for (name, field, unit, description), v in zip(refs, ref_vrs, strict=True):
         t.add(name, v, "output", field, unit=unit, description=description,
               variability="continuous")
@@ -292,24 +206,23 @@ def _xml_escape(text: str) -> str:
     return text.replace("&", "&amp;").replace("<", "&lt;").replace('"', "&quot;")
 
 
-def guid(units, shared: Shared) -> str:
+def guid(topology: Topology, dynamics: PlantDynamics) -> str:
     """The FMU's GUID: a name-based UUID of everything the sources are made from, so
     two different microgrids never share one and the same one always gets it."""
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "droopmpc:" +
-                                topology_digest(units, shared))) + "}"
+                                digest(topology, dynamics))) + "}"
 
 
-def model_description(units, shared: Shared) -> str:
-    units = _order(units)
-    t = _variables(units, shared)
-    fcs = [u for u in units if u.kind == "fc"]
-    bats = [u for u in units if u.kind == "battery"]
+def model_description(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
+    dynamics = dynamics or PlantDynamics()
+    t = _variables(topology, dynamics)
+    fcs, bats = topology.switched, topology.storage
     what = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
             f"({', '.join(u.name for u in fcs)}) and {len(bats)} "
             f"batter{'ies' if len(bats) > 1 else 'y'} ({', '.join(u.name for u in bats)})")
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<fmiModelDescription",
              '  fmiVersion="2.0"', '  modelName="DroopMicrogrid"',
-             f'  guid="{guid(units, shared)}"',
+             f'  guid="{guid(topology, dynamics)}"',
              f'  description="Standalone microgrid: {what}, curtailable PV, load (droopmpc)"',
              '  generationTool="droopmpc (model.c; config.h and this file from '
              'plant/generate.py)"',
@@ -361,10 +274,6 @@ def model_description(units, shared: Shared) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _c_list(values) -> str:
-    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
-
-
 def _c_number(v: float) -> str:
     """A C literal of ``v``, exponent unpadded (1e-9, not 1e-09)."""
     return f"{v:g}".replace("e-0", "e-").replace("e+0", "e+")
@@ -379,13 +288,37 @@ def _c_names(names) -> str:
     return "{" + ", ".join(f'"{n}"' for n in names) + "}"
 
 
-def config_header(units, shared: Shared) -> str:
-    """``config.h`` of the topology: ``plant/templates/config.h.in`` filled in with
-    its unit counts, value references, variable table, defaults and names."""
-    units = _order(units)
-    t = _variables(units, shared)
-    fcs = [u for u in units if u.kind == "fc"]
-    bats = [u for u in units if u.kind == "battery"]
+def _parameter_fields(t: _Table) -> tuple[str, str]:
+    """The model data's parameter fields (arrays per unit or per storage unit, then
+    the scalars) and the statements that set their defaults, from the table."""
+    arrays: dict[str, None] = {}
+    scalars: list[str] = []
+    sets = []
+    for r in t.rows:
+        if r["causality"] != "parameter":
+            continue
+        base = r["field"].split("[")[0]
+        if "[" in r["field"]:
+            arrays[base] = None
+        else:
+            scalars.append(base)
+        sets.append(f"(m)->{r['field']} = {_start(r['start'])};")
+    size = {n: "N_BAT" if n in STORAGE_PARAMETERS else "N_UNITS" for n in arrays}
+    per_unit = ", ".join(f"{n}[{size[n]}]" for n in arrays if size[n] == "N_UNITS")
+    per_bat = ", ".join(f"{n}[{size[n]}]" for n in arrays if size[n] == "N_BAT")
+    lines = ["    /* per unit, in unit order */", f"    double {per_unit};",
+             "    /* per battery */", f"    double {per_bat};",
+             "    /* the microgrid's */", f"    double {', '.join(scalars)};"]
+    return "\n".join(lines), " \\\n".join(f"    {x}" for x in sets)
+
+
+def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
+    """``config.h`` of the microgrid: ``plant/templates/config.h.in`` filled in with
+    its unit counts, value references, variable table, parameter fields, defaults
+    and names."""
+    dynamics = dynamics or PlantDynamics()
+    units, fcs, bats = topology.units, topology.switched, topology.storage
+    t = _variables(topology, dynamics)
     n_states = 5 * len(units) + len(bats) + 5
     if n_states > MAX_STATES:
         raise ValueError(f"the plant of {len(units)} units has {n_states} states, more than "
@@ -409,17 +342,14 @@ def config_header(units, shared: Shared) -> str:
     weights = ["1"] * n_states
     weights[len(fcs)] = "0"   # the reference battery's absolute angle
     names = [u.name for u in units]
+    parameter_fields, parameter_defaults = _parameter_fields(t)
     return CONFIG_TEMPLATE.substitute(
-        topology=", ".join(f"{u.name}: {u.kind}" for u in units), guid=guid(units, shared),
+        topology=", ".join(f"{u.name}: {u.kind}" for u in units),
+        guid=guid(topology, dynamics),
         n_fc=len(fcs), n_bat=len(bats), vr_inputs=VR_INPUTS, vr_parameters=VR_PARAMETERS,
         vr_outputs=VR_OUTPUTS, value_references="\n".join(enum_rows), variables=var_block,
-        error_weights=", ".join(weights),
-        default_tau=_c_list(u.tau for u in units), default_x=_c_list(u.X for u in units),
-        default_v=_c_list(u.V for u in units), default_p_min=_c_list(u.p_min for u in units),
-        default_p_max=_c_list(u.p_max for u in units),
-        default_x_0=_c_list(b.x_0 for b in bats), default_x_min=_c_list(b.x_min for b in bats),
-        default_x_max=_c_list(b.x_max for b in bats),
-        **{f"default_{f.name.lower()}": repr(getattr(shared, f.name)) for f in fields(Shared)},
+        error_weights=", ".join(weights), parameter_fields=parameter_fields,
+        parameter_defaults=parameter_defaults, default_chi=repr(float(CHI_START)),
         names_p=_c_names(f"p_{n}" for n in names), names_chi=_c_names(f"chi_{n}" for n in names),
         names_p_min=_c_names(f"p_min_{n}" for n in names),
         names_p_max=_c_names(f"p_max_{n}" for n in names),
@@ -430,9 +360,9 @@ def config_header(units, shared: Shared) -> str:
         pin_depth=_c_number(PIN_DEPTH), limiter_active=_c_number(LIMITER_ACTIVE))
 
 
-def write_sources(folder, units, shared: Shared) -> None:
-    """Write ``config.h`` and ``modelDescription.xml`` of the topology into ``folder``
+def write_sources(folder, topology: Topology, dynamics: PlantDynamics | None = None) -> None:
+    """Write ``config.h`` and ``modelDescription.xml`` of the microgrid into ``folder``
     (for the paper's: ``fmu/DroopMicrogrid``, by scripts/regenerate_fmu_sources.py)."""
     folder = Path(folder)
-    (folder / "config.h").write_text(config_header(units, shared))
-    (folder / "modelDescription.xml").write_text(model_description(units, shared))
+    (folder / "config.h").write_text(config_header(topology, dynamics))
+    (folder / "modelDescription.xml").write_text(model_description(topology, dynamics))

@@ -1,88 +1,135 @@
-"""FMU parameters that are the plant's own (not shared with the MPC's Table II).
+"""The plant's parameters: declared once, for the generator, the checks and the
+reference ODE.
 
-The defaults are the FMU's declared start values (its ``modelDescription.xml``);
-``tests/test_fmu_build.py`` checks that they agree. Limits and the initial SoC
-(x_0, x_min, x_max, p_F_min/max, p_B_min/max) come from
-:class:`controller.MicrogridParameters` so the plant and the MPC share them.
+What the FMU knows of each grid-forming unit (limits, energy range, filter
+``tau``, reactance ``X``, voltage ``V``) is in the unit's record
+(:mod:`microgrid`); what holds for the whole plant is :class:`PlantDynamics`.
+Each FMU parameter is declared here once with its unit, the range the FMU
+accepts and its description: ``plant/generate.py`` writes the variables, the
+C model data and their defaults from these declarations, and
+:func:`check_microgrid` refuses a value the FMU would refuse, before any run.
 """
 
 from __future__ import annotations
 
-import functools
-import math
-import xml.etree.ElementTree as ET
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
-from .resources import DESCRIPTION, FMU_SOURCE_DIR
+from microgrid import ParameterError, Topology, check_number
 
 # Constants of model.c that are not parameters, defined here once: the generator
 # writes them into config.h and the reference ODE uses them.
 PIN_DEPTH = 0.01        # pu past an energy limit over which a held battery's angle is
                         # drawn in to follow its leader's (evaluate() in model.c)
 LIMITER_ACTIVE = 1e-9   # limiter states below this magnitude count as inactive (flags)
+CHI_START = 0.5         # rad/(s pu), every gain input before the first one is set (the
+                        # fixed gain of Table II)
 
 
-@functools.cache
-def fmu_ranges() -> dict[str, tuple[str, float, float]]:
-    """(causality, min, max) of every Real input and parameter, as the FMU's model
-    description declares them: the ranges the FMU itself enforces."""
-    root = ET.parse(FMU_SOURCE_DIR / DESCRIPTION).getroot()
-    out = {}
-    for sv in root.iter("ScalarVariable"):
-        real = sv.find("Real")
-        if real is not None and sv.get("causality") in ("input", "parameter"):
-            out[sv.get("name")] = (sv.get("causality"), float(real.get("min", "-inf")),
-                                   float(real.get("max", "inf")))
-    return out
+@dataclass(frozen=True)
+class Declared:
+    """How the FMU declares one parameter: unit, accepted range, description (with
+    ``{unit}`` for the unit's label and ``{name}`` for its name, if per unit)."""
+
+    unit: str
+    lo: float
+    hi: float
+    description: str
 
 
-def check_plant_parameters(values: Mapping[str, float], where: str = "[plant]") -> None:
-    """Refuse values the FMU would refuse at initialisation, naming the field and the
-    range: the declared parameter ranges and the limiter's stability condition
-    k_lim tau_i < 1 (Routh-Hurwitz, see fmu/DroopMicrogrid/model.c)."""
-    ranges = fmu_ranges()
-    for name, value in values.items():
-        if name not in ranges:
-            continue
-        _, lo, hi = ranges[name]
-        if not (isinstance(value, int | float) and not isinstance(value, bool)
-                and math.isfinite(value) and lo <= value <= hi):
-            raise ValueError(f"{where} {name} = {value!r} is outside the FMU's allowed range "
-                             f"[{lo:g}, {hi:g}]")
-    k = values.get("k_lim")
-    for tau in ("tau_F", "tau_B"):
-        if k is not None and tau in values and not k * values[tau] < 1.0:
-            raise ValueError(f"{where} k_lim * {tau} = {k * values[tau]:g} must be < 1 (the "
-                             f"power limiter is unstable otherwise): k_lim < {1 / values[tau]:g}")
+def _shared(default: float, unit: str, lo: float, hi: float, description: str):
+    return field(default=default, metadata={"fmu": Declared(unit, lo, hi, description)})
 
 
 @dataclass(frozen=True)
 class PlantDynamics:
-    tau_F: float = 0.5      # s, power measurement filters (7b)
-    tau_B: float = 0.5
-    tau_PV: float = 1.0     # s, PV current-control lag
-    X_F: float = 0.1        # pu, coupling reactances
-    X_B: float = 0.1
-    V_F: float = 1.0        # pu, voltage magnitudes
-    V_B: float = 1.0
-    V_0: float = 1.0
-    x_band: float = 0.01    # pu h, SoC band of the energy limiter
-    k_lim: float = 0.5      # 1/s, limiter gain (stable iff k_lim tau < 1)
-    rtol: float = 1e-8      # internal solver
-    atol: float = 1e-10
-    h_max: float = 1.0      # s
-    T_ramp: float = 0.0     # s, ramp of every setpoint and gain change (0: steps)
+    """The plant's parameters that hold for the whole microgrid (the FMU's start
+    values). A new one is a field here and its use in model.c; the generator
+    declares it in the FMU."""
 
-    # fields that may be zero
-    MAY_BE_ZERO = ("T_ramp",)
+    tau_PV: float = _shared(1.0, "s", 1e-3, 100, "PV current-control lag time constant")
+    V_0: float = _shared(1.0, "pu", 0.5, 1.5, "PCC voltage magnitude")
+    x_band: float = _shared(0.01, "pu.h", 1e-6, 1, "Width of the SoC band over which a "
+                            "battery's power limit ramps to zero")
+    k_lim: float = _shared(0.5, "1/s", 1e-3, 1000, "Integral gain of the units' power "
+                           "limiters (stable iff k_lim tau_i < 1)")
+    rtol: float = _shared(1e-8, "1", 1e-14, 1e-2, "Relative tolerance of the internal "
+                          "Dormand-Prince 5(4) solver; a tolerance given to "
+                          "fmi2SetupExperiment sets it too (same range), unless this "
+                          "parameter is set itself")
+    atol: float = _shared(1e-10, "1", 1e-16, 1e-2, "Absolute tolerance of the internal "
+                          "solver")
+    h_max: float = _shared(1.0, "s", 1e-4, 1800, "Largest internal step of the solver")
+    T_ramp: float = _shared(0.0, "s", 0, 1800, "Ramp time of every reference change "
+                            "(setpoints, gains); 0 steps them")
 
     def __post_init__(self) -> None:
         for f in fields(PlantDynamics):  # its own fields; subclasses check theirs
-            v = getattr(self, f.name)
-            zero_ok = f.name in self.MAY_BE_ZERO
-            if isinstance(v, bool) or not isinstance(v, int | float) or not (
-                    math.isfinite(v) and (v >= 0 if zero_ok else v > 0)):
-                raise ValueError(f"[plant] {f.name} = {v!r} must be a "
-                                 f"{'non-negative' if zero_ok else 'positive'} number")
-        check_plant_parameters({f.name: getattr(self, f.name) for f in fields(PlantDynamics)})
+            d = f.metadata["fmu"]
+            try:
+                check_number(f.name, getattr(self, f.name), d.lo, d.hi)
+            except ParameterError as exc:
+                msg = str(exc).replace("the allowed range", "the FMU's allowed range")
+                raise ValueError(f"[plant] {msg}") from None
+
+    @classmethod
+    def declared(cls) -> dict[str, Declared]:
+        return {f.name: f.metadata["fmu"] for f in fields(PlantDynamics)}
+
+
+# the per-unit parameters, each a field of the unit records (microgrid.units) and
+# the FMU variable <field>_<unit>: the plant's own, then the limits; the limits'
+# ranges depend on the unit's role (an FC's p_min is its power when on, >= 0)
+UNIT_PARAMETERS = {
+    "tau": Declared("s", 1e-3, 100, "{unit} power measurement filter time constant "
+                    "(eq. (7b))"),
+    "X": Declared("pu", 1e-3, 10, "{unit} coupling reactance to the PCC"),
+    "V": Declared("pu", 0.5, 1.5, "{unit} voltage magnitude"),
+}
+LIMITS = {
+    "switched": {"p_min": Declared("pu", 0, 100, "{unit} minimum power when on (eq. (5a))"),
+                 "p_max": Declared("pu", 0, 100, "{unit} maximum power (eq. (5a))")},
+    "storage": {"p_min": Declared("pu", -100, 0, "{unit} minimum power (charging limit, "
+                                  "eq. (4a))"),
+                "p_max": Declared("pu", 0, 100, "{unit} maximum power (discharging limit, "
+                                  "eq. (4a))")},
+}
+# per storage unit: its energy range and initial state of charge
+STORAGE_PARAMETERS = {
+    "x_0": Declared("pu.h", 0, 1000, "Initial energy of {unit}, x_{name}(0)"),
+    "x_min": Declared("pu.h", 0, 1000, "Minimum energy of {unit} (eq. (3b))"),
+    "x_max": Declared("pu.h", 0, 1000, "Maximum energy of {unit} (eq. (3b))"),
+}
+# the inputs' accepted ranges (the MPC's limits must lie inside them)
+INPUTS = {
+    "u": Declared("pu", -10, 10, "{unit} power setpoint u_{name} (eq. (7a))"),
+    "chi_switched": Declared("rad/(s.pu)", 0, 100, "{unit} droop gain chi_{name} (eq. (7a))"),
+    "chi_storage": Declared("rad/(s.pu)", 1e-6, 100, "{unit} droop gain chi_{name} "
+                            "(eq. (7a))"),
+    "u_PV": Declared("pu", 0, 100, "PV curtailment setpoint u_PV (eq. (2))"),
+    "w_PV": Declared("pu", 0, 100, "Available PV power w_PV"),
+    "w_L": Declared("pu", 0, 100, "Load demand w_L (consumption, >= 0)"),
+}
+
+
+def unit_parameters(unit) -> dict[str, Declared]:
+    """Every FMU parameter of one unit, by its record's field: the plant's own, the
+    limits, and a storage unit's energy range."""
+    role = "switched" if unit.switched else "storage"
+    return {**UNIT_PARAMETERS, **LIMITS[role], **(STORAGE_PARAMETERS if unit.stores else {})}
+
+
+def check_microgrid(topology: Topology, dynamics: PlantDynamics) -> None:
+    """Refuse a microgrid the FMU would refuse at initialisation, naming the unit,
+    the field and the range: every unit's values within the declared ranges, and
+    each limiter stable, k_lim tau_i < 1 (Routh-Hurwitz, see model.c)."""
+    for u in topology.units:
+        for name, d in unit_parameters(u).items():
+            v = getattr(u, name)
+            if not d.lo <= v <= d.hi:
+                raise ValueError(f"unit {u.name} {name} = {v!r} (the FMU's {name}_{u.name}) "
+                                 f"is outside the FMU's allowed range [{d.lo:g}, {d.hi:g}]")
+        if not dynamics.k_lim * u.tau < 1.0:
+            raise ValueError(f"unit {u.name}: k_lim * tau = {dynamics.k_lim * u.tau:g}"
+                             " must be < 1 (the power limiter is unstable otherwise): "
+                             f"tau < {1 / dynamics.k_lim:g} with [plant] k_lim = "
+                             f"{dynamics.k_lim:g}")

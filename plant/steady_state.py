@@ -64,17 +64,12 @@ def droop_sharing(inputs: Mapping[str, Any], w_PV, w_L) -> tuple[dict, Any, Any]
 
 
 def steady_state(u_F, u_B, u_PV, chi_F, chi_B, w_PV, w_L, delta_F=True) -> SteadyState:
-    """Steady-state powers and frequency deviation for constant inputs, eq. (8)-(9),
-    of the paper's two units (:func:`droop_sharing` for any number).
+    """:func:`droop_sharing` of the paper's two units F and B, as one record: a thin
+    convenience for the two-unit sweeps and tests.
 
     Scalars give floats; arrays (one entry per sample) give arrays. chi_F is
     ignored where the FC is off (the MPC reports it as 0 there).
     """
-    if not np.all(np.asarray(chi_B, dtype=float) > 0):
-        raise ValueError(f"chi_B = {chi_B} must be > 0 rad/(s pu)")
-    on = np.asarray(delta_F, dtype=bool)
-    if not np.all(np.asarray(chi_F, dtype=float)[...] > 0, where=on):
-        raise ValueError(f"chi_F = {chi_F} must be > 0 rad/(s pu) while the FC is on")
     p, p_pv, mu = droop_sharing(dict(u_F=u_F, u_B=u_B, u_PV=u_PV, delta_F=delta_F,
                                      chi_F=chi_F, chi_B=chi_B), w_PV, w_L)
     values = (p["F"], p["B"], p_pv, mu)

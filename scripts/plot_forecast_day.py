@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from controller import MicrogridParameters  # noqa: E402
 from controller.data import MicrogridData  # noqa: E402
 from controller.forecast import Forecaster  # noqa: E402
 from cosim.analyses.plots import COLOURS, STYLE, save  # noqa: E402
@@ -27,7 +28,7 @@ def main() -> None:
     ap.add_argument("--start", default="2012-05-16 00:00")
     ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs")
     args = ap.parse_args()
-    fc = Forecaster(MicrogridData(start=args.start), J=6, hours=24, p_PV_max=4.0)
+    fc = Forecaster(MicrogridData(start=args.start), MicrogridParameters(), hours=24)
     K = 48
     b = [fc.bounds(k) for k in range(K)]
     r = [fc.realised(k) for k in range(K)]

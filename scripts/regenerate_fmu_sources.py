@@ -6,11 +6,11 @@ that the committed files are this output, byte for byte.
     python scripts/regenerate_fmu_sources.py
 """
 
-from controller.topology import Topology
-from plant.generate import plant_units, write_sources
+from microgrid import paper
+from plant.generate import write_sources
 from plant.resources import FMU_SOURCE_DIR
 
 if __name__ == "__main__":
     folder = FMU_SOURCE_DIR / "DroopMicrogrid"
-    write_sources(folder, *plant_units(Topology.paper()))
+    write_sources(folder, paper())
     print(f"written: {folder / 'config.h'}, {folder / 'modelDescription.xml'}")

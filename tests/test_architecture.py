@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-PACKAGES = ("controller", "plant", "cosim")
+PACKAGES = ("microgrid", "controller", "plant", "cosim")
 LINT = [sys.executable, "-c", "import sys; from importlinter.cli import lint_imports_command; "
         "sys.exit(lint_imports_command())"]
 
@@ -52,6 +52,9 @@ def copy(tmp_path_factory) -> Path:
     # the plant reading the MPC's parameters, and the MPC the plant's resources
     ("plant/generate.py", "from controller import MicrogridParameters", "Layers"),
     ("controller/data.py", "from plant.resources import FMU_SOURCE_DIR", "Layers"),
+    # the microgrid's description reading the MPC's or the plant's parameters
+    ("microgrid/topology.py", "from controller import MicrogridParameters", "Layers"),
+    ("microgrid/units.py", "from plant.parameters import PlantDynamics", "Layers"),
     # the settings and Problem 1 importing each other
     ("controller/parameters.py", "from .problem import Problem1", "No import circles"),
     # the FMU build and its parameters importing each other (inside a function)

@@ -15,6 +15,8 @@ from fmpy.validation import validate_fmu
 
 from cosim.config import ConfigError, ExperimentConfig
 from cosim.studies.closed_loop import run
+from microgrid import paper
+from plant.parameters import PlantDynamics
 
 EXAMPLE = Path(__file__).parent.parent / "examples" / "four_units.toml"
 FC = dict(name="F1", kind="fc", p_min=0.2, p_max=2.0, c_Fru=0.13, c_Fru_lin=1.56, c_Fsw=0.9)
@@ -25,26 +27,33 @@ BAT = dict(name="B1", kind="battery", p_min=-1.0, p_max=1.0, x_min=0.2, x_max=3.
 def test_the_example_describes_four_units_once_for_mpc_and_plant():
     cfg = ExperimentConfig.from_toml(EXAMPLE)
     T = cfg.topology
-    assert [u.name for u in T.fuel_cells] == ["F1", "F2"]
-    assert [u.name for u in T.batteries] == ["B1", "B2"]
-    units, _ = cfg.plant_topology()
-    b2 = next(u for u in units if u.name == "B2")
+    assert [u.name for u in T.switched] == ["F1", "F2"]
+    assert [u.name for u in T.storage] == ["B1", "B2"]
+    b2, f1 = T.unit("B2"), T.unit("F1")
     assert (b2.X, b2.tau, b2.x_max, b2.p_min) == (0.15, 0.3, 1.5, -0.5)
-    f1 = next(u for u in units if u.name == "F1")
-    assert (f1.X, f1.tau) == (cfg.plant.X_F, cfg.plant.tau_F)   # [plant] defaults
+    assert (f1.X, f1.tau, f1.V) == (0.1, 0.5, 1.0)   # the record's defaults: the paper's plant
     again = ExperimentConfig.from_stored(cfg.to_toml())
     assert again == cfg and again.topology == T
     assert "[[microgrid.unit]]" in cfg.to_toml() and "p_F_max" not in cfg.to_toml()
-    assert ExperimentConfig().units == () and ExperimentConfig().plant_topology() is None
+    # without unit tables the microgrid is the paper's, written out as its two units
+    default = ExperimentConfig()
+    assert default.topology == paper() and ExperimentConfig.from_stored(
+        default.to_toml()).topology == paper()
+    # the plant's parameters a run sets are the microgrid-wide ones only: every unit's
+    # are start values of the FMU generated from the topology
+    assert set(cfg.plant_parameters()) == set(PlantDynamics.declared())
 
 
 @pytest.mark.parametrize("microgrid, match", [
     ({"p_F_max": 3.0, "unit": [FC, BAT]},
      r"\[microgrid\] p_F_max describe the paper's FC and battery; with \[\[microgrid.unit\]\]"),
+    ({"unit": [dict(FC, x_0=0.3), BAT]}, r"unit F1: unknown key\(s\) x_0"),
+    ({"unit": [dict(FC, X=True), BAT]}, r"unit F1 X must be a number, got True"),
     ({"unit": [dict(FC, X=50.0), BAT]},
-     r"unit F1 X = 50.0 is outside the FMU's allowed range \[0.001, 10\]"),
+     r"unit F1 X = 50.0 \(the FMU.s X_F1\) is outside the FMU.s allowed range \[0.001, 10\]"),
     ({"unit": [FC, dict(BAT, tau=5.0)]}, r"unit B1: k_lim \* tau = 2.5 must be < 1"),
-    ({"unit": [FC, dict(BAT, p_max=500.0)]}, r"unit B1 p_max = 500.0 is outside the FMU's"),
+    ({"unit": [FC, dict(BAT, p_max=500.0)]}, r"unit B1 p_max = 500.0 \(the FMU's p_max_B1\) is "
+     r"outside the FMU's allowed range \[0, 100\]"),
     ({"unit": [dict(FC, p_min=-1.0), BAT]}, r"unit F1 p_min = -1.0 is outside the allowed"),
     ({"unit": [FC]}, r"at least one of each"),
     ({"unit": "F1"}, r"\[\[microgrid.unit\]\] must be a list of tables"),

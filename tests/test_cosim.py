@@ -45,6 +45,7 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     m = json.loads((study3 / gains / "metrics.json").read_text())
     top = json.loads((study3 / "metrics.json").read_text())
     mg = ExperimentConfig().microgrid
+    F, B = ExperimentConfig().topology.units
     assert top[gains] == m
     assert len(steps) == 6 and list(steps["k"]) == list(range(6))
     t = plant["t"].to_numpy()
@@ -66,14 +67,14 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     for k in range(1, len(on_k)):
         if on_k[k] and not on_k[k - 1]:
             idx = np.flatnonzero(plant["k"].to_numpy() == k)
-            hit = [i for i in idx if p_F[i] >= mg.p_F_min - tol]
+            hit = [i for i in idx if p_F[i] >= F.p_min - tol]
             startup[idx[:list(idx).index(hit[0])] if hit else idx] = True
     assert m["fc_startup_s"] == pytest.approx(float(held[startup].sum()))
     # limit violations: samples beyond a limit by more than 1e-6, start-ups aside
-    out_F = np.where(on, ((p_F < mg.p_F_min - tol) & ~startup) | (p_F > mg.p_F_max + tol),
+    out_F = np.where(on, ((p_F < F.p_min - tol) & ~startup) | (p_F > F.p_max + tol),
                      np.abs(p_F) > tol)
-    out_B = (plant["p_B"] < mg.p_B_min - tol) | (plant["p_B"] > mg.p_B_max + tol)
-    out_x = (plant["x_B"] < mg.x_min - tol) | (plant["x_B"] > mg.x_max + tol)
+    out_B = (plant["p_B"] < B.p_min - tol) | (plant["p_B"] > B.p_max + tol)
+    out_x = (plant["x_B"] < B.x_min - tol) | (plant["x_B"] > B.x_max + tol)
     assert m["limit_violations"] == int(out_F.sum() + out_B.sum() + out_x.sum())
     # time outside the frequency band, each sample held over its step
     mu = plant["mu"].to_numpy()

@@ -58,7 +58,7 @@ def test_signals_and_interval_means(data):
     pv, load = data.pv_available(t), data.load(t)
     assert pv.min() >= 0 and pv.max() <= data.p_PV_peak * 1.2
     assert load.min() > 0 and np.all(np.isfinite(load))
-    means = data.interval_means(0, 96)
+    means = data.interval_means(0, 96, 0.5)
     # interval means of the piecewise-linear signals (trapezoid on a fine grid)
     fine = np.linspace(0, 1800, 1801)
     ref = np.trapezoid(data.load(fine), fine) / 1800
@@ -76,7 +76,7 @@ def test_load_maps_by_day_of_year_and_time_of_day(data):
 def test_window_outside_the_data_is_a_clear_error():
     d = MicrogridData(start="2014-02-01 00:00")
     with pytest.raises(DataError, match="outside the irradiance data"):
-        d.interval_means(0, 10)
+        d.interval_means(0, 10, 0.5)
 
 
 def test_bad_start_and_scale():

@@ -78,10 +78,10 @@ def test_model_description_matches_c_variable_table(fmu_path):
 def test_the_committed_config_and_model_description_are_the_generators(tmp_path):
     """fmu/DroopMicrogrid/config.h and modelDescription.xml are plant.generate's
     output for the paper's topology: regenerated, they are byte for byte the same."""
-    from controller.topology import Topology
-    from plant.generate import plant_units, write_sources
+    from microgrid import paper
+    from plant.generate import write_sources
 
-    write_sources(tmp_path, *plant_units(Topology.paper()))
+    write_sources(tmp_path, paper())
     for name in ("config.h", "modelDescription.xml"):
         assert (tmp_path / name).read_text() == (
             FMU_SOURCE_DIR / "DroopMicrogrid" / name).read_text(), (
@@ -125,15 +125,24 @@ def test_declared_start_values_are_the_fmu_defaults(fmu_path):
 
 
 def test_python_plant_defaults_are_the_fmu_start_values(fmu_path):
-    """plant.parameters.PlantDynamics is the one Python copy of the FMU's defaults."""
+    """The paper's unit records and plant.parameters.PlantDynamics are the one
+    Python copy of the FMU's defaults and accepted ranges: every parameter of the
+    FMU is one of their fields, <field> or <field>_<unit>, with its start value."""
     from dataclasses import asdict
 
-    from plant.parameters import PlantDynamics
+    from microgrid import paper
+    from plant.parameters import PlantDynamics, unit_parameters
 
-    starts = {v.name: float(v.start) for v in read_model_description(str(fmu_path)).modelVariables
-              if v.causality == "parameter"}
-    for name, value in asdict(PlantDynamics()).items():
-        assert starts[name] == value, name
+    md = read_model_description(str(fmu_path)).modelVariables
+    starts = {v.name: float(v.start) for v in md if v.causality == "parameter"}
+    ranges = {v.name: (float(v.min), float(v.max)) for v in md if v.causality == "parameter"}
+    python = dict(asdict(PlantDynamics()))
+    declared = {n: (d.lo, d.hi) for n, d in PlantDynamics.declared().items()}
+    for u in paper().units:
+        for name, d in unit_parameters(u).items():
+            python[f"{name}_{u.name}"] = getattr(u, name)
+            declared[f"{name}_{u.name}"] = (d.lo, d.hi)
+    assert python == starts and declared == ranges
 
 
 HOST = r"""

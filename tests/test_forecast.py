@@ -6,13 +6,17 @@ import numpy as np
 import pytest
 from statsmodels.tsa.statespace.sarimax import SARIMAX
 
+from controller import MicrogridParameters
 from controller.data import DataError, MicrogridData
-from controller.forecast import SEASON, Forecaster, ForecastSettings, SeasonalAR, coverage
+from controller.forecast import Forecaster, ForecastSettings, SeasonalAR, coverage
+
+P = MicrogridParameters()    # Table II: J = 6, dT = 0.5 h, p_PV_max = 4 pu
+SEASON = P.steps_per_day     # 48 intervals a day
 
 
 @pytest.fixture(scope="module")
 def fc():
-    return Forecaster(MicrogridData(), J=6, hours=48 + 7 * 24, p_PV_max=4.0)
+    return Forecaster(MicrogridData(), P, hours=48 + 7 * 24)
 
 
 def test_bounds_contain_every_scenario_and_respect_physics(fc):
@@ -30,16 +34,16 @@ def test_bounds_contain_every_scenario_and_respect_physics(fc):
 
 def test_same_seed_same_bounds_other_seed_other_bounds():
     d = MicrogridData()
-    a = Forecaster(d, 6, 24, 4.0, ForecastSettings(seed=3))
-    b = Forecaster(d, 6, 24, 4.0, ForecastSettings(seed=3))
-    c = Forecaster(d, 6, 24, 4.0, ForecastSettings(seed=4))
+    a = Forecaster(d, P, 24, ForecastSettings(seed=3))
+    b = Forecaster(d, P, 24, ForecastSettings(seed=3))
+    c = Forecaster(d, P, 24, ForecastSettings(seed=4))
     for k in (5, 20):
         for key in ("w_PV_high", "w_L_low"):
             assert np.array_equal(a.bounds(k)[key], b.bounds(k)[key])
         assert not np.array_equal(a.bounds(20)["w_L_high"], c.bounds(20)["w_L_high"])
     # a step recomputed alone equals the same step in sequence (seed from run seed and k)
     seq = [a.bounds(k) for k in range(12)][11]
-    fresh = Forecaster(d, 6, 24, 4.0, ForecastSettings(seed=3)).bounds(11)
+    fresh = Forecaster(d, P, 24, ForecastSettings(seed=3)).bounds(11)
     assert all(np.array_equal(seq[k], fresh[k]) for k in seq)
 
 
@@ -54,9 +58,9 @@ def _load_shocks(fc: Forecaster, k: int) -> np.ndarray:
 def test_the_window_start_enters_the_seed():
     """Campaign windows with other starts draw other scenarios at the same k; the
     same start draws the same ones, whichever process asks."""
-    a = Forecaster(MicrogridData(start="2012-03-01 00:00"), 6, 12, 4.0)
-    b = Forecaster(MicrogridData(start="2012-03-01 00:00"), 6, 12, 4.0)
-    c = Forecaster(MicrogridData(start="2012-03-08 00:00"), 6, 12, 4.0)
+    a = Forecaster(MicrogridData(start="2012-03-01 00:00"), P, 12)
+    b = Forecaster(MicrogridData(start="2012-03-01 00:00"), P, 12)
+    c = Forecaster(MicrogridData(start="2012-03-08 00:00"), P, 12)
     for k in (0, 7):
         sa, sb, sc = _load_shocks(a, k), _load_shocks(b, k), _load_shocks(c, k)
         assert np.array_equal(sa, sb)
@@ -68,7 +72,7 @@ def test_seasonal_random_walk_mean_converges_to_the_value_48_steps_earlier():
     """ARIMA(0,0,0)(0,1,0)_48: y_t = y_{t-48} + e, so E[y_{t+h}] = y_{t+h-48}."""
     rng = np.random.default_rng(0)
     history = rng.normal(1.0, 0.3, 3 * SEASON)
-    model = SeasonalAR(phi=0.0, sigma2=0.04, ar_order=0)
+    model = SeasonalAR(phi=0.0, sigma2=0.04, ar_order=0, season=SEASON)
     sc = model.scenarios(history, 6, 200000, np.random.default_rng(1))
     expect = history[len(history) - SEASON:len(history) - SEASON + 6]
     assert sc.mean(axis=0) == pytest.approx(expect, abs=4 * 0.2 / np.sqrt(200000))
@@ -126,11 +130,11 @@ def test_bad_settings_and_windows():
     with pytest.raises(DataError, match="n_scenarios"):
         ForecastSettings(n_scenarios=0)
     with pytest.raises(DataError, match="outside the irradiance data"):
-        Forecaster(MicrogridData(start="2011-01-10 00:00"), 6, 24, 4.0)
+        Forecaster(MicrogridData(start="2011-01-10 00:00"), P, 24)
     with pytest.raises(DataError, match="needs at least 98"):
-        SeasonalAR.fit(np.ones(60), 1, "irradiance")
+        SeasonalAR.fit(np.ones(60), 1, "irradiance", SEASON)
     with pytest.raises(DataError, match="contains NaN"):
-        SeasonalAR.fit(np.r_[np.ones(200), np.nan], 1, "irradiance")
+        SeasonalAR.fit(np.r_[np.ones(200), np.nan], 1, "irradiance", SEASON)
 
 
 def test_baseline_bounds_are_degenerate_where_they_should_be(fc):

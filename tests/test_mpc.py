@@ -11,9 +11,11 @@ from exact import EXACT, assert_optimal
 
 from controller import MicrogridParameters, MinmaxMPC, ParameterError, SolverSettings
 from controller.instances import random_instance
+from microgrid import paper
 from plant import steady_state
 
 P = MicrogridParameters()
+F, B = paper().units   # the paper's FC and battery (Table II)
 HAS_GUROBI = importlib.util.find_spec("gurobipy") is not None
 
 
@@ -162,8 +164,8 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
             for s, w in (("high", inst["w_PV_high"]), ("low", inst["w_PV_low"])):
                 p_PV = x[ix[f"p_PV_{s}[{j}]"]]
                 total += P.gamma ** (j + 1) * (
-                    P.c_Fru * x[ix[f"delta_F[{j}]"]] + P.c_Fru_lin * x[ix[f"p_F_{s}[{j}]"]]
-                    + P.c_Fsw * x[ix[f"switch_F[{j}]"]] + P.c_B * x[ix[f"p_B_{s}[{j}]"]] ** 2
+                    F.c_Fru * x[ix[f"delta_F[{j}]"]] + F.c_Fru_lin * x[ix[f"p_F_{s}[{j}]"]]
+                    + F.c_Fsw * x[ix[f"switch_F[{j}]"]] + B.c_B * x[ix[f"p_B_{s}[{j}]"]] ** 2
                     + P.c_PV * (min(w[j], P.p_PV_max) - p_PV) ** 2)
         return total
 
@@ -260,9 +262,9 @@ def test_softened_forms_agree_where_softening_is_needed():
     empty battery: the SoC bound; a spread too wide for the band): the softened
     shares form reaches the softened paper form's optimum."""
     J = P.J
-    cases = [dict(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+    cases = [dict(x0=B.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                   w_L_low=[3.4] * J, w_L_high=[3.6] * J),
-             dict(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+             dict(x0=B.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                   w_L_low=[2.3] * J, w_L_high=[2.4] * J),
              dict(x0=1.5, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                   w_L_low=[0.1] * J, w_L_high=[2.9] * J)]
@@ -320,20 +322,20 @@ def test_hand_checked_night_with_empty_battery(mpcs, gains):
     off (the battery alone cannot carry 0.8 pu). Objective = 1.69 sum_j gamma^(j+1).
     """
     J, g = P.J, P.gamma
-    d = mpcs[gains].solve(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
+    d = mpcs[gains].solve(x0=B.x_min, delta_prev=1, w_PV_low=[0] * J, w_PV_high=[0] * J,
                           w_L_low=[0.8] * J, w_L_high=[1.0] * J)
-    expected = (P.c_Fru + P.c_Fru_lin * 1.0) * g * (1 - g**J) / (1 - g)
+    expected = (F.c_Fru + F.c_Fru_lin * 1.0) * g * (1 - g**J) / (1 - g)
     assert d.path == "optimal"
     assert d.objective == pytest.approx(expected, rel=1e-6)
     assert d.delta["F"] == 1
     assert d.trajectories["p_B_low"] == pytest.approx(np.zeros(J), abs=1e-6)
     assert d.trajectories["p_F_low"] == pytest.approx(np.ones(J), abs=1e-6)
-    assert d.trajectories["x_B_low"][1:] == pytest.approx(np.full(J, P.x_min), abs=1e-6)
+    assert d.trajectories["x_B_low"][1:] == pytest.approx(np.full(J, B.x_min), abs=1e-6)
 
 
 def test_infeasible_start_returns_a_soft_decision(mpcs):
     J = P.J
-    d = mpcs["adaptive"].solve(x0=P.x_min, delta_prev=1, w_PV_low=[0] * J,
+    d = mpcs["adaptive"].solve(x0=B.x_min, delta_prev=1, w_PV_low=[0] * J,
                                w_PV_high=[0] * J, w_L_low=[3.4] * J, w_L_high=[3.6] * J)
     assert d.path == "soft"
     assert max(d.relaxation.values()) > 0.1
@@ -378,7 +380,7 @@ def test_backend_failures_fall_back_without_raising(monkeypatch):
     assert d.path == "shifted" and "numerical trouble" in d.message
     mpc.reset()
     d = mpc.solve(**inst)
-    assert d.path == "heuristic" and d.delta["F"] == 1 and d.u["F"] == P.p_F_max
+    assert d.path == "heuristic" and d.delta["F"] == 1 and d.u["F"] == F.p_max
 
 
 def test_a_restored_plan_shifts_as_the_saved_one(monkeypatch):
@@ -423,14 +425,14 @@ def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6
         w_l = rng.uniform(inst["w_L_low"][0], inst["w_L_high"][0])
         ss = steady_state(**u, w_PV=w_pv, w_L=w_l)
         if d.delta["F"]:
-            assert P.p_F_min - tol <= ss.p_F <= P.p_F_max + tol
+            assert F.p_min - tol <= ss.p_F <= F.p_max + tol
         else:
             assert ss.p_F == 0.0
-        assert P.p_B_min - tol <= ss.p_B <= P.p_B_max + tol
+        assert B.p_min - tol <= ss.p_B <= B.p_max + tol
         assert P.p_PV_min - tol <= ss.p_PV <= P.p_PV_max + tol
         assert P.mu_min - tol <= ss.mu <= P.mu_max + tol
         x_next = inst["x0"] - P.dT * ss.p_B
-        assert P.x_min - tol <= x_next <= P.x_max + tol
+        assert B.x_min - tol <= x_next <= B.x_max + tol
 
 
 def test_a_solve_cut_short_keeps_the_incumbent():
@@ -522,6 +524,6 @@ def test_the_hard_instance_family_is_valid_and_feasible(mpcs):
     for inst in insts:
         for k in ("PV", "L"):
             assert np.all(inst[f"w_{k}_low"] <= inst[f"w_{k}_high"])
-        assert P.x_min <= inst["x0"] <= P.x_max
+        assert B.x_min <= inst["x0"] <= B.x_max
     for inst in insts[:8]:
         assert mpcs["fixed"].solve(**inst).path == "optimal"

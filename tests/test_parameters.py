@@ -1,22 +1,28 @@
-"""Parameters: Table II defaults, TOML loading, one clear error per bad field."""
+"""Parameters: Table II defaults, the paper's keys, one clear error per bad field."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from controller import MicrogridParameters, ParameterError, SolverSettings
+from microgrid import PAPER_KEYS, paper
 
 
 def test_defaults_are_table_ii():
     p = MicrogridParameters()
-    assert (p.p_B_min, p.p_B_max, p.p_F_min, p.p_F_max) == (-1, 1, 0.2, 2)
-    assert (p.p_PV_min, p.p_PV_max, p.x_min, p.x_max, p.x_0) == (0, 4, 0.2, 3, 0.3)
+    F, B = paper().units
+    assert (B.p_min, B.p_max, F.p_min, F.p_max) == (-1, 1, 0.2, 2)
+    assert (p.p_PV_min, p.p_PV_max, B.x_min, B.x_max, B.x_0) == (0, 4, 0.2, 3, 0.3)
     assert (p.mu_min, p.mu_max, p.chi_min, p.chi_max, p.chi_fixed) == (-0.314, 0.314, 0.314,
                                                                           3.141, 0.5)
-    assert (p.c_PV, p.c_B, p.c_Fru, p.c_Fru_lin, p.c_Fsw, p.gamma) == (1, 0.1, 0.13, 1.56,
+    assert (p.c_PV, B.c_B, F.c_Fru, F.c_Fru_lin, F.c_Fsw, p.gamma) == (1, 0.1, 0.13, 1.56,
                                                                         0.9, 0.2)
-    assert (p.J, p.dT, p.delta_F_0) == (6, 0.5, 1)
+    assert (p.J, p.dT, F.delta_0) == (6, 0.5, 1)
+    # the plant's data of both units: Table II's plant (filters, reactances, voltages)
+    assert [(u.tau, u.X, u.V) for u in (F, B)] == [(0.5, 0.1, 1.0)] * 2
 
 
 def test_big_m_of_the_sharing_is_valid_and_tight():
@@ -40,13 +46,8 @@ def test_big_m_of_the_sharing_is_valid_and_tight():
 
 
 @pytest.mark.parametrize("field, value, match", [
-    ("p_B_min", 0.5, r"p_B_min = 0.5 is outside the allowed range \(-inf, 0\)"),
-    ("p_B_max", -1.0, r"p_B_max = -1.0 is outside the allowed range \(0, inf\)"),
-    ("p_F_min", 3.0, r"p_F: the interval \[3, 2\] is empty"),
     ("chi_min", 4.0, r"chi: the interval \[4, 3.141\] is empty"),
     ("chi_min", 0.0, r"chi_min = 0.0 is outside the allowed range \(0, inf\)"),
-    ("x_0", 5.0, r"x_0 = 5.0 is outside the allowed range \[0.2, 3\]"),
-    ("x_min", 4.0, r"x: the interval \[4, 3\] is empty"),
     ("gamma", 1.5, r"gamma = 1.5 is outside the allowed range \(0, 1\]"),
     ("gamma", 0.0, r"gamma = 0.0 is outside the allowed range \(0, 1\]"),
     ("J", 0, r"J = 0 is outside the allowed range \[1, 48\]"),
@@ -56,24 +57,43 @@ def test_big_m_of_the_sharing_is_valid_and_tight():
     ("dT", 0.7, "dT = 0.7 h must divide 24 h"),
     ("dT", -0.5, r"dT = -0.5 is outside the allowed range \(0, 24\]"),
     ("mu_max", -0.1, r"mu_max = -0.1 is outside the allowed range \[0, inf\)"),
-    ("c_B", -1.0, r"c_B = -1.0 is outside the allowed range \[0, inf\)"),
-    ("delta_F_0", 2, r"delta_F_0 = 2 is outside the allowed range \[0, 1\]"),
     ("c_PV", "one", "c_PV must be a number, got 'one'"),
-    ("x_max", float("nan"), "x_max must be finite"),
+    ("p_PV_max", float("nan"), "p_PV_max must be finite"),
 ])
 def test_invalid_field_names_the_field_and_range(field, value, match):
     with pytest.raises(ParameterError, match=match):
         MicrogridParameters(**{field: value})
 
 
-def test_toml_loading_and_unknown_keys(tmp_path):
-    f = tmp_path / "p.toml"
-    f.write_text("[microgrid]\nchi_max = 2.0\nx_0 = 1.0\n")
-    p = MicrogridParameters.from_toml(f)
-    assert (p.chi_max, p.x_0, p.chi_min) == (2.0, 1.0, 0.314)
-    f.write_text("[microgrid]\nchi_maxx = 2.0\n")
-    with pytest.raises(ParameterError, match=r"unknown key\(s\) in \[microgrid\]: chi_maxx"):
-        MicrogridParameters.from_toml(f)
+@pytest.mark.parametrize("section, key, value, match", [
+    ("microgrid", "p_B_min", 0.5, r"\[microgrid\] p_B_min = 0.5: unit B p_min = 0.5 is outside "
+     r"the allowed range \(-inf, 0\)"),
+    ("microgrid", "p_B_max", -1.0, r"p_B_max = -1.0: unit B p_max = -1.0 is outside"),
+    ("microgrid", "p_F_min", 3.0, r"p_F_min = 3.0: unit F p: the interval \[3, 2\] is empty"),
+    ("microgrid", "x_0", 5.0, r"x_0 = 5.0: unit B x_0 = 5.0 is outside the allowed range "
+     r"\[0.2, 3\]"),
+    ("microgrid", "x_min", 4.0, r"unit B x: the interval \[4, 3\] is empty"),
+    ("microgrid", "c_B", -1.0, r"c_B = -1.0 is outside the allowed range \[0, inf\)"),
+    ("microgrid", "delta_F_0", 2, r"\[microgrid\] delta_F_0 = 2: unit F delta_0 = 2 is outside "
+     r"the allowed range \[0, 1\]"),
+    ("microgrid", "x_max", float("nan"), "unit B x_max must be finite"),
+    ("plant", "X_F", 0.0, r"\[plant\] X_F = 0.0: unit F X = 0.0 is outside the allowed range "
+     r"\(0, inf\)"),
+])
+def test_a_bad_paper_key_names_the_key_the_unit_and_the_range(section, key, value, match):
+    """The paper's names of its units' values are shorthand for the units' fields:
+    a bad one is refused naming the key as written, the unit's field and the range."""
+    with pytest.raises(ParameterError, match=match):
+        paper({section: {key: value}})
+
+
+def test_paper_keys_set_the_units_fields_and_nothing_else():
+    T = paper({"microgrid": {"x_0": 1.0, "p_F_max": 3.0}, "plant": {"X_B": 0.2}})
+    F, B = T.units
+    assert (B.x_0, F.p_max, B.X) == (1.0, 3.0, 0.2)
+    assert replace(F, p_max=2.0) == paper().units[0]
+    assert replace(B, x_0=0.3, X=0.1) == paper().units[1]
+    assert {k for keys in PAPER_KEYS.values() for k in keys} >= {"p_F_min", "x_0", "tau_B"}
 
 
 @pytest.mark.parametrize("kw, match", [

@@ -6,8 +6,17 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from microgrid import paper
 from plant import Plant, steady_state
-from plant.reference_ode import PlantParameters, powers, rhs, steady_start
+from plant.parameters import PlantDynamics
+from plant.reference_ode import powers, rhs, steady_start
+
+DYN = PlantDynamics()
+
+
+def _paper(x0: float):
+    """The paper's microgrid with the battery starting at x0."""
+    return paper({"microgrid": {"x_0": x0}})
 
 
 @pytest.mark.parametrize("chi_F, chi_B", [(0.5, 0.5), (3.141, 0.314), (0.314, 3.141),
@@ -33,30 +42,31 @@ def test_step_response_settles_to_droop_sharing(fmu_path, chi_F, chi_B, base_inp
 
 @pytest.mark.parametrize("dt", [0.01, 0.37, 5.0, 60.0])
 def test_matches_radau_reference_for_any_communication_step(fmu_path, dt, base_inputs):
-    prm = PlantParameters()
+    T = _paper(0.3)
     start = dict(base_inputs, chi_F=3.141, chi_B=0.314)
     new = dict(start, w_L=2.5, u_PV=1.5, w_PV=1.2, u_B=-0.3)
-    ref = solve_ivp(rhs, (0, 60), steady_start(start, 0.3, prm), args=(new, prm),
+    ref = solve_ivp(rhs, (0, 60), steady_start(start, T, DYN), args=(new, T, DYN),
                     method="Radau", rtol=1e-10, atol=1e-12, dense_output=True)
     with Plant(fmu_path, inputs=start) as p:
         p.set(**new)
         times, data = p.advance(60.0, dt, ("p_F", "p_B", "pm_F", "pm_B", "x_B"))
-    expect = np.array([[*powers(ref.sol(t), new, prm), *ref.sol(t)[[2, 3, 5]]] for t in times])
+    expect = np.array([[*powers(ref.sol(t), new, T, DYN), *ref.sol(t)[[2, 3, 5]]]
+                       for t in times])
     assert np.abs(data - expect).max() < 1e-6
 
 
 def test_one_long_communication_step_matches_reference(fmu_path, base_inputs):
     """A single 1800 s step (the MPC interval) lands where Radau does."""
-    prm = PlantParameters()
+    T = _paper(2.0)
     start = dict(base_inputs, chi_F=3.141, chi_B=0.314)
     new = dict(start, w_L=1.7, u_B=0.5, u_F=0.6)
-    ref = solve_ivp(rhs, (0, 1800), steady_start(start, 2.0, prm), args=(new, prm),
+    ref = solve_ivp(rhs, (0, 1800), steady_start(start, T, DYN), args=(new, T, DYN),
                     method="Radau", rtol=1e-10, atol=1e-12)
     with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=start) as p:
         p.set(**new)
         p.step(1800.0)
         out = p.get("p_F", "p_B", "x_B")
-    p_F, p_B = powers(ref.y[:, -1], new, prm)
+    p_F, p_B = powers(ref.y[:, -1], new, T, DYN)
     assert out["p_F"] == pytest.approx(p_F, abs=1e-6)
     assert out["p_B"] == pytest.approx(p_B, abs=1e-6)
     assert out["x_B"] == pytest.approx(ref.y[5, -1], abs=1e-9)
@@ -190,10 +200,11 @@ def test_soc_never_leaves_its_bounds_and_matches_the_reference(fmu_path, x0, cha
     [x_min, x_max] to 1e-9 at every sample, and the FMU still matches the reference
     equations (DOP853: Radau's Newton iterations probe states beyond synchronism
     at the limit's kink)."""
-    prm = PlantParameters()
+    T = _paper(x0)
+    prm = T.unit("B")
     start = dict(base_inputs, chi_F=change["chi_F"], chi_B=change["chi_B"])
     new = dict(base_inputs, **change)
-    ref = solve_ivp(rhs, (0, 1800), steady_start(start, x0, prm), args=(new, prm),
+    ref = solve_ivp(rhs, (0, 1800), steady_start(start, T, DYN), args=(new, T, DYN),
                     method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
     with Plant(fmu_path, parameters={"x_0_B": x0}, inputs=start) as p:
         p.set(**new)

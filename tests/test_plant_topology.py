@@ -2,10 +2,12 @@
 
 Against closed forms (the N-unit synchronized sharing, a saturated unit, a
 battery held at its energy limit), against an independent Radau reference
-written with absolute angles and phasors (plant.reference_ode.rhs_units), and
+written with absolute angles and phasors (plant.reference_ode.rhs), and
 as an FMI artefact (validate_fmu, names, errors)."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,20 +15,26 @@ from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
 from controller.instances import scaled_topology
+from microgrid import Topology
 from plant import Plant, PlantError, droop_sharing
 from plant.build import build_fmu
-from plant.generate import plant_units
-from plant.reference_ode import powers_units, rhs_units, steady_start_units
+from plant.parameters import PlantDynamics
+from plant.reference_ode import powers, rhs, steady_start
 
 PER_UNIT = {"F2": {"X": 0.15, "tau": 0.8}, "B2": {"X": 0.08, "tau": 0.3}}
+
+
+def with_plant(topology: Topology, per_unit: dict) -> Topology:
+    """The topology with some units' plant data (X, tau) changed."""
+    return Topology(tuple(replace(u, **per_unit.get(u.name, {})) for u in topology.units))
 
 
 @pytest.fixture(scope="module")
 def four(tmp_path_factory):
     """2 FCs and 2 batteries of different sizes, reactances and filters."""
-    units, shared = plant_units(scaled_topology(2, 2), per_unit=PER_UNIT)
-    path = build_fmu(tmp_path_factory.mktemp("fmu4"), force=True, topology=(units, shared))
-    return path, units, shared
+    T = with_plant(scaled_topology(2, 2), PER_UNIT)
+    path = build_fmu(tmp_path_factory.mktemp("fmu4"), force=True, topology=T)
+    return path, T, PlantDynamics()
 
 
 def inputs4(**kw):
@@ -36,9 +44,9 @@ def inputs4(**kw):
 
 
 def test_generated_fmus_validate_and_name_their_units(four, tmp_path):
-    path, units, shared = four
+    path, T, dyn = four
     assert validate_fmu(str(path)) == []
-    three = build_fmu(tmp_path, topology=plant_units(scaled_topology(2, 1)))
+    three = build_fmu(tmp_path, topology=scaled_topology(2, 1))
     assert validate_fmu(str(three)) == []
     with Plant(path, inputs=inputs4()) as p:
         assert p.inputs == ("u_F1", "u_F2", "u_B1", "u_B2", "u_PV", "chi_F1", "chi_F2",
@@ -60,7 +68,7 @@ def test_generated_fmus_validate_and_name_their_units(four, tmp_path):
 def test_four_units_settle_to_the_synchronized_sharing(four, gains):
     """After a step in load, PV, setpoints and gains: every unit's power is the N-unit
     closed form (8)-(9), and all run at the one frequency mu."""
-    path, units, shared = four
+    path, T, dyn = four
     chi = dict(zip(("chi_F1", "chi_F2", "chi_B1", "chi_B2"), gains, strict=True))
     new = inputs4(w_L=2.9, w_PV=1.1, u_PV=2.0, u_F1=1.2, u_F2=0.7, u_B1=-0.2, u_B2=0.3, **chi)
     p_ss, p_pv, mu = droop_sharing(new, w_PV=1.1, w_L=2.9)
@@ -81,13 +89,13 @@ def test_four_units_settle_to_the_synchronized_sharing(four, gains):
 
 @pytest.mark.parametrize("dt", [0.37, 5.0])
 def test_four_units_match_an_independent_radau_reference(four, dt):
-    """The transient itself, against rhs_units (absolute angles, phasors, scipy
+    """The transient itself, against the reference ODE (absolute angles, phasors, scipy
     Radau), F2 switched off: different gains, reactances and filters per unit."""
-    path, units, shared = four
+    path, T, dyn = four
     start = inputs4(chi_F1=3.141, chi_F2=0.314, chi_B1=0.314, chi_B2=1.5, delta_F2=False)
     new = dict(start, w_L=2.5, u_PV=1.5, w_PV=1.2, u_B1=-0.3, u_B2=0.4, u_F1=0.8)
-    ref = solve_ivp(rhs_units, (0, 60), steady_start_units(start, units, shared),
-                    args=(new, units, shared), method="Radau", rtol=1e-10, atol=1e-12,
+    ref = solve_ivp(rhs, (0, 60), steady_start(start, T, dyn),
+                    args=(new, T, dyn), method="Radau", rtol=1e-10, atol=1e-12,
                     dense_output=True)
     names = ("p_F1", "p_F2", "p_B1", "p_B2", "pm_F1", "pm_B2", "x_B1", "x_B2")
     with Plant(path, inputs=start) as p:
@@ -96,14 +104,14 @@ def test_four_units_match_an_independent_radau_reference(four, dt):
     expect = []
     for t in times:
         s = ref.sol(t)
-        expect.append([*powers_units(s, new, units, shared), s[4], s[7], s[9], s[10]])
+        expect.append([*powers(s, new, T, dyn), s[4], s[7], s[9], s[10]])
     assert np.abs(data - np.array(expect)).max() < 1e-6
 
 
 def test_a_saturated_fc_sits_on_its_limit_and_the_others_share_the_rest(four):
     """F1 asked for far more than p_max: its limiter holds it at p_max (2 pu), and the
     other three share the remaining load by droop among themselves (closed form)."""
-    path, units, shared = four
+    path, T, dyn = four
     new = inputs4(u_F1=3.5, w_L=3.0, w_PV=0.0, u_PV=0.0)
     with Plant(path, inputs=inputs4()) as p:
         p.set(**new)
@@ -122,7 +130,7 @@ def test_a_full_battery_is_held_while_the_other_charges(four):
     held at zero charge (its energy limit), never above x_max, while the other three
     units share the rest by droop among themselves (the closed form (8)-(9) over
     F1, F2, B1 with the full load)."""
-    path, units, shared = four
+    path, T, dyn = four
     x_max = 3.0 * 1.25
     start = inputs4(u_B1=-0.3, u_B2=-0.3, u_F2=1.0, w_PV=1.5, u_PV=1.5, w_L=1.6)
     with Plant(path, parameters={"x_0_B2": x_max}, inputs=start) as p:
@@ -142,7 +150,7 @@ def test_a_full_battery_is_held_while_the_other_charges(four):
 
 
 def test_an_fc_switched_on_starts_from_zero_and_joins_the_sharing(four):
-    path, units, shared = four
+    path, T, dyn = four
     start = inputs4(delta_F2=False)
     with Plant(path, inputs=start) as p:
         p.step_to(10.0)
@@ -161,7 +169,7 @@ def test_loss_of_synchronism_is_detected_for_four_units(tmp_path):
     """Weak coupling (X = 1.5 pu each, at most 4 x 0.67 pu through the network) and a
     load step beyond it: the step fails with a message that says so."""
     weak = {n: {"X": 1.5} for n in ("F1", "F2", "B1", "B2")}
-    path = build_fmu(tmp_path, topology=plant_units(scaled_topology(2, 2), per_unit=weak))
+    path = build_fmu(tmp_path, topology=with_plant(scaled_topology(2, 2), weak))
     start = inputs4(w_L=1.0, w_PV=0.0, u_PV=0.0, u_F1=0.3, u_F2=0.3, u_B1=0.2, u_B2=0.2)
     with Plant(path, inputs=start) as p:
         p.set(w_L=3.2)
@@ -178,26 +186,26 @@ def test_a_battery_parameter_out_of_range_is_named(four):
 
 @pytest.mark.parametrize("gains", [(0.5, 0.5, 0.5, 0.5), (3.141, 0.314, 0.314, 2.0)])
 def test_four_unit_small_signal_model_predicts_the_fmus_transient(four, gains):
-    """cosim.analyses.smallsignal for N units (UNITS_NOTE): after a small setpoint step the
+    """cosim.analyses.smallsignal for N units: after a small setpoint step the
     FMU's unit powers follow the linear model's response, and its modes (the 2N
     eigenvalues less the common rotation) are stable."""
-    from cosim.analyses.smallsignal import unit_coefficients, units_modes, units_step_response
+    from cosim.analyses.smallsignal import coefficients, plant_modes, step_response
 
-    path, units, shared = four
+    path, T, dyn = four
     chi = dict(zip(("chi_F1", "chi_F2", "chi_B1", "chi_B2"), gains, strict=True))
     start = inputs4(**chi)
     p0, _, _ = droop_sharing(start, w_PV=start["w_PV"], w_L=start["w_L"])
-    names = [u.name for u in units]
-    a = np.array([u.V * shared.V_0 / u.X for u in units])
-    k = unit_coefficients(np.array([float(p0[n]) for n in names]), a)
-    tau = [u.tau for u in units]
+    names = [u.name for u in T.units]
+    a = np.array([u.V * dyn.V_0 / u.X for u in T.units])
+    k = coefficients(np.array([float(p0[n]) for n in names]), a)
+    tau = [u.tau for u in T.units]
     du = np.array([0.01, 0.0, 0.0, -0.005])
-    m = units_modes(gains, tau, k)
+    m = plant_modes(gains, tau, k)
     assert len(m.eigenvalues) == 7 and m.sigma_min > 0
     with Plant(path, inputs=start) as p:
         p.set(u_F1=start["u_F1"] + du[0], u_B2=start["u_B2"] + du[3])
         times, data = p.advance(8.0, 0.05, tuple(f"p_{n}" for n in names))
-    lin = units_step_response(gains, tau, k, du, np.asarray(times))
+    lin = step_response(gains, tau, k, du, np.asarray(times))
     got = data - np.array([float(p0[n]) for n in names])
     assert np.abs(got - lin).max() < 2e-3 * np.abs(du).max(), np.abs(got - lin).max()
     assert np.abs(got).max() > 0.3 * np.abs(du).max()  # not vacuous: the powers move

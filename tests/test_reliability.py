@@ -200,7 +200,7 @@ def test_resume_refuses_what_differs_and_changes_nothing(stopped, tmp_path):
     cfg = tmp_path / "other.toml"
     cfg.write_text("[microgrid]\nc_B = 0.2\n")
     line = one_error_line(cli("run", "--out", str(out), "--resume", "--config", str(cfg)))
-    assert "[microgrid] c_B (run: 0.1, requested: 0.2)" in line and "--restart" in line
+    assert "unit B c_B (run: 0.1, requested: 0.2)" in line and "--restart" in line
     line = one_error_line(cli("run", "--out", str(out), "--resume", "--hours", "0.5"))
     assert "is less than the" in line
     line = one_error_line(cli("run", "--out", str(out), "--gains", "fixed"))
@@ -389,12 +389,16 @@ def test_a_full_disk_fails_cleanly_and_resume_completes_once_there_is_room(tmp_p
     ('[data]\nstart = ""\n', "[data] start = '' is not a date and time"),
     ("[solver]\noptions = {bogus_option = 1}\n", "bogus_option = 1 is not a valid SCIP"),
     ("[microgrid]\nchi_fixed = 150.0\n", "chi_fixed = 150.0 is outside the allowed range"),
-    ("[plant]\nk_lim = 3.0\n", "k_lim * tau_F = 1.5 must be < 1"),
-    ("[plant]\nX_F = 30.0\n", "[plant] X_F = 30.0 is outside the FMU's allowed range"),
-    ("[plant]\nT_ramp = -1.0\n", "[plant] T_ramp = -1.0 must be a non-negative number"),
+    ("[plant]\nk_lim = 3.0\n", "unit F: k_lim * tau = 1.5 must be < 1"),
+    ("[plant]\nX_F = 30.0\n", "unit F X = 30.0 (the FMU's X_F) is outside the FMU's allowed "
+                              "range [0.001, 10]"),
+    ("[plant]\nX_F = 0.0\n", "[plant] X_F = 0.0: unit F X = 0.0 is outside the allowed range"),
+    ("[microgrid]\nx_0 = 9.0\n", "[microgrid] x_0 = 9.0: unit B x_0 = 9.0 is outside"),
+    ("[plant]\nT_ramp = -1.0\n", "[plant] T_ramp = -1.0 is outside the FMU's allowed range "
+                                 "[0, 1800]"),
     ("[plant]\nT_ramp = 2000.0\n", "[plant] T_ramp = 2000.0 is outside the FMU's allowed "
                                    "range [0, 1800]"),
-    ("[microgrid]\np_F_max = 20.0\n", "p_F_max = 20.0 exceeds the FMU's input range of u_F"),
+    ("[microgrid]\np_F_max = 20.0\n", "unit F p_max = 20.0 exceeds the FMU's input range of u_F"),
     ("[run]\nhours = 4.2\n", "[run] hours = 4.2 must be a whole number of MPC intervals"),
     ("[run]\nhours = 1e9\n", "[run] hours = 1000000000.0 is outside the allowed range"),
     ("[run]\ncomm_step = 7.0\n", "must divide the 1800 s MPC interval"),

@@ -23,7 +23,7 @@ from controller.instances import (
     topology_instance,
 )
 from controller.problem import Problem1
-from controller.topology import Battery, FuelCell, Topology
+from microgrid import Battery, FuelCell, Topology, paper
 from plant import droop_sharing
 
 P = MicrogridParameters()
@@ -48,6 +48,10 @@ BAT = dict(name="B1", kind="battery", p_min=-1.0, p_max=1.0, x_min=0.2, x_max=3.
     ([FC, dict(BAT, c_B="cheap")], r"unit B1 c_B must be a number, got 'cheap'"),
     ([FC, dict(BAT, c_B=float("nan"))], r"unit B1 c_B must be finite"),
     ([FC, "B1"], r"entry 2 must be a table"),
+    ([dict(FC, tau=0.0), BAT], r"unit F1 tau = 0.0 is outside the allowed range \(0, inf\)"),
+    ([FC, dict(BAT, X=-0.1)], r"unit B1 X = -0.1 is outside the allowed range \(0, inf\)"),
+    ([dict(FC, delta_0=2), BAT], r"unit F1 delta_0 = 2 is outside the allowed range \[0, 1\]"),
+    ([FC, dict(BAT, delta_0=1)], r"unit B1: unknown key\(s\) delta_0"),
 ])
 def test_unit_tables_are_refused_with_the_field_and_its_range(tables, match):
     with pytest.raises(ParameterError, match=match):
@@ -70,11 +74,11 @@ def _qcqp_arrays(problem: Problem1, pvec: np.ndarray) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_the_papers_topology_as_unit_tables_is_the_default_problem_bit_for_bit(gains):
-    """No unit tables means Topology.paper (the units F and B of Table II); the same
+    """No unit tables means microgrid.paper (the units F and B of Table II); the same
     two units given as tables build the same problem, coefficient for coefficient,
     and the MPC takes the same decisions to the last bit."""
     T = Topology.from_tables([dict(FC, name="F"), dict(BAT, name="B")])
-    assert Topology.paper(P) == T and [u.name for u in T.units] == ["F", "B"]
+    assert paper() == T and [u.name for u in T.units] == ["F", "B"]
     rng = np.random.default_rng(17)
     insts = [random_instance(rng, P) for _ in range(6)] + [hard_instance(rng, P)
                                                           for _ in range(4)]
@@ -95,7 +99,7 @@ def test_the_papers_topology_as_unit_tables_is_the_default_problem_bit_for_bit(g
 def test_per_unit_arguments_name_the_units():
     T = scaled_topology(2, 2)
     mpc = MinmaxMPC(scaled_parameters(T), "fixed", settings=EXACT, topology=T)
-    inst = topology_instance(np.random.default_rng(0), T, mpc.params)
+    inst = topology_instance(np.random.default_rng(0), T)
     with pytest.raises(ParameterError, match=r"x0 must be a mapping by unit name \(B1, B2\)"):
         mpc.solve(**dict(inst, x0=0.5))
     with pytest.raises(ParameterError, match=r"delta_prev must give a value for each of "
@@ -111,7 +115,7 @@ def _case_study(n_fc: int, n_bat: int, n: int, seed: int):
     T = scaled_topology(n_fc, n_bat)
     Ps = scaled_parameters(T)
     rng = np.random.default_rng(seed)
-    return T, Ps, [topology_instance(rng, T, Ps, hard=i % 2 == 1) for i in range(n)]
+    return T, Ps, [topology_instance(rng, T, hard=i % 2 == 1) for i in range(n)]
 
 
 def assert_first_step_robust_n(T: Topology, Ps: MicrogridParameters, inst: dict, d, rng,
@@ -128,12 +132,12 @@ def assert_first_step_robust_n(T: Topology, Ps: MicrogridParameters, inst: dict,
                          for _ in range(n)]
     for w_pv, w_l in samples:
         p, p_pv, mu = droop_sharing(u, w_PV=min(w_pv, Ps.p_PV_max), w_L=w_l)
-        for U in T.fuel_cells:
+        for U in T.switched:
             if u[f"delta_{U.name}"]:
                 assert U.p_min - tol <= p[U.name] <= U.p_max + tol, (U.name, p[U.name])
             else:
                 assert p[U.name] == 0.0
-        for U in T.batteries:
+        for U in T.storage:
             assert U.p_min - tol <= p[U.name] <= U.p_max + tol, (U.name, p[U.name])
             x_next = inst["x0"][U.name] - Ps.dT * p[U.name]
             assert U.x_min - tol <= x_next <= U.x_max + tol, (U.name, x_next)
@@ -184,7 +188,7 @@ def test_recovered_setpoints_reproduce_both_cases_for_four_units(gains):
         else:
             assert min(gains_on) == pytest.approx(Ps.chi_min)
             assert max(gains_on) <= Ps.chi_max * (1 + 1e-9)
-        assert all(d.chi[U.name] == 0.0 for U in T.fuel_cells if not d.delta[U.name])
+        assert all(d.chi[U.name] == 0.0 for U in T.switched if not d.delta[U.name])
 
 
 def test_four_unit_adaptive_value_never_above_fixed():
@@ -221,7 +225,7 @@ def test_three_units_shares_form_has_the_papers_bilinear_optimum(gains):
 def test_the_order_of_the_units_does_not_change_the_optimum():
     """Listing the same units in another order permutes rows and columns only."""
     T, Ps, insts = _case_study(2, 2, 5, seed=41)
-    R = Topology(T.fuel_cells[::-1], T.batteries[::-1])
+    R = Topology(T.storage[::-1] + T.switched[::-1])   # grouped again: FCs first
     a = MinmaxMPC(Ps, "adaptive", settings=EXACT, topology=T)
     b = MinmaxMPC(Ps, "adaptive", settings=EXACT, topology=R)
     for inst in insts:
@@ -236,7 +240,7 @@ def test_an_expensive_fc_stays_off_when_a_cheap_one_can_carry_the_load():
     and the cheap one carries at least as much in both cases."""
     cheap = FuelCell("Fc", 0.2, 2.0, 0.13, 1.0, 0.9)
     dear = FuelCell("Fd", 0.2, 2.0, 0.13, 3.0, 0.9)
-    T = Topology((dear, cheap), (Battery("B", -1.0, 1.0, 0.2, 3.0, 1.5, 0.1),))
+    T = Topology((dear, cheap, Battery("B", -1.0, 1.0, 0.2, 3.0, 1.5, 0.1)))
     mpc = MinmaxMPC(P, "adaptive", settings=EXACT, topology=T)
     J = P.J
     d = mpc.solve(x0=1.5, delta_prev={"Fc": 1, "Fd": 1}, w_PV_low=np.zeros(J),
@@ -270,8 +274,8 @@ def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
         assert abs(soft.objective(x, pvec) - d.objective) <= 1e-5 * abs(d.objective) + 1e-9
     J = Ps.J
     capacity = sum(U.p_max for U in T.units)
-    d = mpc.solve(x0={U.name: U.x_min for U in T.batteries},
-                  delta_prev={U.name: 1 for U in T.fuel_cells}, w_PV_low=[0] * J,
+    d = mpc.solve(x0={U.name: U.x_min for U in T.storage},
+                  delta_prev={U.name: 1 for U in T.switched}, w_PV_low=[0] * J,
                   w_PV_high=[0] * J, w_L_low=[capacity + 0.5] * J,
                   w_L_high=[capacity + 0.7] * J)
     assert d.path == "soft" and d.relaxation["shed"] > 0.5
@@ -290,3 +294,56 @@ def test_four_unit_tie_break_keeps_the_optimum():
         assert "tie-break stage not applied" not in a.message
         assert a.objective <= b.objective * (1 + 2e-7) + 1e-9
         assert b.objective <= a.objective * (1 + 1e-6) + 1e-9
+
+
+def test_a_third_kind_of_unit_is_a_record_type_and_nothing_else(monkeypatch):
+    """A kind of unit is one record type declaring its role and its stage cost: a
+    diesel set (switched on/off like an FC, its own fuel and start costs) plans and
+    gets its FMU variables without a branch on its kind anywhere else."""
+    from dataclasses import dataclass
+    from typing import ClassVar
+
+    from microgrid import KINDS
+    from plant.generate import model_description
+
+    @dataclass(frozen=True)
+    class Diesel:
+        name: str
+        p_min: float
+        p_max: float
+        c_fuel: float    # per pu
+        c_start: float   # per switch
+        delta_0: int = 1
+        tau: float = 0.5
+        X: float = 0.1
+        V: float = 1.0
+        kind: ClassVar[str] = "diesel"
+        label: ClassVar[str] = "Diesel"
+        switched: ClassVar[bool] = True
+        stores: ClassVar[bool] = False
+        p_lo: ClassVar[float] = 0.0
+
+        @property
+        def spread(self):
+            return self.p_max
+
+        def cost(self, p, on, switch):
+            return self.c_fuel * p + self.c_start * switch
+
+    monkeypatch.setitem(KINDS, "diesel", Diesel)
+    T = Topology.from_tables([dict(name="D", kind="diesel", p_min=0.3, p_max=2.0, c_fuel=2.0,
+                                   c_start=0.5), BAT])
+    assert T.switched == (T.unit("D"),) and Topology.from_tables(T.to_tables()) == T
+    mpc = MinmaxMPC(P, "adaptive", settings=EXACT, topology=T)
+    inst = random_instance(np.random.default_rng(3), P)
+    d = mpc.solve(**dict(inst, x0={"B1": inst["x0"]}, delta_prev={"D": 1}))
+    assert d.path == "optimal" and set(d.inputs()) == {"u_D", "u_B1", "u_PV", "delta_D",
+                                                       "chi_D", "chi_B1"}
+    on = d.trajectories["delta_D"] > 0.5
+    for s in ("high", "low"):   # (5a) with the diesel's own limits
+        p = d.trajectories[f"p_D_{s}"]
+        assert np.all(p[on] >= 0.3 - 1e-6) and np.all(np.abs(p[~on]) <= 1e-6)
+    xml = model_description(T)
+    for name in ("delta_D", "u_D", "chi_D", "p_min_D", "tau_D", "u_ref_D", "x_B1"):
+        assert f'name="{name}"' in xml, name
+    assert "Diesel D" in xml

@@ -28,12 +28,35 @@ def test_settling_and_damping_agree_with_the_linearised_eigenvalues(fmu_path, ch
     assert r["settling"] == pytest.approx(r["settling_lin"], rel=0.10)
 
 
-def test_equal_filters_give_the_closed_form_damping():
-    k_F, k_B = coefficients(1.0, 0.5)
-    m = plant_modes(3.141, 0.314, 0.5, 0.5, 0.1, 0.1, 1.0, 0.5)
+def _two_unit_matrix(chi_F, chi_B, tau_F, tau_B, k_F, k_B) -> np.ndarray:
+    """The paper's two units reduced by hand to (delta = theta_F - theta_B, pm_F, pm_B):
+    dp_F = -dp_B = k_e d delta, k_e = k_F k_B / (k_F + k_B), so
+    d delta/dt = -chi_F pm_F + chi_B pm_B, tau_i dpm_i/dt = -pm_i +- k_e delta."""
     k_e = k_F * k_B / (k_F + k_B)
-    assert m.zeta == pytest.approx(1 / (2 * np.sqrt(0.5 * (3.141 + 0.314) * k_e)), rel=1e-12)
-    assert plant_modes(1, 1, fc_on=False).zeta == 1.0
+    return np.array([[0.0, -chi_F, chi_B],
+                     [k_e / tau_F, -1.0 / tau_F, 0.0],
+                     [-k_e / tau_B, 0.0, -1.0 / tau_B]])
+
+
+@pytest.mark.parametrize("chi_F, chi_B, tau_F, tau_B, p_F, p_B", [
+    (3.141, 0.314, 0.5, 0.5, 1.0, 0.5), (0.314, 3.141, 0.25, 1.0, -0.5, 1.5),
+    (1.0, 1.0, 0.5, 2.0, 0.0, 0.0)])
+def test_the_n_unit_model_of_two_units_is_the_reduced_closed_form(chi_F, chi_B, tau_F, tau_B,
+                                                                   p_F, p_B):
+    """The N-unit small-signal model for the paper's two units has the eigenvalues of
+    the hand-reduced three-state model (less the common rotation), and for equal
+    filters the closed-form damping zeta = 1 / (2 sqrt(tau (chi_F + chi_B) k_e))."""
+    k = coefficients([p_F, p_B], [10.0, 10.0])     # a = V^2 / X = 1 / 0.1
+    m = plant_modes([chi_F, chi_B], [tau_F, tau_B], k)
+    ref = np.linalg.eigvals(_two_unit_matrix(chi_F, chi_B, tau_F, tau_B, *k))
+    assert np.sort_complex(m.eigenvalues) == pytest.approx(np.sort_complex(ref), rel=1e-10)
+    if tau_F == tau_B:
+        k_e = k[0] * k[1] / (k[0] + k[1])
+        zeta = 1 / (2 * np.sqrt(tau_F * (chi_F + chi_B) * k_e))
+        assert m.zeta == pytest.approx(zeta, rel=1e-12)
+    # one battery alone (every FC off): its filter lag only, no oscillatory mode
+    alone = plant_modes([chi_B], [tau_B], coefficients([p_B], [10.0]))
+    assert alone.zeta == 1.0 and alone.eigenvalues == pytest.approx([-1.0 / tau_B])
 
 
 def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -137,7 +160,7 @@ def ramp_closed_form(plant: pd.DataFrame, steps: pd.DataFrame, T_ramp: float,
         return applied
     ks = np.sort(steps["k"].to_numpy())
     prev = {n: s[n].reindex(ks - 1).to_numpy(dtype=float) for n in ramped_names}
-    for f, prev_col in zip(schema.fcs, schema.previous, strict=True):
+    for f, prev_col in zip(schema.switched, schema.previous, strict=True):
         switched_on = ((s.loc[ks, f"delta_{f}"].to_numpy() > 0.5)
                        & (s.loc[ks, prev_col].to_numpy() < 0.5))
         prev[f"u_{f}"] = np.where(switched_on, 0.0, prev[f"u_{f}"])

@@ -112,4 +112,5 @@ def test_an_installed_wheel_runs_a_study_from_an_empty_folder(wheel, tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     metrics = json.loads((work / "out" / "metrics.json").read_text())
     assert metrics["adaptive"]["hours"] == 2.0 and metrics["fixed"]["hours"] == 2.0
-    assert (home / ".cache" / "droopmpc" / "fmu" / "DroopMicrogrid.fmu").is_file()
+    # the FMU of the run's topology (the paper's), built into the default cache
+    assert list((home / ".cache" / "droopmpc" / "fmu").glob("DroopMicrogrid-*.fmu"))

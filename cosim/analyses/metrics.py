@@ -41,7 +41,7 @@ def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig, fc=None) -> np.ndarra
     power first reaches p_F_min."""
     if fc is None:
         mask = np.zeros(len(plant), dtype=bool)
-        for f in cfg.topology.fuel_cells:
+        for f in cfg.topology.switched:
             mask |= fc_startup(plant, cfg, f)
         return mask
     k = plant["k"].to_numpy()
@@ -71,19 +71,19 @@ def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
     T = cfg.topology
     schema = RunSchema.of(T)
     if startup is not None and not isinstance(startup, dict):  # one mask for every FC
-        startup = {f.name: startup for f in T.fuel_cells}
+        startup = {f.name: startup for f in T.switched}
     excess = {}
-    for f in T.fuel_cells:
+    for f in T.switched:
         p = plant[f"p_{f.name}"]
         on = plant[f"delta_{f.name}"].to_numpy() > 0.5
         below = f.p_min - p.to_numpy()
         if startup is not None:
             below = np.where(startup[f.name], -np.inf, below)
         excess[f"p_{f.name}"] = np.where(on, np.maximum(p - f.p_max, below), np.abs(p))
-    for b in T.batteries:
+    for b in T.storage:
         p = plant[f"p_{b.name}"]
         excess[f"p_{b.name}"] = np.maximum(p - b.p_max, b.p_min - p)
-    for b, col in zip(T.batteries, schema.soc, strict=True):
+    for b, col in zip(T.storage, schema.soc, strict=True):
         excess[col] = np.maximum(plant[col] - b.x_max, b.x_min - plant[col])
     out = {}
     for name, e in excess.items():
@@ -133,13 +133,13 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     # available PV over the run: integral of the held w_PV, limited by the rating
     pv_avail = float(np.sum(np.minimum(plant["w_PV"], mg.p_PV_max) * dt) / 3600)
     units: dict[str, dict] = {}
-    for f, prev_col in zip(T.fuel_cells, schema.previous, strict=True):
+    for f, prev_col in zip(T.switched, schema.previous, strict=True):
         delta = steps[f"delta_{f.name}"].to_numpy()
         prev = np.concatenate([[steps[prev_col].iloc[0]], delta[:-1]])
         units[f.name] = {"kind": "fc", "energy_puh": float(last[f"E_{f.name}"]),
                          "starts": int(np.sum((delta == 1) & (prev == 0))),
                          "on_hours": float(np.sum(delta) * mg.dT)}
-    for b, col in zip(T.batteries, schema.soc, strict=True):
+    for b, col in zip(T.storage, schema.soc, strict=True):
         units[b.name] = {"kind": "battery", "energy_puh": float(last[f"E_{b.name}"]),
                          "soc_min": float(plant[col].min()), "soc_max": float(plant[col].max()),
                          "soc_final": float(last[col])}
@@ -151,7 +151,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         lo, hi = steps[f"w_{s}_low_0"], steps[f"w_{s}_high_0"]
         real = steps[f"w_{s}_real"]
         cov[s] = float(np.mean((real >= lo - 1e-9) & (real <= hi + 1e-9)))
-    startups = {f.name: fc_startup(plant, cfg, f) for f in T.fuel_cells}
+    startups = {f.name: fc_startup(plant, cfg, f) for f in T.switched}
     startup = np.logical_or.reduce(list(startups.values()))
     viol = limit_violations(plant, cfg, startups)
     for name, u in units.items():
@@ -164,8 +164,8 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     return {
         "hours": float(len(steps) * mg.dT),
         "pv_energy_puh": float(last["E_PV"]),
-        "fc_energy_puh": float(ordered_sum(last[f"E_{n}"] for n in schema.fcs)),
-        "battery_energy_puh": float(ordered_sum(last[f"E_{n}"] for n in schema.batteries)),
+        "fc_energy_puh": float(ordered_sum(last[f"E_{n}"] for n in schema.switched)),
+        "battery_energy_puh": float(ordered_sum(last[f"E_{n}"] for n in schema.storage)),
         "load_energy_puh": float(last["E_L"]),
         "pv_available_puh": pv_avail,
         "curtailment_share": float(1 - last["E_PV"] / pv_avail) if pv_avail > 0 else 0.0,

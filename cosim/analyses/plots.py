@@ -61,9 +61,9 @@ def unit_colours(topology) -> dict[str, str]:
     blues = ["#1f77b4", "#17becf", "#393b79", "#6baed6", "#08519c", "#9ecae1"]
     reds = ["#d62728", "#ff9896", "#8c2d04", "#e377c2", "#a50f15", "#fcae91"]
     out = {}
-    for i, u in enumerate(topology.fuel_cells):
+    for i, u in enumerate(topology.switched):
         out[u.name] = blues[i % len(blues)]
-    for i, u in enumerate(topology.batteries):
+    for i, u in enumerate(topology.storage):
         out[u.name] = reds[i % len(reds)]
     return out
 
@@ -97,8 +97,8 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
         ax.plot(th, p["w_L"], color=COLOURS["L"], lw=0.6, label="$w_L$")
         ax.set_ylabel("PV, load (pu)")
         ax.legend(ncol=4, loc="upper left")
-        for ax, units, label in ((axes[1], T.fuel_cells, "FC (pu)"),
-                                 (axes[2], T.batteries, "battery (pu)")):
+        for ax, units, label in ((axes[1], T.switched, "FC (pu)"),
+                                 (axes[2], T.storage, "battery (pu)")):
             _shade(ax, regs)
             for u in units:
                 n = u.name
@@ -109,14 +109,14 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
             ax.legend(ncol=4, loc="upper left")
         ax = axes[3]
         _shade(ax, regs)
-        for u, col in zip(T.batteries, schema.soc, strict=True):
-            ax.plot(plant["t"] / 3600, plant[col], color=colour[u.name] if len(T.batteries) > 1
+        for u, col in zip(T.storage, schema.soc, strict=True):
+            ax.plot(plant["t"] / 3600, plant[col], color=colour[u.name] if len(T.storage) > 1
                     else "k", label=f"$x{subscript(u.name)}$")
             for lim in (u.x_min, u.x_max):
-                ax.axhline(lim, color=colour[u.name] if len(T.batteries) > 1 else "k", ls=":",
+                ax.axhline(lim, color=colour[u.name] if len(T.storage) > 1 else "k", ls=":",
                            lw=0.5)
         ax.set_ylabel("SoC $x$ (pu h)")
-        if len(T.batteries) > 1:
+        if len(T.storage) > 1:
             ax.legend(ncol=4, loc="upper left")
         ax = axes[4]
         _shade(ax, regs)
@@ -173,7 +173,7 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
     T = cfg.topology
     schema = RunSchema.of(T)
     colour = unit_colours(T)
-    F = "F" if len(T.fuel_cells) == 1 else "F,\\Sigma"
+    F = "F" if len(T.switched) == 1 else "F,\\Sigma"
     steps0 = next(iter(data.values()))[0]
     regs = regions(steps0, mg.p_PV_max, mg.dT)
     style = {"adaptive": "-", "fixed": "--"}
@@ -184,8 +184,8 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
         for g, (steps, plant) in data.items():
             p = _coarse(plant)
             th = p["t"] / 3600
-            p_F = sum(p[f"p_{n}"] for n in schema.fcs)
-            E_F = sum(p[f"E_{n}"] for n in schema.fcs)
+            p_F = sum(p[f"p_{n}"] for n in schema.switched)
+            E_F = sum(p[f"E_{n}"] for n in schema.switched)
             axes[0].plot(th, p["p_PV"], color=COLOURS["PV"], ls=style[g], label=f"$p_{{PV}}$ {g}")
             axes[0].plot(th, p_F, color=COLOURS["F"], ls=style[g], label=f"$p_{{{F}}}$ {g}")
             axes[1].plot(th, p["E_PV"], color=COLOURS["PV"], ls=style[g], label=f"$E_{{PV}}$ {g}")
@@ -200,7 +200,7 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
         for lim in (mg.mu_min, mg.mu_max):
             axes[4].axhline(lim, color="k", ls=":", lw=0.5)
         labels = ["power (pu)", "energy (pu h)",
-                  "SoC (pu h)" if len(T.batteries) == 1 else "stored, all (pu h)",
+                  "SoC (pu h)" if len(T.storage) == 1 else "stored, all (pu h)",
                   r"gain (rad/(s pu))", r"$\mu$ (rad/s)"]
         for ax, lab in zip(axes, labels, strict=True):
             ax.set_ylabel(lab)

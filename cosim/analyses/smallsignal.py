@@ -1,25 +1,29 @@
 """Small-signal model of the droop-controlled plant, and transient measures.
 
 Derivation (the plant equations (7a)-(7b) with the network, as in
-fmu/DroopMicrogrid/model.c; FC on, limiters inactive, inputs constant).
-Linearise p_i = a_i sin(theta_i - theta_0), a_i = V_i V_0 / X_i, at an equilibrium
-with synchronising coefficients k_i = a_i cos(theta_i - theta_0).
-The PCC has no inertia and carries the fixed balance sum_i p_i = P, so
-dp_F + dp_B = 0 and d theta_0 = (k_F d theta_F + k_B d theta_B) / (k_F + k_B):
+fmu/DroopMicrogrid/model.c; limiters inactive, inputs constant). Any number of
+connected grid-forming units i (the FCs that are on and every battery), each
+with a_i = V_i V_0 / X_i, are linearised at an equilibrium where
+p_i = a_i sin(theta_i - theta_0), with synchronising coefficients
+k_i = a_i cos(theta_i - theta_0) = sqrt(a_i^2 - p_i^2). The PCC has no inertia
+and carries the fixed balance sum_i p_i = P, so sum_i dp_i = 0 gives
+d theta_0 = sum_i k_i d theta_i / sum_i k_i and dp = L d theta with
 
-    dp_F = k_e d delta,  dp_B = -k_e d delta,  k_e = k_F k_B / (k_F + k_B),
+    L = diag(k) - k k^T / sum(k)     (symmetric, L 1 = 0: a common rotation
+                                      changes no power).
 
-with delta = theta_F - theta_B. With (7a,b), the state (delta, pm_F, pm_B) obeys
+With (7a,b) the state (d theta, dpm) obeys
 
-    d delta/dt = -chi_F pm_F + chi_B pm_B
-    tau_F dpm_F/dt = -pm_F + k_e delta
-    tau_B dpm_B/dt = -pm_B - k_e delta                      (matrix A below)
+    d theta/dt = -diag(chi) dpm + diag(chi) du
+    dpm/dt = diag(1/tau) (L d theta - dpm)
 
-For tau_F = tau_B = tau the sum pm_F + pm_B decays at -1/tau and the rest is a
-second-order system with omega_n^2 = (chi_F + chi_B) k_e / tau and
-zeta = 1 / (2 sqrt(tau (chi_F + chi_B) k_e)). With one unit against a stiff bus
-(k_e -> k) this is the familiar zeta = 1 / (2 sqrt(chi tau V^2 / X)). With the
-FC off the battery alone carries P algebraically: no oscillatory mode, only
+whose 2N eigenvalues are the N-unit modes and one 0 (the common rotation, no
+power flows). For two units with tau_F = tau_B = tau the sum pm_F + pm_B
+decays at -1/tau and the rest is a second-order system with
+omega_n^2 = (chi_F + chi_B) k_e / tau, k_e = k_F k_B / (k_F + k_B), and
+zeta = 1 / (2 sqrt(tau (chi_F + chi_B) k_e)); with one unit against a stiff bus
+(k_e -> k) this is the familiar zeta = 1 / (2 sqrt(chi tau V^2 / X)). With every
+FC off and one battery, it carries P algebraically: no oscillatory mode, only
 its filter lag -1/tau_B. Damping falls as the gains grow.
 """
 
@@ -38,23 +42,6 @@ class Modes:
     sigma_min: float    # slowest decay rate -max Re(lambda), 1/s
 
 
-def coefficients(p_F: float, p_B: float, X_F: float = 0.1, X_B: float = 0.1,
-                 V_F: float = 1.0, V_B: float = 1.0, V_0: float = 1.0) -> tuple[float, float]:
-    """Synchronising coefficients k_i = a_i cos(theta_i - theta_0) at p_F, p_B."""
-    a_F, a_B = V_F * V_0 / X_F, V_B * V_0 / X_B
-    k_F = np.sqrt(max(a_F**2 - p_F**2, 0.0))
-    k_B = np.sqrt(max(a_B**2 - p_B**2, 0.0))
-    return float(k_F), float(k_B)
-
-
-def state_matrix(chi_F: float, chi_B: float, tau_F: float, tau_B: float, k_F: float,
-                 k_B: float) -> np.ndarray:
-    k_e = k_F * k_B / (k_F + k_B)
-    return np.array([[0.0, -chi_F, chi_B],
-                     [k_e / tau_F, -1.0 / tau_F, 0.0],
-                     [-k_e / tau_B, 0.0, -1.0 / tau_B]])
-
-
 def modes(A: np.ndarray) -> Modes:
     lam = np.linalg.eigvals(A)
     osc = lam[np.abs(lam.imag) > 1e-9]
@@ -68,26 +55,53 @@ def modes(A: np.ndarray) -> Modes:
     return Modes(lam, zeta, omega_n, float(-lam.real.max()))
 
 
-def plant_modes(chi_F: float, chi_B: float, tau_F: float = 0.5, tau_B: float = 0.5,
-                X_F: float = 0.1, X_B: float = 0.1, p_F: float = 0.0, p_B: float = 0.0,
-                fc_on: bool = True) -> Modes:
-    if not fc_on:
-        lam = np.array([-1.0 / tau_B + 0j])
-        return Modes(lam, 1.0, float("nan"), 1.0 / tau_B)
-    k_F, k_B = coefficients(p_F, p_B, X_F, X_B)
-    return modes(state_matrix(chi_F, chi_B, tau_F, tau_B, k_F, k_B))
+def coefficients(p, a) -> np.ndarray:
+    """k_i = a_i cos(theta_i - theta_0) = sqrt(a_i^2 - p_i^2) at the powers p."""
+    return np.sqrt(np.maximum(np.asarray(a, float) ** 2 - np.asarray(p, float) ** 2, 0.0))
 
 
-def linear_response(A: np.ndarray, k_F: float, k_B: float, dp_F0: float, dpm_F0: float,
-                    dpm_B0: float, t: np.ndarray) -> np.ndarray:
-    """Deviation of p_F from its new equilibrium predicted by the linear model, for
-    initial deviations of p_F (through delta), pm_F and pm_B at t = 0."""
-    k_e = k_F * k_B / (k_F + k_B)
-    x0 = np.array([dp_F0 / k_e, dpm_F0, dpm_B0])
+def state_matrix(chi, tau, k) -> np.ndarray:
+    """The 2N x 2N matrix of the module docstring for the connected units' gains,
+    filters and synchronising coefficients."""
+    chi, tau, k = (np.asarray(v, dtype=float) for v in (chi, tau, k))
+    n = len(k)
+    L = np.diag(k) - np.outer(k, k) / k.sum()
+    A = np.zeros((2 * n, 2 * n))
+    A[:n, n:] = -np.diag(chi)
+    A[n:, :n] = L / tau[:, None]
+    A[n:, n:] = -np.diag(1.0 / tau)
+    return A
+
+
+def plant_modes(chi, tau, k) -> Modes:
+    """The modes of the connected units, the common rotation's zero eigenvalue left
+    out (one unit alone: its filter lag -1/tau only)."""
+    A = state_matrix(chi, tau, k)
+    lam = np.linalg.eigvals(A)
+    keep = np.ones(len(lam), dtype=bool)
+    keep[int(np.argmin(np.abs(lam)))] = False
+    m = modes(np.diag(lam[keep]))
+    return Modes(lam[keep], m.zeta, m.omega_n, m.sigma_min)
+
+
+def step_response(chi, tau, k, du, t: np.ndarray) -> np.ndarray:
+    """Deviation of every unit's power from its old equilibrium after a step du in
+    the setpoints at t = 0, by the linear model (rows: times, columns: units)."""
+    chi, du = np.asarray(chi, float), np.asarray(du, float)
+    n = len(chi)
+    A = state_matrix(chi, tau, k)
+    b = np.concatenate([chi * du, np.zeros(n)])
+    # x' = A x + b, x(0) = 0; A is singular (common rotation): integrate on its
+    # eigenbasis, where the zero mode grows linearly with t
     lam, V = np.linalg.eig(A)
-    c = np.linalg.solve(V, x0.astype(complex))
-    states = (V[None, :, :] * (c * np.exp(np.outer(t, lam)))[:, None, :]).sum(axis=2)
-    return k_e * states[:, 0].real
+    c = np.linalg.solve(V, b.astype(complex))
+    small = np.abs(lam) < 1e-9
+    lam_safe = np.where(small, 1.0, lam)
+    coef = np.where(small[None, :], t[:, None] + 0j,
+                    (np.exp(np.outer(t, lam)) - 1.0) / lam_safe[None, :])
+    x = (V[None, :, :] * (c * coef)[:, None, :]).sum(axis=2).real
+    L = np.diag(np.asarray(k, float)) - np.outer(k, k) / np.sum(k)
+    return x[:, :n] @ L.T
 
 
 def settling_time(t: np.ndarray, err: np.ndarray, band: float) -> float:
@@ -123,67 +137,3 @@ def overshoot(err: np.ndarray, step: float) -> float:
     if abs(step) < 1e-12:
         return 0.0
     return float(max(0.0, np.max(np.sign(step) * np.asarray(err))) / abs(step))
-
-
-UNITS_NOTE = """
-Any number of connected grid-forming units i (the FCs that are on and every
-battery), each with a_i = V_i V_0 / X_i and k_i = a_i cos(theta_i - theta_0) at the
-equilibrium. The PCC carries sum_i p_i = P, so sum_i dp_i = 0 gives
-d theta_0 = sum_i k_i d theta_i / sum_i k_i and dp = L d theta with
-L = diag(k) - k k^T / sum(k) (symmetric, L 1 = 0: a common rotation changes no
-power). With (7a,b) the state (d theta, dpm) obeys
-
-    d theta/dt = -diag(chi) dpm + diag(chi) du
-    dpm/dt = diag(1/tau) (L d theta - dpm)
-
-whose 2N eigenvalues are the N-unit modes and one 0 (the common rotation, no
-power flows). For the paper's two units the others are those of state_matrix.
-"""
-
-
-def unit_coefficients(p: np.ndarray, a: np.ndarray) -> np.ndarray:
-    """k_i = a_i cos(theta_i - theta_0) = sqrt(a_i^2 - p_i^2) at the powers p."""
-    return np.sqrt(np.maximum(np.asarray(a, float) ** 2 - np.asarray(p, float) ** 2, 0.0))
-
-
-def units_state_matrix(chi, tau, k) -> np.ndarray:
-    """The 2N x 2N matrix of UNITS_NOTE for the connected units' gains, filters
-    and synchronising coefficients."""
-    chi, tau, k = (np.asarray(v, dtype=float) for v in (chi, tau, k))
-    n = len(k)
-    L = np.diag(k) - np.outer(k, k) / k.sum()
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = -np.diag(chi)
-    A[n:, :n] = L / tau[:, None]
-    A[n:, n:] = -np.diag(1.0 / tau)
-    return A
-
-
-def units_modes(chi, tau, k) -> Modes:
-    """The N-unit modes (UNITS_NOTE), the common rotation's zero eigenvalue left out."""
-    A = units_state_matrix(chi, tau, k)
-    lam = np.linalg.eigvals(A)
-    keep = np.ones(len(lam), dtype=bool)
-    keep[int(np.argmin(np.abs(lam)))] = False
-    m = modes(np.diag(lam[keep]))
-    return Modes(lam[keep], m.zeta, m.omega_n, m.sigma_min)
-
-
-def units_step_response(chi, tau, k, du, t: np.ndarray) -> np.ndarray:
-    """Deviation of every unit's power from its old equilibrium after a step du in
-    the setpoints at t = 0, by the linear model (rows: times, columns: units)."""
-    chi, du = np.asarray(chi, float), np.asarray(du, float)
-    n = len(chi)
-    A = units_state_matrix(chi, tau, k)
-    b = np.concatenate([chi * du, np.zeros(n)])
-    # x' = A x + b, x(0) = 0; A is singular (common rotation): integrate on its
-    # eigenbasis, where the zero mode grows linearly with t
-    lam, V = np.linalg.eig(A)
-    c = np.linalg.solve(V, b.astype(complex))
-    small = np.abs(lam) < 1e-9
-    lam_safe = np.where(small, 1.0, lam)
-    coef = np.where(small[None, :], t[:, None] + 0j,
-                    (np.exp(np.outer(t, lam)) - 1.0) / lam_safe[None, :])
-    x = (V[None, :, :] * (c * coef)[:, None, :]).sum(axis=2).real
-    L = np.diag(np.asarray(k, float)) - np.outer(k, k) / np.sum(k)
-    return x[:, :n] @ L.T

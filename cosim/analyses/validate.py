@@ -37,10 +37,10 @@ from plant import droop_sharing
 
 from ..config import ExperimentConfig
 from ..engine.folders import OwnedFolder, RunFolder, StudyFolder
-from ..engine.schema import PAPER, RunSchema, interval_hours, reference
+from ..engine.schema import RunSchema, interval_hours, reference
 from ..errors import RunFolderError
 from .metrics import TRANSIENT_S, ordered_sum
-from .plots import COLOURS, STYLE, save, subscript, unit_colours
+from .plots import STYLE, save, subscript, unit_colours
 
 
 def _columns(schema: RunSchema) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -70,7 +70,7 @@ def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, schema: RunSchema
     in use (:func:`references`; equal to the plan once a ramp is over, and always
     with T_ramp = 0)."""
     s = steps.set_index("k").loc[plant["k"].to_numpy()]
-    on = {f"delta_{f}": s[f"delta_{f}"].to_numpy() > 0.5 for f in schema.fcs}
+    on = {f"delta_{f}": s[f"delta_{f}"].to_numpy() > 0.5 for f in schema.switched}
     w = dict(w_PV=plant["w_PV"].to_numpy(), w_L=plant["w_L"].to_numpy())
     p, _, mu = droop_sharing({**{n: s[n].to_numpy() for n in schema.ramped}, **on}, **w)
     q, _, mu_sync = droop_sharing({**references(plant, schema), **on}, **w)
@@ -125,7 +125,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema
         after = t >= settle
         dt = np.diff(np.concatenate([[0.0], t]))
         inside = np.ones(len(t), dtype=bool)
-        for b in schema.batteries:  # every battery between its two predicted cases
+        for b in schema.storage:  # every battery between its two predicted cases
             lo = min(st.get(f"pred_p_{b}_high", np.nan), st.get(f"pred_p_{b}_low", np.nan))
             hi = max(st.get(f"pred_p_{b}_high", np.nan), st.get(f"pred_p_{b}_low", np.nan))
             inside &= ((grp[f"p_{b}"] >= lo - 1e-6) & (grp[f"p_{b}"] <= hi + 1e-6)).to_numpy()
@@ -157,8 +157,8 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema
             in_prediction=float(np.sum(dt[inside]) / np.sum(dt)),
             saturated=bool(limited.any()),
             fc_switch=any(int(st[f"delta_{f}"]) != int(st[c])
-                          for f, c in zip(schema.fcs, schema.previous, strict=True)),
-            fc_on=any(bool(int(st[f"delta_{f}"])) for f in schema.fcs),
+                          for f, c in zip(schema.switched, schema.previous, strict=True)),
+            fc_on=any(bool(int(st[f"delta_{f}"])) for f in schema.switched),
             shed=bool(grp["shedding"].any() or (grp["p_shed"] > 0).any()),
             setpoint_change=float(ordered_sum(d[n] for n in units)),
         )
@@ -230,19 +230,19 @@ def _zoom_candidates(v: pd.DataFrame) -> dict[str, int]:
 
 def plot_validation(
     runs: dict[str, tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]], out: Path,
-    T_ramp: float = 0.0, topology=None,
+    topology, T_ramp: float = 0.0,
 ) -> list[Path]:
     """The zooms (the first run's largest setpoint change, FC switch and saturation:
     the FMU, the plan's steady state and, with ramped updates, the synchronized
     motion along the ramps) and the error per interval of every run."""
 
-    schema = RunSchema.of(topology) if topology is not None else PAPER
+    schema = RunSchema.of(topology)
 
     paths = []
     name, (steps, plant, v) = next(iter(runs.items()))
     picks = _zoom_candidates(v)
     ss = steady_frame(plant, steps, schema)
-    colour = unit_colours(topology) if topology is not None else COLOURS
+    colour = unit_colours(topology)
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(
             len(picks), 1, figsize=(3.5, 1.6 * max(len(picks), 1)), squeeze=False
@@ -384,8 +384,8 @@ def validate(path: Path) -> str:
             runs[g][2].to_csv(f.path / "validation.csv", index=False)
             f.wrote("validation.csv")
         (path / "validation.json").write_text(json.dumps(summary, indent=1))
-        plot_validation(runs, path, next(iter(ramps.values())),  # the zooms' run
-                        next(iter(topologies.values())))
+        plot_validation(runs, path, next(iter(topologies.values())),  # the zooms' run
+                        next(iter(ramps.values())))
         (path / "validation.md").write_text(table)
         if top.status() is not None:
             top.wrote(*TOP_FILES)

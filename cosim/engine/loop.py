@@ -90,12 +90,11 @@ def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
                              f"got {gains!r}")
     mg = cfg.microgrid
     data = MicrogridData(**asdict(cfg.data))
-    forecaster = Forecaster(data, J=mg.J, hours=cfg.run.hours, p_PV_max=mg.p_PV_max,
-                            settings=cfg.forecast, dT=mg.dT)
+    forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
     mpc = MinmaxMPC(mg, gains=CONFIGURATIONS[gains][0], settings=cfg.solver,
                     topology=cfg.topology)
-    return Setup(cfg, gains, data, forecaster, mpc, build_fmu(topology=cfg.plant_topology()),
+    return Setup(cfg, gains, data, forecaster, mpc, build_fmu(topology=cfg.topology),
                  comm_grid(cfg.run, mg.interval_s))
 
 
@@ -150,9 +149,9 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
     k0 = k = 0
     topo = cfg.topology
     schema = RunSchema.of(topo)
-    fcs, bats = schema.fcs, schema.batteries
-    # every FC starts in [microgrid] delta_F_0
-    delta_prev = {f: mg.delta_F_0 for f in fcs}
+    fcs, bats = schema.switched, schema.storage
+    # every FC starts in its delta_0 (the paper's [microgrid] delta_F_0)
+    delta_prev = topo.delta0()
     columns = schema.step_columns(J)
     timing = dict.fromkeys(("forecast", "mpc", "fmu", "io"), 0.0)
     clock = time.perf_counter
@@ -243,9 +242,9 @@ def step_row(k: int, x_k: dict, delta_prev: dict, d, b: dict, real: dict, J: int
     """One row of ``steps.csv`` (columns: ``schema.step_columns(J)``)."""
     tr = d.trajectories
     row = dict(k=k, time_h=k * dT,
-               **{c: float(x_k[n]) for c, n in zip(schema.measured, schema.batteries,
+               **{c: float(x_k[n]) for c, n in zip(schema.measured, schema.storage,
                                                     strict=True)},
-               **{c: int(delta_prev[n]) for c, n in zip(schema.previous, schema.fcs,
+               **{c: int(delta_prev[n]) for c, n in zip(schema.previous, schema.switched,
                                                         strict=True)},
                **d.inputs(), objective=d.objective, gap=d.gap, solve_time=d.solve_time,
                path=d.path, status=d.status,
@@ -258,7 +257,7 @@ def step_row(k: int, x_k: dict, delta_prev: dict, d, b: dict, real: dict, J: int
         for n in (*(f"p_{u}" for u in schema.units), "p_PV", "mu"):
             v = tr.get(f"{n}_{s}")
             row[f"pred_{n}_{s}"] = float(v[0]) if v is not None else np.nan
-        for col, bat in zip(schema.soc, schema.batteries, strict=True):
+        for col, bat in zip(schema.soc, schema.storage, strict=True):
             v = tr.get(f"x_{bat}_{s}")
             row[f"pred_{col}_{s}"] = float(v[1]) if v is not None else np.nan
     row["message"] = d.message.replace("\n", " ").replace("\r", " ")[:300]

@@ -77,10 +77,25 @@ def config_differences(old: ExperimentConfig, new: ExperimentConfig,
     for sec in a:
         for key in dict.fromkeys([*a[sec], *b[sec]]):
             va, vb = a[sec].get(key), b[sec].get(key)
-            if f"{sec}.{key}" not in ignore and va != vb:
-                name = "[[microgrid.unit]] tables" if key == "unit" else f"[{sec}] {key}"
-                out.append(f"{name} ({label}: {va!r}, requested: {vb!r})")
+            if f"{sec}.{key}" in ignore or va == vb:
+                continue
+            if key == "unit":
+                out += _unit_differences(va, vb, label)
+            else:
+                out.append(f"[{sec}] {key} ({label}: {va!r}, requested: {vb!r})")
     return out
+
+
+def _unit_differences(a: list[dict], b: list[dict], label: str) -> list[str]:
+    """``unit <name> <field> (run: a, requested: b)`` per differing field of the same
+    units; the unit lists themselves where the units are not the same ones."""
+    names_a, names_b = [(t["name"], t["kind"]) for t in a], [(t["name"], t["kind"]) for t in b]
+    if names_a != names_b:
+        def show(ts):
+            return ", ".join(f"{n} ({k})" for n, k in ts)
+        return [f"the units ({label}: {show(names_a)}; requested: {show(names_b)})"]
+    return [f"unit {ta['name']} {k} ({label}: {ta[k]!r}, requested: {tb[k]!r})"
+            for ta, tb in zip(a, b, strict=True) for k in ta if ta[k] != tb[k]]
 
 
 def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,

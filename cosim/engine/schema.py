@@ -15,26 +15,26 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from controller.topology import Topology
+from microgrid import paper
 
 
 @dataclass(frozen=True)
 class RunSchema:
-    """The columns of one topology's run tables (controller.topology). Every
+    """The columns of one topology's run tables (microgrid.Topology). Every
     per-unit column is ``<symbol>_<unit>``, as the FMU's variables: per unit n
     p_n, pm_n, mu_n, E_n, lim_n, u_ref_n, chi_ref_n recorded, u_n, chi_n (and
     delta_n for an FC) applied; per battery its state of charge x_n and lim_soc_n."""
 
-    units: tuple[str, ...]          # every grid-forming unit, FCs first
-    fcs: tuple[str, ...]
-    batteries: tuple[str, ...]
-    soc: tuple[str, ...]            # the batteries' state-of-charge columns
+    units: tuple[str, ...]          # every grid-forming unit, in the topology's order
+    switched: tuple[str, ...]       # the units with an on/off bit (FCs)
+    storage: tuple[str, ...]        # the units with a state of charge (batteries)
+    soc: tuple[str, ...]            # their state-of-charge columns
     soc_flags: tuple[str, ...]
 
     @classmethod
     def of(cls, topology) -> RunSchema:
-        fcs = tuple(u.name for u in topology.fuel_cells)
-        bats = tuple(u.name for u in topology.batteries)
+        fcs = tuple(u.name for u in topology.switched)
+        bats = tuple(u.name for u in topology.storage)
         return cls(fcs + bats, fcs, bats, tuple(f"x_{b}" for b in bats),
                    tuple(f"lim_soc_{b}" for b in bats))
 
@@ -69,7 +69,7 @@ class RunSchema:
     def applied(self) -> tuple[str, ...]:
         """The MPC decision applied to the plant over one interval (Decision.inputs())."""
         u = self.units
-        return (*(f"u_{n}" for n in u), "u_PV", *(f"delta_{n}" for n in self.fcs),
+        return (*(f"u_{n}" for n in u), "u_PV", *(f"delta_{n}" for n in self.switched),
                 *(f"chi_{n}" for n in u))
 
     @property
@@ -79,12 +79,12 @@ class RunSchema:
     @property
     def measured(self) -> tuple[str, ...]:
         """steps.csv: the state of charge each MPC step started from, per battery."""
-        return tuple(f"x_measured_{b}" for b in self.batteries)
+        return tuple(f"x_measured_{b}" for b in self.storage)
 
     @property
     def previous(self) -> tuple[str, ...]:
         """steps.csv: the FCs' on/off bits of the step before, per FC."""
-        return tuple(f"delta_prev_{f}" for f in self.fcs)
+        return tuple(f"delta_prev_{f}" for f in self.switched)
 
     @property
     def predicted(self) -> tuple[str, ...]:
@@ -113,7 +113,7 @@ PATHS = ("optimal", "time_limit", "work_limit", "soft", "shifted", "heuristic")
 
 
 def _paper() -> RunSchema:
-    return RunSchema.of(Topology.paper())
+    return RunSchema.of(paper())
 
 
 PAPER = _paper()

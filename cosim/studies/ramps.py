@@ -43,14 +43,15 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from controller import MicrogridParameters
+from microgrid import paper
 from plant import Plant, PlantError, steady_state
-from plant.parameters import PlantDynamics
 
 from ..analyses.plots import STYLE, save
 from ..errors import RunFolderError
 from .sensitivity import sweep as pool_sweep
 
-PAPER = MicrogridParameters()  # Table II: the band, p_F_min, the gain range, dT
+PAPER = MicrogridParameters()  # Table II: the band, the gain range, dT
+F, B = paper().units           # the paper's FC and battery
 T_RAMP = (0.0, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0)
 GAINS = (PAPER.chi_min, 1.0, PAPER.chi_max)
 X = (0.05, 0.1, 0.2)
@@ -61,8 +62,8 @@ MOVES = {  # name: (inputs before, setpoints after)
 COMMON = dict(u_PV=0.0, w_PV=0.0, delta_F=True)
 INTERVAL = PAPER.interval_s  # s, the MPC interval over which the energy is counted
 MU_MAX = PAPER.mu_max        # rad/s, Table II's band
-P_F_MIN = PAPER.p_F_min      # pu
-TAU = PlantDynamics().tau_F              # s, tau_F = tau_B, the plant's default (7b)
+P_F_MIN = F.p_min            # pu
+TAU = F.tau                  # s, tau_F = tau_B, the plant's default (7b)
 
 
 def lead_closed_form(rate: float, chi_sum: float, p_F: float, p_B: float, X_: float,

@@ -31,11 +31,10 @@ from ..analyses.plots import STYLE, save
 from ..analyses.smallsignal import (
     coefficients,
     damping_from_peaks,
-    linear_response,
-    modes,
     overshoot,
+    plant_modes,
     settling_time,
-    state_matrix,
+    step_response,
 )
 
 STEP = 1.0  # pu of setpoint moved from the battery to the FC
@@ -69,12 +68,11 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
     step = ss.p_F - old.p_F
     band = 0.01 * abs(step)
     # the small-signal model at the new equilibrium, and its response to the same step
-    k_F, k_B = coefficients(ss.p_F, ss.p_B, X_, X_)
-    A = state_matrix(chi, chi, tau, tau, k_F, k_B)
-    lin = modes(A)
+    # (the units F, B with a = V^2 / X = 1 / X_)
+    k = coefficients([ss.p_F, ss.p_B], [1.0 / X_, 1.0 / X_])
+    lin = plant_modes([chi, chi], [tau, tau], k)
     t_lin = np.arange(int(round(horizon / dt)) + 1) * dt
-    lin_err = linear_response(A, k_F, k_B, old.p_F - ss.p_F, old.p_F - ss.p_F,
-                              old.p_B - ss.p_B, t_lin)
+    lin_err = step_response([chi, chi], [tau, tau], k, [STEP, -STEP], t_lin)[:, 0] - step
     out = dict(
         chi=chi,
         tau=tau,

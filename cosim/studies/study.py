@@ -22,6 +22,8 @@ import time
 import tomllib
 from pathlib import Path
 
+from microgrid import paper
+
 from ..analyses.metrics import comparison_table
 from ..analyses.plots import plot_study
 from ..config import ExperimentConfig
@@ -112,7 +114,7 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
             "timing.json": json.dumps({"study_wall_time_s": time.perf_counter() - t0,
                                        **{g: (f.status() or {}).get("timing_s")
                                           for g, f in runs.items()}}, indent=1),
-            "table.md": comparison_table(metrics, paper=not cfg.units)}
+            "table.md": comparison_table(metrics, paper=cfg.topology == paper())}
         for name, text in write.items():
             atomic_write(folder.path / name, text.encode())
         plot_study(runs, cfg, folder.path)

@@ -14,7 +14,7 @@
 #define DROOP_CONFIG_H
 
 #define MODEL_IDENTIFIER "DroopMicrogrid"
-#define MODEL_GUID "{82f92f62-f3a4-5fe5-8eb2-af0e97e49269}"
+#define MODEL_GUID "{7b474af3-b126-5cf6-be67-336c6f293e43}"
 /* Identity of this build, stored in serialized FMU states so that a state
  * from another build is refused. The build passes the SHA-256 of the sources;
  * a rebuild from the FMU's sources/ by another tool falls back to the GUID. */
@@ -41,24 +41,25 @@ typedef enum {
     vr_delta_F = 8,
     vr_tau_F = 100,
     vr_tau_B = 101,
-    vr_tau_PV = 102,
-    vr_X_F = 103,
-    vr_X_B = 104,
-    vr_V_F = 105,
-    vr_V_B = 106,
-    vr_V_0 = 107,
-    vr_x_0_B = 108,
-    vr_x_min_B = 109,
-    vr_x_max_B = 110,
-    vr_x_band = 111,
-    vr_p_min_F = 112,
-    vr_p_max_F = 113,
-    vr_p_min_B = 114,
-    vr_p_max_B = 115,
+    vr_X_F = 102,
+    vr_X_B = 103,
+    vr_V_F = 104,
+    vr_V_B = 105,
+    vr_p_min_F = 106,
+    vr_p_min_B = 107,
+    vr_p_max_F = 108,
+    vr_p_max_B = 109,
+    vr_x_0_B = 110,
+    vr_x_min_B = 111,
+    vr_x_max_B = 112,
+    vr_tau_PV = 113,
+    vr_V_0 = 114,
+    vr_x_band = 115,
     vr_k_lim = 116,
     vr_rtol = 117,
     vr_atol = 118,
     vr_h_max = 119,
+    vr_T_ramp = 120,
     vr_p_F = 200,
     vr_p_B = 201,
     vr_p_PV = 202,
@@ -82,7 +83,6 @@ typedef enum {
     vr_lim_soc_B = 232,
     vr_shedding = 233,
     vr_n_steps = 240,
-    vr_T_ramp = 120,
     vr_u_ref_F = 218,
     vr_u_ref_B = 219,
     vr_u_ref_PV = 220,
@@ -107,20 +107,20 @@ typedef enum {
     ENTRY(vr_delta_F, "delta_F", T_BOOLEAN, K_INPUT, delta[0], 0.0, 1.0) \
     ENTRY(vr_tau_F, "tau_F", T_REAL, K_PARAMETER, tau[0], 0.001, 100.0) \
     ENTRY(vr_tau_B, "tau_B", T_REAL, K_PARAMETER, tau[1], 0.001, 100.0) \
-    ENTRY(vr_tau_PV, "tau_PV", T_REAL, K_PARAMETER, tau_PV, 0.001, 100.0) \
     ENTRY(vr_X_F, "X_F", T_REAL, K_PARAMETER, X[0], 0.001, 10.0) \
     ENTRY(vr_X_B, "X_B", T_REAL, K_PARAMETER, X[1], 0.001, 10.0) \
     ENTRY(vr_V_F, "V_F", T_REAL, K_PARAMETER, V[0], 0.5, 1.5) \
     ENTRY(vr_V_B, "V_B", T_REAL, K_PARAMETER, V[1], 0.5, 1.5) \
-    ENTRY(vr_V_0, "V_0", T_REAL, K_PARAMETER, V_0, 0.5, 1.5) \
+    ENTRY(vr_p_min_F, "p_min_F", T_REAL, K_PARAMETER, p_min[0], 0.0, 100.0) \
+    ENTRY(vr_p_min_B, "p_min_B", T_REAL, K_PARAMETER, p_min[1], -100.0, 0.0) \
+    ENTRY(vr_p_max_F, "p_max_F", T_REAL, K_PARAMETER, p_max[0], 0.0, 100.0) \
+    ENTRY(vr_p_max_B, "p_max_B", T_REAL, K_PARAMETER, p_max[1], 0.0, 100.0) \
     ENTRY(vr_x_0_B, "x_0_B", T_REAL, K_PARAMETER, x_0[0], 0.0, 1000.0) \
     ENTRY(vr_x_min_B, "x_min_B", T_REAL, K_PARAMETER, x_min[0], 0.0, 1000.0) \
     ENTRY(vr_x_max_B, "x_max_B", T_REAL, K_PARAMETER, x_max[0], 0.0, 1000.0) \
+    ENTRY(vr_tau_PV, "tau_PV", T_REAL, K_PARAMETER, tau_PV, 0.001, 100.0) \
+    ENTRY(vr_V_0, "V_0", T_REAL, K_PARAMETER, V_0, 0.5, 1.5) \
     ENTRY(vr_x_band, "x_band", T_REAL, K_PARAMETER, x_band, 1e-06, 1.0) \
-    ENTRY(vr_p_min_F, "p_min_F", T_REAL, K_PARAMETER, p_min[0], 0.0, 100.0) \
-    ENTRY(vr_p_max_F, "p_max_F", T_REAL, K_PARAMETER, p_max[0], 0.0, 100.0) \
-    ENTRY(vr_p_min_B, "p_min_B", T_REAL, K_PARAMETER, p_min[1], -100.0, 0.0) \
-    ENTRY(vr_p_max_B, "p_max_B", T_REAL, K_PARAMETER, p_max[1], 0.0, 100.0) \
     ENTRY(vr_k_lim, "k_lim", T_REAL, K_PARAMETER, k_lim, 0.001, 1000.0) \
     ENTRY(vr_rtol, "rtol", T_REAL, K_PARAMETER, rtol, 1e-14, 0.01) \
     ENTRY(vr_atol, "atol", T_REAL, K_PARAMETER, atol, 1e-16, 0.01) \
@@ -171,12 +171,14 @@ enum {
 enum { R_U = 0, R_U_PV = R_U + N_UNITS, R_CHI = R_U_PV + 1, N_RAMPED = R_CHI + N_UNITS };
 
 typedef struct {
-    /* parameters */
-    double tau[N_UNITS], X[N_UNITS], V[N_UNITS], tau_PV, V_0;
-    double x_0[N_BAT], x_min[N_BAT], x_max[N_BAT], x_band;
-    double p_min[N_UNITS], p_max[N_UNITS], k_lim;
-    double rtol, atol, h_max;
-    double T_ramp;  /* s, a reference moves linearly to a new input over T_ramp */
+    /* parameters (plant/parameters.py declares each; T_ramp: s, a reference
+     * moves linearly to a new input over T_ramp) */
+    /* per unit, in unit order */
+    double tau[N_UNITS], X[N_UNITS], V[N_UNITS], p_min[N_UNITS], p_max[N_UNITS];
+    /* per battery */
+    double x_0[N_BAT], x_min[N_BAT], x_max[N_BAT];
+    /* the microgrid's */
+    double tau_PV, V_0, x_band, k_lim, rtol, atol, h_max, T_ramp;
     /* inputs */
     double u[N_UNITS], chi[N_UNITS], u_PV, w_PV, w_L;
     int delta[N_FC];
@@ -195,24 +197,31 @@ typedef struct {
     int lim[N_UNITS], lim_soc[N_BAT], shedding, n_steps;
 } ModelData;
 
-/* Defaults: the start values of modelDescription.xml, per unit in unit order. */
-#define DEFAULT_TAU {0.5, 0.5}      /* s, filters (7b) */
-#define DEFAULT_X {0.1, 0.1}        /* pu, coupling reactances */
-#define DEFAULT_V {1.0, 1.0}        /* pu, voltage magnitudes */
-#define DEFAULT_P_MIN {0.2, -1.0}   /* pu */
-#define DEFAULT_P_MAX {2.0, 1.0}    /* pu */
-#define DEFAULT_X_0 {0.3}        /* pu h, initial SoC */
-#define DEFAULT_X_MIN {0.2}      /* pu h */
-#define DEFAULT_X_MAX {3.0}      /* pu h */
-#define DEFAULT_TAU_PV 1.0    /* s, PV current-control lag */
-#define DEFAULT_V_0 1.0       /* pu */
-#define DEFAULT_X_BAND 0.01   /* pu h, SoC band of the energy limiter */
-#define DEFAULT_K_LIM 0.5     /* 1/s, limiter gain (stable iff k_lim tau < 1) */
-#define DEFAULT_RTOL 1e-08
-#define DEFAULT_ATOL 1e-10
-#define DEFAULT_H_MAX 1.0     /* s */
-#define DEFAULT_CHI 0.5       /* rad/(s pu) */
-#define DEFAULT_T_RAMP 0.0    /* s: 0, references step, as the paper's model */
+/* Defaults: the start values of modelDescription.xml. */
+#define SET_PARAMETER_DEFAULTS(m) do { \
+    (m)->tau[0] = 0.5; \
+    (m)->tau[1] = 0.5; \
+    (m)->X[0] = 0.1; \
+    (m)->X[1] = 0.1; \
+    (m)->V[0] = 1.0; \
+    (m)->V[1] = 1.0; \
+    (m)->p_min[0] = 0.2; \
+    (m)->p_min[1] = -1.0; \
+    (m)->p_max[0] = 2.0; \
+    (m)->p_max[1] = 1.0; \
+    (m)->x_0[0] = 0.3; \
+    (m)->x_min[0] = 0.2; \
+    (m)->x_max[0] = 3.0; \
+    (m)->tau_PV = 1.0; \
+    (m)->V_0 = 1.0; \
+    (m)->x_band = 0.01; \
+    (m)->k_lim = 0.5; \
+    (m)->rtol = 1e-08; \
+    (m)->atol = 1e-10; \
+    (m)->h_max = 1.0; \
+    (m)->T_ramp = 0.0; \
+} while (0)
+#define DEFAULT_CHI 0.5       /* rad/(s pu), every gain input */
 
 /* Names for messages, per unit in unit order (per battery for the SoC) */
 #define NAMES_P {"p_F", "p_B"}

@@ -132,20 +132,8 @@ double model_next_kink(const ModelData *m, double t, double t1) {
 }
 
 void model_set_defaults(ModelData *m) {
-    static const double tau[N_UNITS] = DEFAULT_TAU, X[N_UNITS] = DEFAULT_X,
-                        V[N_UNITS] = DEFAULT_V, p_min[N_UNITS] = DEFAULT_P_MIN,
-                        p_max[N_UNITS] = DEFAULT_P_MAX, x_0[N_BAT] = DEFAULT_X_0,
-                        x_min[N_BAT] = DEFAULT_X_MIN, x_max[N_BAT] = DEFAULT_X_MAX;
     int i;
-    memcpy(m->tau, tau, sizeof tau); memcpy(m->X, X, sizeof X); memcpy(m->V, V, sizeof V);
-    memcpy(m->p_min, p_min, sizeof p_min); memcpy(m->p_max, p_max, sizeof p_max);
-    memcpy(m->x_0, x_0, sizeof x_0); memcpy(m->x_min, x_min, sizeof x_min);
-    memcpy(m->x_max, x_max, sizeof x_max);
-    m->tau_PV = DEFAULT_TAU_PV; m->V_0 = DEFAULT_V_0;
-    m->x_band = DEFAULT_X_BAND;
-    m->k_lim = DEFAULT_K_LIM;
-    m->rtol = DEFAULT_RTOL; m->atol = DEFAULT_ATOL; m->h_max = DEFAULT_H_MAX;
-    m->T_ramp = DEFAULT_T_RAMP;
+    SET_PARAMETER_DEFAULTS(m);
     for (i = 0; i < N_UNITS; i++) { m->u[i] = 0.0; m->chi[i] = DEFAULT_CHI; }
     m->u_PV = 0.0;
     m->w_PV = 0.0; m->w_L = 0.0;

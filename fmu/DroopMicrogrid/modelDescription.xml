@@ -2,7 +2,7 @@
 <fmiModelDescription
   fmiVersion="2.0"
   modelName="DroopMicrogrid"
-  guid="{82f92f62-f3a4-5fe5-8eb2-af0e97e49269}"
+  guid="{7b474af3-b126-5cf6-be67-336c6f293e43}"
   description="Standalone microgrid: 1 droop-controlled fuel cell (F) and 1 battery (B), curtailable PV, load (droopmpc)"
   generationTool="droopmpc (model.c; config.h and this file from plant/generate.py)"
   variableNamingConvention="flat"
@@ -64,47 +64,47 @@
     <!-- index 10 --><ScalarVariable name="tau_B" valueReference="101" causality="parameter" variability="fixed" initial="exact" description="Battery B power measurement filter time constant (eq. (7b))">
       <Real unit="s" min="0.001" max="100" start="0.5"/>
     </ScalarVariable>
-    <!-- index 11 --><ScalarVariable name="tau_PV" valueReference="102" causality="parameter" variability="fixed" initial="exact" description="PV current-control lag time constant">
-      <Real unit="s" min="0.001" max="100" start="1.0"/>
-    </ScalarVariable>
-    <!-- index 12 --><ScalarVariable name="X_F" valueReference="103" causality="parameter" variability="fixed" initial="exact" description="FC F coupling reactance to the PCC">
+    <!-- index 11 --><ScalarVariable name="X_F" valueReference="102" causality="parameter" variability="fixed" initial="exact" description="FC F coupling reactance to the PCC">
       <Real unit="pu" min="0.001" max="10" start="0.1"/>
     </ScalarVariable>
-    <!-- index 13 --><ScalarVariable name="X_B" valueReference="104" causality="parameter" variability="fixed" initial="exact" description="Battery B coupling reactance to the PCC">
+    <!-- index 12 --><ScalarVariable name="X_B" valueReference="103" causality="parameter" variability="fixed" initial="exact" description="Battery B coupling reactance to the PCC">
       <Real unit="pu" min="0.001" max="10" start="0.1"/>
     </ScalarVariable>
-    <!-- index 14 --><ScalarVariable name="V_F" valueReference="105" causality="parameter" variability="fixed" initial="exact" description="FC F voltage magnitude">
+    <!-- index 13 --><ScalarVariable name="V_F" valueReference="104" causality="parameter" variability="fixed" initial="exact" description="FC F voltage magnitude">
       <Real unit="pu" min="0.5" max="1.5" start="1.0"/>
     </ScalarVariable>
-    <!-- index 15 --><ScalarVariable name="V_B" valueReference="106" causality="parameter" variability="fixed" initial="exact" description="Battery B voltage magnitude">
+    <!-- index 14 --><ScalarVariable name="V_B" valueReference="105" causality="parameter" variability="fixed" initial="exact" description="Battery B voltage magnitude">
       <Real unit="pu" min="0.5" max="1.5" start="1.0"/>
     </ScalarVariable>
-    <!-- index 16 --><ScalarVariable name="V_0" valueReference="107" causality="parameter" variability="fixed" initial="exact" description="PCC voltage magnitude">
-      <Real unit="pu" min="0.5" max="1.5" start="1.0"/>
-    </ScalarVariable>
-    <!-- index 17 --><ScalarVariable name="x_0_B" valueReference="108" causality="parameter" variability="fixed" initial="exact" description="Initial energy of battery B, x_B(0)">
-      <Real unit="pu.h" min="0" max="1000" start="0.3"/>
-    </ScalarVariable>
-    <!-- index 18 --><ScalarVariable name="x_min_B" valueReference="109" causality="parameter" variability="fixed" initial="exact" description="Minimum energy of battery B (eq. (3b))">
-      <Real unit="pu.h" min="0" max="1000" start="0.2"/>
-    </ScalarVariable>
-    <!-- index 19 --><ScalarVariable name="x_max_B" valueReference="110" causality="parameter" variability="fixed" initial="exact" description="Maximum energy of battery B (eq. (3b))">
-      <Real unit="pu.h" min="0" max="1000" start="3.0"/>
-    </ScalarVariable>
-    <!-- index 20 --><ScalarVariable name="x_band" valueReference="111" causality="parameter" variability="fixed" initial="exact" description="Width of the SoC band over which the battery power limit ramps to zero">
-      <Real unit="pu.h" min="1e-06" max="1" start="0.01"/>
-    </ScalarVariable>
-    <!-- index 21 --><ScalarVariable name="p_min_F" valueReference="112" causality="parameter" variability="fixed" initial="exact" description="FC F minimum power when on (eq. (5a))">
+    <!-- index 15 --><ScalarVariable name="p_min_F" valueReference="106" causality="parameter" variability="fixed" initial="exact" description="FC F minimum power when on (eq. (5a))">
       <Real unit="pu" min="0" max="100" start="0.2"/>
     </ScalarVariable>
-    <!-- index 22 --><ScalarVariable name="p_max_F" valueReference="113" causality="parameter" variability="fixed" initial="exact" description="FC F maximum power (eq. (5a))">
-      <Real unit="pu" min="0" max="100" start="2.0"/>
-    </ScalarVariable>
-    <!-- index 23 --><ScalarVariable name="p_min_B" valueReference="114" causality="parameter" variability="fixed" initial="exact" description="Battery B minimum power (charging limit, eq. (4a))">
+    <!-- index 16 --><ScalarVariable name="p_min_B" valueReference="107" causality="parameter" variability="fixed" initial="exact" description="Battery B minimum power (charging limit, eq. (4a))">
       <Real unit="pu" min="-100" max="0" start="-1.0"/>
     </ScalarVariable>
-    <!-- index 24 --><ScalarVariable name="p_max_B" valueReference="115" causality="parameter" variability="fixed" initial="exact" description="Battery B maximum power (discharging limit, eq. (4a))">
+    <!-- index 17 --><ScalarVariable name="p_max_F" valueReference="108" causality="parameter" variability="fixed" initial="exact" description="FC F maximum power (eq. (5a))">
+      <Real unit="pu" min="0" max="100" start="2.0"/>
+    </ScalarVariable>
+    <!-- index 18 --><ScalarVariable name="p_max_B" valueReference="109" causality="parameter" variability="fixed" initial="exact" description="Battery B maximum power (discharging limit, eq. (4a))">
       <Real unit="pu" min="0" max="100" start="1.0"/>
+    </ScalarVariable>
+    <!-- index 19 --><ScalarVariable name="x_0_B" valueReference="110" causality="parameter" variability="fixed" initial="exact" description="Initial energy of Battery B, x_B(0)">
+      <Real unit="pu.h" min="0" max="1000" start="0.3"/>
+    </ScalarVariable>
+    <!-- index 20 --><ScalarVariable name="x_min_B" valueReference="111" causality="parameter" variability="fixed" initial="exact" description="Minimum energy of Battery B (eq. (3b))">
+      <Real unit="pu.h" min="0" max="1000" start="0.2"/>
+    </ScalarVariable>
+    <!-- index 21 --><ScalarVariable name="x_max_B" valueReference="112" causality="parameter" variability="fixed" initial="exact" description="Maximum energy of Battery B (eq. (3b))">
+      <Real unit="pu.h" min="0" max="1000" start="3.0"/>
+    </ScalarVariable>
+    <!-- index 22 --><ScalarVariable name="tau_PV" valueReference="113" causality="parameter" variability="fixed" initial="exact" description="PV current-control lag time constant">
+      <Real unit="s" min="0.001" max="100" start="1.0"/>
+    </ScalarVariable>
+    <!-- index 23 --><ScalarVariable name="V_0" valueReference="114" causality="parameter" variability="fixed" initial="exact" description="PCC voltage magnitude">
+      <Real unit="pu" min="0.5" max="1.5" start="1.0"/>
+    </ScalarVariable>
+    <!-- index 24 --><ScalarVariable name="x_band" valueReference="115" causality="parameter" variability="fixed" initial="exact" description="Width of the SoC band over which a battery's power limit ramps to zero">
+      <Real unit="pu.h" min="1e-06" max="1" start="0.01"/>
     </ScalarVariable>
     <!-- index 25 --><ScalarVariable name="k_lim" valueReference="116" causality="parameter" variability="fixed" initial="exact" description="Integral gain of the units' power limiters (stable iff k_lim tau_i &lt; 1)">
       <Real unit="1/s" min="0.001" max="1000" start="0.5"/>
@@ -118,77 +118,77 @@
     <!-- index 28 --><ScalarVariable name="h_max" valueReference="119" causality="parameter" variability="fixed" initial="exact" description="Largest internal step of the solver">
       <Real unit="s" min="0.0001" max="1800" start="1.0"/>
     </ScalarVariable>
-    <!-- index 29 --><ScalarVariable name="p_F" valueReference="200" causality="output" variability="continuous" initial="calculated" description="FC F power injected at the PCC">
+    <!-- index 29 --><ScalarVariable name="T_ramp" valueReference="120" causality="parameter" variability="fixed" initial="exact" description="Ramp time of every reference change (setpoints, gains); 0 steps them">
+      <Real unit="s" min="0" max="1800" start="0.0"/>
+    </ScalarVariable>
+    <!-- index 30 --><ScalarVariable name="p_F" valueReference="200" causality="output" variability="continuous" initial="calculated" description="FC F power injected at the PCC">
       <Real unit="pu"/>
     </ScalarVariable>
-    <!-- index 30 --><ScalarVariable name="p_B" valueReference="201" causality="output" variability="continuous" initial="calculated" description="Battery B power injected at the PCC (> 0 discharging)">
+    <!-- index 31 --><ScalarVariable name="p_B" valueReference="201" causality="output" variability="continuous" initial="calculated" description="Battery B power injected at the PCC (> 0 discharging)">
       <Real unit="pu"/>
     </ScalarVariable>
-    <!-- index 31 --><ScalarVariable name="p_PV" valueReference="202" causality="output" variability="continuous" initial="calculated" description="PV power injected at the PCC (after extra curtailment)">
+    <!-- index 32 --><ScalarVariable name="p_PV" valueReference="202" causality="output" variability="continuous" initial="calculated" description="PV power injected at the PCC (after extra curtailment)">
       <Real unit="pu"/>
     </ScalarVariable>
-    <!-- index 32 --><ScalarVariable name="pm_F" valueReference="203" causality="output" variability="continuous" initial="calculated" description="FC F measured (filtered) power p_F^m">
+    <!-- index 33 --><ScalarVariable name="pm_F" valueReference="203" causality="output" variability="continuous" initial="calculated" description="FC F measured (filtered) power p_F^m">
       <Real unit="pu"/>
     </ScalarVariable>
-    <!-- index 33 --><ScalarVariable name="pm_B" valueReference="204" causality="output" variability="continuous" initial="calculated" description="Battery B measured (filtered) power p_B^m">
+    <!-- index 34 --><ScalarVariable name="pm_B" valueReference="204" causality="output" variability="continuous" initial="calculated" description="Battery B measured (filtered) power p_B^m">
       <Real unit="pu"/>
     </ScalarVariable>
-    <!-- index 34 --><ScalarVariable name="mu" valueReference="205" causality="output" variability="continuous" initial="calculated" description="Frequency deviation mu = omega_d - omega at the PCC">
+    <!-- index 35 --><ScalarVariable name="mu" valueReference="205" causality="output" variability="continuous" initial="calculated" description="Frequency deviation mu = omega_d - omega at the PCC">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <!-- index 35 --><ScalarVariable name="mu_F" valueReference="206" causality="output" variability="continuous" initial="calculated" description="Frequency deviation of FC F (0 when off)">
+    <!-- index 36 --><ScalarVariable name="mu_F" valueReference="206" causality="output" variability="continuous" initial="calculated" description="Frequency deviation of FC F (0 when off)">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <!-- index 36 --><ScalarVariable name="mu_B" valueReference="207" causality="output" variability="continuous" initial="calculated" description="Frequency deviation of battery B">
+    <!-- index 37 --><ScalarVariable name="mu_B" valueReference="207" causality="output" variability="continuous" initial="calculated" description="Frequency deviation of battery B">
       <Real unit="rad/s"/>
     </ScalarVariable>
-    <!-- index 37 --><ScalarVariable name="x_B" valueReference="208" causality="output" variability="continuous" initial="calculated" description="Energy of battery B (state of charge)">
+    <!-- index 38 --><ScalarVariable name="x_B" valueReference="208" causality="output" variability="continuous" initial="calculated" description="Energy of battery B (state of charge)">
       <Real unit="pu.h"/>
     </ScalarVariable>
-    <!-- index 38 --><ScalarVariable name="E_F" valueReference="209" causality="output" variability="continuous" initial="calculated" description="FC F energy since start">
+    <!-- index 39 --><ScalarVariable name="E_F" valueReference="209" causality="output" variability="continuous" initial="calculated" description="FC F energy since start">
       <Real unit="pu.h"/>
     </ScalarVariable>
-    <!-- index 39 --><ScalarVariable name="E_B" valueReference="210" causality="output" variability="continuous" initial="calculated" description="Battery B energy delivered since start (> 0 discharged)">
+    <!-- index 40 --><ScalarVariable name="E_B" valueReference="210" causality="output" variability="continuous" initial="calculated" description="Battery B energy delivered since start (> 0 discharged)">
       <Real unit="pu.h"/>
     </ScalarVariable>
-    <!-- index 40 --><ScalarVariable name="E_PV" valueReference="211" causality="output" variability="continuous" initial="calculated" description="PV energy injected since start">
+    <!-- index 41 --><ScalarVariable name="E_PV" valueReference="211" causality="output" variability="continuous" initial="calculated" description="PV energy injected since start">
       <Real unit="pu.h"/>
     </ScalarVariable>
-    <!-- index 41 --><ScalarVariable name="E_L" valueReference="212" causality="output" variability="continuous" initial="calculated" description="Load energy demanded since start">
+    <!-- index 42 --><ScalarVariable name="E_L" valueReference="212" causality="output" variability="continuous" initial="calculated" description="Load energy demanded since start">
       <Real unit="pu.h"/>
     </ScalarVariable>
-    <!-- index 42 --><ScalarVariable name="E_shed" valueReference="213" causality="output" variability="continuous" initial="calculated" description="Load energy shed since start">
+    <!-- index 43 --><ScalarVariable name="E_shed" valueReference="213" causality="output" variability="continuous" initial="calculated" description="Load energy shed since start">
       <Real unit="pu.h"/>
     </ScalarVariable>
-    <!-- index 43 --><ScalarVariable name="E_curt" valueReference="214" causality="output" variability="continuous" initial="calculated" description="Extra PV energy curtailed by the plant since start">
+    <!-- index 44 --><ScalarVariable name="E_curt" valueReference="214" causality="output" variability="continuous" initial="calculated" description="Extra PV energy curtailed by the plant since start">
       <Real unit="pu.h"/>
     </ScalarVariable>
-    <!-- index 44 --><ScalarVariable name="p_shed" valueReference="215" causality="output" variability="continuous" initial="calculated" description="Load shed because no unit could take it">
+    <!-- index 45 --><ScalarVariable name="p_shed" valueReference="215" causality="output" variability="continuous" initial="calculated" description="Load shed because no unit could take it">
       <Real unit="pu"/>
     </ScalarVariable>
-    <!-- index 45 --><ScalarVariable name="p_curt" valueReference="216" causality="output" variability="continuous" initial="calculated" description="PV power curtailed beyond u_PV because no unit could absorb it">
+    <!-- index 46 --><ScalarVariable name="p_curt" valueReference="216" causality="output" variability="continuous" initial="calculated" description="PV power curtailed beyond u_PV because no unit could absorb it">
       <Real unit="pu"/>
     </ScalarVariable>
-    <!-- index 46 --><ScalarVariable name="theta_0" valueReference="217" causality="output" variability="continuous" initial="calculated" description="PCC voltage angle in the frame rotating at omega_d">
+    <!-- index 47 --><ScalarVariable name="theta_0" valueReference="217" causality="output" variability="continuous" initial="calculated" description="PCC voltage angle in the frame rotating at omega_d">
       <Real unit="rad"/>
     </ScalarVariable>
-    <!-- index 47 --><ScalarVariable name="lim_F" valueReference="230" causality="output" variability="discrete" initial="calculated" description="FC F power limiter active">
+    <!-- index 48 --><ScalarVariable name="lim_F" valueReference="230" causality="output" variability="discrete" initial="calculated" description="FC F power limiter active">
       <Boolean/>
     </ScalarVariable>
-    <!-- index 48 --><ScalarVariable name="lim_B" valueReference="231" causality="output" variability="discrete" initial="calculated" description="Battery B power or energy limiter active">
+    <!-- index 49 --><ScalarVariable name="lim_B" valueReference="231" causality="output" variability="discrete" initial="calculated" description="Battery B power or energy limiter active">
       <Boolean/>
     </ScalarVariable>
-    <!-- index 49 --><ScalarVariable name="lim_soc_B" valueReference="232" causality="output" variability="discrete" initial="calculated" description="Energy of battery B within x_band of x_min_B or x_max_B">
+    <!-- index 50 --><ScalarVariable name="lim_soc_B" valueReference="232" causality="output" variability="discrete" initial="calculated" description="Energy of battery B within x_band of x_min_B or x_max_B">
       <Boolean/>
     </ScalarVariable>
-    <!-- index 50 --><ScalarVariable name="shedding" valueReference="233" causality="output" variability="discrete" initial="calculated" description="Load shedding or extra curtailment active">
+    <!-- index 51 --><ScalarVariable name="shedding" valueReference="233" causality="output" variability="discrete" initial="calculated" description="Load shedding or extra curtailment active">
       <Boolean/>
     </ScalarVariable>
-    <!-- index 51 --><ScalarVariable name="n_steps" valueReference="240" causality="output" variability="discrete" initial="calculated" description="Accepted internal solver steps since start">
+    <!-- index 52 --><ScalarVariable name="n_steps" valueReference="240" causality="output" variability="discrete" initial="calculated" description="Accepted internal solver steps since start">
       <Integer/>
-    </ScalarVariable>
-    <!-- index 52 --><ScalarVariable name="T_ramp" valueReference="120" causality="parameter" variability="fixed" initial="exact" description="Ramp time of every reference change (setpoints, gains); 0 steps them">
-      <Real unit="s" min="0" max="1800" start="0.0"/>
     </ScalarVariable>
     <!-- index 53 --><ScalarVariable name="u_ref_F" valueReference="218" causality="output" variability="continuous" initial="calculated" description="FC F power reference the droop follows (ramped u_F)">
       <Real unit="pu"/>
@@ -208,7 +208,6 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="29" dependencies=""/>
       <Unknown index="30" dependencies=""/>
       <Unknown index="31" dependencies=""/>
       <Unknown index="32" dependencies=""/>
@@ -231,6 +230,7 @@
       <Unknown index="49" dependencies=""/>
       <Unknown index="50" dependencies=""/>
       <Unknown index="51" dependencies=""/>
+      <Unknown index="52" dependencies=""/>
       <Unknown index="53" dependencies=""/>
       <Unknown index="54" dependencies=""/>
       <Unknown index="55" dependencies=""/>
@@ -238,7 +238,6 @@
       <Unknown index="57" dependencies=""/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="29"/>
       <Unknown index="30"/>
       <Unknown index="31"/>
       <Unknown index="32"/>
@@ -261,6 +260,7 @@
       <Unknown index="49"/>
       <Unknown index="50"/>
       <Unknown index="51"/>
+      <Unknown index="52"/>
       <Unknown index="53"/>
       <Unknown index="54"/>
       <Unknown index="55"/>
