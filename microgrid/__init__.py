@@ -8,7 +8,7 @@ from it (Gomez Anccas, Hans, Schulz, arXiv 2506.15192).
 
 from .checks import ParameterError, check_interval, check_number
 from .topology import PAPER_KEYS, Topology, paper
-from .units import KINDS, Battery, FuelCell, Unit
+from .units import KINDS, Battery, FuelCell, GridForming, Unit
 
-__all__ = ["KINDS", "PAPER_KEYS", "Battery", "FuelCell", "ParameterError", "Topology", "Unit",
-           "check_interval", "check_number", "paper"]
+__all__ = ["KINDS", "PAPER_KEYS", "Battery", "FuelCell", "GridForming", "ParameterError",
+           "Topology", "Unit", "check_interval", "check_number", "paper"]

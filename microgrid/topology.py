@@ -53,7 +53,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from .checks import ParameterError
-from .units import KINDS, Battery, FuelCell, Unit, required
+from .units import KINDS, PLANT_FIELDS, Battery, FuelCell, Unit, required
 
 # the paper's names of its two units' values: (unit, field) of each
 PAPER_KEYS: dict[str, dict[str, tuple[str, str]]] = {
@@ -153,8 +153,10 @@ class Topology:
     def to_tables(self) -> list[dict[str, Any]]:
         """The ``[[microgrid.unit]]`` tables of this topology, every field written
         out (:meth:`from_tables`'s inverse)."""
+        # the record's own fields first, then the plant's (GridForming)
         return [{"name": u.name, "kind": u.kind,
-                 **{k: v for k, v in asdict(u).items() if k != "name"}} for u in self.units]
+                 **{k: v for k, v in asdict(u).items() if k not in ("name", *PLANT_FIELDS)},
+                 **{k: getattr(u, k) for k in PLANT_FIELDS}} for u in self.units]
 
     def digest(self) -> str:
         """SHA-256 of the topology's tables: what a build or a result is keyed by."""

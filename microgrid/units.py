@@ -3,8 +3,9 @@ the plant know of it.
 
 A record type is one kind of unit. Its fields are the unit's data in the units
 of Table II of the paper (pu of the 10 kW base, pu h, s): the limits and costs
-Problem 1 plans with, and the plant's filter ``tau`` (7b), coupling reactance
-``X`` and voltage magnitude ``V``, which default to the paper's plant. What the
+Problem 1 plans with, and, from :class:`GridForming`, the plant's filter
+``tau`` (7b), coupling reactance ``X`` and voltage magnitude ``V``, which
+default to the paper's plant. What the
 rest of the code needs to know of a kind is declared on its type, never found
 by comparing kind names:
 
@@ -31,12 +32,24 @@ from .checks import ParameterError, check_interval, check_number
 
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9]{0,15}")
 RESERVED_NAMES = ("PV", "L")
+@dataclass(frozen=True, kw_only=True)
+class GridForming:
+    """What the plant knows of every grid-forming unit, whatever its kind: its
+    droop control's measurement filter and its coupling to the point of common
+    coupling. Keyword-only, after a record's own fields; the defaults are the
+    paper's plant. A new per-unit plant parameter is a field here."""
+
+    tau: float = 0.5  # s, power measurement filter (7b)
+    X: float = 0.1    # pu, coupling reactance to the point of common coupling
+    V: float = 1.0    # pu, voltage magnitude
+
+
 # the plant's fields of every unit; the rest of a record is the MPC's
-PLANT_FIELDS = ("tau", "X", "V")
+PLANT_FIELDS = tuple(f.name for f in fields(GridForming))
 
 
 @dataclass(frozen=True)
-class FuelCell:
+class FuelCell(GridForming):
     """A fuel cell: on/off (5), grid-forming while on, droop-controlled (10)-(11)."""
 
     name: str
@@ -46,9 +59,6 @@ class FuelCell:
     c_Fru_lin: float  # cost per pu of power, eq. (16)
     c_Fsw: float    # cost of a switch, eq. (15)
     delta_0: int = 1  # on (1) or off (0) before the first MPC step
-    tau: float = 0.5  # s, power measurement filter (7b)
-    X: float = 0.1    # pu, coupling reactance to the point of common coupling
-    V: float = 1.0    # pu, voltage magnitude
 
     kind: ClassVar[str] = "fc"
     label: ClassVar[str] = "FC"
@@ -80,7 +90,7 @@ class FuelCell:
 
 
 @dataclass(frozen=True)
-class Battery:
+class Battery(GridForming):
     """A battery: always grid-forming and droop-controlled, SoC dynamics (3)."""
 
     name: str
@@ -90,9 +100,6 @@ class Battery:
     x_max: float
     x_0: float      # pu h, initial state of charge
     c_B: float      # cost per pu^2, eq. (17)
-    tau: float = 0.5  # s, power measurement filter (7b)
-    X: float = 0.1    # pu, coupling reactance to the point of common coupling
-    V: float = 1.0    # pu, voltage magnitude
 
     kind: ClassVar[str] = "battery"
     label: ClassVar[str] = "Battery"

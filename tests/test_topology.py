@@ -304,19 +304,17 @@ def test_a_third_kind_of_unit_is_a_record_type_and_nothing_else(monkeypatch):
     from typing import ClassVar
 
     from microgrid import KINDS
+    from microgrid.units import GridForming
     from plant.generate import model_description
 
     @dataclass(frozen=True)
-    class Diesel:
+    class Diesel(GridForming):
         name: str
         p_min: float
         p_max: float
         c_fuel: float    # per pu
         c_start: float   # per switch
         delta_0: int = 1
-        tau: float = 0.5
-        X: float = 0.1
-        V: float = 1.0
         kind: ClassVar[str] = "diesel"
         label: ClassVar[str] = "Diesel"
         switched: ClassVar[bool] = True
