@@ -75,10 +75,15 @@ def dask_cluster(tmp: Path, workers: int = 2):
     try:
         spawn("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
               "--scheduler-file", str(sched_file))
-        deadline = time.time() + 60
-        while not sched_file.is_file() and time.time() < deadline:
-            time.sleep(0.1)
-        address = json.loads(sched_file.read_text())["address"]
+        # the scheduler creates its file before it writes it: on a busy machine a read
+        # can see it empty, so wait for a complete one
+        deadline, address = time.time() + 60, None
+        while address is None and time.time() < deadline:
+            with contextlib.suppress(OSError, ValueError, KeyError):
+                address = json.loads(sched_file.read_text())["address"]
+            if address is None:
+                time.sleep(0.1)
+        assert address is not None, f"the Dask scheduler wrote no {sched_file} in 60 s"
         ws = [spawn("worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
                     "--nworkers", "1", "--no-dashboard", "--host", "127.0.0.1")
               for _ in range(workers)]
