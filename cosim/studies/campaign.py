@@ -33,8 +33,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import logging
-import os
 import sys
 import time
 import tomllib
@@ -46,6 +44,7 @@ import matplotlib
 from ..analyses.plots import plot_campaign
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
 from ..config import CampaignSettings, DataSettings, ExperimentConfig
+from ..engine.cluster import close, connect
 from ..engine.folders import OwnedFolder, RunFolder, atomic_write
 from ..engine.loop import prepare
 from ..engine.policy import config_differences, differences, sha256_text
@@ -207,7 +206,7 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
     # signals are recorded from here on: a Ctrl-C or SIGTERM while the cluster starts
     # stops the campaign as soon as it has started, and the cluster is closed
     with stop_on_signals() as stop:
-        client, cluster = _client(scheduler, workers) if pending else (None, None)
+        client, cluster = connect(scheduler, workers) if pending else (None, None)
         try:
             stop.check()
             with folder.locked():
@@ -237,32 +236,8 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
                                   error=None, failed=failed,
                                   wall_time_s=round(time.perf_counter() - t0, 1))
         finally:
-            if client is not None:
-                with contextlib.suppress(Exception):
-                    client.close()
-            if cluster is not None:
-                with contextlib.suppress(Exception):
-                    cluster.close()
+            close(client, cluster)
     return result
-
-
-def _client(scheduler: str | None, workers: int | None):
-    """A Dask client: on the named scheduler, or on a new LocalCluster of
-    single-threaded worker processes (one per core by default)."""
-    from distributed import Client, LocalCluster  # Dask only where a campaign runs
-
-    if scheduler is not None:
-        try:
-            return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
-            raise RunFolderError(f"cannot reach the Dask scheduler at {scheduler}: "
-                                 f"{exc}") from None
-    n = workers or os.cpu_count() or 1
-    # on this machine only; the scheduler's HTTP server (the dashboard) on a free port
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.ERROR)
-    return Client(cluster), cluster
 
 
 def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dict,

@@ -48,7 +48,7 @@ from plant import Plant, PlantError, steady_state
 
 from ..analyses.plots import STYLE, save
 from ..errors import RunFolderError
-from .sensitivity import sweep as pool_sweep
+from .sensitivity import sweep as sweep_cases
 
 PAPER = MicrogridParameters()  # Table II: the band, the gain range, dT
 F, B = paper().units           # the paper's FC and battery
@@ -145,9 +145,9 @@ def case(T: float, a: float, b: float, X_: float, move: str = "1pu",
 
 def sweep(cases: list[tuple], workers: int | None = None, fmu_path: Path | None = None
           ) -> list[dict]:
-    """:func:`case` for every (T_ramp, a, b, X, move) of ``cases``, in a process pool."""
+    """:func:`case` for every (T_ramp, a, b, X, move) of ``cases``, on the parallel runner."""
 
-    return pool_sweep(cases, workers, fmu_path, case=case)
+    return sweep_cases(cases, workers, fmu_path, case=case)
 
 
 def choose(results: list[dict], X_: float = 0.1) -> float | None:

@@ -8,15 +8,13 @@ update brings: ``STEP`` pu of setpoint moved from the battery to the FC
 is shared in proportion and barely does). Measured: damping ratio (log
 decrement), 1 % settling time, overshoot, loss of synchronism. Drawn over
 them: the linearised estimates of :mod:`cosim.analyses.smallsignal`. Independent
-runs go to a process pool.
+runs go to the parallel runner (:mod:`cosim.engine.cluster`).
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import functools
 import json
-import multiprocessing as mp
 import os
 from pathlib import Path
 
@@ -36,6 +34,7 @@ from ..analyses.smallsignal import (
     settling_time,
     step_response,
 )
+from ..engine.cluster import map_cases
 
 STEP = 1.0  # pu of setpoint moved from the battery to the FC
 BASE = dict(u_F=0.8, u_B=0.2, u_PV=0.0, w_PV=0.0, w_L=1.0, delta_F=True)
@@ -104,15 +103,12 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
 def sweep(cases: list[tuple], workers: int | None = None, fmu_path: Path | None = None,
           case=None) -> list[dict]:
     """``case(*c, fmu_path=...)`` for every tuple c of ``cases`` (default:
-    :func:`one_case`), in a spawn-started process pool of ``workers``."""
+    :func:`one_case`), in order, on ``workers`` processes of the parallel runner
+    (cosim.engine.cluster; default: the cores, at most 4)."""
 
     fmu_path = fmu_path or build_fmu()  # once, not in every worker
     run = functools.partial(case or one_case, fmu_path=fmu_path)
-    workers = workers or min(os.cpu_count() or 1, 4)
-    if workers <= 1:
-        return [run(*c) for c in cases]
-    with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-        return list(pool.map(run, *zip(*cases, strict=True)))
+    return map_cases(run, cases, workers or min(os.cpu_count() or 1, 4))
 
 
 def _heatmap(ax, results, xkey, xs, ykey, ys, value, lin_value, title):

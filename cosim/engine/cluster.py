@@ -1,0 +1,66 @@
+"""The one parallel runner: Dask ``distributed``, on a named scheduler or on a
+``LocalCluster`` of single-threaded worker processes on this machine.
+
+A campaign submits its runs here; the sensitivity and ramp sweeps map their
+cases here. Dask reschedules the tasks of a worker that dies and needs no code
+of ours for scheduling, retries or remote workers. The reference study runs its
+two runs as its own two processes instead: measured on the 48-h study, a
+LocalCluster's start-up makes it slower (``python benchmarks/study_speed.py
+--dask-baseline``, see the documentation's speed figures).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from ..errors import RunFolderError
+
+
+def connect(scheduler: str | None, workers: int | None):
+    """``(client, cluster)``: a client of the named scheduler (cluster None), or of
+    a new LocalCluster of ``workers`` single-threaded processes (one per core by
+    default), on this machine only, its dashboard on a free port."""
+    from distributed import Client, LocalCluster  # Dask only where it runs
+
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            raise RunFolderError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                 f"{exc}") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def close(client, cluster) -> None:
+    """Close what :func:`connect` opened (either may be None), whatever happens."""
+    for thing in (client, cluster):
+        if thing is not None:
+            with contextlib.suppress(Exception):
+                thing.close()
+
+
+@contextlib.contextmanager
+def local(workers: int | None) -> Iterator[Any]:
+    """A client of a LocalCluster of ``workers`` processes, closed on exit."""
+    client, cluster = connect(None, workers)
+    try:
+        yield client
+    finally:
+        close(client, cluster)
+
+
+def map_cases(fn: Callable[..., Any], cases: Sequence[tuple], workers: int) -> list[Any]:
+    """``[fn(*c) for c in cases]``, in that order, on ``workers`` processes of a
+    LocalCluster (in this process for one worker)."""
+    if workers <= 1 or len(cases) <= 1:
+        return [fn(*c) for c in cases]
+    with local(min(workers, len(cases))) as client:
+        return client.gather(client.map(fn, *zip(*cases, strict=True), pure=False))
