@@ -374,7 +374,7 @@ def validate(path: Path) -> str:
     table = "\n".join(lines) + "\n"
     with contextlib.ExitStack() as stack:
         for f in {id(x): x for x in [top, *folders.values()]}.values():
-            if f.status() is not None:  # studies made before study.json: unlocked top
+            if f.status() is not None:  # a folder of runs made one by one has no marker
                 stack.enter_context(f.locked())
         for f in folders.values():
             f.may_write("validation.csv")
