@@ -39,6 +39,18 @@ from .problem import Problem1
 # bound or integrality and still be applied: above SCIP's feastol 1e-7 and its
 # integrality tolerance 1e-6 times the largest big-M coefficient (4 pu)
 FEASIBILITY_TOL = 1e-5
+# how far the tie-break stage may raise the minmax cost above the optimum's point
+# z: first z (1 + 1e-7) + 1e-9, the optimum to the solver's numerics; where that
+# stage is infeasible, again with z (1 + gap) + 1e-6. The optimum's point is only
+# feasible to SCIP's feastol (1e-7), so its exact neighbours of the same FC
+# commitment may cost more: up to a relative 7e-6 (objectives ~0.1) on the
+# instances where the first bound is infeasible. 1e-6 covers that and is below
+# the smallest stage cost of an FC that is on (c_Fru gamma^6 > 8e-6)
+TIE_BREAK_BOUNDS = ((1e-7, 1e-9), (None, 1e-6))   # (relative, absolute); None: the gap
+# what the tie-break stage did at a step: its plan applied; attempted and not
+# applied (the optimum's plan is applied, the step's record says so); or not
+# attempted (off in the settings, or no nominal optimum to break ties of)
+TIE_BREAK = ("applied", "failed", "off")
 
 
 @dataclass
@@ -60,6 +72,7 @@ class Decision:
     path: str             # optimal | time_limit | work_limit | soft | shifted | heuristic
     relaxation: dict[str, float] = field(default_factory=dict)
     message: str = ""
+    tie_break: str = "off"  # applied | failed | off (TIE_BREAK)
     trajectories: dict[str, np.ndarray] = field(default_factory=dict)
 
     def inputs(self) -> dict[str, float]:
@@ -231,9 +244,11 @@ class MinmaxMPC:
         messages = []
         raw = self._attempt(self.problem, pvec, warm, messages)
         if self._certified(self.problem, raw, pvec, messages):
+            tie = "off"
             if self._tie is not None:
-                raw = self._tie_break(raw, pvec, messages)
+                raw, tie = self._tie_break(raw, pvec, messages)
             d = self._decision(self.problem, raw, raw.status, t0, pvec)
+            d.tie_break = tie
         else:
             raw = self._attempt(self.soft_problem, pvec, None, messages)
             if self._certified(self.soft_problem, raw, pvec, messages):
@@ -258,26 +273,38 @@ class MinmaxMPC:
             messages.append(f"{'soft' if problem.soft else 'nominal'} problem: {raw.message}")
         return raw
 
-    def _tie_break(self, raw: RawResult, pvec: np.ndarray, messages: list[str]) -> RawResult:
-        """The optimal plan that is cheapest in both cases (TIE_BREAK_NOTE in
-        problem.py); the optimum's point where that stage fails."""
+    def _tie_break(self, raw: RawResult, pvec: np.ndarray,
+                   messages: list[str]) -> tuple[RawResult, str]:
+        """The optimal plan of the optimum's FC commitment that is cheapest in both
+        cases (TIE_BREAK_NOTE in problem.py), and "applied"; the optimum's point and
+        "failed" where that stage fails."""
         x = self.problem.polish(np.asarray(raw.x, dtype=float))
-        z = self.problem.objective(x, pvec)
-        z = z + 1e-7 * abs(z) + 1e-9
-        tvec = self._tie.tie_break_vector(pvec, x, z)
-        tie = self._attempt(self._tie, tvec, None, messages)
+        z0 = self.problem.objective(x, pvec)
         n = len(self.problem.names)
-        if not self._certified(self._tie, tie, tvec, messages):
-            messages.append("tie-break stage not applied")
-            return raw
+        notes, spent, solver = [], 0.0, 0.0
+        for rel, slack in TIE_BREAK_BOUNDS:
+            z = z0 + (self.settings.gap if rel is None else rel) * abs(z0) + slack
+            tvec = self._tie.tie_break_vector(pvec, x, z)
+            attempt: list[str] = []
+            tie = self._attempt(self._tie, tvec, None, attempt)
+            if tie is not None:
+                spent, solver = spent + tie.time, solver + tie.solver_time
+            if self._certified(self._tie, tie, tvec, attempt):
+                break
+            notes += [f"tie-break stage, bound {z:.12g}: {m}" for m in attempt]
+        else:
+            messages.extend([*notes, "tie-break stage not applied"])
+            return raw, "failed"
+        if notes:
+            messages.append("tie-break stage applied with the bound z (1 + gap) + 1e-6")
         x2 = np.asarray(tie.x, dtype=float)[:n]
         worst, what = self.problem.violation(x2, pvec)
         if worst > FEASIBILITY_TOL:
             messages.append(f"tie-break point violates {what} by {worst:.3g}; not applied")
-            return raw
+            return raw, "failed"
         # the objective is Problem 1's at this point: _decision evaluates it
-        return RawResult(x2, raw.objective, raw.status, raw.gap, raw.time + tie.time,
-                         raw.solver_time + tie.solver_time, raw.message)
+        return RawResult(x2, raw.objective, raw.status, raw.gap, raw.time + spent,
+                         raw.solver_time + solver, raw.message), "applied"
 
     def _certified(self, problem: Problem1, raw: RawResult | None, pvec: np.ndarray,
                    messages: list[str]) -> bool:

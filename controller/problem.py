@@ -193,8 +193,8 @@ class Problem1:
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation = {formulation!r} must be one of "
                              f"{', '.join(FORMULATIONS)}")
-        if tie_break and (soft or formulation != "shares"):
-            raise ValueError("the tie-break stage is defined for the nominal shares form")
+        if tie_break and soft:
+            raise ValueError("the tie-break stage is defined for the nominal problem")
         self.params, self.gains, self.soft, self.cuts = params, gains, soft, cuts
         self.formulation, self.tie_break = formulation, tie_break
         self.topology = T = topology if topology is not None else paper()
@@ -331,7 +331,7 @@ class Problem1:
                 l_s = _sum([U.cost(p[U.name], dlt.get(U.name), sw.get(U.name))
                             for U in T.units] + [P.c_PV * curt**2])
                 b.ge(t - l_s)
-                stage_costs.append((j, l_s))
+                stage_costs.append((j, s, l_s))
                 x_prev[s] = x_next
             if shares:
                 # (10)-(13), (4b), (5b) projected onto the case powers (SHARES_NOTE):
@@ -373,16 +373,22 @@ class Problem1:
             delta_prev = dlt
 
         f = ca.sum1(ca.vertcat(*cost_terms))
+        # each case's cost over the horizon, sum_j gamma^(j+1) l^sigma(j): what the
+        # tie-break stage minimises and what a plan is Pareto-compared by
+        self._case_cost_terms = {s: [P.gamma ** (j + 1) * l for j, c, l in stage_costs if c == s]
+                                 for s in SIGMAS}
+        # the FCs' on/off bits: the commitment the tie-break stage keeps (the PV
+        # law's bits stay free there, TIE_BREAK_NOTE)
+        commitment = {f"delta_{U.name}[{j}]" for U in fcs for j in range(J)}
         if tie_break:
-            # TIE_BREAK_NOTE: keep the cost within z, fix the binaries, and minimise
-            # the cost of both cases (a Pareto robustly optimal plan)
+            # TIE_BREAK_NOTE: keep the cost within z and the FC commitment fixed, and
+            # minimise the cost of both cases (a Pareto robustly optimal plan)
             z = ca.SX.sym("z")
-            n_int = sum(b.integer)
-            # the integers' values are parameters that fix their bounds (bounds())
-            self.p = ca.vertcat(self.p, z, ca.SX.sym("integers", n_int))
+            # the commitment's values are parameters that fix its bounds (bounds())
+            self.p = ca.vertcat(self.p, z, ca.SX.sym("commitment", len(commitment)))
             b.le(f - z)
             e_terms = []
-            for n, (j, l_s) in enumerate(stage_costs):
+            for n, (j, _, l_s) in enumerate(stage_costs):
                 e = b.var(f"e[{n}]", 0.0, np.inf)
                 b.ge(e - l_s)
                 e_terms.append(P.gamma ** (j + 1) * e)
@@ -395,6 +401,7 @@ class Problem1:
         self.lbx = np.array(b.lbx, dtype=float)
         self.ubx = np.array(b.ubx, dtype=float)
         self.integer = np.array(b.integer, dtype=bool)
+        self.commitment = np.array([n in commitment for n in b.names], dtype=bool)
         self.lbg = np.array(b.lbg, dtype=float)
         self.ubg = np.array(b.ubg, dtype=float)
         self._make_extractor()
@@ -496,18 +503,27 @@ class Problem1:
 
     def bounds(self, pvec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds of the instance: the problem's, except in the tie-break
-        stage, where the integers are fixed to the values at the end of ``pvec``."""
+        stage, where the FC commitment is fixed to the values at the end of ``pvec``."""
         if not self.tie_break:
             return self.lbx, self.ubx
-        n_int = int(self.integer.sum())
+        n = int(self.commitment.sum())
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        lbx[self.integer] = ubx[self.integer] = np.asarray(pvec, dtype=float)[-n_int:]
+        lbx[self.commitment] = ubx[self.commitment] = np.asarray(pvec, dtype=float)[-n:]
         return lbx, ubx
 
     def tie_break_vector(self, pvec: np.ndarray, x: np.ndarray, z: float) -> np.ndarray:
         """Parameters of the tie-break stage: the instance's, the cost bound z and
-        the integers of ``x`` (a point of the nominal problem, same variable order)."""
-        return np.concatenate([pvec, [z], np.round(x[self.integer[: len(x)]])])
+        the FC commitment of ``x`` (a point of the nominal problem, same variable
+        order)."""
+        return np.concatenate([pvec, [z], np.round(x[self.commitment[: len(x)]])])
+
+    def case_costs(self, x: np.ndarray, pvec: np.ndarray) -> dict[str, float]:
+        """Each case's cost over the horizon at x, sum_j gamma^(j+1) l^sigma(j),
+        by case: the two costs a plan is Pareto-compared by."""
+        if not hasattr(self, "_case_fun"):
+            self._case_fun = ca.Function("cases", [self.x, self.p], [
+                ca.sum1(ca.vertcat(*self._case_cost_terms[s])) for s in SIGMAS])
+        return {s: float(v) for s, v in zip(SIGMAS, self._case_fun(x, pvec), strict=True)}
 
     def parameter_vector(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low,
                          w_L_high) -> np.ndarray:
@@ -649,12 +665,22 @@ may vary at the same cost, and with them the share alpha of the case difference
 and the gains. A solver returns a vertex of that face, often one where a unit
 takes 91 % of the difference at chi_max, which in the plant gives the largest
 update transients. The tie-break stage (MinmaxMPC, both configurations, the same
-rule for both) picks a Pareto robustly optimal plan: with the binaries of the
-optimum fixed and the minmax cost kept within the gap (sum gamma^(j+1) t_j <= z =
-the optimal value (1 + 1e-7)), it minimises sum_j gamma^(j+1) (l^high(j) +
-l^low(j)), the cost of both cases: no other optimal plan is cheaper in one case
-without being dearer in the other. A convex QCQP without branching; the cost
-the MPC reports is that of Problem 1.
+rule for both) picks a Pareto robustly optimal plan among the optima of the
+optimum's FC commitment: with the FCs' on/off bits of the optimum fixed and the
+minmax cost kept within the tolerance (sum gamma^(j+1) t_j <= the optimum point's
+value z (1 + 1e-7) + 1e-9, or, where that is infeasible because the optimum's
+point was feasible only to the solver's tolerance, z (1 + gap) + 1e-6:
+mpc.TIE_BREAK_BOUNDS), it minimises L^high + L^low,
+L^sigma = sum_j gamma^(j+1) l^sigma(j), the cost of both cases. A plan with the
+same commitment and a minmax cost within z that were cheaper in one case and no
+dearer in the other would have a smaller sum, so none exists: the stage's plan
+is Pareto optimal among them, to the solver's gap. The PV law's bits (2) stay
+free there: fixed, they lock p_PV on one side of min(u_PV, w_PV) where u_PV sits
+at the available PV, and a dominating plan may need the other side. The stage is
+a convex MIQCP with only those bits to branch on; the cost the MPC reports is
+Problem 1's at the applied point. Where the stage fails (infeasible, or a point
+that does not pass the checks), the optimum's own plan is applied and the step
+records tie_break = "failed" (steps.csv, the metrics' tie_break_failed_steps).
 """
 
 

@@ -151,8 +151,9 @@ def test_recovered_setpoints_reproduce_both_cases(gains):
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
     """TIE_BREAK_NOTE: the tie-break plan has Problem 1's value (within 1e-7 of the
-    optimum and the feasibility tolerance), the optimum's binaries, and a cost of
-    both cases no higher than the plain optimum's: a Pareto robustly optimal plan."""
+    optimum and the feasibility tolerance), the optimum's FC commitment, and a cost
+    of both cases no higher than the plain optimum's (by a statement of the cases'
+    costs written here, which Problem1.case_costs must equal)."""
     plain = MinmaxMPC(P, gains=gains, settings=replace(EXACT, tie_break=False))
     tied = MinmaxMPC(P, gains=gains, settings=EXACT)
     assert tied.settings.tie_break
@@ -177,9 +178,14 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
         assert b.objective <= a.objective * (1 + 1e-7) + 1e-7
         assert b.objective >= a.objective * (1 - 2e-6)
         xa, xb = plain.last_point, tied.last_point
-        ints = plain.problem.integer
-        assert np.array_equal(np.round(xa[ints]), np.round(xb[ints]))
+        fcs = plain.problem.commitment
+        assert np.array_equal(np.round(xa[fcs]), np.round(xb[fcs]))
+        assert b.tie_break == "applied" and a.tie_break == "off"
         ca, cb = both_cases_cost(xa, inst), both_cases_cost(xb, inst)
+        pvec = plain.problem.parameter_vector(inst["x0"], inst["delta_prev"],
+                                              inst["w_PV_low"], inst["w_PV_high"],
+                                              inst["w_L_low"], inst["w_L_high"])
+        assert sum(plain.problem.case_costs(xa, pvec).values()) == pytest.approx(ca, abs=1e-12)
         assert cb <= ca + 1e-7
         improved += cb < ca - 1e-6
     # not vacuous: the optimum is degenerate on most adaptive instances, some fixed ones

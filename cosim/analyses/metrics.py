@@ -183,6 +183,8 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "gap_max": float(np.nanmax(steps["gap"])) if steps["gap"].notna().any() else None,
         "paths": {str(k): int(v) for k, v in steps["path"].value_counts().items()},
         "fallback_steps": int(np.sum(steps["path"] != "optimal")),
+        # optimal steps whose tie-break stage failed: the optimum's own plan applied
+        "tie_break_failed_steps": int(np.sum(steps["tie_break"] == "failed")),
         "infeasible_steps": int(np.sum(steps["path"].isin(["soft", "shifted", "heuristic"]))),
         "limit_violations": sum(v["count"] for v in viol.values()),
         "limit_violation_detail": viol,
@@ -232,6 +234,7 @@ def comparison_table(metrics: dict[str, dict], paper: bool = True) -> str:
              ("FC starts / on-hours", None, None),
              ("SoC range (pu h)", None, None),
              ("Steps not solved to optimality", "fallback_steps", "{}"),
+             ("Steps whose tie-break stage failed", "tie_break_failed_steps", "{}"),
              ("Shed load (pu h)", "shed_energy_puh", "{:.4f}"),
              ("Plant limit violations (samples)", "limit_violations", "{}"),
              ("FC start-up below p_F_min (s)", "fc_startup_s", "{:.1f}"),
@@ -289,6 +292,8 @@ def _units_table(a: dict, f: dict) -> str:
                          f"{ua['soc_max']:.3f} | {uf['soc_min']:.3f} – {uf['soc_max']:.3f} | |")
     for label, key, fmt in (("Mean / max solve time (s)", None, None),
                             ("Steps not solved to optimality", "fallback_steps", "{}"),
+                            ("Steps whose tie-break stage failed", "tie_break_failed_steps",
+                             "{}"),
                             ("Shed load (pu h)", "shed_energy_puh", "{:.4f}"),
                             ("Plant limit violations (samples)", "limit_violations", "{}"),
                             ("FC start-ups below p_min (s)", "fc_startup_s", "{:.1f}"),

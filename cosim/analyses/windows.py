@@ -145,6 +145,8 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
             ("Shed load (pu h)", lambda g: f"{total(g, 'shed_energy_puh'):.4f}"),
             ("FC starts", lambda g: f"{total(g, 'fc_starts'):.0f}"),
             ("Steps not solved to optimality", lambda g: f"{total(g, 'fallback_steps'):.0f}"),
+            ("Steps whose tie-break stage failed",
+             lambda g: f"{total(g, 'tie_break_failed_steps'):.0f}"),
             ("Plant limit violations (samples)",
              lambda g: f"{total(g, 'limit_violations'):.0f}"),
             ("FC start-up below p_F_min (s)", lambda g: f"{total(g, 'fc_startup_s'):.1f}"),

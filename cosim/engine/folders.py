@@ -58,12 +58,13 @@ from .schema import RunSchema, TableError, check_plant, check_steps
 LOCK = ".lock"
 # the layout of every folder this tool writes, in its marker ("format" of run.json,
 # study.json, campaign.json). A folder of another format is refused, never
-# upgraded in place. 3: every per-unit column named <symbol>_<unit> (x_B,
+# upgraded in place. 4: steps.csv says what the tie-break stage did (tie_break);
+# 3: every per-unit column named <symbol>_<unit> (x_B,
 # x_measured_B, delta_prev_F, u_ref_F, ...) for any number of units; 2: a
 # checkpoint's MPC plan as named arrays (.npz, no pickled objects), and
 # plant.csv.gz records the references the FMU's units follow; 1 (no "format"
 # key): a pickled plan, no references recorded
-FORMAT = 3
+FORMAT = 4
 
 
 def io_message(exc: OSError, what: str) -> str:

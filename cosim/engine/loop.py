@@ -247,7 +247,7 @@ def step_row(k: int, x_k: dict, delta_prev: dict, d, b: dict, real: dict, J: int
                **{c: int(delta_prev[n]) for c, n in zip(schema.previous, schema.switched,
                                                         strict=True)},
                **d.inputs(), objective=d.objective, gap=d.gap, solve_time=d.solve_time,
-               path=d.path, status=d.status,
+               path=d.path, tie_break=d.tie_break, status=d.status,
                relaxation=max(d.relaxation.values()) if d.relaxation else 0.0,
                w_PV_real=float(real["w_PV"][0]), w_L_real=float(real["w_L"][0]))
     for key in BOUND_KEYS:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from controller.mpc import TIE_BREAK
 from microgrid import paper
 
 
@@ -97,7 +98,8 @@ class RunSchema:
         """Columns of ``steps.csv`` for horizon J, in the order they are written."""
         bounds = tuple(f"{key}_{j}" for key in BOUND_KEYS for j in range(J))
         head = ("k", "time_h", *self.measured, *self.previous, *self.applied, "objective",
-                "gap", "solve_time", "path", "status", "relaxation", "w_PV_real", "w_L_real")
+                "gap", "solve_time", "path", "tie_break", "status", "relaxation", "w_PV_real",
+                "w_L_real")
         return (*head, *bounds, *self.predicted, "message")
 
 
@@ -119,7 +121,7 @@ def _paper() -> RunSchema:
 PAPER = _paper()
 # the paper's topology's columns (a larger microgrid's: RunSchema.of(topology))
 # step columns that are text, and numeric ones that may be empty (no plan, no gap)
-STEP_TEXT = ("path", "status", "message")
+STEP_TEXT = ("path", "tie_break", "status", "message")
 
 
 class TableError(ValueError):
@@ -162,11 +164,12 @@ def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv", *,
         row = int(np.argmax(k != np.arange(len(k))))
         raise TableError(f"{name} is damaged or mixes runs: data row {row + 1} has k = "
                          f"{k[row]:g}, expected {row}")
-    bad = ~df["path"].isin(PATHS)
-    if bad.any():
-        row = int(np.argmax(bad.to_numpy()))
-        raise TableError(f"{name} is damaged: path {df['path'].iloc[row]!r} in data row "
-                         f"{row + 1} is not one of {', '.join(PATHS)}")
+    for col, allowed in (("path", PATHS), ("tie_break", TIE_BREAK)):
+        bad = ~df[col].isin(allowed)
+        if bad.any():
+            row = int(np.argmax(bad.to_numpy()))
+            raise TableError(f"{name} is damaged: {col} {df[col].iloc[row]!r} in data row "
+                             f"{row + 1} is not one of {', '.join(allowed)}")
     return df
 
 
