@@ -90,7 +90,7 @@ def fmu_sequence(fmu_path: Path | None = None) -> pd.DataFrame:
 
 
 # closed loop: what is compared, and how closely (see tests/test_golden.py)
-STEP_EXACT = ("k", "delta_F", "delta_prev_F", "path")
+STEP_EXACT = ("k", "delta_F", "delta_prev_F", "path", "tie_break")
 STEP_CLOSE = ("x_measured_B", "u_F", "u_B", "objective", "pred_p_F_high", "pred_p_B_high",
               "pred_p_PV_high", "pred_x_B_high", "pred_p_F_low", "pred_p_B_low",
               "pred_p_PV_low", "pred_x_B_low")
