@@ -39,14 +39,13 @@ from .problem import Problem1
 # bound or integrality and still be applied: above SCIP's feastol 1e-7 and its
 # integrality tolerance 1e-6 times the largest big-M coefficient (4 pu)
 FEASIBILITY_TOL = 1e-5
-# how far the tie-break stage may raise the minmax cost above the optimum's point
-# z: first z (1 + 1e-7) + 1e-9, the optimum to the solver's numerics; where that
-# stage is infeasible, again with z (1 + gap) + 1e-6. The optimum's point is only
-# feasible to SCIP's feastol (1e-7), so its exact neighbours of the same FC
-# commitment may cost more: up to a relative 7e-6 (objectives ~0.1) on the
-# instances where the first bound is infeasible. 1e-6 covers that and is below
-# the smallest stage cost of an FC that is on (c_Fru gamma^6 > 8e-6)
-TIE_BREAK_BOUNDS = ((1e-7, 1e-9), (None, 1e-6))   # (relative, absolute); None: the gap
+# how far the tie-break stage may raise the minmax cost above a bound z: z (1 + 1e-7)
+# + 1e-9, the cost to the solver's numerics. z is the optimum point's cost; where
+# that stage is infeasible (the point is feasible only to SCIP's feastol 1e-7, and
+# the plans of its FC commitment that the stage accepts cost more, by up to a
+# relative 7e-6 measured), z is instead the least cost of Problem 1 with that
+# commitment fixed, solved again (MinmaxMPC._tie_break)
+TIE_BREAK_REL, TIE_BREAK_ABS = 1e-7, 1e-9
 # what the tie-break stage did at a step: its plan applied; attempted and not
 # applied (the optimum's plan is applied, the step's record says so); or not
 # attempted (off in the settings, or no nominal optimum to break ties of)
@@ -160,6 +159,9 @@ class MinmaxMPC:
         # TIE_BREAK_NOTE (problem.py): a Pareto robustly optimal plan among the optima
         self._tie = (Problem1(self.params, gains, tie_break=True, topology=self.topology)
                      if settings.tie_break and settings.formulation == "shares" else None)
+        # Problem 1 with the optimum's commitment fixed: the tie-break stage's bound
+        # where the optimum's point is feasible only to tolerance (built when needed)
+        self._commit: Problem1 | None = None
         self._soft: Problem1 | None = None
         try:
             self.backend = make_backend(settings)
@@ -279,24 +281,40 @@ class MinmaxMPC:
         cases (TIE_BREAK_NOTE in problem.py), and "applied"; the optimum's point and
         "failed" where that stage fails."""
         x = self.problem.polish(np.asarray(raw.x, dtype=float))
-        z0 = self.problem.objective(x, pvec)
         n = len(self.problem.names)
-        notes, spent, solver = [], 0.0, 0.0
-        for rel, slack in TIE_BREAK_BOUNDS:
-            z = z0 + (self.settings.gap if rel is None else rel) * abs(z0) + slack
-            tvec = self._tie.tie_break_vector(pvec, x, z)
-            attempt: list[str] = []
-            tie = self._attempt(self._tie, tvec, None, attempt)
+        spent = solver = 0.0
+        tie, notes = None, []
+        for attempt in ("optimum", "commitment"):
+            if attempt == "optimum":
+                z = self.problem.objective(x, pvec)
+            else:
+                # the least cost of Problem 1 with this commitment, as the same
+                # solver and tolerances reach it: a bound the stage can meet
+                if self._commit is None:
+                    self._commit = Problem1(self.params, self.gains, topology=self.topology,
+                                            fixed_commitment=True)
+                cvec = self._commit.commitment_vector(pvec, x)
+                again = self._attempt(self._commit, cvec, None, notes)
+                if again is not None:
+                    spent, solver = spent + again.time, solver + again.solver_time
+                if not self._certified(self._commit, again, cvec, notes):
+                    break
+                z = self._commit.objective(self._commit.polish(np.asarray(again.x)), cvec)
+            tvec = self._tie.tie_break_vector(pvec, x, z * (1 + TIE_BREAK_REL) + TIE_BREAK_ABS)
+            tried: list[str] = []
+            tie = self._attempt(self._tie, tvec, None, tried)
             if tie is not None:
                 spent, solver = spent + tie.time, solver + tie.solver_time
-            if self._certified(self._tie, tie, tvec, attempt):
+            if self._certified(self._tie, tie, tvec, tried):
                 break
-            notes += [f"tie-break stage, bound {z:.12g}: {m}" for m in attempt]
-        else:
+            notes += [f"tie-break stage with the {attempt}'s cost as bound: {m}" for m in tried]
+            tie = None
+        if tie is None:
             messages.extend([*notes, "tie-break stage not applied"])
             return raw, "failed"
-        if notes:
-            messages.append("tie-break stage applied with the bound z (1 + gap) + 1e-6")
+        if attempt == "commitment":
+            messages.append("tie-break stage applied with the bound of Problem 1 solved again "
+                            "with the optimum's FC commitment fixed")
         x2 = np.asarray(tie.x, dtype=float)[:n]
         worst, what = self.problem.violation(x2, pvec)
         if worst > FEASIBILITY_TOL:

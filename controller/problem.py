@@ -187,16 +187,19 @@ class Problem1:
     def __init__(self, params: MicrogridParameters, gains: str = "adaptive",
                  soft: bool = False, soft_penalty: float = 1e3, shed_penalty: float = 1e4,
                  cuts: bool = True, formulation: str = "shares", tie_break: bool = False,
-                 topology: Topology | None = None):
+                 topology: Topology | None = None, fixed_commitment: bool = False):
         if gains not in ("adaptive", "fixed"):
             raise ValueError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
         if formulation not in FORMULATIONS:
             raise ValueError(f"formulation = {formulation!r} must be one of "
                              f"{', '.join(FORMULATIONS)}")
-        if tie_break and soft:
+        if (tie_break or fixed_commitment) and soft:
             raise ValueError("the tie-break stage is defined for the nominal problem")
         self.params, self.gains, self.soft, self.cuts = params, gains, soft, cuts
         self.formulation, self.tie_break = formulation, tie_break
+        # Problem 1 with the FC commitment fixed by the parameters (the tie-break
+        # stage's, or on its own: mpc.MinmaxMPC._tie_break)
+        self.fixed_commitment = fixed_commitment or tie_break
         self.topology = T = topology if topology is not None else paper()
         shares = formulation == "shares"
         # the only non-convex terms: chi_i d_i of the paper's adaptive form
@@ -384,8 +387,7 @@ class Problem1:
             # TIE_BREAK_NOTE: keep the cost within z and the FC commitment fixed, and
             # minimise the cost of both cases (a Pareto robustly optimal plan)
             z = ca.SX.sym("z")
-            # the commitment's values are parameters that fix its bounds (bounds())
-            self.p = ca.vertcat(self.p, z, ca.SX.sym("commitment", len(commitment)))
+            self.p = ca.vertcat(self.p, z)
             b.le(f - z)
             e_terms = []
             for n, (j, _, l_s) in enumerate(stage_costs):
@@ -393,6 +395,9 @@ class Problem1:
                 b.ge(e - l_s)
                 e_terms.append(P.gamma ** (j + 1) * e)
             f = ca.sum1(ca.vertcat(*e_terms))
+        if self.fixed_commitment:
+            # the commitment's values are parameters that fix its bounds (bounds())
+            self.p = ca.vertcat(self.p, ca.SX.sym("commitment", len(commitment)))
         self.x = ca.vertcat(*b.syms)
         self.f = f
         self.g = ca.vertcat(*b.g)
@@ -503,8 +508,9 @@ class Problem1:
 
     def bounds(self, pvec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Variable bounds of the instance: the problem's, except in the tie-break
-        stage, where the FC commitment is fixed to the values at the end of ``pvec``."""
-        if not self.tie_break:
+        stage (and with ``fixed_commitment``), where the FC commitment is fixed to the
+        values at the end of ``pvec``."""
+        if not self.fixed_commitment:
             return self.lbx, self.ubx
         n = int(self.commitment.sum())
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
@@ -516,6 +522,11 @@ class Problem1:
         the FC commitment of ``x`` (a point of the nominal problem, same variable
         order)."""
         return np.concatenate([pvec, [z], np.round(x[self.commitment[: len(x)]])])
+
+    def commitment_vector(self, pvec: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Parameters of Problem 1 with ``fixed_commitment``: the instance's and the FC
+        commitment of ``x`` (a point of the nominal problem, same variable order)."""
+        return np.concatenate([pvec, np.round(x[self.commitment[: len(x)]])])
 
     def case_costs(self, x: np.ndarray, pvec: np.ndarray) -> dict[str, float]:
         """Each case's cost over the horizon at x, sum_j gamma^(j+1) l^sigma(j),
@@ -667,10 +678,10 @@ takes 91 % of the difference at chi_max, which in the plant gives the largest
 update transients. The tie-break stage (MinmaxMPC, both configurations, the same
 rule for both) picks a Pareto robustly optimal plan among the optima of the
 optimum's FC commitment: with the FCs' on/off bits of the optimum fixed and the
-minmax cost kept within the tolerance (sum gamma^(j+1) t_j <= the optimum point's
-value z (1 + 1e-7) + 1e-9, or, where that is infeasible because the optimum's
-point was feasible only to the solver's tolerance, z (1 + gap) + 1e-6:
-mpc.TIE_BREAK_BOUNDS), it minimises L^high + L^low,
+minmax cost kept within z (1 + 1e-7) + 1e-9 (sum gamma^(j+1) t_j; z the optimum
+point's cost, or, where that is infeasible because the point was feasible only
+to the solver's tolerance, the least cost of Problem 1 with the commitment
+fixed, solved again: mpc.TIE_BREAK_REL), it minimises L^high + L^low,
 L^sigma = sum_j gamma^(j+1) l^sigma(j), the cost of both cases. A plan with the
 same commitment and a minmax cost within z that were cheaper in one case and no
 dearer in the other would have a smaller sum, so none exists: the stage's plan

@@ -87,18 +87,19 @@ def setups():
 def test_no_plan_of_the_same_commitment_dominates_the_applied_one(setups):
     """110 instance-configurations of the paper's microgrid, two FCs and a battery,
     and an FC and two batteries: the applied plan's sum of the two cases' costs is
-    the least the bilinear form finds, to a relative 5e-6 plus 1e-7. Each stage is
-    solved to a relative gap of 1e-6 and to SCIP's feasibility tolerance 1e-7,
-    which moves a cost by about 1e-7 absolute: objectives reach 0.002, where a
-    relative tolerance alone would be below the solvers' numerics. The plans this
-    test exists for were dominated by 1e-3 to 0.2 relative."""
+    the least the bilinear form finds, to a relative 5e-6 plus 3e-7. Each stage is
+    solved to a relative gap of 1e-6 and to SCIP's feasibility tolerance 1e-7 on
+    rows whose cost coefficients reach about 2 per pu, which moves a cost by up to
+    2e-7 absolute: objectives reach 0.0027, where a relative tolerance alone would
+    be below the solvers' numerics. The plans this test exists for were dominated
+    by 1e-3 to 0.2 relative."""
     worse = []
     for t, gains, i in CASES:
         Ps, T, mpc, insts = setups[(t, gains)]
         d = mpc.solve(**insts[i])
         assert d.path == "optimal" and d.tie_break == "applied", (t, gains, i, d.message)
         applied, best = least_sum(Ps, T, gains, mpc, insts[i])
-        if applied > best * (1 + 5e-6) + 1e-7:
+        if applied > best * (1 + 5e-6) + 3e-7:
             worse.append(f"{t} {gains} #{i}: {applied:.9g} > {best:.9g}")
     assert not worse, "a dominating plan exists:\n" + "\n".join(worse)
 
@@ -107,15 +108,16 @@ def test_no_plan_of_the_same_commitment_dominates_the_applied_one(setups):
 def test_a_stage_one_point_feasible_only_to_tolerance_still_gets_the_tie_break(gains):
     """Instance 22 of the paper's seed-101 family: the optimum's point is feasible
     only to SCIP's tolerance, so no plan of its commitment meets its cost to 1e-7;
-    the stage is applied with the bound the solver's tolerances allow, keeping the
-    cost within the gap plus 1e-6 and lowering the cost of both cases."""
+    the stage is applied with Problem 1's least cost for that commitment, solved
+    again, as its bound: the cost rises by what the tolerance hid (a relative
+    1e-5 at most), the cost of both cases falls."""
     inst = paper_instances(23)[22]
     plain = MinmaxMPC(P, gains, settings=replace(EXACT, tie_break=False))
     tied = MinmaxMPC(P, gains, settings=EXACT)
     a, b = plain.solve(**inst), tied.solve(**inst)
     assert a.tie_break == "off" and b.tie_break == "applied", b.message
-    assert "bound z (1 + gap) + 1e-6" in b.message
-    assert b.objective <= a.objective * (1 + EXACT.gap) + 1e-6 + 1e-9
+    assert "solved again with the optimum's FC commitment fixed" in b.message
+    assert a.objective <= b.objective <= a.objective * (1 + 1e-5)
     pvec = pvec_of(plain.problem, inst)
     ca = sum(plain.problem.case_costs(plain.last_point, pvec).values())
     cb = sum(tied.problem.case_costs(tied.last_point, pvec).values())
@@ -133,7 +135,7 @@ def test_a_failed_tie_break_is_recorded_in_the_step_and_counted(monkeypatch, tmp
     from cosim.config import ExperimentConfig
     from cosim.studies.closed_loop import run
 
-    monkeypatch.setattr(mpc_module, "TIE_BREAK_BOUNDS", ((0.0, -1.0),))
+    monkeypatch.setattr(mpc_module, "TIE_BREAK_ABS", -1.0)
     d = MinmaxMPC(P, "adaptive", settings=EXACT).solve(**paper_instances(1)[0])
     assert d.path == "optimal" and d.tie_break == "failed"
     assert "tie-break stage not applied" in d.message
