@@ -12,7 +12,8 @@ from cosim.analyses.metrics import comparison_table
 ADAPTIVE = {"pv_energy_puh": 28.3, "fc_energy_puh": 18.9, "solve_time_mean_s": 0.082,
             "solve_time_max_s": 0.706, "pv_available_puh": 49.01, "curtailment_share": 0.422,
             "fc_starts": 4, "fc_on_hours": 34.5, "soc_min": 0.3, "soc_max": 3.0,
-            "fallback_steps": 0, "shed_energy_puh": 0.0047, "limit_violations": 22,
+            "fallback_steps": 0, "tie_break_failed_steps": 0, "shed_energy_puh": 0.0047,
+            "limit_violations": 22,
             "frequency_band_violation_s": 420.1, "forecast_coverage": {"pv": 0.95, "load": 0.93},
             "fc_startup_s": 7.5, "frequency_band_violation_transient_s": 400.0,
             "frequency_band_violation_steady_s": 20.1}
@@ -34,6 +35,7 @@ TABLE = """\
 | FC starts / on-hours | 4 / 34.5 | 4 / 35.5 | – | – |
 | SoC range (pu h) | 0.300 – 3.000 | 0.291 – 3.000 | – | – |
 | Steps not solved to optimality | 0 | 1 | – | – |
+| Steps whose tie-break stage failed | 0 | 0 | – | – |
 | Shed load (pu h) | 0.0047 | 0.0047 | – | – |
 | Plant limit violations (samples) | 22 | 20 | – | – |
 | FC start-up below p_F_min (s) | 7.5 | 0.0 | – | – |
