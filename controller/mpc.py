@@ -181,6 +181,14 @@ class MinmaxMPC:
                                   shed_penalty=self.settings.shed_penalty)
         return self._soft
 
+    @property
+    def commitment_problem(self) -> Problem1:
+        """Problem 1 with the FC commitment fixed (built when first needed)."""
+        if self._commit is None:
+            self._commit = Problem1(self.params, self.gains, topology=self.topology,
+                                    fixed_commitment=True)
+        return self._commit
+
     def reset(self) -> None:
         """Forget the previous plan (no warm start, no shifted fallback)."""
         self._last, self._last_x, self._shift = None, None, 0
@@ -215,6 +223,35 @@ class MinmaxMPC:
         ``x0``: the batteries' states of charge (pu h), ``delta_prev``: the FCs'
         on/off bits of the previous step; a number each for the paper's topology,
         else mappings by unit name."""
+        pvec = self.instance_vector(x0, delta_prev, w_PV_low, w_PV_high, w_L_low, w_L_high)
+        t0 = time.perf_counter()
+        warm = self._warm_start(self.problem) if self.settings.warm_start else None
+        messages = []
+        raw = self._attempt(self.problem, pvec, warm, messages)
+        if self._certified(self.problem, raw, pvec, messages):
+            tie = "off"
+            if self._tie is not None:
+                raw, tie = self._tie_break(raw, pvec, messages)
+            d = self._decision(self.problem, raw, raw.status, t0, pvec)
+            d.tie_break = tie
+        else:
+            raw = self._attempt(self.soft_problem, pvec, None, messages)
+            if self._certified(self.soft_problem, raw, pvec, messages):
+                d = self._decision(self.soft_problem, raw, "soft", t0, pvec)
+            elif self._last is not None:
+                d = self._shifted(t0)
+            else:
+                d = self._heuristic(t0)
+        d.message = "; ".join(messages + ([d.message] if d.message else []))
+        if d.path not in ("shifted", "heuristic"):
+            self._last, self._shift = d, 0
+        return d
+
+    def instance_vector(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low,
+                        w_L_high) -> np.ndarray:
+        """The parameter vector of Problem 1 that :meth:`solve` solves for these
+        arguments: each checked (a bad one raises ParameterError naming it), the PV
+        bounds clipped to p_PV_max."""
         J, P, T = self.params.J, self.params, self.topology
         x0s = T.per_unit("x0", x0, T.storage)
         dps = T.per_unit("delta_prev", delta_prev, T.switched)
@@ -239,30 +276,8 @@ class MinmaxMPC:
         # PV availability beyond the unit's rating cannot be used: clip to p_PV_max
         for n in ("w_PV_low", "w_PV_high"):
             w[n] = np.minimum(w[n], P.p_PV_max)
-        pvec = self.problem.parameter_vector(x0, delta_prev, w["w_PV_low"],
-                                             w["w_PV_high"], w["w_L_low"], w["w_L_high"])
-        t0 = time.perf_counter()
-        warm = self._warm_start(self.problem) if self.settings.warm_start else None
-        messages = []
-        raw = self._attempt(self.problem, pvec, warm, messages)
-        if self._certified(self.problem, raw, pvec, messages):
-            tie = "off"
-            if self._tie is not None:
-                raw, tie = self._tie_break(raw, pvec, messages)
-            d = self._decision(self.problem, raw, raw.status, t0, pvec)
-            d.tie_break = tie
-        else:
-            raw = self._attempt(self.soft_problem, pvec, None, messages)
-            if self._certified(self.soft_problem, raw, pvec, messages):
-                d = self._decision(self.soft_problem, raw, "soft", t0, pvec)
-            elif self._last is not None:
-                d = self._shifted(t0)
-            else:
-                d = self._heuristic(t0)
-        d.message = "; ".join(messages + ([d.message] if d.message else []))
-        if d.path not in ("shifted", "heuristic"):
-            self._last, self._shift = d, 0
-        return d
+        return self.problem.parameter_vector(x0, delta_prev, w["w_PV_low"], w["w_PV_high"],
+                                             w["w_L_low"], w["w_L_high"])
 
     def _attempt(self, problem: Problem1, pvec, warm, messages) -> RawResult | None:
         try:
@@ -290,16 +305,14 @@ class MinmaxMPC:
             else:
                 # the least cost of Problem 1 with this commitment, as the same
                 # solver and tolerances reach it: a bound the stage can meet
-                if self._commit is None:
-                    self._commit = Problem1(self.params, self.gains, topology=self.topology,
-                                            fixed_commitment=True)
-                cvec = self._commit.commitment_vector(pvec, x)
-                again = self._attempt(self._commit, cvec, None, notes)
+                commit = self.commitment_problem
+                cvec = commit.commitment_vector(pvec, x)
+                again = self._attempt(commit, cvec, None, notes)
                 if again is not None:
                     spent, solver = spent + again.time, solver + again.solver_time
-                if not self._certified(self._commit, again, cvec, notes):
+                if not self._certified(commit, again, cvec, notes):
                     break
-                z = self._commit.objective(self._commit.polish(np.asarray(again.x)), cvec)
+                z = commit.objective(commit.polish(np.asarray(again.x)), cvec)
             tvec = self._tie.tie_break_vector(pvec, x, z * (1 + TIE_BREAK_REL) + TIE_BREAK_ABS)
             tried: list[str] = []
             tie = self._attempt(self._tie, tvec, None, tried)

@@ -521,12 +521,16 @@ class Problem1:
         """Parameters of the tie-break stage: the instance's, the cost bound z and
         the FC commitment of ``x`` (a point of the nominal problem, same variable
         order)."""
-        return np.concatenate([pvec, [z], np.round(x[self.commitment[: len(x)]])])
+        return np.concatenate([pvec, [z], self._commitment_of(x)])
 
     def commitment_vector(self, pvec: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Parameters of Problem 1 with ``fixed_commitment``: the instance's and the FC
         commitment of ``x`` (a point of the nominal problem, same variable order)."""
-        return np.concatenate([pvec, np.round(x[self.commitment[: len(x)]])])
+        return np.concatenate([pvec, self._commitment_of(x)])
+
+    def _commitment_of(self, x: np.ndarray) -> np.ndarray:
+        """The FC on/off bits of a point of the nominal problem, rounded."""
+        return np.round(x[self.commitment[: len(x)]])
 
     def case_costs(self, x: np.ndarray, pvec: np.ndarray) -> dict[str, float]:
         """Each case's cost over the horizon at x, sum_j gamma^(j+1) l^sigma(j),

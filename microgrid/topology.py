@@ -109,10 +109,6 @@ class Topology:
         """The units with a state of charge x_<name> (the batteries), in order."""
         return tuple(u for u in self.units if u.stores)
 
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(u.name for u in self.units)
-
     def unit(self, name: str) -> Unit:
         for u in self.units:
             if u.name == name:

@@ -74,7 +74,6 @@ def _label(u, lower: bool = False) -> str:
 
 def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     units = topology.units
-    label = _label
     bats = topology.storage
     idx = {u.name: i for i, u in enumerate(units)}
     bidx = {u.name: i for i, u in enumerate(bats)}
@@ -88,7 +87,7 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
         vr += 1
 
     def text(declared, u) -> str:
-        return declared.description.format(unit=label(u), name=u.name)
+        return declared.description.format(unit=_label(u), name=u.name)
 
     for u in units:
         extra = "; > 0 discharges" if u.stores else ""
@@ -103,7 +102,7 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     for u in topology.switched:
         t.add(f"delta_{u.name}", vr, "input", f"delta[{idx[u.name]}]", type_="Boolean",
               start=False, variability="discrete",
-              description=f"{label(u)} on (true) or disconnected (false)")
+              description=f"{_label(u)} on (true) or disconnected (false)")
         vr += 1
 
     # parameters: per unit (each in unit order, a storage unit's energy range per
@@ -135,24 +134,24 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
 
     for u in units:
         out(f"p_{u.name}", f"p[{idx[u.name]}]", "pu",
-            f"{label(u)} power injected at the PCC" +
+            f"{_label(u)} power injected at the PCC" +
             (" (> 0 discharging)" if u.stores else ""))
     out("p_PV", "p_PV", "pu", "PV power injected at the PCC (after extra curtailment)")
     for u in units:
         out(f"pm_{u.name}", f"pm[{idx[u.name]}]", "pu",
-            f"{label(u)} measured (filtered) power p_{u.name}^m")
+            f"{_label(u)} measured (filtered) power p_{u.name}^m")
     out("mu", "mu", "rad/s", "Frequency deviation mu = omega_d - omega at the PCC")
     for u in units:
         out(f"mu_{u.name}", f"mu_unit[{idx[u.name]}]", "rad/s",
-            f"Frequency deviation of {label(u, lower=True)}" +
+            f"Frequency deviation of {_label(u, lower=True)}" +
             (" (0 when off)" if u.switched else ""))
     for b in bats:
         out(f"x_{b.name}", f"x[{bidx[b.name]}]", "pu.h",
             f"Energy of battery {b.name} (state of charge)")
     for u in units:
         out(f"E_{u.name}", f"E[{idx[u.name]}]", "pu.h",
-            f"{label(u)} energy since start" if u.switched else
-            f"{label(u)} energy delivered since start (> 0 discharged)")
+            f"{_label(u)} energy since start" if u.switched else
+            f"{_label(u)} energy delivered since start (> 0 discharged)")
     out("E_PV", "E_PV", "pu.h", "PV energy injected since start")
     out("E_L", "E_L", "pu.h", "Load energy demanded since start")
     out("E_shed", "E_shed", "pu.h", "Load energy shed since start")
@@ -164,18 +163,18 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     refs = []
     for u in units:
         refs.append((f"u_ref_{u.name}", f"u_ref[{idx[u.name]}]", "pu",
-                     f"{label(u)} power reference the droop follows (ramped u_{u.name})"))
+                     f"{_label(u)} power reference the droop follows (ramped u_{u.name})"))
     refs.append(("u_ref_PV", "u_PV_ref", "pu",
                  "PV curtailment limit the PV control follows (ramped u_PV)"))
     for u in units:
         refs.append((f"chi_ref_{u.name}", f"chi_ref[{idx[u.name]}]", "rad/(s.pu)",
-                     f"{label(u)} droop gain in use (ramped chi_{u.name})"))
+                     f"{_label(u)} droop gain in use (ramped chi_{u.name})"))
     ref_vrs = list(range(vr, vr + len(refs)))
     vr = max(VR_FLAGS, vr + len(refs))
     for u in units:
         out(f"lim_{u.name}", f"lim[{idx[u.name]}]", None,
-            f"{label(u)} power limiter active" if u.switched else
-            f"{label(u)} power or energy limiter active", type_="Boolean")
+            f"{_label(u)} power limiter active" if u.switched else
+            f"{_label(u)} power or energy limiter active", type_="Boolean")
     for b in bats:
         out(f"lim_soc_{b.name}", f"lim_soc[{bidx[b.name]}]", None,
             f"Energy of battery {b.name} within x_band of x_min_{b.name} or "

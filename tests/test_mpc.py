@@ -182,9 +182,7 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
         assert np.array_equal(np.round(xa[fcs]), np.round(xb[fcs]))
         assert b.tie_break == "applied" and a.tie_break == "off"
         ca, cb = both_cases_cost(xa, inst), both_cases_cost(xb, inst)
-        pvec = plain.problem.parameter_vector(inst["x0"], inst["delta_prev"],
-                                              inst["w_PV_low"], inst["w_PV_high"],
-                                              inst["w_L_low"], inst["w_L_high"])
+        pvec = plain.instance_vector(**inst)
         assert sum(plain.problem.case_costs(xa, pvec).values()) == pytest.approx(ca, abs=1e-12)
         assert cb <= ca + 1e-7
         improved += cb < ca - 1e-6

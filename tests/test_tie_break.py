@@ -40,17 +40,12 @@ def paper_instances(n: int, seed: int = 101) -> list[dict]:
     return [(hard_instance if i % 2 else random_instance)(rng, P) for i in range(n)]
 
 
-def pvec_of(problem: Problem1, inst: dict) -> np.ndarray:
-    return problem.parameter_vector(inst["x0"], inst["delta_prev"], inst["w_PV_low"],
-                                    inst["w_PV_high"], inst["w_L_low"], inst["w_L_high"])
-
-
 def least_sum(params, topology, gains: str, mpc: MinmaxMPC, inst: dict) -> tuple[float, float]:
     """(the applied plan's sum of both cases' costs, the least such sum the bilinear
     form finds with the applied FC commitment and a minmax cost no higher)."""
     shares = mpc.problem
     x = mpc.last_point
-    pvec = pvec_of(shares, inst)
+    pvec = mpc.instance_vector(**inst)
     applied = sum(shares.case_costs(x, pvec).values())
     bound = shares.objective(x, pvec)
     lit = Problem1(params, gains, formulation="paper", tie_break=True, topology=topology)
@@ -118,7 +113,7 @@ def test_a_stage_one_point_feasible_only_to_tolerance_still_gets_the_tie_break(g
     assert a.tie_break == "off" and b.tie_break == "applied", b.message
     assert "solved again with the optimum's FC commitment fixed" in b.message
     assert a.objective <= b.objective <= a.objective * (1 + 1e-5)
-    pvec = pvec_of(plain.problem, inst)
+    pvec = plain.instance_vector(**inst)
     ca = sum(plain.problem.case_costs(plain.last_point, pvec).values())
     cb = sum(tied.problem.case_costs(tied.last_point, pvec).values())
     assert cb <= ca + 1e-9
