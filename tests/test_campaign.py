@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from cli_inprocess import droopmpc, one_error_line
 
 from cosim.analyses.windows import Outcome, Task, bootstrap_ci, summary_markdown
 from cosim.config import ExperimentConfig
@@ -37,14 +38,6 @@ def write_config(path: Path, hours: float = 3.0, windows: int = 2,
                     f"window_hours = {hours}\nstride_hours = 30.0\n"
                     f"configurations = [{confs}]\n{extra}")
     return path
-
-
-def one_error_line(res) -> str:
-    assert res.returncode == 2, (res.returncode, res.stdout, res.stderr)
-    assert "Traceback" not in res.stderr
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("droopmpc: error: "), res.stderr
-    return lines[0]
 
 
 def tables(folder: Path) -> tuple[pd.DataFrame, bytes]:
@@ -105,6 +98,7 @@ def dask_cluster(tmp: Path, workers: int = 2):
                 p.wait()
 
 
+@pytest.mark.slow
 def test_a_campaign_on_a_real_scheduler_is_the_runs_it_names_and_idempotent(tmp_path):
     """2 windows x 2 configurations through --scheduler; a task equals `droopmpc run`
     at the window start; --resume recomputes nothing and rewrites no byte."""
@@ -143,6 +137,7 @@ def test_a_campaign_on_a_real_scheduler_is_the_runs_it_names_and_idempotent(tmp_
     assert cli("plot", str(out)).returncode == 0
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
     """kill -9 of the worker process that runs a task past its second checkpoint:
     the scheduler gives the task to a worker again, which resumes the run folder
@@ -186,6 +181,7 @@ def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
         assert_same_run(ref, out / t.folder)
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_path):
     """SIGINT while tasks run on the local cluster: exit 130, the campaign marked
     interrupted, no worker left writing (the folders' locks are free at once);
@@ -228,6 +224,7 @@ def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_pa
     assert st["steps_done"] <= k_done <= st["steps_done"] + 1
 
 
+@pytest.mark.slow
 def test_a_failed_task_is_recorded_and_rerun_by_resume(tmp_path):
     """A task whose folder another process holds fails with that reason in
     windows.csv; the others complete; --resume runs only that one."""
@@ -261,6 +258,7 @@ def test_a_failed_task_is_recorded_and_rerun_by_resume(tmp_path):
     assert json.loads((out / "campaign.json").read_text())["status"] == "complete"
 
 
+@pytest.mark.slow
 def test_a_failed_task_makes_the_cli_exit_1_naming_it(tmp_path):
     cfg = write_config(tmp_path / "a.toml", windows=1, configurations=("fixed",))
     out = tmp_path / "camp"
@@ -278,6 +276,7 @@ def test_a_failed_task_makes_the_cli_exit_1_naming_it(tmp_path):
     assert "Traceback" not in res.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("extra, message", [
     ("[forecast]\nseed = 7\n", "[forecast] seed (campaign: 1, requested: 7)"),
     ("", None),
@@ -326,11 +325,12 @@ def test_bad_campaign_input_is_one_line_before_anything_is_written(tmp_path, tom
     cfg = tmp_path / "c.toml"
     cfg.write_text(toml)
     out = tmp_path / "camp"
-    res = cli("campaign", "--out", str(out), "--config", str(cfg), *args, "--quiet")
+    res = droopmpc("campaign", "--out", str(out), "--config", str(cfg), *args, "--quiet")
     assert message in one_error_line(res)
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_an_unreachable_scheduler_is_one_line(tmp_path):
     cfg = write_config(tmp_path / "c.toml", windows=1, configurations=("fixed",))
     res = cli("campaign", "--out", str(tmp_path / "camp"), "--config", str(cfg),

@@ -70,6 +70,7 @@ def four_run(tmp_path_factory):
     return cfg, run(cfg, "adaptive", out)
 
 
+@pytest.mark.slow
 def test_a_four_unit_run_records_every_unit_and_balances(four_run):
     cfg, folder = four_run
     steps, plant = folder.read_steps(), folder.read_plant()
@@ -93,6 +94,7 @@ def test_a_four_unit_run_records_every_unit_and_balances(four_run):
     assert (folder.path / "fig3.png").is_file()
 
 
+@pytest.mark.slow
 def test_a_four_unit_run_resumed_is_the_uninterrupted_run_bit_for_bit(four_run, tmp_path):
     """1.5 h, then extended to 3 h by --resume: the same tables as the 3-h run."""
     cfg, whole = four_run
@@ -103,6 +105,7 @@ def test_a_four_unit_run_resumed_is_the_uninterrupted_run_bit_for_bit(four_run, 
     pd.testing.assert_frame_equal(part.read_plant(), whole.read_plant())
 
 
+@pytest.mark.slow
 def test_validate_checks_every_unit_against_the_synchronized_sharing(four_run):
     """droopmpc validate on a 4-unit run: per-unit errors against the N-unit steady
     state (8)-(9); where the assumption can hold, every unit settles onto it."""
@@ -120,6 +123,7 @@ def test_validate_checks_every_unit_against_the_synchronized_sharing(four_run):
     assert (folder.path / "validation_zoom.png").is_file()
 
 
+@pytest.mark.slow
 def test_build_fmu_for_a_config_builds_that_topology(tmp_path):
     import os
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from cli_inprocess import droopmpc, one_error_line
 
 from cosim.config import ConfigError, ExperimentConfig
 from cosim.studies.study import study
@@ -27,6 +28,7 @@ def study3(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", ["adaptive", "fixed"])
 def test_energy_balance_closes_from_the_plant_integrals(study3, gains):
     plant = pd.read_csv(study3 / gains / "plant.csv.gz")  # one pandas call
@@ -37,6 +39,7 @@ def test_energy_balance_closes_from_the_plant_integrals(study3, gains):
     assert plant["t"].iloc[-1] == pytest.approx(3 * 3600)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", ["adaptive", "fixed"])
 def test_metrics_agree_with_the_step_table(study3, gains):
     """Metrics recomputed here from the saved series, independently of metrics.py."""
@@ -106,6 +109,7 @@ def test_metrics_agree_with_the_step_table(study3, gains):
     assert (study3 / gains / "fig3.png").stat().st_size > 10000
 
 
+@pytest.mark.slow
 def test_applied_inputs_are_the_mpc_first_step(study3):
     steps = pd.read_csv(study3 / "adaptive" / "steps.csv")
     plant = pd.read_csv(study3 / "adaptive" / "plant.csv.gz")
@@ -119,6 +123,7 @@ def _run_cli(*args, env=None, timeout=300):
                           env=env)
 
 
+@pytest.mark.slow
 def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
     ref, killed = tmp_path / "ref", tmp_path / "killed"
     args = ["run", "--gains", "fixed", "--hours", "6", "--quiet"]
@@ -152,11 +157,11 @@ def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
 def test_unwritable_output_folder(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    res = _run_cli("run", "--gains", "fixed", "--hours", "1", "--out", str(blocker / "x_B"))
-    assert res.returncode == 2 and "cannot write to the output folder" in res.stderr
-    assert "Traceback" not in res.stderr
+    res = droopmpc("run", "--gains", "fixed", "--hours", "1", "--out", str(blocker / "x_B"))
+    assert "cannot write to the output folder" in one_error_line(res)
 
 
+@pytest.mark.slow
 def test_missing_compiler_is_one_clear_message(tmp_path):
     env = {**os.environ, "PATH": str(Path(sys.executable).parent),
            "DROOPMPC_BUILD_DIR": str(tmp_path / "fmu"), "CC": ""}
@@ -167,19 +172,21 @@ def test_missing_compiler_is_one_clear_message(tmp_path):
     assert not (tmp_path / "o" / "metrics.json").exists()
 
 
+@pytest.mark.slow
 def test_existing_run_is_not_overwritten(study3):
     res = _run_cli("run", "--gains", "fixed", "--out", str(study3 / "fixed"))
     assert res.returncode == 2 and "already holds a run" in res.stderr
 
 
 def test_default_config_round_trips_through_toml(tmp_path):
-    res = _run_cli("config")
+    res = droopmpc("config")
     assert res.returncode == 0
     f = tmp_path / "c.toml"
     f.write_text(res.stdout)
     assert ExperimentConfig.from_toml(f) == ExperimentConfig()
 
 
+@pytest.mark.slow
 def test_plot_redraws_from_saved_results(study3):
     (study3 / "study.png").unlink()
     res = _run_cli("plot", str(study3))
@@ -191,8 +198,9 @@ def test_config_errors_in_python_api():
         ExperimentConfig.from_dict({"run": {"comm_step": 7.0}})
 
 
-@pytest.mark.parametrize("configuration, mode", [("adaptive_ce", "median"),
-                                                 ("adaptive_prescient", "prescient")])
+@pytest.mark.parametrize("configuration, mode", [
+    pytest.param("adaptive_ce", "median", marks=pytest.mark.slow),
+    ("adaptive_prescient", "prescient")])
 def test_baseline_configurations_run_like_any_run(tmp_path, configuration, mode):
     """The baselines are normal runs: the bounds recorded in steps.csv are the
     forecaster's degenerate ones, adaptive gains, a complete run folder that resumes."""

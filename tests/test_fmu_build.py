@@ -36,6 +36,7 @@ def test_fmu_contains_binary_and_sources(fmu_path):
     assert listed == {f for f in SOURCES if f.endswith(".c")}
 
 
+@pytest.mark.slow
 def test_sources_compile_warning_free_with_plain_gcc(tmp_path):
     """-Wall -Wextra -Wpedantic -Werror, outside CMake, as any FMI tool would."""
     cc = find_c_compiler()
@@ -88,6 +89,7 @@ def test_the_committed_config_and_model_description_are_the_generators(tmp_path)
             f"{name} is out of date: run python scripts/regenerate_fmu_sources.py")
 
 
+@pytest.mark.slow
 def test_build_is_cached_and_rebuilt_when_a_source_changes(tmp_path):
     src = tmp_path / "fmu"
     shutil.copytree(FMU_SOURCE_DIR, src)

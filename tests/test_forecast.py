@@ -156,6 +156,7 @@ def test_baseline_bounds_are_degenerate_where_they_should_be(fc):
         fc.bounds(0, "mean")
 
 
+@pytest.mark.slow
 def test_planning_for_the_median_never_costs_more_than_for_the_interval(fc):
     """The median lies inside the interval, and the stage cost is convex in the
     realisation: Problem 1's value for the median bounds is at most its value for

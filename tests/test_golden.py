@@ -77,6 +77,7 @@ def loop(tmp_path_factory):
     return closed_loop(tmp_path_factory.mktemp("golden"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("window, gains", CASES)
 def test_closed_loop_decisions_match_golden(loop, window, gains):
     steps, _, _ = loop[window, gains]
@@ -86,6 +87,7 @@ def test_closed_loop_decisions_match_golden(loop, window, gains):
     _compare(name, steps, [c for c in STEP_CLOSE if c != "objective"], atol=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("window, gains", CASES)
 def test_closed_loop_plant_series_match_golden(loop, window, gains):
     _, plant, _ = loop[window, gains]
@@ -104,6 +106,7 @@ def _same(new, old, where: str) -> None:
         assert new == old, f"{where}: {new!r} vs {old!r}{_moved()}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("window, gains", CASES)
 def test_closed_loop_metrics_match_golden(loop, window, gains):
     """Every metric of the run but the solve times: energies to 1e-5 like the plant

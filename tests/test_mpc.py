@@ -33,6 +33,7 @@ def mpcs():
     return {g: MinmaxMPC(P, gains=g, settings=EXACT) for g in ("fixed", "adaptive")}
 
 
+@pytest.mark.slow
 def test_adaptive_value_never_above_fixed(mpcs):
     """The adaptive feasible set contains the fixed one (chi = 0.5 is admissible)."""
     for inst in instances(20):
@@ -67,6 +68,7 @@ def hard_instances(n: int, seed: int = 0) -> list[dict]:
     return [hard_instance(rng, P) for _ in range(n)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_shares_form_has_the_papers_optimum(gains):
     """SHARES_NOTE: projecting chi, mu and the setpoints out of (10)-(13) leaves the
@@ -99,7 +101,7 @@ def paper_point(paper, shares_problem, x: np.ndarray, tr: dict) -> np.ndarray:
     return out
 
 
-@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+@pytest.mark.parametrize("gains", ["fixed", pytest.param("adaptive", marks=pytest.mark.slow)])
 def test_the_projection_maps_feasible_points_both_ways(gains):
     """Without trusting any solver's optimum: every solution of the paper's form,
     restricted to the powers, is feasible for the shares form at the same cost,
@@ -148,7 +150,7 @@ def test_recovered_setpoints_reproduce_both_cases(gains):
             assert min(d.chi["B"], on_F) == pytest.approx(P.chi_min)
 
 
-@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+@pytest.mark.parametrize("gains", [pytest.param("fixed", marks=pytest.mark.slow), "adaptive"])
 def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
     """TIE_BREAK_NOTE: the tie-break plan has Problem 1's value (within 1e-7 of the
     optimum and the feasibility tolerance), the optimum's FC commitment, and a cost
@@ -190,6 +192,7 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
     assert improved >= (3 if gains == "adaptive" else 1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
     """The SCIP model is changed in place between instances; every solve must be
@@ -248,6 +251,7 @@ def test_a_model_left_half_changed_is_never_reused(monkeypatch):
     assert np.array_equal(mpc.last_point, fresh.last_point)
 
 
+@pytest.mark.slow
 def test_warm_started_solves_stay_optimal(capfd):
     """[solver] warm_start = true (the previous plan as a partial solution) on a
     sequence of solves: every one optimal, with the cold optimum, and SCIP
@@ -261,6 +265,7 @@ def test_warm_started_solves_stay_optimal(capfd):
     assert "ERROR" not in capfd.readouterr().err
 
 
+@pytest.mark.slow
 def test_softened_forms_agree_where_softening_is_needed():
     """Three instances no plan can meet (load beyond FC + battery: shedding; an
     empty battery: the SoC bound; a spread too wide for the band): the softened
@@ -286,6 +291,7 @@ def test_softened_forms_agree_where_softening_is_needed():
             assert max(a.relaxation.values()) > 1e-3  # really softened
 
 
+@pytest.mark.slow
 def test_scip_and_bonmin_agree_on_the_convex_fixed_problem(mpcs):
     bonmin = MinmaxMPC(P, gains="fixed", solver="bonmin", settings=EXACT)
     for inst in instances(8, seed=3):
@@ -304,7 +310,7 @@ def test_scip_and_gurobi_agree(mpcs, gains):
         assert close(s.objective, g.objective, 2e-6), (s.objective, g.objective)
 
 
-@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+@pytest.mark.parametrize("gains", [pytest.param("fixed", marks=pytest.mark.slow), "adaptive"])
 def test_first_step_is_robustly_feasible(mpcs, gains):
     """Independent of the solver: realisations inside the interval, steady-state
     sharing (8) from the plant package, every limit checked."""
@@ -439,6 +445,7 @@ def assert_first_step_robust(inst: dict, d, rng, n: int = 200, tol: float = 1e-6
         assert B.x_min - tol <= x_next <= B.x_max + tol
 
 
+@pytest.mark.slow
 def test_a_solve_cut_short_keeps_the_incumbent():
     """An instance SCIP needs about 1 s for in the paper's bilinear form, stopped at
     its first solution (a work limit, the same on every machine, where a time

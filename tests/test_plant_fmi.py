@@ -246,6 +246,7 @@ def test_an_out_of_range_experiment_tolerance_is_refused(fmu_path, tmp_path):
     r.fmu.freeInstance()
 
 
+@pytest.mark.slow
 def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path, base_inputs):
     """The serialized state carries the build's source digest: memcpy'ing a state of
     another build into this one would silently mix two models."""

@@ -40,7 +40,11 @@ def test_step_response_settles_to_droop_sharing(fmu_path, chi_F, chi_B, base_inp
     assert out["pm_F"] == pytest.approx(out["p_F"], abs=1e-6)
 
 
-@pytest.mark.parametrize("dt", [0.01, 0.37, 5.0, 60.0])
+SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize("dt", [pytest.param(0.01, marks=SLOW), 0.37,
+                                pytest.param(5.0, marks=SLOW), pytest.param(60.0, marks=SLOW)])
 def test_matches_radau_reference_for_any_communication_step(fmu_path, dt, base_inputs):
     T = _paper(0.3)
     start = dict(base_inputs, chi_F=3.141, chi_B=0.314)
@@ -55,6 +59,7 @@ def test_matches_radau_reference_for_any_communication_step(fmu_path, dt, base_i
     assert np.abs(data - expect).max() < 1e-6
 
 
+@pytest.mark.slow
 def test_one_long_communication_step_matches_reference(fmu_path, base_inputs):
     """A single 1800 s step (the MPC interval) lands where Radau does."""
     T = _paper(2.0)
@@ -187,6 +192,7 @@ def test_surplus_nobody_can_absorb_is_curtailed(fmu_path, base_inputs):
     assert out["p_B"] + out["p_PV"] == pytest.approx(out["w_L"], abs=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("x0, change, release", [
     (2.99, dict(u_F=2.0, u_B=-1.0, chi_F=3.141, chi_B=0.314, w_L=1.5, w_PV=2.0, u_PV=2.0),
      dict(u_B=1.0, u_F=0.5, w_PV=0.0, u_PV=0.0)),  # surplus fills it, a deficit empties it

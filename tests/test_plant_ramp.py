@@ -146,6 +146,7 @@ def test_a_ramp_that_ends_inside_a_communication_step(fmu_path, base_inputs):
     assert out[0][-1] == -0.5
 
 
+@pytest.mark.slow
 def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path):
     """`droopmpc ramps --quick`: the gain swap with the year's worst move (1 pu) and
     the largest the MPC can command (1.8 pu), both ending at p_F_min. Stepped, mu

@@ -87,6 +87,7 @@ def test_four_units_settle_to_the_synchronized_sharing(four, gains):
     assert out["p_PV"] == pytest.approx(1.1, abs=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("dt", [0.37, 5.0])
 def test_four_units_match_an_independent_radau_reference(four, dt):
     """The transient itself, against the reference ODE (absolute angles, phasors, scipy
@@ -165,6 +166,7 @@ def test_an_fc_switched_on_starts_from_zero_and_joins_the_sharing(four):
         assert out[f"p_{n}"] == pytest.approx(float(p_ss[n]), abs=1e-6), n
 
 
+@pytest.mark.slow
 def test_loss_of_synchronism_is_detected_for_four_units(tmp_path):
     """Weak coupling (X = 1.5 pu each, at most 4 x 0.67 pu through the network) and a
     load step beyond it: the step fails with a message that says so."""

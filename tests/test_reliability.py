@@ -22,12 +22,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from cli_inprocess import one_error_line
 
-from cosim.config import ExperimentConfig
 from cosim.engine.folders import FORMAT
-from cosim.engine.loop import comm_grid
 from cosim.engine.signals import stop_on_signals
 from cosim.errors import Interrupted
+
+pytestmark = pytest.mark.slow  # real processes throughout
 
 CLI = [sys.executable, "-m", "cosim.cli"]
 HOURS = "3"  # 6 MPC steps: the reference runs
@@ -56,15 +57,6 @@ def wait_for(path: Path, key: str = "steps_done", at_least: int = 1, timeout: fl
             raise AssertionError(f"process ended early: {proc.stderr.read()}")
         time.sleep(0.01)
     raise AssertionError(f"{path} never reached {key} >= {at_least}")
-
-
-def one_error_line(res) -> str:
-    """The CLI refused with exit 2 and exactly one error line, no traceback."""
-    assert res.returncode == 2, (res.returncode, res.stderr)
-    assert "Traceback" not in res.stderr
-    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("droopmpc: error: "), res.stderr
-    return lines[0]
 
 
 def tables(folder: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -376,36 +368,11 @@ def test_a_full_disk_fails_cleanly_and_resume_completes_once_there_is_room(tmp_p
         subprocess.run(["umount", "-l", str(disk)], capture_output=True)
 
 
-# -- 4. configuration and arguments ---------------------------------------------------
+# -- 4. configuration and arguments: the exit status of a real process -----------------
+# (what every refusal says is checked in-process in test_config.py)
 @pytest.mark.parametrize("toml, message", [
     ("[run]\nhourz = 3\n", "unknown key(s) in [run]: hourz"),
-    ("[microgrid]\nchi_max = \"big\"\n", "[microgrid] chi_max must be of type float"),
-    ("[microgrid]\ngamma = 2.0\n", "[microgrid] gamma = 2.0 is outside the allowed range"),
-    ("[run]\nhours = -1\n", "[run] hours = -1 is outside the allowed range"),
-    ("[solverz]\n", "unknown section(s) [solverz]"),
-    ("[data]\nstart = \"2015-06-01 00:00\"\n", "outside the irradiance data"),
-    ("[microgrid]\nJ = 6.0\n", "[microgrid] J must be of type int"),
-    ("[forecast]\nseed = -5\n", "seed = -5 must be an integer in [0, 2^63)"),
-    ('[data]\nstart = ""\n', "[data] start = '' is not a date and time"),
-    ("[solver]\noptions = {bogus_option = 1}\n", "bogus_option = 1 is not a valid SCIP"),
-    ("[microgrid]\nchi_fixed = 150.0\n", "chi_fixed = 150.0 is outside the allowed range"),
-    ("[plant]\nk_lim = 3.0\n", "unit F: k_lim * tau = 1.5 must be < 1"),
-    ("[plant]\nX_F = 30.0\n", "unit F X = 30.0 (the FMU's X_F) is outside the FMU's allowed "
-                              "range [0.001, 10]"),
-    ("[plant]\nX_F = 0.0\n", "[plant] X_F = 0.0: unit F X = 0.0 is outside the allowed range"),
-    ("[microgrid]\nx_0 = 9.0\n", "[microgrid] x_0 = 9.0: unit B x_0 = 9.0 is outside"),
-    ("[plant]\nT_ramp = -1.0\n", "[plant] T_ramp = -1.0 is outside the FMU's allowed range "
-                                 "[0, 1800]"),
-    ("[plant]\nT_ramp = 2000.0\n", "[plant] T_ramp = 2000.0 is outside the FMU's allowed "
-                                   "range [0, 1800]"),
-    ("[microgrid]\np_F_max = 20.0\n", "unit F p_max = 20.0 exceeds the FMU's input range of u_F"),
-    ("[run]\nhours = 4.2\n", "[run] hours = 4.2 must be a whole number of MPC intervals"),
-    ("[run]\nhours = 1e9\n", "[run] hours = 1000000000.0 is outside the allowed range"),
-    ("[run]\ncomm_step = 7.0\n", "must divide the 1800 s MPC interval"),
-    ("[microgrid]\ndT = 0.7\n", "dT = 0.7 h must divide 24 h"),
-    ("[microgrid]\ndT = 0.25\n[plant]\nT_ramp = 1000.0\n",
-     "[plant] T_ramp = 1000.0 must not exceed the 900 s MPC interval"),
-    ("[microgrid]\nJ = 60\n", "J = 60 is outside the allowed range"),
+    ("[plant]\nX_F = 30.0\n", "is outside the FMU's allowed range [0.001, 10]"),
 ])
 def test_bad_configuration_is_refused_before_any_folder_exists(tmp_path, toml, message):
     cfg = tmp_path / "c.toml"
@@ -415,15 +382,6 @@ def test_bad_configuration_is_refused_before_any_folder_exists(tmp_path, toml, m
         line = one_error_line(cli(*cmd, "--out", str(out), "--config", str(cfg)))
         assert message in line
         assert not out.exists()
-
-
-def test_config_that_is_a_folder_or_binary_is_one_line(tmp_path):
-    binary = tmp_path / "b.toml"
-    binary.write_bytes(bytes(range(256)))
-    for path, msg in ((tmp_path, "is a folder"), (binary, "is not valid TOML")):
-        line = one_error_line(cli("run", "--gains", "fixed", "--out", str(tmp_path / "o"),
-                                  "--config", str(path)))
-        assert msg in line
 
 
 def test_a_run_that_fell_back_says_so_on_stderr(tmp_path):
@@ -489,20 +447,6 @@ def test_fine_window_25_keeps_the_plant_clock_on_the_interval(tmp_path):
     plant = pd.read_csv(run_with(tmp_path, run="fine_window = 25.0\n") / "plant.csv.gz")
     assert list(plant.groupby("k")["t"].max()) == [1800.0, 3600.0]
     assert np.all(np.diff(plant["t"]) > 0)
-
-
-@pytest.mark.parametrize("run, interval", [
-    (dict(fine_window=25.0), 1800.0), (dict(fine_window=0.0), 1800.0),
-    (dict(fine_window=1800.0, fine_step=0.5), 1800.0), (dict(comm_step=60.0), 900.0),
-    (dict(fine_window=33.3, fine_step=0.1, comm_step=30.0), 3600.0),
-])
-def test_the_communication_grid_ends_exactly_on_the_interval(run, interval):
-    rs = ExperimentConfig.from_dict({"run": run}).run
-    g = comm_grid(rs, interval)
-    assert g[0] == 0.0 and g[-1] == interval and np.all(np.diff(g) > 0)
-    assert np.diff(g).max() <= rs.comm_step + 1e-9
-    fine = g[g <= rs.fine_window + 1e-9]
-    assert np.allclose(np.diff(fine), rs.fine_step) or len(fine) <= 1 or rs.fine_window == 0
 
 
 @pytest.mark.parametrize("format_", [None, 1, FORMAT - 1, FORMAT + 1])

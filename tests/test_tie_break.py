@@ -79,6 +79,7 @@ def setups():
     return out
 
 
+@pytest.mark.slow
 def test_no_plan_of_the_same_commitment_dominates_the_applied_one(setups):
     """110 instance-configurations of the paper's microgrid, two FCs and a battery,
     and an FC and two batteries: the applied plan's sum of the two cases' costs is

@@ -72,7 +72,7 @@ def _qcqp_arrays(problem: Problem1, pvec: np.ndarray) -> list[np.ndarray]:
             q.q_j, q.q_k, q.q_val, q.lbg, q.ubg]
 
 
-@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+@pytest.mark.parametrize("gains", ["fixed", pytest.param("adaptive", marks=pytest.mark.slow)])
 def test_the_papers_topology_as_unit_tables_is_the_default_problem_bit_for_bit(gains):
     """No unit tables means microgrid.paper (the units F and B of Table II); the same
     two units given as tables build the same problem, coefficient for coefficient,
@@ -146,6 +146,7 @@ def assert_first_step_robust_n(T: Topology, Ps: MicrogridParameters, inst: dict,
         assert float(sum(p.values()) + p_pv) == pytest.approx(w_l, abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("n_fc, n_bat", [(2, 1), (2, 2)])
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_larger_microgrids_first_step_is_robustly_feasible(n_fc, n_bat, gains):
@@ -161,7 +162,7 @@ def test_larger_microgrids_first_step_is_robustly_feasible(n_fc, n_bat, gains):
     assert optimal >= 7
 
 
-@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+@pytest.mark.parametrize("gains", [pytest.param("fixed", marks=pytest.mark.slow), "adaptive"])
 def test_recovered_setpoints_reproduce_both_cases_for_four_units(gains):
     """The setpoints and gains of a 4-unit plan give, through the independent N-unit
     sharing, exactly the planned powers and mu of both cases; chi_i d_i = mu for
@@ -191,6 +192,7 @@ def test_recovered_setpoints_reproduce_both_cases_for_four_units(gains):
         assert all(d.chi[U.name] == 0.0 for U in T.switched if not d.delta[U.name])
 
 
+@pytest.mark.slow
 def test_four_unit_adaptive_value_never_above_fixed():
     """The adaptive feasible set contains the fixed one (every gain at 0.5)."""
     T, Ps, insts = _case_study(2, 2, 10, seed=31)
@@ -205,6 +207,7 @@ def test_four_unit_adaptive_value_never_above_fixed():
     assert better >= 1  # not vacuous: the gains matter on some instances
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_three_units_shares_form_has_the_papers_bilinear_optimum(gains):
     """The projection (SHARES_NOTE) for N units against the paper's literal form with
@@ -222,6 +225,7 @@ def test_three_units_shares_form_has_the_papers_bilinear_optimum(gains):
         assert abs(a.objective - b.objective) <= 2e-6 * abs(b.objective) + 1e-9
 
 
+@pytest.mark.slow
 def test_the_order_of_the_units_does_not_change_the_optimum():
     """Listing the same units in another order permutes rows and columns only."""
     T, Ps, insts = _case_study(2, 2, 5, seed=41)
@@ -252,7 +256,7 @@ def test_an_expensive_fc_stays_off_when_a_cheap_one_can_carry_the_load():
         assert np.all(tr[f"p_Fc_{s}"] >= tr[f"p_Fd_{s}"] - 1e-9)
 
 
-@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+@pytest.mark.parametrize("gains", [pytest.param("fixed", marks=pytest.mark.slow), "adaptive"])
 def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
     """On feasible 4-unit instances the softened problem has the nominal optimum
     and uses no slack; a load beyond every unit's capacity gives a soft decision
@@ -282,6 +286,7 @@ def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
     assert all(d.delta.values())
 
 
+@pytest.mark.slow
 def test_four_unit_tie_break_keeps_the_optimum():
     """TIE_BREAK_NOTE for N units: the tie-break stage is applied, and the plan it
     gives has the plain optimum's value of Problem 1 (within its 1e-7 and the gap)."""

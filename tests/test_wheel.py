@@ -49,6 +49,7 @@ def wheel(tmp_path_factory) -> Path:
     return whl
 
 
+@pytest.mark.slow
 def test_the_wheel_carries_the_fmu_sources_and_the_data(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for rel in ("plant/templates/config.h.in", "plant/_fmu/CMakeLists.txt",
@@ -83,6 +84,7 @@ def test_the_dependency_path_leaves_the_checkout_out():
     assert any(Path(d, "numpy").is_dir() for d in dirs)
 
 
+@pytest.mark.slow
 def test_an_installed_wheel_runs_a_study_from_an_empty_folder(wheel, tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)

@@ -56,7 +56,7 @@ def references(plant: pd.DataFrame, schema: RunSchema) -> dict[str, np.ndarray]:
     """The references the FMU's units used at every saved sample, as the FMU output
     them (``u_ref_F`` ..., :attr:`RunSchema.references`), by input name: after an
     update each ramps over ``[plant] T_ramp`` from the previous input to the new
-    one (the FMU's model.c states how; tests/test_validation.py checks its
+    one (the FMU's model.c states how; tests/test_validate.py checks its
     outputs against a closed form), and is the input itself once the ramp is over."""
     return {n: plant[reference(n)].to_numpy() for n in schema.ramped}
 
