@@ -285,6 +285,12 @@ class ExperimentConfig:
                 if value > declared.hi:
                     raise ValueError(f"{key} = {value!r} exceeds the FMU's input range of "
                                      f"{var} (at most {declared.hi:g})")
+            # a battery charges at up to -p_min: that setpoint must be an input too
+            for u in self.topology.units:
+                if u.p_min < INPUTS["u"].lo:
+                    raise ValueError(f"unit {u.name} p_min = {u.p_min!r} is below the FMU's "
+                                     f"input range of u_{u.name} (at least "
+                                     f"{INPUTS['u'].lo:g})")
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 

@@ -37,6 +37,8 @@ from cosim.engine.loop import comm_grid
     ("[plant]\nT_ramp = 2000.0\n", "[plant] T_ramp = 2000.0 is outside the FMU's allowed "
                                    "range [0, 1800]"),
     ("[microgrid]\np_F_max = 20.0\n", "unit F p_max = 20.0 exceeds the FMU's input range of u_F"),
+    ("[microgrid]\np_B_min = -20.0\n", "unit B p_min = -20.0 is below the FMU's input range "
+                                      "of u_B (at least -10)"),
     ("[run]\nhours = 4.2\n", "[run] hours = 4.2 must be a whole number of MPC intervals"),
     ("[run]\nhours = 1e9\n", "[run] hours = 1000000000.0 is outside the allowed range"),
     ("[run]\ncomm_step = 7.0\n", "must divide the 1800 s MPC interval"),
