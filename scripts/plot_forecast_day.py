@@ -1,9 +1,9 @@
-"""Draw one day's forecast bounds (eq. (21)) against the realisation: docs/forecast_day.png.
+"""Draw one day's forecast bounds (eq. (21)) against the realisation (forecast_day.png).
 
 For every MPC step k of the day, the first-step band [w_low(k|k), w_high(k|k)]
 and the band six steps ahead, with the realised interval means.
 
-    python scripts/plot_forecast_day.py [--start "2012-05-16 00:00"] [--out docs]
+    python scripts/plot_forecast_day.py [--start "2012-05-16 00:00"] [--out docs/figures]
 """
 
 from __future__ import annotations
@@ -26,7 +26,8 @@ from cosim.analyses.plots import COLOURS, STYLE, save  # noqa: E402
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--start", default="2012-05-16 00:00")
-    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parent.parent / "docs")
+    ap.add_argument("--out", type=Path,
+                    default=Path(__file__).resolve().parent.parent / "docs" / "figures")
     args = ap.parse_args()
     fc = Forecaster(MicrogridData(start=args.start), MicrogridParameters(), hours=24)
     K = 48

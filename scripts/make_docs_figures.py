@@ -1,0 +1,157 @@
+"""Make the documentation's figures and result tables from result folders.
+
+Every figure in ``docs/figures/`` and every table in ``docs/generated/`` comes
+from here, so a change that moves a result shows in the diff of these files.
+Each table file starts with where its numbers came from: the command, the
+commit the runs recorded (their ``provenance.json``), the date and the machine.
+
+    python scripts/make_docs_figures.py                      # runs what it needs
+    python scripts/make_docs_figures.py --year FOLDER ...    # reuses finished folders
+
+Without a folder for a result, the script runs its command into
+``build/docs-results/<result>/`` (reused when it is complete there). The year
+takes about half an hour on 2 cores per pair of configurations; the other
+results take minutes. ``--only`` limits the results made.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DOCS = ROOT / "docs"
+FIGURES = DOCS / "figures"
+GENERATED = DOCS / "generated"
+CACHE = ROOT / "build" / "docs-results"
+MADE_BY = "made_by.json"  # what this script records of a result it made itself
+
+# result -> (the droopmpc command that makes it, figures to copy: source -> name)
+RESULTS = {
+    "study": (["study"], {"study.png": "study.png", "adaptive/fig3.png": "fig3_adaptive.png",
+                          "validation_error.png": "validation_error.png",
+                          "validation_zoom.png": "validation_zoom.png"}),
+    "four_units": (["study", "--config", "examples/four_units.toml"],
+                   {"study.png": "four_units_study.png",
+                    "adaptive/fig3.png": "four_units_fig3_adaptive.png"}),
+    "sensitivity": (["sensitivity"], {"sensitivity_tau.png": "sensitivity_tau.png",
+                                      "sensitivity_X.png": "sensitivity_X.png"}),
+    "ramps": (["ramps"], {"ramps.png": "ramps.png", "ramps_update.png": "ramps_update.png"}),
+    "year": (["campaign"], {"campaign.png": "campaign.png"}),
+}
+# result -> tables its folder writes, copied into docs/generated/<result>_<name>
+TABLES = {"study": ("table.md", "validation.md"), "four_units": ("table.md", "validation.md"),
+          "ramps": ("ramps.md",), "year": ("summary.md",)}
+
+
+def this_machine() -> str:
+    return f"{os.cpu_count()} cores, {platform.system()} {platform.machine()}"
+
+
+def complete(folder: Path, result: str) -> bool:
+    marker = {"year": "campaign.json", "study": "study.json",
+              "four_units": "study.json"}.get(result)
+    if marker is None:  # the sweeps write their figures last
+        return all((folder / src).is_file() for src in RESULTS[result][1])
+    try:
+        return json.loads((folder / marker).read_text())["status"] == "complete"
+    except (OSError, ValueError, KeyError):
+        return False
+
+
+def run(result: str, folder: Path) -> None:
+    """Make the result in the cache: resumed where its command can resume, else anew."""
+    cmd = [sys.executable, "-m", "cosim.cli", *RESULTS[result][0], "--out", str(folder)]
+    if folder.exists():
+        if result in ("year", "study", "four_units"):
+            cmd.append("--resume")
+        else:
+            shutil.rmtree(folder)  # an unfinished sweep in our own cache
+    print("$", " ".join(cmd[2:]), flush=True)
+    subprocess.run(cmd, cwd=ROOT, check=True)
+    made = dict(commit=git("rev-parse", "--short=7", "HEAD") or "unknown",
+                dirty=bool(git("status", "--porcelain")),
+                date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
+    (folder / MADE_BY).write_text(json.dumps(made) + "\n")
+
+
+def git(*args: str) -> str:
+    return subprocess.run(["git", *args], capture_output=True, text=True,
+                          cwd=ROOT).stdout.strip()
+
+
+def provenance(folder: Path) -> dict:
+    """Commit and date of the runs in a result folder, as they recorded them: every
+    run writes provenance.json. The sweeps' cases write none; for them the record
+    this script leaves when it makes the folder (MADE_BY) is used."""
+    records = sorted(folder.rglob("provenance.json"))
+    if records:
+        revisions, dirty = set(), False
+        for r in records:
+            p = json.loads(r.read_text())
+            revisions.add((p.get("git_revision") or "unknown")[:7])
+            dirty |= bool(p.get("git_dirty"))
+        newest = max(p.stat().st_mtime for p in folder.rglob("*") if p.is_file())
+        date = dt.datetime.fromtimestamp(newest, dt.UTC).strftime("%Y-%m-%d")
+        return dict(commit=", ".join(sorted(revisions)), dirty=dirty, date=date)
+    try:
+        return json.loads((folder / MADE_BY).read_text())
+    except (OSError, ValueError):
+        raise SystemExit(f"make_docs_figures: error: {folder} records no commit (no "
+                         f"provenance.json, no {MADE_BY}); let this script make it") from None
+
+
+def header(result: str, folder: Path, machine: str) -> str:
+    p = provenance(folder)
+    cmd = "droopmpc " + " ".join(RESULTS[result][0]) + " --out FOLDER"
+    local = " with local changes" if p["dirty"] else ""
+    return (f"<!-- made by scripts/make_docs_figures.py; do not edit -->\n"
+            f"*Made by `{cmd}` at commit {p['commit']}{local}, {p['date']}, on "
+            f"{machine}.*\n\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for r in RESULTS:
+        ap.add_argument(f"--{r.replace('_', '-')}", type=Path, metavar="FOLDER",
+                        help=f"a finished {r} folder to take the {r} from")
+    ap.add_argument("--only", nargs="+", choices=[*RESULTS, "forecast_day"],
+                    default=[*RESULTS, "forecast_day"])
+    ap.add_argument("--machine", default=this_machine(),
+                    help="the machine that made the folders (default: this one, "
+                         f"'{this_machine()}')")
+    args = ap.parse_args(argv)
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    GENERATED.mkdir(parents=True, exist_ok=True)
+    for result in (r for r in args.only if r in RESULTS):
+        folder = getattr(args, result)
+        if folder is None:
+            folder = CACHE / result
+            if not complete(folder, result):
+                run(result, folder)
+        if not complete(folder, result):
+            print(f"make_docs_figures: error: {folder} holds no complete {result}",
+                  file=sys.stderr)
+            return 2
+        for src, name in RESULTS[result][1].items():
+            shutil.copyfile(folder / src, FIGURES / name)
+        head = header(result, folder, args.machine)
+        for table in TABLES.get(result, ()):
+            text = (folder / table).read_text()
+            (GENERATED / f"{result}_{table}").write_text(head + text)
+        print(f"{result}: from {folder}")
+    if "forecast_day" in args.only:
+        subprocess.run([sys.executable, "scripts/plot_forecast_day.py", "--out", str(FIGURES)],
+                       cwd=ROOT, check=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
