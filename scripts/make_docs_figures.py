@@ -46,6 +46,8 @@ RESULTS = {
     "ramps": (["ramps"], {"ramps.png": "ramps.png", "ramps_update.png": "ramps_update.png"}),
     "year": (["campaign"], {"campaign.png": "campaign.png"}),
 }
+# results whose figures and tables include `droopmpc validate FOLDER`'s
+TABLES_OF_VALIDATE = ("study", "four_units")
 # result -> tables its folder writes, copied into docs/generated/<result>_<name>
 TABLES = {"study": ("table.md", "validation.md"), "four_units": ("table.md", "validation.md"),
           "ramps": ("ramps.md",), "year": ("summary.md",)}
@@ -56,10 +58,12 @@ def this_machine() -> str:
 
 
 def complete(folder: Path, result: str) -> bool:
+    if not all((folder / src).is_file() for src in RESULTS[result][1]):
+        return False
     marker = {"year": "campaign.json", "study": "study.json",
               "four_units": "study.json"}.get(result)
     if marker is None:  # the sweeps write their figures last
-        return all((folder / src).is_file() for src in RESULTS[result][1])
+        return True
     try:
         return json.loads((folder / marker).read_text())["status"] == "complete"
     except (OSError, ValueError, KeyError):
@@ -74,8 +78,9 @@ def run(result: str, folder: Path) -> None:
             cmd.append("--resume")
         else:
             shutil.rmtree(folder)  # an unfinished sweep in our own cache
-    print("$", " ".join(cmd[2:]), flush=True)
-    subprocess.run(cmd, cwd=ROOT, check=True)
+    for c in (cmd, [*cmd[:3], "validate", str(folder)]) if result in TABLES_OF_VALIDATE else (cmd,):
+        print("$", " ".join(c[2:]), flush=True)
+        subprocess.run(c, cwd=ROOT, check=True)
     made = dict(commit=git("rev-parse", "--short=7", "HEAD") or "unknown",
                 dirty=bool(git("status", "--porcelain")),
                 date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
