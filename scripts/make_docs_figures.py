@@ -135,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     FIGURES.mkdir(parents=True, exist_ok=True)
     GENERATED.mkdir(parents=True, exist_ok=True)
+    # every result is made before anything is copied: the copies change the checkout,
+    # and the runs made after them would record it as changed
+    folders = {}
     for result in (r for r in args.only if r in RESULTS):
         folder = getattr(args, result)
         if folder is None:
@@ -145,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"make_docs_figures: error: {folder} holds no complete {result}",
                   file=sys.stderr)
             return 2
+        folders[result] = folder
+    for result, folder in folders.items():
         for src, name in RESULTS[result][1].items():
             shutil.copyfile(folder / src, FIGURES / name)
         head = header(result, folder, args.machine)
