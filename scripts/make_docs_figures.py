@@ -26,6 +26,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
+
+from cosim.config import ExperimentConfig
+
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 FIGURES = DOCS / "figures"
@@ -79,12 +84,39 @@ def run(result: str, folder: Path) -> None:
         else:
             shutil.rmtree(folder)  # an unfinished sweep in our own cache
     for c in (cmd, [*cmd[:3], "validate", str(folder)]) if result in TABLES_OF_VALIDATE else (cmd,):
+        c = [*c, "--quiet"] if c[3] in ("study", "campaign") else c
         print("$", " ".join(c[2:]), flush=True)
         subprocess.run(c, cwd=ROOT, check=True)
     made = dict(commit=git("rev-parse", "--short=7", "HEAD") or "unknown",
                 dirty=bool(git("status", "--porcelain")),
                 date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
     (folder / MADE_BY).write_text(json.dumps(made) + "\n")
+
+
+def gains_table(run: Path) -> str:
+    """How an adaptive run used its gains, per unit, from its steps.csv: the steps the
+    unit was connected, how many of them at chi_min and at chi_max, and its mean
+    share of the difference between the two cases' powers, D_i / D (docs/controller.md),
+    over the steps with a spread D > 1e-6 pu."""
+    cfg = ExperimentConfig.from_toml(run / "config.toml")
+    mg, steps = cfg.microgrid, pd.read_csv(run / "steps.csv")
+    names = [u.name for u in cfg.topology.units]
+    on = {n: (steps[f"delta_{n}"] > 0.5).to_numpy() if f"delta_{n}" in steps
+          else np.ones(len(steps), bool) for n in names}
+    d = {n: np.where(on[n], steps[f"pred_p_{n}_low"] - steps[f"pred_p_{n}_high"], 0.0)
+         for n in names}
+    total = sum(d.values())
+    spread = total > 1e-6
+    rows = ["| unit | steps connected | at chi_min | at chi_max | mean share of the case "
+            "difference |", "|---|---|---|---|---|"]
+    for n in names:
+        chi = steps[f"chi_{n}"].to_numpy()
+        c = on[n]
+        share = (d[n][c & spread] / total[c & spread]).mean() if (c & spread).any() else 0.0
+        rows.append(f"| {n} | {c.sum()} of {len(steps)} | "
+                    f"{np.isclose(chi[c], mg.chi_min, rtol=1e-6).sum()} | "
+                    f"{np.isclose(chi[c], mg.chi_max, rtol=1e-6).sum()} | {share:.1%} |")
+    return "\n".join(rows) + "\n"
 
 
 def git(*args: str) -> str:
@@ -156,10 +188,16 @@ def main(argv: list[str] | None = None) -> int:
         for table in TABLES.get(result, ()):
             text = (folder / table).read_text()
             (GENERATED / f"{result}_{table}").write_text(head + text)
+        if result in ("study", "four_units"):
+            (GENERATED / f"{result}_gains.md").write_text(
+                head + gains_table(folder / "adaptive"))
         print(f"{result}: from {folder}")
-    if "forecast_day" in args.only:
-        subprocess.run([sys.executable, "scripts/plot_forecast_day.py", "--out", str(FIGURES)],
+    if "forecast_day" in args.only:  # drawn from the data and the forecaster alone
+        out = CACHE / "forecast_day"
+        out.mkdir(parents=True, exist_ok=True)
+        subprocess.run([sys.executable, "scripts/plot_forecast_day.py", "--out", str(out)],
                        cwd=ROOT, check=True)
+        shutil.copyfile(out / "forecast_day.png", FIGURES / "forecast_day.png")
     return 0
 
 
