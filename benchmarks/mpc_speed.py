@@ -79,7 +79,7 @@ def main() -> None:
     draw = hard_instance if args.family == "hard" else random_instance
     insts = [draw(rng, P) for _ in range(args.n)]
     # Problem 1 alone (its global optimum), then the MPC step as the closed loop runs
-    # it, with the tie-break stage (TIE_BREAK_NOTE in controller/problem.py)
+    # it, with the tie-break stage (docs/controller.md, Derivations)
     settings = SolverSettings(time_limit=args.time_limit, warm_start=False, tie_break=False)
     tied = SolverSettings(**{**settings.__dict__, "tie_break": True})
     gurobi = importlib.util.find_spec("gurobipy") is not None

@@ -156,7 +156,7 @@ class MinmaxMPC:
         self.topology = topology if topology is not None else paper()
         self.problem = Problem1(self.params, gains, formulation=settings.formulation,
                                 topology=self.topology)
-        # TIE_BREAK_NOTE (problem.py): a Pareto robustly optimal plan among the optima
+        # the tie-break (docs/controller.md): a Pareto robustly optimal plan among the optima
         self._tie = (Problem1(self.params, gains, tie_break=True, topology=self.topology)
                      if settings.tie_break and settings.formulation == "shares" else None)
         # Problem 1 with the optimum's commitment fixed: the tie-break stage's bound
@@ -293,7 +293,7 @@ class MinmaxMPC:
     def _tie_break(self, raw: RawResult, pvec: np.ndarray,
                    messages: list[str]) -> tuple[RawResult, str]:
         """The optimal plan of the optimum's FC commitment that is cheapest in both
-        cases (TIE_BREAK_NOTE in problem.py), and "applied"; the optimum's point and
+        cases (docs/controller.md, Derivations), and "applied"; the optimum's point and
         "failed" where that stage fails."""
         x = self.problem.polish(np.asarray(raw.x, dtype=float))
         n = len(self.problem.names)

@@ -19,8 +19,8 @@ are named and ordered so that the paper's topology builds exactly the problem
 of the paper's two units (tests/test_topology.py compares it coefficient for
 coefficient).
 
-The sharing (10)-(13) (formulation ``"shares"``, the default, see
-:data:`SHARES_NOTE`): the gains chi_F, chi_B, the frequency deviations mu^sigma
+The sharing (10)-(13) (formulation ``"shares"``, the default; derived in docs/controller.md,
+"Derivations"): the gains chi_F, chi_B, the frequency deviations mu^sigma
 and the setpoints u_F, u_B occur nowhere else, so they are projected out exactly.
 What remains are linear constraints on the two cases' powers (the battery's
 share of the difference between the cases lies in [chi_min, chi_max] /
@@ -170,7 +170,7 @@ class Problem1:
         ``"fixed"``: chi_F = chi_B = ``params.chi_fixed``.
     formulation:
         How the sharing (10)-(13) is encoded. ``"shares"`` (default): projected
-        exactly onto the powers of the two cases (:data:`SHARES_NOTE`), where it is
+        exactly onto the powers of the two cases (docs/controller.md), where it is
         linear for either configuration: Problem 1 is then a convex MIQCP, and the
         setpoints and gains are recovered from the solution
         (:func:`recover_setpoints`). ``"paper"``: literally, with chi_F, chi_B, mu
@@ -337,7 +337,7 @@ class Problem1:
                 stage_costs.append((j, s, l_s))
                 x_prev[s] = x_next
             if shares:
-                # (10)-(13), (4b), (5b) projected onto the case powers (SHARES_NOTE):
+                # (10)-(13), (4b), (5b) projected onto the case powers (docs/controller.md):
                 # each unit's difference between the cases D_i is >= 0, at most W (the
                 # band (13); softened: W + the slack), and D_i / D_k lies in
                 # [chi_lo / chi_hi, chi_hi / chi_lo] for every pair of connected units
@@ -381,11 +381,12 @@ class Problem1:
         self._case_cost_terms = {s: [P.gamma ** (j + 1) * l for j, c, l in stage_costs if c == s]
                                  for s in SIGMAS}
         # the FCs' on/off bits: the commitment the tie-break stage keeps (the PV
-        # law's bits stay free there, TIE_BREAK_NOTE)
+        # law's bits stay free there, docs/controller.md)
         commitment = {f"delta_{U.name}[{j}]" for U in fcs for j in range(J)}
         if tie_break:
-            # TIE_BREAK_NOTE: keep the cost within z and the FC commitment fixed, and
-            # minimise the cost of both cases (a Pareto robustly optimal plan)
+            # the tie-break (docs/controller.md): keep the cost within z and the FC
+            # commitment fixed, and minimise the cost of both cases (a Pareto robustly
+            # optimal plan)
             z = ca.SX.sym("z")
             self.p = ca.vertcat(self.p, z)
             b.le(f - z)
@@ -569,30 +570,7 @@ class Problem1:
                     lbg=self.lbg, ubg=self.ubg, convex=self.convex)
 
 
-PROJECTION_NOTE = """
-chi and mu occur only in (10)-(13). With the FC on, (10)-(11) say
-chi_B d_B^s = mu^s = chi_F d_F^s for both cases s; so d_B^s = alpha Delta^s and
-d_F^s = (1 - alpha) Delta^s with Delta^s = d_B^s + d_F^s and the common share
-alpha = chi_F / (chi_F + chi_B). (12) holds for some gains with this alpha iff
-alpha in [chi_min, chi_max] / (chi_min + chi_max). Writing K = 1/chi_F + 1/chi_B,
-mu^s = Delta^s / K, and the gains realising alpha are 1/chi_B = alpha K,
-1/chi_F = (1 - alpha) K for K in [max(1/(chi_max alpha), 1/(chi_max (1 - alpha))),
-min(1/(chi_min alpha), 1/(chi_min (1 - alpha)))]. (13) then holds for some such K
-iff chi_min d_i^s in [mu_min, mu_max] for both units. With the FC off, d_F = 0,
-d_B = Delta and (13) holds for some chi_B iff chi_min d_B in [mu_min, mu_max].
-So (10)-(13) are equivalent to: alpha in its interval, d_B = alpha Delta when on,
-chi_min d_i in [mu_min, mu_max]. The cost does not involve chi or mu. Of the gains
-that realise a solution, recover_gains picks the smallest (largest K): the smallest
-frequency deviation |mu| and the most damping for the same power sharing.
-
-N units (microgrid.Topology: any number of FCs and batteries, one mu per case
-shared by every connected unit, chi_i d_i^s = mu^s): d_i^s = beta_i Delta^s with
-beta_i = (1/chi_i) / sum_k (1/chi_k) over the connected units k. Gains in
-[chi_min, chi_max] realise the shares iff beta_i >= (chi_min / chi_max) beta_k for
-every pair (chi_i = c / beta_i with c in [chi_min max beta, chi_max min beta]);
-the smallest are chi_i = chi_min max_k beta_k / beta_i. The paper's two units are
-the case beta_B = alpha, beta_F = 1 - alpha.
-"""
+# why the gains and the frequency can be projected out: docs/controller.md, Derivations
 
 
 # below this spread D (pu) between the cases the share alpha is not determined
@@ -606,8 +584,8 @@ def recover_gains(P: MicrogridParameters, beta: np.ndarray, connected: np.ndarra
     connected units summing to 1): chi_i beta_i is common, so chi_i = chi_min
     max_k beta_k / beta_i and the unit carrying the largest share runs at chi_min.
 
-    See :data:`PROJECTION_NOTE`. Shares a solver's tolerance beyond what the gain
-    range realises (beta_i >= chi_min / chi_max max_k beta_k) are brought back:
+    Derived in docs/controller.md (Derivations). Shares a solver's tolerance beyond
+    what the gain range realises (beta_i >= chi_min / chi_max max_k beta_k) are brought back:
     each share but the last connected unit's is clipped to what one of n units can
     carry, [chi_min / (chi_min + (n - 1) chi_max), chi_max / (chi_max + (n - 1)
     chi_min)], and the last takes the rest. For two units that is exact (the
@@ -635,74 +613,17 @@ def recover_gains(P: MicrogridParameters, beta: np.ndarray, connected: np.ndarra
     return np.where(connected, chi, 0.0)
 
 
-SHARES_NOTE = """
-The sharing (10)-(13) projected onto the powers of the two cases (formulation
-"shares", the default). Write D_i = p_i^low - p_i^high for unit i (B, F) and
-D = D_B + D_F: by the balance (6a), D = (w_L^high - w_L^low) - (p_PV^low - p_PV^high)
->= 0, a difference of inputs. With the FC on, PROJECTION_NOTE gives
-d_i^s = beta_i Delta^s with beta_B = alpha, beta_F = 1 - alpha and
-Delta^low - Delta^high = D, so D_B = alpha D and D_F = (1 - alpha) D: alpha exists
-in its interval iff D_B, D_F >= 0 and (chi_min / chi_max) D_F <= D_B <=
-(chi_max / chi_min) D_F: linear. The setpoints add one free number per step, the
-slide t = Delta^high (u_i = p_i^high - beta_i t). (13) holds for some gains iff
-chi_min d_i^s in [mu_min, mu_max], i.e. t and t + D in beta_i^-1 [mu_min, mu_max] /
-chi_min for both units. Moving t into [-D, 0] only relaxes these, and for t in
-[-D, 0] each u_i is a convex combination of p_i^high and p_i^low, so (4b) and (5b)
-hold whenever (4a) and (5a) do. A t in [-D, 0] meeting the band exists iff
-beta_i D <= W = (mu_max - mu_min) / chi_min for both units, i.e. D_B <= W and
-D_F <= W (the condition across the units is implied). With the FC off, d_F = 0,
-D_B = D and the same argument gives D_B <= W. Fixed gains: alpha = 1/2 and chi_min
-becomes chi_fixed. So (10)-(13), (4b), (5b) are equivalent to linear constraints on
-the case powers: Problem 1 with adaptive gains is a convex MIQCP, no harder than the
-fixed one. Nothing in the cost depends on u_F, u_B or the gains.
-
-recover_setpoints picks, among the setpoints and gains that realise a solution, the
-smallest gains (recover_gains) and the slide that centres the two cases' frequency
-deviations in the band: mu^high + mu^low = mu_min + mu_max (for the symmetric band
-u_i = (p_i^high + p_i^low) / 2, the powers at the centre of the forecast interval).
-Where D = 0 (no spread), alpha is not determined by the powers; alpha = 1/2 is used.
-
-N units: the same argument with beta_i = D_i / D. The shares exist in the gain
-range iff D_i >= 0 and D_i >= (chi_lo / chi_hi) D_k for every ordered pair of
-connected units (PROJECTION_NOTE); where unit i is an FC that is off (D_i = 0)
-the row is relaxed by (chi_lo / chi_hi) M_k (1 - delta_i), with M_k >= D_k the
-largest difference unit k's range allows, so N (N - 1) rows per step. The band
-needs chi_lo max_i D_i <= mu_max - mu_min, i.e. D_i <= W for every unit; the
-slide t in [-D, 0] keeps every u_i between its two cases' powers. Fixed gains:
-D_i = D_k for connected pairs. With no spread the shares are equal (1/n each).
-"""
+# the sharing projected onto the case powers, derived: docs/controller.md, Derivations
 
 
-TIE_BREAK_NOTE = """
-The optimum of Problem 1 is rarely unique: the minmax cost (19)-(20) sees only
-the worse case of each step, so the other case's powers (usually sigma = high)
-may vary at the same cost, and with them the share alpha of the case difference
-and the gains. A solver returns a vertex of that face, often one where a unit
-takes 91 % of the difference at chi_max, which in the plant gives the largest
-update transients. The tie-break stage (MinmaxMPC, both configurations, the same
-rule for both) picks a Pareto robustly optimal plan among the optima of the
-optimum's FC commitment: with the FCs' on/off bits of the optimum fixed and the
-minmax cost kept within z (1 + 1e-7) + 1e-9 (sum gamma^(j+1) t_j; z the optimum
-point's cost, or, where that is infeasible because the point was feasible only
-to the solver's tolerance, the least cost of Problem 1 with the commitment
-fixed, solved again: mpc.TIE_BREAK_REL), it minimises L^high + L^low,
-L^sigma = sum_j gamma^(j+1) l^sigma(j), the cost of both cases. A plan with the
-same commitment and a minmax cost within z that were cheaper in one case and no
-dearer in the other would have a smaller sum, so none exists: the stage's plan
-is Pareto optimal among them, to the solver's gap. The PV law's bits (2) stay
-free there: fixed, they lock p_PV on one side of min(u_PV, w_PV) where u_PV sits
-at the available PV, and a dominating plan may need the other side. The stage is
-a convex MIQCP with only those bits to branch on; the cost the MPC reports is
-Problem 1's at the applied point. Where the stage fails (infeasible, or a point
-that does not pass the checks), the optimum's own plan is applied and the step
-records tie_break = "failed" (steps.csv, the metrics' tie_break_failed_steps).
-"""
+# the tie-break and what it guarantees: docs/controller.md, Derivations
 
 
 def recover_setpoints(P: MicrogridParameters, T: Topology, tr: dict[str, np.ndarray],
                       gains: str) -> dict[str, np.ndarray]:
     """Setpoints u_i, gains chi_i, deviations d_i^s and mu^s that realise the case
-    powers of a "shares" solution (:data:`SHARES_NOTE`), for every unit i."""
+    powers of a "shares" solution (docs/controller.md, Derivations), for every
+    unit i."""
     order = T.storage + T.switched          # the sharing rows' order (Problem1)
     J = P.J
     connected = np.array([tr[f"delta_{U.name}"] > 0.5 if U.switched else

@@ -71,8 +71,9 @@ def hard_instances(n: int, seed: int = 0) -> list[dict]:
 @pytest.mark.slow
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_shares_form_has_the_papers_optimum(gains):
-    """SHARES_NOTE: projecting chi, mu and the setpoints out of (10)-(13) leaves the
-    optimum unchanged (the paper's literal form solved by Gurobi where installed)."""
+    """The shares form (docs/controller.md): projecting chi, mu and the setpoints out
+    of (10)-(13) leaves the optimum unchanged (the paper's literal form solved by
+    Gurobi where installed)."""
     lit = MinmaxMPC(P, gains=gains, settings=EXACT, formulation="paper",
                     solver="gurobi" if HAS_GUROBI else "scip")
     shares = MinmaxMPC(P, gains=gains, settings=EXACT)
@@ -152,7 +153,7 @@ def test_recovered_setpoints_reproduce_both_cases(gains):
 
 @pytest.mark.parametrize("gains", [pytest.param("fixed", marks=pytest.mark.slow), "adaptive"])
 def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
-    """TIE_BREAK_NOTE: the tie-break plan has Problem 1's value (within 1e-7 of the
+    """The tie-break (docs/controller.md): its plan has Problem 1's value (within 1e-7 of the
     optimum and the feasibility tolerance), the optimum's FC commitment, and a cost
     of both cases no higher than the plain optimum's (by a statement of the cases'
     costs written here, which Problem1.case_costs must equal)."""

@@ -1,4 +1,4 @@
-"""The tie-break stage (TIE_BREAK_NOTE in controller/problem.py): its plan is
+"""The tie-break stage (docs/controller.md, Derivations): its plan is
 Pareto robustly optimal among the optima of the optimum's FC commitment, it is
 applied where the optimum's point is feasible only to the solver's tolerance,
 and where it fails the step says so.

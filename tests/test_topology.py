@@ -210,8 +210,9 @@ def test_four_unit_adaptive_value_never_above_fixed():
 @pytest.mark.slow
 @pytest.mark.parametrize("gains", ["fixed", "adaptive"])
 def test_three_units_shares_form_has_the_papers_bilinear_optimum(gains):
-    """The projection (SHARES_NOTE) for N units against the paper's literal form with
-    chi_i, mu and the setpoints as variables and chi_i d_i = mu for every unit."""
+    """The projection (docs/controller.md, Derivations) for N units against the
+    paper's literal form with chi_i, mu and the setpoints as variables and
+    chi_i d_i = mu for every unit."""
     T, Ps, insts = _case_study(2, 1, 16, seed=3)
     # the instances the bilinear adaptive form solves in under 0.4 s on an idle 2-core
     # machine (the others of the 16 take 2-5 s, one over a minute)
@@ -288,8 +289,8 @@ def test_four_unit_softened_problem_is_an_exact_penalty_and_the_fallback(gains):
 
 @pytest.mark.slow
 def test_four_unit_tie_break_keeps_the_optimum():
-    """TIE_BREAK_NOTE for N units: the tie-break stage is applied, and the plan it
-    gives has the plain optimum's value of Problem 1 (within its 1e-7 and the gap)."""
+    """The tie-break (docs/controller.md) for N units: the stage is applied, and the
+    plan it gives has the plain optimum's value of Problem 1 (within its 1e-7 and the gap)."""
     T, Ps, insts = _case_study(2, 2, 6, seed=71)
     tied = MinmaxMPC(Ps, "adaptive", settings=EXACT, topology=T)
     plain = MinmaxMPC(Ps, "adaptive", settings=replace(EXACT, tie_break=False), topology=T)
