@@ -145,9 +145,11 @@ def provenance(folder: Path) -> dict:
                          f"provenance.json, no {MADE_BY}); let this script make it") from None
 
 
-def header(result: str, folder: Path, machine: str) -> str:
+def header(result: str, folder: Path, machine: str, table: str = "") -> str:
     p = provenance(folder)
     cmd = "droopmpc " + " ".join(RESULTS[result][0]) + " --out FOLDER"
+    if table == "validation.md":
+        cmd = f"{cmd}` then `droopmpc validate FOLDER"
     local = " with local changes" if p["dirty"] else ""
     return (f"<!-- made by scripts/make_docs_figures.py; do not edit -->\n"
             f"*Made by `{cmd}` at commit {p['commit']}{local}, {p['date']}, on "
@@ -187,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
         head = header(result, folder, args.machine)
         for table in TABLES.get(result, ()):
             text = (folder / table).read_text()
-            (GENERATED / f"{result}_{table}").write_text(head + text)
+            (GENERATED / f"{result}_{table}").write_text(
+                header(result, folder, args.machine, table) + text)
         if result in ("study", "four_units"):
             (GENERATED / f"{result}_gains.md").write_text(
                 head + gains_table(folder / "adaptive"))
