@@ -12,7 +12,7 @@ each run's ``run.json``.
     python benchmarks/campaign_speed.py [--windows 4] [--hours 168]
                                         [--configurations adaptive fixed]
 
-Goals (issue 11): 2 workers >= 1.8 x one worker; the year projected at <= 15 min.
+Goals: 2 workers >= 1.8 x one worker; the year projected at <= 15 min.
 """
 
 from __future__ import annotations

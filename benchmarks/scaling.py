@@ -17,7 +17,7 @@ growth exponent b of a least-squares fit median ~ N^b over the N measured.
     python benchmarks/scaling.py [--n 20] [--sizes 2,3,4,6,8] [--time-limit 5]
                                  [--csv FILE]
 
-The goals of issue 14: N = 4 adaptive mean <= 0.5 s with global optimality;
+The goals: N = 4 adaptive mean <= 0.5 s with global optimality;
 N = 8 solved to gap <= 1e-4 within 5 s on >= 95 % of instances.
 
 ``--fmu``: also 48 h of the generated FMU for each N (the study's data, PV and
