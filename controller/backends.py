@@ -155,7 +155,7 @@ class ScipBackend:
 
 class _ScipModel:
     """One SCIP model per problem, built once and then changed in place between
-    instances (the persistent-model lever, README "Speed"): after freeTransform,
+    instances (the persistent-model lever, docs/benchmarks.md): after freeTransform,
     the sides, the variable bounds and the linear coefficients that depend on the
     parameters are changed. The model is rebuilt whenever that would not give
     the same original problem as building it afresh (a coefficient that becomes
@@ -185,7 +185,7 @@ class _ScipModel:
             # so a warm-started model (used once) keeps the default
             m.setParam("limits/maxorigsol", 0)
         if data.convex:
-            # measured on benchmarks/mpc_speed.py (README, "Speed"): on the convex
+            # measured on benchmarks/mpc_speed.py (docs/benchmarks.md): on the convex
             # MIQCP SCIP's primal heuristics (undercover, sub-NLP, RENS) cost more
             # than they find, and the aggregation (c-MIR) separator runs 100 root
             # rounds on the outer approximation of the quadratic cost: both off

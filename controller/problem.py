@@ -8,7 +8,7 @@ Gurobi take :class:`QCQP` data that :meth:`Problem1.qcqp` extracts from the grap
 exactly: every constraint is at most quadratic, so its constant, its gradient at
 0 and its (constant) Hessian define it. The extraction checks that.
 
-Cases sigma (README, "Our readings of the paper"): ``high`` pairs w_PV^high with w_L^low (largest
+Cases sigma (docs/paper.md): ``high`` pairs w_PV^high with w_L^low (largest
 surplus), ``low`` pairs w_PV^low with w_L^high (largest deficit).
 
 The grid-forming units come from a :class:`~microgrid.Topology`
@@ -31,7 +31,7 @@ solution (smallest gains, frequency deviations centred in the band). The paper's
 literal form (``"paper"``: chi, mu, u as variables, the bilinear chi_B d_B = mu and
 (11a-d) with big-Ms) is kept as the reference; the tests show both reach the same
 optimum. Measured on benchmarks/mpc_speed.py, the projection makes the adaptive
-MPC 8-11x faster per instance with SCIP (README, "Speed").
+MPC 8-11x faster per instance with SCIP (docs/benchmarks.md).
 
 In the paper's form the deviations d_i^sigma = p_i^sigma - u_i are variables with
 the valid bounds chi_min d_i in [mu_min, mu_max] that (10)-(13) imply, and valid

@@ -71,7 +71,7 @@ class PlantSettings(PlantDynamics):
     Their defaults are the FMU's start values but one: the experiments ramp every
     update over ``T_ramp`` = 5 s, the shortest ramp that keeps the frequency in its
     band and the FC's power from reversing on the worst update (``droopmpc
-    ramps``; README, "Ramped references"). The FMU on its own, and ``T_ramp = 0``,
+    ramps``; docs/results/ramps.md). The FMU on its own, and ``T_ramp = 0``,
     is the paper's model with stepped references."""
 
     T_ramp: float = 5.0

@@ -3,7 +3,7 @@
 A failure names the file, column and first differing row, and says whether the
 numerical stack or the FMU sources moved since the files were made. Regenerate
 with ``python scripts/regenerate_golden.py`` only for a change meant to change
-results (README, "Golden regression").
+results (docs/testing.md).
 
 Tolerances:
 

@@ -46,7 +46,7 @@ Adaptive vs fixed: PV energy +9.3%, FC energy -11.3% (paper: +7.5 %, −6 %).
 
 
 def test_comparison_table_is_table_iii_with_our_extra_rows():
-    """Every label, value, format and the paper's numbers, as the README shows them."""
+    """Every label, value, format and the paper's numbers, as the study's table.md writes them."""
     assert comparison_table({"adaptive": ADAPTIVE, "fixed": FIXED}) == TABLE
 
 

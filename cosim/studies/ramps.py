@@ -28,7 +28,7 @@ rate r = du_F/dt the droop (7a) compares the *filtered* power (7b), which lags
 the power by tau_F r, with the reference, so the power leads its reference by
 the closed form of :func:`lead_closed_form`, about tau_F |r|. The FC therefore
 arrives at p_F_min that much early and dips below it by about tau_F |du_F| /
-T_ramp before it settles, for any finite ramp. ``choose`` applies the README's
+T_ramp before it settles, for any finite ramp. ``choose`` applies docs/results/ramps.md's
 reading of the rule for the default ("Our readings of the paper"): the shortest
 ramp with |mu| <= the band and the FC's power above 0 (it never reverses) for
 every gain pair and both moves at X = 0.1 pu.
