@@ -5,6 +5,8 @@ that ends inside a communication step."""
 
 from __future__ import annotations
 
+import json
+import subprocess
 import sys
 from pathlib import Path
 
@@ -12,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from cosim.studies.ramps import MOVES, TAU, case, choose, table
 from plant import Plant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -158,11 +161,6 @@ def test_the_ramp_sweep_measures_what_the_step_does_and_the_ramp_avoids(tmp_path
     of any ramp: by less than tau_F du_F / T_ramp. The missed FC energy is the
     move delivered late by T/2, du x 15 s, less the droop loop's lag behind the
     ramp (< 5 %). The rule picks 5 s: with 3 s the FC's power would reverse."""
-    import json
-    import subprocess
-
-    from cosim.studies.ramps import MOVES, TAU, case, choose
-
     out = tmp_path / "ramps"
     res = subprocess.run([sys.executable, "-m", "cosim.cli", "ramps", "--out", str(out),
                           "--quick", "--workers", "1"], capture_output=True, text=True,
@@ -209,3 +207,21 @@ def test_a_pv_ramp_under_moving_sunshine_ends_without_a_jump(fmu_path, base_inpu
     assert np.max(np.abs(np.diff(effective))) < 0.013
     assert np.all(ref[t[1:] >= T] == 1.2)
     assert np.allclose(p_pv[-20:], w[-21:-1], atol=0.011)  # 1 s (tau_PV) behind
+
+
+def test_one_ramped_update_leads_its_reference_by_the_closed_form(fmu_path):
+    """One case of the ramp sweep, in-process: the gain swap with the 1-pu move over
+    30 s. The FC's power runs ahead of its ramping reference by the closed form of
+    the linearised droop (7a)-(7b) and dips below p_F_min by less than
+    tau_F du_F / T_ramp; stepped, the same update leaves the band. The rule then
+    picks the ramp of these two that keeps both."""
+    ramped = case(30.0, 3.141, 0.314, 0.1, "1pu", fmu_path=fmu_path)
+    stepped = case(0.0, 3.141, 0.314, 0.1, "1pu", fmu_path=fmu_path)
+    before, after = MOVES["1pu"]
+    du = before["u_F"] - after["u_F"]
+    assert ramped["lead"] == pytest.approx(ramped["lead_closed_form"], rel=1e-3)
+    assert 0.0 < ramped["fc_undershoot"] < TAU * du / 30.0
+    assert ramped["mu_peak"] < 0.05 < 0.314 < stepped["mu_peak"]
+    assert choose([stepped, ramped]) == 30.0
+    assert "| 1pu | 0.1 | 30 |" in table([stepped, ramped])
+
