@@ -49,9 +49,10 @@ def platform_dir() -> str:
     return f"binaries/{fmpy.platform}"
 
 
-def binary_name() -> str:
+def binary_name(identifier: str = MODEL_IDENTIFIER) -> str:
+    """The file name of an FMU's binary: its modelIdentifier and this platform's suffix."""
     ext = {"windows": ".dll", "darwin": ".dylib"}.get(fmpy.system, ".so")
-    return f"{MODEL_IDENTIFIER}{ext}"
+    return f"{identifier}{ext}"
 
 
 def source_digest(source_dir: Path = FMU_SOURCE_DIR) -> str:
@@ -88,15 +89,16 @@ def _cmake() -> str:
     return exe
 
 
-def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str) -> None:
-    """fmu/CMakeLists.txt: the binary into unzipdir/binaries/<platform>."""
+def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str,
+             identifier: str = MODEL_IDENTIFIER) -> None:
+    """fmu/CMakeLists.txt: the binary ``identifier`` into unzipdir/binaries/<platform>."""
     cc = find_c_compiler()
     build_dir = unzipdir.parent / "cmake-build"
     configure = [_cmake(), "-S", str(source_dir), "-B", str(build_dir),
                  f"-DCMAKE_C_COMPILER={cc}", "-DCMAKE_BUILD_TYPE=Release",
                  f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
                  f"-DFMU_BINARIES_DIR={unzipdir / platform_dir()}",
-                 f"-DMODEL_BUILD_ID={digest}"]
+                 f"-DMODEL_BUILD_ID={digest}", f"-DMODEL_IDENTIFIER={identifier}"]
     with open(log, "w") as out:
         for cmd in (configure, [_cmake(), "--build", str(build_dir), "--config", "Release"]):
             out.write("$ " + " ".join(cmd) + "\n")
@@ -105,8 +107,9 @@ def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str) -> None:
             if result.returncode != 0:
                 tail = log.read_text()[-3000:]
                 raise PlantBuildError(f"building the FMU failed (full log: {log}):\n{tail}")
-    if not (unzipdir / platform_dir() / binary_name()).is_file():
-        raise PlantBuildError(f"the build made no {platform_dir()}/{binary_name()} (log: {log})")
+    binary = f"{platform_dir()}/{binary_name(identifier)}"
+    if not (unzipdir / binary).is_file():
+        raise PlantBuildError(f"the build made no {binary} (log: {log})")
 
 
 def topology_sources(topology: Topology, dynamics: PlantDynamics | None = None,
@@ -148,13 +151,14 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
         build_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise PlantBuildError(f"cannot create the FMU build folder {build_dir}: {exc}") from None
-    name = MODEL_IDENTIFIER
+    name = identifier = MODEL_IDENTIFIER
     if topology is not None:
         with open(build_dir / ".lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
             source_dir = topology_sources(topology, build_dir=build_dir,
                                           source_dir=source_dir)
         name = f"{MODEL_IDENTIFIER}-{generate.digest(topology, PlantDynamics())[:16]}"
+        identifier = generate.model_identifier(topology)
     fmu_path = build_dir / f"{name}.fmu"
     stamp = build_dir / f"{name}.sha256"
     source_dir = Path(source_dir)
@@ -169,7 +173,7 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
             shutil.copy(source_dir / DESCRIPTION, unzipdir / "modelDescription.xml")
             for file, rel in SOURCES.items():
                 shutil.copy(source_dir / rel, unzipdir / "sources" / file)
-            _compile(source_dir, unzipdir, build_dir / f"{name}.build.log", digest)
+            _compile(source_dir, unzipdir, build_dir / f"{name}.build.log", digest, identifier)
             partial = fmu_path.with_suffix(".fmu.part")
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
                 for path in sorted(unzipdir.rglob("*")):

@@ -28,7 +28,7 @@ import uuid
 from dataclasses import asdict
 from pathlib import Path
 
-from microgrid import Topology
+from microgrid import Topology, paper
 
 from .parameters import (
     CHI_START,
@@ -39,6 +39,7 @@ from .parameters import (
     PlantDynamics,
     unit_parameters,
 )
+from .resources import MODEL_IDENTIFIER
 
 # value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
 # the step counter from 240 (or the next free ones in a larger microgrid)
@@ -51,6 +52,18 @@ def digest(topology: Topology, dynamics: PlantDynamics) -> str:
     """SHA-256 of everything the generated sources are made from."""
     text = json.dumps([topology.to_tables(), asdict(dynamics)], sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def model_identifier(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
+    """The FMU's modelIdentifier, and so its binary's name: ``DroopMicrogrid`` for the
+    paper's microgrid (the committed sources), ``DroopMicrogrid_<digest>`` for any
+    other. Hosts tell FMUs apart by it (FMI++ caches loaded FMUs by it, and source
+    FMUs linked into one program need distinct names), so two different microgrids
+    never share one."""
+    dynamics = dynamics or PlantDynamics()
+    if topology == paper() and dynamics == PlantDynamics():
+        return MODEL_IDENTIFIER
+    return f"{MODEL_IDENTIFIER}_{digest(topology, dynamics)[:12]}"
 
 
 class _Table:
@@ -226,7 +239,7 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
              '  generationTool="droopmpc (model.c; config.h and this file from '
              'plant/generate.py)"',
              '  variableNamingConvention="flat"', '  numberOfEventIndicators="0">',
-             "  <CoSimulation", '    modelIdentifier="DroopMicrogrid"',
+             "  <CoSimulation", f'    modelIdentifier="{model_identifier(topology, dynamics)}"',
              '    canHandleVariableCommunicationStepSize="true"',
              '    canGetAndSetFMUstate="true"', '    canSerializeFMUstate="true"',
              '    canNotUseMemoryManagementFunctions="false">', "    <SourceFiles>",
@@ -344,7 +357,7 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
     parameter_fields, parameter_defaults = _parameter_fields(t)
     return CONFIG_TEMPLATE.substitute(
         topology=", ".join(f"{u.name}: {u.kind}" for u in units),
-        guid=guid(topology, dynamics),
+        guid=guid(topology, dynamics), model_identifier=model_identifier(topology, dynamics),
         n_fc=len(fcs), n_bat=len(bats), vr_inputs=VR_INPUTS, vr_parameters=VR_PARAMETERS,
         vr_outputs=VR_OUTPUTS, value_references="\n".join(enum_rows), variables=var_block,
         error_weights=", ".join(weights), parameter_fields=parameter_fields,

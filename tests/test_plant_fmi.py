@@ -195,7 +195,9 @@ def test_each_call_is_allowed_only_in_its_states(fmu_path, tmp_path):
     msg = r.refused(f.getReal, [r.vr["p_F"]])
     assert "fmi2GetReal is not allowed in state 'instantiated'" in msg
     assert "not allowed in state 'instantiated'" in r.refused(f.doStep, 0.0, 1.0)
-    assert "not allowed in state 'instantiated'" in r.refused(f.getFMUstate)
+    state = f.getFMUstate()  # the state table allows it from instantiation on
+    f.setFMUstate(state)
+    f.freeFMUstate(state)
     r.start()
     assert "fmi2SetupExperiment is not allowed in state 'step mode'" in r.refused(
         f.setupExperiment)

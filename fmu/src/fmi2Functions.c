@@ -14,6 +14,16 @@
  * Errors never crash the host: every failure returns fmi2Error with a log
  * message saying what was wrong; a failed step leaves the instance in an
  * error state from which fmi2SetFMUstate or fmi2Reset recover.
+ *
+ * Logging: one flag per log category of the model description. Errors
+ * (logStatusError) are reported from instantiation on, whatever loggingOn says,
+ * because a host that gets fmi2Error needs the reason; fmi2SetDebugLogging
+ * switches categories on and off as the standard says (n = 0: all of them) and
+ * refuses a category the FMU does not declare.
+ *
+ * Only the FMI functions are exported: everything else has hidden visibility
+ * (CMakeLists.txt), so two FMUs in one process, or a host with functions of the
+ * same names, never call each other's model_* or solver_*.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -42,8 +52,10 @@ static const char *const phase_names[] = {"instantiated", "initialization mode",
  * inputs also in step mode (check_settable refines by causality) */
 #define MASK_fmi2GetValue (IN(ST_INIT) | IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
 #define MASK_fmi2SetValue (IN(ST_INSTANTIATED) | IN(ST_INIT) | IN(ST_STEP))
-#define MASK_fmi2GetFMUstate (IN(ST_INIT) | IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
-#define MASK_fmi2SetFMUstate (IN(ST_INIT) | IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
+/* the state table allows the FMU-state functions in every state but after an
+ * fmi2Fatal (which this FMU never returns) */
+#define MASK_fmi2GetFMUstate MASK_ANY
+#define MASK_fmi2SetFMUstate MASK_ANY
 #define MASK_fmi2SerializeFMUstate MASK_fmi2GetFMUstate
 #define MASK_fmi2DoStep IN(ST_STEP)
 #define MASK_fmi2GetStatus (IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
@@ -56,11 +68,17 @@ typedef struct {
     Phase phase;
 } Snapshot;
 
+/* the log categories of the model description, in its order */
+static const char *const log_categories[] = {"logStatusError"};
+#define N_LOG_CATEGORIES (sizeof log_categories / sizeof log_categories[0])
+
 typedef struct {
     Snapshot now;
     fmi2CallbackFunctions cb;
     char name[128];
-    int logging;
+    int log_on[N_LOG_CATEGORIES];
+    int stop_defined;      /* fmi2SetupExperiment gave a stop time ... */
+    double stop_time;      /* ... past which fmi2DoStep refuses to step */
     int tolerance_set;     /* fmi2SetupExperiment gave a tolerance ... */
     double tolerance;
     int tolerance_vr_set;  /* ... and the parameter it sets was not set itself */
@@ -76,12 +94,21 @@ typedef struct {
     Snapshot snap;
 } Serialized;
 
+static int category_index(const char *category) {
+    size_t i;
+    for (i = 0; i < N_LOG_CATEGORIES; i++)
+        if (category && strcmp(category, log_categories[i]) == 0) return (int)i;
+    return -1;
+}
+
 static void logf_(Instance *c, fmi2Status status, const char *category, const char *fmt, ...) {
     char buf[1024];
     va_list ap;
     size_t i;
+    int k = category_index(category);
+    (void)status;
     if (!c || !c->cb.logger) return;
-    if (status == fmi2OK && !c->logging) return;
+    if (k < 0 || !c->log_on[k]) return;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
@@ -125,9 +152,23 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean on, size_t n, const fmi2String cats[]) {
     Instance *c = (Instance *)comp;
-    (void)n; (void)cats;
+    size_t i;
     if (!c) return fmi2Error;
-    c->logging = on ? 1 : 0;
+    if (n > 0 && !cats) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SetDebugLogging: %lu categories but NULL",
+              (unsigned long)n);
+        return fmi2Error;
+    }
+    for (i = 0; i < n; i++)  /* all or nothing: check every name first */
+        if (category_index(cats[i]) < 0) {
+            logf_(c, fmi2Error, "logStatusError",
+                  "fmi2SetDebugLogging: unknown log category '%s' (this FMU has: logStatusError)",
+                  cats[i] ? cats[i] : "NULL");
+            return fmi2Error;
+        }
+    if (n == 0)
+        for (i = 0; i < N_LOG_CATEGORIES; i++) c->log_on[i] = on ? 1 : 0;
+    for (i = 0; i < n; i++) c->log_on[category_index(cats[i])] = on ? 1 : 0;
     return fmi2OK;
 }
 
@@ -141,7 +182,8 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     if (!c) return NULL;
     c->cb = *cb;
     snprintf(c->name, sizeof c->name, "%s", name ? name : "instance");
-    c->logging = logging ? 1 : 0;
+    (void)logging;  /* the only category is logStatusError, reported from the start */
+    c->log_on[category_index("logStatusError")] = 1;
     if (type != fmi2CoSimulation) {
         logf_(c, fmi2Error, "logStatusError", "fmi2Instantiate: only co-simulation is supported");
         cb->freeMemory(c);
@@ -167,13 +209,19 @@ void fmi2FreeInstance(fmi2Component comp) {
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tol_defined, fmi2Real tol,
                                fmi2Real t0, fmi2Boolean stop_defined, fmi2Real t_stop) {
     Instance *c = (Instance *)comp;
-    (void)stop_defined; (void)t_stop;
     if (check_phase(c, "fmi2SetupExperiment", MASK_fmi2SetupExperiment)) return fmi2Error;
     if (!isfinite(t0)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2SetupExperiment: start time %g is not finite",
               t0);
         return fmi2Error;
     }
+    if (stop_defined && !(t_stop >= t0)) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2SetupExperiment: stop time %g is before the start time %g", t_stop, t0);
+        return fmi2Error;
+    }
+    c->stop_defined = stop_defined ? 1 : 0;
+    c->stop_time = t_stop;
     if (tol_defined) {  /* the same range as the parameter it sets */
         const VarInfo *v = find(TOLERANCE_VR, T_REAL);
         if (!(tol >= v->min && tol <= v->max)) {
@@ -227,6 +275,7 @@ fmi2Status fmi2Reset(fmi2Component comp) {
     if (check_phase(c, "fmi2Reset", MASK_fmi2Reset)) return fmi2Error;
     memset(&c->now, 0, sizeof c->now);
     c->tolerance_set = c->tolerance_vr_set = 0;
+    c->stop_defined = 0;
     model_set_defaults(&c->now.m);
     c->now.phase = ST_INSTANTIATED;
     return fmi2OK;
@@ -234,26 +283,61 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 
 /* ---- getters and setters -------------------------------------------------- */
 
+/* Where the values of a get call are read. In initialization mode the outputs
+ * must already be those the instance will start from: the synchronized steady
+ * state of the parameters and inputs set so far. They are computed on a copy,
+ * the instance itself initialising at fmi2ExitInitializationMode from the same
+ * values, so the two agree. Outside initialization mode: the instance. */
+static fmi2Status source_of(Instance *c, const char *fn, const VarInfo *v, ModelData *scratch,
+                            int *ready, const ModelData **m) {
+    char msg[512];
+    if (c->now.phase != ST_INIT || v->kind != K_OUTPUT) {
+        *m = &c->now.m;
+        return fmi2OK;
+    }
+    if (!*ready) {
+        *scratch = c->now.m;
+        if (c->tolerance_set && !c->tolerance_vr_set)
+            *(double *)((char *)scratch + find(TOLERANCE_VR, T_REAL)->offset) = c->tolerance;
+        if (model_initialize(scratch, msg, sizeof msg) != MODEL_OK) {
+            logf_(c, fmi2Error, "logStatusError", "%s of output %s in initialization mode: %s",
+                  fn, v->name, msg);
+            return fmi2Error;
+        }
+        *ready = 1;
+    }
+    *m = scratch;
+    return fmi2OK;
+}
+
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
     Instance *c = (Instance *)comp;
+    ModelData scratch;
+    const ModelData *m;
+    int ready = 0;
     size_t i;
     if (check_phase(c, "fmi2GetReal", MASK_fmi2GetValue)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], T_REAL);
         if (!v) return bad_vr(c, "fmi2GetReal", vr[i], T_REAL);
-        value[i] = *(const double *)((const char *)&c->now.m + v->offset);
+        if (source_of(c, "fmi2GetReal", v, &scratch, &ready, &m)) return fmi2Error;
+        value[i] = *(const double *)((const char *)m + v->offset);
     }
     return fmi2OK;
 }
 
 static fmi2Status get_int(Instance *c, const char *fn, VarType t, const fmi2ValueReference vr[],
                           size_t n, int value[]) {
+    ModelData scratch;
+    const ModelData *m;
+    int ready = 0;
     size_t i;
     if (check_phase(c, fn, MASK_fmi2GetValue)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], t);
         if (!v) return bad_vr(c, fn, vr[i], t);
-        value[i] = *(const int *)((const char *)&c->now.m + v->offset);
+        if (source_of(c, fn, v, &scratch, &ready, &m)) return fmi2Error;
+        value[i] = *(const int *)((const char *)m + v->offset);
     }
     return fmi2OK;
 }
@@ -363,6 +447,10 @@ fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
     if (check_phase(c, "fmi2GetFMUstate", MASK_fmi2GetFMUstate)) return fmi2Error;
+    if (!state) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: NULL pointer to the state");
+        return fmi2Error;
+    }
     if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
     if (!*state) {
         logf_(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
@@ -385,14 +473,24 @@ fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
     Instance *c = (Instance *)comp;
-    if (!c || !state) return fmi2Error;
+    if (!c) return fmi2Error;
+    if (!state) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2FreeFMUstate: NULL pointer to the state");
+        return fmi2Error;
+    }
     if (*state) c->cb.freeMemory(*state);
     *state = NULL;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size) {
-    (void)comp; (void)state;
+    Instance *c = (Instance *)comp;
+    if (!c) return fmi2Error;
+    if (!state || !size) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SerializedFMUstateSize: NULL %s",
+              state ? "size" : "state");
+        return fmi2Error;
+    }
     *size = sizeof(Serialized);
     return fmi2OK;
 }
@@ -401,7 +499,11 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byt
     Instance *c = (Instance *)comp;
     Serialized s;
     if (check_phase(c, "fmi2SerializeFMUstate", MASK_fmi2SerializeFMUstate)) return fmi2Error;
-    if (!state) return fmi2Error;
+    if (!state || !bytes) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: NULL %s",
+              state ? "buffer" : "state");
+        return fmi2Error;
+    }
     if (size < sizeof(Serialized)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer of %lu bytes is too small",
               (unsigned long)size);
@@ -420,7 +522,11 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], s
     Instance *c = (Instance *)comp;
     Serialized s;
     if (check_phase(c, "fmi2DeSerializeFMUstate", MASK_ANY)) return fmi2Error;
-    if (!state) return fmi2Error;
+    if (!state || !bytes) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: NULL %s",
+              state ? "buffer" : "pointer to the state");
+        return fmi2Error;
+    }
     if (size != sizeof(Serialized)) {
         logf_(c, fmi2Error, "logStatusError",
               "fmi2DeSerializeFMUstate: %lu bytes given, a state of this FMU has %lu",
@@ -440,7 +546,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], s
         return fmi2Error;
     }
     if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
-    if (!*state) return fmi2Error;
+    if (!*state) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: out of memory");
+        return fmi2Error;
+    }
     memcpy(*state, &s.snap, sizeof(Snapshot));
     return fmi2OK;
 }
@@ -493,6 +602,12 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
               "fmi2DoStep: communication point %.17g does not match the FMU time %.17g", t, s->time);
         return fmi2Error;
     }
+    if (c->stop_defined && s->time + h > c->stop_time + 1e-9 * fmax(1.0, fabs(c->stop_time))) {
+        logf_(c, fmi2Error, "logStatusError",
+              "fmi2DoStep: a step to t = %.17g s would pass the stop time %.17g s set by "
+              "fmi2SetupExperiment", s->time + h, c->stop_time);
+        return fmi2Error;
+    }
     model_event(&s->m, s->time);
     /* in pieces that end where the right-hand side has a kink (a ramp ends), so
      * the error control never steps across one */
@@ -519,8 +634,11 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
 }
 
 fmi2Status fmi2CancelStep(fmi2Component comp) {
-    (void)comp;
-    return fmi2Error;  /* doStep is synchronous */
+    Instance *c = (Instance *)comp;
+    if (!c) return fmi2Error;
+    logf_(c, fmi2Error, "logStatusError",
+          "fmi2CancelStep: fmi2DoStep is synchronous, there is no pending step to cancel");
+    return fmi2Error;
 }
 
 /* doStep is synchronous, so fmi2DoStepStatus and fmi2PendingStatus never have
