@@ -196,8 +196,6 @@ def cmd_sensitivity(args) -> int:
 def cmd_ramps(args) -> int:
     from .studies.ramps import ramps
 
-    if args.workers is not None and args.workers < 1:
-        raise UserError(f"--workers = {args.workers} must be an integer >= 1")
     print(ramps(Path(args.out), quick=args.quick, workers=args.workers))
     return 0
 

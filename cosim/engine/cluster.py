@@ -19,6 +19,28 @@ from typing import Any
 
 from ..errors import RunFolderError
 
+# the address schemes a Dask scheduler listens on
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_workers(workers: int | None) -> None:
+    """--workers: None (one per core) or an integer in [1, 1024]."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= 1024):
+        raise RunFolderError(f"--workers = {workers!r} must be an integer in [1, 1024]")
+
+
+def check_scheduler(scheduler: str | None) -> None:
+    """--scheduler: None or a scheduler address, scheme://host:port."""
+    if scheduler is None:
+        return
+    scheme, sep, rest = scheduler.partition("://") if isinstance(scheduler, str) else ("", "", "")
+    host, colon, port = rest.rpartition(":")
+    if not (sep and scheme in SCHEMES and host and colon and port.isdigit()
+            and 0 < int(port) < 65536):
+        raise RunFolderError(f"--scheduler = {scheduler!r} must be an address such as "
+                             f"tcp://host:8786 (schemes: {', '.join(SCHEMES)}; a port)")
+
 
 def connect(scheduler: str | None, workers: int | None):
     """``(client, cluster)``: a client of the named scheduler (cluster None), or of
@@ -27,9 +49,10 @@ def connect(scheduler: str | None, workers: int | None):
     from distributed import Client, LocalCluster  # Dask only where it runs
 
     if scheduler is not None:
+        check_scheduler(scheduler)
         try:
             return Client(scheduler, timeout="10s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise RunFolderError(f"cannot reach the Dask scheduler at {scheduler}: "
                                  f"{exc}") from None
     n = workers or os.cpu_count() or 1

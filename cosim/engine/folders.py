@@ -143,6 +143,24 @@ def _gzip_members_end(data: bytes) -> list[int]:
     return ends
 
 
+def new_output_folder(path: str | Path, what: str) -> Path:
+    """The new or empty folder ``--out`` of a sweep (``what``), made before the sweep
+    runs: one line, and nothing computed, if it exists and is not an empty folder
+    (results are never overwritten) or cannot be made or written."""
+    path = Path(path)
+    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        raise RunFolderError(f"--out {path} exists and is not an empty folder; the {what} "
+                             "never overwrites results: choose a new --out")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunFolderError(io_message(exc, f"cannot write to the output folder {path}")
+                             ) from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise RunFolderError(f"cannot write to the output folder {path}: permission denied")
+    return path
+
+
 class OwnedFolder:
     """A folder this tool writes: its marker file, manifest of files and lock."""
 

@@ -44,7 +44,7 @@ import matplotlib
 from ..analyses.plots import plot_campaign
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
 from ..config import CampaignSettings, DataSettings, ExperimentConfig
-from ..engine.cluster import close, connect
+from ..engine.cluster import check_scheduler, check_workers, close, connect
 from ..engine.folders import OwnedFolder, RunFolder, atomic_write
 from ..engine.loop import prepare
 from ..engine.policy import config_differences, differences, sha256_text
@@ -172,15 +172,11 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
              ) -> list[Outcome]:
     """Run the campaign of ``cfg`` (default: the stored one when resuming, else the
     default configuration's year) into ``out``; returns one outcome per task."""
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or not 1 <= workers <= 1024):
-        raise RunFolderError(f"--workers = {workers!r} must be an integer in [1, 1024]")
+    check_workers(workers)
     if scheduler is not None and workers is not None:
         raise RunFolderError("--workers sizes the local cluster; with --scheduler the "
                              "cluster's own workers run the tasks: give one of the two")
-    if scheduler is not None and not (isinstance(scheduler, str) and "://" in scheduler):
-        raise RunFolderError(f"--scheduler = {scheduler!r} must be an address such as "
-                             "tcp://host:8786")
+    check_scheduler(scheduler)
     folder = CampaignFolder(out)
     folder.check_ours()
     st = folder.status()

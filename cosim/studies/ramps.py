@@ -47,7 +47,8 @@ from microgrid import paper
 from plant import Plant, PlantError, steady_state
 
 from ..analyses.plots import STYLE, save
-from ..errors import RunFolderError
+from ..engine.cluster import check_workers
+from ..engine.folders import new_output_folder
 from .sensitivity import sweep as sweep_cases
 
 PAPER = MicrogridParameters()  # Table II: the band, the gain range, dT
@@ -264,17 +265,14 @@ def ramps(out: Path, quick: bool = False, workers: int | None = None,
           fmu_path: Path | None = None) -> str:
     """Run the sweep into the new or empty folder ``out``; returns the table."""
 
-    out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise RunFolderError(f"--out {out} exists and is not an empty folder; the sweep "
-                             "never overwrites results: choose a new --out")
+    check_workers(workers)
+    out = new_output_folder(out, "ramp sweep")
     Ts = (0.0, 5.0, 30.0) if quick else T_RAMP
     gains = (PAPER.chi_min, PAPER.chi_max) if quick else GAINS
     xs = (0.1,) if quick else X
     cases = [(T, a, b, X_, m) for m in MOVES for X_ in xs for T in Ts for a in gains
              for b in gains]
     results = sweep(cases, workers, fmu_path)
-    out.mkdir(parents=True, exist_ok=True)
     (out / "ramps.json").write_text(json.dumps(results, indent=1, default=float))
     text = table(results)
     (out / "ramps.md").write_text(text)

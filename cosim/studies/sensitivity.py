@@ -34,7 +34,8 @@ from ..analyses.smallsignal import (
     settling_time,
     step_response,
 )
-from ..engine.cluster import map_cases
+from ..engine.cluster import check_workers, map_cases
+from ..engine.folders import new_output_folder
 
 STEP = 1.0  # pu of setpoint moved from the battery to the FC
 BASE = dict(u_F=0.8, u_B=0.2, u_PV=0.0, w_PV=0.0, w_L=1.0, delta_F=True)
@@ -164,8 +165,8 @@ def plot(results: list[dict], out: Path) -> list[Path]:
 
 def sensitivity(out: Path, quick: bool = False, workers: int | None = None,
                 fmu_path: Path | None = None) -> str:
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_workers(workers)
+    out = new_output_folder(out, "sensitivity sweep")
     chis = (PAPER.chi_min, PAPER.chi_max, 20.0) if quick else CHI
     taus = (0.1, 0.5, 2.0) if quick else TAU
     xs = (0.05, 0.1, 0.5) if quick else X
