@@ -50,6 +50,10 @@ def callbacks(logger) -> fmi2CallbackFunctions:
     return cb
 
 
+# the most communication steps one advance() call takes (1e7: 11.6 days at 0.1 s)
+MAX_STEPS = 1e7
+
+
 def _positive(name: str, value) -> None:
     if isinstance(value, bool) or not isinstance(value, int | float | np.floating) or not (
             math.isfinite(value) and value > 0):
@@ -301,7 +305,13 @@ class Plant:
         """
         _positive("duration", duration)
         _positive("dt", dt)
-        n = int(np.ceil(duration / dt - 1e-9))
+        n = duration / dt
+        # every step's time and record is held in memory: a limit far above any use
+        # (the closed loop advances 30 min per call) keeps a typo from asking for TiB
+        if not n <= MAX_STEPS:
+            raise PlantError(f"advance: duration = {duration!r} s in steps of dt = {dt!r} s is "
+                             f"{n:.3g} steps; at most {MAX_STEPS:.0e} per call")
+        n = int(np.ceil(n - 1e-9))
         times = np.empty(n)
         data = np.empty((n, len(record)))
         t_end = self.time + duration

@@ -75,6 +75,8 @@ def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path, base
             p.step(10.0)
         text = str(info.value)
         assert "t = 10" in text and "R = 1" in text
+        # every count in the message is set (held ones were read uninitialised)
+        assert "(1 of 2 grid-forming units connected, 0 held on an energy limit)" in text
         # the failed instance refuses further steps until a state is restored
         with pytest.raises(PlantError, match="an earlier step failed"):
             p.step(1.0)
@@ -134,7 +136,9 @@ def test_a_closed_plant_raises_instead_of_crashing(fmu_path, base_inputs):
 
 @pytest.mark.parametrize("args, name", [((10.0, 0.0), "dt = 0.0"), ((-1.0, 1.0), "duration"),
                                         ((math.nan, 1.0), "duration = nan"),
-                                        ((10.0, math.inf), "dt = inf")])
+                                        ((10.0, math.inf), "dt = inf"),
+                                        ((1.0, 1e-300), "dt = 1e-300 s is 1e\\+300 steps"),
+                                        ((1e9, 1e-3), "at most 1e\\+07 per call")])
 def test_bad_advance_arguments_name_the_argument(fmu_path, args, name, base_inputs):
     with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match=name):
         p.advance(*args)

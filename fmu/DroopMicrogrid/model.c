@@ -243,6 +243,10 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
         Zr += a->a[i] * cphi[i];
         Zi += a->a[i] * sphi[i];
     }
+    /* nothing held yet: also what a loss of synchronism below reports */
+    for (i = 0; i < N_UNITS; i++) a->pinned[i] = 0;
+    a->n_pinned = 0;
+    a->leader = -1;
     a->R = sqrt(Zr * Zr + Zi * Zi);
     if (!(fabs(a->P) < a->R)) return MODEL_LOSS_OF_SYNC;
     pcc_angle(Zr, Zi, a->R, a->P, &a->sin_t0, &a->cos_t0);
@@ -250,10 +254,7 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
         a->p[i] = i == REF ? -a->a[i] * a->sin_t0
                            : a->a[i] * (sphi[i] * a->cos_t0 - cphi[i] * a->sin_t0);
         a->p_net[i] = a->p[i];
-        a->pinned[i] = 0;
     }
-    a->n_pinned = 0;
-    a->leader = -1;
     /* Energy limits are hard: inside its SoC band a battery cannot charge beyond
      * pmin(x) nor discharge beyond pmax(x), both zero at the bound, so x never
      * leaves [x_min, x_max]. A battery at that limit injects exactly the limit
