@@ -27,6 +27,7 @@ from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.data import DataError
 from controller.forecast import ForecastSettings
 from microgrid import PAPER_KEYS, Topology, check_number, paper
+from plant.generate import check_buildable
 from plant.parameters import INPUTS, PlantDynamics, check_microgrid
 
 from .errors import ConfigError
@@ -276,6 +277,7 @@ class ExperimentConfig:
                               f"{mg.dT:g} h)")
         try:
             check_microgrid(self.topology, self.plant)
+            check_buildable(self.topology, self.plant)
             # the MPC's gains and setpoints must be inputs the FMU accepts
             limits = [("[microgrid] chi_max", mg.chi_max, INPUTS["chi_storage"], "chi_<unit>"),
                       ("[microgrid] p_PV_max", mg.p_PV_max, INPUTS["u_PV"], "u_PV")]

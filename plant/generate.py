@@ -324,17 +324,40 @@ def _parameter_fields(t: _Table) -> tuple[str, str]:
     return "\n".join(lines), " \\\n".join(f"    {x}" for x in sets)
 
 
+def n_states(topology: Topology) -> int:
+    """The FMU's continuous states: per unit its angle, filtered power, two limiter
+    integrals and energy, per battery its SoC, and the PV filter and four energies."""
+    return 5 * len(topology.units) + len(topology.storage) + 5
+
+
+def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None) -> None:
+    """Refuse, in one line, a microgrid whose FMU cannot be generated: more states
+    than the solver holds, or a unit whose signal names collide with another
+    signal's (a unit named ``shed`` would make a second ``p_shed``)."""
+    n = n_states(topology)
+    if n > MAX_STATES:
+        raise ValueError(f"a plant of {len(topology.units)} units ({len(topology.switched)} "
+                         f"fuel cells, {len(topology.storage)} batteries) has {n} states, "
+                         f"more than the FMU's solver holds ({MAX_STATES}: 5 per unit, 1 per "
+                         "battery and 5 more; at most 24 fuel cells, or 20 batteries)")
+    seen: dict[str, str] = {}
+    for row in _variables(topology, dynamics or PlantDynamics()).rows:
+        if row["name"] in seen:
+            raise ValueError(f"the FMU variable {row['name']} would be declared twice ("
+                             f"{seen[row['name']]} and {row['description'][:60]}): rename the "
+                             "unit whose name makes it")
+        seen[row["name"]] = row["description"][:60]
+
+
 def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
     """``config.h`` of the microgrid: ``plant/templates/config.h.in`` filled in with
     its unit counts, value references, variable table, parameter fields, defaults
     and names."""
     dynamics = dynamics or PlantDynamics()
+    check_buildable(topology, dynamics)
     units, fcs, bats = topology.units, topology.switched, topology.storage
     t = _variables(topology, dynamics)
-    n_states = 5 * len(units) + len(bats) + 5
-    if n_states > MAX_STATES:
-        raise ValueError(f"the plant of {len(units)} units has {n_states} states, more than "
-                         f"the solver's {MAX_STATES} (fmu/include/solver.h)")
+    count = n_states(topology)
     enum_rows = []
     for r in t.rows:
         enum_rows.append(f"    vr_{r['name']} = {r['vr']},")
@@ -351,7 +374,7 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
         var_rows.append(f'    ENTRY(vr_{r["name"]}, "{r["name"]}", {typ}, {kind}, {r["field"]}, '
                         f'{lo}, {hi})')
     var_block = " \\\n".join(var_rows)
-    weights = ["1"] * n_states
+    weights = ["1"] * count
     weights[len(fcs)] = "0"   # the reference battery's absolute angle
     names = [u.name for u in units]
     parameter_fields, parameter_defaults = _parameter_fields(t)

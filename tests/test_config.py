@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from cli_inprocess import droopmpc, one_error_line
 
-from cosim.config import ExperimentConfig
+from cosim.config import ConfigError, ExperimentConfig
 from cosim.engine.loop import comm_grid
 
 
@@ -79,3 +79,28 @@ def test_the_communication_grid_ends_exactly_on_the_interval(run, interval):
     assert np.diff(g).max() <= rs.comm_step + 1e-9
     fine = g[g <= rs.fine_window + 1e-9]
     assert np.allclose(np.diff(fine), rs.fine_step) or len(fine) <= 1 or rs.fine_window == 0
+
+
+def _unit_tables(names_fc: list[str], names_bat: list[str]) -> dict:
+    fc = dict(kind="fc", p_min=0.2, p_max=2.0, c_Fru=0.13, c_Fru_lin=1.56, c_Fsw=0.9)
+    bat = dict(kind="battery", p_min=-1.0, p_max=1.0, x_min=0.2, x_max=3.0, x_0=0.3, c_B=0.1)
+    return {"microgrid": {"unit": [dict(fc, name=n) for n in names_fc]
+                          + [dict(bat, name=n) for n in names_bat]}}
+
+
+@pytest.mark.parametrize("name", ["shed", "curt"])
+def test_a_unit_name_that_collides_with_a_plant_signal_is_refused(name):
+    """p_shed and E_shed are the load shed, p_curt and E_curt the extra curtailment:
+    a battery of that name would declare them twice (the C build failed)."""
+    with pytest.raises(ConfigError, match=f"the FMU variable [pE]_{name} would be declared "
+                                          "twice .*rename the unit"):
+        ExperimentConfig.from_dict(_unit_tables(["F"], [name]))
+
+
+def test_more_units_than_the_fmus_solver_holds_are_refused_naming_the_limit():
+    fcs = [f"F{i}" for i in range(1, 13)]
+    bats = [f"B{i}" for i in range(1, 14)]
+    with pytest.raises(ConfigError, match="a plant of 25 units .* has 143 states, more than "
+                                          "the FMU's solver holds"):
+        ExperimentConfig.from_dict(_unit_tables(fcs, bats))
+    ExperimentConfig.from_dict(_unit_tables(fcs[:12], bats[:8]))  # 20 units: 113 states
