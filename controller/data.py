@@ -59,18 +59,40 @@ class DataError(ValueError):
     """The data cannot serve the request; the message says what is wrong."""
 
 
+# how a damaged extract is put back: the checkout's copy, or the script that makes it
+RESTORE = ("restore it from the repository (git checkout -- data/) or rebuild it with "
+           "scripts/extract_data.py (data/NOTICE.md)")
+
+
 def _read(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
+    """A shipped extract, or one line naming the file, what is wrong with it and how
+    to restore it (a truncated or foreign file, a cell that is not a number)."""
     if not path.is_file():
-        raise DataError(f"data file {path} is missing (rebuild with scripts/extract_data.py)")
-    df = pd.read_csv(path)
+        raise DataError(f"data file {path} is missing: {RESTORE}")
+    try:
+        df = pd.read_csv(path)
+    except (OSError, EOFError, UnicodeDecodeError, pd.errors.ParserError,
+            pd.errors.EmptyDataError) as exc:
+        what = ("is truncated" if isinstance(exc, EOFError) else
+                "is not a gzip-compressed CSV" if isinstance(exc, OSError | UnicodeDecodeError)
+                else f"cannot be parsed ({str(exc).splitlines()[0][:120]})")
+        raise DataError(f"data file {path} {what}: {RESTORE}") from None
     missing = [c for c in ("time", *columns) if c not in df.columns]
     if missing:
-        raise DataError(f"{path.name} lacks column(s) {', '.join(missing)}")
-    idx = pd.to_datetime(df["time"], format="ISO8601")
+        raise DataError(f"data file {path} lacks column(s) {', '.join(missing)}: {RESTORE}")
+    try:
+        idx = pd.to_datetime(df["time"], format="ISO8601")
+    except (ValueError, TypeError):
+        raise DataError(f"data file {path} has a time that is not ISO 8601: {RESTORE}") from None
     df = df.set_index(pd.DatetimeIndex(idx).tz_localize(None) if idx.dt.tz is None
                       else pd.DatetimeIndex(idx))
-    df = df[list(columns)].astype(float)
-    return df
+    bad = [c for c in columns if not pd.api.types.is_numeric_dtype(df[c])]
+    if bad:
+        col = bad[0]
+        row = int(pd.to_numeric(df[col], errors="coerce").isna().to_numpy().argmax())
+        raise DataError(f"data file {path}: column {col} has a cell that is not a number "
+                        f"({df[col].iloc[row]!r} at {df.index[row]}): {RESTORE}")
+    return df[list(columns)].astype(float)
 
 
 def seconds(ts: pd.DatetimeIndex) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import importlib.util
 import os
 import subprocess
@@ -98,6 +99,34 @@ def test_nan_and_gaps_are_reported(tmp_path):
     g.to_csv(tmp_path / GHI_FILE, index=False)
     with pytest.raises(DataError, match="GHI has a gap"):
         MicrogridData(data_dir=tmp_path)
+
+
+def _damaged(data: bytes, how: str) -> bytes:
+    if how == "truncated":
+        return data[: len(data) // 2]
+    if how == "not gzip":
+        return b"time,ghi_W_m2\n2012-01-01,1\n"
+    text = gzip.decompress(data).decode().splitlines()
+    head, row = text[0].split(","), text[500].split(",")
+    row[head.index("ghi_W_m2") if "ghi_W_m2" in head else 1] = "abc"
+    text[500] = ",".join(row)
+    return gzip.compress(("\n".join(text) + "\n").encode())
+
+
+@pytest.mark.parametrize("name", [GHI_FILE, LOAD_FILE])
+@pytest.mark.parametrize("how, what", [("truncated", "is truncated"),
+                                       ("not gzip", "is not a gzip-compressed CSV"),
+                                       ("text in a cell", "has a cell that is not a number")])
+def test_a_damaged_data_file_is_named_with_what_is_wrong_and_how_to_restore_it(
+        tmp_path, name, how, what):
+    for n in (GHI_FILE, LOAD_FILE):
+        (tmp_path / n).write_bytes((DATA_DIR / n).read_bytes())
+    (tmp_path / name).write_bytes(_damaged((DATA_DIR / name).read_bytes(), how))
+    with pytest.raises(DataError) as info:
+        MicrogridData(data_dir=tmp_path)
+    text = str(info.value)
+    assert str(tmp_path / name) in text and what in text, text
+    assert "scripts/extract_data.py" in text and "\n" not in text
 
 
 EXTRACT_PYTHON = os.environ.get("DROOPMPC_EXTRACT_PYTHON") or (
