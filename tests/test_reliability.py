@@ -476,3 +476,28 @@ def test_a_folder_of_another_format_is_refused_untouched(tmp_path, reference, fo
         expect = f"is of folder format {found}; this droopmpc reads format {FORMAT} only"
         assert expect in line, args
     assert snapshot(out) == before
+
+
+# -- 6. states that must not lie or dead-end -----------------------------------------
+def test_a_run_whose_checkpoint_is_gone_is_refused_not_recomputed(tmp_path, reference):
+    """Without checkpoint/ the plant's state at the last step is lost: --resume must
+    refuse (it cut both tables to step 0 and recomputed them), naming --restart."""
+    out = tmp_path / "run"
+    shutil.copytree(reference / "fixed", out)
+    shutil.rmtree(out / "checkpoint")
+    before = snapshot(out)
+    line = one_error_line(cli("run", "--out", str(out), "--resume", "--hours", "4",
+                              "--quiet"))
+    assert "has 6 steps but no checkpoint" in line and "--restart" in line
+    assert snapshot(out) == before
+
+
+def test_a_refused_study_request_leaves_the_complete_study_as_it_was(tmp_path):
+    """study --hours 4 into a complete 1-h study is refused; study.json kept its
+    status and hours (it said "failed", 4.0 after the refusal)."""
+    out = tmp_path / "study"
+    assert cli("study", "--hours", "1", "--out", str(out), "--quiet").returncode == 0
+    before = snapshot(out)
+    line = one_error_line(cli("study", "--hours", "4", "--out", str(out), "--quiet"))
+    assert "holds a complete run for another request" in line
+    assert snapshot(out) == before

@@ -362,6 +362,16 @@ class RunFolder(OwnedFolder):
             if old.name != "checkpoint.json" and old.stem.split("_")[-1] != str(k_done):
                 old.unlink(missing_ok=True)
 
+    def steps_recorded(self) -> int:
+        """The rows of steps.csv (0 if it is missing): the steps the tables hold."""
+        try:
+            with open(self.steps_file, "rb") as fh:
+                return max(sum(1 for _ in fh) - 1, 0)
+        except FileNotFoundError:
+            return 0
+        except OSError as exc:
+            raise RunFolderError(io_message(exc, f"cannot read {self.steps_file}")) from None
+
     def verify_checkpoint(self) -> tuple[dict, bytes, Any] | None:
         """Check the checkpoint against the tables without changing anything.
 

@@ -172,12 +172,52 @@ def reusable(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: s
     return False
 
 
+def check_new(folder: RunFolder, st: dict | None, restart: bool) -> None:
+    """Refuse to start a new run over what ``folder`` holds: any run without
+    ``restart``, and a complete one always."""
+    if st is None:
+        return
+    if not restart:
+        raise RunFolderError(
+            f"{folder.path} already holds a run (status {st.get('status')}); "
+            "continue it with --resume, start it over with --restart, or use "
+            "another --out")
+    if st.get("status") == "complete":
+        raise RunFolderError(f"{folder.path} holds a complete run, which --restart "
+                             "never discards; use another --out")
+
+
+def check_request(folder: RunFolder, cfg: ExperimentConfig, gains: str, resume: bool,
+                  restart: bool) -> None:
+    """Everything :func:`cosim.engine.loop.run` would refuse for this request before
+    it runs, touching nothing: a study checks its runs so before it writes its own
+    folder, and a refused request leaves both as they were."""
+    st = folder.status()
+    if reusable(folder, st, cfg, gains, resume):
+        return
+    if resume:
+        if st is not None:
+            resumed(folder, st, cfg, gains, None)
+            return
+        raise RunFolderError(f"{folder.path} holds no run to resume; start one without "
+                             "--resume")
+    check_new(folder, st, restart)
+
+
 def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str, fmu: Path,
           resume: bool, restart: bool):
     """Claim the folder for the run (everything checked first, then touched) and
     return the verified checkpoint to continue from (None: from step 0)."""
     if resume:
         verified = folder.verify_checkpoint()
+        recorded = max(int(st.get("steps_done", 0) or 0), folder.steps_recorded())
+        if verified is None and recorded > 0:
+            # without a checkpoint the plant's state at the last step is lost; starting
+            # from step 0 would cut and recompute what the tables hold
+            raise RunFolderError(
+                f"the run in {folder.path} has {recorded} steps but no checkpoint "
+                f"({folder.checkpoint_dir} is missing), so it cannot continue where it "
+                "stopped; nothing was changed. Start it over with --restart")
         folder.may_write(*RUN_FILES)
         # everything checked: now touch
         folder.cut_to_checkpoint(verified[0] if verified else None)
@@ -192,15 +232,8 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
                           resumed_at=[*st.get("resumed_at", []),
                                       int(verified[0]["k_done"]) if verified else 0])
         return verified
+    check_new(folder, st, restart)
     if st is not None:
-        if not restart:
-            raise RunFolderError(
-                f"{folder.path} already holds a run (status {st.get('status')}); "
-                "continue it with --resume, start it over with --restart, or use "
-                "another --out")
-        if st.get("status") == "complete":
-            raise RunFolderError(f"{folder.path} holds a complete run, which --restart "
-                                 "never discards; use another --out")
         folder.remove_own_files()
     folder.may_write(*RUN_FILES)
     folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,

@@ -29,6 +29,7 @@ from ..analyses.plots import plot_study
 from ..config import ExperimentConfig
 from ..engine.folders import RunFolder, StudyFolder, atomic_write
 from ..engine.loop import prepare
+from ..engine.policy import check_request
 from ..engine.signals import stop_on_signals
 from ..errors import USER_ERRORS, Interrupted, RunFolderError
 from .closed_loop import run
@@ -93,6 +94,8 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
         RunFolder(folder.path / g).check_ours()
         RunFolder(folder.path / g).check_format()
     prepare(cfg, "adaptive")  # validate everything before the folder is touched
+    for g in CONFIGURATIONS:  # and what each run would refuse, so a refusal changes nothing
+        check_request(RunFolder(folder.path / g), cfg, g, resume, restart)
     t0 = time.perf_counter()
     with stop_on_signals() as stop, folder.locked():
         folder.may_write(*STUDY_FILES)
