@@ -44,8 +44,9 @@ def _check_flags(args) -> None:
 def _bar(p) -> None:
     width = 30
     filled = int(width * p.k / p.steps)
-    eta = p.elapsed / p.k * (p.steps - p.k)
-    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {p.k}/{p.steps}  ETA {eta:5.1f} s  "
+    eta = p.eta()
+    eta_text = f"{eta:5.1f} s" if eta is not None else "  --   "
+    print(f"\r[{'#' * filled}{'.' * (width - filled)}] {p.k}/{p.steps}  ETA {eta_text}  "
           f"last solve {p.last_solve:.3f} s ({p.path})   ", end="", file=sys.stderr, flush=True)
 
 

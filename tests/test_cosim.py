@@ -232,3 +232,13 @@ def test_unknown_configuration_is_one_line_naming_the_allowed_ones():
     with pytest.raises(RunFolderError, match="--gains must be one of adaptive, fixed, "
                                              "adaptive_ce, adaptive_prescient, got 'ce'"):
         prepare(ExperimentConfig(), "ce")
+
+
+def test_the_eta_of_a_resumed_run_counts_from_where_it_resumed():
+    """A run resumed at step 40 of 100 that took 10 s for 10 steps has 50 steps left:
+    50 s at its own rate (counting from step 0 said 10 / 50 * 50 = 10 s)."""
+    from cosim.engine.loop import Progress
+
+    assert Progress(50, 100, 0.1, "optimal", 10.0, k0=40).eta() == pytest.approx(50.0)
+    assert Progress(50, 100, 0.1, "optimal", 10.0).eta() == pytest.approx(10.0)
+    assert Progress(40, 100, 0.1, "optimal", 0.5, k0=40).eta() is None

@@ -51,11 +51,17 @@ Finish = Callable[[RunFolder, ExperimentConfig], None]
 
 @dataclass
 class Progress:
-    k: int
-    steps: int
+    k: int               # steps done
+    steps: int           # steps of the run
     last_solve: float
     path: str
-    elapsed: float
+    elapsed: float       # s since this process started stepping, at step k0
+    k0: int = 0          # the step it started from (a resumed run's checkpoint)
+
+    def eta(self) -> float | None:
+        """Seconds left at this process's own rate (None before its first step)."""
+        done = self.k - self.k0
+        return self.elapsed / done * (self.steps - self.k) if done > 0 else None
 
 
 def comm_grid(run, interval_s: float) -> np.ndarray:
@@ -205,7 +211,8 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                               last_path=d.path)
             timing["io"] += clock() - c3
             if progress:
-                progress(Progress(k + 1, K, d.solve_time, d.path, time.perf_counter() - t_run))
+                progress(Progress(k + 1, K, d.solve_time, d.path, time.perf_counter() - t_run,
+                                  k0))
         stop.check()
         c4 = clock()
         if finish is not None:

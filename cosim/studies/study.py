@@ -142,6 +142,7 @@ def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, q
         send.close()
         procs[g] = (p, recv)
     results: dict[str, tuple[str, str]] = {}
+    first: dict[str, int] = {}
     try:
         while len(results) < len(procs):
             for g, (p, recv) in procs.items():
@@ -153,7 +154,7 @@ def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, q
                 elif not p.is_alive():
                     results[g] = ("error", f"the worker died (exit code {p.exitcode})")
             if not quiet:
-                _show(runs, time.perf_counter() - t0)
+                _show(runs, time.perf_counter() - t0, first)
             stop.check()  # Ctrl-C or SIGTERM to the parent: stop the workers too
             time.sleep(0.2)
     except BaseException:  # Ctrl-C or SIGTERM in the parent: stop the workers too
@@ -166,7 +167,7 @@ def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, q
             p.join()
             recv.close()
         if not quiet:
-            _show(runs, time.perf_counter() - t0)
+            _show(runs, time.perf_counter() - t0, first)
             print(file=sys.stderr)
     bad = {g: r for g, r in results.items() if r[0] != "ok"}
     if any(r[0] == "interrupted" for r in bad.values()):
@@ -176,7 +177,9 @@ def _run_workers(cfg, runs: dict[str, RunFolder], resume: bool, restart: bool, q
                                        bad.items()))
 
 
-def _show(folders: dict[str, RunFolder], elapsed: float) -> None:
+def _show(folders: dict[str, RunFolder], elapsed: float, first: dict[str, int]) -> None:
+    """The progress line; ``first``: each run's steps when the study started (filled
+    on the first call), so a resumed study's ETA is at this process's own rate."""
     statuses = {}
     for g, f in folders.items():  # one read each; a folder may not exist yet
         try:
@@ -188,9 +191,11 @@ def _show(folders: dict[str, RunFolder], elapsed: float) -> None:
         done, total = st.get("steps_done", 0), st.get("steps", 0) or 1
         last = f" (last solve {st['last_solve_s']:.3f} s)" if "last_solve_s" in st else ""
         parts.append(f"{g} {done}/{total}{last}")
+    for g, st in statuses.items():
+        first.setdefault(g, st.get("steps_done", 0))
     done = sum(st.get("steps_done", 0) for st in statuses.values())
     total = sum(st.get("steps", 1) for st in statuses.values())
-    frac = min(done / max(total, 1), 1)
-    eta = f"{elapsed / frac - elapsed:5.1f} s" if frac > 0 else "   --  "
+    new = done - sum(first.values())
+    eta = f"{elapsed / new * max(total - done, 0):5.1f} s" if new > 0 else "   --  "
     print(f"\r{' | '.join(parts)}  elapsed {elapsed:5.1f} s  ETA {eta}   ", end="",
           file=sys.stderr, flush=True)
