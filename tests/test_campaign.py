@@ -376,3 +376,28 @@ def test_the_summary_totals_and_differences_are_those_of_the_windows():
     row = next(ln for ln in text.splitlines() if ln.startswith("| adaptive | 2 |"))
     assert f"{np.mean(d):+.3f} [" in row
     assert isinstance(Task("fixed", pd.Timestamp("2012-01-01")).folder, str)
+
+
+@pytest.mark.slow
+def test_resume_rewrites_a_complete_tasks_lost_metrics_and_refuses_a_damaged_table(tmp_path):
+    """A complete task whose metrics.json was deleted gets it back from its tables
+    (it said "already complete" forever); one whose plant.csv.gz was cut is refused
+    in one line naming the file, as validate refuses it, with nothing changed."""
+    cfg = ExperimentConfig.from_toml(write_config(tmp_path / "a.toml", hours=1.0, windows=1,
+                                                  configurations=("fixed",)))
+    out = tmp_path / "camp"
+    campaign(cfg, out, workers=1, quiet=True)
+    task = out / "runs/fixed/20120516T0600"
+    metrics = (task / "metrics.json").read_bytes()
+    (task / "metrics.json").unlink()
+    res = cli("campaign", "--out", str(out), "--resume", "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert (task / "metrics.json").read_bytes() == metrics
+    plant = task / "plant.csv.gz"
+    plant.write_bytes(plant.read_bytes()[:-100])
+    before = {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
+              and p.name != ".lock"}
+    line = one_error_line(cli("campaign", "--out", str(out), "--resume", "--workers", "1",
+                              "--quiet"))
+    assert "plant.csv.gz" in line and "move" in line, line
+    assert {p: p.read_bytes() for p in before} == before

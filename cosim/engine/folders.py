@@ -428,6 +428,23 @@ class RunFolder(OwnedFolder):
                                  f"intervals up to the checkpoint, which claims k_done = {k}")
         return meta, fmu_state, mpc_state
 
+    def verify_complete(self, steps: int) -> None:
+        """Check a complete run's tables: its last checkpoint is of step ``steps`` and
+        the tables are exactly what it recorded, not a byte more or less (what
+        validate and plot will read). RunFolderError naming what does not match."""
+        verified = self.verify_checkpoint()
+        k = int(verified[0]["k_done"]) if verified else 0
+        if k != steps:
+            raise RunFolderError(f"the complete run in {self.path} has its last checkpoint "
+                                 f"at step {k} of {steps}; its tables cannot be trusted")
+        for name in self.TABLES:
+            size = int(verified[0][f"{name.split('.')[0]}_bytes"])
+            actual = (self.path / name).stat().st_size
+            if actual != size:
+                raise RunFolderError(f"{self.path / name} has {actual} bytes where the "
+                                     f"complete run recorded {size}; it was changed "
+                                     "after the run ended")
+
     def cut_to_checkpoint(self, meta: dict | None) -> None:
         """Drop what a kill left beyond the (verified) checkpoint."""
         for name in self.TABLES:

@@ -42,6 +42,7 @@ from pathlib import Path
 import matplotlib
 
 from ..analyses.plots import plot_campaign
+from ..analyses.report import write_run_outputs
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
 from ..config import CampaignSettings, DataSettings, ExperimentConfig
 from ..engine.cluster import check_scheduler, check_workers, close, connect
@@ -79,8 +80,10 @@ def task_config(cfg: ExperimentConfig, start) -> ExperimentConfig:
 
 
 def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
-    """``new``, ``complete`` (the same request: reused) or ``incomplete`` (resumed);
-    RunFolderError if the folder holds a run for another request or is not ours."""
+    """``new``, ``complete`` (the same request: reused), ``outputs`` (complete, its
+    tables intact, metrics.json missing: written again from them) or
+    ``incomplete`` (resumed); RunFolderError if the folder holds a run for another
+    request, is not ours, or is complete with tables changed since."""
     folder.check_ours()
     st = folder.status()
     if st is None:
@@ -92,9 +95,14 @@ def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
         raise RunFolderError(f"{folder.path} holds a run for another request: "
                              f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}; "
                              "it is never overwritten: use another --out")
-    if st.get("status") == "complete" and (folder.path / "metrics.json").is_file():
-        return "complete"
-    return "incomplete"
+    if st.get("status") != "complete":
+        return "incomplete"
+    try:  # what validate and plot will read: the tables exactly as the run left them
+        folder.verify_complete(int(st.get("steps", 0)))
+    except RunFolderError as exc:
+        raise RunFolderError(f"{exc}; move {folder.path} away and --resume runs the task "
+                             "again") from None
+    return "complete" if (folder.path / "metrics.json").is_file() else "outputs"
 
 
 # -- the task, as a worker runs it ------------------------------------------------------
@@ -116,6 +124,8 @@ def run_task(config_toml: str, gains: str, folder: str) -> dict:
                 run(cfg, gains, folder, resume=True)
         elif state == "new":
             run(cfg, gains, folder)
+        elif state == "outputs":  # the tables are whole: their metrics and figure again
+            write_run_outputs(f, cfg)
         metrics = json.loads((Path(folder) / "metrics.json").read_text())
         return {"status": "complete", "metrics": metrics, "error": ""}
     except Exception as exc:  # noqa: BLE001 (recorded in windows.csv; the others go on)
