@@ -339,7 +339,7 @@ def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None) -
         raise ValueError(f"a plant of {len(topology.units)} units ({len(topology.switched)} "
                          f"fuel cells, {len(topology.storage)} batteries) has {n} states, "
                          f"more than the FMU's solver holds ({MAX_STATES}: 5 per unit, 1 per "
-                         "battery and 5 more; at most 24 fuel cells, or 20 batteries)")
+                         "battery and 5 more: 24 units with one battery, 20 if all are batteries)")
     seen: dict[str, str] = {}
     for row in _variables(topology, dynamics or PlantDynamics()).rows:
         if row["name"] in seen:
