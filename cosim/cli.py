@@ -50,8 +50,12 @@ def _bar(p) -> None:
           f"last solve {p.last_solve:.3f} s ({p.path})   ", end="", file=sys.stderr, flush=True)
 
 
-def _fallback_warning(name: str, m: dict) -> None:
-    """Say on stderr when steps were not solved as planned (the run still completed)."""
+def warn_unsolved(name: str, m: dict, run_dir: Path) -> None:
+    """Say on stderr when steps were not solved as planned (the run still completed),
+    and name the steps a time limit cut short: their plans depend on the machine's
+    speed, so a re-run or a resume may not reproduce them bit for bit."""
+    import csv
+
     from .engine.schema import PATHS
 
     paths = m.get("paths", {})
@@ -62,6 +66,14 @@ def _fallback_warning(name: str, m: dict) -> None:
         print(f"droopmpc: warning: {name}: {sum(fell.values())} of {total} steps were not "
               f"solved to optimality ({detail}); see the 'path' and 'message' columns of "
               "steps.csv", file=sys.stderr)
+    if paths.get("time_limit"):
+        with open(run_dir / "steps.csv", newline="") as fh:
+            cut = [row["k"] for row in csv.DictReader(fh) if row.get("path") == "time_limit"]
+        shown = ", ".join(cut[:10]) + (" ..." if len(cut) > 10 else "")
+        print(f"droopmpc: warning: {name}: steps k = {shown} ended on the [solver] "
+              "time_limit: their plans depend on this machine's speed, so a re-run or "
+              "--resume may differ there (a work limit in [solver] options does not)",
+              file=sys.stderr)
 
 
 def cmd_run(args) -> int:
@@ -78,7 +90,7 @@ def cmd_run(args) -> int:
         print(file=sys.stderr)
     m = json.loads((folder.path / "metrics.json").read_text())
     gains = (folder.status() or {}).get("gains")
-    _fallback_warning(f"{gains} run", m)
+    warn_unsolved(f"{gains} run", m, folder.path)
     print(f"{gains}: PV {m['pv_energy_puh']:.3f} pu h, FC {m['fc_energy_puh']:.3f} pu h, "
           f"solve mean {m['solve_time_mean_s']:.3f} s / max {m['solve_time_max_s']:.3f} s; "
           f"results in {folder.path}")
@@ -94,7 +106,7 @@ def cmd_study(args) -> int:
     _campaign_note(cfg)
     metrics = study(cfg, args.out, resume=args.resume, restart=args.restart, quiet=args.quiet)
     for g, m in metrics.items():
-        _fallback_warning(f"{g} run", m)
+        warn_unsolved(f"{g} run", m, Path(args.out) / g)
     print((Path(args.out) / "table.md").read_text())
     print(f"results in {args.out} (metrics.json, table.md, study.png, adaptive/, fixed/)")
     return 0

@@ -242,3 +242,18 @@ def test_the_eta_of_a_resumed_run_counts_from_where_it_resumed():
     assert Progress(50, 100, 0.1, "optimal", 10.0, k0=40).eta() == pytest.approx(50.0)
     assert Progress(50, 100, 0.1, "optimal", 10.0).eta() == pytest.approx(10.0)
     assert Progress(40, 100, 0.1, "optimal", 0.5, k0=40).eta() is None
+
+
+def test_steps_cut_short_by_the_time_limit_are_named(tmp_path, capsys):
+    """A run's steps that ended on the time limit depend on the machine's speed: the
+    CLI's warning names them, so a user knows where a re-run may differ."""
+    from cosim.cli import warn_unsolved
+
+    (tmp_path / "steps.csv").write_text("k,path\n0,optimal\n1,time_limit\n2,optimal\n"
+                                        "3,time_limit\n")
+    warn_unsolved("fixed run", {"paths": {"optimal": 2, "time_limit": 2}}, tmp_path)
+    err = capsys.readouterr().err
+    assert "2 of 4 steps were not solved to optimality (time_limit: 2)" in err
+    assert "steps k = 1, 3 ended on the [solver] time_limit" in err
+    warn_unsolved("fixed run", {"paths": {"optimal": 4}}, tmp_path)
+    assert capsys.readouterr().err == ""
