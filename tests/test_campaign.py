@@ -401,3 +401,38 @@ def test_resume_rewrites_a_complete_tasks_lost_metrics_and_refuses_a_damaged_tab
                               "--quiet"))
     assert "plant.csv.gz" in line and "move" in line, line
     assert {p: p.read_bytes() for p in before} == before
+
+
+@pytest.mark.slow
+def test_a_full_disk_while_the_outputs_are_written_is_one_line_and_resumable(tmp_path,
+                                                                          monkeypatch):
+    """The disk fills as the summary is written: one line (it was an OSError
+    traceback), campaign.json says failed (it stayed "running"), the finished run is
+    kept, and --resume writes the outputs once there is room."""
+    import errno
+
+    from cosim.engine import folders
+    from cosim.errors import RunFolderError
+    from cosim.studies import campaign as campaign_module
+
+    cfg = ExperimentConfig.from_toml(write_config(tmp_path / "a.toml", hours=1.0, windows=1,
+                                                  configurations=("fixed",)))
+    out = tmp_path / "camp"
+    real = folders.atomic_write
+
+    def full(path, data):
+        if Path(path).name == "summary.md":
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(path, data)
+
+    monkeypatch.setattr(campaign_module, "atomic_write", full)
+    with pytest.raises(RunFolderError, match="No space left on device .*every finished "
+                                             "run is kept"):
+        campaign(cfg, out, workers=1, quiet=True)
+    assert json.loads((out / "campaign.json").read_text())["status"] == "failed"
+    steps = (out / "runs/fixed/20120516T0600/steps.csv").read_bytes()
+    monkeypatch.setattr(campaign_module, "atomic_write", real)
+    campaign(cfg, out, workers=1, quiet=True, resume=True)
+    assert json.loads((out / "campaign.json").read_text())["status"] == "complete"
+    assert (out / "summary.md").is_file()
+    assert (out / "runs/fixed/20120516T0600/steps.csv").read_bytes() == steps

@@ -46,7 +46,7 @@ from ..analyses.report import write_run_outputs
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
 from ..config import CampaignSettings, DataSettings, ExperimentConfig
 from ..engine.cluster import check_scheduler, check_workers, close, connect
-from ..engine.folders import OwnedFolder, RunFolder, atomic_write
+from ..engine.folders import OwnedFolder, RunFolder, atomic_write, io_message
 from ..engine.loop import prepare
 from ..engine.policy import config_differences, differences, sha256_text
 from ..engine.signals import stop_on_signals
@@ -236,11 +236,22 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
                         folder.set_status(status=status, error=f"{type(exc).__name__}: {exc}")
                     raise
                 result = [Outcome(t, outcomes[t]) for t in todo]
-                write_outputs(result, cfg, folder.path)
                 failed = sum(o.result["status"] != "complete" for o in result)
-                folder.set_status(status="complete" if not failed else "complete_with_failures",
-                                  error=None, failed=failed,
-                                  wall_time_s=round(time.perf_counter() - t0, 1))
+                try:
+                    write_outputs(result, cfg, folder.path)
+                    folder.set_status(
+                        status="complete" if not failed else "complete_with_failures",
+                        error=None, failed=failed,
+                        wall_time_s=round(time.perf_counter() - t0, 1))
+                except OSError as exc:  # a full disk: the runs are kept, --resume ends it
+                    what = io_message(exc, f"cannot write the campaign's outputs in "
+                                           f"{folder.path}")
+                    with contextlib.suppress(OSError):
+                        folder.set_status(status="failed", error=what)
+                    raise RunFolderError(f"{what}; every finished run is kept") from None
+        except OSError as exc:  # the campaign's own files (the runs record theirs)
+            raise RunFolderError(io_message(exc, f"cannot write the campaign folder "
+                                                 f"{folder.path}")) from None
         finally:
             close(client, cluster)
     return result
