@@ -66,7 +66,7 @@ def dask_cluster(tmp: Path, workers: int = 2):
         return p
 
     try:
-        spawn("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+        scheduler = spawn("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
               "--scheduler-file", str(sched_file))
         # the scheduler creates its file before it writes it: on a busy machine a read
         # can see it empty, so wait for a complete one
@@ -84,7 +84,7 @@ def dask_cluster(tmp: Path, workers: int = 2):
 
         with Client(address, timeout="30s") as c:
             c.wait_for_workers(workers, timeout=60)
-        yield address, ws
+        yield address, ws, scheduler
     finally:
         for p in reversed(procs):
             with contextlib.suppress(ProcessLookupError):
@@ -104,7 +104,7 @@ def test_a_campaign_on_a_real_scheduler_is_the_runs_it_names_and_idempotent(tmp_
     at the window start; --resume recomputes nothing and rewrites no byte."""
     cfg_file = write_config(tmp_path / "c.toml")
     out = tmp_path / "camp"
-    with dask_cluster(tmp_path) as (address, _):
+    with dask_cluster(tmp_path) as (address, _, _):
         res = cli("campaign", "--out", str(out), "--config", str(cfg_file),
                   "--scheduler", address, "--quiet")
         assert res.returncode == 0, res.stderr
@@ -146,7 +146,7 @@ def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
 
     cfg_file = write_config(tmp_path / "c.toml", hours=48.0)
     out = tmp_path / "camp"
-    with dask_cluster(tmp_path) as (address, _), Client(address, timeout="30s") as client:
+    with dask_cluster(tmp_path) as (address, _, _), Client(address, timeout="30s") as client:
         pids = client.run(os.getpid)  # worker address -> its process
         proc = subprocess.Popen([*CLI, "campaign", "--out", str(out), "--config",
                                  str(cfg_file), "--scheduler", address, "--quiet"],
@@ -436,3 +436,35 @@ def test_a_full_disk_while_the_outputs_are_written_is_one_line_and_resumable(tmp
     assert json.loads((out / "campaign.json").read_text())["status"] == "complete"
     assert (out / "summary.md").is_file()
     assert (out / "runs/fixed/20120516T0600/steps.csv").read_bytes() == steps
+
+
+@pytest.mark.slow
+def test_a_killed_scheduler_is_one_line_and_finished_tasks_stay_finished(tmp_path):
+    """kill -9 of the Dask scheduler once a task has finished: the campaign stops with
+    one line and no traceback, the finished task's run is kept complete, and
+    --resume on a local cluster runs only the rest."""
+    cfg_file = write_config(tmp_path / "c.toml", hours=1.0, windows=3,
+                            configurations=("fixed",))
+    out = tmp_path / "camp"
+    with dask_cluster(tmp_path, workers=1) as (address, _, scheduler):
+        proc = subprocess.Popen([*CLI, "campaign", "--out", str(out), "--config",
+                                 str(cfg_file), "--scheduler", address, "--quiet"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        first = out / "runs/fixed/20120516T0600/run.json"
+        deadline = time.time() + 240
+        while time.time() < deadline:
+            with contextlib.suppress(OSError, ValueError):
+                if json.loads(first.read_text())["status"] == "complete":
+                    break
+            time.sleep(0.2)
+        os.killpg(scheduler.pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 2, err
+    assert "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "lost the Dask scheduler" in lines[0], err
+    steps = (out / "runs/fixed/20120516T0600/steps.csv").stat().st_mtime_ns
+    res = cli("campaign", "--out", str(out), "--resume", "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert (pd.read_csv(out / "windows.csv")["status"] == "complete").all()
+    assert (out / "runs/fixed/20120516T0600/steps.csv").stat().st_mtime_ns == steps

@@ -50,6 +50,10 @@ def connect(scheduler: str | None, workers: int | None):
 
     if scheduler is not None:
         check_scheduler(scheduler)
+        # the client's own log lines (tracebacks when the scheduler goes away) would bury
+        # the one line the campaign prints about it
+        for name in [n for n in logging.root.manager.loggerDict if n.startswith("distributed")]:
+            logging.getLogger(name).setLevel(logging.CRITICAL)  # each has its own level
         try:
             return Client(scheduler, timeout="10s"), None
         except (OSError, TimeoutError, ValueError) as exc:

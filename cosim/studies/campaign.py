@@ -257,11 +257,29 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
     return result
 
 
+# how long the client may be without its scheduler before the campaign stops (a
+# scheduler that is restarted within it is reconnected to by Dask itself)
+SCHEDULER_GRACE_S = 20.0
+
+
+def _finished(root: Path, t: Task, text: str) -> dict | None:
+    """The outcome of a task whose folder holds its complete run, whatever its future
+    says (a scheduler that died after the run ended cancels a finished task)."""
+    with contextlib.suppress(Exception):
+        cfg = ExperimentConfig.from_dict(tomllib.loads(text))
+        f = RunFolder(root / t.folder)
+        if _task_state(f, cfg, t.configuration) == "complete":
+            return {"status": "complete", "error": "",
+                    "metrics": json.loads((f.path / "metrics.json").read_text())}
+    return None
+
+
 def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dict,
              quiet: bool, total: int, t0: float, stop) -> None:
     from distributed import CancelledError
 
     futures = {}
+    lost_since = None
     try:
         for t in pending:
             key = f"droopmpc-{t.configuration}-{t.stamp}-{sha256_text(texts[t.start])[:12]}"
@@ -278,13 +296,32 @@ def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dic
                 try:
                     outcomes[t] = f.result()
                 except CancelledError:
-                    outcomes[t] = {"status": "failed", "metrics": None,
-                                   "error": "cancelled (the scheduler dropped the task)"}
+                    done = _finished(root, t, texts[t.start])
+                    if done is None and client.status != "running":
+                        futures[f] = t  # not the task's failure: the scheduler is gone
+                        lost_since = lost_since or time.perf_counter() - SCHEDULER_GRACE_S
+                        continue
+                    outcomes[t] = done or {
+                        "status": "failed", "metrics": None,
+                        "error": "cancelled (the scheduler dropped the task)"}
                 except Exception as exc:  # noqa: BLE001 (KilledWorker and the like)
-                    outcomes[t] = {"status": "failed", "metrics": None,
-                                   "error": " ".join(f"{type(exc).__name__}: {exc}"
-                                                     .split())[:500]}
+                    outcomes[t] = _finished(root, t, texts[t.start]) or {
+                        "status": "failed", "metrics": None,
+                        "error": " ".join(f"{type(exc).__name__}: {exc}".split())[:500]}
                 n_done += 1
+            if client.status == "running":
+                lost_since = None
+            elif lost_since is None:
+                lost_since = time.perf_counter()
+            elif time.perf_counter() - lost_since > SCHEDULER_GRACE_S:
+                for t in futures.values():  # what finished before the scheduler went
+                    done = _finished(root, t, texts[t.start])
+                    if done is not None:
+                        outcomes[t] = done
+                raise RunFolderError(
+                    f"lost the Dask scheduler (the client has been {client.status} for "
+                    f"{SCHEDULER_GRACE_S:g} s); every finished run is kept: start a "
+                    "scheduler and continue with --resume")
             now = time.perf_counter()
             if not quiet and (n_done != shown[0] or now - shown[1] > 10.0):
                 _progress(done_before + n_done, total, n_done, len(futures), now - t_run,
