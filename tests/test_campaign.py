@@ -379,36 +379,16 @@ def test_the_summary_totals_and_differences_are_those_of_the_windows():
 
 
 @pytest.mark.slow
-def test_resume_rewrites_a_complete_tasks_lost_metrics_and_refuses_a_damaged_table(tmp_path):
-    """A complete task whose metrics.json was deleted gets it back from its tables
-    (it said "already complete" forever); one whose plant.csv.gz was cut is refused
-    in one line naming the file, as validate refuses it, with nothing changed."""
-    cfg = ExperimentConfig.from_toml(write_config(tmp_path / "a.toml", hours=1.0, windows=1,
-                                                  configurations=("fixed",)))
-    out = tmp_path / "camp"
-    campaign(cfg, out, workers=1, quiet=True)
-    task = out / "runs/fixed/20120516T0600"
-    metrics = (task / "metrics.json").read_bytes()
-    (task / "metrics.json").unlink()
-    res = cli("campaign", "--out", str(out), "--resume", "--workers", "1", "--quiet")
-    assert res.returncode == 0, res.stderr
-    assert (task / "metrics.json").read_bytes() == metrics
-    plant = task / "plant.csv.gz"
-    plant.write_bytes(plant.read_bytes()[:-100])
-    before = {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
-              and p.name != ".lock"}
-    line = one_error_line(cli("campaign", "--out", str(out), "--resume", "--workers", "1",
-                              "--quiet"))
-    assert "plant.csv.gz" in line and "move" in line, line
-    assert {p: p.read_bytes() for p in before} == before
+def test_a_full_disk_a_lost_metrics_file_and_a_cut_table_on_resume(tmp_path, monkeypatch):
+    """One task, three things that happen to a finished campaign:
 
-
-@pytest.mark.slow
-def test_a_full_disk_while_the_outputs_are_written_is_one_line_and_resumable(tmp_path,
-                                                                          monkeypatch):
-    """The disk fills as the summary is written: one line (it was an OSError
-    traceback), campaign.json says failed (it stayed "running"), the finished run is
-    kept, and --resume writes the outputs once there is room."""
+    - the disk fills as the summary is written: one line (it was an OSError
+      traceback), campaign.json says failed (it stayed "running"), the finished
+      run is kept, and --resume writes the outputs once there is room;
+    - a complete task's metrics.json is deleted: --resume writes it again from the
+      tables (it said "already complete" forever);
+    - its plant.csv.gz is cut: --resume is refused in one line naming the file, as
+      validate refuses it, with nothing changed."""
     import errno
 
     from cosim.engine import folders
@@ -418,6 +398,7 @@ def test_a_full_disk_while_the_outputs_are_written_is_one_line_and_resumable(tmp
     cfg = ExperimentConfig.from_toml(write_config(tmp_path / "a.toml", hours=1.0, windows=1,
                                                   configurations=("fixed",)))
     out = tmp_path / "camp"
+    task = out / "runs/fixed/20120516T0600"
     real = folders.atomic_write
 
     def full(path, data):
@@ -430,12 +411,26 @@ def test_a_full_disk_while_the_outputs_are_written_is_one_line_and_resumable(tmp
                                              "run is kept"):
         campaign(cfg, out, workers=1, quiet=True)
     assert json.loads((out / "campaign.json").read_text())["status"] == "failed"
-    steps = (out / "runs/fixed/20120516T0600/steps.csv").read_bytes()
+    steps = (task / "steps.csv").read_bytes()
     monkeypatch.setattr(campaign_module, "atomic_write", real)
     campaign(cfg, out, workers=1, quiet=True, resume=True)
     assert json.loads((out / "campaign.json").read_text())["status"] == "complete"
-    assert (out / "summary.md").is_file()
-    assert (out / "runs/fixed/20120516T0600/steps.csv").read_bytes() == steps
+    assert (out / "summary.md").is_file() and (task / "steps.csv").read_bytes() == steps
+
+    metrics = (task / "metrics.json").read_bytes()
+    (task / "metrics.json").unlink()
+    res = cli("campaign", "--out", str(out), "--resume", "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert (task / "metrics.json").read_bytes() == metrics
+
+    plant = task / "plant.csv.gz"
+    plant.write_bytes(plant.read_bytes()[:-100])
+    before = {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()
+              and p.name != ".lock"}
+    line = one_error_line(cli("campaign", "--out", str(out), "--resume", "--workers", "1",
+                              "--quiet"))
+    assert "plant.csv.gz" in line and "move" in line, line
+    assert {p: p.read_bytes() for p in before} == before
 
 
 @pytest.mark.slow
