@@ -204,8 +204,17 @@ class OwnedFolder:
                 "another --out")
 
     def check_ours(self) -> None:
-        """Refuse a folder that exists, is not empty and holds no marker of ours."""
+        """Refuse a folder that exists, is not empty and holds no marker of ours, and
+        one that could not be made (under a file, or where we may not write): before
+        any work is done for it."""
         if not self.path.exists():
+            parent = next(p for p in self.path.absolute().parents if p.exists())
+            if not parent.is_dir():
+                raise RunFolderError(f"cannot write to the output folder {self.path}: "
+                                     f"{parent} is a file, not a folder")
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise RunFolderError(f"cannot write to the output folder {self.path}: "
+                                     f"permission denied in {parent}")
             return
         if not self.path.is_dir():
             raise RunFolderError(f"cannot write to the output folder {self.path}: "
