@@ -21,6 +21,7 @@ import datetime as dt
 import json
 import os
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -119,6 +120,42 @@ def gains_table(run: Path) -> str:
     return "\n".join(rows) + "\n"
 
 
+def year_facts(folder: Path) -> str:
+    """What the year page says in words, computed from the campaign's windows.csv:
+    in how many windows adaptive beats fixed, the gain relative to fixed in the
+    darkest and brightest third of the windows, how much of the gap to perfect
+    foresight adaptive gains close, and where the softened problem was needed."""
+    w = pd.read_csv(folder / "windows.csv")
+    w = w[w["status"] == "complete"]
+    by = {c: g.set_index("window_start") for c, g in w.groupby("configuration")}
+    a, f = by["adaptive"], by["fixed"]
+    rows = ["| | |", "|---|---|"]
+    wins = int(((a["pv_energy_puh"] > f["pv_energy_puh"])
+                & (a["fc_energy_puh"] < f["fc_energy_puh"])).sum())
+    rows.append(f"| windows where adaptive has more PV and less FC than fixed | {wins} of "
+                f"{len(a)} |")
+    third = len(f) // 3
+    order = f["pv_available_puh"].sort_values().index
+    for name, idx in (("darkest", order[:third]), ("brightest", order[-third:])):
+        gain = (a.loc[idx, "pv_energy_puh"].sum() / f.loc[idx, "pv_energy_puh"].sum() - 1)
+        rows.append(f"| PV of adaptive against fixed, {name} third of the windows | "
+                    f"{gain:+.1%} |")
+    if "adaptive_prescient" in by:
+        p = by["adaptive_prescient"]
+        closed = ((a["pv_energy_puh"].sum() - f["pv_energy_puh"].sum())
+                  / (p["pv_energy_puh"].sum() - f["pv_energy_puh"].sum()))
+        rows.append(f"| share of the PV gap between fixed gains and perfect foresight that "
+                    f"adaptive gains close | {closed:.0%} |")
+    for c in ("adaptive", "fixed"):
+        g = by[c]
+        months = pd.to_datetime(g.index).month
+        winter = g["fallback_steps"][(months >= 11) | (months <= 3)].sum()
+        total = g["fallback_steps"].sum()
+        rows.append(f"| {c}: steps not solved to optimality, and the share in windows "
+                    f"starting November to March | {int(total)}, {winter / max(total, 1):.1%} |")
+    return "\n".join(rows) + "\n"
+
+
 def git(*args: str) -> str:
     return subprocess.run(["git", *args], capture_output=True, text=True,
                           cwd=ROOT).stdout.strip()
@@ -188,9 +225,11 @@ def main(argv: list[str] | None = None) -> int:
             shutil.copyfile(folder / src, FIGURES / name)
         head = header(result, folder, args.machine)
         for table in TABLES.get(result, ()):
-            text = (folder / table).read_text()
+            text = re.sub(r"^(#+) ", r"\1## ", (folder / table).read_text(), flags=re.M)
             (GENERATED / f"{result}_{table}").write_text(
                 header(result, folder, args.machine, table) + text)
+        if result == "year":
+            (GENERATED / "year_facts.md").write_text(head + year_facts(folder))
         if result in ("study", "four_units"):
             (GENERATED / f"{result}_gains.md").write_text(
                 head + gains_table(folder / "adaptive"))
