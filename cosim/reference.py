@@ -24,6 +24,8 @@ from plant.parameters import LIMITS, STORAGE_PARAMETERS, UNIT_PARAMETERS, PlantD
 
 from .config import CONFIGURATIONS, SECTIONS, ExperimentConfig
 
+UNIT_SECTION = "microgrid.unit"  # a unit table's keys: section "microgrid.unit (<kind>)"
+
 
 @dataclass(frozen=True)
 class Key:
@@ -35,6 +37,12 @@ class Key:
     unit: str
     range: str
     meaning: str
+
+    @property
+    def kind(self) -> str | None:
+        """The unit kind of a unit table's key (``fc``, ``battery``), else None."""
+        return self.section[len(UNIT_SECTION) + 2:-1] if self.section.startswith(
+            UNIT_SECTION) else None
 
 
 # unit, range, meaning of each key the FMU's declarations do not describe
@@ -131,8 +139,9 @@ _UNIT_RANGES = {
 }
 
 
-def _fmt_range(lo: float, hi: float) -> str:
-    return f"[{lo:g}, {hi:g}]"
+def _from_declared(d, meaning: str) -> tuple[str, str, str]:
+    """Unit, range and meaning of a key the FMU declares (plant.parameters.Declared)."""
+    return d.unit, f"[{d.lo:g}, {d.hi:g}]", meaning
 
 
 def _plant_unit(kind: type, name: str) -> tuple[str, str, str] | None:
@@ -143,7 +152,7 @@ def _plant_unit(kind: type, name: str) -> tuple[str, str, str] | None:
     if d is None:
         return None
     text = d.description.replace("{unit}", "the unit").replace("{name}", "<name>")
-    return (d.unit, _fmt_range(d.lo, d.hi), text[:1].upper() + text[1:])
+    return _from_declared(d, text[:1].upper() + text[1:])
 
 
 def keys() -> list[Key]:
@@ -156,12 +165,12 @@ def keys() -> list[Key]:
         for f in fields(cls):
             if section == "plant":
                 d = declared[f.name]
-                unit, rng, meaning = d.unit, _fmt_range(d.lo, d.hi), d.description
+                unit, rng, meaning = _from_declared(d, d.description)
             else:
                 unit, rng, meaning = _TEXT[section][f.name]
             out.append(Key(section, f.name, getattr(value, f.name), unit, rng, meaning))
     for kind_name, kind in KINDS.items():
-        where = f"microgrid.unit ({kind_name})"
+        where = f"{UNIT_SECTION} ({kind_name})"
         out.append(Key(where, "kind", kind_name, "-", f"choice: {' | '.join(KINDS)}",
                        "The unit's record type"))
         for f in sorted(fields(kind), key=lambda f: f.name != "name"):
@@ -192,8 +201,8 @@ def markdown() -> str:
     for k in keys():
         if k.section != section:
             section = k.section
-            title = (f"`[[microgrid.unit]]` with `kind = \"{section.split('(')[1][:-1]}\"`"
-                     if section.startswith("microgrid.unit") else f"`[{section}]`")
+            title = (f"`[[{UNIT_SECTION}]]` with `kind = \"{k.kind}\"`" if k.kind
+                     else f"`[{section}]`")
             lines += ["", f"### {title}", "", "| key | unit | default | range | meaning |",
                       "|---|---|---|---|---|"]
         rng = k.range.replace("|", "\\|")

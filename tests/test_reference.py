@@ -30,8 +30,7 @@ def test_the_reference_lists_exactly_the_keys_droopmpc_config_prints():
 
 def test_the_defaults_are_those_printed():
     for k in keys():
-        table = (UNITS[k.section.split("(")[1][:-1]] if k.section.startswith("microgrid.unit")
-                 else PRINTED[k.section])
+        table = UNITS[k.kind] if k.kind else PRINTED[k.section]
         if k.default is MISSING:
             continue  # a required unit key: the printed value is the paper's unit's
         printed = table[k.name]
@@ -41,10 +40,9 @@ def test_the_defaults_are_those_printed():
 
 
 def _config(k: Key, value) -> ExperimentConfig:
-    if k.section.startswith("microgrid.unit"):
-        kind = k.section.split("(")[1][:-1]
+    if k.kind:
         units = [dict(u) for u in UNITS.values()]
-        next(u for u in units if u["kind"] == kind)[k.name] = value
+        next(u for u in units if u["kind"] == k.kind)[k.name] = value
         return ExperimentConfig.from_dict({"microgrid": {"unit": units}})
     return ExperimentConfig.from_dict({k.section: {k.name: value}})
 
@@ -55,8 +53,7 @@ def _end(k: Key, text: str) -> float:
     try:
         return float(text)
     except ValueError:  # another key of the same table: its default
-        table = (UNITS[k.section.split("(")[1][:-1]] if k.section.startswith("microgrid.unit")
-                 else PRINTED[k.section])
+        table = UNITS[k.kind] if k.kind else PRINTED[k.section]
         return float(table[text])
 
 
@@ -79,5 +76,4 @@ def test_a_value_just_outside_the_documented_range_is_refused(k):
         if not closed:  # the open end itself is refused as well
             with pytest.raises(ConfigError):
                 _config(k, round(end) if k.name in INTEGER else end)
-    _config(k, k.default if k.default is not MISSING else
-            (UNITS[k.section.split("(")[1][:-1]][k.name]))
+    _config(k, k.default if k.default is not MISSING else UNITS[k.kind][k.name])
