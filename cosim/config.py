@@ -279,20 +279,20 @@ class ExperimentConfig:
             check_microgrid(self.topology, self.plant)
             check_buildable(self.topology, self.plant)
             # the MPC's gains and setpoints must be inputs the FMU accepts
-            limits = [("[microgrid] chi_max", mg.chi_max, INPUTS["chi_storage"], "chi_<unit>"),
-                      ("[microgrid] p_PV_max", mg.p_PV_max, INPUTS["u_PV"], "u_PV")]
-            limits += [(f"unit {u.name} p_max", u.p_max, INPUTS["u"], f"u_{u.name}")
-                       for u in self.topology.units]
-            for key, value, declared, var in limits:
-                if value > declared.hi:
+            # (key, value, declared input range, input, the end of the range it reaches)
+            limits = [("[microgrid] chi_max", mg.chi_max, INPUTS["chi_storage"], "chi_<unit>",
+                       "hi"), ("[microgrid] p_PV_max", mg.p_PV_max, INPUTS["u_PV"], "u_PV", "hi")]
+            # a unit's setpoint reaches both its limits (a battery charges at -p_min)
+            limits += [(f"unit {u.name} {lim}", getattr(u, lim), INPUTS["u"], f"u_{u.name}", end)
+                       for u in self.topology.units for lim, end in (("p_max", "hi"),
+                                                                     ("p_min", "lo"))]
+            for key, value, declared, var, end in limits:
+                if end == "hi" and value > declared.hi:
                     raise ValueError(f"{key} = {value!r} exceeds the FMU's input range of "
                                      f"{var} (at most {declared.hi:g})")
-            # a battery charges at up to -p_min: that setpoint must be an input too
-            for u in self.topology.units:
-                if u.p_min < INPUTS["u"].lo:
-                    raise ValueError(f"unit {u.name} p_min = {u.p_min!r} is below the FMU's "
-                                     f"input range of u_{u.name} (at least "
-                                     f"{INPUTS['u'].lo:g})")
+                if end == "lo" and value < declared.lo:
+                    raise ValueError(f"{key} = {value!r} is below the FMU's input range of "
+                                     f"{var} (at least {declared.lo:g})")
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
 
