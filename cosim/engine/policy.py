@@ -196,12 +196,9 @@ def check_request(folder: RunFolder, cfg: ExperimentConfig, gains: str, resume: 
     if reusable(folder, st, cfg, gains, resume):
         return
     if resume:
-        if st is not None:
-            resumed(folder, st, cfg, gains, None)
-            return
-        raise RunFolderError(f"{folder.path} holds no run to resume; start one without "
-                             "--resume")
-    check_new(folder, st, restart)
+        resumed(folder, st, cfg, gains, None)  # refuses a missing run too
+    else:
+        check_new(folder, st, restart)
 
 
 def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str, fmu: Path,

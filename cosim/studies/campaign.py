@@ -280,6 +280,17 @@ def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dic
 
     futures = {}
     lost_since = None
+
+    def lost() -> RunFolderError:
+        """The campaign's end when the scheduler is gone: what finished is recorded."""
+        for t in futures.values():
+            done = _finished(root, t, texts[t.start])
+            if done is not None:
+                outcomes[t] = done
+        return RunFolderError(
+            f"lost the Dask scheduler (the client is {client.status}); every finished run "
+            "is kept: start a scheduler and continue with --resume")
+
     try:
         for t in pending:
             key = f"droopmpc-{t.configuration}-{t.stamp}-{sha256_text(texts[t.start])[:12]}"
@@ -299,8 +310,7 @@ def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dic
                     done = _finished(root, t, texts[t.start])
                     if done is None and client.status != "running":
                         futures[f] = t  # not the task's failure: the scheduler is gone
-                        lost_since = lost_since or time.perf_counter() - SCHEDULER_GRACE_S
-                        continue
+                        raise lost() from None
                     outcomes[t] = done or {
                         "status": "failed", "metrics": None,
                         "error": "cancelled (the scheduler dropped the task)"}
@@ -314,14 +324,7 @@ def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dic
             elif lost_since is None:
                 lost_since = time.perf_counter()
             elif time.perf_counter() - lost_since > SCHEDULER_GRACE_S:
-                for t in futures.values():  # what finished before the scheduler went
-                    done = _finished(root, t, texts[t.start])
-                    if done is not None:
-                        outcomes[t] = done
-                raise RunFolderError(
-                    f"lost the Dask scheduler (the client has been {client.status} for "
-                    f"{SCHEDULER_GRACE_S:g} s); every finished run is kept: start a "
-                    "scheduler and continue with --resume")
+                raise lost()
             now = time.perf_counter()
             if not quiet and (n_done != shown[0] or now - shown[1] > 10.0):
                 _progress(done_before + n_done, total, n_done, len(futures), now - t_run,
