@@ -245,14 +245,23 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
     return fmi2OK;
 }
 
+/* The model data an instance starts stepping from: the experiment's tolerance
+ * applied (an explicit rtol parameter wins) and the synchronized steady state of
+ * the parameters and inputs set (model_initialize). For the instance itself at
+ * fmi2ExitInitializationMode, and for a copy that answers a get of an output in
+ * initialization mode with the same values. */
+static int start_model(const Instance *c, ModelData *m, char *msg, size_t len) {
+    if (c->tolerance_set && !c->tolerance_vr_set)
+        *(double *)((char *)m + find(TOLERANCE_VR, T_REAL)->offset) = c->tolerance;
+    return model_initialize(m, msg, len);
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
     Instance *c = (Instance *)comp;
     char msg[512];
     if (check_phase(c, "fmi2ExitInitializationMode", MASK_fmi2ExitInitializationMode))
         return fmi2Error;
-    if (c->tolerance_set && !c->tolerance_vr_set)  /* an explicit parameter wins */
-        *(double *)((char *)&c->now.m + find(TOLERANCE_VR, T_REAL)->offset) = c->tolerance;
-    if (model_initialize(&c->now.m, msg, sizeof msg) != MODEL_OK) {
+    if (start_model(c, &c->now.m, msg, sizeof msg) != MODEL_OK) {
         logf_(c, fmi2Error, "logStatusError", "fmi2ExitInitializationMode: %s", msg);
         c->now.phase = ST_FAILED;
         return fmi2Error;
@@ -284,10 +293,8 @@ fmi2Status fmi2Reset(fmi2Component comp) {
 /* ---- getters and setters -------------------------------------------------- */
 
 /* Where the values of a get call are read. In initialization mode the outputs
- * must already be those the instance will start from: the synchronized steady
- * state of the parameters and inputs set so far. They are computed on a copy,
- * the instance itself initialising at fmi2ExitInitializationMode from the same
- * values, so the two agree. Outside initialization mode: the instance. */
+ * must already be those the instance will start from: start_model on a copy.
+ * Outside initialization mode, and for inputs and parameters: the instance. */
 static fmi2Status source_of(Instance *c, const char *fn, const VarInfo *v, ModelData *scratch,
                             int *ready, const ModelData **m) {
     char msg[512];
@@ -297,9 +304,7 @@ static fmi2Status source_of(Instance *c, const char *fn, const VarInfo *v, Model
     }
     if (!*ready) {
         *scratch = c->now.m;
-        if (c->tolerance_set && !c->tolerance_vr_set)
-            *(double *)((char *)scratch + find(TOLERANCE_VR, T_REAL)->offset) = c->tolerance;
-        if (model_initialize(scratch, msg, sizeof msg) != MODEL_OK) {
+        if (start_model(c, scratch, msg, sizeof msg) != MODEL_OK) {
             logf_(c, fmi2Error, "logStatusError", "%s of output %s in initialization mode: %s",
                   fn, v->name, msg);
             return fmi2Error;
