@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import sys
 from pathlib import Path
@@ -54,8 +55,6 @@ def warn_unsolved(name: str, m: dict, run_dir: Path) -> None:
     """Say on stderr when steps were not solved as planned (the run still completed),
     and name the steps a time limit cut short: their plans depend on the machine's
     speed, so a re-run or a resume may not reproduce them bit for bit."""
-    import csv
-
     from .engine.schema import PATHS
 
     paths = m.get("paths", {})

@@ -330,10 +330,12 @@ def n_states(topology: Topology) -> int:
     return 5 * len(topology.units) + len(topology.storage) + 5
 
 
-def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None) -> None:
+def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
+                    table: _Table | None = None) -> None:
     """Refuse, in one line, a microgrid whose FMU cannot be generated: more states
     than the solver holds, or a unit whose signal names collide with another
-    signal's (a unit named ``shed`` would make a second ``p_shed``)."""
+    signal's (a unit named ``shed`` would make a second ``p_shed``). ``table``: its
+    variable table, if the caller has built it already."""
     n = n_states(topology)
     if n > MAX_STATES:
         raise ValueError(f"a plant of {len(topology.units)} units ({len(topology.switched)} "
@@ -341,7 +343,7 @@ def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None) -
                          f"more than the FMU's solver holds ({MAX_STATES}: 5 per unit, 1 per "
                          "battery and 5 more: 24 units with one battery, 20 if all are batteries)")
     seen: dict[str, str] = {}
-    for row in _variables(topology, dynamics or PlantDynamics()).rows:
+    for row in (table or _variables(topology, dynamics or PlantDynamics())).rows:
         if row["name"] in seen:
             raise ValueError(f"the FMU variable {row['name']} would be declared twice ("
                              f"{seen[row['name']]} and {row['description'][:60]}): rename the "
@@ -354,9 +356,9 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
     its unit counts, value references, variable table, parameter fields, defaults
     and names."""
     dynamics = dynamics or PlantDynamics()
-    check_buildable(topology, dynamics)
     units, fcs, bats = topology.units, topology.switched, topology.storage
     t = _variables(topology, dynamics)
+    check_buildable(topology, dynamics, t)
     count = n_states(topology)
     enum_rows = []
     for r in t.rows:
