@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import io
 import subprocess
+from collections.abc import Callable
 from contextlib import redirect_stderr, redirect_stdout
+from pathlib import Path
 
 from cosim.cli import main
 
@@ -33,3 +35,17 @@ def one_error_line(res: subprocess.CompletedProcess) -> str:
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("droopmpc: error: "), res.stderr
     return lines[0]
+
+
+def assert_refused_before_any_folder(runner: Callable[..., subprocess.CompletedProcess],
+                                     tmp_path: Path, toml: str, message: str) -> None:
+    """``droopmpc run`` and ``study`` with the configuration ``toml``, through ``runner``
+    (in-process or a real process), each refuse it in one line holding ``message``
+    and create no output folder."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(toml)
+    out = tmp_path / "out"
+    for cmd in (("run", "--gains", "fixed"), ("study",)):
+        line = one_error_line(runner(*cmd, "--out", str(out), "--config", str(cfg)))
+        assert message in line
+        assert not out.exists()

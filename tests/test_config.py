@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cli_inprocess import droopmpc, one_error_line
+from cli_inprocess import assert_refused_before_any_folder, droopmpc, one_error_line
 
 from cosim.config import ConfigError, ExperimentConfig
 from cosim.engine.loop import comm_grid
@@ -48,13 +48,7 @@ from cosim.engine.loop import comm_grid
     ("[microgrid]\nJ = 60\n", "J = 60 is outside the allowed range"),
 ])
 def test_bad_configuration_is_refused_before_any_folder_exists(tmp_path, toml, message):
-    cfg = tmp_path / "c.toml"
-    cfg.write_text(toml)
-    out = tmp_path / "out"
-    for cmd in (("run", "--gains", "fixed"), ("study",)):
-        line = one_error_line(droopmpc(*cmd, "--out", str(out), "--config", str(cfg)))
-        assert message in line
-        assert not out.exists()
+    assert_refused_before_any_folder(droopmpc, tmp_path, toml, message)
 
 
 def test_config_that_is_a_folder_or_binary_is_one_line(tmp_path):

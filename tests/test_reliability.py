@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from cli_inprocess import one_error_line
+from cli_inprocess import assert_refused_before_any_folder, one_error_line
 
 from cosim.engine.folders import FORMAT
 from cosim.engine.signals import stop_on_signals
@@ -375,13 +375,7 @@ def test_a_full_disk_fails_cleanly_and_resume_completes_once_there_is_room(tmp_p
     ("[plant]\nX_F = 30.0\n", "is outside the FMU's allowed range [0.001, 10]"),
 ])
 def test_bad_configuration_is_refused_before_any_folder_exists(tmp_path, toml, message):
-    cfg = tmp_path / "c.toml"
-    cfg.write_text(toml)
-    out = tmp_path / "out"
-    for cmd in (("run", "--gains", "fixed"), ("study",)):
-        line = one_error_line(cli(*cmd, "--out", str(out), "--config", str(cfg)))
-        assert message in line
-        assert not out.exists()
+    assert_refused_before_any_folder(cli, tmp_path, toml, message)
 
 
 def test_a_run_that_fell_back_says_so_on_stderr(tmp_path):
