@@ -43,7 +43,7 @@ def main() -> None:
           f"max {max(per) * 1e3:.3f} ms   goal <= 20 ms")
     # baseline: statsmodels' simulation smoother for the same fitted models
     models = []
-    for y, ar, m in ((fc.ghi, 1, fc.pv_model), (fc.w_L, 0, fc.load_model)):
+    for y, ar, m in ((fc.pv_raw, 1, fc.pv_model), (fc.w_L, 0, fc.load_model)):
         mod = SARIMAX(y[: fc.n_train], order=(ar, 0, 0), seasonal_order=(0, 1, 0, P.steps_per_day),
                       trend="n")
         params = [m.phi, m.sigma2] if ar else [m.sigma2]

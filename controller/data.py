@@ -1,6 +1,7 @@
 """The real data behind the study: PV availability and load, as the plant sees them.
 
-Sources (``data/NOTICE.md``): NREL NSRDB PSM3 GHI for Golden CO, 30 min,
+A run reads two series, PV and load. By default they are the shipped extracts
+(``data/NOTICE.md``): NREL NSRDB PSM3 GHI for Golden CO, 30 min,
 2011-2013, fixed UTC-7 (MST); SimBench household profiles H0-A, -B, -C, -G, -H,
 -L, 15 min, 2016, re-stamped on a fixed UTC+1 grid (``scripts/extract_data.py``).
 
@@ -21,16 +22,29 @@ w_L = load_scale * (sum of the six normalised household profiles); the
 default 0.9 gives an annual mean of 1.02 pu (the paper's 48 h totals imply
 about 1 pu) and a 30 min peak of 2.6 pu, which FC (2 pu) and battery (1 pu)
 can still carry at night.
+
+A user's own series replace either (``[data.pv]``, ``[data.load]``:
+:class:`controller.sources.Source`), from CSV or Parquet files in any time zone
+and at any step from 1 min to 1 h; irradiance becomes PV power by the same
+linear law or by pvlib's PVWatts model of a ``[data.pv_system]``
+(:mod:`controller.pvmodel`). Simulated time is then local standard time of the
+PV file's zone (or ``utc_offset``); a series is read at the same instant
+(``align = "instant"``) or, like the shipped load, at the same day of year and
+time of day in its own year and local standard time (``"day_of_year"``).
 """
 
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from . import pvmodel
+from .sources import DataError, PVSystem, Samples, Source, read, standard_offset
 
 
 def find_data_dir() -> Path:
@@ -53,10 +67,6 @@ GHI_FILE = "nsrdb_golden_ghi_30min.csv.gz"
 LOAD_FILE = "simbench_h0_load_15min.csv.gz"
 HOUSEHOLDS = ("H0-A", "H0-B", "H0-C", "H0-G", "H0-H", "H0-L")
 STEP = pd.Timedelta("30min")
-
-
-class DataError(ValueError):
-    """The data cannot serve the request; the message says what is wrong."""
 
 
 # how a damaged extract is put back: the checkout's copy, or the script that makes it
@@ -115,116 +125,303 @@ def check_series(s: pd.Series, name: str, freq: pd.Timedelta) -> None:
                         f"(next sample {s.index[i + 1]}, expected every {freq})")
 
 
+DAY = 86400.0
+
+
+@dataclass(frozen=True)
+class Signal:
+    """One series as the study reads it: knots (seconds on the signal's own axis,
+    values in its raw unit), linear between them, and the law from raw to pu.
+
+    ``year0`` is None for a series read at the simulated instant: its axis is then
+    the run's clock, naive seconds since 1970. Otherwise the series is a profile
+    read at the same day of year and time of day: its axis is its own local
+    standard time and ``year0`` the first day of its year there."""
+
+    name: str                        # "[data.pv]", "the irradiance data", ...
+    t: np.ndarray
+    y: np.ndarray
+    to_pu: Callable[[np.ndarray], np.ndarray]
+    year0: pd.Timestamp | None = None
+    ndays: int = 366
+    step: float = 0.0                # s between knots
+    where: str = ""                  # its span, for messages
+    gain: float = 1.0                # a load's pu per raw unit (its to_pu is gain * x)
+
+    def axis(self, ts: pd.DatetimeIndex) -> np.ndarray:
+        """Run-clock timestamps -> seconds on this signal's axis."""
+        if self.year0 is None:
+            return seconds(ts)
+        tod = (ts - ts.normalize()).to_numpy()
+        # a profile of a 365-day year reads its 31 December again on the 366th day
+        doy = np.minimum(np.asarray(ts.day_of_year), self.ndays)
+        base = self.year0 + pd.to_timedelta(doy - 1, unit="D")
+        return seconds(pd.DatetimeIndex(base + tod))
+
+    def at(self, ts: pd.DatetimeIndex) -> np.ndarray:
+        return np.interp(self.axis(ts), self.t, self.y)
+
+    def integral(self, a: np.ndarray, ts: Callable[[np.ndarray], pd.DatetimeIndex],
+                 L: float, y: np.ndarray | None = None) -> np.ndarray:
+        """Integral of the interpolant over [a, a + L] (simulated seconds; ``ts`` maps
+        them to run-clock timestamps), exact. A profile's axis jumps at midnights,
+        so an interval is split at the first midnight inside it (L <= 24 h)."""
+        y = self.y if y is None else y
+        if self.year0 is None:
+            sa, sb = self.axis(ts(a)), self.axis(ts(a + L))
+            return _integral(self.t, y, sb) - _integral(self.t, y, sa)
+        t_a = ts(a)
+        sa = seconds(t_a)
+        sb = sa + L
+        mid = (np.floor(sa / DAY) + 1) * DAY
+        split = mid < sb
+        la = self.axis(t_a)
+        lm = self.axis(ts(a + (mid - sa)))
+        first_end = np.where(split, la + (mid - sa), la + L)
+        w = _integral(self.t, y, first_end) - _integral(self.t, y, la)
+        return w + np.where(split, _integral(self.t, y, lm + (sb - mid))
+                            - _integral(self.t, y, lm), 0.0)
+
+    def check(self, ts: pd.DatetimeIndex, need: str) -> None:
+        """Refuse instants outside the knots (a profile may hold its last value one
+        step), naming the span needed and the span present."""
+        x = self.axis(ts)
+        hold = self.step if self.year0 is not None else 0.0
+        if x.min() < self.t[0] or x.max() > self.t[-1] + hold:
+            raise DataError(f"{need} {ts.min():%Y-%m-%d %H:%M} .. {ts.max():%Y-%m-%d %H:%M}"
+                            f" lies outside {self.name}: it covers {self.where}")
+
+
 @dataclass
 class MicrogridData:
-    """PV availability and load for the simulation, from the shipped extracts.
+    """PV availability and load for the simulation: the shipped extracts, or the
+    user's series of ``pv`` and ``load``.
 
     Parameters
     ----------
     start:
-        Simulated start, local standard time at the PV site (UTC-7), e.g.
-        ``"2012-05-15 00:00"``.
+        Simulated start in the run's clock: local standard time at the PV site
+        (UTC-7 for the shipped data), e.g. ``"2012-05-15 00:00"``.
     load_scale:
-        pu per unit of the summed normalised household profiles.
+        pu per unit of the summed normalised household profiles (shipped load).
     p_PV_peak:
-        PV rating in pu at 1000 W/m^2.
+        PV rating in pu at 1000 W/m^2 (shipped irradiance).
+    pv_source, load_source:
+        A user's series (:class:`controller.sources.Source`) in place of the shipped one.
+    pv_system:
+        The PV plant of an irradiance source with ``model = "pvwatts"``; for a PV
+        power source only its location is read (the night mask of the forecasts).
+    base_kW:
+        The study's base power: kW, W and MW values are divided by it.
+    utc_offset:
+        The run's clock, ``"+HH:MM"``; empty: the PV site's standard time (UTC-7
+        for the shipped irradiance, the PV file's zone otherwise).
+    base_dir:
+        Where relative file names are found (the configuration file's folder).
     """
 
     start: str = "2012-05-15 00:00"
     load_scale: float = 0.9
     p_PV_peak: float = 4.0
     data_dir: Path = DATA_DIR
+    pv_source: Source | None = None
+    load_source: Source | None = None
+    pv_system: PVSystem | None = None
+    base_kW: float = 10.0
+    utc_offset: str = ""
+    base_dir: Path | None = None
+    sources: dict = field(default_factory=dict, init=False)
 
     def __post_init__(self) -> None:
         try:
-            self.t0 = pd.Timestamp(self.start)
+            t0 = pd.Timestamp(self.start)
         except (ValueError, TypeError):
             raise DataError(f"start = {self.start!r} is not a date and time "
                             "(e.g. '2012-05-15 00:00')") from None
-        if self.t0.tzinfo is not None:
-            self.t0 = self.t0.tz_convert("-07:00").tz_localize(None)
         if not (self.load_scale > 0):
             raise DataError(f"load_scale = {self.load_scale} must be > 0")
         if not (self.p_PV_peak > 0):
             raise DataError(f"p_PV_peak = {self.p_PV_peak} must be > 0")
+        pv_samples = (read(self.pv_source, "[data.pv]", self.base_kW, self.base_dir)
+                      if self.pv_source else None)
+        load_samples = (read(self.load_source, "[data.load]", self.base_kW, self.base_dir)
+                        if self.load_source else None)
+        if self.utc_offset:
+            clock = self.utc_offset
+        elif pv_samples is not None:
+            if not pv_samples.time_zone:
+                raise DataError("[data.pv]: its timestamps mix UTC offsets and it names no "
+                                "time_zone; set time_zone, or [data] utc_offset for the "
+                                "run's clock")
+            clock = _offset_text(standard_offset(pv_samples.time_zone))
+        else:
+            clock = "-07:00"
+        self.clock = clock
+        self.t0 = t0.tz_convert(clock).tz_localize(None) if t0.tzinfo is not None else t0
+        if pv_samples is None:
+            self._shipped_pv()
+        else:
+            self._user_pv(pv_samples)
+        if load_samples is None:
+            self._shipped_load()
+        else:
+            self.load_signal = self._signal(load_samples, self.load_source, "[data.load]")
+
+    # -- the series ---------------------------------------------------------------------
+    def _shipped_pv(self) -> None:
         g = _read(Path(self.data_dir) / GHI_FILE, ("ghi_W_m2", "ghi_clear_W_m2"))
-        g.index = g.index.tz_convert("-07:00").tz_localize(None)
-        load = _read(Path(self.data_dir) / LOAD_FILE, HOUSEHOLDS)
-        load.index = load.index.tz_convert("+01:00").tz_localize(None)
+        g.index = g.index.tz_convert(self.clock).tz_localize(None)
         check_series(g["ghi_W_m2"], "GHI", pd.Timedelta("30min"))
-        for c in HOUSEHOLDS:
-            check_series(load[c], f"load {c}", pd.Timedelta("15min"))
         self.ghi = g["ghi_W_m2"]
         self.ghi_clear = g["ghi_clear_W_m2"]
+        t = seconds(self.ghi.index)
+        where = (f"{self.ghi.index[0]:%Y-%m-%d %H:%M} .. {self.ghi.index[-1]:%Y-%m-%d %H:%M}"
+                 f", local standard time UTC{self.clock}")
+        peak = self.p_PV_peak
+        self.pv_signal = Signal("the irradiance data", t, np.maximum(self.ghi.to_numpy(), 0.0),
+                                lambda x: peak * x / 1000.0, step=1800.0, where=where)
+        self.clear_signal = Signal("the irradiance data", t, self.ghi_clear.to_numpy(),
+                                   lambda x: x, step=1800.0, where=where)
+
+    def _shipped_load(self) -> None:
+        load = _read(Path(self.data_dir) / LOAD_FILE, HOUSEHOLDS)
+        load.index = load.index.tz_convert("+01:00").tz_localize(None)
+        for c in HOUSEHOLDS:
+            check_series(load[c], f"load {c}", pd.Timedelta("15min"))
         self.load_raw = load.sum(axis=1)
-        self._g_t = seconds(self.ghi.index)
-        self._l_t = seconds(self.load_raw.index)
+        scale = self.load_scale
+        self.load_signal = Signal(
+            "the load data", seconds(self.load_raw.index), self.load_raw.to_numpy(),
+            lambda x: scale * x, year0=pd.Timestamp("2016-01-01"), ndays=366, step=900.0,
+            where="2016, read at the same day of year and time of day", gain=scale)
+
+    def _signal(self, s: Samples, src: Source, name: str) -> Signal:
+        """The knots of a user's series on the run's clock (or its own year)."""
+        scale = src.scale
+        to_pu = ((lambda x: src.p_peak * x / 1000.0 * scale) if src.quantity == "irradiance"
+                 and src.model == "linear" else (lambda x: scale * x))
+        self.sources[name] = s
+        if src.align == "instant":
+            local = s.times.tz_convert(_zone(self.clock)).tz_localize(None)
+            where = (f"{local[0]:%Y-%m-%d %H:%M} .. {local[-1]:%Y-%m-%d %H:%M} (UTC"
+                     f"{self.clock}, the run's clock)")
+            return Signal(name, seconds(local), s.values, to_pu, step=s.step.total_seconds(),
+                          where=where, gain=scale)
+        if not s.time_zone:
+            raise DataError(f"{name}: align = \"day_of_year\" reads the profile in its local "
+                            "standard time: set its time_zone")
+        std = standard_offset(s.time_zone)
+        local = (s.times.tz_convert("UTC").tz_localize(None) + std)
+        year = local[0].year
+        year0 = pd.Timestamp(f"{year}-01-01")
+        ndays = 366 if pd.Timestamp(f"{year}-12-31").day_of_year == 366 else 365
+        where = (f"{local[0]:%Y-%m-%d %H:%M} .. {local[-1]:%Y-%m-%d %H:%M} (its local "
+                 "standard time)")
+        sig = Signal(name, seconds(local), s.values, to_pu, year0=year0, ndays=ndays,
+                     step=s.step.total_seconds(), where=where, gain=scale)
+        end = year0 + pd.Timedelta(days=ndays) - s.step
+        if local[0] > year0 or local[-1] < end - pd.Timedelta(seconds=1):
+            raise DataError(f"{name}: align = \"day_of_year\" needs one whole year of the "
+                            f"profile, {year0:%Y-%m-%d %H:%M} .. {end:%Y-%m-%d %H:%M} in its "
+                            f"local standard time; the file covers {where}")
+        return sig
+
+    def _user_pv(self, s: Samples) -> None:
+        src, name = self.pv_source, "[data.pv]"
+        if src.quantity == "irradiance" and src.model == "pvwatts":
+            if self.pv_system is None:
+                raise DataError("[data.pv] model = \"pvwatts\" needs a [data.pv_system] "
+                                "table (latitude, longitude, tilt, azimuth, dc_kW, ac_kW)")
+            ex = s.extra
+            power = pvmodel.ac_power(s.times, s.values, self.pv_system, self.base_kW,
+                                     ex.get("temperature"), ex.get("wind"), ex.get("dni"),
+                                     ex.get("dhi"))
+            s = Samples(s.times, power, ex, s.step, s.time_zone, s.filled, s.clipped,
+                        s.sha256)
+        self.pv_signal = self._signal(s, src, name)
+        mask = None
+        if "clear_sky" in s.extra:
+            mask = s.extra["clear_sky"]
+        elif self.pv_system is not None:
+            mask = pvmodel.sun_up(s.times, self.pv_system)
+        self.clear_signal = (None if mask is None else
+                             Signal(name, self.pv_signal.t, mask, lambda x: x,
+                                    self.pv_signal.year0, self.pv_signal.ndays,
+                                    self.pv_signal.step, self.pv_signal.where))
+
+    def summary(self) -> dict[str, dict]:
+        """What was read from each user file: its digest, span, step, zone, the samples
+        filled across gaps and the PV values clipped at zero (a run's provenance)."""
+        srcs = {"[data.pv]": self.pv_source, "[data.load]": self.load_source}
+        return {name: {"file": str(srcs[name].file), "sha256": s.sha256,
+                       "first": str(s.times[0]), "last": str(s.times[-1]),
+                       "step_s": s.step.total_seconds(), "time_zone": s.time_zone,
+                       "samples": len(s.values), "filled": s.filled, "clipped": s.clipped}
+                for name, s in self.sources.items()}
 
     # -- time mapping ------------------------------------------------------------------
     def timestamp(self, t: float | np.ndarray) -> pd.DatetimeIndex:
-        """Simulated seconds since start -> local standard time at the PV site."""
+        """Simulated seconds since start -> the run's clock (local standard time)."""
         return pd.DatetimeIndex(self.t0 + pd.to_timedelta(np.atleast_1d(t), unit="s"))
 
-    def _load_time(self, ts: pd.DatetimeIndex) -> np.ndarray:
-        """Same day of year and time of day in 2016 (the load's own year)."""
-        tod = (ts - ts.normalize()).to_numpy()
-        base = pd.Timestamp("2016-01-01") + pd.to_timedelta(ts.day_of_year - 1, unit="D")
-        return seconds(pd.DatetimeIndex(base + tod))
-
-    def _check_range(self, ts: pd.DatetimeIndex, what: str) -> None:
-        lo, hi = self.ghi.index[0], self.ghi.index[-1]
-        if ts.min() < lo or ts.max() > hi:
-            raise DataError(f"{what} {ts.min()} .. {ts.max()} lies outside the irradiance "
-                            f"data ({lo} .. {hi}, local standard time UTC-7)")
+    def check_window(self, t_lo: float, t_hi: float, need: str) -> None:
+        """Refuse a window [t_lo, t_hi] (simulated seconds) a series does not cover."""
+        ts = self.timestamp(np.array([t_lo, t_hi]))
+        for sig in (self.pv_signal, self.load_signal):
+            sig.check(ts, need)
 
     # -- signals for the plant -------------------------------------------------------------
     def pv_available(self, t: float | np.ndarray) -> np.ndarray:
-        """w_PV(t) in pu, linear between the 30 min GHI samples."""
+        """w_PV(t) in pu, linear between the samples."""
         ts = self.timestamp(t)
-        self._check_range(ts, "simulated time")
-        ghi = np.interp(seconds(ts), self._g_t, self.ghi.to_numpy())
-        return self.p_PV_peak * np.maximum(ghi, 0.0) / 1000.0
+        self.pv_signal.check(pd.DatetimeIndex([ts.min(), ts.max()]), "simulated time")
+        return self.pv_signal.to_pu(np.maximum(self.pv_signal.at(ts), 0.0))
 
     def load(self, t: float | np.ndarray) -> np.ndarray:
-        """w_L(t) in pu, linear between the 15 min load samples."""
-        lt = self._load_time(self.timestamp(t))
-        return self.load_scale * np.interp(lt, self._l_t, self.load_raw.to_numpy())
+        """w_L(t) in pu, linear between the samples."""
+        ts = self.timestamp(t)
+        self.load_signal.check(pd.DatetimeIndex([ts.min(), ts.max()]), "simulated time")
+        return self.load_signal.gain * self.load_signal.at(ts)
+
+    def pv_to_pu(self, raw: np.ndarray) -> np.ndarray:
+        """The PV series' own unit (W/m^2 of irradiance, or pu) -> PV availability in pu."""
+        return self.pv_signal.to_pu(raw)
 
     # -- interval means for forecasting and judging --------------------------------------
     def interval_means(self, k0: int, n: int, dT: float) -> dict[str, np.ndarray]:
         """Means over MPC intervals k0 .. k0+n-1 of length dT hours (k = 0 starts at
-        ``start``; k0 may be negative for training) of w_PV, w_L, GHI and clear-sky GHI.
+        ``start``; k0 may be negative for training) of w_PV and w_L in pu, of the PV
+        series in its own unit (``pv_raw``: irradiance or pu) and of its night mask
+        (``clear``: clear-sky irradiance or the sun's elevation; None without one).
 
         The signals are piecewise linear between their samples, so the means are
         exact: the integral of the interpolant between any two instants is
         evaluated in closed form, whatever dT and the start's offset to the samples."""
         L = dT * 3600.0
         a = (k0 + np.arange(n)) * L
-        b = a + L
-        ts = self.timestamp(np.concatenate([a, b]))
-        self._check_range(ts, "requested window")
-        sa, sb = seconds(ts[:n]), seconds(ts[n:])
-        ghi_k = np.maximum(self.ghi.to_numpy(), 0.0)
+        ts = self.timestamp(np.concatenate([a, a + L]))
+        need = ("the run needs, with the forecasts' training window before it and the "
+                "horizon after it,")
+        for sig in (self.pv_signal, self.load_signal):
+            sig.check(pd.DatetimeIndex([ts.min(), ts.max()]), need)
+        raw = self.pv_signal.integral(a, self.timestamp, L) / L
+        clear = (None if self.clear_signal is None else
+                 self.clear_signal.integral(a, self.timestamp, L) / L)
+        w_l = self.load_signal.integral(a, self.timestamp, L)
+        return {"pv_raw": raw, "clear": clear, "w_PV": self.pv_to_pu(raw),
+                "w_L": self.load_signal.gain * w_l / L}
 
-        def mean(knots_t, knots_y, lo, hi):
-            return (_integral(knots_t, knots_y, hi) - _integral(knots_t, knots_y, lo)) / L
 
-        ghi = mean(self._g_t, ghi_k, sa, sb)
-        clear = mean(self._g_t, self.ghi_clear.to_numpy(), sa, sb)
-        # load time jumps at some midnights (the day-of-year mapping to 2016): split each
-        # interval at the first midnight inside it (dT <= 24 h, so there is at most one)
-        day = 86400.0
-        mid = (np.floor(sa / day) + 1) * day
-        split = mid < sb
-        la = self._load_time(ts[:n])
-        lm = self._load_time(self.timestamp(a + (mid - sa)))
-        y = self.load_raw.to_numpy()
-        first_end = np.where(split, la + (mid - sa), la + L)
-        w_l = _integral(self._l_t, y, first_end) - _integral(self._l_t, y, la)
-        w_l += np.where(split, _integral(self._l_t, y, lm + (sb - mid))
-                        - _integral(self._l_t, y, lm), 0.0)
-        return {"ghi": ghi, "ghi_clear": clear, "w_PV": self.p_PV_peak * ghi / 1000.0,
-                "w_L": self.load_scale * w_l / L}
+def _offset_text(off: pd.Timedelta) -> str:
+    minutes = int(round(off.total_seconds() / 60))
+    sign = "-" if minutes < 0 else "+"
+    return f"{sign}{abs(minutes) // 60:02d}:{abs(minutes) % 60:02d}"
+
+
+def _zone(clock: str):
+    from datetime import timedelta, timezone
+
+    return timezone(timedelta(seconds=standard_offset(clock).total_seconds()))
 
 
 def _integral(tk: np.ndarray, yk: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -32,8 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .data import DataError, MicrogridData
+from .data import MicrogridData
 from .parameters import MicrogridParameters
+from .sources import DataError
 
 
 @dataclass(frozen=True)
@@ -130,9 +131,9 @@ class Forecaster:
         n_sim = int(np.ceil(hours / dT - 1e-9)) + J
         self.n_train = n_train
         series = data.interval_means(-n_train, n_train + n_sim, dT)
-        self.ghi, self.clear = series["ghi"], series["ghi_clear"]
+        self.pv_raw, self.clear = series["pv_raw"], series["clear"]
         self.w_PV, self.w_L = series["w_PV"], series["w_L"]
-        self.pv_model = SeasonalAR.fit(self.ghi[:n_train], 1, "irradiance", season)
+        self.pv_model = SeasonalAR.fit(self.pv_raw[:n_train], 1, "PV", season)
         self.load_model = SeasonalAR.fit(self.w_L[:n_train], 0, "load", season)
 
     def _rng(self, k: int, which: int) -> np.random.Generator:
@@ -150,10 +151,11 @@ class Forecaster:
                             f"{len(self.w_L) - self.n_train - self.J})")
         i = self.n_train + k
         n = self.settings.n_scenarios
-        ghi = self.pv_model.scenarios(self.ghi[:i], self.J, n, self._rng(k, 0))
+        raw = self.pv_model.scenarios(self.pv_raw[:i], self.J, n, self._rng(k, 0))
         load = self.load_model.scenarios(self.w_L[:i], self.J, n, self._rng(k, 1))
-        w_pv = self.data.p_PV_peak * ghi / 1000.0
-        w_pv = np.where(self.clear[i:i + self.J] > 0, w_pv, 0.0)
+        w_pv = self.data.pv_to_pu(raw)
+        if self.clear is not None:  # no sun, no PV: zero where the night mask is
+            w_pv = np.where(self.clear[i:i + self.J] > 0, w_pv, 0.0)
         return np.clip(w_pv, 0.0, self.p_PV_max), np.maximum(load, 0.0)
 
     def bounds(self, k: int, mode: str = "interval") -> dict[str, np.ndarray]:

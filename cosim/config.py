@@ -17,15 +17,15 @@ local standard time (a clear day followed by a cloudy one in the NSRDB data).
 from __future__ import annotations
 
 import tomllib
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from controller import MicrogridParameters, ParameterError, SolverSettings
-from controller.data import DataError
 from controller.forecast import ForecastSettings
+from controller.sources import OFFSET, DataError, PVSystem, Source, check_time_zone, file_digest
 from microgrid import PAPER_KEYS, Topology, check_number, paper
 from plant.generate import check_buildable
 from plant.parameters import INPUTS, PlantDynamics, check_microgrid
@@ -86,9 +86,22 @@ class PlantSettings(PlantDynamics):
 
 @dataclass(frozen=True)
 class DataSettings:
+    """``[data]``: where PV and load come from. Without ``[data.pv]`` and
+    ``[data.load]`` the shipped extracts (``load_scale`` and ``p_PV_peak`` apply to
+    them); a user's file replaces either (:class:`controller.sources.Source`), and
+    ``[data.pv_system]`` describes the PV plant behind an irradiance file with
+    ``model = "pvwatts"``."""
+
     start: str = "2012-05-15 00:00"
     load_scale: float = 0.9
     p_PV_peak: float = 4.0
+    base_kW: float = 10.0
+    utc_offset: str = ""
+    pv: Source | None = None
+    load: Source | None = None
+    pv_system: PVSystem | None = None
+
+    TABLES = {"pv": Source, "load": Source, "pv_system": PVSystem}
 
     def __post_init__(self) -> None:
         try:
@@ -101,8 +114,74 @@ class DataSettings:
         try:
             check_number("load_scale", self.load_scale, 0.0, 100.0, lo_open=True)
             check_number("p_PV_peak", self.p_PV_peak, 0.0, 100.0, lo_open=True)
+            check_number("base_kW", self.base_kW, 0.0, 1e6, lo_open=True)
         except ParameterError as exc:
             raise ConfigError(f"[data] {exc}") from None
+        try:
+            if self.utc_offset:
+                check_time_zone("data", "utc_offset", self.utc_offset)
+                if not OFFSET.match(self.utc_offset):
+                    raise DataError(f"[data] utc_offset = {self.utc_offset!r} must be a fixed "
+                                    "offset \"+HH:MM\" (the run's clock has no daylight "
+                                    "saving)")
+            for name, cls in self.TABLES.items():
+                object.__setattr__(self, name, _table(f"data.{name}", cls,
+                                                      getattr(self, name)))
+        except DataError as exc:
+            raise ConfigError(str(exc)) from None
+        # the shipped series' own factors would be ignored beside a user's series
+        for key, table in (("p_PV_peak", "pv"), ("load_scale", "load")):
+            if getattr(self, table) is not None and getattr(self, key) != getattr(
+                    DataSettings, key):
+                raise ConfigError(f"[data] {key} scales the shipped data; with [data.{table}]"
+                                  " set its scale (and p_peak) there")
+        if self.pv_system is not None and self.pv is None:
+            raise ConfigError("[data.pv_system] describes the PV plant of a [data.pv] file; "
+                              "the shipped irradiance uses p_PV_peak")
+
+    def files(self) -> dict[str, Path]:
+        """The user's files: ``[data.pv]`` / ``[data.load]`` -> path."""
+        return {f"[data.{n}]": Path(getattr(self, n).file) for n in ("pv", "load")
+                if getattr(self, n) is not None}
+
+    def digests(self) -> dict[str, str]:
+        """SHA-256 of each user file ("missing" where it cannot be read): what a
+        run's results depend on beside its configuration."""
+        out = {}
+        for name, path in self.files().items():
+            try:
+                out[name] = file_digest(path)
+            except OSError:
+                out[name] = "missing"
+        return out
+
+
+def _table(where: str, cls: type, value: Any) -> Any:
+    """A ``[data.pv]``-like table as its frozen record, checked; None stays None."""
+    if value is None or isinstance(value, cls):
+        if value is not None:
+            value.validate(where)
+        return value
+    if not isinstance(value, dict):
+        raise DataError(f"[{where}] must be a table")
+    known = {f.name: f for f in fields(cls)}
+    bad = sorted(set(value) - set(known))
+    if bad:
+        raise DataError(f"unknown key(s) in [{where}]: {', '.join(bad)}; allowed: "
+                        f"{', '.join(sorted(known))}")
+    need = [n for n, f in known.items() if f.default is MISSING and n not in value]
+    if need:
+        raise DataError(f"[{where}] needs {', '.join(need)}")
+    for key, v in value.items():
+        text = known[key].type in ("str", str)
+        if text and not isinstance(v, str) or not text and (
+                isinstance(v, bool) or not isinstance(v, int | float)):
+            raise DataError(f"[{where}] {key} must be {'a string' if text else 'a number'}, "
+                            f"got {v!r}")
+    rec = cls(**{k: (float(v) if known[k].type not in ("str", str) else v)
+                 for k, v in value.items()})
+    rec.validate(where)
+    return rec
 
 
 @dataclass(frozen=True)
@@ -309,8 +388,18 @@ class ExperimentConfig:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ExperimentConfig:
-        """A user's configuration file: what it does not set takes today's default."""
-        return cls.from_dict(_load_toml(path))
+        """A user's configuration file: what it does not set takes today's default.
+        A data file named relative to it is found beside it (and stored absolute)."""
+        data = _load_toml(path)
+        for name in ("pv", "load"):
+            table = data.get("data", {}).get(name) if isinstance(data.get("data"),
+                                                                  dict) else None
+            if isinstance(table, dict) and isinstance(table.get("file"), str) and table[
+                    "file"].strip() and not Path(table["file"]).expanduser().is_absolute():
+                table["file"] = str((Path(path).parent / table["file"]).resolve())
+            elif isinstance(table, dict) and isinstance(table.get("file"), str):
+                table["file"] = str(Path(table["file"]).expanduser())
+        return cls.from_dict(data)
 
     @classmethod
     def from_stored(cls, text: str) -> ExperimentConfig:
@@ -333,6 +422,7 @@ class ExperimentConfig:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every setting written out, the units as ``[[microgrid.unit]]`` tables."""
         out = {name: asdict(getattr(self, name)) for name in SECTIONS}
+        out["data"] = {k: v for k, v in out["data"].items() if v is not None}
         out["microgrid"]["unit"] = self.topology.to_tables()
         return out
 
@@ -340,9 +430,14 @@ class ExperimentConfig:
         lines = ["# droopmpc experiment configuration (defaults reproduce the paper's study)"]
         for name, table in self.to_dict().items():
             lines.append(f"\n[{name}]")
+            subtables = {k: v for k, v in table.items() if name == "data" and
+                         isinstance(v, dict)}
             for key, value in table.items():
-                if key != "unit":
+                if key != "unit" and key not in subtables:
                     lines.append(f"{key} = {_toml_value(value)}")
+            for key, sub in subtables.items():
+                lines.append(f"\n[{name}.{key}]")
+                lines += [f"{k} = {_toml_value(v)}" for k, v in sub.items()]
             for unit in table.get("unit", []) if name == "microgrid" else []:
                 lines.append("\n[[microgrid.unit]]")
                 lines += [f"{k} = {_toml_value(v)}" for k, v in unit.items()]

@@ -22,9 +22,12 @@ from dataclasses import MISSING, dataclass, fields
 from microgrid import KINDS
 from plant.parameters import LIMITS, STORAGE_PARAMETERS, UNIT_PARAMETERS, PlantDynamics
 
-from .config import CONFIGURATIONS, SECTIONS, ExperimentConfig
+from .config import CONFIGURATIONS, SECTIONS, DataSettings, ExperimentConfig
 
-UNIT_SECTION = "microgrid.unit"  # a unit table's keys: section "microgrid.unit (<kind>)"
+UNIT_SECTION = "microgrid.unit"
+# the keys of a PV file that a load file does not have
+LOAD_SKIPS = ("model", "p_peak", "clear_sky_column", "temperature_column", "wind_column",
+              "dni_column", "dhi_column")  # a unit table's keys: section "microgrid.unit (<kind>)"
 
 
 @dataclass(frozen=True)
@@ -75,8 +78,59 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
         "start": ("date", "2011-01-29 00:00 to the data's end", "First instant of a run, "
                   "local standard time at the PV site; the forecasts train on the "
                   "train_days before it"),
-        "load_scale": ("1", "(0, 100]", "Factor on the load profile (pu of the 10 kW base)"),
-        "p_PV_peak": ("pu", "(0, 100]", "PV power at the irradiance of 1000 W/m2"),
+        "load_scale": ("1", "(0, 100]", "Factor on the shipped load profile (pu of the 10 kW "
+                       "base)"),
+        "p_PV_peak": ("pu", "(0, 100]", "Shipped irradiance: PV power at 1000 W/m2"),
+        "base_kW": ("kW", "(0, 1000000]", "The study's base power: a file's kW, W and MW "
+                    "values are divided by it"),
+        "utc_offset": ("-", "empty or +HH:MM", "The run's clock (start and simulated time); "
+                       "empty: the PV site's standard time (UTC-7 for the shipped data, the "
+                       "PV file's zone otherwise)"),
+    },
+    "data.pv": {
+        "file": ("-", "a CSV (.csv, .csv.gz) or Parquet file", "The PV series; a relative "
+                 "path is found beside the configuration file"),
+        "value_column": ("-", "a column of the file", "Column of the values"),
+        "time_column": ("-", "a column of the file", "ISO 8601 times, or a Parquet timestamp "
+                        "column; regular steps of 1 min to 1 h"),
+        "time_zone": ("-", "empty, an IANA zone, UTC or +HH:MM", "Zone of times written "
+                      "without an offset (local clock time, daylight saving placed by order);"
+                      " empty: every time carries its offset"),
+        "quantity": ("-", "choice: power | irradiance", "What the values are"),
+        "unit": ("-", "choice: pu | W | kW | MW | W/m2", "Power in pu or in W, kW, MW of "
+                 "base_kW; irradiance in W/m2"),
+        "scale": ("1", "(0, 1000000]", "Factor on the values, after the unit"),
+        "max_gap_minutes": ("min", "[0, 10080]", "Longest gap (missing rows or empty cells) "
+                            "filled by linear interpolation; a longer one is refused"),
+        "stamp": ("-", "choice: instant | start | end", "A value is the instant's, or the "
+                  "mean over the step its time opens (start) or closes (end)"),
+        "align": ("-", "choice: instant | day_of_year", "Read at the simulated instant, or "
+                  "at the same day of year and time of day of a one-year profile"),
+        "model": ("-", "choice: linear | pvwatts", "Irradiance to PV power: p_peak G / 1000, "
+                  "or pvlib's PVWatts model of [data.pv_system]"),
+        "p_peak": ("pu", "(0, 100]", "Linear model: PV power at 1000 W/m2"),
+        "clear_sky_column": ("-", "empty or a column", "Clear-sky irradiance: the forecasts "
+                             "set PV to zero where it is 0"),
+        "temperature_column": ("-", "empty or a column", "pvwatts: air temperature, deg C "
+                               "(without it the cell is at 25 deg C)"),
+        "wind_column": ("-", "empty or a column", "pvwatts: wind speed, m/s (without it "
+                        "1 m/s)"),
+        "dni_column": ("-", "empty or a column", "pvwatts: beam irradiance, W/m2 (without it "
+                       "and dhi_column: Erbs from GHI)"),
+        "dhi_column": ("-", "empty or a column", "pvwatts: diffuse irradiance, W/m2"),
+    },
+    "data.pv_system": {
+        "latitude": ("deg", "[-90, 90]", "Site latitude, north positive"),
+        "longitude": ("deg", "[-180, 180]", "Site longitude, east positive"),
+        "altitude": ("m", "[-500, 9000]", "Site altitude"),
+        "tilt": ("deg", "[0, 90]", "Module tilt from horizontal"),
+        "azimuth": ("deg", "[0, 360]", "Module azimuth, east of north (180: south)"),
+        "dc_kW": ("kW", "(0, 1000000]", "DC rating at 1000 W/m2 and 25 deg C"),
+        "ac_kW": ("kW", "(0, 1000000]", "Inverter AC rating"),
+        "gamma_pdc": ("1/K", "[-0.02, 0]", "Temperature coefficient of DC power"),
+        "losses_percent": ("%", "[0, 99]", "PVWatts system losses"),
+        "eta_inverter": ("1", "[0.5, 1]", "Inverter nominal efficiency"),
+        "albedo": ("1", "[0, 1]", "Ground reflectance"),
     },
     "forecast": {
         "n_scenarios": ("1", "[1, 100000]", "ARIMA scenarios drawn for the forecast "
@@ -163,12 +217,25 @@ def keys() -> list[Key]:
     for section, cls in SECTIONS.items():
         value = getattr(cfg, section)
         for f in fields(cls):
+            if section == "data" and f.name in DataSettings.TABLES:
+                continue  # its own table, listed below
             if section == "plant":
                 d = declared[f.name]
                 unit, rng, meaning = _from_declared(d, d.description)
             else:
                 unit, rng, meaning = _TEXT[section][f.name]
             out.append(Key(section, f.name, getattr(value, f.name), unit, rng, meaning))
+    for name, cls in DataSettings.TABLES.items():
+        section = f"data.{name}"
+        text = _TEXT["data.pv" if name == "load" else section]
+        for f in fields(cls):
+            if name == "load" and f.name in LOAD_SKIPS:
+                continue
+            unit, rng, meaning = text[f.name]
+            if name == "load" and f.name in ("quantity", "unit"):
+                rng = {"quantity": "choice: power", "unit": "choice: pu | W | kW | MW"}[f.name]
+            out.append(Key(section, f.name, f.default, unit, rng,
+                           meaning.replace("The PV series", "The load series")))
     for kind_name, kind in KINDS.items():
         where = f"{UNIT_SECTION} ({kind_name})"
         out.append(Key(where, "kind", kind_name, "-", f"choice: {' | '.join(KINDS)}",

@@ -84,7 +84,7 @@ def test_ar_point_forecast_equals_an_independent_recursion_and_statsmodels(fc):
     equation, statsmodels' own Kalman filter (full seasonal state) and the
     scenario mean agree."""
     m = fc.pv_model
-    y = fc.ghi[: fc.n_train + 37]
+    y = fc.pv_raw[: fc.n_train + 37]
     # independent recursion: z_{t+1} = phi z_t, y_{t+1} = y_{t-47} + z_{t+1}
     ext = list(y)
     z = y[-1] - y[-1 - SEASON]
@@ -93,7 +93,7 @@ def test_ar_point_forecast_equals_an_independent_recursion_and_statsmodels(fc):
         ext.append(ext[-SEASON] + z)
     recursion = np.array(ext[len(y):])
     assert m.point(y, 6) == pytest.approx(recursion, abs=1e-9)
-    full = SARIMAX(fc.ghi[: fc.n_train], order=(1, 0, 0), seasonal_order=(0, 1, 0, SEASON),
+    full = SARIMAX(fc.pv_raw[: fc.n_train], order=(1, 0, 0), seasonal_order=(0, 1, 0, SEASON),
                    trend="n").filter([m.phi, m.sigma2])
     kalman = full.apply(y, refit=False).forecast(6)
     assert kalman == pytest.approx(recursion, abs=1e-6)

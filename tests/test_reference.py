@@ -6,17 +6,30 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import MISSING
+from dataclasses import MISSING, fields
 
 import pytest
 from cli_inprocess import droopmpc
 
-from cosim.config import ConfigError, ExperimentConfig
-from cosim.reference import Key, keys, markdown
+from cosim.config import ConfigError, DataSettings, ExperimentConfig
+from cosim.reference import LOAD_SKIPS, Key, keys, markdown
 
 PRINTED = tomllib.loads(droopmpc("config").stdout)
 UNITS = {u["kind"]: u for u in PRINTED["microgrid"].pop("unit")}
 RANGE = re.compile(r"^([\[(])(.+), (.+)([\])])$")
+
+
+# the optional tables of [data]: absent from the defaults, so not printed; listed
+# with the keys of their records
+OPTIONAL = {f"data.{n}": {f.name for f in fields(cls)} for n, cls in DataSettings.TABLES.items()}
+OPTIONAL["data.load"] -= set(LOAD_SKIPS)
+# what each optional table needs beside the key probed
+NEEDS = {"data.pv": {"pv": {"file": "pv.csv", "value_column": "P"}},
+         "data.load": {"load": {"file": "load.csv", "value_column": "P"}},
+         "data.pv_system": {"pv": {"file": "pv.csv", "value_column": "G",
+                                   "quantity": "irradiance", "unit": "W/m2",
+                                   "model": "pvwatts"},
+                            "pv_system": {"latitude": 36.0, "longitude": -80.0}}}
 
 
 def test_the_reference_lists_exactly_the_keys_droopmpc_config_prints():
@@ -25,11 +38,17 @@ def test_the_reference_lists_exactly_the_keys_droopmpc_config_prints():
         listed.setdefault(k.section, set()).add(k.name)
     printed = {s: set(t) for s, t in PRINTED.items()}
     printed |= {f"microgrid.unit ({kind})": set(t) for kind, t in UNITS.items()}
-    assert listed == printed
+    assert {s: v for s, v in listed.items() if s not in OPTIONAL} == printed
+    assert {s: v for s, v in listed.items() if s in OPTIONAL} == OPTIONAL
+    # a configuration that sets them prints them as its tables
+    text = ExperimentConfig.from_dict({"data": NEEDS["data.pv_system"]}).to_toml()
+    assert set(tomllib.loads(text)["data"]["pv_system"]) == OPTIONAL["data.pv_system"]
 
 
 def test_the_defaults_are_those_printed():
     for k in keys():
+        if k.section in OPTIONAL:
+            continue  # not printed by default; its defaults are the record's
         table = UNITS[k.kind] if k.kind else PRINTED[k.section]
         if k.default is MISSING:
             continue  # a required unit key: the printed value is the paper's unit's
@@ -44,6 +63,10 @@ def _config(k: Key, value) -> ExperimentConfig:
         units = [dict(u) for u in UNITS.values()]
         next(u for u in units if u["kind"] == k.kind)[k.name] = value
         return ExperimentConfig.from_dict({"microgrid": {"unit": units}})
+    if k.section in OPTIONAL:
+        data = {t: dict(v) for t, v in NEEDS[k.section].items()}
+        data[k.section[5:]][k.name] = value
+        return ExperimentConfig.from_dict({"data": data})
     return ExperimentConfig.from_dict({k.section: {k.name: value}})
 
 
@@ -76,4 +99,7 @@ def test_a_value_just_outside_the_documented_range_is_refused(k):
         if not closed:  # the open end itself is refused as well
             with pytest.raises(ConfigError):
                 _config(k, round(end) if k.name in INTEGER else end)
-    _config(k, k.default if k.default is not MISSING else UNITS[k.kind][k.name])
+    inside = (k.default if k.default is not MISSING else
+              NEEDS[k.section][k.section[5:]][k.name] if k.section in OPTIONAL else
+              UNITS[k.kind][k.name])
+    _config(k, inside)

@@ -27,7 +27,7 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -95,7 +95,10 @@ def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
         raise RunFolderError(f"--gains must be one of {', '.join(CONFIGURATIONS)}, "
                              f"got {gains!r}")
     mg = cfg.microgrid
-    data = MicrogridData(**asdict(cfg.data))
+    d = cfg.data
+    data = MicrogridData(start=d.start, load_scale=d.load_scale, p_PV_peak=d.p_PV_peak,
+                         pv_source=d.pv, load_source=d.load, pv_system=d.pv_system,
+                         base_kW=d.base_kW, utc_offset=d.utc_offset)
     forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
     mpc = MinmaxMPC(mg, gains=CONFIGURATIONS[gains][0], settings=cfg.solver,
@@ -139,7 +142,8 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
         if resume:
             cfg, gains = policy.resumed(folder, st, cfg, gains, hours)
             setup = prepare(cfg, gains)
-        verified = policy.begin(folder, st, cfg, gains, setup.fmu, resume, restart)
+        verified = policy.begin(folder, st, cfg, gains, setup.fmu, resume, restart,
+                                data=setup.data.summary())
         return _loop(folder, setup, verified, progress, t_start, stop, finish)
 
 

@@ -36,7 +36,12 @@ RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "che
              "metrics.json", "fig3.png", "fig3.pdf")
 
 
-def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
+def provenance(cfg: ExperimentConfig, fmu: Path, gains: str, data: dict | None = None
+               ) -> dict:
+    """What a run was made with: versions, seed, FMU, git revision, configuration
+    digest and, for a user's data files, what was read from each (``data``:
+    :meth:`controller.data.MicrogridData.summary`: digest, span, step, zone, samples
+    filled across gaps)."""
     versions = {}
     for pkg in ("numpy", "scipy", "pandas", "casadi", "pyscipopt", "fmpy", "statsmodels",
                 "matplotlib", "gurobipy"):
@@ -54,7 +59,7 @@ def provenance(cfg: ExperimentConfig, fmu: Path, gains: str) -> dict:
                 fmu_sha256=fmu_checksum(fmu), fmu_source_sha256=source_digest(),
                 git_revision=rev, git_dirty=dirty, python=platform.python_version(),
                 platform=platform.platform(), packages=versions,
-                config_sha256=sha256_text(cfg.to_toml()))
+                config_sha256=sha256_text(cfg.to_toml()), data=data or {})
 
 
 def sha256_text(text: str) -> str:
@@ -65,7 +70,8 @@ def request(cfg: ExperimentConfig, gains: str) -> dict:
     """What a run folder's results depend on, as stored in run.json."""
     text = cfg.to_toml()
     return dict(gains=gains, hours=cfg.run.hours, config_sha256=sha256_text(text),
-                fmu_source_sha256=source_digest(), config=text)
+                fmu_source_sha256=source_digest(), config=text,
+                data_sha256=cfg.data.digests())
 
 
 def config_differences(old: ExperimentConfig, new: ExperimentConfig,
@@ -120,6 +126,12 @@ def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
     if req.get("fmu_source_sha256") != source_digest():
         diff.append("the FMU sources changed since the run started (its saved plant state "
                     "belongs to the old build)")
+    stored = req.get("data_sha256", {})
+    for name, digest in old.data.digests().items():
+        if name in stored and stored[name] != digest:
+            path = old.data.files()[name]
+            diff.append(f"the {name} file {path} " + ("is missing" if digest == "missing"
+                        else "changed since the run started (SHA-256 differs)"))
     if cfg is not None:
         diff += config_differences(old, cfg, ignore=("run.hours",))
     return diff, old
@@ -202,7 +214,7 @@ def check_request(folder: RunFolder, cfg: ExperimentConfig, gains: str, resume: 
 
 
 def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str, fmu: Path,
-          resume: bool, restart: bool):
+          resume: bool, restart: bool, data: dict | None = None):
     """Claim the folder for the run (everything checked first, then touched) and
     return the verified checkpoint to continue from (None: from step 0)."""
     if resume:
@@ -224,7 +236,7 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
                               hours_history=[*ext, cfg.run.hours])
         atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
         if not (folder.path / "provenance.json").is_file():  # killed before it was written
-            folder.write_json("provenance.json", provenance(cfg, fmu, gains))
+            folder.write_json("provenance.json", provenance(cfg, fmu, gains, data))
         folder.set_status(status="running", error=None, steps=cfg.steps,
                           resumed_at=[*st.get("resumed_at", []),
                                       int(verified[0]["k_done"]) if verified else 0])
@@ -236,5 +248,5 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
     folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,
                       request=request(cfg, gains), files=list(RUN_FILES))
     atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
-    folder.write_json("provenance.json", provenance(cfg, fmu, gains))
+    folder.write_json("provenance.json", provenance(cfg, fmu, gains, data))
     return None

@@ -1,0 +1,83 @@
+"""Weather to PV power with pvlib: a PVWatts-type DC and inverter model.
+
+For each instant of an irradiance series (GHI, and DNI and DHI where the file has
+them) at the site of :class:`~controller.sources.PVSystem`:
+
+1. solar position (pvlib's NREL SPA, numpy form) at the instant;
+2. GHI-only data are split into beam and diffuse by the Erbs correlation;
+3. plane-of-array irradiance by the Hay-Davies transposition, ground-reflected
+   part with the system's albedo;
+4. cell temperature by the SAPM thermal model (open rack, glass/polymer) from air
+   temperature and wind; without a temperature column the cell is taken at 25 deg C
+   (no thermal derate), without a wind column the wind is 1 m/s;
+5. PVWatts DC power, P_dc = dc_kW · (POA / 1000) · (1 + gamma_pdc (T_cell - 25)),
+   times (1 - losses_percent / 100);
+6. PVWatts inverter (efficiency curve with nominal ``eta_inverter``), clipped at
+   ``ac_kW``; in pu of the study's base power.
+
+The whole series is modelled once when the data are read; the plant and the
+forecasts then see PV power in pu exactly as from a power file.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pandas as pd
+
+from .sources import PVSystem
+
+T_CELL_STC = 25.0
+WIND_DEFAULT = 1.0  # m/s, where the file has no wind
+
+
+def solar_zenith(times: pd.DatetimeIndex, system: PVSystem) -> tuple[np.ndarray, np.ndarray]:
+    """Apparent zenith and azimuth, degrees, at ``times`` (tz-aware)."""
+    import pvlib
+
+    sp = pvlib.solarposition.get_solarposition(times, system.latitude, system.longitude,
+                                               altitude=system.altitude)
+    return sp["apparent_zenith"].to_numpy(), sp["azimuth"].to_numpy()
+
+
+def ac_power(times: pd.DatetimeIndex, ghi: np.ndarray, system: PVSystem, base_kW: float,
+             temp_air: np.ndarray | None = None, wind: np.ndarray | None = None,
+             dni: np.ndarray | None = None, dhi: np.ndarray | None = None) -> np.ndarray:
+    """PV AC power in pu at ``times`` from irradiance in W/m^2 (steps 1-6 above)."""
+    import pvlib
+
+    zenith, azimuth = solar_zenith(times, system)
+    ghi = np.maximum(np.asarray(ghi, dtype=float), 0.0)
+    if dni is None:
+        parts = pvlib.irradiance.erbs(ghi, zenith, times)
+        dni, dhi = np.asarray(parts["dni"], float), np.asarray(parts["dhi"], float)
+    dni_extra = np.asarray(pvlib.irradiance.get_extra_radiation(times), dtype=float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # at night the sun is below
+        poa = pvlib.irradiance.get_total_irradiance(
+            system.tilt, system.azimuth, zenith, azimuth, dni, ghi, dhi,
+            dni_extra=dni_extra, albedo=system.albedo, model="haydavies")
+    g = np.nan_to_num(np.asarray(poa["poa_global"], dtype=float), nan=0.0)
+    g = np.maximum(g, 0.0)
+    if temp_air is None:
+        t_cell = np.full_like(g, T_CELL_STC)
+    else:
+        par = pvlib.temperature.TEMPERATURE_MODEL_PARAMETERS["sapm"]["open_rack_glass_polymer"]
+        w = np.full_like(g, WIND_DEFAULT) if wind is None else np.asarray(wind, float)
+        t_cell = np.asarray(pvlib.temperature.sapm_cell(g, np.asarray(temp_air, float), w,
+                                                        **par), dtype=float)
+    pdc = pvlib.pvsystem.pvwatts_dc(g, t_cell, system.dc_kW, system.gamma_pdc,
+                                    temp_ref=T_CELL_STC)
+    pdc = np.asarray(pdc, dtype=float) * (1.0 - system.losses_percent / 100.0)
+    pac = pvlib.inverter.pvwatts(pdc, system.ac_kW / system.eta_inverter,
+                                 eta_inv_nom=system.eta_inverter)
+    pac = np.clip(np.nan_to_num(np.asarray(pac, dtype=float)), 0.0, system.ac_kW)
+    return pac / base_kW
+
+
+def sun_up(times: pd.DatetimeIndex, system: PVSystem) -> np.ndarray:
+    """cos of the apparent zenith where the sun is up, else 0: the night mask of a
+    PV series without clear-sky irradiance (the forecasts set PV to zero where it is 0)."""
+    zenith, _ = solar_zenith(times, system)
+    return np.maximum(np.cos(np.radians(zenith)), 0.0)
