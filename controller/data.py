@@ -169,7 +169,7 @@ class Signal:
         y = self.y if y is None else y
         if self.year0 is None:
             sa, sb = self.axis(ts(a)), self.axis(ts(a + L))
-            return _integral(self.t, y, sb) - _integral(self.t, y, sa)
+            return interpolant_integral(self.t, y, sb) - interpolant_integral(self.t, y, sa)
         t_a = ts(a)
         sa = seconds(t_a)
         sb = sa + L
@@ -178,9 +178,9 @@ class Signal:
         la = self.axis(t_a)
         lm = self.axis(ts(a + (mid - sa)))
         first_end = np.where(split, la + (mid - sa), la + L)
-        w = _integral(self.t, y, first_end) - _integral(self.t, y, la)
-        return w + np.where(split, _integral(self.t, y, lm + (sb - mid))
-                            - _integral(self.t, y, lm), 0.0)
+        w = interpolant_integral(self.t, y, first_end) - interpolant_integral(self.t, y, la)
+        return w + np.where(split, interpolant_integral(self.t, y, lm + (sb - mid))
+                            - interpolant_integral(self.t, y, lm), 0.0)
 
     def check(self, ts: pd.DatetimeIndex, need: str) -> None:
         """Refuse instants outside the knots (a profile may hold its last value one
@@ -189,7 +189,7 @@ class Signal:
         hold = self.step if self.year0 is not None else 0.0
         if x.min() < self.t[0] or x.max() > self.t[-1] + hold:
             raise DataError(f"{need} {ts.min():%Y-%m-%d %H:%M} .. {ts.max():%Y-%m-%d %H:%M}"
-                            f" lies outside {self.name}: it covers {self.where}")
+                            f", outside {self.name}, which covers {self.where}")
 
 
 @dataclass
@@ -424,7 +424,7 @@ def _zone(clock: str):
     return timezone(timedelta(seconds=standard_offset(clock).total_seconds()))
 
 
-def _integral(tk: np.ndarray, yk: np.ndarray, t: np.ndarray) -> np.ndarray:
+def interpolant_integral(tk: np.ndarray, yk: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Integral from tk[0] to t of the linear interpolant of (tk, yk), exact."""
     cum = np.concatenate([[0.0], np.cumsum(np.diff(tk) * (yk[1:] + yk[:-1]) / 2.0)])
     i = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(tk) - 2)

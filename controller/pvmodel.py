@@ -36,8 +36,11 @@ def solar_zenith(times: pd.DatetimeIndex, system: PVSystem) -> tuple[np.ndarray,
     """Apparent zenith and azimuth, degrees, at ``times`` (tz-aware)."""
     import pvlib
 
-    sp = pvlib.solarposition.get_solarposition(times, system.latitude, system.longitude,
-                                               altitude=system.altitude)
+    with warnings.catch_warnings():  # pvlib's own use of pandas names pandas deprecates
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", FutureWarning)
+        sp = pvlib.solarposition.get_solarposition(times, system.latitude, system.longitude,
+                                                   altitude=system.altitude)
     return sp["apparent_zenith"].to_numpy(), sp["azimuth"].to_numpy()
 
 
@@ -49,10 +52,13 @@ def ac_power(times: pd.DatetimeIndex, ghi: np.ndarray, system: PVSystem, base_kW
 
     zenith, azimuth = solar_zenith(times, system)
     ghi = np.maximum(np.asarray(ghi, dtype=float), 0.0)
-    if dni is None:
-        parts = pvlib.irradiance.erbs(ghi, zenith, times)
-        dni, dhi = np.asarray(parts["dni"], float), np.asarray(parts["dhi"], float)
-    dni_extra = np.asarray(pvlib.irradiance.get_extra_radiation(times), dtype=float)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", FutureWarning)
+        if dni is None:
+            parts = pvlib.irradiance.erbs(ghi, zenith, times)
+            dni, dhi = np.asarray(parts["dni"], float), np.asarray(parts["dhi"], float)
+        dni_extra = np.asarray(pvlib.irradiance.get_extra_radiation(times), dtype=float)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # at night the sun is below
         poa = pvlib.irradiance.get_total_irradiance(

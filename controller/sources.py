@@ -227,6 +227,10 @@ def _times(col: pd.Series, src: Source, name: str, path: Path) -> tuple[pd.Datet
         has = text.str.contains(_HAS_OFFSET)
         if has.any() and not has.all():
             i = int((~has).to_numpy().argmax())
+            if pd.isna(pd.to_datetime(text.iloc[i], format="ISO8601", errors="coerce")):
+                raise DataError(f"{where}: row {i + 1} holds {text.iloc[i]!r}, not an ISO "
+                                "8601 date and time (e.g. 2012-05-15T13:30 or 2012-05-15 "
+                                "13:30+01:00)")
             raise DataError(f"{where}: some timestamps carry a UTC offset and some do not "
                             f"(row {i + 1}: {text.iloc[i]!r}); write them all one way")
         aware = bool(has.all())

@@ -8,6 +8,7 @@
   droopmpc campaign --out DIR [--config F] [--scheduler ADDRESS] [--workers N] [--resume]
                     [--quiet]            many windows x configurations on a Dask cluster
   droopmpc plot DIR                          redraw the plots of a run, study or campaign
+  droopmpc data [--config F] [--figure PNG]  PV and load a run would be fed, and one week
   droopmpc config                            print the default configuration (TOML)
   droopmpc build-fmu [--config F]            build the plant FMU (of F's topology), print its path
   droopmpc validate DIR                      synchronized-motion check of a saved run
@@ -190,6 +191,15 @@ def cmd_build_fmu(args) -> int:
     return 0
 
 
+def cmd_data(args) -> int:
+    from .analyses.data_report import report
+    from .config import ExperimentConfig
+
+    cfg = _config(args) or ExperimentConfig()
+    print(report(cfg, Path(args.figure)))
+    return 0
+
+
 def cmd_validate(args) -> int:
     from .analyses.validate import validate
 
@@ -261,6 +271,13 @@ def make_parser() -> argparse.ArgumentParser:
     pl = sub.add_parser("plot", help="redraw plots from saved results")
     pl.add_argument("dir")
     pl.set_defaults(func=cmd_plot)
+
+    da = sub.add_parser("data", help="what the plant will be fed: spans, energies, a week")
+    da.add_argument("--config", help="experiment TOML (default: the shipped data)")
+    da.add_argument("--figure", default="data_week.png",
+                    help="the one-week figure to write (never overwritten; default "
+                         "data_week.png)")
+    da.set_defaults(func=cmd_data)
 
     c = sub.add_parser("config", help="print the default experiment configuration")
     c.set_defaults(func=cmd_config)

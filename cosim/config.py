@@ -24,6 +24,7 @@ from typing import Any
 import pandas as pd
 
 from controller import MicrogridParameters, ParameterError, SolverSettings
+from controller.data import MicrogridData
 from controller.forecast import ForecastSettings
 from controller.sources import OFFSET, DataError, PVSystem, Source, check_time_zone, file_digest
 from microgrid import PAPER_KEYS, Topology, check_number, paper
@@ -156,6 +157,13 @@ class DataSettings:
         return out
 
 
+def open_data(d: DataSettings) -> MicrogridData:
+    """The series of ``[data]``, read and checked (files are opened here)."""
+    return MicrogridData(start=d.start, load_scale=d.load_scale, p_PV_peak=d.p_PV_peak,
+                         pv_source=d.pv, load_source=d.load, pv_system=d.pv_system,
+                         base_kW=d.base_kW, utc_offset=d.utc_offset)
+
+
 def _table(where: str, cls: type, value: Any) -> Any:
     """A ``[data.pv]``-like table as its frozen record, checked; None stays None."""
     if value is None or isinstance(value, cls):
@@ -178,10 +186,9 @@ def _table(where: str, cls: type, value: Any) -> Any:
                 isinstance(v, bool) or not isinstance(v, int | float)):
             raise DataError(f"[{where}] {key} must be {'a string' if text else 'a number'}, "
                             f"got {v!r}")
-    rec = cls(**{k: (float(v) if known[k].type not in ("str", str) else v)
-                 for k, v in value.items()})
-    rec.validate(where)
-    return rec
+    cls(**value).validate(where)  # as written, so a refusal quotes the user's value
+    return cls(**{k: (float(v) if known[k].type not in ("str", str) else v)
+                  for k, v in value.items()})
 
 
 @dataclass(frozen=True)

@@ -140,5 +140,7 @@ EXTRACT_PYTHON = os.environ.get("DROOPMPC_EXTRACT_PYTHON") or (
 def test_extraction_script_reproduces_the_extracts_byte_for_byte(tmp_path):
     subprocess.run([EXTRACT_PYTHON, str(ROOT / "scripts" / "extract_data.py"), "--out",
                     str(tmp_path)], check=True, capture_output=True)
-    for name in (GHI_FILE, LOAD_FILE):
+    written = sorted(p.name for p in tmp_path.iterdir())
+    assert written == sorted(p.name for p in DATA_DIR.glob("*.csv.gz"))
+    for name in written:
         assert (tmp_path / name).read_bytes() == (DATA_DIR / name).read_bytes(), name

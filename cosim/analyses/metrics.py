@@ -209,8 +209,8 @@ PAPER_TABLE_III = {"adaptive": {"pv_energy_puh": 24.18, "fc_energy_puh": 26.734,
 
 def comparison_table(metrics: dict[str, dict], paper: bool = True) -> str:
     """Markdown: the paper's Table III next to ours, plus what the paper did not report.
-    ``paper = False`` (another topology than the paper's): ours only, with a row per
-    unit."""
+    ``paper = False`` (another microgrid or other data than the paper's): ours only,
+    with a row per unit."""
     a, f = metrics["adaptive"], metrics["fixed"]
     if not paper:
         return _units_table(a, f)

@@ -38,7 +38,7 @@ from controller.forecast import Forecaster
 from plant import Plant
 from plant.build import build_fmu
 
-from ..config import CONFIGURATIONS, ExperimentConfig
+from ..config import CONFIGURATIONS, ExperimentConfig, open_data
 from ..errors import Interrupted, RunFolderError
 from . import policy
 from .folders import RunFolder, io_message
@@ -95,10 +95,7 @@ def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
         raise RunFolderError(f"--gains must be one of {', '.join(CONFIGURATIONS)}, "
                              f"got {gains!r}")
     mg = cfg.microgrid
-    d = cfg.data
-    data = MicrogridData(start=d.start, load_scale=d.load_scale, p_PV_peak=d.p_PV_peak,
-                         pv_source=d.pv, load_source=d.load, pv_system=d.pv_system,
-                         base_kW=d.base_kW, utc_offset=d.utc_offset)
+    data = open_data(cfg.data)
     forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
     mpc = MinmaxMPC(mg, gains=CONFIGURATIONS[gains][0], settings=cfg.solver,

@@ -26,7 +26,7 @@ from microgrid import paper
 
 from ..analyses.metrics import comparison_table
 from ..analyses.plots import plot_study
-from ..config import ExperimentConfig
+from ..config import DataSettings, ExperimentConfig
 from ..engine.folders import RunFolder, StudyFolder, atomic_write
 from ..engine.loop import prepare
 from ..engine.policy import check_request
@@ -117,7 +117,9 @@ def study(cfg: ExperimentConfig, out: str | Path, resume: bool = False,
             "timing.json": json.dumps({"study_wall_time_s": time.perf_counter() - t0,
                                        **{g: (f.status() or {}).get("timing_s")
                                           for g, f in runs.items()}}, indent=1),
-            "table.md": comparison_table(metrics, paper=cfg.topology == paper())}
+            # the paper's columns belong to the paper's case: its units and its data
+            "table.md": comparison_table(metrics, paper=cfg.topology == paper()
+                                         and cfg.data == DataSettings())}
         for name, text in write.items():
             atomic_write(folder.path / name, text.encode())
         plot_study(runs, cfg, folder.path)

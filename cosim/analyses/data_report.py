@@ -1,0 +1,105 @@
+"""``droopmpc data``: what the plant and the forecasts will be fed, before a run.
+
+For each series (PV availability and load, shipped or the user's file): where it
+comes from, its span, step and time zone, the samples filled across gaps, its
+annual energy, peak and mean in pu; for the load also the share of hours whose
+mean exceeds what the grid-forming units can deliver together (every FC at its
+``p_max`` and every battery discharging at its ``p_max``: those hours need PV).
+It checks the run's window (with the forecasts' training days before it and the
+horizon after it) as a run would, and draws the run's first week.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from controller.data import MicrogridData, Signal, interpolant_integral
+
+from ..config import ExperimentConfig, open_data
+from ..errors import UserError
+from .plots import COLOURS, STYLE
+
+HOURS_PER_YEAR = 8760.0
+
+
+def _stats(sig: Signal, gain) -> dict[str, float]:
+    """Energy per year, peak and mean in pu of a signal over its whole span, and
+    its hourly means (from the exact integral of the interpolant)."""
+    y = gain(sig.y)
+    span = sig.t[-1] - sig.t[0]
+    total = interpolant_integral(sig.t, y, np.array([sig.t[-1]]))[0]
+    hours = np.arange(sig.t[0], sig.t[-1] - 3600.0 + 1e-6, 3600.0)
+    integral = interpolant_integral
+    hourly = (integral(sig.t, y, hours + 3600.0) - integral(sig.t, y, hours)) / 3600.0
+    mean = total / span
+    return {"mean": mean, "peak": float(y.max()), "annual": mean * HOURS_PER_YEAR,
+            "hourly": hourly}
+
+
+def _origin(data: MicrogridData, name: str) -> tuple[str, str, float, int, int]:
+    """(file or shipped extract, time zone, step s, filled, clipped) of a series."""
+    s = data.sources.get(name)
+    if s is None:
+        shipped = {"[data.pv]": "shipped NSRDB GHI, Golden CO (p_PV_peak law)",
+                   "[data.load]": "shipped SimBench H0 households (load_scale)"}[name]
+        zone = {"[data.pv]": "UTC-07:00", "[data.load]": "UTC+01:00 (day of year)"}[name]
+        step = {"[data.pv]": 1800.0, "[data.load]": 900.0}[name]
+        return shipped, zone, step, 0, 0
+    src = data.pv_source if name == "[data.pv]" else data.load_source
+    return src.file, s.time_zone, s.step.total_seconds(), s.filled, s.clipped
+
+
+def report(cfg: ExperimentConfig, figure: Path) -> str:
+    """The summary as text; the one-week figure written to ``figure`` (refused if
+    it exists), everything checked before the figure is written."""
+    if figure.exists():
+        raise UserError(f"{figure} exists; it is never overwritten: name another --figure")
+    if not figure.parent.is_dir():
+        raise UserError(f"--figure {figure}: the folder {figure.parent} does not exist")
+    if figure.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise UserError(f"--figure {figure} must end in .png, .pdf or .svg")
+    data = open_data(cfg.data)
+    mg = cfg.microgrid
+    season = mg.steps_per_day
+    n_train = int(round(cfg.forecast.train_days * season))
+    data.interval_means(-n_train, n_train + cfg.steps + mg.J, mg.dT)  # the run's window
+    cap = (sum(u.p_max for u in cfg.topology.switched)
+           + sum(u.p_max for u in cfg.topology.storage))
+    lines = [f"run: {data.t0:%Y-%m-%d %H:%M} + {cfg.run.hours:g} h (UTC{data.clock}), "
+             f"training from {cfg.forecast.train_days:g} days before; window covered by "
+             "both series"]
+    pv = _stats(data.pv_signal, data.pv_signal.to_pu)
+    load = _stats(data.load_signal, lambda y: data.load_signal.gain * y)
+    for name, st in (("[data.pv]", pv), ("[data.load]", load)):
+        origin, zone, step, filled, clipped = _origin(data, name)
+        sig = data.pv_signal if name == "[data.pv]" else data.load_signal
+        what = "PV availability" if name == "[data.pv]" else "load"
+        lines.append(f"{what} {name}: {origin}")
+        lines.append(f"  span {sig.where}; step {step / 60:g} min; time zone {zone}; "
+                     f"{filled} samples filled" + (f", {clipped} values below zero set to 0"
+                                                  if clipped else ""))
+        lines.append(f"  annual energy {st['annual']:.1f} pu h; peak {st['peak']:.3f} pu; "
+                     f"mean {st['mean']:.3f} pu")
+    over = float(np.mean(load["hourly"] > cap))
+    lines.append(f"load above FC + battery capacity ({cap:g} pu): {over:.2%} of hours")
+    # the run's first week (or the whole run if shorter), every 5 min
+    hours = min(cfg.run.hours, 168.0)
+    t = np.arange(0.0, hours * 3600.0 + 1.0, 300.0)
+    w_pv, w_l = data.pv_available(t), data.load(t)
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(7.0, 2.4))
+        ax.plot(t / 3600.0, w_pv, color=COLOURS["PV"], label="PV availability $w_{PV}$")
+        ax.plot(t / 3600.0, w_l, color=COLOURS["L"], label="load $w_L$")
+        ax.axhline(cap, color="#999999", lw=0.6, ls="--", label=f"FC + battery ({cap:g} pu)")
+        ax.set_xlabel(f"hours from {data.t0:%Y-%m-%d %H:%M} (UTC{data.clock})")
+        ax.set_ylabel("pu")
+        ax.set_xlim(0, hours)
+        ax.legend(loc="upper right", ncol=3)
+        fig.tight_layout()
+        fig.savefig(figure)
+        plt.close(fig)
+    lines.append(f"figure: {figure}")
+    return "\n".join(lines)
