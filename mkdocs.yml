@@ -66,6 +66,7 @@ nav:
       - Across a year: results/year.md
       - Ramped updates: results/ramps.md
       - Four units: results/four-units.md
+      - A second site: results/second-site.md
   - The controller: controller.md
   - The plant FMU: plant.md
   - Larger microgrids: microgrids.md

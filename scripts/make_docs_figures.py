@@ -51,12 +51,20 @@ RESULTS = {
                                       "sensitivity_X.png": "sensitivity_X.png"}),
     "ramps": (["ramps"], {"ramps.png": "ramps.png", "ramps_update.png": "ramps_update.png"}),
     "year": (["campaign"], {"campaign.png": "campaign.png"}),
+    "second_site": (["study", "--config", "examples/greensboro.toml"],
+                    {"study.png": "second_site_study.png",
+                     "adaptive/fig3.png": "second_site_fig3_adaptive.png"}),
+    "second_site_campaign": (["campaign", "--config", "examples/greensboro.toml"],
+                             {"campaign.png": "second_site_campaign.png"}),
 }
 # results whose figures and tables include `droopmpc validate FOLDER`'s
-TABLES_OF_VALIDATE = ("study", "four_units")
+TABLES_OF_VALIDATE = ("study", "four_units", "second_site")
 # result -> tables its folder writes, copied into docs/generated/<result>_<name>
 TABLES = {"study": ("table.md", "validation.md"), "four_units": ("table.md", "validation.md"),
-          "ramps": ("ramps.md",), "year": ("summary.md",)}
+          "ramps": ("ramps.md",), "year": ("summary.md",),
+          "second_site": ("table.md", "validation.md"), "second_site_campaign": ("summary.md",)}
+# the marker a result's folder writes when it is complete (by its command)
+MARKERS = {"study": "study.json", "campaign": "campaign.json"}
 
 
 def this_machine() -> str:
@@ -66,8 +74,7 @@ def this_machine() -> str:
 def complete(folder: Path, result: str) -> bool:
     if not all((folder / src).is_file() for src in RESULTS[result][1]):
         return False
-    marker = {"year": "campaign.json", "study": "study.json",
-              "four_units": "study.json"}.get(result)
+    marker = MARKERS.get(RESULTS[result][0][0])
     if marker is None:  # the sweeps write their figures last
         return True
     try:
@@ -80,7 +87,7 @@ def run(result: str, folder: Path) -> None:
     """Make the result in the cache: resumed where its command can resume, else anew."""
     cmd = [sys.executable, "-m", "cosim.cli", *RESULTS[result][0], "--out", str(folder)]
     if folder.exists():
-        if result in ("year", "study", "four_units"):
+        if RESULTS[result][0][0] in MARKERS:
             cmd.append("--resume")
         else:
             shutil.rmtree(folder)  # an unfinished sweep in our own cache
@@ -230,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
                 header(result, folder, args.machine, table) + text)
         if result == "year":
             (GENERATED / "year_facts.md").write_text(head + year_facts(folder))
-        if result in ("study", "four_units"):
+        if result in ("study", "four_units", "second_site"):
             (GENERATED / f"{result}_gains.md").write_text(
                 head + gains_table(folder / "adaptive"))
         print(f"{result}: from {folder}")

@@ -404,3 +404,16 @@ def test_a_run_on_the_shipped_data_as_files_is_the_same_run(shipped_as_files, tm
     line = one_error_line(droopmpc("run", "--out", str(tmp_path / "files"), "--resume",
                                    "--hours", "2"))
     assert "[data.load] file" in line and "changed since the run started" in line
+
+
+def test_a_campaign_whose_last_window_the_file_does_not_cover_is_refused(tmp_path):
+    path = _write(tmp_path, "load.csv", _good(n_days_after=10))
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(_toml(path).replace("[run]\nhours = 1.0\n", "") + "[campaign]\n"
+                   "start = \"2012-05-15 00:00\"\nwindows = 3\nwindow_hours = 24.0\n"
+                   "stride_hours = 168.0\n")
+    out = tmp_path / "out"
+    line = one_error_line(droopmpc("campaign", "--out", str(out), "--config", str(cfg)))
+    # the last window, its training days before it and its horizon after it
+    assert "2012-05-01 00:00 .. 2012-05-30 03:00, outside [data.load]" in line
+    assert not out.exists()
