@@ -236,6 +236,8 @@ def test_the_shipped_factors_beside_a_users_series_are_refused():
     with pytest.raises(ConfigError, match=r"p_PV_peak scales the shipped data"):
         ExperimentConfig.from_dict({"data": {"p_PV_peak": 3.0, "pv": {
             "file": "x.csv", "value_column": "P"}}})
+    with pytest.raises(ConfigError, match=r"utc_offset = 'Europe/Berlin' must be a fixed "):
+        ExperimentConfig.from_dict({"data": {"utc_offset": "Europe/Berlin"}})
     with pytest.raises(ConfigError, match=r"\[data.pv_system\] describes the PV plant"):
         ExperimentConfig.from_dict({"data": {"pv_system": {"latitude": 1.0,
                                                            "longitude": 2.0}}})
@@ -417,3 +419,26 @@ def test_a_campaign_whose_last_window_the_file_does_not_cover_is_refused(tmp_pat
     # the last window, its training days before it and its horizon after it
     assert "2012-05-01 00:00 .. 2012-05-30 03:00, outside [data.load]" in line
     assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_run_on_hourly_files_stays_within_the_stated_tolerance(shipped_as_files, tmp_path):
+    """12 h from 2012-05-15 00:00, adaptive, on 1-h samples of the shipped series:
+    PV available within 1 %, PV energy within 2 %, FC energy within 5 % of the run on
+    the shipped extracts (measured: +0.11 %, +0.36 %, +1.9 %; docs/data.md)."""
+    files = _files(shipped_as_files, "ghi_1h.csv", "load_1h.csv")
+    pv, load = vars(files["pv_source"]), vars(files["load_source"])
+    metrics = {}
+    for name, data in (("ref", {}), ("files", {"data": {"pv": pv, "load": load}})):
+        cfg = ExperimentConfig.from_dict({"run": {"hours": 12.0}, **data})
+        path = tmp_path / f"{name}.toml"
+        path.write_text(cfg.to_toml())
+        res = droopmpc("run", "--gains", "adaptive", "--out", str(tmp_path / name),
+                       "--config", str(path), "--quiet")
+        assert res.returncode == 0, res.stderr
+        metrics[name] = json.loads((tmp_path / name / "metrics.json").read_text())
+    for key, tol in (("pv_available_puh", 0.01), ("pv_energy_puh", 0.02),
+                     ("fc_energy_puh", 0.05)):
+        a, b = metrics["ref"][key], metrics["files"][key]
+        assert abs(b / a - 1) < tol, (key, a, b)
+        assert a != b  # a coarser series is not the same one
