@@ -57,6 +57,9 @@ RESULTS = {
     "second_site_campaign": (["campaign", "--config", "examples/greensboro.toml"],
                              {"campaign.png": "second_site_campaign.png"}),
 }
+# figures drawn from the data alone (no run): name -> the command's arguments
+DRAWN = {"forecast_day": [],
+         "second_site_week": ["data", "--config", "examples/greensboro.toml", "--figure"]}
 # results whose figures and tables include `droopmpc validate FOLDER`'s
 TABLES_OF_VALIDATE = ("study", "four_units", "second_site")
 # result -> tables its folder writes, copied into docs/generated/<result>_<name>
@@ -205,8 +208,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in RESULTS:
         ap.add_argument(f"--{r.replace('_', '-')}", type=Path, metavar="FOLDER",
                         help=f"a finished {r} folder to take the {r} from")
-    ap.add_argument("--only", nargs="+", choices=[*RESULTS, "forecast_day"],
-                    default=[*RESULTS, "forecast_day"])
+    ap.add_argument("--only", nargs="+", choices=[*RESULTS, *DRAWN],
+                    default=[*RESULTS, *DRAWN])
     ap.add_argument("--machine", default=this_machine(),
                     help="the machine that made the folders (default: this one, "
                          f"'{this_machine()}')")
@@ -241,6 +244,13 @@ def main(argv: list[str] | None = None) -> int:
             (GENERATED / f"{result}_gains.md").write_text(
                 head + gains_table(folder / "adaptive"))
         print(f"{result}: from {folder}")
+    if "second_site_week" in args.only:  # droopmpc data's figure, from the data alone
+        out = CACHE / "second_site_week.png"
+        out.unlink(missing_ok=True)  # the command never overwrites; this cache is ours
+        cmd = [sys.executable, "-m", "cosim.cli", *DRAWN["second_site_week"], str(out)]
+        print("$", " ".join(cmd[2:]), flush=True)
+        subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        shutil.copyfile(out, FIGURES / "second_site_week.png")
     if "forecast_day" in args.only:  # drawn from the data and the forecaster alone
         out = CACHE / "forecast_day"
         out.mkdir(parents=True, exist_ok=True)

@@ -6,7 +6,7 @@ annual energy, peak and mean in pu; for the load also the share of hours whose
 mean exceeds what the grid-forming units can deliver together (every FC at its
 ``p_max`` and every battery discharging at its ``p_max``: those hours need PV).
 It checks the run's window (with the forecasts' training days before it and the
-horizon after it) as a run would, and draws the run's first week.
+horizon after it) as a run would, and draws the week from the run's start.
 """
 
 from __future__ import annotations
@@ -16,13 +16,14 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from controller.data import MicrogridData, Signal, interpolant_integral
+from controller.data import MicrogridData, Signal, interpolant_integral, seconds
 
 from ..config import ExperimentConfig, open_data
 from ..errors import UserError
 from .plots import COLOURS, STYLE
 
 HOURS_PER_YEAR = 8760.0
+WEEK_H = 168.0
 
 
 def _stats(sig: Signal, gain) -> dict[str, float]:
@@ -85,8 +86,10 @@ def report(cfg: ExperimentConfig, figure: Path) -> str:
                      f"mean {st['mean']:.3f} pu")
     over = float(np.mean(load["hourly"] > cap))
     lines.append(f"load above FC + battery capacity ({cap:g} pu): {over:.2%} of hours")
-    # the run's first week (or the whole run if shorter), every 5 min
-    hours = min(cfg.run.hours, 168.0)
+    # the week from the run's start, every 5 min (shorter where a series ends first)
+    hours = min([WEEK_H] + [(sig.t[-1] - seconds(data.timestamp(0.0))[0]) / 3600.0
+                            for sig in (data.pv_signal, data.load_signal)
+                            if sig.year0 is None])
     t = np.arange(0.0, hours * 3600.0 + 1.0, 300.0)
     w_pv, w_l = data.pv_available(t), data.load(t)
     with plt.rc_context(STYLE):
@@ -97,7 +100,8 @@ def report(cfg: ExperimentConfig, figure: Path) -> str:
         ax.set_xlabel(f"hours from {data.t0:%Y-%m-%d %H:%M} (UTC{data.clock})")
         ax.set_ylabel("pu")
         ax.set_xlim(0, hours)
-        ax.legend(loc="upper right", ncol=3)
+        ax.set_ylim(0, 1.3 * max(cap, float(w_pv.max()), float(w_l.max())))
+        ax.legend(loc="upper left", ncol=3)
         fig.tight_layout()
         fig.savefig(figure)
         plt.close(fig)
