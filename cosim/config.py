@@ -49,8 +49,9 @@ class RunSettings:
     fine_step: float = 0.1       # s, communication step right after each MPC update
     fine_window: float = 20.0    # s, how long the fine step is used after an update
 
-    # what hours may be: the data span three years (2011-2013)
-    MAX_HOURS = 3 * 8760.0
+    # the longest run or campaign window: ten years (the data must cover it, which
+    # the data check says with the span needed; the shipped irradiance spans three)
+    MAX_HOURS = 10 * 8760.0
 
     def __post_init__(self) -> None:
         # checks against the MPC interval [microgrid] dT are in ExperimentConfig

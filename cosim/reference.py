@@ -51,8 +51,8 @@ class Key:
 # unit, range, meaning of each key the FMU's declarations do not describe
 _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
     "run": {
-        "hours": ("h", "(0, 26280]", "Length of a run, a whole number of MPC intervals "
-                  "(the data span 2011-2013)"),
+        "hours": ("h", "(0, 87600]", "Length of a run, a whole number of MPC intervals "
+                  "inside the data (the shipped irradiance spans 2011-2013)"),
         "comm_step": ("s", "[0.01, 86400]", "Plant communication step: the master holds "
                       "the FMU's inputs over it; must divide the MPC interval"),
         "fine_step": ("s", "[0.001, comm_step]", "Communication step right after each MPC "
@@ -75,9 +75,9 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
         "dT": ("h", "(0, 24]", "MPC interval; must divide 24 h (the forecasts' season)"),
     },
     "data": {
-        "start": ("date", "2011-01-29 00:00 to the data's end", "First instant of a run, "
-                  "local standard time at the PV site; the forecasts train on the "
-                  "train_days before it"),
+        "start": ("date", "train_days after the data's start to their end",
+                  "First instant of a run, local standard time at the PV site; the "
+                  "forecasts train on the train_days before it"),
         "load_scale": ("1", "(0, 100]", "Factor on the shipped load profile (pu of the 10 kW "
                        "base)"),
         "p_PV_peak": ("pu", "(0, 100]", "Shipped irradiance: PV power at 1000 W/m2"),
@@ -161,9 +161,9 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
     "campaign": {
         "start": ("date", "a whole minute inside the data", "Start of the first window"),
         "windows": ("1", "[1, 10000]", "Number of windows"),
-        "window_hours": ("h", "(0, 26280]", "Length of each window, a whole number of MPC "
+        "window_hours": ("h", "(0, 87600]", "Length of each window, a whole number of MPC "
                          "intervals"),
-        "stride_hours": ("h", "(0, 26280]", "Time from one window's start to the next, a "
+        "stride_hours": ("h", "(0, 87600]", "Time from one window's start to the next, a "
                          "whole number of minutes"),
         "configurations": ("-", "list of: " + " | ".join(CONFIGURATIONS),
                            "The configurations run in every window"),
