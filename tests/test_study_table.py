@@ -53,3 +53,17 @@ def test_comparison_table_is_table_iii_with_our_extra_rows():
 def test_comparison_with_zero_fixed_fc_energy_says_so():
     text = comparison_table({"adaptive": ADAPTIVE, "fixed": dict(FIXED, fc_energy_puh=0.0)})
     assert "FC energy n/a (zero in fixed)" in text
+
+
+def test_another_microgrids_table_gives_the_batteries_net_as_a_difference():
+    """The batteries' net delivery is near zero over a run (charge and discharge): a
+    ratio of two such nets says nothing, their difference in pu h does."""
+    units = {"F": {"kind": "fc", "energy_puh": 15.0, "starts": 3, "on_hours": 37.0},
+             "B": {"kind": "battery", "energy_puh": 0.025, "soc_min": 0.2, "soc_max": 3.0}}
+    a = dict(ADAPTIVE, battery_energy_puh=0.025, fc_startup_s=1.0, units=units)
+    f = dict(FIXED, battery_energy_puh=-0.004, fc_startup_s=1.0,
+             units={**units, "B": dict(units["B"], energy_puh=-0.004)})
+    text = comparison_table({"adaptive": a, "fixed": f}, paper=False)
+    assert "| Battery energy delivered, all (pu h) | 0.025 | -0.004 | +0.029 pu h |" in text
+    assert "| PV energy (pu h) | 28.300 | 25.900 | +9.3% |" in text
+    assert "(paper)" not in text

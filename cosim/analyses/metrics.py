@@ -275,7 +275,11 @@ def _units_table(a: dict, f: dict) -> str:
     for label, key in (("PV energy (pu h)", "pv_energy_puh"),
                        ("FC energy, all FCs (pu h)", "fc_energy_puh"),
                        ("Battery energy delivered, all (pu h)", "battery_energy_puh")):
-        lines.append(f"| {label} | {a[key]:.3f} | {f[key]:.3f} | {rel(a[key], f[key])} |")
+        # what the batteries deliver is a net of charge and discharge, near zero over
+        # a run: its difference in pu h, where a ratio would only magnify the noise
+        diff = (f"{a[key] - f[key]:+.3f} pu h" if key == "battery_energy_puh"
+                else rel(a[key], f[key]))
+        lines.append(f"| {label} | {a[key]:.3f} | {f[key]:.3f} | {diff} |")
     lines.append(f"| Curtailment share | {a['curtailment_share']:.1%} | "
                  f"{f['curtailment_share']:.1%} | |")
     for name, ua in a["units"].items():
