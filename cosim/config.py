@@ -6,7 +6,9 @@ values of Table II) with its ``[[microgrid.unit]]`` tables (the grid-forming
 units, :class:`microgrid.Topology`; without them the paper's two units, whose
 values the paper's names set: ``p_F_max``, ``x_0``, ... in ``[microgrid]``,
 ``tau_F``, ``X_B``, ... in ``[plant]``), ``[plant]`` (the plant's parameters
-that hold for the whole microgrid), ``[data]``,
+that hold for the whole microgrid), ``[data]`` (the shipped series, or a
+user's files in ``[data.pv]`` and ``[data.load]``, with ``[data.pv_system]``
+for PV power from weather),
 ``[forecast]``, ``[solver]`` and ``[campaign]`` (the windows and configurations
 of ``droopmpc campaign``; a single run does not read it). Unknown keys, wrong types and out-of-range
 values are rejected with a message naming the key. Defaults reproduce the
