@@ -197,8 +197,9 @@ def _table(where: str, cls: type, value: Any) -> Any:
 @dataclass(frozen=True)
 class CampaignSettings:
     """``droopmpc campaign``: ``windows`` runs of ``window_hours`` each, starting at
-    ``start`` and every ``stride_hours`` after it, for each configuration. The
-    defaults are a year: 52 weekly windows of 2012, all four configurations."""
+    ``start`` and every ``stride_hours`` after it, for each configuration; or one
+    window at each of ``starts`` (calendar months, chosen events) in their place.
+    The defaults are a year: 52 weekly windows of 2012, all four configurations."""
 
     start: str = "2012-01-01 00:00"
     windows: int = 52
@@ -207,12 +208,15 @@ class CampaignSettings:
     configurations: tuple[str, ...] = ("adaptive", "fixed", "adaptive_ce",
                                        "adaptive_prescient")
     bootstrap_seed: int = 1  # the resampling of the summary's confidence intervals
+    starts: tuple[str, ...] = ()  # the windows' starts, in place of start/windows/stride
 
     MAX_WINDOWS = 10_000
 
     def __post_init__(self) -> None:
-        if isinstance(self.configurations, list):
-            object.__setattr__(self, "configurations", tuple(self.configurations))
+        for name in ("configurations", "starts"):
+            if isinstance(getattr(self, name), list):
+                object.__setattr__(self, name, tuple(getattr(self, name)))
+        self._check_starts()
         try:
             if not self.start.strip():
                 raise ValueError
@@ -245,11 +249,53 @@ class CampaignSettings:
             raise ConfigError(f"[campaign] configurations {what}; allowed: a list of "
                               f"distinct names from {', '.join(CONFIGURATIONS)}")
 
+    def _check_starts(self) -> None:
+        """``starts``: whole minutes, each once, and not beside start/windows/stride
+        (which it replaces: a value of theirs would be ignored)."""
+        if not self.starts:
+            return
+        given = [k for k in ("start", "windows", "stride_hours")
+                 if getattr(self, k) != getattr(CampaignSettings, k)]
+        if given:
+            raise ConfigError(f"[campaign] starts replaces start, windows and stride_hours; "
+                              f"{', '.join(given)} set beside it would be ignored: set one "
+                              "or the other")
+        if len(self.starts) > self.MAX_WINDOWS:
+            raise ConfigError(f"[campaign] starts lists {len(self.starts)} windows; at most "
+                              f"{self.MAX_WINDOWS}")
+        seen = {}
+        for i, text in enumerate(self.starts):
+            try:
+                if not text.strip():
+                    raise ValueError
+                t = pd.Timestamp(text)
+            except (ValueError, TypeError, AttributeError):
+                raise ConfigError(f"[campaign] starts[{i}] = {text!r} is not a date and "
+                                  "time, e.g. \"2012-03-01 00:00\"") from None
+            if t.tzinfo is not None or t.second or t.microsecond or t.nanosecond:
+                raise ConfigError(f"[campaign] starts[{i}] = {text!r} must be a whole minute"
+                                  " without an offset (local standard time at the PV site)")
+            if t in seen:
+                raise ConfigError(f"[campaign] starts[{i}] = {text!r} is starts[{seen[t]}] "
+                                  "again; each window once")
+            seen[t] = i
+
     def window_starts(self) -> list:
-        """The windows' start times (pandas Timestamps), in order."""
+        """The windows' start times (pandas Timestamps), in time order."""
+        if self.starts:
+            return sorted(pd.Timestamp(t) for t in self.starts)
         t0 = pd.Timestamp(self.start)
         step = pd.Timedelta(minutes=round(self.stride_hours * 60))
         return [t0 + i * step for i in range(self.windows)]
+
+    def describe(self) -> str:
+        """The windows in words, for a summary's or a figure's title."""
+        starts = self.window_starts()
+        if self.starts:
+            return (f"{len(starts)} windows of {self.window_hours:g} h at chosen starts, "
+                    f"{starts[0]:%Y-%m-%d %H:%M} to {starts[-1]:%Y-%m-%d %H:%M}")
+        return (f"{self.windows} windows of {self.window_hours:g} h, every "
+                f"{self.stride_hours:g} h from {self.start}")
 
 
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,

@@ -169,6 +169,8 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
                            "The configurations run in every window"),
         "bootstrap_seed": ("1", "[0, 9223372036854775807]", "Seed of the bootstrap "
                            "resampling of the summary's intervals"),
+        "starts": ("-", "list of distinct whole-minute dates", "One window at each start "
+                   "(months, chosen events), in place of start, windows and stride_hours"),
     },
 }
 

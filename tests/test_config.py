@@ -98,3 +98,36 @@ def test_more_units_than_the_fmus_solver_holds_are_refused_naming_the_limit():
                                           "the FMU's solver holds"):
         ExperimentConfig.from_dict(_unit_tables(fcs, bats))
     ExperimentConfig.from_dict(_unit_tables(fcs[:12], bats[:8]))  # 20 units: 113 states
+
+
+def test_campaign_windows_at_chosen_starts():
+    """[campaign] starts: one window at each, in time order, in place of the stride."""
+    from cosim.analyses.windows import summary_markdown
+    from cosim.studies.campaign import tasks
+
+    cfg = ExperimentConfig.from_dict({"campaign": {
+        "starts": ["2012-07-01 00:00", "2012-01-01 00:00", "2012-04-01 06:30"],
+        "window_hours": 24.0, "configurations": ["adaptive", "fixed"]}})
+    assert [str(s) for s in cfg.campaign.window_starts()] == [
+        "2012-01-01 00:00:00", "2012-04-01 06:30:00", "2012-07-01 00:00:00"]
+    made = tasks(cfg)
+    assert len(made) == 6 and {t.folder for t in made} >= {"runs/adaptive/20120401T0630",
+                                                           "runs/fixed/20120701T0000"}
+    assert summary_markdown([], cfg).startswith(
+        "# Campaign: 3 windows of 24 h at chosen starts, 2012-01-01 00:00 to 2012-07-01 00:00")
+    assert ExperimentConfig.from_stored(cfg.to_toml()) == cfg
+
+
+@pytest.mark.parametrize("campaign, message", [
+    ({"starts": ["2012-01-01 00:00", "2012-01-01 00:00"]}, "starts[1] = '2012-01-01 00:00' "
+                                                          "is starts[0] again"),
+    ({"starts": ["2012-13-01 00:00"]}, "starts[0] = '2012-13-01 00:00' is not a date"),
+    ({"starts": ["2012-01-01 00:00:30"]}, "must be a whole minute"),
+    ({"starts": ["2012-01-01 00:00"], "windows": 4}, "starts replaces start, windows and "
+                                                     "stride_hours; windows set beside it"),
+    ({"starts": "2012-01-01 00:00"}, "[campaign] starts must be a list of strings"),
+])
+def test_bad_campaign_starts_are_refused_naming_the_entry(campaign, message):
+    with pytest.raises(ConfigError) as info:
+        ExperimentConfig.from_dict({"campaign": campaign})
+    assert message in str(info.value)

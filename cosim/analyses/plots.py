@@ -234,7 +234,7 @@ def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
             ax.set_ylabel(label)
         axes[-1].set_xlabel("PV available in the window (pu h)")
         c = cfg.campaign
-        axes[0].set_title(f"{c.windows} windows of {c.window_hours:g} h from {c.start}")
+        axes[0].set_title(c.describe())
         fig.tight_layout(h_pad=0.3)
         handles, labels = axes[0].get_legend_handles_labels()
         if handles:  # below the axes, clear of the points

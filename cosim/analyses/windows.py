@@ -124,8 +124,7 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
     confs = list(c.configurations)
     ok = [o for o in outcomes if o.result["status"] == "complete"]
     failed = len(outcomes) - len(ok)
-    lines = [f"# Campaign: {c.windows} windows of {c.window_hours:g} h, every "
-             f"{c.stride_hours:g} h from {c.start}", "",
+    lines = [f"# Campaign: {c.describe()}", "",
              f"{len(ok)} of {len(outcomes)} tasks complete"
              + (f", {failed} failed (see windows.csv)" if failed else "") + ".", "",
              "## Totals over all windows", "",

@@ -56,7 +56,7 @@ from .closed_loop import run
 CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png")
 # [campaign] keys a resumed campaign may change: they add or drop tasks, or only
 # change how the summary resamples; the others would change what a task is
-MAY_CHANGE = ("windows", "configurations", "bootstrap_seed")
+MAY_CHANGE = ("windows", "starts", "configurations", "bootstrap_seed")
 # what each task sets for itself: the window start and window_hours
 NOT_USED = ("data.start", "run.hours")
 
