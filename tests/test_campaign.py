@@ -358,9 +358,11 @@ def test_the_summary_totals_and_differences_are_those_of_the_windows():
     keys = ("pv_energy_puh", "fc_energy_puh", "pv_available_puh", "shed_energy_puh",
             "fc_starts", "fallback_steps", "limit_violations", "frequency_band_violation_s",
             "frequency_band_violation_transient_s", "fc_startup_s", "solve_time_mean_s",
-            "tie_break_failed_steps")
+            "tie_break_failed_steps", "frequency_extreme_rad_s")
     metrics = {(c, i): {k: float(rng.uniform(1, 10)) for k in keys}
                for c in ("adaptive", "fixed") for i in range(3)}
+    for m in metrics.values():
+        m["limit_violation_detail"] = {"p_F": {"count": 1, "max_excess": 0.01}}
     for i in range(3):  # the same window has the same available PV in every configuration
         metrics[("adaptive", i)]["pv_available_puh"] = metrics[("fixed", i)]["pv_available_puh"]
     outcomes = [Outcome(t, {"status": "complete", "metrics": metrics[(t.configuration, i % 3)]})

@@ -73,6 +73,11 @@ def test_metrics_agree_with_the_step_table(study3, gains):
             hit = [i for i in idx if p_F[i] >= F.p_min - tol]
             startup[idx[:list(idx).index(hit[0])] if hit else idx] = True
     assert m["fc_startup_s"] == pytest.approx(float(held[startup].sum()))
+    # the worst frequency excursion and where: the sample of largest |mu|, its step
+    i = int(np.abs(plant["mu"]).idxmax())
+    assert m["frequency_extreme_rad_s"] == abs(plant["mu"].iloc[i])
+    assert (m["frequency_extreme_t_s"], m["frequency_extreme_k"]) == (t[i], plant["k"].iloc[i])
+    assert m["frequency_extreme_path"] == steps["path"].iloc[plant["k"].iloc[i]]
     # limit violations: samples beyond a limit by more than 1e-6, start-ups aside
     out_F = np.where(on, ((p_F < F.p_min - tol) & ~startup) | (p_F > F.p_max + tol),
                      np.abs(p_F) > tol)

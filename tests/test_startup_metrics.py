@@ -38,6 +38,9 @@ def test_an_fc_start_up_is_not_a_violation_but_a_later_dip_is():
     v = limit_violations(plant, cfg, mask)
     assert v["p_F"]["count"] == 2  # 0.15 in interval 1 and 0.1 in interval 2
     assert v["p_F"]["max_excess"] == pytest.approx(0.1)
+    # the largest excess is the 0.1 pu in interval 2: its first sample, 1810 s in
+    assert v["p_F"]["max_excess_t_s"] == plant["t"].iloc[9] == 3610.0
+    assert v["p_B"]["max_excess_t_s"] is None  # no excess, no time
     assert limit_violations(plant, cfg)["p_F"]["count"] == 5  # without the rule
 
 
@@ -82,3 +85,25 @@ def test_an_excursion_under_way_at_an_update_is_not_the_update_s_transient():
     assert got.tolist() == [False, False, False, False, False, True, True, True,
                             True, True, True, False]
     assert (band & got).tolist() == [False] * 6 + [True, True, True, False, False, False]
+
+
+def test_a_campaign_names_the_worst_excursion_and_excess_with_when_they_happened():
+    """Two windows: the worst |mu| is the second window's, 3600 s after its start at
+    step 2; the largest excess the first window's x_B, 900 s in."""
+    import pandas as pd
+
+    from cosim.analyses.windows import Outcome, Task, worst_events
+
+    def outcome(start, mu, t_mu, k, excess):
+        detail = {"p_F": {"count": 0, "max_excess": 0.0, "max_excess_t_s": None},
+                  "x_B": {"count": 3, "max_excess": excess, "max_excess_t_s": 900.0}}
+        return Outcome(Task("adaptive", pd.Timestamp(start)), {"status": "complete", "metrics": {
+            "frequency_extreme_rad_s": mu, "frequency_extreme_t_s": t_mu,
+            "frequency_extreme_k": k, "frequency_extreme_path": "soft",
+            "limit_violation_detail": detail}})
+
+    row = worst_events("adaptive", [outcome("2012-01-01 00:00", 0.3, 60.0, 0, 0.05),
+                                    outcome("2012-01-08 00:00", 1.4, 3600.0, 2, 0.01)])
+    assert row == ("| adaptive | 1.400 | 2012-01-08 01:00:00 (k = 2, soft) | 0.0500 | "
+                   "x_B, 2012-01-01 00:15:00 |")
+    assert worst_events("fixed", []) == "| fixed | – | – | – | – |"

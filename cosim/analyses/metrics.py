@@ -86,9 +86,13 @@ def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
     for b, col in zip(T.storage, schema.soc, strict=True):
         excess[col] = np.maximum(plant[col] - b.x_max, b.x_min - plant[col])
     out = {}
+    t = plant["t"].to_numpy()
     for name, e in excess.items():
         e = np.asarray(e, dtype=float)
-        out[name] = {"count": int(np.sum(e > TOL)), "max_excess": float(max(e.max(), 0.0))}
+        i = int(np.argmax(e))
+        # where the largest excess happened (seconds from the run's start), if any
+        out[name] = {"count": int(np.sum(e > TOL)), "max_excess": float(max(e[i], 0.0)),
+                     "max_excess_t_s": float(t[i]) if e[i] > 0 else None}
     return out
 
 
@@ -194,6 +198,11 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "frequency_band_violation_steady_s": float(np.sum(dt[band & ~transient])),
         "fc_startup_s": float(np.sum(dt[startup])),
         "frequency_extreme_rad_s": float(np.max(np.abs(mu))),
+        # where it happened: seconds from the start, the MPC step and how it was solved
+        "frequency_extreme_t_s": float(plant["t"].iloc[int(np.argmax(np.abs(mu)))]),
+        "frequency_extreme_k": int(plant["k"].iloc[int(np.argmax(np.abs(mu)))]),
+        "frequency_extreme_path": str(steps["path"].iloc[
+            min(int(plant["k"].iloc[int(np.argmax(np.abs(mu)))]), len(steps) - 1)]),
         "forecast_coverage": {"pv": cov["PV"], "load": cov["L"]},
         "energy_balance_error_puh": float(e_units + last["E_PV"]
                                           - (last["E_L"] - last["E_shed"])),

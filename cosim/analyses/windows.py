@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from ..config import ExperimentConfig
 from ..engine.schema import PATHS
@@ -158,6 +159,11 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
                 if any(o.task.configuration == g for o in ok) else "–"))]
     for label, fn in rows:
         lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
+    lines += ["", "## Worst events", "", "| configuration | worst frequency excursion "
+              "(rad/s) | when (step, how solved) | largest limit excess (pu or pu h) | "
+              "which, when |", "|---|---|---|---|---|"]
+    for g in confs:
+        lines.append(worst_events(g, [o for o in ok if o.task.configuration == g]))
     for base, title in (("fixed", "fixed gains"),
                         ("adaptive_prescient", "perfect foresight (adaptive_prescient)")):
         others = [g for g in confs if g != base]
@@ -173,6 +179,30 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
               "seed); the interval resamples windows; the percentages are of the base's "
               "totals. The thirds split the windows by their available PV."]
     return "\n".join(lines) + "\n"
+
+
+def worst_events(conf: str, done: list[Outcome]) -> str:
+    """A summary row: the configuration's largest |mu| and largest limit excess over
+    its windows, each with the instant (window start + time in the run) it happened."""
+    if not done:
+        return f"| {conf} | – | – | – | – |"
+
+    def when(o: Outcome, t_s: float | None) -> str:
+        if t_s is None:
+            return f"window {o.task.start_text} (time not recorded)"
+        return f"{o.task.start + pd.Timedelta(seconds=t_s):%Y-%m-%d %H:%M:%S}"
+
+    o = max(done, key=lambda o: o.result["metrics"]["frequency_extreme_rad_s"])
+    m = o.result["metrics"]
+    where = when(o, m.get("frequency_extreme_t_s"))
+    if "frequency_extreme_k" in m:
+        where += f" (k = {m['frequency_extreme_k']}, {m['frequency_extreme_path']})"
+    excess = [(d["max_excess"], name, o, d.get("max_excess_t_s")) for o in done
+              for name, d in o.result["metrics"]["limit_violation_detail"].items()]
+    value, name, eo, t_s = max(excess, key=lambda e: e[0])
+    which = f"{name}, {when(eo, t_s)}" if value > 0 else "none"
+    return (f"| {conf} | {m['frequency_extreme_rad_s']:.3f} | {where} | {value:.4f} | "
+            f"{which} |")
 
 
 def differences(outcomes: list[Outcome], configurations: list[str], base: str,
