@@ -358,7 +358,7 @@ def test_the_summary_totals_and_differences_are_those_of_the_windows():
     keys = ("pv_energy_puh", "fc_energy_puh", "pv_available_puh", "shed_energy_puh",
             "fc_starts", "fallback_steps", "limit_violations", "frequency_band_violation_s",
             "frequency_band_violation_transient_s", "fc_startup_s", "solve_time_mean_s",
-            "tie_break_failed_steps", "frequency_extreme_rad_s")
+            "tie_break_failed_steps", "frequency_extreme_rad_s", "soc_final")
     metrics = {(c, i): {k: float(rng.uniform(1, 10)) for k in keys}
                for c in ("adaptive", "fixed") for i in range(3)}
     for m in metrics.values():
@@ -377,6 +377,16 @@ def test_the_summary_totals_and_differences_are_those_of_the_windows():
          for i in (0, 1)]  # window 2 failed for adaptive: paired over the other two
     row = next(ln for ln in text.splitlines() if ln.startswith("| adaptive | 2 |"))
     assert f"{np.mean(d):+.3f} [" in row
+    # the end state valued: what the batteries end below x_0 = 0.3 pu h counts as FC
+    # energy, so a difference of end states moves the FC difference by as much
+    soc = [metrics[("adaptive", i)]["soc_final"] - metrics[("fixed", i)]["soc_final"]
+           for i in (0, 1)]
+    cells = [c.strip() for c in row.split("|")[1:-1]]
+    assert cells[4].startswith(f"{np.mean(soc):+.3f} [")
+    assert cells[5].startswith(f"{np.mean(d) - np.mean(soc):+.3f} [")
+    valued = sum(metrics[("fixed", i)]["fc_energy_puh"] + 0.3
+                 - metrics[("fixed", i)]["soc_final"] for i in range(3))
+    assert "| FC energy, end state valued (pu h) | " in text and f"| {valued:.2f} |" in text
     assert isinstance(Task("fixed", pd.Timestamp("2012-01-01")).folder, str)
 
 

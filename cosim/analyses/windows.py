@@ -103,10 +103,22 @@ def bootstrap_ci(diff: np.ndarray, seed: int, resamples: int = BOOTSTRAP_RESAMPL
     return float(np.quantile(means, a)), float(np.quantile(means, 1 - a))
 
 
-def paired(outcomes: list[Outcome], configuration: str, key: str, base: str = "fixed"
+def end_state_valued(x0: float):
+    """The FC energy of a run with its end state valued: what the batteries end
+    below their start (x0, pu h) is added, what they end above it taken off, one
+    pu h of FC energy per pu h (the plant's battery is lossless, x = x0 - E_B, so
+    that is what the FC would deliver to restore it). Every window starts from
+    the same x0, so a comparison is not won by emptying the battery."""
+    def value(m: dict) -> float:
+        return m["fc_energy_puh"] + (x0 - m["soc_final"])
+    return value
+
+
+def paired(outcomes: list[Outcome], configuration: str, key, base: str = "fixed"
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(window available PV, configuration's value, base's value) over the windows
-    where both runs are complete, in time order."""
+    where both runs are complete, in time order; ``key`` names a metric or is a
+    function of a run's metrics."""
     by = {(o.task.configuration, o.task.start): o.result.get("metrics") for o in outcomes
           if o.result["status"] == "complete"}
     starts = sorted({o.task.start for o in outcomes})
@@ -115,8 +127,8 @@ def paired(outcomes: list[Outcome], configuration: str, key: str, base: str = "f
         ma, mb = by.get((configuration, s)), by.get((base, s))
         if ma and mb:
             pv.append(mb["pv_available_puh"])
-            a.append(ma[key])
-            b.append(mb[key])
+            a.append(key(ma) if callable(key) else ma[key])
+            b.append(key(mb) if callable(key) else mb[key])
     return np.array(pv), np.array(a), np.array(b)
 
 
@@ -125,11 +137,16 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
     confs = list(c.configurations)
     ok = [o for o in outcomes if o.result["status"] == "complete"]
     failed = len(outcomes) - len(ok)
+    x0 = sum(cfg.topology.x0().values())
+    valued = end_state_valued(x0)
     lines = [f"# Campaign: {c.describe()}", "",
              f"{len(ok)} of {len(outcomes)} tasks complete"
              + (f", {failed} failed (see windows.csv)" if failed else "") + ".", "",
              "## Totals over all windows", "",
              "| | " + " | ".join(confs) + " |", "|---|" + "---|" * len(confs)]
+
+    def runs_of(conf: str) -> list[dict]:
+        return [o.result["metrics"] for o in ok if o.task.configuration == conf]
 
     def total(conf: str, key: str) -> float:
         return sum(o.result["metrics"][key] for o in ok if o.task.configuration == conf)
@@ -138,6 +155,10 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
     rows = [("Windows complete", lambda g: str(sum(o.task.configuration == g for o in ok))),
             ("PV energy (pu h)", lambda g: f"{total(g, 'pv_energy_puh'):.2f}"),
             ("FC energy (pu h)", lambda g: f"{total(g, 'fc_energy_puh'):.2f}"),
+            ("FC energy, end state valued (pu h)",
+             lambda g: f"{sum(valued(m) for m in runs_of(g)):.2f}"),
+            ("Batteries' end SoC, mean over windows (pu h)", lambda g: (
+                f"{np.mean([m['soc_final'] for m in runs_of(g)]):.3f}" if runs_of(g) else "–")),
             ("PV available (pu h)", lambda g: f"{total(g, 'pv_available_puh'):.2f}"),
             ("Curtailment share", lambda g: (
                 f"{1 - total(g, 'pv_energy_puh') / total(g, 'pv_available_puh'):.1%}"
@@ -174,10 +195,14 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
             continue
         lines += ["", f"## Against {title}: mean per-window difference (95 % bootstrap "
                   f"interval, {BOOTSTRAP_RESAMPLES} resamples, seed {c.bootstrap_seed})", ""]
-        lines += differences(outcomes, others, base, c.bootstrap_seed)
+        lines += differences(outcomes, others, base, c.bootstrap_seed, valued)
     lines += ["", "Differences are per window (configuration minus base, same window and "
               "seed); the interval resamples windows; the percentages are of the base's "
-              "totals. The thirds split the windows by their available PV."]
+              "totals. Every window starts with the batteries at "
+              f"{x0:g} pu h; \"end state valued\" adds to a run's FC energy what its "
+              "batteries end below that (takes off what they end above), 1 pu h per pu h, "
+              "and the FC percentage and the thirds use it. The thirds split the windows "
+              "by their available PV."]
     return "\n".join(lines) + "\n"
 
 
@@ -206,20 +231,24 @@ def worst_events(conf: str, done: list[Outcome]) -> str:
 
 
 def differences(outcomes: list[Outcome], configurations: list[str], base: str,
-                seed: int) -> list[str]:
-    """Markdown rows: each configuration minus ``base``, paired by window."""
-    lines = [f"| configuration − {base} | windows | PV (pu h) | FC (pu h) | PV (%) | FC (%) |"
-             " low-PV third: PV / FC (pu h) | high-PV third: PV / FC (pu h) |",
-             "|---|---|---|---|---|---|---|---|"]
+                seed: int, valued) -> list[str]:
+    """Markdown rows: each configuration minus ``base``, paired by window; ``valued``
+    gives a run's FC energy with its end state valued (:func:`end_state_valued`)."""
+    lines = [f"| configuration − {base} | windows | PV (pu h) | FC (pu h) | end SoC (pu h) | "
+             "FC, end state valued (pu h) | PV (%) | FC, end state valued (%) | "
+             "low-PV third: PV / FC valued (pu h) | high-PV third: PV / FC valued (pu h) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for g in configurations:
         pv_av, a_pv, f_pv = paired(outcomes, g, "pv_energy_puh", base)
-        _, a_fc, f_fc = paired(outcomes, g, "fc_energy_puh", base)
+        _, a_raw, f_raw = paired(outcomes, g, "fc_energy_puh", base)
+        _, a_soc, f_soc = paired(outcomes, g, "soc_final", base)
+        _, a_fc, f_fc = paired(outcomes, g, valued, base)
         n = len(pv_av)
         if n == 0:
-            lines.append(f"| {g} | 0 | – | – | – | – | – | – |")
+            lines.append(f"| {g} | 0 | – | – | – | – | – | – | – | – |")
             continue
         cells = []
-        for a, f in ((a_pv, f_pv), (a_fc, f_fc)):
+        for a, f in ((a_pv, f_pv), (a_raw, f_raw), (a_soc, f_soc), (a_fc, f_fc)):
             d = a - f
             lo, hi = bootstrap_ci(d, seed)
             cells.append(f"{d.mean():+.3f} [{lo:+.3f}, {hi:+.3f}]" if n > 1 else
