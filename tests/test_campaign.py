@@ -144,7 +144,9 @@ def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
     from its checkpoint, and every task equals the same run made without a kill."""
     from distributed import Client
 
-    cfg_file = write_config(tmp_path / "c.toml", hours=48.0)
+    # a day per window: long enough to be caught mid-run, and every task is run
+    # again below as the reference
+    cfg_file = write_config(tmp_path / "c.toml", hours=24.0)
     out = tmp_path / "camp"
     with dask_cluster(tmp_path) as (address, _, _), Client(address, timeout="30s") as client:
         pids = client.run(os.getpid)  # worker address -> its process
@@ -156,7 +158,7 @@ def test_a_worker_killed_mid_task_costs_nothing_but_time(tmp_path):
             for f in out.glob("runs/*/*/run.json"):
                 with contextlib.suppress(OSError, json.JSONDecodeError):
                     st = json.loads(f.read_text())
-                    if st.get("status") == "running" and 2 <= st.get("steps_done", 0) <= 60:
+                    if st.get("status") == "running" and 2 <= st.get("steps_done", 0) <= 40:
                         name = f"droopmpc-{f.parent.parent.name}-{f.parent.name}-"
                         for addr, keys in client.processing().items():
                             if any(str(k).startswith(name) for k in keys):
@@ -186,7 +188,9 @@ def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_pa
     """SIGINT while tasks run on the local cluster: exit 130, the campaign marked
     interrupted, no worker left writing (the folders' locks are free at once);
     --resume continues the runs from their checkpoints and completes."""
-    cfg_file = write_config(tmp_path / "c.toml", hours=168.0, windows=1)  # long: killed
+    # 96 steps per window: stopped after its second, long before its end, and
+    # resumed to the end below
+    cfg_file = write_config(tmp_path / "c.toml", hours=48.0, windows=1)
     out = tmp_path / "camp"
     proc = subprocess.Popen([*CLI, "campaign", "--out", str(out), "--config", str(cfg_file),
                              "--workers", "2", "--quiet"], stdout=subprocess.PIPE,
@@ -206,7 +210,7 @@ def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_pa
     assert "interrupted by signal 2; continue with --resume" in err
     assert json.loads((out / "campaign.json").read_text())["status"] == "interrupted"
     st = json.loads((busy / "run.json").read_text())
-    assert st["status"] == "running" and st["steps_done"] < 336  # stopped mid-run
+    assert st["status"] == "running" and st["steps_done"] < 96  # stopped mid-run
     time.sleep(1.0)
     assert json.loads((busy / "run.json").read_text())["steps_done"] == st["steps_done"]
     with open(busy / ".lock", "a+") as fh:  # nobody holds it any more
