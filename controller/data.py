@@ -37,14 +37,14 @@ from __future__ import annotations
 
 import importlib.util
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import pvmodel
-from .sources import DataError, PVSystem, Samples, Source, read, standard_offset
+from .sources import DataError, PVSystem, Samples, Source, offset_text, read, standard_offset, zone
 
 
 def find_data_dir() -> Path:
@@ -146,7 +146,6 @@ class Signal:
     ndays: int = 366
     step: float = 0.0                # s between knots
     where: str = ""                  # its span, for messages
-    gain: float = 1.0                # a load's pu per raw unit (its to_pu is gain * x)
 
     def axis(self, ts: pd.DatetimeIndex) -> np.ndarray:
         """Run-clock timestamps -> seconds on this signal's axis."""
@@ -162,11 +161,11 @@ class Signal:
         return np.interp(self.axis(ts), self.t, self.y)
 
     def integral(self, a: np.ndarray, ts: Callable[[np.ndarray], pd.DatetimeIndex],
-                 L: float, y: np.ndarray | None = None) -> np.ndarray:
+                 L: float) -> np.ndarray:
         """Integral of the interpolant over [a, a + L] (simulated seconds; ``ts`` maps
         them to run-clock timestamps), exact. A profile's axis jumps at midnights,
         so an interval is split at the first midnight inside it (L <= 24 h)."""
-        y = self.y if y is None else y
+        y = self.y
         if self.year0 is None:
             sa, sb = self.axis(ts(a)), self.axis(ts(a + L))
             return interpolant_integral(self.t, y, sb) - interpolant_integral(self.t, y, sa)
@@ -183,8 +182,10 @@ class Signal:
                             - interpolant_integral(self.t, y, lm), 0.0)
 
     def check(self, ts: pd.DatetimeIndex, need: str) -> None:
-        """Refuse instants outside the knots (a profile may hold its last value one
-        step), naming the span needed and the span present."""
+        """Refuse a window (from the first to the last of ``ts``) outside the knots (a
+        profile may hold its last value one step), naming the span needed and the
+        span present."""
+        ts = pd.DatetimeIndex([ts.min(), ts.max()])
         x = self.axis(ts)
         hold = self.step if self.year0 is not None else 0.0
         if x.min() < self.t[0] or x.max() > self.t[-1] + hold:
@@ -253,7 +254,7 @@ class MicrogridData:
                 raise DataError("[data.pv]: its timestamps mix UTC offsets and it names no "
                                 "time_zone; set time_zone, or [data] utc_offset for the "
                                 "run's clock")
-            clock = _offset_text(standard_offset(pv_samples.time_zone))
+            clock = offset_text(standard_offset(pv_samples.time_zone))
         else:
             clock = "-07:00"
         self.clock = clock
@@ -280,8 +281,8 @@ class MicrogridData:
         peak = self.p_PV_peak
         self.pv_signal = Signal("the irradiance data", t, np.maximum(self.ghi.to_numpy(), 0.0),
                                 lambda x: peak * x / 1000.0, step=1800.0, where=where)
-        self.clear_signal = Signal("the irradiance data", t, self.ghi_clear.to_numpy(),
-                                   lambda x: x, step=1800.0, where=where)
+        self.clear_signal = replace(self.pv_signal, y=self.ghi_clear.to_numpy(),
+                                    to_pu=lambda x: x)
 
     def _shipped_load(self) -> None:
         load = _read(Path(self.data_dir) / LOAD_FILE, HOUSEHOLDS)
@@ -293,7 +294,7 @@ class MicrogridData:
         self.load_signal = Signal(
             "the load data", seconds(self.load_raw.index), self.load_raw.to_numpy(),
             lambda x: scale * x, year0=pd.Timestamp("2016-01-01"), ndays=366, step=900.0,
-            where="2016, read at the same day of year and time of day", gain=scale)
+            where="2016, read at the same day of year and time of day")
 
     def _signal(self, s: Samples, src: Source, name: str) -> Signal:
         """The knots of a user's series on the run's clock (or its own year)."""
@@ -302,11 +303,11 @@ class MicrogridData:
                  and src.model == "linear" else (lambda x: scale * x))
         self.sources[name] = s
         if src.align == "instant":
-            local = s.times.tz_convert(_zone(self.clock)).tz_localize(None)
+            local = s.times.tz_convert(zone(self.clock)).tz_localize(None)
             where = (f"{local[0]:%Y-%m-%d %H:%M} .. {local[-1]:%Y-%m-%d %H:%M} (UTC"
                      f"{self.clock}, the run's clock)")
             return Signal(name, seconds(local), s.values, to_pu, step=s.step.total_seconds(),
-                          where=where, gain=scale)
+                          where=where)
         if not s.time_zone:
             raise DataError(f"{name}: align = \"day_of_year\" reads the profile in its local "
                             "standard time: set its time_zone")
@@ -314,11 +315,11 @@ class MicrogridData:
         local = (s.times.tz_convert("UTC").tz_localize(None) + std)
         year = local[0].year
         year0 = pd.Timestamp(f"{year}-01-01")
-        ndays = 366 if pd.Timestamp(f"{year}-12-31").day_of_year == 366 else 365
+        ndays = pd.Timestamp(f"{year}-12-31").day_of_year
         where = (f"{local[0]:%Y-%m-%d %H:%M} .. {local[-1]:%Y-%m-%d %H:%M} (its local "
                  "standard time)")
         sig = Signal(name, seconds(local), s.values, to_pu, year0=year0, ndays=ndays,
-                     step=s.step.total_seconds(), where=where, gain=scale)
+                     step=s.step.total_seconds(), where=where)
         end = year0 + pd.Timedelta(days=ndays) - s.step
         if local[0] > year0 or local[-1] < end - pd.Timedelta(seconds=1):
             raise DataError(f"{name}: align = \"day_of_year\" needs one whole year of the "
@@ -345,9 +346,7 @@ class MicrogridData:
         elif self.pv_system is not None:
             mask = pvmodel.sun_up(s.times, self.pv_system)
         self.clear_signal = (None if mask is None else
-                             Signal(name, self.pv_signal.t, mask, lambda x: x,
-                                    self.pv_signal.year0, self.pv_signal.ndays,
-                                    self.pv_signal.step, self.pv_signal.where))
+                             replace(self.pv_signal, y=mask, to_pu=lambda x: x))
 
     def summary(self) -> dict[str, dict]:
         """What was read from each user file: its digest, span, step, zone, the samples
@@ -364,24 +363,18 @@ class MicrogridData:
         """Simulated seconds since start -> the run's clock (local standard time)."""
         return pd.DatetimeIndex(self.t0 + pd.to_timedelta(np.atleast_1d(t), unit="s"))
 
-    def check_window(self, t_lo: float, t_hi: float, need: str) -> None:
-        """Refuse a window [t_lo, t_hi] (simulated seconds) a series does not cover."""
-        ts = self.timestamp(np.array([t_lo, t_hi]))
-        for sig in (self.pv_signal, self.load_signal):
-            sig.check(ts, need)
-
     # -- signals for the plant -------------------------------------------------------------
     def pv_available(self, t: float | np.ndarray) -> np.ndarray:
         """w_PV(t) in pu, linear between the samples."""
         ts = self.timestamp(t)
-        self.pv_signal.check(pd.DatetimeIndex([ts.min(), ts.max()]), "simulated time")
+        self.pv_signal.check(ts, "simulated time")
         return self.pv_signal.to_pu(np.maximum(self.pv_signal.at(ts), 0.0))
 
     def load(self, t: float | np.ndarray) -> np.ndarray:
         """w_L(t) in pu, linear between the samples."""
         ts = self.timestamp(t)
-        self.load_signal.check(pd.DatetimeIndex([ts.min(), ts.max()]), "simulated time")
-        return self.load_signal.gain * self.load_signal.at(ts)
+        self.load_signal.check(ts, "simulated time")
+        return self.load_signal.to_pu(self.load_signal.at(ts))
 
     def pv_to_pu(self, raw: np.ndarray) -> np.ndarray:
         """The PV series' own unit (W/m^2 of irradiance, or pu) -> PV availability in pu."""
@@ -403,25 +396,15 @@ class MicrogridData:
         need = ("the run needs, with the forecasts' training window before it and the "
                 "horizon after it,")
         for sig in (self.pv_signal, self.load_signal):
-            sig.check(pd.DatetimeIndex([ts.min(), ts.max()]), need)
+            sig.check(ts, need)
         raw = self.pv_signal.integral(a, self.timestamp, L) / L
         clear = (None if self.clear_signal is None else
                  self.clear_signal.integral(a, self.timestamp, L) / L)
         w_l = self.load_signal.integral(a, self.timestamp, L)
+        # a load's law is a factor, applied before the division as the shipped
+        # path always has (load_scale * w / L), so its means stay bit for bit
         return {"pv_raw": raw, "clear": clear, "w_PV": self.pv_to_pu(raw),
-                "w_L": self.load_signal.gain * w_l / L}
-
-
-def _offset_text(off: pd.Timedelta) -> str:
-    minutes = int(round(off.total_seconds() / 60))
-    sign = "-" if minutes < 0 else "+"
-    return f"{sign}{abs(minutes) // 60:02d}:{abs(minutes) % 60:02d}"
-
-
-def _zone(clock: str):
-    from datetime import timedelta, timezone
-
-    return timezone(timedelta(seconds=standard_offset(clock).total_seconds()))
+                "w_L": self.load_signal.to_pu(w_l) / L}
 
 
 def interpolant_integral(tk: np.ndarray, yk: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -28,6 +28,7 @@ import hashlib
 import re
 import zoneinfo
 from dataclasses import dataclass, fields
+from datetime import timedelta, timezone
 from pathlib import Path
 
 import numpy as np
@@ -262,26 +263,28 @@ def _times(col: pd.Series, src: Source, name: str, path: Path) -> tuple[pd.Datet
             raise DataError(f"{name}: {path.name} timestamps are not in order: row {i + 2} "
                             f"({idx[i + 1]}) comes after row {i + 1} ({idx[i]})")
         try:
-            idx = idx.tz_localize(_zone(src.time_zone), ambiguous="infer",
+            idx = idx.tz_localize(zone(src.time_zone), ambiguous="infer",
                                   nonexistent="raise")
         except ValueError as exc:
             msg = str(exc).split(". Try")[0]
             raise DataError(f"{where}: a local time in {src.time_zone} cannot be placed: "
                             f"{msg}") from None
         return idx, src.time_zone
-    zone = src.time_zone or found
-    return (idx.tz_convert(_zone(zone)) if zone else idx.tz_convert("UTC")), zone
+    tz = src.time_zone or found
+    return (idx.tz_convert(zone(tz)) if tz else idx.tz_convert("UTC")), tz
+
+
+def offset_text(off: pd.Timedelta) -> str:
+    """A UTC offset as "+HH:MM" (the form ``time_zone`` and ``utc_offset`` take)."""
+    minutes = int(round(off.total_seconds() / 60))
+    sign = "-" if minutes < 0 else "+"
+    return f"{sign}{abs(minutes) // 60:02d}:{abs(minutes) % 60:02d}"
 
 
 def _zone_name(idx: pd.DatetimeIndex) -> str:
     """The zone of a tz-aware Parquet column: an IANA name or "+HH:MM"."""
-    from datetime import timezone
-
     if isinstance(idx.tz, timezone):
-        off = pd.Timedelta(idx[0].utcoffset())
-        sign = "-" if off < pd.Timedelta(0) else "+"
-        minutes = int(abs(off).total_seconds() // 60)
-        return f"{sign}{minutes // 60:02d}:{minutes % 60:02d}"
+        return offset_text(pd.Timedelta(idx[0].utcoffset()))
     return str(getattr(idx.tz, "key", None) or getattr(idx.tz, "zone", None) or idx.tz)
 
 
@@ -289,11 +292,9 @@ def _colon(z: str) -> str:
     return f"{z[:3]}:{z[3:]}" if isinstance(z, str) and re.match(r"^[+-]\d{4}$", z) else z
 
 
-def _zone(tz: str):
-    """A pandas time zone for ``tz``: a fixed offset or an IANA zone."""
+def zone(tz: str):
+    """A pandas time zone for ``tz``: a fixed offset ("+HH:MM", "UTC") or an IANA zone."""
     if OFFSET.match(tz) or tz in ("UTC", "Z"):
-        from datetime import timedelta, timezone
-
         return timezone(timedelta(seconds=standard_offset(tz).total_seconds()))
     return tz
 
@@ -375,12 +376,9 @@ def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -
                                            unit="ns", utc=True)).tz_convert(times.tz)
     filled = 0
     if not ok.all():
-        gaps = _runs(~ok)
-        length = max(g[1] for g in gaps) * step_ns / 6e10
-        start, size = gaps[0]
-        if length > src.max_gap_minutes:
-            big = next(g for g in gaps if g[1] * step_ns / 6e10 > src.max_gap_minutes)
-            start, size = big
+        big = [g for g in _runs(~ok) if g[1] * step_ns / 6e10 > src.max_gap_minutes]
+        if big:
+            start, size = big[0]
             raise DataError(f"{name}: {path.name} has a gap of {size * step_ns / 6e10:g} min "
                             f"({size} missing sample{'s' if size > 1 else ''}) from "
                             f"{grid[start]}; max_gap_minutes = {src.max_gap_minutes:g} fills "

@@ -40,17 +40,16 @@ def _stats(sig: Signal, gain) -> dict[str, float]:
             "hourly": hourly}
 
 
-def _origin(data: MicrogridData, name: str) -> tuple[str, str, float, int, int]:
-    """(file or shipped extract, time zone, step s, filled, clipped) of a series."""
+def _origin(data: MicrogridData, name: str) -> tuple[str, str, int, int]:
+    """(file or shipped extract, time zone, samples filled, values clipped) of a series."""
     s = data.sources.get(name)
     if s is None:
         shipped = {"[data.pv]": "shipped NSRDB GHI, Golden CO (p_PV_peak law)",
                    "[data.load]": "shipped SimBench H0 households (load_scale)"}[name]
         zone = {"[data.pv]": "UTC-07:00", "[data.load]": "UTC+01:00 (day of year)"}[name]
-        step = {"[data.pv]": 1800.0, "[data.load]": 900.0}[name]
-        return shipped, zone, step, 0, 0
+        return shipped, zone, 0, 0
     src = data.pv_source if name == "[data.pv]" else data.load_source
-    return src.file, s.time_zone, s.step.total_seconds(), s.filled, s.clipped
+    return src.file, s.time_zone, s.filled, s.clipped
 
 
 def report(cfg: ExperimentConfig, figure: Path) -> str:
@@ -73,10 +72,11 @@ def report(cfg: ExperimentConfig, figure: Path) -> str:
              f"training from {cfg.forecast.train_days:g} days before; window covered by "
              "both series"]
     pv = _stats(data.pv_signal, data.pv_signal.to_pu)
-    load = _stats(data.load_signal, lambda y: data.load_signal.gain * y)
+    load = _stats(data.load_signal, data.load_signal.to_pu)
     for name, st in (("[data.pv]", pv), ("[data.load]", load)):
-        origin, zone, step, filled, clipped = _origin(data, name)
+        origin, zone, filled, clipped = _origin(data, name)
         sig = data.pv_signal if name == "[data.pv]" else data.load_signal
+        step = sig.step
         what = "PV availability" if name == "[data.pv]" else "load"
         lines.append(f"{what} {name}: {origin}")
         lines.append(f"  span {sig.where}; step {step / 60:g} min; time zone {zone}; "
