@@ -163,6 +163,8 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         if u["kind"] == "fc":
             u["startup_s"] = float(np.sum(dt[startups[name]]))
     transient = update_transient(plant, band, mg.interval_s)
+    worst = int(np.argmax(np.abs(mu)))  # the sample of the largest |mu|
+    worst_k = int(plant["k"].iloc[worst])
     solve = steps["solve_time"].to_numpy()
     e_units = ordered_sum(last[f"E_{n}"] for n in schema.units)
     return {
@@ -197,12 +199,11 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "frequency_band_violation_transient_s": float(np.sum(dt[band & transient])),
         "frequency_band_violation_steady_s": float(np.sum(dt[band & ~transient])),
         "fc_startup_s": float(np.sum(dt[startup])),
-        "frequency_extreme_rad_s": float(np.max(np.abs(mu))),
+        "frequency_extreme_rad_s": float(np.abs(mu)[worst]),
         # where it happened: seconds from the start, the MPC step and how it was solved
-        "frequency_extreme_t_s": float(plant["t"].iloc[int(np.argmax(np.abs(mu)))]),
-        "frequency_extreme_k": int(plant["k"].iloc[int(np.argmax(np.abs(mu)))]),
-        "frequency_extreme_path": str(steps["path"].iloc[
-            min(int(plant["k"].iloc[int(np.argmax(np.abs(mu)))]), len(steps) - 1)]),
+        "frequency_extreme_t_s": float(plant["t"].iloc[worst]),
+        "frequency_extreme_k": worst_k,
+        "frequency_extreme_path": str(steps["path"].iloc[min(worst_k, len(steps) - 1)]),
         "forecast_coverage": {"pv": cov["PV"], "load": cov["L"]},
         "energy_balance_error_puh": float(e_units + last["E_PV"]
                                           - (last["E_L"] - last["E_shed"])),

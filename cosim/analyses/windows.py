@@ -149,7 +149,7 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
         return [o.result["metrics"] for o in ok if o.task.configuration == conf]
 
     def total(conf: str, key: str) -> float:
-        return sum(o.result["metrics"][key] for o in ok if o.task.configuration == conf)
+        return sum(m[key] for m in runs_of(conf))
 
 
     rows = [("Windows complete", lambda g: str(sum(o.task.configuration == g for o in ok))),
@@ -176,8 +176,8 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
             ("… an update's transient (first 60 s) (s)",
              lambda g: f"{total(g, 'frequency_band_violation_transient_s'):.1f}"),
             ("Mean MPC solve time (s)", lambda g: (
-                f"{np.mean([o.result['metrics']['solve_time_mean_s'] for o in ok if o.task.configuration == g]):.4f}"  # noqa: E501
-                if any(o.task.configuration == g for o in ok) else "–"))]
+                f"{np.mean([m['solve_time_mean_s'] for m in runs_of(g)]):.4f}"
+                if runs_of(g) else "–"))]
     for label, fn in rows:
         lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
     lines += ["", "## Worst events", "", "| configuration | worst frequency excursion "
