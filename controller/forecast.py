@@ -111,6 +111,15 @@ class SeasonalAR:
         return history[len(history) - S + h - 1] + z
 
 
+def window(params: MicrogridParameters, hours: float, settings: ForecastSettings
+           ) -> tuple[int, int]:
+    """(k0, n): the MPC intervals the forecasts of a run of ``hours`` read, from the
+    first of the ``train_days`` before the start to the last the horizon reaches."""
+    n_train = int(round(settings.train_days * params.steps_per_day))
+    n_sim = int(np.ceil(hours / params.dT - 1e-9)) + params.J
+    return -n_train, n_train + n_sim
+
+
 class Forecaster:
     """Forecast intervals for the MPC from the study's data.
 
@@ -127,10 +136,9 @@ class Forecaster:
         self.data, self.J, self.p_PV_max = data, J, params.p_PV_max
         self.settings = settings or ForecastSettings()
         season = params.steps_per_day  # the daily season in MPC intervals
-        n_train = int(round(self.settings.train_days * season))
-        n_sim = int(np.ceil(hours / dT - 1e-9)) + J
-        self.n_train = n_train
-        series = data.interval_means(-n_train, n_train + n_sim, dT)
+        k0, n = window(params, hours, self.settings)
+        n_train = self.n_train = -k0
+        series = data.interval_means(k0, n, dT)
         self.pv_raw, self.clear = series["pv_raw"], series["clear"]
         self.w_PV, self.w_L = series["w_PV"], series["w_L"]
         self.pv_model = SeasonalAR.fit(self.pv_raw[:n_train], 1, "PV", season)

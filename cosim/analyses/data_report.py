@@ -17,6 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from controller.data import MicrogridData, Signal, interpolant_integral, seconds
+from controller.forecast import window
 
 from ..config import ExperimentConfig, open_data
 from ..errors import UserError
@@ -63,9 +64,7 @@ def report(cfg: ExperimentConfig, figure: Path) -> str:
         raise UserError(f"--figure {figure} must end in .png, .pdf or .svg")
     data = open_data(cfg.data)
     mg = cfg.microgrid
-    season = mg.steps_per_day
-    n_train = int(round(cfg.forecast.train_days * season))
-    data.interval_means(-n_train, n_train + cfg.steps + mg.J, mg.dT)  # the run's window
+    data.interval_means(*window(mg, cfg.run.hours, cfg.forecast), mg.dT)  # as a run reads
     cap = (sum(u.p_max for u in cfg.topology.switched)
            + sum(u.p_max for u in cfg.topology.storage))
     lines = [f"run: {data.t0:%Y-%m-%d %H:%M} + {cfg.run.hours:g} h (UTC{data.clock}), "
