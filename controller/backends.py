@@ -1,6 +1,7 @@
-"""Solver backends for Problem 1. Each receives the one formulation of
-:class:`controller.problem.Problem1`: SCIP and Gurobi its exact QCQP data,
-Bonmin its CasADi graph. None of them restates the model.
+"""Solver backends. Each receives the one formulation of a
+:class:`controller.problem.Program` (Problem 1, or the scenario MPC's problem):
+SCIP and Gurobi its exact QCQP data, Bonmin its CasADi graph. None of them
+restates the model.
 
 - ``scip``: PySCIPOpt, branch-and-bound (spatial where the paper's bilinear form
   is solved), **global**; reports the optimality gap.
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .parameters import ParameterError, SolverSettings
-from .problem import QCQP, Problem1
+from .problem import QCQP, Program
 
 # a solve cut short with an incumbent: by the time limit, or by a work limit (nodes,
 # solutions, stalled nodes) set through [solver] options. A work limit does not
@@ -108,7 +109,7 @@ class ScipBackend:
         """Hook for subclasses: change SCIP settings (emphases, plugins) of a model
         when it is built; a persistent model keeps them for every later solve."""
 
-    def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
+    def solve(self, problem: Program, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         t0 = time.perf_counter()
         data = problem.qcqp(pvec)
         try:
@@ -118,7 +119,7 @@ class ScipBackend:
             self._models.pop(id(problem), None)
             raise
 
-    def _solve(self, problem: Problem1, data: QCQP, warm: np.ndarray | None,
+    def _solve(self, problem: Program, data: QCQP, warm: np.ndarray | None,
                t0: float) -> RawResult:
         cached = self._models.get(id(problem))
         if warm is not None:
@@ -126,7 +127,8 @@ class ScipBackend:
             # once its store is full): a warm start gets a model of its own
             rec = _ScipModel(problem, data, self, persistent=False)
             self.builds += 1
-        elif cached is not None and cached.problem is problem and cached.update(data):
+        elif (cached is not None and cached.problem is problem and problem.persistent
+              and cached.update(data)):
             rec = cached
             self.updates += 1
         else:
@@ -163,7 +165,7 @@ class _ScipModel:
     row's coefficients or in the objective), so a solve never depends on the
     instances before it (tests/test_mpc.py checks this bit for bit)."""
 
-    def __init__(self, problem: Problem1, data: QCQP, backend: ScipBackend,
+    def __init__(self, problem: Program, data: QCQP, backend: ScipBackend,
                  persistent: bool = True):
         from pyscipopt import SCIP_PARAMSETTING, Model, quicksum
 
@@ -184,13 +186,15 @@ class _ScipModel:
             # differ from a fresh model's). The same limit caps partial solutions,
             # so a warm-started model (used once) keeps the default
             m.setParam("limits/maxorigsol", 0)
-        if data.convex:
+        if data.tuning == "lean":
             # measured on benchmarks/mpc_speed.py (docs/benchmarks.md): on the convex
             # MIQCP SCIP's primal heuristics (undercover, sub-NLP, RENS) cost more
             # than they find, and the aggregation (c-MIR) separator runs 100 root
             # rounds on the outer approximation of the quadratic cost: both off
             # halve the mean time and cut the maximum 5-15x; the node LPs find the
-            # incumbents
+            # incumbents. The same holds for the scenario MPC with adaptive gains
+            # (two products per unit and common step): 0.11 s median against 0.28 s
+            # with the defaults, 0.23 s with the RLT separator (benchmarks/mpc_speed.py)
             m.setHeuristics(SCIP_PARAMSETTING.OFF)
             m.setParam("separating/aggregation/freq", -1)
         else:
@@ -293,7 +297,7 @@ class GurobiBackend:
                                      f"parameter setting ({exc})") from None
         probe.dispose()
 
-    def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
+    def solve(self, problem: Program, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         import gurobipy as gp
         from gurobipy import GRB
 
@@ -375,7 +379,7 @@ class BonminBackend:
                 reason = str(exc).strip().splitlines()[-1]
                 raise ParameterError(f"[solver] options: {reason}") from None
 
-    def _solver(self, problem: Problem1):
+    def _solver(self, problem: Program):
         import casadi as ca
 
         key = id(problem)
@@ -393,7 +397,7 @@ class BonminBackend:
             self._solvers[key] = (problem, ca.nlpsol("bonmin", "bonmin", nlp, opts))
         return self._solvers[key][1]
 
-    def solve(self, problem: Problem1, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
+    def solve(self, problem: Program, pvec: np.ndarray, warm: np.ndarray | None) -> RawResult:
         t0 = time.perf_counter()
         solver = self._solver(problem)
         lbx, ubx = problem.bounds(pvec)

@@ -33,7 +33,7 @@ from microgrid import Topology, paper
 
 from .backends import APPLICABLE, BackendUnavailable, RawResult, make_backend
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
-from .problem import Problem1
+from .problem import Problem1, Program
 
 # how far a backend's point may violate a constraint (relative to max(1, |bound|)), a
 # bound or integrality and still be applied: above SCIP's feastol 1e-7 and its
@@ -128,6 +128,25 @@ def _vector(name: str, value, J: int, lo: float = 0.0) -> np.ndarray:
     return arr
 
 
+def checked_state(T: Topology, x0, delta_prev) -> tuple[dict[str, float], dict[str, int]]:
+    """The measured state as mappings by unit name, each value checked (a bad one
+    raises ParameterError naming it): the batteries' states of charge ``x0``
+    (pu h) and the FCs' previous on/off bits ``delta_prev``."""
+    x0s = T.per_unit("x0", x0, T.storage)
+    dps = T.per_unit("delta_prev", delta_prev, T.switched)
+    for U, v in zip(T.storage, x0s, strict=True):
+        if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v >= 0):
+            name = "x0" if len(T.storage) == 1 else f"x0[{U.name}]"
+            raise ParameterError(f"{name} = {v!r} must be a finite number >= 0 pu h")
+    for U, v in zip(T.switched, dps, strict=True):
+        if v not in (0, 1, True, False):
+            name = "delta_prev" if len(T.switched) == 1 else f"delta_prev[{U.name}]"
+            raise ParameterError(f"{name} = {v!r} must be 0 or 1")
+    x0 = dict(zip([U.name for U in T.storage], map(float, x0s), strict=True))
+    delta_prev = dict(zip([U.name for U in T.switched], map(int, dps), strict=True))
+    return x0, delta_prev
+
+
 class MinmaxMPC:
     """Robust minmax MPC with fixed or adaptive droop gains.
 
@@ -154,15 +173,12 @@ class MinmaxMPC:
         self.settings = settings
         self.gains = gains
         self.topology = topology if topology is not None else paper()
-        self.problem = Problem1(self.params, gains, formulation=settings.formulation,
-                                topology=self.topology)
-        # the tie-break (docs/controller.md): a Pareto robustly optimal plan among the optima
-        self._tie = (Problem1(self.params, gains, tie_break=True, topology=self.topology)
-                     if settings.tie_break and settings.formulation == "shares" else None)
+        self.problem = self.make_problem()
+        self._tie = self.make_tie_break()
         # Problem 1 with the optimum's commitment fixed: the tie-break stage's bound
         # where the optimum's point is feasible only to tolerance (built when needed)
         self._commit: Problem1 | None = None
-        self._soft: Problem1 | None = None
+        self._soft: Program | None = None
         try:
             self.backend = make_backend(settings)
         except BackendUnavailable as exc:
@@ -171,14 +187,29 @@ class MinmaxMPC:
         self._last_x: np.ndarray | None = None
         self._shift = 0
 
+    def make_problem(self, soft: bool = False) -> Program:
+        """The problem solved at every step (``soft``: its softened fallback). A
+        controller stating another problem (:class:`controller.scenario.ScenarioMPC`)
+        overrides this and keeps everything else: fallbacks, checks, records."""
+        if not soft:
+            return Problem1(self.params, self.gains, formulation=self.settings.formulation,
+                            topology=self.topology)
+        return Problem1(self.params, self.gains, soft=True,
+                        formulation=self.settings.formulation, topology=self.topology,
+                        soft_penalty=self.settings.soft_penalty,
+                        shed_penalty=self.settings.shed_penalty)
+
+    def make_tie_break(self) -> Problem1 | None:
+        """The tie-break stage (docs/controller.md): a Pareto robustly optimal plan
+        among the optima; None where it is off."""
+        if self.settings.tie_break and self.settings.formulation == "shares":
+            return Problem1(self.params, self.gains, tie_break=True, topology=self.topology)
+        return None
+
     @property
-    def soft_problem(self) -> Problem1:
+    def soft_problem(self) -> Program:
         if self._soft is None:
-            self._soft = Problem1(self.params, self.gains, soft=True,
-                                  formulation=self.settings.formulation,
-                                  topology=self.topology,
-                                  soft_penalty=self.settings.soft_penalty,
-                                  shed_penalty=self.settings.shed_penalty)
+            self._soft = self.make_problem(soft=True)
         return self._soft
 
     @property
@@ -223,7 +254,12 @@ class MinmaxMPC:
         ``x0``: the batteries' states of charge (pu h), ``delta_prev``: the FCs'
         on/off bits of the previous step; a number each for the paper's topology,
         else mappings by unit name."""
-        pvec = self.instance_vector(x0, delta_prev, w_PV_low, w_PV_high, w_L_low, w_L_high)
+        return self.solve_vector(self.instance_vector(x0, delta_prev, w_PV_low, w_PV_high,
+                                                      w_L_low, w_L_high))
+
+    def solve_vector(self, pvec: np.ndarray) -> Decision:
+        """One step for the instance with parameter vector ``pvec`` of
+        :attr:`problem`: the solve, the tie-break and the fallbacks."""
         t0 = time.perf_counter()
         warm = self._warm_start(self.problem) if self.settings.warm_start else None
         messages = []
@@ -247,24 +283,17 @@ class MinmaxMPC:
             self._last, self._shift = d, 0
         return d
 
+    def checked_state(self, x0, delta_prev) -> tuple[dict[str, float], dict[str, int]]:
+        """:func:`checked_state` for this controller's microgrid."""
+        return checked_state(self.topology, x0, delta_prev)
+
     def instance_vector(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low,
                         w_L_high) -> np.ndarray:
         """The parameter vector of Problem 1 that :meth:`solve` solves for these
         arguments: each checked (a bad one raises ParameterError naming it), the PV
         bounds clipped to p_PV_max."""
-        J, P, T = self.params.J, self.params, self.topology
-        x0s = T.per_unit("x0", x0, T.storage)
-        dps = T.per_unit("delta_prev", delta_prev, T.switched)
-        for U, v in zip(T.storage, x0s, strict=True):
-            if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v >= 0):
-                name = "x0" if len(T.storage) == 1 else f"x0[{U.name}]"
-                raise ParameterError(f"{name} = {v!r} must be a finite number >= 0 pu h")
-        for U, v in zip(T.switched, dps, strict=True):
-            if v not in (0, 1, True, False):
-                name = "delta_prev" if len(T.switched) == 1 else f"delta_prev[{U.name}]"
-                raise ParameterError(f"{name} = {v!r} must be 0 or 1")
-        x0 = dict(zip([U.name for U in T.storage], map(float, x0s), strict=True))
-        delta_prev = dict(zip([U.name for U in T.switched], map(int, dps), strict=True))
+        J, P = self.params.J, self.params
+        x0, delta_prev = self.checked_state(x0, delta_prev)
         w = {n: _vector(n, v, J) for n, v in (("w_PV_low", w_PV_low), ("w_PV_high", w_PV_high),
                                               ("w_L_low", w_L_low), ("w_L_high", w_L_high))}
         for kind in ("PV", "L"):
@@ -279,7 +308,7 @@ class MinmaxMPC:
         return self.problem.parameter_vector(x0, delta_prev, w["w_PV_low"], w["w_PV_high"],
                                              w["w_L_low"], w["w_L_high"])
 
-    def _attempt(self, problem: Problem1, pvec, warm, messages) -> RawResult | None:
+    def _attempt(self, problem: Program, pvec, warm, messages) -> RawResult | None:
         try:
             raw = self.backend.solve(problem, pvec, warm)
         except Exception as exc:  # numerical trouble inside a backend: fall back
@@ -337,7 +366,7 @@ class MinmaxMPC:
         return RawResult(x2, raw.objective, raw.status, raw.gap, raw.time + spent,
                          raw.solver_time + solver, raw.message), "applied"
 
-    def _certified(self, problem: Problem1, raw: RawResult | None, pvec: np.ndarray,
+    def _certified(self, problem: Program, raw: RawResult | None, pvec: np.ndarray,
                    messages: list[str]) -> bool:
         """A plan is applied only if its point satisfies every constraint, bound and
         integrality of the problem (within FEASIBILITY_TOL), whatever the backend said."""
@@ -351,7 +380,7 @@ class MinmaxMPC:
             return False
         return True
 
-    def _warm_start(self, problem: Problem1) -> np.ndarray | None:
+    def _warm_start(self, problem: Program) -> np.ndarray | None:
         """The previous solution shifted by one step (last step repeated)."""
         if self._last_x is None or self._last_x.shape != (len(problem.names),):
             return None
@@ -366,7 +395,7 @@ class MinmaxMPC:
         return guess
 
     # -- building decisions --------------------------------------------------------------
-    def _decision(self, problem: Problem1, raw: RawResult, path: str, t0: float,
+    def _decision(self, problem: Program, raw: RawResult, path: str, t0: float,
                   pvec: np.ndarray) -> Decision:
         raw.x = problem.polish(raw.x)
         raw.objective = problem.objective(raw.x, pvec)

@@ -88,6 +88,10 @@ class QCQP:
     lbg: np.ndarray
     ubg: np.ndarray
     convex: bool = True   # False where bilinear terms make the feasible set non-convex
+    # the measured SCIP tuning that suits it (backends._ScipModel): "lean" (primal
+    # heuristics and the aggregation separator off) or "bilinear" (defaults and the
+    # RLT separator, for the paper's form with a bilinear row per unit and case)
+    tuning: str = "lean"
 
     @property
     def n(self) -> int:
@@ -111,7 +115,7 @@ def sharing_big_m(e_F, mu, delta_F, m_F, M_F) -> tuple:
             mu - e_F - M_F * (1 - delta_F))
 
 
-def _sum(terms: list):
+def left_sum(terms: list):
     """Left to right, without a leading zero: the expression the paper's two-unit
     rows had, term for term."""
     total = terms[0]
@@ -120,7 +124,7 @@ def _sum(terms: list):
     return total
 
 
-class _Builder:
+class Builder:
     """Collects named variable blocks and constraints."""
 
     def __init__(self) -> None:
@@ -158,7 +162,126 @@ class _Builder:
         self.ubg.append(rhs)
 
 
-class Problem1:
+class Program:
+    """What every optimisation problem of the controller shares, whatever it states:
+    a CasADi graph (``x``, ``p``, ``f``, ``g`` with bounds ``lbx``, ``ubx``, ``lbg``,
+    ``ubg`` and the ``integer`` flags) and everything the backends and the MPC read
+    off it: the exact QCQP data of an instance (:meth:`qcqp`), the check of a point
+    (:meth:`violation`), its objective and a polished copy. A subclass builds the
+    graph and calls :meth:`store_graph`; :class:`Problem1` is one, the scenario MPC's
+    problem (:mod:`controller.scenario`) another."""
+
+    soft = False
+    # the FC commitment fixed by the parameters' tail (bounds()): Problem1's tie-break
+    fixed_commitment = False
+    convex = True
+    tuning = "lean"  # QCQP.tuning
+    # whether SCIP's model may be changed in place between instances (backends._ScipModel)
+    persistent = True
+
+    def store_graph(self, b: Builder, f: ca.SX) -> None:
+        """Store the graph of the builder ``b`` with objective ``f`` (``self.p`` set)."""
+        self.x = ca.vertcat(*b.syms)
+        self.f = f
+        self.g = ca.vertcat(*b.g)
+        self.names = b.names
+        self.index = {n: i for i, n in enumerate(b.names)}
+        self.lbx = np.array(b.lbx, dtype=float)
+        self.ubx = np.array(b.ubx, dtype=float)
+        self.integer = np.array(b.integer, dtype=bool)
+        self.lbg = np.array(b.lbg, dtype=float)
+        self.ubg = np.array(b.ubg, dtype=float)
+        self._make_extractor()
+
+    # -- reading a solution ------------------------------------------------------------
+    def polish(self, x: np.ndarray) -> np.ndarray:
+        """A solver's point clipped to the variable bounds, integers rounded. Solvers
+        may return values a feasibility tolerance (1e-7) outside their bounds, which
+        the large penalties of the softened problem would turn into a lower cost."""
+        x = np.clip(x, self.lbx, self.ubx)
+        x[self.integer] = np.round(x[self.integer])
+        return x
+
+    def violation(self, x: np.ndarray, pvec: np.ndarray) -> tuple[float, str]:
+        """Largest violation at x of the constraints (relative to max(1, |bound|)), the
+        variable bounds and integrality, with what is violated: how a backend's point is
+        checked before it is applied."""
+        if not hasattr(self, "_g_fun"):
+            self._g_fun = ca.Function("g", [self.x, self.p], [self.g])
+        g = np.asarray(self._g_fun(x, pvec), dtype=float).ravel()
+        with np.errstate(invalid="ignore"):
+            scale = np.maximum(1.0, np.where(np.isfinite(self.lbg), np.abs(self.lbg),
+                                             np.abs(np.nan_to_num(self.ubg, posinf=0.0))))
+            vg = np.nan_to_num(np.maximum(self.lbg - g, g - self.ubg) / scale, nan=np.inf)
+        lbx, ubx = self.bounds(pvec)
+        vb = np.maximum(lbx - x, x - ubx)
+        vi = np.where(self.integer, np.abs(x - np.round(x)), 0.0)
+        worst = [(float(vg.max(initial=0.0)), f"constraint {int(np.argmax(vg))}"),
+                 (float(vb.max(initial=0.0)), f"bounds of {self.names[int(np.argmax(vb))]}"),
+                 (float(vi.max(initial=0.0)), f"integrality of {self.names[int(np.argmax(vi))]}")]
+        return max(worst)
+
+    def objective(self, x: np.ndarray, pvec: np.ndarray) -> float:
+        """The objective (20) (plus penalties when softened) at x, from the graph."""
+        if not hasattr(self, "_f_fun"):
+            self._f_fun = ca.Function("f", [self.x, self.p], [self.f])
+        return float(self._f_fun(x, pvec))
+
+    # -- exact quadratic extraction --------------------------------------------------
+    def _make_extractor(self) -> None:
+        x, p = self.x, self.p
+        Jg = ca.jacobian(self.g, x)
+        jg_nz = Jg.nonzeros()
+        dJ = ca.jacobian(ca.vertcat(*jg_nz), x) if jg_nz else ca.SX(0, x.numel())
+        grad_f = ca.gradient(self.f, x)
+        if ca.depends_on(ca.vertcat(*dJ.nonzeros()), x) if dJ.nnz() else False:
+            raise AssertionError("Problem 1 has a constraint beyond quadratic order")
+        if ca.depends_on(grad_f, x):
+            raise AssertionError("the objective of Problem 1 must be linear (epigraph form)")
+        zero = ca.DM.zeros(x.numel())
+        self._fun = ca.Function(
+            "qcqp", [p], [ca.substitute(self.g, x, zero), ca.substitute(Jg, x, zero),
+                          ca.substitute(dJ, x, zero), ca.substitute(self.f, x, zero),
+                          ca.substitute(grad_f, x, zero)])
+        rows, cols = Jg.sparsity().get_triplet()
+        self._jg_rows = np.array(rows)
+        self._jg_cols = np.array(cols)
+        drow, dcol = dJ.sparsity().get_triplet()
+        # entry (r, k) of dJ: d/dx_k of nonzero r of Jg = (constraint i, var j)
+        self._dj_nz = np.array(drow)
+        self._dj_k = np.array(dcol)
+
+    def bounds(self, pvec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Variable bounds of the instance: the problem's, except in the tie-break
+        stage (and with ``fixed_commitment``), where the FC commitment is fixed to the
+        values at the end of ``pvec``."""
+        if not self.fixed_commitment:
+            return self.lbx, self.ubx
+        n = int(self.commitment.sum())
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        lbx[self.commitment] = ubx[self.commitment] = np.asarray(pvec, dtype=float)[-n:]
+        return lbx, ubx
+
+    def qcqp(self, pvec: np.ndarray) -> QCQP:
+        """Numeric QCQP data of the instance with parameter vector ``pvec``."""
+        g0, jg, dj, f0, gf = self._fun(pvec)
+        jg = sp.csc_matrix(jg.sparse() if hasattr(jg, "sparse") else np.array(jg))
+        A = sp.csr_matrix(jg)
+        dj_vals = np.array(ca.DM(dj).nonzeros()) if dj.nnz() else np.zeros(0)
+        # the k-th entry of dJ belongs to Jg nonzero r = (i, j): q_i += 1/2 Q_jk x_j x_k
+        qi = self._jg_rows[self._dj_nz]
+        qj = self._jg_cols[self._dj_nz]
+        qk = self._dj_k
+        keep = qj <= qk  # each unordered pair once: off-diagonal Q_jk + Q_kj = 2 Q_jk
+        val = np.where(qj == qk, 0.5, 1.0) * dj_vals
+        lbx, ubx = self.bounds(pvec)
+        return QCQP(names=self.names, lbx=lbx, ubx=ubx, integer=self.integer,
+                    c0=float(f0), c=np.array(gf).ravel(), g0=np.array(g0).ravel(), A=A,
+                    q_row=qi[keep], q_j=qj[keep], q_k=qk[keep], q_val=val[keep],
+                    lbg=self.lbg, ubg=self.ubg, convex=self.convex, tuning=self.tuning)
+
+
+class Problem1(Program):
     """The minmax MPC problem for one configuration.
 
     Parameters
@@ -204,11 +327,12 @@ class Problem1:
         shares = formulation == "shares"
         # the only non-convex terms: chi_i d_i of the paper's adaptive form
         self.convex = shares or gains == "fixed"
+        self.tuning = "lean" if self.convex else "bilinear"
         P, J = params, params.J
         fcs, bats = T.switched, T.storage
         # the sharing rows run over the batteries first (always connected), then the FCs
         sharing_order = bats + fcs
-        b = _Builder()
+        b = Builder()
 
         # parameters: x(k) of every battery, delta(k-1) of every FC, forecast bounds
         x0 = {u.name: ca.SX.sym(f"x0_{u.name}") for u in bats}
@@ -292,7 +416,7 @@ class Problem1:
                 for U in fcs:
                     b.le(dlt[U.name] * U.p_min - p[U.name])                  # (5a)
                     b.le(p[U.name] - U.p_max * dlt[U.name])
-                supply = _sum([p[U.name] for U in fcs + bats] + [p_PV])
+                supply = left_sum([p[U.name] for U in fcs + bats] + [p_PV])
                 if soft:
                     shed = b.var(f"shed_{s}[{j}]", 0.0, np.inf)
                     b.eq(supply + shed - wl)                                 # (6a) softened
@@ -302,7 +426,7 @@ class Problem1:
                         b.ge(x_next[U.name] + sx, U.x_min)
                         b.le(x_next[U.name] - sx, U.x_max)
                         slack_x.append(sx)
-                    cost_terms.append(soft_penalty * _sum(slack_x) + shed_penalty * shed)
+                    cost_terms.append(soft_penalty * left_sum(slack_x) + shed_penalty * shed)
                 else:
                     b.eq(supply - wl)                                        # (6a)
                 if shares:
@@ -331,7 +455,7 @@ class Problem1:
                             b.le(row)                                        # (11a-d)
                     ordered[s] = (mu, *dev.values())
                 # stage cost (14)-(18); t >= l^sigma (19)
-                l_s = _sum([U.cost(p[U.name], dlt.get(U.name), sw.get(U.name))
+                l_s = left_sum([U.cost(p[U.name], dlt.get(U.name), sw.get(U.name))
                             for U in T.units] + [P.c_PV * curt**2])
                 b.ge(t - l_s)
                 stage_costs.append((j, s, l_s))
@@ -399,52 +523,8 @@ class Problem1:
         if self.fixed_commitment:
             # the commitment's values are parameters that fix its bounds (bounds())
             self.p = ca.vertcat(self.p, ca.SX.sym("commitment", len(commitment)))
-        self.x = ca.vertcat(*b.syms)
-        self.f = f
-        self.g = ca.vertcat(*b.g)
-        self.names = b.names
-        self.index = {n: i for i, n in enumerate(b.names)}
-        self.lbx = np.array(b.lbx, dtype=float)
-        self.ubx = np.array(b.ubx, dtype=float)
-        self.integer = np.array(b.integer, dtype=bool)
         self.commitment = np.array([n in commitment for n in b.names], dtype=bool)
-        self.lbg = np.array(b.lbg, dtype=float)
-        self.ubg = np.array(b.ubg, dtype=float)
-        self._make_extractor()
-
-    # -- reading a solution ------------------------------------------------------------
-    def polish(self, x: np.ndarray) -> np.ndarray:
-        """A solver's point clipped to the variable bounds, integers rounded. Solvers
-        may return values a feasibility tolerance (1e-7) outside their bounds, which
-        the large penalties of the softened problem would turn into a lower cost."""
-        x = np.clip(x, self.lbx, self.ubx)
-        x[self.integer] = np.round(x[self.integer])
-        return x
-
-    def violation(self, x: np.ndarray, pvec: np.ndarray) -> tuple[float, str]:
-        """Largest violation at x of the constraints (relative to max(1, |bound|)), the
-        variable bounds and integrality, with what is violated: how a backend's point is
-        checked before it is applied."""
-        if not hasattr(self, "_g_fun"):
-            self._g_fun = ca.Function("g", [self.x, self.p], [self.g])
-        g = np.asarray(self._g_fun(x, pvec), dtype=float).ravel()
-        with np.errstate(invalid="ignore"):
-            scale = np.maximum(1.0, np.where(np.isfinite(self.lbg), np.abs(self.lbg),
-                                             np.abs(np.nan_to_num(self.ubg, posinf=0.0))))
-            vg = np.nan_to_num(np.maximum(self.lbg - g, g - self.ubg) / scale, nan=np.inf)
-        lbx, ubx = self.bounds(pvec)
-        vb = np.maximum(lbx - x, x - ubx)
-        vi = np.where(self.integer, np.abs(x - np.round(x)), 0.0)
-        worst = [(float(vg.max(initial=0.0)), f"constraint {int(np.argmax(vg))}"),
-                 (float(vb.max(initial=0.0)), f"bounds of {self.names[int(np.argmax(vb))]}"),
-                 (float(vi.max(initial=0.0)), f"integrality of {self.names[int(np.argmax(vi))]}")]
-        return max(worst)
-
-    def objective(self, x: np.ndarray, pvec: np.ndarray) -> float:
-        """The objective (20) (plus penalties when softened) at x, from the graph."""
-        if not hasattr(self, "_f_fun"):
-            self._f_fun = ca.Function("f", [self.x, self.p], [self.f])
-        return float(self._f_fun(x, pvec))
+        self.store_graph(b, f)
 
     def trajectories(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Named trajectories of a solution vector, setpoints, gains and mu included:
@@ -483,41 +563,6 @@ class Problem1:
             tr[f"mu_{s}"] = series(f"mu_{s}")
         return tr
 
-    # -- exact quadratic extraction --------------------------------------------------
-    def _make_extractor(self) -> None:
-        x, p = self.x, self.p
-        Jg = ca.jacobian(self.g, x)
-        jg_nz = Jg.nonzeros()
-        dJ = ca.jacobian(ca.vertcat(*jg_nz), x) if jg_nz else ca.SX(0, x.numel())
-        grad_f = ca.gradient(self.f, x)
-        if ca.depends_on(ca.vertcat(*dJ.nonzeros()), x) if dJ.nnz() else False:
-            raise AssertionError("Problem 1 has a constraint beyond quadratic order")
-        if ca.depends_on(grad_f, x):
-            raise AssertionError("the objective of Problem 1 must be linear (epigraph form)")
-        zero = ca.DM.zeros(x.numel())
-        self._fun = ca.Function(
-            "qcqp", [p], [ca.substitute(self.g, x, zero), ca.substitute(Jg, x, zero),
-                          ca.substitute(dJ, x, zero), ca.substitute(self.f, x, zero),
-                          ca.substitute(grad_f, x, zero)])
-        rows, cols = Jg.sparsity().get_triplet()
-        self._jg_rows = np.array(rows)
-        self._jg_cols = np.array(cols)
-        drow, dcol = dJ.sparsity().get_triplet()
-        # entry (r, k) of dJ: d/dx_k of nonzero r of Jg = (constraint i, var j)
-        self._dj_nz = np.array(drow)
-        self._dj_k = np.array(dcol)
-
-    def bounds(self, pvec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Variable bounds of the instance: the problem's, except in the tie-break
-        stage (and with ``fixed_commitment``), where the FC commitment is fixed to the
-        values at the end of ``pvec``."""
-        if not self.fixed_commitment:
-            return self.lbx, self.ubx
-        n = int(self.commitment.sum())
-        lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        lbx[self.commitment] = ubx[self.commitment] = np.asarray(pvec, dtype=float)[-n:]
-        return lbx, ubx
-
     def tie_break_vector(self, pvec: np.ndarray, x: np.ndarray, z: float) -> np.ndarray:
         """Parameters of the tie-break stage: the instance's, the cost bound z and
         the FC commitment of ``x`` (a point of the nominal problem, same variable
@@ -551,23 +596,6 @@ class Problem1:
                                T.per_unit("delta_prev", delta_prev, T.switched),
                                w_PV_low, w_PV_high, w_L_low, w_L_high]).astype(float)
 
-    def qcqp(self, pvec: np.ndarray) -> QCQP:
-        """Numeric QCQP data of the instance with parameter vector ``pvec``."""
-        g0, jg, dj, f0, gf = self._fun(pvec)
-        jg = sp.csc_matrix(jg.sparse() if hasattr(jg, "sparse") else np.array(jg))
-        A = sp.csr_matrix(jg)
-        dj_vals = np.array(ca.DM(dj).nonzeros()) if dj.nnz() else np.zeros(0)
-        # the k-th entry of dJ belongs to Jg nonzero r = (i, j): q_i += 1/2 Q_jk x_j x_k
-        qi = self._jg_rows[self._dj_nz]
-        qj = self._jg_cols[self._dj_nz]
-        qk = self._dj_k
-        keep = qj <= qk  # each unordered pair once: off-diagonal Q_jk + Q_kj = 2 Q_jk
-        val = np.where(qj == qk, 0.5, 1.0) * dj_vals
-        lbx, ubx = self.bounds(pvec)
-        return QCQP(names=self.names, lbx=lbx, ubx=ubx, integer=self.integer,
-                    c0=float(f0), c=np.array(gf).ravel(), g0=np.array(g0).ravel(), A=A,
-                    q_row=qi[keep], q_j=qj[keep], q_k=qk[keep], q_val=val[keep],
-                    lbg=self.lbg, ubg=self.ubg, convex=self.convex)
 
 
 # why the gains and the frequency can be projected out: docs/controller.md, Derivations
