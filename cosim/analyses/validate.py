@@ -368,8 +368,9 @@ def validate(path: Path) -> str:
             elif keys[1] is None:
                 cells.append(f"{s[keys[0]]:.1%}")
             else:
-                a, b = s[keys[0]], s[keys[1]]
-                cells.append(f"{a:.3g} / {b:.3g}" if a is not None else "–")
+                # either may be missing (no unflagged interval: every one saturated)
+                cells.append(" / ".join("–" if v is None else f"{v:.3g}"
+                                        for v in (s[keys[0]], s[keys[1]])))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     table = "\n".join(lines) + "\n"
     with contextlib.ExitStack() as stack:
