@@ -1,7 +1,7 @@
 """droopmpc: run, compare and inspect the adaptive-droop minmax MPC co-simulation.
 
   droopmpc study --out DIR [--hours H] [--config F] [--resume | --restart]
-  droopmpc run --gains adaptive|fixed|adaptive_ce|adaptive_prescient --out DIR [--hours H]
+  droopmpc run --gains adaptive|fixed|rule|scenario|... --out DIR [--hours H]
                [--config F]
   droopmpc run --out DIR --resume [--hours H]   continue a stopped run (or extend it)
   droopmpc run --gains G --out DIR --restart    discard an incomplete run, start over
@@ -56,10 +56,10 @@ def warn_unsolved(name: str, m: dict, run_dir: Path) -> None:
     """Say on stderr when steps were not solved as planned (the run still completed),
     and name the steps a time limit cut short: their plans depend on the machine's
     speed, so a re-run or a resume may not reproduce them bit for bit."""
-    from .engine.schema import PATHS
+    from .engine.schema import DECIDED, PATHS
 
     paths = m.get("paths", {})
-    fell = {p: paths[p] for p in PATHS if p != "optimal" and paths.get(p)}
+    fell = {p: paths[p] for p in PATHS if p not in DECIDED and paths.get(p)}
     if fell:
         total = sum(paths.values())
         detail = ", ".join(f"{p}: {n}" for p, n in fell.items())
@@ -139,7 +139,8 @@ def cmd_campaign(args) -> int:
     out = Path(args.out)
     print((out / "summary.md").read_text())
     failed = [o for o in outcomes if o.result["status"] != "complete"]
-    print(f"results in {out} (windows.csv, summary.md, campaign.png, runs/)")
+    print(f"results in {out} (windows.csv, summary.md, campaign.png, reliability.png, "
+          "runs/)")
     if failed:
         first = failed[0]
         print(f"droopmpc: {len(failed)} of {len(outcomes)} tasks failed (first: "
@@ -234,7 +235,9 @@ def make_parser() -> argparse.ArgumentParser:
                    help="the configuration (required for a new run; with --resume it "
                         "must be the run's): the paper's adaptive or fixed gains, or a "
                         "baseline with adaptive gains planning for the scenarios' median "
-                        "(adaptive_ce) or the realised values (adaptive_prescient)")
+                        "(adaptive_ce) or the realised values (adaptive_prescient), "
+                        "rule-based control (rule), or the multi-scenario MPC with "
+                        "adaptive or fixed gains (scenario, scenario_fixed)")
     r.add_argument("--hours", type=float, default=None,
                    help="override [run] hours (with --resume: extend or shorten the run)")
     r.add_argument("--out", required=True, help="run folder")

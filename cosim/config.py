@@ -9,7 +9,9 @@ values the paper's names set: ``p_F_max``, ``x_0``, ... in ``[microgrid]``,
 that hold for the whole microgrid), ``[data]`` (the shipped series, or a
 user's files in ``[data.pv]`` and ``[data.load]``, with ``[data.pv_system]``
 for PV power from weather),
-``[forecast]``, ``[solver]`` and ``[campaign]`` (the windows and configurations
+``[forecast]``, ``[solver]``, ``[rule]`` (the thresholds of the rule-based
+controller), ``[scenario]`` (the scenario MPC's K and robust horizon) and
+``[campaign]`` (the windows and configurations
 of ``droopmpc campaign``; a single run does not read it). Unknown keys, wrong types and out-of-range
 values are rejected with a message naming the key. Defaults reproduce the
 paper's case study: 48 h, delta_F(0) = 1, x(0) = 0.3 pu h, from 2012-05-15 00:00
@@ -21,13 +23,15 @@ from __future__ import annotations
 import tomllib
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import pandas as pd
 
 from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.data import MicrogridData
 from controller.forecast import ForecastSettings
+from controller.rule import RuleSettings
+from controller.scenario import ScenarioSettings
 from controller.sources import OFFSET, DataError, PVSystem, Source, check_time_zone, file_digest
 from microgrid import PAPER_KEYS, Topology, check_number, paper
 from plant.generate import check_buildable
@@ -35,13 +39,34 @@ from plant.parameters import INPUTS, PlantDynamics, check_microgrid
 
 from .errors import ConfigError
 
-# the configurations a run can have (run.json "gains", droopmpc run --gains): the
-# gains of Problem 1 and the forecast bounds it plans with (Forecaster.bounds). The
-# paper's two, and two baselines that are the same Problem 1 with degenerate
-# bounds: certainty equivalence (the scenarios' median) and perfect foresight
-CONFIGURATIONS = {"adaptive": ("adaptive", "interval"), "fixed": ("fixed", "interval"),
-                  "adaptive_ce": ("adaptive", "median"),
-                  "adaptive_prescient": ("adaptive", "prescient")}
+
+class Configuration(NamedTuple):
+    """What a configuration name stands for: the controller (``minmax``: Problem 1,
+    :class:`controller.MinmaxMPC`; ``scenario``: :class:`controller.scenario.ScenarioMPC`;
+    ``rule``: :class:`controller.rule.RuleController`), its droop gains and the
+    forecast it plans with (:meth:`controller.forecast.Forecaster.bounds`, or
+    ``scenarios``: the first ``[scenario] K`` of the forecaster's draws)."""
+
+    controller: str
+    gains: str
+    forecast: str
+
+
+# the configurations a run can have (run.json "gains", droopmpc run --gains). The
+# paper's two; two baselines that are the same Problem 1 with degenerate bounds:
+# certainty equivalence (the scenarios' median) and perfect foresight; the
+# rule-based control most microgrids run (on the median forecast); and the
+# multi-scenario MPC with adaptive or fixed gains. Every one sees the same plant,
+# data and forecast draws (the same seeds)
+CONFIGURATIONS = {
+    "adaptive": Configuration("minmax", "adaptive", "interval"),
+    "fixed": Configuration("minmax", "fixed", "interval"),
+    "adaptive_ce": Configuration("minmax", "adaptive", "median"),
+    "adaptive_prescient": Configuration("minmax", "adaptive", "prescient"),
+    "rule": Configuration("rule", "fixed", "median"),
+    "scenario": Configuration("scenario", "adaptive", "scenarios"),
+    "scenario_fixed": Configuration("scenario", "fixed", "scenarios"),
+}
 
 
 @dataclass(frozen=True)
@@ -300,7 +325,7 @@ class CampaignSettings:
 
 SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
             "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings,
-            "campaign": CampaignSettings}
+            "rule": RuleSettings, "scenario": ScenarioSettings, "campaign": CampaignSettings}
 
 
 def _load_toml(path: str | Path) -> dict[str, Any]:
@@ -328,6 +353,8 @@ class ExperimentConfig:
     data: DataSettings = field(default_factory=DataSettings)
     forecast: ForecastSettings = field(default_factory=ForecastSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
+    rule: RuleSettings = field(default_factory=RuleSettings)
+    scenario: ScenarioSettings = field(default_factory=ScenarioSettings)
     campaign: CampaignSettings = field(default_factory=CampaignSettings)
     # the grid-forming units: [[microgrid.unit]] tables, or the paper's two units
     topology: Topology = field(default_factory=paper)
@@ -401,6 +428,13 @@ class ExperimentConfig:
             raise ConfigError(f"[campaign] window_hours = {self.campaign.window_hours!r} "
                               "must be a whole number of MPC intervals ([microgrid] dT = "
                               f"{mg.dT:g} h)")
+        sc = self.scenario
+        if self.forecast.n_scenarios < sc.K:
+            raise ConfigError(f"[scenario] K = {sc.K} must not exceed the scenarios drawn, "
+                              f"[forecast] n_scenarios = {self.forecast.n_scenarios}")
+        if sc.robust_horizon > mg.J:
+            raise ConfigError(f"[scenario] robust_horizon = {sc.robust_horizon} must not "
+                              f"exceed the horizon [microgrid] J = {mg.J}")
         if rs.fine_window > mg.interval_s:
             raise ConfigError(f"[run] fine_window = {rs.fine_window!r} must not exceed the "
                               f"{mg.interval_s:g} s MPC interval")

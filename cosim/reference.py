@@ -158,6 +158,19 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
                       "among the optima with the same FC commitment"),
         "options": ("-", "-", "A table of options passed to the backend, checked by it"),
     },
+    "rule": {
+        "soc_on": ("1", "[0, soc_off)", "Rule-based control: an FC that is off goes on when "
+                   "the batteries' charge falls below this share of their range "
+                   "[x_min, x_max] (or the forecast net load exceeds what they can deliver)"),
+        "soc_off": ("1", "(soc_on, 1]", "Rule-based control: an FC that is on goes off when "
+                    "the batteries' charge is back at this share; the FCs charge towards it"),
+    },
+    "scenario": {
+        "K": ("1", "[1, 1000]", "Scenario MPC: scenarios planned with, the first K of "
+              "the [forecast] draws (so at most n_scenarios)"),
+        "robust_horizon": ("1", "[1, 48]", "Scenario MPC: steps whose inputs all scenarios "
+                           "share, at most [microgrid] J; each scenario has its own after"),
+    },
     "campaign": {
         "start": ("date", "a whole minute inside the data", "Start of the first window"),
         "windows": ("1", "[1, 10000]", "Number of windows"),

@@ -235,7 +235,8 @@ def test_unknown_configuration_is_one_line_naming_the_allowed_ones():
     from cosim.errors import RunFolderError
 
     with pytest.raises(RunFolderError, match="--gains must be one of adaptive, fixed, "
-                                             "adaptive_ce, adaptive_prescient, got 'ce'"):
+                                             "adaptive_ce, adaptive_prescient, rule, "
+                                             "scenario, scenario_fixed, got 'ce'"):
         prepare(ExperimentConfig(), "ce")
 
 

@@ -16,7 +16,7 @@ import pandas as pd
 from ..config import ExperimentConfig
 from ..engine.folders import RunFolder
 from ..engine.schema import RunSchema
-from .windows import paired
+from .windows import bootstrap_ci, end_state_valued, paired
 
 STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
          "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 0.8,
@@ -212,7 +212,47 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
 
 
 CAMPAIGN_COLOURS = {"adaptive": "#1f77b4", "adaptive_ce": "#2ca02c",
-                    "adaptive_prescient": "#9467bd"}
+                    "adaptive_prescient": "#9467bd", "fixed": "#ff7f0e", "rule": "#d62728",
+                    "scenario": "#8c564b", "scenario_fixed": "#e377c2"}
+
+
+def plot_reliability(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
+    """Per configuration, its mean FC energy per window (end state valued) against
+    its mean shed load and its mean limit-violation samples per window; each mean
+    with its 95 % bootstrap interval over the windows (the summary's resampling and
+    seed), both ways. Energy against reliability in one look: down and left is
+    better."""
+    c = cfg.campaign
+    valued = end_state_valued(sum(cfg.topology.x0().values()))
+    panels = (("shed_energy_puh", "shed load per window (pu h)"),
+              ("limit_violations", "limit-violation samples per window"))
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
+        for ax, (key, label) in zip(axes, panels, strict=True):
+            for g in c.configurations:
+                runs = [o.result["metrics"] for o in outcomes
+                        if o.task.configuration == g and o.result["status"] == "complete"]
+                if not runs:
+                    continue
+                fc = np.array([valued(m) for m in runs])
+                y = np.array([float(m[key]) for m in runs])
+                (x_lo, x_hi), (y_lo, y_hi) = (bootstrap_ci(v, c.bootstrap_seed) if len(v) > 1
+                                              else (v.mean(), v.mean()) for v in (fc, y))
+                ax.errorbar(fc.mean(), y.mean(), xerr=[[fc.mean() - x_lo], [x_hi - fc.mean()]],
+                            yerr=[[y.mean() - y_lo], [y_hi - y.mean()]], fmt="o", ms=3,
+                            capsize=2, lw=0.8, color=CAMPAIGN_COLOURS.get(g, "0.3"),
+                            label=f"{g} ({len(runs)} windows)")
+            ax.set_xlabel("FC energy per window, end state valued (pu h)")
+            ax.set_ylabel(label)
+        axes[0].set_title(c.describe())
+        fig.tight_layout()
+        handles, labels = axes[0].get_legend_handles_labels()
+        if handles:
+            fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
+                       ncol=min(len(handles), 4))
+        fig.savefig(path, bbox_inches="tight")
+        plt.close(fig)
+    return [path]
 
 
 def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:

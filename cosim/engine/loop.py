@@ -1,11 +1,13 @@
 """The co-simulation master algorithm: the MPC in closed loop with the FMU plant.
 
 At every MPC step k (one interval dT, 30 min by default): read x(k) from the
-FMU; build the forecast intervals (eq. (21)); solve Problem 1; apply the
-first-step inputs v(k) to the FMU; advance the one persistent FMU instance
-through the interval in communication steps, feeding the realised PV
-availability and load; record. The FMU's measured state is the only feedback:
-nothing is taken from the MPC's own prediction.
+FMU; build the forecast intervals (eq. (21)), or the scenarios of the scenario
+MPC; let the configuration's controller decide (Problem 1, the scenario MPC or
+the rules: :func:`controller_of`); apply the first-step inputs v(k) to the FMU;
+advance the one persistent FMU instance through the interval in communication
+steps, feeding the realised PV availability and load; record. The FMU's
+measured state is the only feedback: nothing is taken from the MPC's own
+prediction.
 
 Communication grid: after each MPC update ``fine_step`` (default 0.1 s) for
 ``fine_window`` (20 s), so the transients the setpoint change excites are in the
@@ -35,10 +37,12 @@ import numpy as np
 from controller import MinmaxMPC
 from controller.data import MicrogridData
 from controller.forecast import Forecaster
+from controller.rule import RuleController
+from controller.scenario import ScenarioMPC
 from plant import Plant
 from plant.build import build_fmu
 
-from ..config import CONFIGURATIONS, ExperimentConfig, open_data
+from ..config import CONFIGURATIONS, Configuration, ExperimentConfig, open_data
 from ..errors import Interrupted, RunFolderError
 from . import policy
 from .folders import RunFolder, io_message
@@ -47,6 +51,9 @@ from .signals import Stop, stop_on_signals
 
 # what a run's analyses write once its last step is done (metrics.json, figures)
 Finish = Callable[[RunFolder, ExperimentConfig], None]
+# what decides the inputs at each step: solve(x0, delta_prev, **forecast) -> Decision,
+# plan_state() / restore_plan(state) for checkpoints
+Controller = MinmaxMPC | ScenarioMPC | RuleController
 
 
 @dataclass
@@ -84,7 +91,7 @@ class Setup:
     gains: str
     data: MicrogridData
     forecaster: Forecaster
-    mpc: MinmaxMPC
+    mpc: Controller
     fmu: Path
     grid: np.ndarray
 
@@ -98,12 +105,37 @@ def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
     data = open_data(cfg.data)
     forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
-    mpc = MinmaxMPC(mg, gains=CONFIGURATIONS[gains][0], settings=cfg.solver,
-                    topology=cfg.topology)
+    mpc = controller_of(cfg, gains)
     return Setup(cfg, gains, data, forecaster, mpc, build_fmu(topology=cfg.topology),
                  comm_grid(cfg.run, mg.interval_s))
 
 
+
+
+def controller_of(cfg: ExperimentConfig, name: str) -> Controller:
+    """The controller of the configuration ``name`` (cosim.config.CONFIGURATIONS)."""
+    conf = CONFIGURATIONS[name]
+    mg, topo = cfg.microgrid, cfg.topology
+    if conf.controller == "rule":
+        return RuleController(mg, topo, cfg.rule)
+    if conf.controller == "scenario":
+        return ScenarioMPC(mg, gains=conf.gains, settings=cfg.solver, topology=topo,
+                           scenario=cfg.scenario)
+    return MinmaxMPC(mg, gains=conf.gains, settings=cfg.solver, topology=topo)
+
+
+def forecast_of(forecaster: Forecaster, k: int, conf: Configuration, K: int
+                ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """(what the controller's solve takes, the bounds steps.csv records) at step k:
+    the same bounds for Problem 1 and the rules; for the scenario MPC the first K
+    scenarios, and their envelope as the bounds."""
+    if conf.forecast != "scenarios":
+        b = forecaster.bounds(k, conf.forecast)
+        return b, b
+    pv, load = (a[:K] for a in forecaster.scenarios(k))
+    return {"w_PV": pv, "w_L": load}, {"w_PV_low": pv.min(axis=0), "w_PV_high": pv.max(axis=0),
+                                       "w_L_low": load.min(axis=0),
+                                       "w_L_high": load.max(axis=0)}
 
 
 def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
@@ -152,6 +184,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                                         setup.grid)
     mg = cfg.microgrid
     K, J, L = cfg.steps, mg.J, mg.interval_s
+    conf = CONFIGURATIONS[setup.gains]
     plant: Plant | None = None
     k0 = k = 0
     topo = cfg.topology
@@ -181,10 +214,10 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             x_k = (dict(zip(bats, plant.get_vector(schema.soc), strict=True))
                    if plant is not None else topo.x0())
             c0 = clock()
-            b = forecaster.bounds(k, CONFIGURATIONS[setup.gains][1])
+            f, b = forecast_of(forecaster, k, conf, cfg.scenario.K)
             c1 = clock()
             d = mpc.solve(x0={n: float(v) for n, v in x_k.items()},
-                          delta_prev={n: int(v) for n, v in delta_prev.items()}, **b)
+                          delta_prev={n: int(v) for n, v in delta_prev.items()}, **f)
             c2 = clock()
             timing["forecast"] += c1 - c0
             timing["mpc"] += c2 - c1

@@ -111,7 +111,11 @@ def reference(name: str) -> str:
 
 
 BOUND_KEYS = ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")
-PATHS = ("optimal", "time_limit", "work_limit", "soft", "shifted", "heuristic")
+# how a step's inputs came about (controller.mpc.Decision.path): the MPC's paths,
+# then the rule-based controller's one
+PATHS = ("optimal", "time_limit", "work_limit", "soft", "shifted", "heuristic", "rule")
+# the paths of a step decided as its controller intends (no fallback, no limit hit)
+DECIDED = ("optimal", "rule")
 
 
 def _paper() -> RunSchema:

@@ -24,9 +24,11 @@ Outputs: ``windows.csv`` (one row per task, every key of its ``metrics.json``,
 flattened), ``summary.md`` (totals per configuration; each configuration
 against ``fixed`` as the mean per-window difference with a seeded 95 %
 bootstrap interval) and ``campaign.png`` (the per-window differences against the
-window's available PV). Calling again with ``--resume`` recomputes nothing that
-is complete for the same request (checked by digest), re-runs failed and
-incomplete tasks and leaves ``windows.csv`` byte-identical when nothing changed.
+window's available PV) and ``reliability.png`` (each configuration's FC energy
+against its shed load and limit violations, with bootstrap intervals). Calling
+again with ``--resume`` recomputes nothing that is complete for the same request
+(checked by digest), re-runs failed and incomplete tasks and leaves
+``windows.csv`` byte-identical when nothing changed.
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from pathlib import Path
 
 import matplotlib
 
-from ..analyses.plots import plot_campaign
+from ..analyses.plots import plot_campaign, plot_reliability
 from ..analyses.report import write_run_outputs
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
 from ..config import CampaignSettings, DataSettings, ExperimentConfig
@@ -53,7 +55,7 @@ from ..engine.signals import stop_on_signals
 from ..errors import USER_ERRORS, ConfigError, RunFolderError
 from .closed_loop import run
 
-CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png")
+CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png", "reliability.png")
 # [campaign] keys a resumed campaign may change: they add or drop tasks, or only
 # change how the summary resamples; the others would change what a task is
 MAY_CHANGE = ("windows", "starts", "configurations", "bootstrap_seed")
@@ -351,19 +353,22 @@ def _progress(done: int, total: int, n_done: int, left: int, elapsed: float,
 
 
 def write_outputs(outcomes: list[Outcome], cfg: ExperimentConfig, root: Path) -> None:
-    """windows.csv (only if its bytes change), summary.md and campaign.png."""
+    """windows.csv (only if its bytes change), summary.md, campaign.png and
+    reliability.png."""
     text = windows_csv(outcomes)
     f = root / "windows.csv"
     if not f.is_file() or f.read_text() != text:
         atomic_write(f, text.encode())
     atomic_write(root / "summary.md", summary_markdown(outcomes, cfg).encode())
     plot_campaign(outcomes, cfg, root / "campaign.png")
+    plot_reliability(outcomes, cfg, root / "reliability.png")
 
 
 def replot(folder: CampaignFolder) -> list[Path]:
-    """Redraw ``campaign.png`` from the task folders (``droopmpc plot DIR``)."""
+    """Redraw ``campaign.png`` and ``reliability.png`` from the task folders
+    (``droopmpc plot DIR``)."""
     cfg = stored_config(folder, folder.status() or {})
-    folder.may_write("campaign.png")
+    folder.may_write("campaign.png", "reliability.png")
     outcomes = []
     for t in tasks(cfg):
         f = folder.path / t.folder / "metrics.json"
@@ -371,7 +376,8 @@ def replot(folder: CampaignFolder) -> list[Path]:
         ok = run_st is not None and run_st.get("status") == "complete"
         outcomes.append(Outcome(t, {"status": "complete" if ok else "missing",
                                     "metrics": json.loads(f.read_text()) if ok else None}))
-    return plot_campaign(outcomes, cfg, folder.path / "campaign.png")
+    return (plot_campaign(outcomes, cfg, folder.path / "campaign.png")
+            + plot_reliability(outcomes, cfg, folder.path / "reliability.png"))
 
 
 __all__ = ["CampaignFolder", "campaign", "replot", "run_task", "stored_config", "task_config",
