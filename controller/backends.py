@@ -193,8 +193,8 @@ class _ScipModel:
             # rounds on the outer approximation of the quadratic cost: both off
             # halve the mean time and cut the maximum 5-15x; the node LPs find the
             # incumbents. The same holds for the scenario MPC with adaptive gains
-            # (two products per unit and common step): 0.11 s median against 0.28 s
-            # with the defaults, 0.23 s with the RLT separator (benchmarks/mpc_speed.py)
+            # (two products per unit and common step; benchmarks/controller_speed.py
+            # --levers times it with the "bilinear" tuning, docs/benchmarks.md)
             m.setHeuristics(SCIP_PARAMSETTING.OFF)
             m.setParam("separating/aggregation/freq", -1)
         else:

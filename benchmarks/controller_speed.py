@@ -1,0 +1,123 @@
+"""Per-step decision time of every configuration, on the same instances.
+
+Each instance is a step of the default study's 48 h: the forecaster's bounds (or
+its first K scenarios, or its median, or the realised means, as the
+configuration plans) at step k, with a seeded state of charge and previous FC
+bit. Every configuration's controller (cosim.engine.loop.controller_of) decides
+all of them in one process; the table gives median, mean and max wall time of
+``solve`` (model building, certification and fallbacks included) and the ratio of
+medians against ``adaptive`` measured in the same run.
+
+    python benchmarks/controller_speed.py [--n 24] [--levers]
+
+``--levers`` adds the scenario MPC's variants: K = 5 and 20 beside the default,
+the robust horizon over the whole horizon, SCIP's model changed in place
+between instances instead of rebuilt (what makes a resumed run differ), and
+SCIP's defaults with the RLT separator in place of the lean tuning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from controller.forecast import Forecaster
+from controller.scenario import ScenarioMPC, ScenarioProblem, ScenarioSettings
+from cosim.config import CONFIGURATIONS, ExperimentConfig, open_data
+from cosim.engine.loop import controller_of, forecast_of
+
+
+class InPlace(ScenarioProblem):
+    """The scenario problem with SCIP's model changed in place between instances."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.persistent = True
+
+
+class Bilinear(ScenarioProblem):
+    """The scenario problem with SCIP's "bilinear" tuning (its defaults and the RLT
+    separator, as for Problem 1's paper form) in place of the lean one."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.tuning = "bilinear"
+
+
+class Variant(ScenarioMPC):
+    """The scenario MPC with its problem of class ``kind``."""
+
+    def __init__(self, kind, *a, **kw):
+        self.kind = kind
+        super().__init__(*a, **kw)
+
+    def make_problem(self, soft: bool = False):
+        s = self.settings
+        return self.kind(self.params, self.gains, self.scenario.K,
+                         self.scenario.robust_horizon, self.risk, soft=soft,
+                         soft_penalty=s.soft_penalty, shed_penalty=s.shed_penalty,
+                         topology=self.topology)
+
+
+def instances(n: int, seed: int = 7) -> list[tuple[int, float, int]]:
+    rng = np.random.default_rng(seed)
+    ks = np.linspace(0, 95, n).astype(int)
+    return [(int(k), float(rng.uniform(0.25, 2.9)), int(rng.integers(0, 2))) for k in ks]
+
+
+def time_controller(ctl, fc: Forecaster, conf, K: int, insts) -> tuple[list[float], list[str]]:
+    times, paths = [], []
+    for k, x0, dp in insts:
+        f, _ = forecast_of(fc, k, conf, K)
+        t0 = time.perf_counter()
+        d = ctl.solve(x0=x0, delta_prev=dp, **f)
+        times.append(time.perf_counter() - t0)
+        paths.append(d.path)
+    return times, paths
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=24, help="instances (steps of the 48 h)")
+    ap.add_argument("--levers", action="store_true")
+    args = ap.parse_args()
+    cfg = ExperimentConfig()
+    fc = Forecaster(open_data(cfg.data), cfg.microgrid, hours=48, settings=cfg.forecast)
+    insts = instances(args.n)
+    rows = []
+    variants = [(name, controller_of(cfg, name), CONFIGURATIONS[name], cfg.scenario.K)
+                for name in CONFIGURATIONS]
+    if args.levers:
+        mg, solver = cfg.microgrid, cfg.solver
+        sc = CONFIGURATIONS["scenario"]
+        for K in (5, 20):
+            variants.append((f"scenario, K = {K}", ScenarioMPC(
+                mg, "adaptive", solver, scenario=ScenarioSettings(K=K)), sc, K))
+        K = cfg.scenario.K
+        variants.append(("scenario, robust horizon J", ScenarioMPC(
+            mg, "adaptive", solver, scenario=ScenarioSettings(K=K, robust_horizon=mg.J)),
+            sc, K))
+        for label, kind in (("scenario, model changed in place", InPlace),
+                            ("scenario, SCIP defaults + RLT", Bilinear)):
+            variants.append((label, Variant(kind, mg, "adaptive", solver,
+                                            scenario=ScenarioSettings(K=K)), sc, K))
+    for name, ctl, conf, K in variants:
+        times, paths = time_controller(ctl, fc, conf, K, insts)
+        rows.append((name, times, paths))
+    base = statistics.median(rows[0][1])
+    print(f"{len(insts)} instances (steps of the default 48 h, seeded states); wall time "
+          "of solve() per step, s")
+    print(f"{'configuration':34s}{'median':>9s}{'mean':>9s}{'max':>9s}{'vs adaptive':>13s}"
+          "  paths")
+    for name, times, paths in rows:
+        med = statistics.median(times)
+        counts = {p: paths.count(p) for p in sorted(set(paths))}
+        print(f"{name:34s}{med:9.4f}{statistics.fmean(times):9.4f}{max(times):9.4f}"
+              f"{med / base:12.2f}x  {counts}")
+
+
+if __name__ == "__main__":
+    main()
