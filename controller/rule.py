@@ -46,8 +46,8 @@ class RuleSettings:
     """The thresholds of the rule-based controller (``[rule]``), as shares of the
     batteries' usable range [x_min, x_max]."""
 
-    soc_on: float = 0.3   # an FC that is off goes on below this share
-    soc_off: float = 0.7  # an FC that is on goes off at or above it (and aims at it)
+    soc_on: float = 0.2   # an FC that is off goes on below this share
+    soc_off: float = 0.8  # an FC that is on goes off at or above it (and aims at it)
 
     def __post_init__(self) -> None:
         check_number("soc_on", self.soc_on, 0.0, 1.0)

@@ -22,7 +22,9 @@ FC, BAT = T.unit("F"), T.unit("B")
 
 
 def rule_step(x0: float, on_before: int, pv: float, load: float, **rule) -> dict:
-    ctl = RuleController(P, T, RuleSettings(**rule))
+    """One decision of the rules with thresholds 0.3 / 0.7 unless ``rule`` sets them
+    (the tests are of the rules, not of the defaults)."""
+    ctl = RuleController(P, T, RuleSettings(**{"soc_on": 0.3, "soc_off": 0.7, **rule}))
     w_pv, w_l = np.full(P.J, pv), np.full(P.J, load)
     d = ctl.solve(x0, on_before, w_pv, w_pv, w_l, w_l)
     assert d.path == "rule" and np.isnan(d.objective)
