@@ -84,7 +84,10 @@ class ScenarioSettings:
     forecaster's draws) and the robust horizon (steps whose inputs all scenarios
     share: 1 .. J)."""
 
-    K: int = 10
+    # both measured on 2011 (scripts/controller_tuning.py scenario, docs/results/
+    # controllers.md): K = 5 is within its bootstrap interval of K = 100, and the
+    # robust horizon J moves no energy beyond its interval at a 2-10x solve time
+    K: int = 5
     robust_horizon: int = 1
 
     def __post_init__(self) -> None:
@@ -116,7 +119,7 @@ class ScenarioProblem(Program):
         self.convex = gains == "fixed"
         # SCIP's model rebuilt for every instance: changed in place, a resumed run's
         # first plan differed from the uninterrupted run's by 1e-14 (a different point
-        # of the same optimum); the rebuild costs about 20-30 ms a solve at K = 10
+        # of the same optimum); benchmarks/controller_speed.py --levers times both
         self.persistent = False
         fcs, bats = T.switched, T.storage
         order = bats + fcs          # the sharing rows' order, as in Problem1
@@ -400,7 +403,7 @@ class ScenarioMPC(MinmaxMPC):
     fallbacks, checks and records of :class:`~controller.mpc.MinmaxMPC`.
 
     >>> mpc = ScenarioMPC(MicrogridParameters(), gains="adaptive")
-    >>> d = mpc.solve(x0=0.3, delta_prev=1, w_PV=pv[:10], w_L=load[:10])  # doctest: +SKIP
+    >>> d = mpc.solve(x0=0.3, delta_prev=1, w_PV=pv[:5], w_L=load[:5])  # doctest: +SKIP
 
     ``w_PV`` and ``w_L`` are (K, J): scenario s is row s of both."""
 

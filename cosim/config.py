@@ -224,7 +224,9 @@ class CampaignSettings:
     """``droopmpc campaign``: ``windows`` runs of ``window_hours`` each, starting at
     ``start`` and every ``stride_hours`` after it, for each configuration; or one
     window at each of ``starts`` (calendar months, chosen events) in their place.
-    The defaults are a year: 52 weekly windows of 2012, all four configurations."""
+    The defaults are a year: 52 weekly windows of 2012, the paper's two
+    configurations and the two baselines of Problem 1 (examples/controllers.toml
+    runs the other controllers beside them)."""
 
     start: str = "2012-01-01 00:00"
     windows: int = 52

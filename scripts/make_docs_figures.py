@@ -56,6 +56,9 @@ RESULTS = {
                      "adaptive/fig3.png": "second_site_fig3_adaptive.png"}),
     "second_site_campaign": (["campaign", "--config", "examples/greensboro.toml"],
                              {"campaign.png": "second_site_campaign.png"}),
+    "controllers": (["campaign", "--config", "examples/controllers.toml"],
+                    {"campaign.png": "controllers_campaign.png",
+                     "reliability.png": "controllers_reliability.png"}),
 }
 # figures drawn from the data alone (no run): name -> the command's arguments
 DRAWN = {"forecast_day": [],
@@ -65,7 +68,8 @@ TABLES_OF_VALIDATE = ("study", "four_units", "second_site")
 # result -> tables its folder writes, copied into docs/generated/<result>_<name>
 TABLES = {"study": ("table.md", "validation.md"), "four_units": ("table.md", "validation.md"),
           "ramps": ("ramps.md",), "year": ("summary.md",),
-          "second_site": ("table.md", "validation.md"), "second_site_campaign": ("summary.md",)}
+          "second_site": ("table.md", "validation.md"), "second_site_campaign": ("summary.md",),
+          "controllers": ("summary.md",)}
 # the marker a result's folder writes when it is complete (by its command)
 MARKERS = {"study": "study.json", "campaign": "campaign.json"}
 
