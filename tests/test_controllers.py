@@ -266,3 +266,37 @@ def test_the_new_controllers_make_normal_runs_that_resume_bit_for_bit(tmp_path,
     for cmd in ("validate", "plot"):
         res = droopmpc(cmd, str(straight.path))
         assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.slow
+def test_a_campaign_task_of_the_new_controllers_is_the_run_droopmpc_run_makes(tmp_path):
+    """rule and scenario in one campaign window: each task equals `droopmpc run
+    --gains NAME` at the window's start, bit for bit (steps but the solve time, and
+    the plant table), and the summary compares them against fixed."""
+    import subprocess
+    import sys
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[campaign]\nstarts = ["2012-05-16 06:00"]\nwindow_hours = 2.0\n'
+                   'configurations = ["fixed", "rule", "scenario"]\n')
+    out = tmp_path / "camp"
+    cli = [sys.executable, "-m", "cosim.cli"]
+    res = subprocess.run([*cli, "campaign", "--config", str(cfg), "--out", str(out),
+                          "--workers", "2", "--quiet"], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    summary = (out / "summary.md").read_text()
+    assert "| rule | 1 |" in summary and "| scenario | 1 |" in summary
+    assert (out / "reliability.png").stat().st_size > 0
+    run_cfg = tmp_path / "run.toml"
+    run_cfg.write_text('[data]\nstart = "2012-05-16 06:00"\n')
+    for name in ("rule", "scenario"):
+        single = tmp_path / name
+        res = droopmpc("run", "--gains", name, "--hours", "2", "--config", str(run_cfg),
+                       "--out", str(single), "--quiet")
+        assert res.returncode == 0, res.stderr
+        task = out / "runs" / name / "20120516T0600"
+        a = pd.read_csv(single / "steps.csv").drop(columns=["solve_time"])
+        b = pd.read_csv(task / "steps.csv").drop(columns=["solve_time"])
+        pd.testing.assert_frame_equal(a, b, check_exact=True)
+        assert (single / "plant.csv.gz").read_bytes() == (task / "plant.csv.gz").read_bytes()
