@@ -176,7 +176,13 @@ class Program:
     fixed_commitment = False
     convex = True
     tuning = "lean"  # QCQP.tuning
-    # whether SCIP's model may be changed in place between instances (backends._ScipModel)
+    # whether SCIP's model may be changed in place between instances (backends._ScipModel):
+    # only for a convex problem. Changed in place, SCIP's spatial branch and bound on a
+    # non-convex one returned other points of the same optimum than a fresh model (15
+    # of 40 instances of the paper's adaptive form, 4 of 40 of the adaptive scenario
+    # problem), so a resumed run, which starts with fresh models, could differ from an
+    # uninterrupted one; on the convex forms every point was the same
+    # (tests/test_mpc.py, tests/test_controllers.py)
     persistent = True
 
     def store_graph(self, b: Builder, f: ca.SX) -> None:
@@ -328,6 +334,7 @@ class Problem1(Program):
         # the only non-convex terms: chi_i d_i of the paper's adaptive form
         self.convex = shares or gains == "fixed"
         self.tuning = "lean" if self.convex else "bilinear"
+        self.persistent = self.convex  # Program.persistent says why
         P, J = params, params.J
         fcs, bats = T.switched, T.storage
         # the sharing rows run over the batteries first (always connected), then the FCs

@@ -117,10 +117,9 @@ class ScenarioProblem(Program):
         self.K, self.R = K, R = int(K), int(robust_horizon)
         self.topology = T = topology if topology is not None else paper()
         self.convex = gains == "fixed"
-        # SCIP's model rebuilt for every instance: changed in place, a resumed run's
-        # first plan differed from the uninterrupted run's by 1e-14 (a different point
-        # of the same optimum); benchmarks/controller_speed.py --levers times both
-        self.persistent = False
+        # SCIP's model changed in place only where convex (Program.persistent):
+        # benchmarks/controller_speed.py --levers times the rebuild
+        self.persistent = self.convex
         fcs, bats = T.switched, T.storage
         order = bats + fcs          # the sharing rows' order, as in Problem1
         b = Builder()

@@ -192,6 +192,25 @@ def test_adaptive_costs_no_more_than_fixed_on_the_same_instances(forecaster):
     assert lower >= 1
 
 
+@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
+def test_a_solve_is_what_a_fresh_model_gives(forecaster, gains):
+    """With fixed gains (convex) SCIP's model is changed in place between instances,
+    with adaptive gains rebuilt (Program.persistent); either way every point is bit
+    for bit a fresh model's, so a resumed run plans as an uninterrupted one."""
+    K = 4
+    mpc = ScenarioMPC(P, gains, scenario=ScenarioSettings(K=K))
+    for x0, dp, k in instances(forecaster, 6):
+        pv, load = (v[:K] for v in forecaster.scenarios(k))
+        mpc.solve(x0, dp, pv, load)
+        fresh = ScenarioMPC(P, gains, scenario=ScenarioSettings(K=K))
+        fresh.solve(x0, dp, pv, load)
+        assert np.array_equal(mpc.last_point, fresh.last_point)
+    if gains == "fixed":
+        assert mpc.backend.builds == 1 and mpc.backend.updates == 5
+    else:
+        assert mpc.backend.updates == 0
+
+
 def test_an_infeasible_instance_is_softened_and_says_what_it_shed():
     """A load beyond every unit and the battery at x_min: the nominal problem is
     infeasible, the softened one sheds, and the decision says how much."""

@@ -194,18 +194,29 @@ def test_tie_break_keeps_the_optimum_and_lowers_both_cases_cost(gains):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("gains", ["fixed", "adaptive"])
-def test_the_persistent_scip_model_solves_like_a_fresh_one(gains):
-    """The SCIP model is changed in place between instances; every solve must be
-    bit for bit what a model built afresh gives (else a resumed run, which starts
-    with fresh models, could differ from an uninterrupted one). Day and night
-    instances, the nominal and the tie-break model."""
-    persistent = MinmaxMPC(P, gains=gains, settings=EXACT)
-    for inst in instances(8, seed=61) + hard_instances(8, seed=6):
-        fresh = MinmaxMPC(P, gains=gains, settings=EXACT)
+@pytest.mark.parametrize("gains, formulation", [("fixed", "shares"), ("adaptive", "shares"),
+                                                ("adaptive", "paper")])
+def test_the_persistent_scip_model_solves_like_a_fresh_one(gains, formulation):
+    """The SCIP model of a convex problem is changed in place between instances; every
+    solve must be bit for bit what a model built afresh gives (else a resumed run,
+    which starts with fresh models, could differ from an uninterrupted one). Day and
+    night instances, the nominal and the tie-break model. The paper's bilinear form
+    is rebuilt for every instance (changed in place, SCIP's spatial branch and bound
+    returned other points of the same optimum) and so solves like a fresh one too."""
+    settings = SolverSettings(**{**EXACT.__dict__, "formulation": formulation})
+    persistent = MinmaxMPC(P, gains=gains, settings=settings)
+    # the paper's form is rebuilt (what is checked is that it is); three instances
+    # show it, the slow spatial branch and bound needs no more
+    insts = (instances(3, seed=61) if formulation == "paper" else
+             instances(8, seed=61) + hard_instances(8, seed=6))
+    for inst in insts:
+        fresh = MinmaxMPC(P, gains=gains, settings=settings)
         a, b = persistent.solve(**inst), fresh.solve(**inst)
         assert np.array_equal(persistent.last_point, fresh.last_point)
         assert a.inputs() == b.inputs()
+    if formulation == "paper":
+        assert persistent.backend.updates == 0 and persistent.backend.builds >= len(insts)
+        return
     # really changed in place: one build per problem (nominal, tie-break), then updates
     assert persistent.backend.builds == 2 and persistent.backend.updates >= 28
     # an instance for which the previous instance's optimum is still feasible (only
