@@ -67,6 +67,7 @@ nav:
       - Ramped updates: results/ramps.md
       - Four units: results/four-units.md
       - A second site: results/second-site.md
+      - Against other controllers: results/controllers.md
   - The controller: controller.md
   - The plant FMU: plant.md
   - Larger microgrids: microgrids.md

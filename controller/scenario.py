@@ -86,7 +86,8 @@ class ScenarioSettings:
 
     # both measured on 2011 (scripts/controller_tuning.py scenario, docs/results/
     # controllers.md): K = 5 is within its bootstrap interval of K = 100, and the
-    # robust horizon J moves no energy beyond its interval at a 2-10x solve time
+    # robust horizon J moves no energy beyond its interval at six times the median
+    # solve time (benchmarks/controller_speed.py --levers)
     K: int = 5
     robust_horizon: int = 1
 
