@@ -162,6 +162,85 @@ class Builder:
         self.ubg.append(rhs)
 
 
+def pv_law_rows(b: Builder, P: MicrogridParameters, u_PV, p_PV, d_PV, wpv) -> None:
+    """(2): p_PV = min(u_PV, w_PV) by big-M. delta_PV = 1 forces p_PV = w_PV, so (2a)
+    needs M_PV >= u_PV - w_PV, u_PV <= p_PV_max; delta_PV = 0 forces p_PV = u_PV, so
+    (2b) needs m_PV <= u_PV - w_PV, u_PV >= p_PV_min. The tightest constants
+    max(0, p_PV_max - w_PV), min(0, p_PV_min - w_PV), kept BIG_M_FLOOR away from
+    zero: a coefficient that crosses zero (night / day) would force SCIP's
+    persistent model to be rebuilt (backends._ScipModel), and the unit's full range
+    as a constant big-M lets the integrality tolerance undercut the optimum by 3e-6
+    (a test against Gurobi)."""
+    M_PV = ca.fmax(BIG_M_FLOOR, P.p_PV_max - wpv)
+    m_PV = ca.fmin(-BIG_M_FLOOR, P.p_PV_min - wpv)
+    b.le(u_PV - M_PV * d_PV - p_PV)                                          # (2a)
+    b.le(p_PV - u_PV)
+    b.le(wpv + m_PV * (1 - d_PV) - p_PV)                                     # (2b)
+    b.le(p_PV - wpv)
+
+
+def case_rows(b: Builder, P: MicrogridParameters, T: Topology, case: str, j: int, p: dict,
+              p_PV, x_prev: dict, x_next: dict, dlt: dict, wl, soft: bool,
+              soft_penalty: float, shed_penalty: float):
+    """The SoC dynamics (3a), the FCs' power bounds (5a) and the balance (6a) of one
+    case (Problem 1) or scenario (the scenario MPC), ``case`` naming its variables,
+    at step j. Softened: load shedding in (6a) and slacks on the SoC bounds (3b);
+    returns their exact L1 penalty term (None when not softened)."""
+    fcs, bats = T.switched, T.storage
+    for U in bats:
+        b.eq(x_next[U.name] - x_prev[U.name] + P.dT * p[U.name])            # (3a)
+    for U in fcs:
+        b.le(dlt[U.name] * U.p_min - p[U.name])                              # (5a)
+        b.le(p[U.name] - U.p_max * dlt[U.name])
+    supply = left_sum([p[U.name] for U in fcs + bats] + [p_PV])
+    if not soft:
+        b.eq(supply - wl)                                                    # (6a)
+        return None
+    shed = b.var(f"shed_{case}[{j}]", 0.0, np.inf)
+    b.eq(supply + shed - wl)                                                 # (6a) softened
+    slack_x = []
+    for U in bats:
+        sx = b.var(f"slack_x_{U.name}_{case}[{j + 1}]", 0.0, np.inf)
+        b.ge(x_next[U.name] + sx, U.x_min)
+        b.le(x_next[U.name] - sx, U.x_max)
+        slack_x.append(sx)
+    return soft_penalty * left_sum(slack_x) + shed_penalty * shed
+
+
+def droop_rows(b: Builder, P: MicrogridParameters, T: Topology, case: str, j: int,
+               dev: dict, chi: dict, dlt: dict, soft: bool, mu_soft: float,
+               soft_penalty: float):
+    """The paper's statement of the sharing (10), (11a-d), (13) for the deviations
+    ``dev`` of one case or scenario at step j: mu as a variable in the band
+    (softened: in +-mu_soft with a slack on the band), chi_B d_B = mu for every
+    battery and (11a-d) for every FC with the tightest big-Ms M_F = mu_max, m_F =
+    mu_min (MicrogridParameters.M_F): with delta_F = 0, p_F = u_F = 0 and (11c,d)
+    reduce to m_F <= mu <= M_F, i.e. (13). Returns (mu, the band slack's penalty
+    term or None)."""
+    mu = b.var(f"mu_{case}[{j}]", *((-mu_soft, mu_soft) if soft else
+                                    (P.mu_min, P.mu_max)))                   # (13)
+    penalty = None
+    if soft:
+        smu = b.var(f"slack_mu_{case}[{j}]", 0.0, np.inf)
+        b.ge(mu + smu, P.mu_min)
+        b.le(mu - smu, P.mu_max)
+        penalty = soft_penalty * smu
+    for U in T.storage:
+        b.eq(chi[U.name] * dev[U.name] - mu)                                 # (10)
+    mF, MF = (-mu_soft, mu_soft) if soft else (P.m_F, P.M_F)
+    for U in T.switched:
+        for row in sharing_big_m(chi[U.name] * dev[U.name], mu, dlt[U.name], mF, MF):
+            b.le(row)                                                        # (11a-d)
+    return mu, penalty
+
+
+def stage_cost(P: MicrogridParameters, T: Topology, p: dict, dlt: dict, sw: dict, curt):
+    """The stage cost (14)-(18) of one case or scenario: every unit's cost and the
+    curtailment's."""
+    return left_sum([U.cost(p[U.name], dlt.get(U.name), sw.get(U.name)) for U in T.units]
+                    + [P.c_PV * curt**2])
+
+
 class Program:
     """What every optimisation problem of the controller shares, whatever it states:
     a CasADi graph (``x``, ``p``, ``f``, ``g`` with bounds ``lbx``, ``ubx``, ``lbg``,
@@ -399,43 +478,15 @@ class Problem1(Program):
                                         np.inf if soft else U.x_max)        # (3b)
                           for U in bats}
                 wpv, wl = w_pv[s][j], w_l[s][j]
-                # (2): p_PV = min(u_PV, w_PV) by big-M. delta_PV = 1 forces p_PV =
-                # w_PV, so (2a) needs M_PV >= u_PV - w_PV, u_PV <= p_PV_max;
-                # delta_PV = 0 forces p_PV = u_PV, so (2b) needs m_PV <= u_PV - w_PV,
-                # u_PV >= p_PV_min. The tightest constants max(0, p_PV_max - w_PV),
-                # min(0, p_PV_min - w_PV), kept BIG_M_FLOOR away from zero: a
-                # coefficient that crosses zero (night / day) would force SCIP's
-                # persistent model to be rebuilt (backends._ScipModel), and the
-                # unit's full range as a constant big-M lets the integrality
-                # tolerance undercut the optimum by 3e-6 (a test against Gurobi)
-                M_PV = ca.fmax(BIG_M_FLOOR, P.p_PV_max - wpv)
-                m_PV = ca.fmin(-BIG_M_FLOOR, P.p_PV_min - wpv)
-                b.le(u_PV - M_PV * d_PV - p_PV)                              # (2a)
-                b.le(p_PV - u_PV)
-                b.le(wpv + m_PV * (1 - d_PV) - p_PV)                         # (2b)
-                b.le(p_PV - wpv)
+                pv_law_rows(b, P, u_PV, p_PV, d_PV, wpv)                     # (2)
                 # curtailed PV w_PV - p_PV (>= 0 by (2)) as a variable: the forecast
                 # then enters linear rows only, the quadratic cost rows are constant
                 curt = b.var(f"curt_{s}[{j}]", 0.0, P.p_PV_max)
                 b.eq(curt + p_PV - wpv)
-                for U in bats:
-                    b.eq(x_next[U.name] - x_prev[s][U.name] + P.dT * p[U.name])  # (3a)
-                for U in fcs:
-                    b.le(dlt[U.name] * U.p_min - p[U.name])                  # (5a)
-                    b.le(p[U.name] - U.p_max * dlt[U.name])
-                supply = left_sum([p[U.name] for U in fcs + bats] + [p_PV])
-                if soft:
-                    shed = b.var(f"shed_{s}[{j}]", 0.0, np.inf)
-                    b.eq(supply + shed - wl)                                 # (6a) softened
-                    slack_x = []
-                    for U in bats:
-                        sx = b.var(f"slack_x_{U.name}_{s}[{j + 1}]", 0.0, np.inf)
-                        b.ge(x_next[U.name] + sx, U.x_min)
-                        b.le(x_next[U.name] - sx, U.x_max)
-                        slack_x.append(sx)
-                    cost_terms.append(soft_penalty * left_sum(slack_x) + shed_penalty * shed)
-                else:
-                    b.eq(supply - wl)                                        # (6a)
+                penalty = case_rows(b, P, T, s, j, p, p_PV, x_prev[s], x_next, dlt, wl, soft,
+                                    soft_penalty, shed_penalty)              # (3a), (5a), (6a)
+                if penalty is not None:
+                    cost_terms.append(penalty)
                 if shares:
                     ordered[s] = p
                 else:
@@ -443,27 +494,13 @@ class Problem1(Program):
                            for U in sharing_order}
                     for U in sharing_order:
                         b.eq(dev[U.name] - (p[U.name] - u[U.name]))
-                    mu = b.var(f"mu_{s}[{j}]", *((-mu_soft, mu_soft) if soft else
-                                                 (P.mu_min, P.mu_max)))     # (13)
-                    if soft:
-                        smu = b.var(f"slack_mu_{s}[{j}]", 0.0, np.inf)
-                        b.ge(mu + smu, P.mu_min)
-                        b.le(mu - smu, P.mu_max)
-                        cost_terms.append(soft_penalty * smu)
-                    for U in bats:
-                        b.eq(chi[U.name] * dev[U.name] - mu)                 # (10)
-                    # (11a-d), tightest big-Ms M_F = mu_max, m_F = mu_min
-                    # (MicrogridParameters.M_F): with delta_F = 0, p_F = u_F = 0 and
-                    # (11c,d) reduce to m_F <= mu <= M_F, i.e. (13).
-                    mF, MF = (-mu_soft, mu_soft) if soft else (P.m_F, P.M_F)
-                    for U in fcs:
-                        for row in sharing_big_m(chi[U.name] * dev[U.name], mu, dlt[U.name],
-                                                 mF, MF):
-                            b.le(row)                                        # (11a-d)
+                    mu, penalty = droop_rows(b, P, T, s, j, dev, chi, dlt, soft, mu_soft,
+                                             soft_penalty)                   # (10)-(13)
+                    if penalty is not None:
+                        cost_terms.append(penalty)
                     ordered[s] = (mu, *dev.values())
                 # stage cost (14)-(18); t >= l^sigma (19)
-                l_s = left_sum([U.cost(p[U.name], dlt.get(U.name), sw.get(U.name))
-                            for U in T.units] + [P.c_PV * curt**2])
+                l_s = stage_cost(P, T, p, dlt, sw, curt)
                 b.ge(t - l_s)
                 stage_costs.append((j, s, l_s))
                 x_prev[s] = x_next

@@ -112,10 +112,11 @@ class RuleController:
         cap = sum(U.p_max for U in fcs) or 1.0
         u = {U.name: (fc_total * U.p_max / cap if on else 0.0) for U in fcs}
         battery = min(max(net - fc_total, -absorb), deliver)
+        # shared in proportion to each battery's limit on the side it runs
+        side = {U.name: U.p_max if battery >= 0 else -U.p_min for U in bats}
+        total = sum(side.values())
         for U in bats:
-            side = U.p_max if battery >= 0 else -U.p_min
-            total = sum(V.p_max if battery >= 0 else -V.p_min for V in bats)
-            u[U.name] = battery * side / total
+            u[U.name] = battery * side[U.name] / total
         u_PV = P.p_PV_max
         if net - fc_total < -absorb:  # the batteries cannot take the surplus: curtail
             u_PV = min(max(forecast["L"] - fc_total + absorb, P.p_PV_min), P.p_PV_max)

@@ -73,7 +73,16 @@ from microgrid import Topology, check_number, paper
 
 from .mpc import Decision, MinmaxMPC
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
-from .problem import BIG_M_FLOOR, Builder, Program, left_sum, recover_gains, sharing_big_m
+from .problem import (
+    Builder,
+    Program,
+    case_rows,
+    droop_rows,
+    left_sum,
+    pv_law_rows,
+    recover_gains,
+    stage_cost,
+)
 
 RISKS = ("expected", "worst")
 
@@ -209,39 +218,21 @@ class ScenarioProblem(Program):
                 p = {U.name: b.var(f"p_{U.name}{tag}", U.p_lo, U.p_max) for U in order}
                 p_PV = b.var(f"p_PV{tag}", P.p_PV_min, P.p_PV_max)                # (1a)
                 if j < R:
-                    # (2) by big-M as in Problem1 (its comments give the constants)
                     d_PV = b.var(f"delta_PV{tag}", 0.0, 1.0, integer=True)
-                    M_PV = ca.fmax(BIG_M_FLOOR, P.p_PV_max - wpv)
-                    m_PV = ca.fmin(-BIG_M_FLOOR, P.p_PV_min - wpv)
-                    b.le(u_PV - M_PV * d_PV - p_PV)                               # (2a)
-                    b.le(p_PV - u_PV)
-                    b.le(wpv + m_PV * (1 - d_PV) - p_PV)                          # (2b)
-                # the scenario's own u_PV beyond R: any p_PV <= w_PV (module docstring)
-                b.le(p_PV - wpv)
+                    pv_law_rows(b, P, u_PV, p_PV, d_PV, wpv)                      # (2)
+                else:
+                    # the scenario's own u_PV: any p_PV <= w_PV (module docstring)
+                    b.le(p_PV - wpv)
                 curt = b.var(f"curt{tag}", 0.0, P.p_PV_max)
                 b.eq(curt + p_PV - wpv)
                 x_next = {U.name: b.var(f"x_{U.name}_s{s}[{j + 1}]",
                                         -np.inf if soft else U.x_min,
                                         np.inf if soft else U.x_max)             # (3b)
                           for U in bats}
-                for U in bats:
-                    b.eq(x_next[U.name] - x_prev[U.name] + P.dT * p[U.name])      # (3a)
-                for U in fcs:
-                    b.le(dlt[U.name] * U.p_min - p[U.name])                       # (5a)
-                    b.le(p[U.name] - U.p_max * dlt[U.name])
-                supply = left_sum([p[U.name] for U in fcs + bats] + [p_PV])
-                if soft:
-                    shed = b.var(f"shed{tag}", 0.0, np.inf)
-                    b.eq(supply + shed - wl)                                      # (6a) softened
-                    slack_x = []
-                    for U in bats:
-                        sx = b.var(f"slack_x_{U.name}_s{s}[{j + 1}]", 0.0, np.inf)
-                        b.ge(x_next[U.name] + sx, U.x_min)
-                        b.le(x_next[U.name] - sx, U.x_max)
-                        slack_x.append(sx)
-                    cost_terms.append(soft_penalty * left_sum(slack_x) + shed_penalty * shed)
-                else:
-                    b.eq(supply - wl)                                             # (6a)
+                penalty = case_rows(b, P, T, f"s{s}", j, p, p_PV, x_prev, x_next, dlt, wl,
+                                    soft, soft_penalty, shed_penalty)         # (3a), (5a), (6a)
+                if penalty is not None:
+                    cost_terms.append(penalty)
                 if j < R:
                     # the scenario's own sharing of the common inputs, (10)-(13)
                     dev = {U.name: b.var(f"d_{U.name}{tag}", d_lo[U.name], d_hi[U.name])
@@ -285,22 +276,11 @@ class ScenarioProblem(Program):
                                 b.le(P.chi_min * dev[U.name] - smu, P.mu_max)
                             cost_terms.append(soft_penalty * smu)
                     else:
-                        mu = b.var(f"mu{tag}", *((-mu_soft, mu_soft) if soft else
-                                                 (P.mu_min, P.mu_max)))          # (13)
-                        if soft:
-                            smu = b.var(f"slack_mu{tag}", 0.0, np.inf)
-                            b.ge(mu + smu, P.mu_min)
-                            b.le(mu - smu, P.mu_max)
-                            cost_terms.append(soft_penalty * smu)
-                        for U in bats:
-                            b.eq(chi[U.name] * dev[U.name] - mu)                  # (10)
-                        mF, MF = (-mu_soft, mu_soft) if soft else (P.m_F, P.M_F)
-                        for U in fcs:
-                            for row in sharing_big_m(chi[U.name] * dev[U.name], mu,
-                                                     dlt[U.name], mF, MF):
-                                b.le(row)                                         # (11a-d)
-                l_s = left_sum([U.cost(p[U.name], dlt.get(U.name), sw.get(U.name))
-                                for U in T.units] + [P.c_PV * curt**2])
+                        _, penalty = droop_rows(b, P, T, f"s{s}", j, dev, chi, dlt, soft,
+                                                mu_soft, soft_penalty)            # (10)-(13)
+                        if penalty is not None:
+                            cost_terms.append(penalty)
+                l_s = stage_cost(P, T, p, dlt, sw, curt)
                 if risk == "worst":
                     b.ge(worst_t[j] - l_s)                                        # (19)
                 else:
@@ -348,13 +328,11 @@ class ScenarioProblem(Program):
         connected = np.array([on[U.name] if U.switched else np.ones(J, dtype=bool)
                               for U in order])
         if self.gains == "fixed":
+            beta = np.where(connected, 1.0 / connected.sum(axis=0), 0.0)
             chi = np.where(connected, P.chi_fixed, 0.0)
         else:
-            chi = recover_gains(P, np.array([common(f"beta_{U.name}") for U in order]),
-                                connected)
-        n_on = connected.sum(axis=0)
-        beta = (np.where(connected, 1.0 / n_on, 0.0) if self.gains == "fixed" else
-                np.array([common(f"beta_{U.name}") for U in order]))
+            beta = np.array([common(f"beta_{U.name}") for U in order])
+            chi = recover_gains(P, beta, connected)
         u = np.array([common(f"u_{U.name}") for U in order])
         # mu^s = chi_i d_i^s, read off the first battery (always connected); beyond R
         # each scenario has its own setpoints and mu = 0
