@@ -16,7 +16,7 @@ import pandas as pd
 from ..config import ExperimentConfig
 from ..engine.folders import RunFolder
 from ..engine.schema import RunSchema
-from .windows import bootstrap_ci, end_state_valued, paired
+from .windows import bootstrap_ci, end_state_valued, paired, runs_of
 
 STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
          "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 0.8,
@@ -230,8 +230,7 @@ def plot_reliability(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
         fig, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
         for ax, (key, label) in zip(axes, panels, strict=True):
             for g in c.configurations:
-                runs = [o.result["metrics"] for o in outcomes
-                        if o.task.configuration == g and o.result["status"] == "complete"]
+                runs = runs_of(outcomes, g)
                 if not runs:
                     continue
                 fc = np.array([valued(m) for m in runs])

@@ -114,6 +114,12 @@ def end_state_valued(x0: float):
     return value
 
 
+def runs_of(outcomes: list[Outcome], configuration: str) -> list[dict]:
+    """The metrics of the configuration's complete runs, in the outcomes' order."""
+    return [o.result["metrics"] for o in outcomes
+            if o.task.configuration == configuration and o.result["status"] == "complete"]
+
+
 def paired(outcomes: list[Outcome], configuration: str, key, base: str = "fixed"
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(window available PV, configuration's value, base's value) over the windows
@@ -145,20 +151,18 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
              "## Totals over all windows", "",
              "| | " + " | ".join(confs) + " |", "|---|" + "---|" * len(confs)]
 
-    def runs_of(conf: str) -> list[dict]:
-        return [o.result["metrics"] for o in ok if o.task.configuration == conf]
-
     def total(conf: str, key: str) -> float:
-        return sum(m[key] for m in runs_of(conf))
+        return sum(m[key] for m in runs_of(ok, conf))
 
 
     rows = [("Windows complete", lambda g: str(sum(o.task.configuration == g for o in ok))),
             ("PV energy (pu h)", lambda g: f"{total(g, 'pv_energy_puh'):.2f}"),
             ("FC energy (pu h)", lambda g: f"{total(g, 'fc_energy_puh'):.2f}"),
             ("FC energy, end state valued (pu h)",
-             lambda g: f"{sum(valued(m) for m in runs_of(g)):.2f}"),
+             lambda g: f"{sum(valued(m) for m in runs_of(ok, g)):.2f}"),
             ("Batteries' end SoC, mean over windows (pu h)", lambda g: (
-                f"{np.mean([m['soc_final'] for m in runs_of(g)]):.3f}" if runs_of(g) else "–")),
+                f"{np.mean([m['soc_final'] for m in runs_of(ok, g)]):.3f}" if runs_of(ok, g)
+                else "–")),
             ("PV available (pu h)", lambda g: f"{total(g, 'pv_available_puh'):.2f}"),
             ("Curtailment share", lambda g: (
                 f"{1 - total(g, 'pv_energy_puh') / total(g, 'pv_available_puh'):.1%}"
@@ -176,8 +180,8 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
             ("… an update's transient (first 60 s) (s)",
              lambda g: f"{total(g, 'frequency_band_violation_transient_s'):.1f}"),
             ("Mean MPC solve time (s)", lambda g: (
-                f"{np.mean([m['solve_time_mean_s'] for m in runs_of(g)]):.4f}"
-                if runs_of(g) else "–"))]
+                f"{np.mean([m['solve_time_mean_s'] for m in runs_of(ok, g)]):.4f}"
+                if runs_of(ok, g) else "–"))]
     for label, fn in rows:
         lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
     lines += ["", "## Worst events", "", "| configuration | worst frequency excursion "
