@@ -184,8 +184,9 @@ def case_rows(b: Builder, P: MicrogridParameters, T: Topology, case: str, j: int
               soft_penalty: float, shed_penalty: float):
     """The SoC dynamics (3a), the FCs' power bounds (5a) and the balance (6a) of one
     case (Problem 1) or scenario (the scenario MPC), ``case`` naming its variables,
-    at step j. Softened: load shedding in (6a) and slacks on the SoC bounds (3b);
-    returns their exact L1 penalty term (None when not softened)."""
+    at step j. Softened: load shedding in (6a) and slacks on the SoC bounds (3b).
+    Returns (their exact L1 penalty term, the shed load), both None when not
+    softened."""
     fcs, bats = T.switched, T.storage
     for U in bats:
         b.eq(x_next[U.name] - x_prev[U.name] + P.dT * p[U.name])            # (3a)
@@ -195,7 +196,7 @@ def case_rows(b: Builder, P: MicrogridParameters, T: Topology, case: str, j: int
     supply = left_sum([p[U.name] for U in fcs + bats] + [p_PV])
     if not soft:
         b.eq(supply - wl)                                                    # (6a)
-        return None
+        return None, None
     shed = b.var(f"shed_{case}[{j}]", 0.0, np.inf)
     b.eq(supply + shed - wl)                                                 # (6a) softened
     slack_x = []
@@ -204,7 +205,7 @@ def case_rows(b: Builder, P: MicrogridParameters, T: Topology, case: str, j: int
         b.ge(x_next[U.name] + sx, U.x_min)
         b.le(x_next[U.name] - sx, U.x_max)
         slack_x.append(sx)
-    return soft_penalty * left_sum(slack_x) + shed_penalty * shed
+    return soft_penalty * left_sum(slack_x) + shed_penalty * shed, shed
 
 
 def droop_rows(b: Builder, P: MicrogridParameters, T: Topology, case: str, j: int,
@@ -483,7 +484,7 @@ class Problem1(Program):
                 # then enters linear rows only, the quadratic cost rows are constant
                 curt = b.var(f"curt_{s}[{j}]", 0.0, P.p_PV_max)
                 b.eq(curt + p_PV - wpv)
-                penalty = case_rows(b, P, T, s, j, p, p_PV, x_prev[s], x_next, dlt, wl, soft,
+                penalty, _ = case_rows(b, P, T, s, j, p, p_PV, x_prev[s], x_next, dlt, wl, soft,
                                     soft_penalty, shed_penalty)              # (3a), (5a), (6a)
                 if penalty is not None:
                     cost_terms.append(penalty)

@@ -56,7 +56,12 @@ agree).
 Softened variant: the same slacks as Problem 1's (the state bounds, the band,
 load shedding), in every scenario, each with the exact L1 penalty (summed over
 the scenarios, not averaged, so a penalty outweighs what one scenario's
-violation could save in the mean).
+violation could save in the mean). The load served is w_L^s - shed^s, so with
+adaptive gains the sharing gains z_i^s = beta_i shed^s, one product per unit,
+scenario and common step, beside the same q_i, g_i; z_i^s <= shed^s holds in
+the relaxation, so where nothing is shed they cost the search nothing (a form
+stated with d_i^s = beta_i Delta^s, Delta^s the sum of the deviations, has as
+many products and a far weaker relaxation: docs/benchmarks.md).
 
 No tie-break stage: Problem 1's exists because the worst case leaves the better
 case's cost free among the optima; the mean weighs every scenario's cost.
@@ -164,18 +169,17 @@ class ScenarioProblem(Program):
                 r = P.chi_min / P.chi_max
                 for U in fcs:
                     b.le(chi[U.name] - dlt[U.name])
-                if not soft:
-                    # the only products: q_i = beta_i u_PV and g_i = beta_i U, U the
-                    # sum of the setpoints (module docstring, "The sharing")
-                    U_lo = sum(V.p_lo for V in order)
-                    U_hi = sum(V.p_max for V in order)
-                    total_u = left_sum([u[V.name] for V in order])
-                    for U in order:
-                        q = b.var(f"q_{U.name}[{j}]", 0.0, P.p_PV_max)
-                        g = b.var(f"g_{U.name}[{j}]", min(0.0, U_lo), max(0.0, U_hi))
-                        b.eq(q - chi[U.name] * u_PV)
-                        b.eq(g - chi[U.name] * total_u)
-                        products[(U.name, j)] = (q, g)
+                # the common products: q_i = beta_i u_PV and g_i = beta_i U, U the
+                # sum of the setpoints (module docstring, "The sharing")
+                U_lo = sum(V.p_lo for V in order)
+                U_hi = sum(V.p_max for V in order)
+                total_u = left_sum([u[V.name] for V in order])
+                for U in order:
+                    q = b.var(f"q_{U.name}[{j}]", 0.0, P.p_PV_max)
+                    g = b.var(f"g_{U.name}[{j}]", min(0.0, U_lo), max(0.0, U_hi))
+                    b.eq(q - chi[U.name] * u_PV)
+                    b.eq(g - chi[U.name] * total_u)
+                    products[(U.name, j)] = (q, g)
                 for U in order:
                     for V in order:
                         if V is not U:
@@ -229,8 +233,8 @@ class ScenarioProblem(Program):
                                         -np.inf if soft else U.x_min,
                                         np.inf if soft else U.x_max)             # (3b)
                           for U in bats}
-                penalty = case_rows(b, P, T, f"s{s}", j, p, p_PV, x_prev, x_next, dlt, wl,
-                                    soft, soft_penalty, shed_penalty)         # (3a), (5a), (6a)
+                penalty, shed = case_rows(b, P, T, f"s{s}", j, p, p_PV, x_prev, x_next, dlt,
+                                          wl, soft, soft_penalty, shed_penalty)  # (3a), (5a), (6a)
                 if penalty is not None:
                     cost_terms.append(penalty)
                 if j < R:
@@ -239,12 +243,20 @@ class ScenarioProblem(Program):
                            for U in order}
                     for U in order:
                         b.eq(dev[U.name] - (p[U.name] - u[U.name]))
-                    if gains == "adaptive" and not soft:
-                        # d_i^s = beta_i (w_L^s - p_PV^s - U), p_PV^s = w_PV^s where
-                        # delta_PV^s = 1 and u_PV where 0: with v_i^s = delta_PV^s
+                    if gains == "adaptive":
+                        # d_i^s = beta_i (w_L^s - shed^s - p_PV^s - U), p_PV^s = w_PV^s
+                        # where delta_PV^s = 1 and u_PV where 0: with v_i^s = delta_PV^s
                         # beta_i and y_i^s = delta_PV^s q_i (exact big-M rows of a
                         # binary times a bounded variable) every row is linear but
-                        # the common q_i, g_i (module docstring, "The sharing")
+                        # the common q_i, g_i (module docstring, "The sharing") and,
+                        # softened, z_i^s = beta_i shed^s
+                        if soft:
+                            z = {U.name: b.var(f"z_{U.name}{tag}", 0.0, np.inf)
+                                 for U in order}
+                            for U in order:
+                                b.eq(z[U.name] - chi[U.name] * shed)
+                            # implied by sum_i beta_i = 1; stated for the relaxation
+                            b.eq(left_sum(list(z.values())) - shed)
                         for U in order:
                             n = U.name
                             q, g = products[(n, j)]
@@ -256,20 +268,11 @@ class ScenarioProblem(Program):
                             b.le(y - q)
                             b.le(y - P.p_PV_max * d_PV)
                             b.ge(y - q - P.p_PV_max * d_PV, -P.p_PV_max)
-                            b.eq(dev[n] - (chi[n] * wl - wpv * v - q + y - g))    # (10)-(12)
-                    elif gains == "adaptive":
-                        # softened, the load served is w_L - shed^s, a product with
-                        # beta_i per scenario: d_i^s = beta_i Delta^s, Delta^s the sum
-                        # of the deviations (one product per unit and scenario; the
-                        # fallback only). With the smallest gains mu^s = chi_min max_i
-                        # d_i^s, so the band (13) is chi_min d_i^s in [mu_min, mu_max]
-                        # for every unit, here with one slack per scenario
-                        total = b.var(f"Delta{tag}", -sum(U.spread for U in order),
-                                      sum(U.spread for U in order))
-                        b.eq(left_sum(list(dev.values())) - total)
-                        for U in order:
-                            b.eq(dev[U.name] - chi[U.name] * total)               # (10)-(12)
+                            served = chi[n] * wl - z[n] if soft else chi[n] * wl
+                            b.eq(dev[n] - (served - wpv * v - q + y - g))         # (10)-(12)
                         if soft:
+                            # the band (13) as chi_min d_i^s in [mu_min, mu_max]
+                            # (module docstring), with one slack per scenario
                             smu = b.var(f"slack_mu{tag}", 0.0, np.inf)
                             for U in order:
                                 b.ge(P.chi_min * dev[U.name] + smu, P.mu_min)

@@ -152,6 +152,30 @@ def test_two_corners_and_the_worst_case_reproduce_problem_1(forecaster, gains):
 
 
 @pytest.mark.parametrize("gains", ["adaptive", "fixed"])
+def test_softened_the_two_corners_reproduce_problem_1s_softened_optimum(gains):
+    """The softened forms agree as the nominal ones do, on infeasible instances: the
+    battery near x_min under a night load above the FC's p_max (the SoC slacks
+    act), and a load above every unit together (load is shed as well)."""
+    sc = ScenarioMPC(P, gains, scenario=ScenarioSettings(K=2, robust_horizon=P.J),
+                     risk="worst")
+    p1 = MinmaxMPC(P, gains)
+    rng = np.random.default_rng(3)
+    shed = 0
+    for i in range(4):
+        x0 = BAT.x_min + (0.05 if i < 2 else 2.5) * rng.random()
+        lo = (1.5 if i < 2 else 2.8) + 0.3 * rng.random(P.J)
+        hi = lo + 0.2 + 0.8 * rng.random(P.J)
+        pv_hi = np.zeros(P.J) if i % 2 == 0 else 0.5 * rng.random(P.J)
+        d1 = p1.solve(x0, 1, 0.5 * pv_hi, pv_hi, lo, hi)
+        d2 = sc.solve(x0, 1, np.array([pv_hi, 0.5 * pv_hi]), np.array([lo, hi]))
+        assert d1.path == d2.path == "soft"
+        assert d2.objective == pytest.approx(d1.objective, rel=2e-6)
+        assert d2.relaxation["x"] == pytest.approx(d1.relaxation["x"], rel=1e-6, abs=1e-9)
+        shed += d1.relaxation["shed"] > 0.1
+    assert shed == 2
+
+
+@pytest.mark.parametrize("gains", ["adaptive", "fixed"])
 def test_every_scenarios_first_step_sharing_is_the_plants_steady_state(forecaster, gains):
     """The first-step inputs applied to each scenario's PV and load give, in
     synchronized motion (droop_sharing, the plant's steady state), the powers the
