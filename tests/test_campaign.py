@@ -132,9 +132,14 @@ def test_a_campaign_on_a_real_scheduler_is_the_runs_it_names_and_idempotent(tmp_
               "--out", str(tmp_path / "single"), "--quiet")
     assert res.returncode == 0, res.stderr
     assert_same_run(tmp_path / "single", out / "runs/adaptive/20120517T1200")
-    # and plot and validate read the task folders like any run
-    assert cli("validate", str(out / "runs/adaptive/20120517T1200")).returncode == 0
+    # and plot and validate read the task folders like any run; a task's figure is
+    # drawn when asked
+    task = out / "runs/adaptive/20120517T1200"
+    assert cli("validate", str(task)).returncode == 0
     assert cli("plot", str(out)).returncode == 0
+    assert not (task / "fig3.png").exists()
+    assert cli("plot", str(task)).returncode == 0
+    assert (task / "fig3.png").stat().st_size > 10000
 
 
 @pytest.mark.slow

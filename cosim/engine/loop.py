@@ -206,6 +206,11 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                           inputs={**{f"delta_{f}": True for f in fcs}, "w_L": 0.5,
                                   f"u_{bats[0]}": 0.5})
             plant.deserialize(fmu_state, meta["fmu_time"])
+        # the realised PV and load at every communication point of the steps to run,
+        # in one evaluation (elementwise, so each step's values are those of its own)
+        at = np.arange(k0, K)[:, None] * L + grid
+        w_pv_all = data.pv_available(at.ravel()).reshape(at.shape)
+        w_l_all = data.load(at.ravel()).reshape(at.shape)
         t_setup = clock() - t_start
         k = k0
         for k in range(k0, K):
@@ -222,7 +227,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             timing["forecast"] += c1 - c0
             timing["mpc"] += c2 - c1
             times = t0 + grid
-            w_pv, w_l = data.pv_available(times), data.load(times)
+            w_pv, w_l = w_pv_all[k - k0], w_l_all[k - k0]
             inputs = d.inputs()
             if plant is None:
                 plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),

@@ -3,7 +3,8 @@
 ``droopmpc campaign --out DIR`` runs every task of ``[campaign]`` (one window
 start x one configuration) as a normal run folder,
 ``DIR/runs/<configuration>/<YYYYmmddTHHMM>/``, written by the same
-:func:`cosim.studies.closed_loop.run` as ``droopmpc run``: a task's configuration is the
+:func:`cosim.engine.loop.run` as ``droopmpc run`` with its ``metrics.json`` (its
+Fig. 3 on demand: ``droopmpc plot`` on the task's folder): a task's configuration is the
 campaign's with ``[data] start`` = the window start, ``[run] hours`` =
 ``window_hours`` and ``[campaign]`` at its defaults (a single run does not read
 it), so ``droopmpc run --config DIR/runs/<c>/<w>/config.toml`` reproduces the
@@ -44,16 +45,15 @@ from pathlib import Path
 import matplotlib
 
 from ..analyses.plots import plot_campaign, plot_reliability
-from ..analyses.report import write_run_outputs
+from ..analyses.report import write_metrics
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
 from ..config import CampaignSettings, DataSettings, ExperimentConfig
+from ..engine import loop
 from ..engine.cluster import check_scheduler, check_workers, close, connect
 from ..engine.folders import OwnedFolder, RunFolder, atomic_write, io_message
-from ..engine.loop import prepare
 from ..engine.policy import config_differences, differences, sha256_text
 from ..engine.signals import stop_on_signals
 from ..errors import USER_ERRORS, ConfigError, RunFolderError
-from .closed_loop import run
 
 CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png", "reliability.png")
 # [campaign] keys a resumed campaign may change: they add or drop tasks, or only
@@ -121,13 +121,13 @@ def run_task(config_toml: str, gains: str, folder: str) -> dict:
             try:
                 f.verify_checkpoint()
             except RunFolderError:  # an unusable checkpoint: start over (never a complete run)
-                run(cfg, gains, folder, restart=True)
+                loop.run(cfg, gains, folder, restart=True, finish=write_metrics)
             else:
-                run(cfg, gains, folder, resume=True)
+                loop.run(cfg, gains, folder, resume=True, finish=write_metrics)
         elif state == "new":
-            run(cfg, gains, folder)
-        elif state == "outputs":  # the tables are whole: their metrics and figure again
-            write_run_outputs(f, cfg)
+            loop.run(cfg, gains, folder, finish=write_metrics)
+        elif state == "outputs":  # the tables are whole: their metrics again
+            write_metrics(f, cfg)
         metrics = json.loads((Path(folder) / "metrics.json").read_text())
         return {"status": "complete", "metrics": metrics, "error": ""}
     except Exception as exc:  # noqa: BLE001 (recorded in windows.csv; the others go on)
@@ -203,7 +203,7 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
     # builds, and every task folder that exists is ours and holds this request
     starts = cfg.campaign.window_starts()
     for s in {starts[0], starts[-1]}:
-        prepare(configs[s], todo[0].configuration)
+        loop.prepare(configs[s], todo[0].configuration)
     states = {}
     for t in todo:
         f = RunFolder(folder.path / t.folder)
