@@ -8,12 +8,18 @@ all of them in one process; the table gives median, mean and max wall time of
 ``solve`` (model building, certification and fallbacks included) and the ratio of
 medians against ``adaptive`` measured in the same run.
 
-    python benchmarks/controller_speed.py [--n 24] [--levers]
+    python benchmarks/controller_speed.py [--n 24] [--levers] [--soft]
 
 ``--levers`` adds the scenario MPC's variants: K = 5 and 20 beside the default,
 the robust horizon over the whole horizon, SCIP's model changed in place
 between instances instead of rebuilt (what makes a resumed run differ), and
 SCIP's defaults with the RLT separator in place of the lean tuning.
+
+``--soft`` times the softened problems alone (the fallback's solve, without the
+nominal attempt) on infeasible instances as the year's softened steps are: the
+battery just above x_min at night with the load's scenarios reaching above the
+FC's p_max (the SoC slacks act). The scenario MPC plans with the K scenarios,
+Problem 1 with their envelope.
 """
 
 from __future__ import annotations
@@ -79,13 +85,54 @@ def time_controller(ctl, fc: Forecaster, conf, K: int, insts) -> tuple[list[floa
     return times, paths
 
 
+def soft_instances(fc: Forecaster, K: int, n: int, seed: int = 11) -> list[tuple]:
+    """(x0, delta_prev, PV scenarios, load scenarios) of ``n`` infeasible steps: night
+    steps of the 48 h, the load scaled so that its highest first-step scenario is
+    2.0 .. 2.3 pu (the FC's p_max is 2.0), the battery 0 .. 0.02 pu h above x_min."""
+    rng = np.random.default_rng(seed)
+    nights = [k for k in range(96) if fc.scenarios(k)[0][:K].max() == 0.0]
+    out = []
+    for k in np.resize(nights, n):
+        pv, load = (a[:K] for a in fc.scenarios(int(k)))
+        load = load * (2.0 + 0.3 * rng.random()) / load[:, 0].max()
+        out.append((0.2 + 0.02 * rng.random(), 1, pv, load))
+    return out
+
+
+def time_soft(cfg: ExperimentConfig, fc: Forecaster, n: int) -> None:
+    K = cfg.scenario.K
+    insts = soft_instances(fc, K, n)
+    print(f"{n} infeasible instances (night, battery at x_min, load above the FC); wall "
+          "time of the softened problem's solve, s")
+    print(f"{'configuration':34s}{'median':>9s}{'mean':>9s}{'max':>9s}  statuses")
+    for name in ("adaptive", "fixed", "scenario", "scenario_fixed"):
+        ctl = controller_of(cfg, name)
+        times, statuses = [], []
+        for x0, dp, pv, load in insts:
+            if CONFIGURATIONS[name].forecast == "scenarios":
+                pvec = ctl.instance_vector(x0, dp, pv, load)
+            else:
+                pvec = ctl.instance_vector(x0, dp, pv.min(axis=0), pv.max(axis=0),
+                                           load.min(axis=0), load.max(axis=0))
+            raw = ctl.backend.solve(ctl.soft_problem, pvec, None)
+            times.append(raw.time)
+            statuses.append(raw.status)
+        counts = {p: statuses.count(p) for p in sorted(set(statuses))}
+        print(f"{name:34s}{statistics.median(times):9.4f}{statistics.fmean(times):9.4f}"
+              f"{max(times):9.4f}  {counts}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=24, help="instances (steps of the 48 h)")
     ap.add_argument("--levers", action="store_true")
+    ap.add_argument("--soft", action="store_true", help="time the softened problems only")
     args = ap.parse_args()
     cfg = ExperimentConfig()
     fc = Forecaster(open_data(cfg.data), cfg.microgrid, hours=48, settings=cfg.forecast)
+    if args.soft:
+        time_soft(cfg, fc, args.n)
+        return
     insts = instances(args.n)
     rows = []
     variants = [(name, controller_of(cfg, name), CONFIGURATIONS[name], cfg.scenario.K)
