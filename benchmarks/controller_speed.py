@@ -16,10 +16,12 @@ between instances instead of rebuilt (what makes a resumed run differ), and
 SCIP's defaults with the RLT separator in place of the lean tuning.
 
 ``--soft`` times the softened problems alone (the fallback's solve, without the
-nominal attempt) on infeasible instances as the year's softened steps are: the
+nominal attempt) on instances as the year's softened steps are: the
 battery just above x_min at night with the load's scenarios reaching above the
 FC's p_max (the SoC slacks act). The scenario MPC plans with the K scenarios,
-Problem 1 with their envelope.
+Problem 1 with their envelope; the lever is the scenario MPC softened with the
+deviations as d_i = beta_i Delta, Delta their sum. Each row also counts the
+instances on which its nominal problem is infeasible.
 """
 
 from __future__ import annotations
@@ -51,6 +53,14 @@ class Bilinear(ScenarioProblem):
     def __init__(self, *a, **kw):
         super().__init__(*a, **kw)
         self.tuning = "bilinear"
+
+
+class DeltaSoft(ScenarioProblem):
+    """The scenario problem softened with d_i = beta_i Delta (Delta the sum of the
+    deviations) in place of z_i = beta_i shed."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, soft_sharing="delta", **kw)
 
 
 class Variant(ScenarioMPC):
@@ -102,14 +112,17 @@ def soft_instances(fc: Forecaster, K: int, n: int, seed: int = 11) -> list[tuple
 def time_soft(cfg: ExperimentConfig, fc: Forecaster, n: int) -> None:
     K = cfg.scenario.K
     insts = soft_instances(fc, K, n)
-    print(f"{n} infeasible instances (night, battery at x_min, load above the FC); wall "
-          "time of the softened problem's solve, s")
+    print(f"{n} night instances (battery at x_min, load above the FC); wall time of the "
+          "softened problem's solve, s")
     print(f"{'configuration':34s}{'median':>9s}{'mean':>9s}{'max':>9s}  statuses")
-    for name in ("adaptive", "fixed", "scenario", "scenario_fixed"):
-        ctl = controller_of(cfg, name)
-        times, statuses = [], []
+    delta = Variant(DeltaSoft, cfg.microgrid, "adaptive", cfg.solver,
+                    scenario=ScenarioSettings(K=K))
+    for name, ctl in [*((n, controller_of(cfg, n)) for n in
+                        ("adaptive", "fixed", "scenario", "scenario_fixed")),
+                      ("scenario, soft as d = beta Delta", delta)]:
+        times, statuses, infeasible = [], [], 0
         for x0, dp, pv, load in insts:
-            if CONFIGURATIONS[name].forecast == "scenarios":
+            if isinstance(ctl, ScenarioMPC):
                 pvec = ctl.instance_vector(x0, dp, pv, load)
             else:
                 pvec = ctl.instance_vector(x0, dp, pv.min(axis=0), pv.max(axis=0),
@@ -117,9 +130,10 @@ def time_soft(cfg: ExperimentConfig, fc: Forecaster, n: int) -> None:
             raw = ctl.backend.solve(ctl.soft_problem, pvec, None)
             times.append(raw.time)
             statuses.append(raw.status)
+            infeasible += ctl.backend.solve(ctl.problem, pvec, None).status == "infeasible"
         counts = {p: statuses.count(p) for p in sorted(set(statuses))}
         print(f"{name:34s}{statistics.median(times):9.4f}{statistics.fmean(times):9.4f}"
-              f"{max(times):9.4f}  {counts}")
+              f"{max(times):9.4f}  {counts}, nominal infeasible on {infeasible}")
 
 
 def main() -> None:

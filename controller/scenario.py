@@ -59,9 +59,10 @@ the scenarios, not averaged, so a penalty outweighs what one scenario's
 violation could save in the mean). The load served is w_L^s - shed^s, so with
 adaptive gains the sharing gains z_i^s = beta_i shed^s, one product per unit,
 scenario and common step, beside the same q_i, g_i; z_i^s <= shed^s holds in
-the relaxation, so where nothing is shed they cost the search nothing (a form
-stated with d_i^s = beta_i Delta^s, Delta^s the sum of the deviations, has as
-many products and a far weaker relaxation: docs/benchmarks.md).
+the relaxation, so where nothing is shed they cost the search nothing. The same
+deviations stated as d_i^s = beta_i Delta^s, Delta^s their sum
+(``soft_sharing = "delta"``), have as many products and a far weaker
+relaxation (``benchmarks/controller_speed.py --soft``).
 
 No tie-break stage: Problem 1's exists because the worst case leaves the better
 case's cost free among the optima; the mean weighs every scenario's cost.
@@ -90,6 +91,9 @@ from .problem import (
 )
 
 RISKS = ("expected", "worst")
+# the softened sharing with adaptive gains: z_i = beta_i shed (the form used) or
+# d_i = beta_i Delta (as many products, a far weaker relaxation: a benchmark lever)
+SOFT_SHARINGS = ("shed", "delta")
 
 
 @dataclass(frozen=True)
@@ -120,7 +124,10 @@ class ScenarioProblem(Program):
     def __init__(self, params: MicrogridParameters, gains: str = "adaptive", K: int = 10,
                  robust_horizon: int = 1, risk: str = "expected", soft: bool = False,
                  soft_penalty: float = 1e3, shed_penalty: float = 1e4,
-                 topology: Topology | None = None):
+                 topology: Topology | None = None, soft_sharing: str = "shed"):
+        if soft_sharing not in SOFT_SHARINGS:
+            raise ValueError(f"soft_sharing = {soft_sharing!r} must be one of "
+                             f"{', '.join(SOFT_SHARINGS)}")
         if gains not in ("adaptive", "fixed"):
             raise ValueError(f"gains = {gains!r} must be 'adaptive' or 'fixed'")
         if risk not in RISKS:
@@ -137,6 +144,7 @@ class ScenarioProblem(Program):
         self.persistent = self.convex
         fcs, bats = T.switched, T.storage
         order = bats + fcs          # the sharing rows' order, as in Problem1
+        delta_form = soft and soft_sharing == "delta"
         b = Builder()
         x0 = {u.name: ca.SX.sym(f"x0_{u.name}") for u in bats}
         dprev = {u.name: ca.SX.sym(f"delta_prev_{u.name}") for u in fcs}
@@ -174,7 +182,7 @@ class ScenarioProblem(Program):
                 U_lo = sum(V.p_lo for V in order)
                 U_hi = sum(V.p_max for V in order)
                 total_u = left_sum([u[V.name] for V in order])
-                for U in order:
+                for U in order if not delta_form else ():
                     q = b.var(f"q_{U.name}[{j}]", 0.0, P.p_PV_max)
                     g = b.var(f"g_{U.name}[{j}]", min(0.0, U_lo), max(0.0, U_hi))
                     b.eq(q - chi[U.name] * u_PV)
@@ -243,7 +251,7 @@ class ScenarioProblem(Program):
                            for U in order}
                     for U in order:
                         b.eq(dev[U.name] - (p[U.name] - u[U.name]))
-                    if gains == "adaptive":
+                    if gains == "adaptive" and not delta_form:
                         # d_i^s = beta_i (w_L^s - shed^s - p_PV^s - U), p_PV^s = w_PV^s
                         # where delta_PV^s = 1 and u_PV where 0: with v_i^s = delta_PV^s
                         # beta_i and y_i^s = delta_PV^s q_i (exact big-M rows of a
@@ -278,6 +286,19 @@ class ScenarioProblem(Program):
                                 b.ge(P.chi_min * dev[U.name] + smu, P.mu_min)
                                 b.le(P.chi_min * dev[U.name] - smu, P.mu_max)
                             cost_terms.append(soft_penalty * smu)
+                    elif gains == "adaptive":
+                        # the lever: d_i^s = beta_i Delta^s, Delta^s the sum of the
+                        # deviations, the band as above
+                        total = b.var(f"Delta{tag}", -sum(U.spread for U in order),
+                                      sum(U.spread for U in order))
+                        b.eq(left_sum(list(dev.values())) - total)
+                        for U in order:
+                            b.eq(dev[U.name] - chi[U.name] * total)               # (10)-(12)
+                        smu = b.var(f"slack_mu{tag}", 0.0, np.inf)
+                        for U in order:
+                            b.ge(P.chi_min * dev[U.name] + smu, P.mu_min)
+                            b.le(P.chi_min * dev[U.name] - smu, P.mu_max)
+                        cost_terms.append(soft_penalty * smu)
                     else:
                         _, penalty = droop_rows(b, P, T, f"s{s}", j, dev, chi, dlt, soft,
                                                 mu_soft, soft_penalty)            # (10)-(13)

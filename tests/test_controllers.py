@@ -252,6 +252,26 @@ def test_the_scenario_mpc_refuses_bad_arguments_naming_them():
         mpc.solve(0.3, 1, np.zeros((3, P.J)), np.full((3, P.J), np.nan))
     with pytest.raises(ParameterError, match="x0 = -1"):
         mpc.solve(-1.0, 1, np.zeros((3, P.J)), np.ones((3, P.J)))
+    with pytest.raises(ValueError, match="soft_sharing = 'beta' must be one of shed, delta"):
+        ScenarioProblem(P, "adaptive", K=3, soft=True, soft_sharing="beta")
+
+
+def test_the_softened_forms_agree():
+    """The form the fallback uses (z = beta shed) and the lever (d = beta Delta) are
+    the same problem: the same softened optimum on an instance that sheds."""
+    load = np.full((3, P.J), 3.5)
+    pv = np.zeros((3, P.J))
+    objs = []
+    for form in ("shed", "delta"):
+        class Form(ScenarioMPC):
+            def make_problem(self, soft=False, form=form):
+                return ScenarioProblem(self.params, self.gains, 3, 1, soft=soft,
+                                       soft_sharing=form)
+        mpc = Form(P, "adaptive", scenario=ScenarioSettings(K=3))
+        d = mpc.solve(1.5, 1, pv, load)
+        assert d.path == "soft" and d.relaxation["shed"] > 0.1
+        objs.append(d.objective)
+    assert objs[1] == pytest.approx(objs[0], rel=2e-6)
 
 
 @pytest.mark.parametrize("toml, message", [
