@@ -399,6 +399,35 @@ def test_the_summary_totals_and_differences_are_those_of_the_windows():
     assert isinstance(Task("fixed", pd.Timestamp("2012-01-01")).folder, str)
 
 
+def test_the_pairs_table_is_the_paired_difference_of_the_windows():
+    """A − B per window of each metric, over the windows both completed; a constant
+    difference has its interval at the constant, a pair missing a window drops it."""
+    cfg = ExperimentConfig.from_dict({"campaign": {
+        "windows": 4, "configurations": ["adaptive", "rule"]}})
+    rng = np.random.default_rng(1)
+    keys = ("pv_energy_puh", "fc_energy_puh", "shed_energy_puh", "limit_violations",
+            "frequency_band_violation_s", "frequency_extreme_rad_s", "soc_final",
+            "pv_available_puh")
+    base = [{k: float(rng.uniform(1, 10)) for k in keys} for _ in range(4)]
+    outcomes = []
+    for t in tasks(cfg):
+        i = cfg.campaign.window_starts().index(t.start)
+        m = dict(base[i])
+        if t.configuration == "adaptive":
+            m.update(pv_energy_puh=m["pv_energy_puh"] + 2.0, soc_final=m["soc_final"] - 0.5,
+                     limit_violations=m["limit_violations"] + 10 * i)
+        outcomes.append(Outcome(t, {"status": "complete", "metrics": m}))
+    outcomes[3] = Outcome(outcomes[3].task, {"status": "failed", "metrics": None, "error": "x"})
+    from cosim.analyses.windows import pairs_markdown
+
+    row = pairs_markdown(outcomes, cfg, [("adaptive", "rule")]).splitlines()[2]
+    cells = [c.strip() for c in row.split("|")[1:-1]]
+    assert cells[:2] == ["adaptive − rule", "3"]
+    assert cells[2] == "+2.00 [+2.00, +2.00]"
+    assert cells[3] == "+0.50 [+0.50, +0.50]"  # 0.5 pu h less stored is 0.5 more FC
+    assert cells[5].startswith("+10 [")  # 0, 10, 20 over the three complete windows
+
+
 @pytest.mark.slow
 def test_a_full_disk_a_lost_metrics_file_and_a_cut_table_on_resume(tmp_path, monkeypatch):
     """One task, three things that happen to a finished campaign:

@@ -138,6 +138,37 @@ def paired(outcomes: list[Outcome], configuration: str, key, base: str = "fixed"
     return np.array(pv), np.array(a), np.array(b)
 
 
+def pairs_markdown(outcomes: list[Outcome], cfg: ExperimentConfig,
+                   pairs: list[tuple[str, str]]) -> str:
+    """Energy beside reliability for chosen pairs (a, b): per window a − b of PV,
+    FC (end state valued), shed load, limit-violation samples, time outside the
+    band and the worst frequency excursion, each as its mean with the seeded 95 %
+    bootstrap interval over the windows where both are complete."""
+    valued = end_state_valued(sum(cfg.topology.x0().values()))
+    keys = (("PV (pu h)", "pv_energy_puh", "{:+.2f}"),
+            ("FC, end state valued (pu h)", valued, "{:+.2f}"),
+            ("shed (pu h)", "shed_energy_puh", "{:+.3f}"),
+            ("limit violations", "limit_violations", "{:+.0f}"),
+            ("outside the band (s)", "frequency_band_violation_s", "{:+.0f}"),
+            ("worst excursion (rad/s)", "frequency_extreme_rad_s", "{:+.2f}"))
+    seed = cfg.campaign.bootstrap_seed
+    lines = ["| per window | windows | " + " | ".join(k[0] for k in keys) + " |",
+             "|---|---|" + "---|" * len(keys)]
+    for a, b in pairs:
+        cells, n = [], 0
+        for _, key, fmt in keys:
+            _, va, vb = paired(outcomes, a, key, base=b)
+            n = len(va)
+            if n < 2:
+                cells.append("–")
+                continue
+            d = va - vb
+            lo, hi = bootstrap_ci(d, seed)
+            cells.append(f"{fmt.format(d.mean())} [{fmt.format(lo)}, {fmt.format(hi)}]")
+        lines.append(f"| {a} − {b} | {n} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
     c = cfg.campaign
     confs = list(c.configurations)
