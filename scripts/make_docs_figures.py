@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from cosim.config import ExperimentConfig
+from cosim.engine.policy import code_changed
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -103,7 +104,7 @@ def run(result: str, folder: Path) -> None:
         print("$", " ".join(c[2:]), flush=True)
         subprocess.run(c, cwd=ROOT, check=True)
     made = dict(commit=git("rev-parse", "--short=7", "HEAD") or "unknown",
-                dirty=bool(git("status", "--porcelain")),
+                dirty=code_changed(ROOT),
                 date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
     (folder / MADE_BY).write_text(json.dumps(made) + "\n")
 

@@ -442,3 +442,33 @@ def test_a_run_on_hourly_files_stays_within_the_stated_tolerance(shipped_as_file
         a, b = metrics["ref"][key], metrics["files"][key]
         assert abs(b / a - 1) < tol, (key, a, b)
         assert a != b  # a coarser series is not the same one
+
+
+def test_results_inside_a_checkout_do_not_mark_its_code_changed(tmp_path):
+    """A run's provenance says git_dirty only for code: a changed tracked file or an
+    untracked file that could be imported or built, not a results folder written
+    inside the checkout (droopmpc campaign --out controllers) nor ignored files."""
+    import subprocess
+
+    from cosim.engine.policy import code_changed
+
+    def git(*args):
+        subprocess.run(["git", *args], cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "m.py").write_text("x = 1\n")
+    (tmp_path / ".gitignore").write_text("/build/\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "c")
+    assert not code_changed(tmp_path / "pkg")
+    for name in ("out/runs/a/steps.csv", "out/config.toml", "out/fig3.png",
+                 "build/x.py"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("1\n")
+    assert not code_changed(tmp_path / "pkg")
+    (tmp_path / "pkg" / "new.py").write_text("y = 2\n")
+    assert code_changed(tmp_path / "pkg")
+    (tmp_path / "pkg" / "new.py").unlink()
+    (tmp_path / "pkg" / "m.py").write_text("x = 2\n")
+    assert code_changed(tmp_path / "pkg")

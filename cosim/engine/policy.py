@@ -48,11 +48,8 @@ def provenance(cfg: ExperimentConfig, fmu: Path, gains: str, data: dict | None =
         with contextlib.suppress(importlib.metadata.PackageNotFoundError):
             versions[pkg] = importlib.metadata.version(pkg)
     try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=5).stdout.strip() or None
-        dirty = bool(subprocess.run(["git", "status", "--porcelain"], capture_output=True,
-                                    text=True, cwd=Path(__file__).parent,
-                                    timeout=5).stdout.strip())
+        rev = _git("rev-parse", "HEAD") or None
+        dirty = code_changed() if rev else None
     except (OSError, subprocess.SubprocessError):
         rev, dirty = None, None
     return dict(gains=gains, seed=cfg.forecast.seed, fmu=str(fmu),
@@ -60,6 +57,27 @@ def provenance(cfg: ExperimentConfig, fmu: Path, gains: str, data: dict | None =
                 git_revision=rev, git_dirty=dirty, python=platform.python_version(),
                 platform=platform.platform(), packages=versions,
                 config_sha256=sha256_text(cfg.to_toml()), data=data or {})
+
+
+# untracked files that could be code the run imported or built: a results folder
+# inside the checkout (droopmpc campaign --out controllers) holds none of these
+CODE_PATTERNS = ("*.py", "*.c", "*.h", "*.in", "*.xml", "CMakeLists.txt", "*.cmake")
+
+
+def _git(*args: str, cwd: Path = Path(__file__).parent) -> str:
+    return subprocess.run(["git", *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=5, check=True).stdout.strip()
+
+
+def code_changed(checkout: Path = Path(__file__).parent) -> bool:
+    """Whether the checkout's code differs from its commit: a tracked file changed,
+    or an untracked file that could be code (CODE_PATTERNS, not ignored). Results,
+    configurations and figures written inside the checkout do not count: what a
+    run read of them is recorded in its own folder."""
+    top = Path(_git("rev-parse", "--show-toplevel", cwd=checkout))
+    return bool(_git("status", "--porcelain", "--untracked-files=no", cwd=top)
+                or _git("ls-files", "--others", "--exclude-standard", "--", *CODE_PATTERNS,
+                        cwd=top))
 
 
 def sha256_text(text: str) -> str:
