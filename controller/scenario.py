@@ -70,6 +70,7 @@ case's cost free among the optima; the mean weighs every scenario's cost.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -112,6 +113,18 @@ class ScenarioSettings:
     def __post_init__(self) -> None:
         check_number("K", self.K, 1, 1000, integer=True)
         check_number("robust_horizon", self.robust_horizon, 1, 48, integer=True)
+
+
+def soft_band(b: Builder, P: MicrogridParameters, dev: dict, tag: str,
+              soft_penalty: float):
+    """The band (13) of one scenario's step with adaptive gains, softened: with the
+    smallest gains it is chi_min d_i in [mu_min, mu_max] for every unit (module
+    docstring), here with one slack for the scenario; returns its penalty term."""
+    smu = b.var(f"slack_mu{tag}", 0.0, np.inf)
+    for d in dev.values():
+        b.ge(P.chi_min * d + smu, P.mu_min)
+        b.le(P.chi_min * d - smu, P.mu_max)
+    return soft_penalty * smu
 
 
 class ScenarioProblem(Program):
@@ -279,13 +292,7 @@ class ScenarioProblem(Program):
                             served = chi[n] * wl - z[n] if soft else chi[n] * wl
                             b.eq(dev[n] - (served - wpv * v - q + y - g))         # (10)-(12)
                         if soft:
-                            # the band (13) as chi_min d_i^s in [mu_min, mu_max]
-                            # (module docstring), with one slack per scenario
-                            smu = b.var(f"slack_mu{tag}", 0.0, np.inf)
-                            for U in order:
-                                b.ge(P.chi_min * dev[U.name] + smu, P.mu_min)
-                                b.le(P.chi_min * dev[U.name] - smu, P.mu_max)
-                            cost_terms.append(soft_penalty * smu)
+                            cost_terms.append(soft_band(b, P, dev, tag, soft_penalty))
                     elif gains == "adaptive":
                         # the lever: d_i^s = beta_i Delta^s, Delta^s the sum of the
                         # deviations, the band as above
@@ -294,11 +301,7 @@ class ScenarioProblem(Program):
                         b.eq(left_sum(list(dev.values())) - total)
                         for U in order:
                             b.eq(dev[U.name] - chi[U.name] * total)               # (10)-(12)
-                        smu = b.var(f"slack_mu{tag}", 0.0, np.inf)
-                        for U in order:
-                            b.ge(P.chi_min * dev[U.name] + smu, P.mu_min)
-                            b.le(P.chi_min * dev[U.name] - smu, P.mu_max)
-                        cost_terms.append(soft_penalty * smu)
+                        cost_terms.append(soft_band(b, P, dev, tag, soft_penalty))
                     else:
                         _, penalty = droop_rows(b, P, T, f"s{s}", j, dev, chi, dlt, soft,
                                                 mu_soft, soft_penalty)            # (10)-(13)
@@ -411,9 +414,13 @@ class ScenarioMPC(MinmaxMPC):
 
     def __init__(self, params: MicrogridParameters | None = None, gains: str = "adaptive",
                  settings: SolverSettings | None = None, topology: Topology | None = None,
-                 scenario: ScenarioSettings | None = None, risk: str = "expected"):
+                 scenario: ScenarioSettings | None = None, risk: str = "expected",
+                 problem_class: Callable[..., ScenarioProblem] = ScenarioProblem):
         self.scenario = scenario or ScenarioSettings()
         self.risk = risk
+        # what states the problem: ScenarioProblem, or a variant of it (a lever of
+        # benchmarks/controller_speed.py), called with ScenarioProblem's arguments
+        self.problem_class = problem_class
         params = params or MicrogridParameters()
         if self.scenario.robust_horizon > params.J:
             raise ParameterError(f"robust_horizon = {self.scenario.robust_horizon} must not "
@@ -422,10 +429,10 @@ class ScenarioMPC(MinmaxMPC):
 
     def make_problem(self, soft: bool = False) -> ScenarioProblem:
         s = self.settings
-        return ScenarioProblem(self.params, self.gains, self.scenario.K,
-                               self.scenario.robust_horizon, self.risk, soft=soft,
-                               soft_penalty=s.soft_penalty, shed_penalty=s.shed_penalty,
-                               topology=self.topology)
+        return self.problem_class(self.params, self.gains, self.scenario.K,
+                                  self.scenario.robust_horizon, self.risk, soft=soft,
+                                  soft_penalty=s.soft_penalty, shed_penalty=s.shed_penalty,
+                                  topology=self.topology)
 
     def make_tie_break(self) -> None:
         return None  # the mean leaves no scenario's cost free (module docstring)
