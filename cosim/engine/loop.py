@@ -51,6 +51,8 @@ from .signals import Stop, stop_on_signals
 
 # what a run's analyses write once its last step is done (metrics.json, figures)
 Finish = Callable[[RunFolder, ExperimentConfig], None]
+# steps whose realised PV and load are evaluated together (a week of 30-min steps)
+REALISED_BLOCK = 336
 # what decides the inputs at each step: solve(x0, delta_prev, **forecast) -> Decision,
 # plan_state() / restore_plan(state) for checkpoints
 Controller = MinmaxMPC | ScenarioMPC | RuleController
@@ -206,16 +208,17 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                           inputs={**{f"delta_{f}": True for f in fcs}, "w_L": 0.5,
                                   f"u_{bats[0]}": 0.5})
             plant.deserialize(fmu_state, meta["fmu_time"])
-        # the realised PV and load at every communication point of the steps to run,
-        # in one evaluation (elementwise, so each step's values are those of its own)
-        at = np.arange(k0, K)[:, None] * L + grid
-        w_pv_all = data.pv_available(at.ravel()).reshape(at.shape)
-        w_l_all = data.load(at.ravel()).reshape(at.shape)
         t_setup = clock() - t_start
         k = k0
         for k in range(k0, K):
             stop.check()  # between steps: a step is written whole or not at all
-            t0 = k * L
+            if (k - k0) % REALISED_BLOCK == 0:
+                # the communication points of the next block of steps and the realised
+                # PV and load at them, in one evaluation (elementwise, so each step's
+                # values are those of its own; a block bounds the memory of long runs)
+                block = np.arange(k, min(k + REALISED_BLOCK, K))[:, None] * L + grid
+                w_pv_block = data.pv_available(block.ravel()).reshape(block.shape)
+                w_l_block = data.load(block.ravel()).reshape(block.shape)
             x_k = (dict(zip(bats, plant.get_vector(schema.soc), strict=True))
                    if plant is not None else topo.x0())
             c0 = clock()
@@ -226,8 +229,8 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             c2 = clock()
             timing["forecast"] += c1 - c0
             timing["mpc"] += c2 - c1
-            times = t0 + grid
-            w_pv, w_l = w_pv_all[k - k0], w_l_all[k - k0]
+            i = (k - k0) % REALISED_BLOCK
+            times, w_pv, w_l = block[i], w_pv_block[i], w_l_block[i]
             inputs = d.inputs()
             if plant is None:
                 plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
