@@ -63,21 +63,6 @@ class DeltaSoft(ScenarioProblem):
         super().__init__(*a, soft_sharing="delta", **kw)
 
 
-class Variant(ScenarioMPC):
-    """The scenario MPC with its problem of class ``kind``."""
-
-    def __init__(self, kind, *a, **kw):
-        self.kind = kind
-        super().__init__(*a, **kw)
-
-    def make_problem(self, soft: bool = False):
-        s = self.settings
-        return self.kind(self.params, self.gains, self.scenario.K,
-                         self.scenario.robust_horizon, self.risk, soft=soft,
-                         soft_penalty=s.soft_penalty, shed_penalty=s.shed_penalty,
-                         topology=self.topology)
-
-
 def instances(n: int, seed: int = 7) -> list[tuple[int, float, int]]:
     rng = np.random.default_rng(seed)
     ks = np.linspace(0, 95, n).astype(int)
@@ -115,8 +100,8 @@ def time_soft(cfg: ExperimentConfig, fc: Forecaster, n: int) -> None:
     print(f"{n} night instances (battery at x_min, load above the FC); wall time of the "
           "softened problem's solve, s")
     print(f"{'configuration':34s}{'median':>9s}{'mean':>9s}{'max':>9s}  statuses")
-    delta = Variant(DeltaSoft, cfg.microgrid, "adaptive", cfg.solver,
-                    scenario=ScenarioSettings(K=K))
+    delta = ScenarioMPC(cfg.microgrid, "adaptive", cfg.solver,
+                        scenario=ScenarioSettings(K=K), problem_class=DeltaSoft)
     for name, ctl in [*((n, controller_of(cfg, n)) for n in
                         ("adaptive", "fixed", "scenario", "scenario_fixed")),
                       ("scenario, soft as d = beta Delta", delta)]:
@@ -163,8 +148,9 @@ def main() -> None:
             sc, K))
         for label, kind in (("scenario, model changed in place", InPlace),
                             ("scenario, SCIP defaults + RLT", Bilinear)):
-            variants.append((label, Variant(kind, mg, "adaptive", solver,
-                                            scenario=ScenarioSettings(K=K)), sc, K))
+            variants.append((label, ScenarioMPC(mg, "adaptive", solver,
+                                                scenario=ScenarioSettings(K=K),
+                                                problem_class=kind), sc, K))
     for name, ctl, conf, K in variants:
         times, paths = time_controller(ctl, fc, conf, K, insts)
         rows.append((name, times, paths))

@@ -4,6 +4,8 @@ the plant's steady state and its own fixed-gain variant), and both as runs."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -263,11 +265,8 @@ def test_the_softened_forms_agree():
     pv = np.zeros((3, P.J))
     objs = []
     for form in ("shed", "delta"):
-        class Form(ScenarioMPC):
-            def make_problem(self, soft=False, form=form):
-                return ScenarioProblem(self.params, self.gains, 3, 1, soft=soft,
-                                       soft_sharing=form)
-        mpc = Form(P, "adaptive", scenario=ScenarioSettings(K=3))
+        mpc = ScenarioMPC(P, "adaptive", scenario=ScenarioSettings(K=3),
+                          problem_class=functools.partial(ScenarioProblem, soft_sharing=form))
         d = mpc.solve(1.5, 1, pv, load)
         assert d.path == "soft" and d.relaxation["shed"] > 0.1
         objs.append(d.objective)
