@@ -3,6 +3,7 @@
 #
 #   cmake -S fmu -B build -DFMI_HEADERS_DIR=<folder with fmi2Functions.h>
 #         -DFMU_BINARIES_DIR=<unzipped FMU>/binaries/<platform> [-DMODEL_BUILD_ID=<id>]
+#         [-DMODEL=DroopMicrogrid|DroopMicrogridEMT] [-DSOLVER=solver|rosenbrock]
 #         [-DMODEL_IDENTIFIER=<modelIdentifier>]
 #   cmake --build build --config Release
 #
@@ -10,7 +11,10 @@
 cmake_minimum_required(VERSION 3.16)
 project(DroopMicrogrid LANGUAGES C)
 
-set(MODEL DroopMicrogrid)  # the model's source folder
+set(MODEL DroopMicrogrid CACHE STRING "The model's source folder")
+# src/<SOLVER>.c: "solver", explicit Dormand-Prince 5(4), or "rosenbrock", linearly
+# implicit for stiff models (a model's config.h that needs it defines SOLVER_ROSENBROCK)
+set(SOLVER solver CACHE STRING "The solver's source file in src/, without .c")
 # the binary's name: the modelIdentifier of the model description (a generated
 # microgrid other than the paper's has its own, DroopMicrogrid_<digest>)
 set(MODEL_IDENTIFIER "${MODEL}" CACHE STRING "modelIdentifier, the binary's name")
@@ -21,7 +25,8 @@ if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
   message(FATAL_ERROR "FMI_HEADERS_DIR must name a folder holding fmi2Functions.h")
 endif()
 
-add_library(${MODEL_IDENTIFIER} SHARED src/fmi2Functions.c src/solver.c ${MODEL}/model.c)
+add_library(${MODEL_IDENTIFIER} SHARED src/fmi2Functions.c src/ramps.c src/${SOLVER}.c
+            ${MODEL}/model.c)
 # Only the FMI functions are exported (fmi2Functions.h declares them with default
 # visibility); the model's and the solver's functions stay inside the binary, so
 # two FMUs loaded into one process never call each other's.

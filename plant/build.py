@@ -24,15 +24,20 @@ import fmpy
 from microgrid import Topology
 
 from . import generate
-from .parameters import PlantDynamics
+from .parameters import DetailedDynamics, PlantDynamics
 from .resources import (
     CMAKE_LISTS,
-    DESCRIPTION,
+    DETAILED_IDENTIFIER,
     FMU_SOURCE_DIR,
     MODEL_IDENTIFIER,
-    SOURCES,
+    SOLVERS,
     default_build_dir,
+    description,
+    sources,
 )
+
+# the models and the parameters each is generated with by default
+MODELS = {MODEL_IDENTIFIER: PlantDynamics, DETAILED_IDENTIFIER: DetailedDynamics}
 
 
 class PlantBuildError(RuntimeError):
@@ -55,11 +60,18 @@ def binary_name(identifier: str = MODEL_IDENTIFIER) -> str:
     return f"{identifier}{ext}"
 
 
-def source_digest(source_dir: Path = FMU_SOURCE_DIR) -> str:
+def _model(model: str) -> str:
+    if model not in MODELS:
+        raise PlantBuildError(f"model = {model!r} is not a plant model: "
+                              f"{', '.join(MODELS)}")
+    return model
+
+
+def source_digest(source_dir: Path = FMU_SOURCE_DIR, model: str = MODEL_IDENTIFIER) -> str:
     """SHA-256 over the model description, CMakeLists.txt and every C source, in a
     fixed order: the identity of a build (also stored in its serialized states)."""
     h = hashlib.sha256()
-    for rel in [DESCRIPTION, CMAKE_LISTS, *SOURCES.values()]:
+    for rel in [description(_model(model)), CMAKE_LISTS, *sources(model).values()]:
         path = Path(source_dir) / rel
         if not path.is_file():
             raise PlantBuildError(f"FMU source {path} is missing; is this a complete checkout "
@@ -90,15 +102,17 @@ def _cmake() -> str:
 
 
 def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str,
-             identifier: str = MODEL_IDENTIFIER) -> None:
-    """fmu/CMakeLists.txt: the binary ``identifier`` into unzipdir/binaries/<platform>."""
+             identifier: str = MODEL_IDENTIFIER, model: str = MODEL_IDENTIFIER) -> None:
+    """fmu/CMakeLists.txt: the binary ``identifier`` of ``model`` into
+    unzipdir/binaries/<platform>."""
     cc = find_c_compiler()
     build_dir = unzipdir.parent / "cmake-build"
     configure = [_cmake(), "-S", str(source_dir), "-B", str(build_dir),
                  f"-DCMAKE_C_COMPILER={cc}", "-DCMAKE_BUILD_TYPE=Release",
                  f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
                  f"-DFMU_BINARIES_DIR={unzipdir / platform_dir()}",
-                 f"-DMODEL_BUILD_ID={digest}", f"-DMODEL_IDENTIFIER={identifier}"]
+                 f"-DMODEL_BUILD_ID={digest}", f"-DMODEL_IDENTIFIER={identifier}",
+                 f"-DMODEL={model}", f"-DSOLVER={SOLVERS[model]}"]
     with open(log, "w") as out:
         for cmd in (configure, [_cmake(), "--build", str(build_dir), "--config", "Release"]):
             out.write("$ " + " ".join(cmd) + "\n")
@@ -120,12 +134,14 @@ def topology_sources(topology: Topology, dynamics: PlantDynamics | None = None,
     PlantDynamics()). Named by their digest; rewritten only when its content
     would change."""
     dynamics = dynamics or PlantDynamics()
+    model = generate.model_name(dynamics)
+    src = sources(model)
     build_dir = Path(build_dir) if build_dir else default_build_dir()
     tree = build_dir / "topologies" / generate.digest(topology, dynamics)[:16]
     files = {rel: (Path(source_dir) / rel).read_bytes()
-             for rel in [CMAKE_LISTS, *SOURCES.values()] if not rel.endswith("config.h")}
-    files[SOURCES["config.h"]] = generate.config_header(topology, dynamics).encode()
-    files[DESCRIPTION] = generate.model_description(topology, dynamics).encode()
+             for rel in [CMAKE_LISTS, *src.values()] if not rel.endswith("config.h")}
+    files[src["config.h"]] = generate.config_header(topology, dynamics).encode()
+    files[description(model)] = generate.model_description(topology, dynamics).encode()
     for rel, data in files.items():
         path = tree / rel
         if not path.is_file() or path.read_bytes() != data:
@@ -137,13 +153,16 @@ def topology_sources(topology: Topology, dynamics: PlantDynamics | None = None,
 
 
 def build_fmu(build_dir: Path | None = None, force: bool = False,
-              source_dir: Path = FMU_SOURCE_DIR, topology: Topology | None = None) -> Path:
+              source_dir: Path = FMU_SOURCE_DIR, topology: Topology | None = None,
+              model: str = MODEL_IDENTIFIER) -> Path:
     """Return the path of an up-to-date ``DroopMicrogrid.fmu``, building it if needed.
 
     ``topology``: the microgrid (:class:`microgrid.Topology`) whose FMU to build:
     ``DroopMicrogrid-<digest>.fmu``, from the generated sources
     (:func:`topology_sources`, the plant's default shared values), cached like the
     committed sources' ``DroopMicrogrid.fmu`` that is built without one.
+    ``model``: ``DroopMicrogrid`` (the phasor plant) or ``DroopMicrogridEMT`` (the
+    detailed plant, :class:`~plant.parameters.DetailedDynamics`).
     Safe to call from several processes at once (a file lock serialises builds).
     """
     build_dir = Path(build_dir) if build_dir else default_build_dir()
@@ -151,18 +170,19 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
         build_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise PlantBuildError(f"cannot create the FMU build folder {build_dir}: {exc}") from None
-    name = identifier = MODEL_IDENTIFIER
+    name = identifier = _model(model)
+    dynamics = MODELS[model]()
     if topology is not None:
         with open(build_dir / ".lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
-            source_dir = topology_sources(topology, build_dir=build_dir,
+            source_dir = topology_sources(topology, dynamics, build_dir=build_dir,
                                           source_dir=source_dir)
-        name = f"{MODEL_IDENTIFIER}-{generate.digest(topology, PlantDynamics())[:16]}"
-        identifier = generate.model_identifier(topology)
+        name = f"{model}-{generate.digest(topology, dynamics)[:16]}"
+        identifier = generate.model_identifier(topology, dynamics)
     fmu_path = build_dir / f"{name}.fmu"
     stamp = build_dir / f"{name}.sha256"
     source_dir = Path(source_dir)
-    digest = source_digest(source_dir)
+    digest = source_digest(source_dir, model)
     with open(build_dir / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not force and fmu_path.is_file() and stamp.is_file() and stamp.read_text() == digest:
@@ -170,10 +190,11 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
         with tempfile.TemporaryDirectory(prefix="droopmpc-fmu-") as tmp:
             unzipdir = Path(tmp) / "fmu"
             (unzipdir / "sources").mkdir(parents=True)
-            shutil.copy(source_dir / DESCRIPTION, unzipdir / "modelDescription.xml")
-            for file, rel in SOURCES.items():
+            shutil.copy(source_dir / description(model), unzipdir / "modelDescription.xml")
+            for file, rel in sources(model).items():
                 shutil.copy(source_dir / rel, unzipdir / "sources" / file)
-            _compile(source_dir, unzipdir, build_dir / f"{name}.build.log", digest, identifier)
+            _compile(source_dir, unzipdir, build_dir / f"{name}.build.log", digest, identifier,
+                     model)
             partial = fmu_path.with_suffix(".fmu.part")
             with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as zf:
                 for path in sorted(unzipdir.rglob("*")):

@@ -36,34 +36,52 @@ from .parameters import (
     LIMITER_ACTIVE,
     PIN_DEPTH,
     STORAGE_PARAMETERS,
+    DetailedDynamics,
     PlantDynamics,
     unit_parameters,
 )
-from .resources import MODEL_IDENTIFIER
+from .resources import DETAILED_IDENTIFIER, MODEL_IDENTIFIER
 
 # value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
 # the step counter from 240 (or the next free ones in a larger microgrid)
 VR_INPUTS, VR_PARAMETERS, VR_OUTPUTS, VR_FLAGS, VR_COUNTER = 1, 100, 200, 230, 240
+# the detailed plant's outputs (after the phasor plant's, from here or the next free)
+VR_DETAILED = 300
 # the generic solver's state arrays (fmu/include/solver.h SOLVER_MAX_STATES)
 MAX_STATES = 128
 
 
+def detailed(dynamics: PlantDynamics) -> bool:
+    """Whether ``dynamics`` describe the detailed plant (DroopMicrogridEMT)."""
+    return isinstance(dynamics, DetailedDynamics)
+
+
+def model_name(dynamics: PlantDynamics) -> str:
+    """``DroopMicrogrid`` or ``DroopMicrogridEMT``: the model's source folder."""
+    return DETAILED_IDENTIFIER if detailed(dynamics) else MODEL_IDENTIFIER
+
+
 def digest(topology: Topology, dynamics: PlantDynamics) -> str:
     """SHA-256 of everything the generated sources are made from."""
-    text = json.dumps([topology.to_tables(), asdict(dynamics)], sort_keys=True)
+    parts = [topology.to_tables(), asdict(dynamics)]
+    if detailed(dynamics):
+        parts.append(DETAILED_IDENTIFIER)
+    text = json.dumps(parts, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
 def model_identifier(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
-    """The FMU's modelIdentifier, and so its binary's name: ``DroopMicrogrid`` for the
-    paper's microgrid (the committed sources), ``DroopMicrogrid_<digest>`` for any
-    other. Hosts tell FMUs apart by it (FMI++ caches loaded FMUs by it, and source
-    FMUs linked into one program need distinct names), so two different microgrids
+    """The FMU's modelIdentifier, and so its binary's name: the model's name
+    (``DroopMicrogrid``, ``DroopMicrogridEMT``) for the paper's microgrid and the
+    default parameters (the committed sources), ``<name>_<digest>`` for any other.
+    Hosts tell FMUs apart by it (FMI++ caches loaded FMUs by it, and source FMUs
+    linked into one program need distinct names), so two different microgrids
     never share one."""
     dynamics = dynamics or PlantDynamics()
-    if topology == paper() and dynamics == PlantDynamics():
-        return MODEL_IDENTIFIER
-    return f"{MODEL_IDENTIFIER}_{digest(topology, dynamics)[:12]}"
+    name = model_name(dynamics)
+    if topology == paper() and dynamics == type(dynamics)():
+        return name
+    return f"{name}_{digest(topology, dynamics)[:12]}"
 
 
 class _Table:
@@ -132,7 +150,7 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
                   unit=d.unit, lo=d.lo, hi=d.hi, start=getattr(u, name),
                   description=text(d, u))
             vr += 1
-    for name, d in PlantDynamics.declared().items():
+    for name, d in type(dynamics).declared().items():
         t.add(name, vr, "parameter", name, unit=d.unit, lo=d.lo, hi=d.hi,
               start=getattr(dynamics, name), description=d.description)
         vr += 1
@@ -200,6 +218,31 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     for (name, field, unit, description), v in zip(refs, ref_vrs, strict=True):
         t.add(name, v, "output", field, unit=unit, description=description,
               variability="continuous")
+    if detailed(dynamics):
+        vr = max(VR_DETAILED, max(r["vr"] for r in t.rows) + 1)
+        for u in units:
+            out(f"q_{u.name}", f"q[{idx[u.name]}]", "pu",
+                f"{_label(u)} reactive power at its terminals (> 0 delivered)")
+        for u in units:
+            out(f"qm_{u.name}", f"qm[{idx[u.name]}]", "pu",
+                f"{_label(u)} measured (filtered) reactive power, the Q-V droop's input")
+        for u in units:
+            out(f"v_{u.name}", f"v[{idx[u.name]}]", "pu",
+                f"{_label(u)} terminal (filter capacitor) voltage magnitude")
+        for u in units:
+            out(f"i_{u.name}", f"i[{idx[u.name]}]", "pu",
+                f"{_label(u)} output current magnitude")
+        out("V_pcc", "V_pcc", "pu", "PCC voltage magnitude")
+        out("q_PV", "q_PV", "pu", "PV reactive power injected at the PCC")
+        out("p_load", "p_load", "pu", "Active power the load draws at the PCC voltage")
+        out("q_load", "q_load", "pu", "Reactive power the load draws at the PCC voltage")
+        out("mu_pll", "mu_pll", "rad/s", "Frequency deviation omega_d - omega the PV "
+            "unit's PLL measures")
+        out("E_load", "E_load", "pu.h", "Load energy drawn since start")
+        out("E_loss", "E_loss", "pu.h", "Energy lost in the lines and coupling inductors "
+            "since start")
+        out("W_net", "W_net", "pu.h", "Energy stored in the network (line and coupling "
+            "inductors, PCC capacitor)")
     return t
 
 
@@ -232,8 +275,13 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
     what = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
             f"({', '.join(u.name for u in fcs)}) and {len(bats)} "
             f"batter{'ies' if len(bats) > 1 else 'y'} ({', '.join(u.name for u in bats)})")
+    name = model_name(dynamics)
+    if detailed(dynamics):
+        what += ("; averaged inverters with LC filters, inner voltage and current loops "
+                 "and P-f, Q-V droop, RL lines to the PCC")
+    solver = "rosenbrock.c" if detailed(dynamics) else "solver.c"
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<fmiModelDescription",
-             '  fmiVersion="2.0"', '  modelName="DroopMicrogrid"',
+             '  fmiVersion="2.0"', f'  modelName="{name}"',
              f'  guid="{guid(topology, dynamics)}"',
              f'  description="Standalone microgrid: {what}, curtailable PV, load (droopmpc)"',
              '  generationTool="droopmpc (model.c; config.h and this file from '
@@ -243,13 +291,16 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
              '    canHandleVariableCommunicationStepSize="true"',
              '    canGetAndSetFMUstate="true"', '    canSerializeFMUstate="true"',
              '    canNotUseMemoryManagementFunctions="false">', "    <SourceFiles>",
-             '      <File name="model.c"/>', '      <File name="solver.c"/>',
+             '      <File name="model.c"/>', f'      <File name="{solver}"/>',
+             '      <File name="ramps.c"/>',
              '      <File name="fmi2Functions.c"/>', "    </SourceFiles>", "  </CoSimulation>",
              "  <UnitDefinitions>", '    <Unit name="1"></Unit>',
              '    <Unit name="1/s"><BaseUnit s="-1"/></Unit>', '    <Unit name="pu"></Unit>',
              '    <Unit name="pu.h"></Unit>', '    <Unit name="rad"><BaseUnit rad="1"/></Unit>',
              '    <Unit name="rad/(s.pu)"></Unit>',
              '    <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>',
+             *(['    <Unit name="rad/s2"><BaseUnit rad="1" s="-2"/></Unit>']
+               if detailed(dynamics) else []),
              '    <Unit name="s"><BaseUnit s="1"/></Unit>', "  </UnitDefinitions>",
              "  <LogCategories>",
              '    <Category name="logStatusError" description="Every call that returns '
@@ -291,9 +342,11 @@ def _c_number(v: float) -> str:
     return f"{v:g}".replace("e-0", "e-").replace("e+0", "e+")
 
 
-# config.h with ${name} placeholders (string.Template: C braces need no escaping)
-CONFIG_TEMPLATE = string.Template(
-    (Path(__file__).parent / "templates" / "config.h.in").read_text())
+# config.h with ${name} placeholders (string.Template: C braces need no escaping), per
+# model
+_TEMPLATES = Path(__file__).parent / "templates"
+CONFIG_TEMPLATE = string.Template((_TEMPLATES / "config.h.in").read_text())
+DETAILED_TEMPLATE = string.Template((_TEMPLATES / "config_emt.h.in").read_text())
 
 
 def _c_names(names) -> str:
@@ -324,9 +377,16 @@ def _parameter_fields(t: _Table) -> tuple[str, str]:
     return "\n".join(lines), " \\\n".join(f"    {x}" for x in sets)
 
 
-def n_states(topology: Topology) -> int:
-    """The FMU's continuous states: per unit its angle, filtered power, two limiter
-    integrals and energy, per battery its SoC, and the PV filter and four energies."""
+def n_states(topology: Topology, dynamics: PlantDynamics | None = None) -> int:
+    """The FMU's continuous states. The phasor plant: per unit its angle, filtered
+    power, two limiter integrals and energy, per battery its SoC, and the PV filter
+    and four energies. The detailed plant: per unit 16 (angle, filtered P and Q,
+    the voltage and current controllers' integrals, filter current and voltage and
+    line current in d and q, two limiter integrals, energy), per battery its SoC,
+    and 14 (PV filter, PLL angle and integral, PV current, PCC voltage, the load's
+    filtered voltage, six energies)."""
+    if dynamics is not None and detailed(dynamics):
+        return 16 * len(topology.units) + len(topology.storage) + 14
     return 5 * len(topology.units) + len(topology.storage) + 5
 
 
@@ -336,12 +396,14 @@ def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
     than the solver holds, or a unit whose signal names collide with another
     signal's (a unit named ``shed`` would make a second ``p_shed``). ``table``: its
     variable table, if the caller has built it already."""
-    n = n_states(topology)
+    n = n_states(topology, dynamics)
     if n > MAX_STATES:
+        per = ("16 per unit, 1 per battery and 14 more: 6 units" if dynamics is not None
+               and detailed(dynamics) else "5 per unit, 1 per battery and 5 more: 24 units "
+               "with one battery, 20 if all are batteries")
         raise ValueError(f"a plant of {len(topology.units)} units ({len(topology.switched)} "
                          f"fuel cells, {len(topology.storage)} batteries) has {n} states, "
-                         f"more than the FMU's solver holds ({MAX_STATES}: 5 per unit, 1 per "
-                         "battery and 5 more: 24 units with one battery, 20 if all are batteries)")
+                         f"more than the FMU's solver holds ({MAX_STATES}: {per})")
     seen: dict[str, str] = {}
     for row in (table or _variables(topology, dynamics or PlantDynamics())).rows:
         if row["name"] in seen:
@@ -359,7 +421,7 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
     units, fcs, bats = topology.units, topology.switched, topology.storage
     t = _variables(topology, dynamics)
     check_buildable(topology, dynamics, t)
-    count = n_states(topology)
+    count = n_states(topology, dynamics)
     enum_rows = []
     for r in t.rows:
         enum_rows.append(f"    vr_{r['name']} = {r['vr']},")
@@ -380,7 +442,8 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
     weights[len(fcs)] = "0"   # the reference battery's absolute angle
     names = [u.name for u in units]
     parameter_fields, parameter_defaults = _parameter_fields(t)
-    return CONFIG_TEMPLATE.substitute(
+    template = DETAILED_TEMPLATE if detailed(dynamics) else CONFIG_TEMPLATE
+    return template.substitute(
         topology=", ".join(f"{u.name}: {u.kind}" for u in units),
         guid=guid(topology, dynamics), model_identifier=model_identifier(topology, dynamics),
         n_fc=len(fcs), n_bat=len(bats), vr_inputs=VR_INPUTS, vr_parameters=VR_PARAMETERS,
@@ -393,6 +456,7 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
         names_x_0=_c_names(f"x_0_{b.name}" for b in bats),
         names_x_min=_c_names(f"x_min_{b.name}" for b in bats),
         names_x_max=_c_names(f"x_max_{b.name}" for b in bats),
+        names_x=_c_names(f"X_{n}" for n in names),
         tau_names=", ".join(f"tau_{n}" for n in names),
         pin_depth=_c_number(PIN_DEPTH), limiter_active=_c_number(LIMITER_ACTIVE))
 

@@ -63,17 +63,92 @@ class PlantDynamics:
                             "(setpoints, gains); 0 steps them")
 
     def __post_init__(self) -> None:
-        for f in fields(PlantDynamics):  # its own fields; subclasses check theirs
-            d = f.metadata["fmu"]
+        for name, d in self.declared().items():
             try:
-                check_number(f.name, getattr(self, f.name), d.lo, d.hi)
+                check_number(name, getattr(self, name), d.lo, d.hi)
             except ParameterError as exc:
                 msg = str(exc).replace("the allowed range", "the FMU's allowed range")
                 raise ValueError(f"[plant] {msg}") from None
 
     @classmethod
     def declared(cls) -> dict[str, Declared]:
-        return {f.name: f.metadata["fmu"] for f in fields(PlantDynamics)}
+        """The FMU's parameters, in declaration order: this class's and every base's
+        (a subclass may redeclare one with a new declaration, or only change its
+        default, which keeps the base's declaration)."""
+        out: dict[str, Declared] = {}
+        for k in reversed(cls.__mro__):
+            if isinstance(k, type) and issubclass(k, PlantDynamics):
+                for f in fields(k):
+                    if "fmu" in f.metadata:
+                        out[f.name] = f.metadata["fmu"]
+        return out
+
+
+# The detailed plant's inverter class: Pogaku, Prodanovic and Green, "Modeling,
+# analysis and testing of autonomous operation of an inverter-based microgrid", IEEE
+# Trans. Power Electron. 22(2), 2007, Table I (10 kVA inverters, 50 Hz, V_n = 380 V in
+# their dq frame), in per unit on the microgrid's base S_b = 10 kVA, V_b = 380 V,
+# Z_b = V_b^2 / S_b = 14.44 ohm, omega_b = 2 pi 50 rad/s. The PLL's gains are those of
+# D'Arco, Suul and Fosso, Electr. Power Syst. Res. 122 (2015), in rad/s per pu.
+# docs/plant.md derives each number.
+_Z_B = 380.0**2 / 10e3          # ohm
+_W_B = 2.0 * 3.141592653589793 * 50.0   # rad/s
+
+
+@dataclass(frozen=True)
+class DetailedDynamics(PlantDynamics):
+    """The parameters of the detailed plant (``DroopMicrogridEMT``): the phasor
+    plant's, with the solver's tolerances of a stiff integrator, and the inverters,
+    lines, PCC and PV unit in per unit on the microgrid's base."""
+
+    rtol: float = _shared(1e-6, "1", 1e-12, 1e-2, "Relative tolerance of the internal "
+                          "Rosenbrock 2(3) solver; a tolerance given to "
+                          "fmi2SetupExperiment sets it too (same range), unless this "
+                          "parameter is set itself")
+    atol: float = _shared(1e-8, "1", 1e-14, 1e-2, "Absolute tolerance of the internal "
+                          "solver")
+    omega_n: float = _shared(_W_B, "rad/s", 1.0, 1e4, "Nominal angular frequency "
+                             "omega_d, the frame of the droop law")
+    r_f: float = _shared(0.1 / _Z_B, "pu", 0, 1, "Filter inductor resistance")
+    x_f: float = _shared(_W_B * 1.35e-3 / _Z_B, "pu", 1e-6, 1, "Filter inductor "
+                         "reactance at omega_n")
+    b_f: float = _shared(_W_B * 50e-6 * _Z_B, "pu", 1e-6, 10, "Filter capacitor "
+                         "susceptance at omega_n")
+    r_c: float = _shared(0.03 / _Z_B, "pu", 0, 1, "Coupling inductor resistance")
+    x_c: float = _shared(_W_B * 0.35e-3 / _Z_B, "pu", 1e-6, 1, "Coupling inductor "
+                         "reactance at omega_n")
+    r_line: float = _shared(0.23 / _Z_B, "pu", 0, 1, "Resistance of each unit's line "
+                            "to the PCC")
+    x_line: float = _shared(0.1 / _Z_B, "pu", 1e-6, 1, "Reactance of each unit's line "
+                            "to the PCC at omega_n")
+    r_v: float = _shared(0.0, "pu", 0, 1, "Virtual resistance of the voltage control")
+    K_pv: float = _shared(0.05 * _Z_B, "1", 1e-6, 1e3, "Voltage controller "
+                          "proportional gain")
+    K_iv: float = _shared(390.0 * _Z_B, "1/s", 1e-6, 1e7, "Voltage controller integral "
+                          "gain")
+    K_pc: float = _shared(10.5 / _Z_B, "1", 1e-6, 1e3, "Current controller "
+                          "proportional gain")
+    K_ic: float = _shared(16e3 / _Z_B, "1/s", 1e-6, 1e7, "Current controller integral gain")
+    F_ff: float = _shared(0.0, "1", 0, 1, "Output current feed-forward of the voltage "
+                          "controller (Pogaku et al.: 0.75; with the virtual reactance it "
+                          "destabilises a mode near 1.5 krad/s, docs/plant.md)")
+    n_q: float = _shared(1.3e-3 * 10e3 / 380.0, "1", 0, 1, "Q-V droop gain: the "
+                         "voltage reference falls by n_q per pu of filtered reactive power")
+    b_pcc: float = _shared(_W_B * 50e-6 * _Z_B, "pu", 1e-4, 10, "Capacitor susceptance "
+                           "at the PCC (the PV inverter's filter capacitor)")
+    tau_i_PV: float = _shared(1.35e-3 / 10.5, "s", 1e-6, 1, "PV current loop time "
+                              "constant (the inverter's L_f / K_pc)")
+    k_p_pll: float = _shared(0.084 * _W_B, "rad/s", 0, 1e4, "PLL proportional gain "
+                             "(rad/s per pu of q-axis voltage)")
+    k_i_pll: float = _shared(4.69 * _W_B, "rad/s2", 1e-3, 1e6, "PLL integral gain "
+                             "(rad/s^2 per pu of q-axis voltage)")
+    tan_phi_L: float = _shared(0.0, "1", -1, 1, "Load reactive power per active power, "
+                               "Q_L / P_L (> 0 inductive)")
+    load_Z: float = _shared(0.0, "1", 0, 1, "Load model: 0 constant power, 1 constant "
+                            "impedance at V_0 (a blend in between)")
+    tau_L: float = _shared(0.02, "s", 1e-4, 10, "Time constant of a constant-power load's "
+                           "power control: it draws P_L / V_f^2 times the voltage, V_f^2 the "
+                           "squared PCC voltage through this lag")
 
 
 # the per-unit parameters, each a field of the unit records (microgrid.units) and

@@ -16,14 +16,31 @@ import os
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-MODEL_IDENTIFIER = "DroopMicrogrid"
-# the source tree (fmu/): generic FMI layer and solver apart from the model
+MODEL_IDENTIFIER = "DroopMicrogrid"        # the phasor plant
+DETAILED_IDENTIFIER = "DroopMicrogridEMT"  # the detailed plant (inverters, RL network)
+# the source tree (fmu/): generic FMI layer and solvers apart from the models
 DESCRIPTION = f"{MODEL_IDENTIFIER}/modelDescription.xml"
 CMAKE_LISTS = "CMakeLists.txt"
-# in the FMU every source sits flat in sources/, so any FMI tool can rebuild it
-SOURCES = {"fmi2Functions.c": "src/fmi2Functions.c", "solver.c": "src/solver.c",
-           "model.c": f"{MODEL_IDENTIFIER}/model.c", "model.h": "include/model.h",
-           "solver.h": "include/solver.h", "config.h": f"{MODEL_IDENTIFIER}/config.h"}
+# each model's solver (src/<name>.c, CMakeLists.txt's SOLVER)
+SOLVERS = {MODEL_IDENTIFIER: "solver", DETAILED_IDENTIFIER: "rosenbrock"}
+
+
+def sources(model: str = MODEL_IDENTIFIER) -> dict[str, str]:
+    """A model's C sources: the name in the FMU's flat sources/ (so any FMI tool can
+    rebuild it) against the path in fmu/."""
+    solver = SOLVERS[model]
+    return {"fmi2Functions.c": "src/fmi2Functions.c", f"{solver}.c": f"src/{solver}.c",
+            "ramps.c": "src/ramps.c", "model.c": f"{model}/model.c",
+            "model.h": "include/model.h", "ramps.h": "include/ramps.h",
+            "solver.h": "include/solver.h", "config.h": f"{model}/config.h"}
+
+
+def description(model: str = MODEL_IDENTIFIER) -> str:
+    """A model's description in fmu/."""
+    return f"{model}/modelDescription.xml"
+
+
+SOURCES = sources()
 
 
 def in_checkout() -> bool:

@@ -12,8 +12,6 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from plant.build import (
-    FMU_SOURCE_DIR,
-    SOURCES,
     PlantBuildError,
     binary_name,
     build_fmu,
@@ -21,6 +19,7 @@ from plant.build import (
     fmi_headers_dir,
     platform_dir,
 )
+from plant.resources import FMU_SOURCE_DIR, SOURCES
 
 
 def test_validate_fmu_reports_nothing(fmu_path):

@@ -258,7 +258,8 @@ def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path, base_inpu
     another build into this one would silently mix two models."""
     import shutil
 
-    from plant.build import FMU_SOURCE_DIR, SOURCES, build_fmu
+    from plant.build import build_fmu
+    from plant.resources import FMU_SOURCE_DIR, SOURCES
 
     src = tmp_path / "src"
     shutil.copytree(FMU_SOURCE_DIR, src)

@@ -1,6 +1,10 @@
 /*
- * Generic explicit Runge-Kutta solver: Dormand-Prince 5(4) with adaptive step
- * size, error per unit step, FSAL. Knows nothing of the model it integrates.
+ * The generic solver, one of two behind the same interface, chosen when the FMU
+ * is built (CMakeLists.txt, SOLVER): src/solver.c, explicit Dormand-Prince 5(4)
+ * with adaptive step size, error per unit step, FSAL; or, with SOLVER_ROSENBROCK
+ * defined, src/rosenbrock.c, the L-stable linearly implicit Rosenbrock 2(3) pair
+ * of Shampine & Reichelt for stiff models (fast inner control loops). Both know
+ * nothing of the model they integrate.
  */
 #ifndef DROOP_SOLVER_H
 #define DROOP_SOLVER_H
@@ -17,9 +21,21 @@ typedef struct {
     double h;            /* step size proposed for the next step (0: choose) */
     double t;            /* time reached; on failure, where it failed */
     long n_steps, n_rejected;
+#ifdef SOLVER_ROSENBROCK
+    /* the iteration matrix W = I - h d J, LU-factored in place, row major */
+    double w[SOLVER_MAX_STATES * SOLVER_MAX_STATES];
+    int piv[SOLVER_MAX_STATES];
+    double f0[SOLVER_MAX_STATES], f1[SOLVER_MAX_STATES], f2[SOLVER_MAX_STATES];
+    double k1[SOLVER_MAX_STATES], k2[SOLVER_MAX_STATES], k3[SOLVER_MAX_STATES];
+    double ft[SOLVER_MAX_STATES];   /* df/dt, by a difference in time */
+    double work[SOLVER_MAX_STATES];
+#else
     double k[7][SOLVER_MAX_STATES];
+#endif
     double y_new[SOLVER_MAX_STATES];
+#ifndef SOLVER_ROSENBROCK
     double y_stage6[SOLVER_MAX_STATES];
+#endif
 } Solver;
 
 /* weights: per-state error weights (NULL: all 1). A state whose error does not
@@ -32,5 +48,16 @@ void solver_init(Solver *s, int n, double rtol, double atol, double h_max,
  * step shrinks (y_new then holds the state it failed at, t the time); or -1
  * when the step size underflows. */
 int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, double *y);
+
+#ifdef SOLVER_ROSENBROCK
+/* Newton's method for a steady state: the m states listed in `unknowns` of y
+ * are moved until their own derivatives vanish (max |f_j| <= tol), the others
+ * held. The Jacobian is taken by differences and factored with partial
+ * pivoting, in the solver's workspace (s is only scratch here). Returns 0, the
+ * rhs error code, or -1 when Newton does not converge in max_iter steps or the
+ * Jacobian is singular. */
+int solver_steady_state(Solver *s, SolverRhs f, void *ctx, double t, double *y,
+                        const int *unknowns, int m, double tol, int max_iter);
+#endif
 
 #endif
