@@ -443,12 +443,10 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
  * PCC angle before any of them. Disconnecting drops the FC's power to zero; the
  * other units take over at once. */
 void model_event(ModelData *m, double t) {
-    int j, i, connecting = 0;
+    int i, connecting = 0;
     /* theta_REF only carries the absolute phase: keep it near zero */
     m->s[S_ANG + REF] -= 6.283185307179586 * floor(m->s[S_ANG + REF] / 6.283185307179586 + 0.5);
-    /* a changed input starts a new ramp from where its reference is now */
-    for (j = 0; j < N_RAMPED; j++)
-        if (*ramped_input(m, j) != m->ramp_to[j]) ramp_start(m, j, ramp_value(m, j, t), t);
+    ramps_follow_inputs(m, t);
     for (i = 0; i < N_FC; i++) connecting += m->delta[i] && !m->fc_on[i];
     if (connecting) {
         Algebra a;
@@ -461,8 +459,7 @@ void model_event(ModelData *m, double t) {
             if (ok) m->s[S_ANG + i] = atan2(a.sin_t0, a.cos_t0);
             m->s[S_PM + i] = 0.0; m->s[S_XI + 2 * i] = 0.0; m->s[S_XI + 2 * i + 1] = 0.0;
             m->fc_on[i] = 1;
-            ramp_start(m, R_U + i, 0.0, t);                  /* start-up from 0 */
-            ramp_start(m, R_CHI + i, m->chi[i], t);          /* the gain at once */
+            ramps_start_up(m, i, t);
         }
     }
     for (i = 0; i < N_FC; i++)

@@ -358,10 +358,9 @@ static void unit_steady(ModelData *m, int i, double vod, double voq, double iod,
  * its controls in the steady state of that voltage, so its power starts at 0.
  * Disconnecting opens its breaker: its current drops to zero. */
 void model_event(ModelData *m, double t) {
-    int j, i;
+    int i;
     m->s[S_ANG + REF] -= 6.283185307179586 * floor(m->s[S_ANG + REF] / 6.283185307179586 + 0.5);
-    for (j = 0; j < N_RAMPED; j++)
-        if (*ramped_input(m, j) != m->ramp_to[j]) ramp_start(m, j, ramp_value(m, j, t), t);
+    ramps_follow_inputs(m, t);
     for (i = 0; i < N_FC; i++) {
         if (m->delta[i] && !m->fc_on[i]) {
             const double VD = m->s[S_V], VQ = m->s[S_V + 1];
@@ -370,8 +369,7 @@ void model_event(ModelData *m, double t) {
             unit_steady(m, i, sqrt(VD * VD + VQ * VQ), 0.0, 0.0, 0.0);
             m->s[S_PM + i] = m->s[S_QM + i] = 0.0;
             m->fc_on[i] = 1;
-            ramp_start(m, R_U + i, 0.0, t);                  /* start-up from 0 */
-            ramp_start(m, R_CHI + i, m->chi[i], t);          /* the gain at once */
+            ramps_start_up(m, i, t);
         } else if (!m->delta[i] && m->fc_on[i]) {
             m->fc_on[i] = 0;
             m->s[S_IO + 2 * i] = m->s[S_IO + 2 * i + 1] = 0.0;
@@ -501,7 +499,7 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
         if (unit >= 0 && !connected(m, unit)) continue;
         unknowns[n_unknowns++] = i;
     }
-    solver_init(&work, N_STATES, m->rtol, m->atol, m->h_max, NULL);
+    /* work: only the Newton iteration's scratch space */
     status = solver_steady_state(&work, model_derivatives, m, 0.0, m->s, unknowns, n_unknowns,
                                  1e-10, 50);
     if (status != 0) {

@@ -11,15 +11,15 @@
 
 typedef struct { double v[N_RAMPED]; } Refs;
 
-/* The input reference j follows. */
-double *ramped_input(ModelData *m, int j);
-/* Reference j at time t. */
-double ramp_value(const ModelData *m, int j, double t);
 /* Every reference at time t. */
 void refs_at(const ModelData *m, double t, Refs *r);
 /* Every reference at its input, no ramp under way (start, reset). */
 void ramps_settle(ModelData *m);
-/* A new ramp of reference j from `from` at t to its input. */
-void ramp_start(ModelData *m, int j, double from, double t);
+/* At a communication point t: a changed input starts a new ramp from where its
+ * reference is now. */
+void ramps_follow_inputs(ModelData *m, double t);
+/* FC i switched on at t: its setpoint ramps from 0 (its power starts at 0, a
+ * start-up), its gain takes the new value at once. */
+void ramps_start_up(ModelData *m, int i, double t);
 
 #endif

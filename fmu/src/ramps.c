@@ -24,13 +24,13 @@
 #include <float.h>
 #include <math.h>
 
-double *ramped_input(ModelData *m, int j) {
+static double *ramped_input(ModelData *m, int j) {
     if (j < R_U_PV) return &m->u[j - R_U];
     if (j == R_U_PV) return &m->u_PV;
     return &m->chi[j - R_CHI];
 }
 
-double ramp_value(const ModelData *m, int j, double t) {
+static double ramp_value(const ModelData *m, int j, double t) {
     double frac, aim;
     if (!(m->T_ramp > 0.0) || t >= m->ramp_t0[j] + m->T_ramp) return m->ramp_to[j];
     frac = (t - m->ramp_t0[j]) / m->T_ramp;
@@ -55,10 +55,22 @@ void ramps_settle(ModelData *m) {
     }
 }
 
-void ramp_start(ModelData *m, int j, double from, double t) {
+static void ramp_start(ModelData *m, int j, double from, double t) {
     m->ramp_to[j] = *ramped_input(m, j);
     m->ramp_from[j] = j == R_U_PV ? fmin(from, m->w_PV) : from;  /* the limit in effect */
     m->ramp_t0[j] = t;
+}
+
+void ramps_follow_inputs(ModelData *m, double t) {
+    int j;
+    for (j = 0; j < N_RAMPED; j++)
+        if (*ramped_input(m, j) != m->ramp_to[j]) ramp_start(m, j, ramp_value(m, j, t), t);
+}
+
+void ramps_start_up(ModelData *m, int i, double t) {
+    if (i < 0 || i >= N_FC) return;          /* only an FC starts up */
+    ramp_start(m, R_U + i, 0.0, t);          /* start-up from 0 */
+    ramp_start(m, R_CHI + i, m->chi[i], t);  /* the gain at once */
 }
 
 double model_next_kink(const ModelData *m, double t, double t1) {
