@@ -26,7 +26,7 @@ if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
 endif()
 
 add_library(${MODEL_IDENTIFIER} SHARED src/fmi2Functions.c src/ramps.c src/${SOLVER}.c
-            ${MODEL}/model.c)
+            src/solver_common.c ${MODEL}/model.c)
 # Only the FMI functions are exported (fmi2Functions.h declares them with default
 # visibility); the model's and the solver's functions stay inside the binary, so
 # two FMUs loaded into one process never call each other's.

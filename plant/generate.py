@@ -45,8 +45,15 @@ from .resources import DETAILED_IDENTIFIER, MODEL_IDENTIFIER
 # value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
 # the step counter from 240 (or the next free ones in a larger microgrid)
 VR_INPUTS, VR_PARAMETERS, VR_OUTPUTS, VR_FLAGS, VR_COUNTER = 1, 100, 200, 230, 240
-# the detailed plant's outputs (after the phasor plant's, from here or the next free)
+# the detailed plant's outputs (after the phasor plant's, from here or the next free);
+# per unit, in pu: the C field, the FMU variable's prefix, and what it is
 VR_DETAILED = 300
+DETAILED_PER_UNIT = (
+    ("q", "reactive power at its terminals (> 0 delivered)"),
+    ("qm", "measured (filtered) reactive power, the Q-V droop's input"),
+    ("v", "terminal (filter capacitor) voltage magnitude"),
+    ("i", "output current magnitude"),
+)
 # the generic solver's state arrays (fmu/include/solver.h SOLVER_MAX_STATES)
 MAX_STATES = 128
 
@@ -220,18 +227,10 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
               variability="continuous")
     if detailed(dynamics):
         vr = max(VR_DETAILED, max(r["vr"] for r in t.rows) + 1)
-        for u in units:
-            out(f"q_{u.name}", f"q[{idx[u.name]}]", "pu",
-                f"{_label(u)} reactive power at its terminals (> 0 delivered)")
-        for u in units:
-            out(f"qm_{u.name}", f"qm[{idx[u.name]}]", "pu",
-                f"{_label(u)} measured (filtered) reactive power, the Q-V droop's input")
-        for u in units:
-            out(f"v_{u.name}", f"v[{idx[u.name]}]", "pu",
-                f"{_label(u)} terminal (filter capacitor) voltage magnitude")
-        for u in units:
-            out(f"i_{u.name}", f"i[{idx[u.name]}]", "pu",
-                f"{_label(u)} output current magnitude")
+        for symbol, what in DETAILED_PER_UNIT:
+            for u in units:
+                out(f"{symbol}_{u.name}", f"{symbol}[{idx[u.name]}]", "pu",
+                    f"{_label(u)} {what}")
         out("V_pcc", "V_pcc", "pu", "PCC voltage magnitude")
         out("q_PV", "q_PV", "pu", "PV reactive power injected at the PCC")
         out("p_load", "p_load", "pu", "Active power the load draws at the PCC voltage")
@@ -292,7 +291,7 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
              '    canGetAndSetFMUstate="true"', '    canSerializeFMUstate="true"',
              '    canNotUseMemoryManagementFunctions="false">', "    <SourceFiles>",
              '      <File name="model.c"/>', f'      <File name="{solver}"/>',
-             '      <File name="ramps.c"/>',
+             '      <File name="solver_common.c"/>', '      <File name="ramps.c"/>',
              '      <File name="fmi2Functions.c"/>', "    </SourceFiles>", "  </CoSimulation>",
              "  <UnitDefinitions>", '    <Unit name="1"></Unit>',
              '    <Unit name="1/s"><BaseUnit s="-1"/></Unit>', '    <Unit name="pu"></Unit>',
@@ -342,11 +341,19 @@ def _c_number(v: float) -> str:
     return f"{v:g}".replace("e-0", "e-").replace("e+0", "e+")
 
 
-# config.h with ${name} placeholders (string.Template: C braces need no escaping), per
-# model
+# config.h with ${name} placeholders (string.Template: C braces need no escaping), one
+# for every model; what differs between the models (their states, extra outputs and
+# constants) is in templates/<model>.parts.in
 _TEMPLATES = Path(__file__).parent / "templates"
 CONFIG_TEMPLATE = string.Template((_TEMPLATES / "config.h.in").read_text())
-DETAILED_TEMPLATE = string.Template((_TEMPLATES / "config_emt.h.in").read_text())
+
+
+def _parts(model: str) -> dict[str, string.Template]:
+    """The model's parts of config.h: each after its ``@@ name`` line."""
+    text = (_TEMPLATES / f"{model}.parts.in").read_text()
+    chunks = text.split("\n@@ ")[1:]
+    return {c.split("\n", 1)[0]: string.Template(c.split("\n", 1)[1] if "\n" in c else "")
+            for c in chunks}
 
 
 def _c_names(names) -> str:
@@ -416,7 +423,7 @@ def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
 def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
     """``config.h`` of the microgrid: ``plant/templates/config.h.in`` filled in with
     its unit counts, value references, variable table, parameter fields, defaults
-    and names."""
+    and names, and the model's own parts (``plant/templates/<model>.parts.in``)."""
     dynamics = dynamics or PlantDynamics()
     units, fcs, bats = topology.units, topology.switched, topology.storage
     t = _variables(topology, dynamics)
@@ -442,8 +449,7 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
     weights[len(fcs)] = "0"   # the reference battery's absolute angle
     names = [u.name for u in units]
     parameter_fields, parameter_defaults = _parameter_fields(t)
-    template = DETAILED_TEMPLATE if detailed(dynamics) else CONFIG_TEMPLATE
-    return template.substitute(
+    values = dict(
         topology=", ".join(f"{u.name}: {u.kind}" for u in units),
         guid=guid(topology, dynamics), model_identifier=model_identifier(topology, dynamics),
         n_fc=len(fcs), n_bat=len(bats), vr_inputs=VR_INPUTS, vr_parameters=VR_PARAMETERS,
@@ -459,6 +465,9 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
         names_x=_c_names(f"X_{n}" for n in names),
         tau_names=", ".join(f"tau_{n}" for n in names),
         pin_depth=_c_number(PIN_DEPTH), limiter_active=_c_number(LIMITER_ACTIVE))
+    for name, part in _parts(model_name(dynamics)).items():
+        values[name] = part.substitute(values)
+    return CONFIG_TEMPLATE.substitute(values)
 
 
 def write_sources(folder, topology: Topology, dynamics: PlantDynamics | None = None) -> None:

@@ -30,7 +30,8 @@ def sources(model: str = MODEL_IDENTIFIER) -> dict[str, str]:
     rebuild it) against the path in fmu/."""
     solver = SOLVERS[model]
     return {"fmi2Functions.c": "src/fmi2Functions.c", f"{solver}.c": f"src/{solver}.c",
-            "ramps.c": "src/ramps.c", "model.c": f"{model}/model.c",
+            "solver_common.c": "src/solver_common.c", "ramps.c": "src/ramps.c",
+            "model.c": f"{model}/model.c",
             "model.h": "include/model.h", "ramps.h": "include/ramps.h",
             "solver.h": "include/solver.h", "config.h": f"{model}/config.h"}
 

@@ -186,7 +186,7 @@ typedef struct {
     int fc_on[N_FC];
     /* discrete state: the ramps of the references, each from ramp_from at
      * ramp_t0 to ramp_to (the input as last seen) at ramp_t0 + T_ramp; the
-     * PV limit ramps to min(ramp_to, w_PV) (model.c) */
+     * PV limit ramps to min(ramp_to, w_PV) (src/ramps.c) */
     double ramp_from[N_RAMPED], ramp_to[N_RAMPED], ramp_t0[N_RAMPED];
     /* continuous states */
     double s[N_STATES];

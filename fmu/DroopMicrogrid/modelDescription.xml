@@ -16,6 +16,7 @@
     <SourceFiles>
       <File name="model.c"/>
       <File name="solver.c"/>
+      <File name="solver_common.c"/>
       <File name="ramps.c"/>
       <File name="fmi2Functions.c"/>
     </SourceFiles>

@@ -21,19 +21,6 @@
 #include <float.h>
 #include <math.h>
 
-void solver_init(Solver *s, int n, double rtol, double atol, double h_max,
-                 const double *weights) {
-    int i;
-    for (i = 0; i < n; i++) s->weight[i] = weights ? weights[i] : 1.0;
-    s->n = n;
-    s->rtol = rtol;
-    s->atol = atol;
-    s->h_max = h_max;
-    s->h = 0.0;
-    s->n_steps = 0;
-    s->n_rejected = 0;
-}
-
 /* LU factorisation with partial pivoting of the n x n row-major a, in place.
  * Returns -1 if a pivot vanishes. */
 static int lu_factor(double *a, int *piv, int n) {

@@ -23,19 +23,6 @@ static const double b1 = 35.0 / 384, b3 = 500.0 / 1113, b4 = 125.0 / 192,
 static const double e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920,
                     e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
 
-void solver_init(Solver *s, int n, double rtol, double atol, double h_max,
-                 const double *weights) {
-    int i;
-    for (i = 0; i < n; i++) s->weight[i] = weights ? weights[i] : 1.0;
-    s->n = n;
-    s->rtol = rtol;
-    s->atol = atol;
-    s->h_max = h_max;
-    s->h = 0.0;
-    s->n_steps = 0;
-    s->n_rejected = 0;
-}
-
 static int stage(Solver *s, SolverRhs f, void *ctx, double t, const double *y, double h,
                  int j, const double *a) {
     int i, l;
