@@ -75,16 +75,19 @@ def test_model_description_matches_c_variable_table(fmu_path):
     assert md.defaultExperiment is not None
 
 
-def test_the_committed_config_and_model_description_are_the_generators(tmp_path):
-    """fmu/DroopMicrogrid/config.h and modelDescription.xml are plant.generate's
-    output for the paper's topology: regenerated, they are byte for byte the same."""
+@pytest.mark.parametrize("model", ["DroopMicrogrid", "DroopMicrogridEMT"])
+def test_the_committed_config_and_model_description_are_the_generators(tmp_path, model):
+    """fmu/<model>/config.h and modelDescription.xml are plant.generate's output for
+    the paper's topology with the model's default parameters: regenerated, they are
+    byte for byte the same."""
     from microgrid import paper
+    from plant.build import MODELS
     from plant.generate import write_sources
 
-    write_sources(tmp_path, paper())
+    write_sources(tmp_path, paper(), MODELS[model]())
     for name in ("config.h", "modelDescription.xml"):
         assert (tmp_path / name).read_text() == (
-            FMU_SOURCE_DIR / "DroopMicrogrid" / name).read_text(), (
+            FMU_SOURCE_DIR / model / name).read_text(), (
             f"{name} is out of date: run python scripts/regenerate_fmu_sources.py")
 
 
@@ -191,9 +194,9 @@ int main(int argc, char **argv) {
 """
 
 
-def test_the_binary_loads_into_a_plain_c_host_without_libm(fmu_path, tmp_path):
-    """The Compliance Checker could not load the FMU (undefined symbol: sincos): the
-    binary had no DT_NEEDED entry for libm and loaded only into hosts that had it."""
+def _plain_c_host_powers(fmu, tmp_path) -> tuple[float, float]:
+    """p_F, p_B after a 1-s step from the default start, as HOST (compiled without
+    libm) reads them from the FMU's binary."""
     cc = find_c_compiler()
     (tmp_path / "host.c").write_text(HOST)
     exe = tmp_path / "host"
@@ -202,11 +205,34 @@ def test_the_binary_loads_into_a_plain_c_host_without_libm(fmu_path, tmp_path):
     assert res.returncode == 0, res.stderr
     nm = subprocess.run(["nm", "-u", str(exe)], capture_output=True, text=True).stdout
     assert "sin" not in nm  # the host itself does not pull in libm
-    with zipfile.ZipFile(fmu_path) as zf:
+    with zipfile.ZipFile(fmu) as zf:
         zf.extractall(tmp_path / "fmu")
-    md = read_model_description(str(fmu_path))
-    res = subprocess.run([str(exe), str(tmp_path / "fmu" / platform_dir() / binary_name()),
+    md = read_model_description(str(fmu))
+    binary = binary_name(md.coSimulation.modelIdentifier)
+    res = subprocess.run([str(exe), str(tmp_path / "fmu" / platform_dir() / binary),
                           md.guid, (tmp_path / "fmu").as_uri()], capture_output=True, text=True)
     assert res.returncode == 0, (res.returncode, res.stderr)
     p_F, p_B = map(float, res.stdout.split())
+    return p_F, p_B
+
+
+def test_the_binary_loads_into_a_plain_c_host_without_libm(fmu_path, tmp_path):
+    """The Compliance Checker could not load the FMU (undefined symbol: sincos): the
+    binary had no DT_NEEDED entry for libm and loaded only into hosts that had it."""
+    p_F, p_B = _plain_c_host_powers(fmu_path, tmp_path)
     assert abs(p_F) < 1e-12 and abs(p_B) < 1e-12  # the default start: no load, no setpoints
+
+
+def test_the_detailed_binary_loads_into_a_plain_c_host_and_agrees_with_fmpy(detailed_fmu,
+                                                                         tmp_path):
+    """The detailed plant in the same host: what it reads after the 1-s step is what
+    fmpy reads (with no load the battery carries the lines' losses of the PCC
+    capacitor's reactive current, so p_B is small but not zero)."""
+    from plant import Plant
+
+    p_F, p_B = _plain_c_host_powers(detailed_fmu, tmp_path)
+    with Plant(detailed_fmu) as p:
+        p.step_to(1.0)
+        ref = p.get("p_F", "p_B")
+    assert (p_F, p_B) == (ref["p_F"], ref["p_B"])
+    assert p_F == 0.0 and 0.0 < p_B < 1e-2  # the FC is off by default

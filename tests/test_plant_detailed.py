@@ -20,9 +20,8 @@ from microgrid import paper
 from plant import Plant, PlantError
 from plant.build import build_fmu
 from plant.detailed_reference import DetailedModel, Operating
-from plant.generate import model_description, n_states
+from plant.generate import n_states
 from plant.parameters import DetailedDynamics
-from plant.resources import FMU_SOURCE_DIR
 
 FOUR_UNITS = Path(__file__).parent.parent / "examples" / "four_units.toml"
 INPUTS = dict(u_F=1.0, u_B=0.0, u_PV=0.5, chi_F=0.5, chi_B=0.5, w_PV=0.5, w_L=1.2,
@@ -30,11 +29,9 @@ INPUTS = dict(u_F=1.0, u_B=0.0, u_PV=0.5, chi_F=0.5, chi_B=0.5, w_PV=0.5, w_L=1.
 TABLE_II = MicrogridParameters()
 
 
-def test_the_detailed_fmu_validates_and_its_sources_are_the_generators(detailed_fmu, tmp_path):
+def test_the_detailed_fmu_validates(detailed_fmu):
+    """(Its committed sources are the generator's: tests/test_fmu_build.py.)"""
     assert validate_fmu(str(detailed_fmu)) == []
-    committed = (FMU_SOURCE_DIR / "DroopMicrogridEMT" / "modelDescription.xml").read_text()
-    assert committed == model_description(paper(), DetailedDynamics()), (
-        "run python scripts/regenerate_fmu_sources.py")
 
 
 def test_it_has_the_phasor_plants_inputs_and_outputs_and_more(detailed_fmu, fmu_path):
