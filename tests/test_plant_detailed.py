@@ -175,3 +175,26 @@ def test_the_feed_forward_of_the_source_design_would_be_unstable_here():
     ev = model.modes(Operating(u=(0.2, 0.1), chi=(0.314, 0.314), w_L=0.3))
     bad = ev[ev.real > 0]
     assert bad.size and 1e3 < abs(bad[0].imag) < 2e3
+
+
+@pytest.mark.parametrize("model", ["DroopMicrogrid", "DroopMicrogridEMT"])
+def test_a_breaker_opening_late_in_a_run_is_the_one_at_its_start(model, fmu_path, detailed_fmu):
+    """Both plants are time-invariant: an FC switched off under load, its current
+    dropping to zero (microsecond transients in the detailed plant), started at
+    t0 = 0, a day and a half into a run or a year into it, follows the same
+    trajectory: the solvers neither refuse late in a run the steps such a
+    transient needs nor round them to the ulps of t."""
+    fmu = detailed_fmu if model == "DroopMicrogridEMT" else fmu_path
+    off = dict(u_F=0.0, u_B=0.4, delta_F=False, chi_F=0.0)
+    dt = np.r_[np.full(20, 1e-3), np.full(10, 0.1), np.full(5, 1.0)]
+    out = []
+    for t0 in (0.0, 127_800.0, 3.15e7):
+        with Plant(fmu, inputs=INPUTS, start_time=t0) as p:
+            p.set(**off)
+            rows, _ = p.sweep(t0 + np.r_[0.0, np.cumsum(dt)], {}, ("p_B", "mu"))
+        out.append(rows)
+    # to the solvers' tolerance; mu of the detailed plant is the PCC voltage's
+    # angle rate, which swings by 10 rad/s within a millisecond here, and at a
+    # year the sample instants themselves round to 4e-9 s
+    for rows in out[1:]:
+        np.testing.assert_allclose(rows, out[0], rtol=1e-3, atol=1e-5)

@@ -87,13 +87,17 @@ static int iteration_matrix(Solver *s, SolverRhs f, void *ctx, double t, double 
 
 int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, double *y) {
     const double d = 1.0 / (2.0 + sqrt(2.0)), e32 = 6.0 + sqrt(2.0);
+    /* The steps run in the time since t0 (tau in [0, span]): late in a run
+     * (a year is 3e7 s, its ulp 4e-9 s) absolute times would round the
+     * microsecond steps a breaker's transient needs. The model sees t0 + tau. */
+    const double span = t1 - t0;
     const int n = s->n;
-    double t = t0;
+    double tau = 0.0;
     int i, status;
 
     s->t = t0;
     for (i = 0; i < n; i++) s->y_new[i] = y[i];
-    if ((status = f(ctx, t, y, s->f0))) return status;
+    if ((status = f(ctx, t0, y, s->f0))) return status;
     if (s->h <= 0.0) {  /* first step: a cautious guess, the controller adapts it */
         double r = 0.0;
         for (i = 0; i < n; i++) {
@@ -104,20 +108,24 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         s->h = fmin(fmax(s->h, 1e-7), s->h_max);
     }
 
-    while (t < t1) {
-        double h = fmin(s->h, s->h_max), err = 0.0, fac, dt;
+    while (tau < span) {
+        double h = fmin(s->h, s->h_max), err = 0.0, fac, dt, t;
         int last = 0;
+        t = t0 + tau;
         s->t = t;
-        if (t + h >= t1 || t + 1.01 * h >= t1) {
-            h = t1 - t;
+        if (tau + h >= span || tau + 1.01 * h >= span) {
+            h = span - tau;
             last = 1;
         }
-        if (h < 1e-12 * fmax(1.0, fabs(t))) return status ? status : -1;
+        if (h < 1e-12 * fmax(1.0, span)) return status ? status : -1;
 
         /* T = df/dt by a difference that stays inside [t0, t1], where the
-         * right-hand side is smooth in t (the FMI layer cuts at ramp ends) */
-        dt = sqrt(DBL_EPSILON) * fmax(fabs(t), 1.0);
-        if (t + dt > t1) dt = -fmin(dt, t - t0 > 0.0 ? t - t0 : dt);
+         * right-hand side is smooth in t (the FMI layer cuts at ramp ends and
+         * events happen at t0), on the step's scale, at least a few ulps of t
+         * and taken as the difference the model sees. */
+        dt = fmax(sqrt(DBL_EPSILON) * fmax(h, 1.0), 64.0 * DBL_EPSILON * fabs(t));
+        if (tau + dt > span) dt = tau >= dt ? -dt : span - tau >= tau ? span - tau : -tau;
+        dt = (t + dt) - t;
         if ((status = f(ctx, t + dt, y, s->ft))) { s->h = 0.25 * h; s->n_rejected++; continue; }
         for (i = 0; i < n; i++) s->ft[i] = (s->ft[i] - s->f0[i]) / dt;
 
@@ -127,7 +135,7 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         for (i = 0; i < n; i++) s->k1[i] = s->f0[i] + h * d * s->ft[i];
         lu_solve(s->w, s->piv, n, s->k1);
         for (i = 0; i < n; i++) s->y_new[i] = y[i] + 0.5 * h * s->k1[i];
-        if ((status = f(ctx, t + 0.5 * h, s->y_new, s->f1))) {
+        if ((status = f(ctx, t0 + (tau + 0.5 * h), s->y_new, s->f1))) {
             s->h = 0.25 * h; s->n_rejected++; continue;
         }
         for (i = 0; i < n; i++) s->k2[i] = s->f1[i] - s->k1[i];
@@ -136,7 +144,7 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
             s->k2[i] += s->k1[i];
             s->y_new[i] = y[i] + h * s->k2[i];
         }
-        if ((status = f(ctx, t + h, s->y_new, s->f2))) {
+        if ((status = f(ctx, last ? t1 : t0 + (tau + h), s->y_new, s->f2))) {
             s->h = 0.25 * h; s->n_rejected++; continue;
         }
         status = 0;
@@ -154,7 +162,7 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         fac = err > 0.0 ? 0.8 * pow(err, -1.0 / 3.0) : 5.0;
         fac = fmin(5.0, fmax(0.2, fac));
         if (err <= 1.0) {
-            t = last ? t1 : t + h;
+            tau = last ? span : tau + h;
             for (i = 0; i < n; i++) {
                 /* a state decaying to zero would pass through subnormal doubles,
                  * where every operation is ~100x slower: such a value is zero */

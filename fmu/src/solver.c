@@ -62,7 +62,10 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
             h = t1 - t;
             last = 1;
         }
-        if (h < 1e-10 * fmax(1.0, fabs(t))) return status ? status : -1;
+        /* too small a step: below 1e-10 s, or 32 ulps of t, where t + h rounds
+         * too coarsely for the stages (a floor relative to t alone would forbid
+         * late in a run the steps a breaker's transient needs early in it) */
+        if (h < fmax(1e-10, 32.0 * DBL_EPSILON * fabs(t))) return status ? status : -1;
 
         /* A stage the model cannot evaluate (outside its domain) rejects the
          * step; only a failure that persists down to a tiny step is reported,
