@@ -209,6 +209,16 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def cmd_zoom(args) -> int:
+    from .studies.zoom import ZoomSettings, parse_intervals, zoom
+
+    settings = ZoomSettings(
+        intervals=parse_intervals(args.intervals) if args.intervals else None,
+        window=args.window, T_ramp=args.T_ramp)
+    print(zoom(Path(args.dir), Path(args.out), settings, workers=args.workers))
+    return 0
+
+
 def cmd_sensitivity(args) -> int:
     from .studies.sensitivity import sensitivity
 
@@ -294,6 +304,21 @@ def make_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="synchronized-motion validation of a saved run")
     v.add_argument("dir")
     v.set_defaults(func=cmd_validate)
+
+    z = sub.add_parser("zoom", help="replay a saved run's updates through the phasor and "
+                                    "the detailed plant and compare them")
+    z.add_argument("dir", help="a run or study folder")
+    z.add_argument("--out", required=True, help="a new or empty folder")
+    z.add_argument("--intervals", help="the updates to replay, e.g. 1,5-8,20 (default: "
+                                       "every update, 1 .. the run's last interval)")
+    z.add_argument("--window", type=float, default=60.0,
+                   help="seconds after each update (default 60; at most the MPC interval)")
+    z.add_argument("--T-ramp", dest="T_ramp", type=float, default=None,
+                   help="replay with this ramp time, s (default: the run's [plant] T_ramp; "
+                        "0 for stepped updates)")
+    z.add_argument("--workers", type=int, default=None,
+                   help="worker processes (default: the cores)")
+    z.set_defaults(func=cmd_zoom)
 
     se = sub.add_parser("sensitivity", help="sweep gains, filters and reactances")
     se.add_argument("--out", required=True)

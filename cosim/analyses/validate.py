@@ -79,6 +79,21 @@ def steady_frame(plant: pd.DataFrame, steps: pd.DataFrame, schema: RunSchema
                         index=plant.index)
 
 
+def settling(t: np.ndarray, errors: dict[str, np.ndarray], moves: dict[str, float],
+             horizon: float = 120.0) -> float:
+    """The settling time after an update: the first sample from which every unit's
+    power error ``errors[n]`` (p - p_ss, at the times ``t`` after the update) stays
+    within 1 % of its steady-state move ``moves[n]``, the band floored at 1e-3 pu
+    (1 % of 0.1 pu), so that a unit that barely moves is not held to rounding.
+    Only the first ``horizon`` seconds count: settling after the update, not the
+    later small input steps. The last sample's time if it never settles there."""
+    outside = np.zeros(len(t), dtype=bool)
+    for n, e in errors.items():
+        outside |= np.abs(e) > 0.01 * max(moves[n], 0.1)
+    late = np.flatnonzero(outside & (t <= horizon))
+    return 0.0 if len(late) == 0 else float(t[min(late[-1] + 1, len(t) - 1)])
+
+
 def _check(df: pd.DataFrame, cols, name: str) -> None:
     missing = [c for c in cols if c not in df.columns]
     if missing:
@@ -116,12 +131,7 @@ def validate_frames(steps: pd.DataFrame, plant: pd.DataFrame, schema: RunSchema
         first = ss.loc[idx[0]]
         d = {n: abs(first[f"p_{n}"] - prev_ss[f"p_{n}"]) if prev_ss is not None else 0.0
              for n in units}
-        outside = np.zeros(len(t), dtype=bool)
-        for n in units:
-            outside |= np.abs(e[n]) > 0.01 * max(d[n], 0.1)
-        early = t <= 120.0  # settling after the update, not the later small input steps
-        late = np.flatnonzero(outside & early)
-        settle = 0.0 if len(late) == 0 else float(t[min(late[-1] + 1, len(t) - 1)])
+        settle = settling(t, e, d)
         after = t >= settle
         dt = np.diff(np.concatenate([[0.0], t]))
         inside = np.ones(len(t), dtype=bool)
@@ -312,18 +322,22 @@ TOP_FILES = ("validation.json", "validation.md", "validation_zoom.png", "validat
              "validation_error.png", "validation_error.pdf")
 
 
+def runs_in(path: Path) -> tuple[dict[str, RunFolder], OwnedFolder]:
+    """The runs of a saved study (its ``adaptive`` and ``fixed`` runs) or of one run,
+    by configuration, and the folder that holds them."""
+    if (path / "adaptive").is_dir() or (path / "fixed").is_dir():
+        folders = {g: RunFolder(path / g) for g in ("adaptive", "fixed") if (path / g).is_dir()}
+        return folders, StudyFolder(path)
+    if (path / "run.json").is_file():
+        run_folder = RunFolder(path)
+        return {(run_folder.status() or {}).get("gains", "run"): run_folder}, run_folder
+    raise RunFolderError(f"{path} is not a run or study folder")
+
+
 def validate(path: Path) -> str:
     """Validate a saved run or study; write the tables and figures into it."""
     path = Path(path)
-    if (path / "adaptive").is_dir() or (path / "fixed").is_dir():
-        folders = {g: RunFolder(path / g) for g in ("adaptive", "fixed") if (path / g).is_dir()}
-        top: OwnedFolder = StudyFolder(path)
-    elif (path / "run.json").is_file():
-        run_folder = RunFolder(path)
-        folders = {(run_folder.status() or {}).get("gains", "run"): run_folder}
-        top = run_folder
-    else:
-        raise RunFolderError(f"{path} is not a run or study folder")
+    folders, top = runs_in(path)
     runs, summary, ramps, topologies = {}, {}, {}, {}
     for g, f in folders.items():  # read and check everything before writing anything
         steps = f.read_steps()
