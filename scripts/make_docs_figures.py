@@ -61,6 +61,10 @@ RESULTS = {
                     {"campaign.png": "controllers_campaign.png",
                      "reliability.png": "controllers_reliability.png"}),
 }
+# the study's updates replayed through both plants (droopmpc zoom STUDY): name ->
+# the command's options, the figures to copy (source -> name); made from the study
+ZOOMS = {"zoom": ([], {"zoom_adaptive.png": "zoom_adaptive.png"}),
+         "zoom_stepped": (["--T-ramp", "0"], {"zoom_adaptive.png": "zoom_stepped_adaptive.png"})}
 # figures drawn from the data alone (no run): name -> the command's arguments
 DRAWN = {"forecast_day": [],
          "second_site_week": ["data", "--config", "examples/greensboro.toml", "--figure"]}
@@ -213,8 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in RESULTS:
         ap.add_argument(f"--{r.replace('_', '-')}", type=Path, metavar="FOLDER",
                         help=f"a finished {r} folder to take the {r} from")
-    ap.add_argument("--only", nargs="+", choices=[*RESULTS, *DRAWN],
-                    default=[*RESULTS, *DRAWN])
+    ap.add_argument("--only", nargs="+", choices=[*RESULTS, *ZOOMS, *DRAWN],
+                    default=[*RESULTS, *ZOOMS, *DRAWN])
     ap.add_argument("--machine", default=this_machine(),
                     help="the machine that made the folders (default: this one, "
                          f"'{this_machine()}')")
@@ -224,7 +228,9 @@ def main(argv: list[str] | None = None) -> int:
     # every result is made before anything is copied: the copies change the checkout,
     # and the runs made after them would record it as changed
     folders = {}
-    for result in (r for r in args.only if r in RESULTS):
+    needed = [r for r in RESULTS if r in args.only or (r == "study" and any(
+        z in args.only for z in ZOOMS))]
+    for result in needed:
         folder = getattr(args, result)
         if folder is None:
             folder = CACHE / result
@@ -235,7 +241,34 @@ def main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
             return 2
         folders[result] = folder
+    zooms = {}
+    for name in (z for z in ZOOMS if z in args.only):
+        zooms[name] = folder = CACHE / name
+        if not (folder / "zoom.md").is_file():
+            shutil.rmtree(folder, ignore_errors=True)  # an unfinished zoom in our cache
+            cmd = [sys.executable, "-m", "cosim.cli", "zoom", str(folders["study"]),
+                   "--out", str(folder), *ZOOMS[name][0]]
+            print("$", " ".join(cmd[2:]), flush=True)
+            subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+            made = dict(commit=git("rev-parse", "--short=7", "HEAD") or "unknown",
+                        dirty=code_changed(ROOT),
+                        date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
+            (folder / MADE_BY).write_text(json.dumps(made) + "\n")
+    for name, folder in zooms.items():
+        for src, fig in ZOOMS[name][1].items():
+            shutil.copyfile(folder / src, FIGURES / fig)
+        p, q = provenance(folders["study"]), json.loads((folder / MADE_BY).read_text())
+        cmd = " ".join(["droopmpc zoom STUDY --out FOLDER", *ZOOMS[name][0]])
+        (GENERATED / f"{name}.md").write_text(
+            "<!-- made by scripts/make_docs_figures.py; do not edit -->\n"
+            f"*Made by `droopmpc study --out STUDY` at commit {p['commit']}"
+            f"{' with local changes' if p['dirty'] else ''}, {p['date']}, then `{cmd}` at "
+            f"commit {q['commit']}{' with local changes' if q['dirty'] else ''}, "
+            f"{q['date']}, on {args.machine}.*\n\n" + (folder / "zoom.md").read_text())
+        print(f"{name}: from {folder}")
     for result, folder in folders.items():
+        if result not in args.only:
+            continue
         for src, name in RESULTS[result][1].items():
             shutil.copyfile(folder / src, FIGURES / name)
         head = header(result, folder, args.machine)

@@ -413,7 +413,8 @@ def summarise(table: pd.DataFrame) -> dict:
     for m in MEASURES:
         a, b = table[f"{m}_phasor"], table[f"{m}_detailed"]
         out[m] = dict(phasor_max=_max(a), detailed_max=_max(b), diff_max=_max((b - a).abs()),
-                      diff_median=float((b - a).median()) if len(table) else None)
+                      phasor_median=_median(a), detailed_median=_median(b),
+                      diff_median=_median(b - a))
     for m in BETWEEN:
         out[m] = _max(table[m])
     out["dmu_worst_interval"] = (int(table.loc[table["dmu_max"].idxmax(), "k"])
@@ -428,6 +429,10 @@ BETWEEN = ("dp_max", "dp_end", "dmu_max", "replay_dp", "replay_dmu")
 
 def _max(values: pd.Series) -> float | None:
     return float(values.max()) if values.notna().any() else None
+
+
+def _median(values: pd.Series) -> float | None:
+    return float(values.median()) if values.notna().any() else None
 
 
 def clean(table: pd.DataFrame) -> pd.DataFrame:
@@ -448,7 +453,8 @@ LABELS = (("the units' droop frequencies μ_i: max \\|μ_i\\| (rad/s)", "unit_mu
            "{:.3g}"),
           ("… max \\|μ − μ_sync\\| (rad/s)", "pcc_mu_swing", "{:.3g}"),
           ("peak limit excess (pu)", "excess", "{:.3g}"),
-          ("settling time (s)", "settling", "{:.3g}"))
+          ("settling time, worst interval (s)", "settling", "{:.3g}"),
+          ("settling time, median interval (s)", "settling", "{:.3g}", "median"))
 
 
 def _g(value, fmt: str = "{:.3g}") -> str:
@@ -464,16 +470,17 @@ def table_markdown(summaries: dict[str, dict], window: float) -> str:
         return f"| {label} | " + " | ".join(cell(s) for s in cols) + " |"
 
     lines = [f"The first {window:g} s after each update. Cells: phasor / detailed, the "
-             "worst interval of each; after the semicolon the largest difference of one "
-             "interval.", "",
+             "worst (or median) interval of each; after the semicolon the largest "
+             "difference of one interval.", "",
              "| | " + " | ".join(summaries) + " |", "|---|" + "---|" * len(cols),
              row("updates (FC switches / limited at the update)",
                  lambda s: f"{s['intervals']} ({s['fc_switches']} / {s['limited_starts']})"),
              row("replays that failed, phasor / detailed (the CSV's error columns)",
                  lambda s: f"{s['failed']['phasor']} / {s['failed']['detailed']}")]
-    for label, key, fmt in LABELS:
-        lines.append(row(label, lambda s, key=key, fmt=fmt: (
-            f"{_g(s[key]['phasor_max'], fmt)} / {_g(s[key]['detailed_max'], fmt)}; "
+    for label, key, fmt, *stat in LABELS:
+        of = stat[0] if stat else "max"  # each plant's worst or median interval
+        lines.append(row(label, lambda s, key=key, fmt=fmt, of=of: (
+            f"{_g(s[key][f'phasor_{of}'], fmt)} / {_g(s[key][f'detailed_{of}'], fmt)}; "
             f"{_g(s[key]['diff_max'], fmt)}")))
     lines += [
         row("intervals with a limit excess, phasor / detailed",
