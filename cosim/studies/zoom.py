@@ -509,12 +509,18 @@ def plot_zoom(replays: dict[str, tuple[pd.DataFrame, dict]], k: int, topology, t
             t = (f["t"] - f["t"].iloc[0]).to_numpy()[1:]
             if "mu_pll" in extra:
                 axes[0].plot(t, f["mu"].to_numpy()[1:], color="0.6", lw=0.5,
-                             label=f"{name}, PCC voltage")
+                             label=f"{name}, PCC voltage (clipped)")
             axes[0].plot(t, meter(f, extra)[1:], color="k", ls=ls, lw=0.8,
                          label=f"{name}, PLL" if "mu_pll" in extra else name)
             for n in schema.units:
                 axes[1].plot(t, f[f"p_{n}"].to_numpy()[1:], color=colour[n], ls=ls, lw=0.8,
                              label=f"$p{subscript(n)}$ {name}")
+        # the PCC voltage's angle rate spikes far beyond the rest for milliseconds:
+        # the axis shows the plants' frequencies, the spikes leave it
+        shown = np.concatenate([meter(*replays[n])[1:] for n in ("phasor", "detailed")])
+        lo, hi = shown.min(), shown.max()
+        pad = 0.15 * max(hi - lo, 1e-3)
+        axes[0].set_ylim(lo - pad, hi + pad)
         axes[0].set_ylabel("μ (rad/s)")
         axes[1].set_ylabel("power (pu)")
         axes[1].set_xscale("log")
