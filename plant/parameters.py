@@ -12,7 +12,8 @@ C model data and their defaults from these declarations, and
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
+from typing import ClassVar
 
 from microgrid import ParameterError, Topology, check_number
 
@@ -149,6 +150,25 @@ class DetailedDynamics(PlantDynamics):
     tau_L: float = _shared(0.02, "s", 1e-4, 10, "Time constant of a constant-power load's "
                            "power control: it draws P_L / V_f^2 times the voltage, V_f^2 the "
                            "squared PCC voltage through this lag")
+
+    # the fields that set a time scale faster than the droop's, as they scale
+    # with it: times eps (filters, lines, PCC capacitor, the load's and the PV
+    # current's controls, the Q-V droop), times 1/eps (integral gains, the PLL's
+    # proportional gain), times 1/eps^2 (the PLL's integral gain)
+    FAST: ClassVar[dict[str, int]] = {
+        "x_f": 1, "r_f": 1, "b_f": 1, "x_c": 1, "r_c": 1, "x_line": 1, "r_line": 1,
+        "b_pcc": 1, "tau_L": 1, "tau_i_PV": 1, "n_q": 1, "K_iv": -1, "K_ic": -1,
+        "k_p_pll": -1, "k_i_pll": -2}
+
+    def faster(self, eps: float) -> DetailedDynamics:
+        """These parameters with every time scale faster than the droop's times
+        ``eps`` (0 < eps <= 1): the inner loops, lines, PCC, load and PV controls
+        keep their shape and damping and run 1/eps times faster; the line losses
+        and the Q-V droop shrink by eps. As eps -> 0 the plant tends to the
+        phasor plant (tests/test_plant_detailed.py gives the orders)."""
+        if not (isinstance(eps, int | float) and 0.0 < eps <= 1.0):
+            raise ValueError(f"eps = {eps!r} must lie in (0, 1]")
+        return replace(self, **{n: getattr(self, n) * eps**k for n, k in self.FAST.items()})
 
 
 # the per-unit parameters, each a field of the unit records (microgrid.units) and

@@ -20,6 +20,7 @@ from cosim.config import ExperimentConfig
 from microgrid import paper
 from plant import Plant, PlantError
 from plant.build import build_fmu
+from plant.convergence import convergence
 from plant.detailed_reference import DetailedModel, Operating
 from plant.generate import n_states
 from plant.parameters import DetailedDynamics
@@ -201,51 +202,15 @@ def test_a_breaker_opening_late_in_a_run_is_the_one_at_its_start(model, fmu_path
         np.testing.assert_allclose(rows, out[0], rtol=1e-3, atol=1e-5)
 
 
-FAST = ("x_f", "r_f", "b_f", "x_c", "r_c", "x_line", "r_line", "b_pcc", "tau_L", "tau_i_PV",
-        "n_q")
-
-
-def fast_scaled(eps: float) -> dict:
-    """The detailed plant with every fast time scale times eps: the filters, lines,
-    PCC capacitor, load and PV current controls and the Q-V droop shrink by eps,
-    the loops' integral gains (and the PLL's proportional one) grow by 1/eps, the
-    PLL's integral gain by 1/eps^2, so the inner dynamics keep their shape and
-    damping and become eps times faster; the line losses shrink by eps."""
+def test_faster_scales_the_fast_time_scales_alone():
     D = DetailedDynamics()
-    out = {n: getattr(D, n) * eps for n in FAST}
-    out.update(K_iv=D.K_iv / eps, K_ic=D.K_ic / eps, k_p_pll=D.k_p_pll / eps,
-               k_i_pll=D.k_i_pll / eps**2)
-    return out
-
-
-EPS = (0.5, 0.25, 0.125, 0.0625)
-UPDATE = dict(u_F=0.4, u_B=0.6, chi_F=1.0, chi_B=TABLE_II.chi_min)
-CONVERGED = ("p_F", "p_B", "mu_F", "mu_B", "mu")
-
-
-def _update_errors(detailed_fmu, fmu_path, T_ramp: float
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """Per eps: max over 20 s after an update of |detailed - phasor| of CONVERGED
-    and of the detailed plant's PLL frequency against the phasor's mu; the
-    powers' difference at 20 s; the range of the detailed PCC voltage; the
-    phasor plant's largest |p| through the update. The phasor
-    plant's PCC voltage V_0 is the detailed plant's at the start (it holds V_0
-    fixed; the detailed network sets it from the reactive flows)."""
-    t = np.r_[0.0, np.arange(1, 2001) * 0.01]
-    errors, ends, dV = [], [], []
-    for eps in EPS:
-        with Plant(detailed_fmu, parameters={**fast_scaled(eps), "T_ramp": T_ramp},
-                   inputs=INPUTS) as p:
-            V0 = p.get("V_pcc")["V_pcc"]
-            p.set(**UPDATE)
-            d, _ = p.sweep(t, {}, (*CONVERGED, "mu_pll", "V_pcc"))
-        with Plant(fmu_path, parameters={"V_0": V0, "T_ramp": T_ramp}, inputs=INPUTS) as p:
-            p.set(**UPDATE)
-            f, _ = p.sweep(t, {}, CONVERGED)
-        errors.append(np.r_[np.abs(d[:, :5] - f).max(axis=0), np.abs(d[:, 5] - f[:, 4]).max()])
-        ends.append(np.abs(d[-1, :2] - f[-1, :2]))
-        dV.append(np.ptp(d[:, 6]))
-    return np.array(errors), np.array(ends), np.array(dV), float(np.abs(f[:, :2]).max())
+    assert D.faster(1.0) == D
+    h = D.faster(0.5)
+    assert (h.x_f, h.b_pcc, h.n_q, h.tau_L) == (D.x_f / 2, D.b_pcc / 2, D.n_q / 2, D.tau_L / 2)
+    assert (h.K_iv, h.k_p_pll, h.k_i_pll) == (2 * D.K_iv, 2 * D.k_p_pll, 4 * D.k_i_pll)
+    assert (h.K_pv, h.K_pc, h.k_lim, h.omega_n) == (D.K_pv, D.K_pc, D.k_lim, D.omega_n)
+    with pytest.raises(ValueError, match="eps = 0 must lie in"):
+        D.faster(0)
 
 
 def test_with_its_fast_dynamics_vanishing_the_detailed_plant_tends_to_the_phasor_plant(
@@ -254,12 +219,12 @@ def test_with_its_fast_dynamics_vanishing_the_detailed_plant_tends_to_the_phasor
     eps (the inner loops' lag and the losses are both O(eps)): the units' powers
     and droop frequencies, the PCC frequency and the PLL's, through the
     transient, and the power sharing that follows it."""
-    errors, ends, _, _ = _update_errors(detailed_fmu, fmu_path, T_ramp=5.0)
-    orders = np.log2(errors[:-1] / errors[1:])
+    c = convergence(detailed_fmu, fmu_path, T_ramp=5.0)
+    orders = c.orders(c.errors)
     assert np.all((orders > 0.9) & (orders < 1.1)), orders
-    end_orders = np.log2(ends[:-1] / ends[1:])
+    end_orders = c.orders(c.ends)
     assert np.all((end_orders > 0.95) & (end_orders < 1.05)), end_orders
-    assert errors[-1].max() < 1e-3
+    assert c.errors[-1].max() < 1e-3
 
 
 def test_after_a_stepped_update_the_power_error_floors_at_the_pcc_voltage(
@@ -268,10 +233,10 @@ def test_after_a_stepped_update_the_power_error_floors_at_the_pcc_voltage(
     does the sharing after the transient; the transient powers converge until
     the PCC voltage, which the phasor plant holds at V_0 and the detailed network
     moves by dV with the reactive flows, bounds their error by |p| dV."""
-    errors, ends, dV, p_peak = _update_errors(detailed_fmu, fmu_path, T_ramp=0.0)
-    mu_orders = np.log2(errors[:-1, 2:4] / errors[1:, 2:4])
+    c = convergence(detailed_fmu, fmu_path, T_ramp=0.0)
+    mu_orders = c.orders(c.errors[:, 2:4])
     assert np.all((mu_orders > 0.85) & (mu_orders < 1.15)), mu_orders
-    end_orders = np.log2(ends[:-1] / ends[1:])
+    end_orders = c.orders(c.ends)
     assert np.all((end_orders > 0.95) & (end_orders < 1.05)), end_orders
-    assert dV[-1] > 1e-3  # the floor does not vanish with eps
-    assert errors[-1, :2].max() < p_peak * dV[-1]
+    assert c.dV[-1] > 1e-3  # the floor does not vanish with eps
+    assert c.errors[-1, :2].max() < c.p_peak * c.dV[-1]
