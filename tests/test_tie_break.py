@@ -79,8 +79,14 @@ def setups():
     return out
 
 
+# in blocks of ten, so that two test workers share the 110 bilinear solves
+BLOCKS = [CASES[i:i + 10] for i in range(0, len(CASES), 10)]
+
+
 @pytest.mark.slow
-def test_no_plan_of_the_same_commitment_dominates_the_applied_one(setups):
+@pytest.mark.parametrize("block", BLOCKS, ids=[
+    f"{t if t == 'paper' else f'{t[0]}FC-{t[1]}B'}-{g}-{i}" for (t, g, i), *_ in BLOCKS])
+def test_no_plan_of_the_same_commitment_dominates_the_applied_one(setups, block):
     """110 instance-configurations of the paper's microgrid, two FCs and a battery,
     and an FC and two batteries: the applied plan's sum of the two cases' costs is
     the least the bilinear form finds, to a relative 5e-6 plus 3e-7. Each stage is
@@ -90,7 +96,7 @@ def test_no_plan_of_the_same_commitment_dominates_the_applied_one(setups):
     be below the solvers' numerics. The plans this test exists for were dominated
     by 1e-3 to 0.2 relative."""
     worse = []
-    for t, gains, i in CASES:
+    for t, gains, i in block:
         Ps, T, mpc, insts = setups[(t, gains)]
         d = mpc.solve(**insts[i])
         assert d.path == "optimal" and d.tie_break == "applied", (t, gains, i, d.message)
