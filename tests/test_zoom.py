@@ -5,6 +5,8 @@ loops are fast; bad options are refused in one line before anything is written."
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from cli_inprocess import droopmpc, one_error_line
@@ -23,7 +25,8 @@ from cosim.studies.zoom import (
     zoom_run,
 )
 
-HOURS = 2.5  # five updates (k = 1 .. 4 and the start)
+HOURS = 2.5  # five intervals: the start and four updates
+FOUR_UNITS = Path(__file__).parent.parent / "examples" / "four_units.toml"
 
 
 @pytest.fixture(scope="module")
@@ -140,3 +143,16 @@ def test_the_options_parse_and_check():
     assert ZoomSettings().check(cfg, 5) == (1, 2, 3, 4)
     with pytest.raises(RunFolderError, match="an update needs at least 2"):
         ZoomSettings().check(cfg, 1)
+
+
+@pytest.mark.slow
+def test_a_four_unit_run_is_zoomed_like_the_papers(tmp_path):
+    """Both plants are generated from the run's topology: two FCs and two batteries
+    replay from the run's state, and their droop frequencies agree."""
+    cfg = ExperimentConfig.from_toml(FOUR_UNITS).with_hours(1.5)
+    run(cfg, "adaptive", tmp_path / "run")
+    t = zoom_run(RunFolder(tmp_path / "run"), ZoomSettings(), workers=1).table
+    assert list(t["k"]) == [1, 2] and (t["error_detailed"] == "").all()
+    assert t["replay_dp"].max() < 1e-5 and t["replay_dmu"].max() < 1e-5
+    peak_p, peak_d = t["unit_mu_peak_phasor"], t["unit_mu_peak_detailed"]
+    assert np.all(np.abs(peak_d - peak_p) <= 0.01 + 0.05 * peak_p)
