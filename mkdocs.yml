@@ -63,6 +63,7 @@ nav:
   - Results:
       - The 48-h study: results/study.md
       - Synchronized motion: results/validation.md
+      - At the level of the inverters: results/detailed.md
       - Across a year: results/year.md
       - Ramped updates: results/ramps.md
       - Four units: results/four-units.md
