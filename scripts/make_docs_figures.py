@@ -64,7 +64,8 @@ RESULTS = {
 # the study's updates replayed through both plants (droopmpc zoom STUDY): name ->
 # the command's options, the figures to copy (source -> name); made from the study
 ZOOMS = {"zoom": ([], {"zoom_adaptive.png": "zoom_adaptive.png"}),
-         "zoom_stepped": (["--T-ramp", "0"], {"zoom_adaptive.png": "zoom_stepped_adaptive.png"})}
+         "zoom_stepped": (["--T-ramp", "0"],
+                          {"zoom_adaptive_clean.png": "zoom_stepped_adaptive.png"})}
 # figures drawn from the data alone (no run): name -> the command's arguments
 DRAWN = {"forecast_day": [],
          "second_site_week": ["data", "--config", "examples/greensboro.toml", "--figure"]}

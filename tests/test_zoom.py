@@ -92,8 +92,9 @@ def test_zoom_writes_a_new_folder_and_never_overwrites(saved, tmp_path, fmu_path
     out = tmp_path / "z"
     text = zoom(saved, out, ZoomSettings(intervals=(2,), window=10.0), workers=1)
     assert "the first 10 s after each update" in text.lower()
-    assert {p.name for p in out.iterdir()} == {"zoom.md", "zoom.json", "zoom_adaptive.csv",
-                                               "zoom_adaptive.png", "zoom_adaptive.pdf"}
+    assert {p.name for p in out.iterdir()} == {
+        "zoom.md", "zoom.json", "zoom_adaptive.csv", "zoom_adaptive.png", "zoom_adaptive.pdf",
+        "zoom_adaptive_clean.png", "zoom_adaptive_clean.pdf"}
     before = (out / "zoom.md").read_text()
     line = one_error_line(droopmpc("zoom", str(saved), "--out", str(out), "--workers", "1"))
     assert "never overwrites results" in line

@@ -536,7 +536,8 @@ def plot_zoom(replays: dict[str, tuple[pd.DataFrame, dict]], k: int, topology, t
 def zoom(run: Path, out: Path, settings: ZoomSettings = ZoomSettings(),
          workers: int | None = None) -> str:
     """Replay a saved run's (or study's) updates through both plants; write the
-    tables and a figure of the interval where they disagree most into ``out``."""
+    tables and figures of the intervals where they disagree most (of all, and of
+    those without an FC switch or a limit at the update) into ``out``."""
     check_workers(workers)
     folders, _ = runs_in(Path(run))
     for f in folders.values():  # every check before anything is computed or written
@@ -551,10 +552,13 @@ def zoom(run: Path, out: Path, settings: ZoomSettings = ZoomSettings(),
         summaries[label] = summarise(z.table)
         summaries[f"{g}, without FC switch or limit at the update"] = summarise(clean(z.table))
         z.table.to_csv(out / f"zoom_{g}.csv", index=False)
-        k = summaries[label]["dmu_worst_interval"]
         files.append(out / f"zoom_{g}.csv")
-        if k is not None:
-            files += plot_zoom(z.replays(k), k, z.cfg.topology, g, out / f"zoom_{g}")
+        # the update where the plants differ most, and the same among the updates
+        # without an FC switch or a limit at the update
+        for name, part in ((f"zoom_{g}", z.table), (f"zoom_{g}_clean", clean(z.table))):
+            k = summarise(part)["dmu_worst_interval"] if len(part) else None
+            if k is not None:
+                files += plot_zoom(z.replays(k), k, z.cfg.topology, g, out / name)
     text = table_markdown(summaries, settings.window)
     (out / "zoom.json").write_text(json.dumps(dict(
         run=str(Path(run).resolve()), window_s=settings.window, T_ramp_s=ramps,
