@@ -60,9 +60,12 @@ def connect(scheduler: str | None, workers: int | None):
             raise RunFolderError(f"cannot reach the Dask scheduler at {scheduler}: "
                                  f"{exc}") from None
     n = workers or os.cpu_count() or 1
+    # A worker whose task raises, or whose heartbeat races the cluster's close,
+    # logs a traceback at ERROR; what went wrong reaches the caller (gather
+    # raises, a campaign records the task), so only CRITICAL is let through
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.ERROR)
+                           silence_logs=logging.CRITICAL)
     return Client(cluster), cluster
 
 

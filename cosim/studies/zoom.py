@@ -284,7 +284,7 @@ def measures(frame: pd.DataFrame, extra: dict[str, np.ndarray], steps: pd.DataFr
     dt = np.diff(np.r_[0.0, t])
     mu_max = cfg.microgrid.mu_max
     pcc = frequency(frame["mu"].to_numpy(), ss, now, dt, mu_max)
-    out = frequency(extra.get("mu_pll", frame["mu"].to_numpy()), ss, now, dt, mu_max)
+    out = frequency(meter(frame, extra), ss, now, dt, mu_max)
     # the units' own droop frequencies, d theta_i / dt, defined alike in both plants:
     # their largest excursion, their swing about the synchronized motion and their
     # spread (synchronized motion is one frequency for all)
