@@ -43,6 +43,13 @@ typedef struct {
 void solver_init(Solver *s, int n, double rtol, double atol, double h_max,
                  const double *weights);
 
+/* An accepted step, as both solvers take it: y and the derivative carried to
+ * the next step (f) become y_new and f_new, a value below DBL_MIN flushed to
+ * zero, and the next step is h * fac (at most h_max); a step shortened to land
+ * on t1 (last) keeps the proposal of the last full step if it was smaller. */
+void solver_accept(Solver *s, double *y, double *f, const double *f_new, double h,
+                   double fac, int last);
+
 /* Advance y from t0 to t1 exactly (the last step is shortened to land on t1).
  * Returns 0; the rhs error code when the right-hand side keeps failing as the
  * step shrinks (y_new then holds the state it failed at, t the time); or -1

@@ -163,14 +163,7 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         fac = fmin(5.0, fmax(0.2, fac));
         if (err <= 1.0) {
             tau = last ? span : tau + h;
-            for (i = 0; i < n; i++) {
-                /* a state decaying to zero would pass through subnormal doubles,
-                 * where every operation is ~100x slower: such a value is zero */
-                y[i] = fabs(s->y_new[i]) < DBL_MIN ? 0.0 : s->y_new[i];
-                s->f0[i] = fabs(s->f2[i]) < DBL_MIN ? 0.0 : s->f2[i];
-            }
-            s->n_steps++;
-            if (!last || h >= s->h) s->h = fmin(h * fac, s->h_max);
+            solver_accept(s, y, s->f0, s->f2, h, fac, last);  /* f2 is f at the new y */
         } else {
             s->h = h * fmin(1.0, fac);
             s->n_rejected++;

@@ -122,16 +122,7 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         }
         if (err <= 1.0) {
             t = last ? t1 : t + h;
-            for (i = 0; i < n; i++) {
-                /* A state that decays to zero (the PV filter at night) would pass
-                 * through subnormal doubles, where every operation is ~100x
-                 * slower: such a value is zero, far below atol. */
-                y[i] = fabs(s->y_new[i]) < DBL_MIN ? 0.0 : s->y_new[i];
-                s->k[0][i] = fabs(s->k[6][i]) < DBL_MIN ? 0.0 : s->k[6][i];
-            }
-            s->n_steps++;
-            /* keep the proposal of the last full step, not of a shortened one */
-            if (!last || h >= s->h) s->h = fmin(h * fac, s->h_max);
+            solver_accept(s, y, s->k[0], s->k[6], h, fac, last);  /* FSAL: k7 is k1 */
         } else {
             s->h = h * fmin(1.0, fac);
             s->n_rejected++;

@@ -1,10 +1,13 @@
 /*
- * What both solvers (solver.c, rosenbrock.c) share: the set-up of a Solver.
+ * What both solvers (solver.c, rosenbrock.c) share: the set-up of a Solver and
+ * what an accepted step does.
  * Compiled with the model's config.h in reach, so that SOLVER_ROSENBROCK, where
  * the model defines it, gives the same Solver layout as the solver's own file.
  */
 #include "model.h"
 #include "solver.h"
+#include <float.h>
+#include <math.h>
 
 void solver_init(Solver *s, int n, double rtol, double atol, double h_max,
                  const double *weights) {
@@ -17,4 +20,19 @@ void solver_init(Solver *s, int n, double rtol, double atol, double h_max,
     s->h = 0.0;
     s->n_steps = 0;
     s->n_rejected = 0;
+}
+
+void solver_accept(Solver *s, double *y, double *f, const double *f_new, double h,
+                   double fac, int last) {
+    int i;
+    for (i = 0; i < s->n; i++) {
+        /* A state that decays to zero (the PV filter at night) would pass
+         * through subnormal doubles, where every operation is ~100x slower:
+         * such a value is zero, far below atol. */
+        y[i] = fabs(s->y_new[i]) < DBL_MIN ? 0.0 : s->y_new[i];
+        f[i] = fabs(f_new[i]) < DBL_MIN ? 0.0 : f_new[i];
+    }
+    s->n_steps++;
+    /* keep the proposal of the last full step, not of a shortened one */
+    if (!last || h >= s->h) s->h = fmin(h * fac, s->h_max);
 }
