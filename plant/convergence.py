@@ -67,8 +67,8 @@ def convergence(detailed_fmu: Path, phasor_fmu: Path, T_ramp: float,
         with Plant(phasor_fmu, parameters={"V_0": V0, "T_ramp": T_ramp}, inputs=INPUTS) as p:
             p.set(**UPDATE)
             f, _ = p.sweep(t, {}, SIGNALS)
-        n = len(SIGNALS)
-        errors.append(np.r_[np.abs(d[:, :n] - f).max(axis=0), np.abs(d[:, n] - f[:, 4]).max()])
+        n, mu = len(SIGNALS), SIGNALS.index("mu")
+        errors.append(np.r_[np.abs(d[:, :n] - f).max(axis=0), np.abs(d[:, n] - f[:, mu]).max()])
         ends.append(np.abs(d[-1, :2] - f[-1, :2]))
         dV.append(np.ptp(d[:, n + 1]))
     return Convergence(tuple(eps), np.array(errors), np.array(ends), np.array(dV),

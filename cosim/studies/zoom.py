@@ -548,15 +548,15 @@ def zoom(run: Path, out: Path, settings: ZoomSettings = ZoomSettings(),
     for g, f in folders.items():
         z = zoom_run(f, settings, workers or os.cpu_count() or 1)
         ramps[g] = z.parameters["T_ramp"]
-        label = f"{g} (T_ramp {z.parameters['T_ramp']:g} s)"
-        summaries[label] = summarise(z.table)
-        summaries[f"{g}, without FC switch or limit at the update"] = summarise(clean(z.table))
+        whole, unflagged = summarise(z.table), summarise(clean(z.table))
+        summaries[f"{g} (T_ramp {z.parameters['T_ramp']:g} s)"] = whole
+        summaries[f"{g}, without FC switch or limit at the update"] = unflagged
         z.table.to_csv(out / f"zoom_{g}.csv", index=False)
         files.append(out / f"zoom_{g}.csv")
         # the update where the plants differ most, and the same among the updates
         # without an FC switch or a limit at the update
-        for name, part in ((f"zoom_{g}", z.table), (f"zoom_{g}_clean", clean(z.table))):
-            k = summarise(part)["dmu_worst_interval"] if len(part) else None
+        for name, summary in ((f"zoom_{g}", whole), (f"zoom_{g}_clean", unflagged)):
+            k = summary["dmu_worst_interval"]
             if k is not None:
                 files += plot_zoom(z.replays(k), k, z.cfg.topology, g, out / name)
     text = table_markdown(summaries, settings.window)
