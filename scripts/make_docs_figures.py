@@ -108,10 +108,21 @@ def run(result: str, folder: Path) -> None:
         c = [*c, "--quiet"] if c[3] in ("study", "campaign") else c
         print("$", " ".join(c[2:]), flush=True)
         subprocess.run(c, cwd=ROOT, check=True)
+    record_made(folder)
+
+
+def record_made(folder: Path) -> None:
+    """Leave MADE_BY in a folder this script made: the commit, whether the code
+    differed from it, the date."""
     made = dict(commit=git("rev-parse", "--short=7", "HEAD") or "unknown",
                 dirty=code_changed(ROOT),
                 date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
     (folder / MADE_BY).write_text(json.dumps(made) + "\n")
+
+
+def made_at(p: dict) -> str:
+    """``commit C[ with local changes], DATE`` of a :func:`provenance` record."""
+    return f"commit {p['commit']}{' with local changes' if p['dirty'] else ''}, {p['date']}"
 
 
 def gains_table(run: Path) -> str:
@@ -207,10 +218,8 @@ def header(result: str, folder: Path, machine: str, table: str = "") -> str:
     cmd = "droopmpc " + " ".join(RESULTS[result][0]) + " --out FOLDER"
     if table == "validation.md":
         cmd = f"{cmd}` then `droopmpc validate FOLDER"
-    local = " with local changes" if p["dirty"] else ""
     return (f"<!-- made by scripts/make_docs_figures.py; do not edit -->\n"
-            f"*Made by `{cmd}` at commit {p['commit']}{local}, {p['date']}, on "
-            f"{machine}.*\n\n")
+            f"*Made by `{cmd}` at {made_at(p)}, on {machine}.*\n\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -251,21 +260,16 @@ def main(argv: list[str] | None = None) -> int:
                    "--out", str(folder), *ZOOMS[name][0]]
             print("$", " ".join(cmd[2:]), flush=True)
             subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
-            made = dict(commit=git("rev-parse", "--short=7", "HEAD") or "unknown",
-                        dirty=code_changed(ROOT),
-                        date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d"))
-            (folder / MADE_BY).write_text(json.dumps(made) + "\n")
+            record_made(folder)
     for name, folder in zooms.items():
         for src, fig in ZOOMS[name][1].items():
             shutil.copyfile(folder / src, FIGURES / fig)
-        p, q = provenance(folders["study"]), json.loads((folder / MADE_BY).read_text())
         cmd = " ".join(["droopmpc zoom STUDY --out FOLDER", *ZOOMS[name][0]])
         (GENERATED / f"{name}.md").write_text(
             "<!-- made by scripts/make_docs_figures.py; do not edit -->\n"
-            f"*Made by `droopmpc study --out STUDY` at commit {p['commit']}"
-            f"{' with local changes' if p['dirty'] else ''}, {p['date']}, then `{cmd}` at "
-            f"commit {q['commit']}{' with local changes' if q['dirty'] else ''}, "
-            f"{q['date']}, on {args.machine}.*\n\n" + (folder / "zoom.md").read_text())
+            f"*Made by `droopmpc study --out STUDY` at {made_at(provenance(folders['study']))}"
+            f", then `{cmd}` at {made_at(provenance(folder))}, on {args.machine}.*\n\n"
+            + (folder / "zoom.md").read_text())
         print(f"{name}: from {folder}")
     for result, folder in folders.items():
         if result not in args.only:
