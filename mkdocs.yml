@@ -72,6 +72,7 @@ nav:
   - The controller: controller.md
   - The plant FMU: plant.md
   - Larger microgrids: microgrids.md
+  - Adding a controller: extending.md
   - Runs and campaigns: runs.md
   - Data and forecasts: data.md
   - Benchmarks: benchmarks.md

@@ -34,8 +34,8 @@ import numpy as np
 
 from controller.forecast import Forecaster
 from controller.scenario import ScenarioMPC, ScenarioProblem, ScenarioSettings
-from cosim.config import CONFIGURATIONS, ExperimentConfig, open_data
-from cosim.engine.loop import controller_of, forecast_of
+from cosim.config import ExperimentConfig, configurations, open_data
+from cosim.engine.loop import controller_of, forecast_of, scenarios_of
 
 
 class InPlace(ScenarioProblem):
@@ -95,7 +95,7 @@ def soft_instances(fc: Forecaster, K: int, n: int, seed: int = 11) -> list[tuple
 
 
 def time_soft(cfg: ExperimentConfig, fc: Forecaster, n: int) -> None:
-    K = cfg.scenario.K
+    K = cfg.section("scenario").K
     insts = soft_instances(fc, K, n)
     print(f"{n} night instances (battery at x_min, load above the FC); wall time of the "
           "softened problem's solve, s")
@@ -134,15 +134,16 @@ def main() -> None:
         return
     insts = instances(args.n)
     rows = []
-    variants = [(name, controller_of(cfg, name), CONFIGURATIONS[name], cfg.scenario.K)
-                for name in CONFIGURATIONS]
+    known = configurations()
+    variants = [(name, controller_of(cfg, name), conf, scenarios_of(cfg, name))
+                for name, conf in known.items()]
     if args.levers:
         mg, solver = cfg.microgrid, cfg.solver
-        sc = CONFIGURATIONS["scenario"]
+        sc = known["scenario"]
         for K in (5, 20):
             variants.append((f"scenario, K = {K}", ScenarioMPC(
                 mg, "adaptive", solver, scenario=ScenarioSettings(K=K)), sc, K))
-        K = cfg.scenario.K
+        K = cfg.section("scenario").K
         variants.append(("scenario, robust horizon J", ScenarioMPC(
             mg, "adaptive", solver, scenario=ScenarioSettings(K=K, robust_horizon=mg.J)),
             sc, K))

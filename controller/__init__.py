@@ -1,6 +1,7 @@
 """Operation control: Problem 1 (robust minmax MPC with fixed or adaptive droop gains)."""
 
-from .mpc import Decision, MinmaxMPC
+from .decision import Decision
+from .mpc import MinmaxMPC
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
 from .problem import Problem1
 

@@ -37,8 +37,10 @@ import numpy as np
 
 from microgrid import Topology, check_number, paper
 
-from .mpc import Decision, checked_state
+from .decision import Decision
+from .mpc import checked_state
 from .parameters import MicrogridParameters, ParameterError
+from .registry import Configuration, ControllerType, Section
 
 
 @dataclass(frozen=True)
@@ -143,3 +145,18 @@ class RuleController:
                         solve_time=time.perf_counter() - t0, path="rule",
                         message=f"battery share {share:.3f}, net load {net:.3f} pu",
                         trajectories=traj)
+
+
+CONTROLLER = ControllerType(
+    name="rule",
+    build=lambda c: RuleController(c.microgrid, c.topology, c.settings),
+    configurations=(Configuration("rule", "fixed", "median", "#d62728",
+                                  "rule-based control on the median forecast"),),
+    paths=("rule",), decided=("rule",),
+    section=Section("rule", RuleSettings, {
+        "soc_on": ("1", "[0, soc_off)", "Rule-based control: an FC that is off goes on when "
+                   "the batteries' charge falls below this share of their range "
+                   "[x_min, x_max] (or the forecast net load exceeds what they can deliver)"),
+        "soc_off": ("1", "(soc_on, 1]", "Rule-based control: an FC that is on goes off when "
+                    "the batteries' charge is back at this share; the FCs charge towards it"),
+    }))

@@ -78,7 +78,8 @@ import numpy as np
 
 from microgrid import Topology, check_number, paper
 
-from .mpc import Decision, MinmaxMPC
+from .decision import Decision
+from .mpc import PATHS, MinmaxMPC
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
 from .problem import (
     Builder,
@@ -90,6 +91,7 @@ from .problem import (
     recover_gains,
     stage_cost,
 )
+from .registry import Configuration, ControllerType, Section
 
 RISKS = ("expected", "worst")
 # the softened sharing with adaptive gains: z_i = beta_i shed (the form used) or
@@ -461,3 +463,35 @@ class ScenarioMPC(MinmaxMPC):
         return self.problem.parameter_vector(x0, delta_prev,
                                              np.minimum(w["w_PV"], self.params.p_PV_max),
                                              w["w_L"])
+
+
+def _check(sc: ScenarioSettings, sections) -> None:
+    """[scenario] against the draws and the horizon it plans over."""
+    n, J = sections["forecast"].n_scenarios, sections["microgrid"].J
+    if n < sc.K:
+        raise ValueError(f"[scenario] K = {sc.K} must not exceed the scenarios drawn, "
+                         f"[forecast] n_scenarios = {n}")
+    if sc.robust_horizon > J:
+        raise ValueError(f"[scenario] robust_horizon = {sc.robust_horizon} must not exceed "
+                         f"the horizon [microgrid] J = {J}")
+
+
+CONTROLLER = ControllerType(
+    name="scenario",
+    build=lambda c: ScenarioMPC(c.microgrid, gains=c.configuration.gains, settings=c.solver,
+                                topology=c.topology, scenario=c.settings),
+    configurations=(
+        Configuration("scenario", "adaptive", "scenarios", "#8c564b",
+                      "the multi-scenario MPC with adaptive gains"),
+        Configuration("scenario_fixed", "fixed", "scenarios", "#e377c2",
+                      "the multi-scenario MPC with fixed gains"),
+    ),
+    # the same backends and fallbacks as Problem 1's MPC
+    paths=PATHS, decided=("optimal",),
+    section=Section("scenario", ScenarioSettings, {
+        "K": ("1", "[1, 1000]", "Scenario MPC: scenarios planned with, the first K of "
+              "the [forecast] draws (so at most n_scenarios)"),
+        "robust_horizon": ("1", "[1, 48]", "Scenario MPC: steps whose inputs all scenarios "
+                           "share, at most [microgrid] J; each scenario has its own after"),
+    }),
+    check=_check, scenarios=lambda sc: sc.K)

@@ -56,10 +56,11 @@ def warn_unsolved(name: str, m: dict, run_dir: Path) -> None:
     """Say on stderr when steps were not solved as planned (the run still completed),
     and name the steps a time limit cut short: their plans depend on the machine's
     speed, so a re-run or a resume may not reproduce them bit for bit."""
-    from .engine.schema import DECIDED, PATHS
+    from .engine.schema import decided
+    from .engine.schema import paths as known
 
     paths = m.get("paths", {})
-    fell = {p: paths[p] for p in PATHS if p not in DECIDED and paths.get(p)}
+    fell = {p: paths[p] for p in known() if p not in decided() and paths.get(p)}
     if fell:
         total = sum(paths.values())
         detail = ", ".join(f"{p}: {n}" for p, n in fell.items())
@@ -234,20 +235,19 @@ def cmd_ramps(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
-    from .config import CONFIGURATIONS
+    from .config import configurations
+
+    known = configurations()
 
     p = argparse.ArgumentParser(prog="droopmpc", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one closed-loop run")
-    r.add_argument("--gains", choices=tuple(CONFIGURATIONS),
+    r.add_argument("--gains", choices=tuple(known), metavar="CONFIGURATION",
                    help="the configuration (required for a new run; with --resume it "
-                        "must be the run's): the paper's adaptive or fixed gains, or a "
-                        "baseline with adaptive gains planning for the scenarios' median "
-                        "(adaptive_ce) or the realised values (adaptive_prescient), "
-                        "rule-based control (rule), or the multi-scenario MPC with "
-                        "adaptive or fixed gains (scenario, scenario_fixed)")
+                        "must be the run's): " + "; ".join(f"{c.name}, {c.summary}"
+                                                           for c in known.values()))
     r.add_argument("--hours", type=float, default=None,
                    help="override [run] hours (with --resume: extend or shorten the run)")
     r.add_argument("--out", required=True, help="run folder")

@@ -23,15 +23,14 @@ from __future__ import annotations
 import tomllib
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import pandas as pd
 
 from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.data import MicrogridData
 from controller.forecast import ForecastSettings
-from controller.rule import RuleSettings
-from controller.scenario import ScenarioSettings
+from controller.registry import Configuration, RegistryError, registry
 from controller.sources import OFFSET, DataError, PVSystem, Source, check_time_zone, file_digest
 from microgrid import PAPER_KEYS, Topology, check_number, paper
 from plant.generate import check_buildable
@@ -40,33 +39,13 @@ from plant.parameters import INPUTS, PlantDynamics, check_microgrid
 from .errors import ConfigError
 
 
-class Configuration(NamedTuple):
-    """What a configuration name stands for: the controller (``minmax``: Problem 1,
-    :class:`controller.MinmaxMPC`; ``scenario``: :class:`controller.scenario.ScenarioMPC`;
-    ``rule``: :class:`controller.rule.RuleController`), its droop gains and the
-    forecast it plans with (:meth:`controller.forecast.Forecaster.bounds`, or
-    ``scenarios``: the first ``[scenario] K`` of the forecaster's draws)."""
-
-    controller: str
-    gains: str
-    forecast: str
-
-
-# the configurations a run can have (run.json "gains", droopmpc run --gains). The
-# paper's two; two baselines that are the same Problem 1 with degenerate bounds:
-# certainty equivalence (the scenarios' median) and perfect foresight; the
-# rule-based control most microgrids run (on the median forecast); and the
-# multi-scenario MPC with adaptive or fixed gains. Every one sees the same plant,
-# data and forecast draws (the same seeds)
-CONFIGURATIONS = {
-    "adaptive": Configuration("minmax", "adaptive", "interval"),
-    "fixed": Configuration("minmax", "fixed", "interval"),
-    "adaptive_ce": Configuration("minmax", "adaptive", "median"),
-    "adaptive_prescient": Configuration("minmax", "adaptive", "prescient"),
-    "rule": Configuration("rule", "fixed", "median"),
-    "scenario": Configuration("scenario", "adaptive", "scenarios"),
-    "scenario_fixed": Configuration("scenario", "fixed", "scenarios"),
-}
+def configurations() -> dict[str, Configuration]:
+    """The configurations a run can have (run.json "gains", droopmpc run --gains),
+    each declared by its controller's module (:mod:`controller.registry`): the
+    paper's two, the baselines of Problem 1, rule-based control and the
+    multi-scenario MPC, and whatever a user's package registers. Every one sees the
+    same plant, data and forecast draws (the same seeds)."""
+    return registry().configurations
 
 
 @dataclass(frozen=True)
@@ -269,12 +248,13 @@ class CampaignSettings:
                               "whole number of minutes (window folders are named "
                               "YYYYmmddTHHMM)")
         names = self.configurations
-        bad = [c for c in names if not isinstance(c, str) or c not in CONFIGURATIONS]
+        known = _registered()
+        bad = [c for c in names if not isinstance(c, str) or c not in known]
         if not names or bad or len(set(names)) != len(names):
             what = (f"has unknown {', '.join(map(repr, bad))}" if bad else
                     "is empty" if not names else "names one twice")
             raise ConfigError(f"[campaign] configurations {what}; allowed: a list of "
-                              f"distinct names from {', '.join(CONFIGURATIONS)}")
+                              f"distinct names from {', '.join(known)}")
 
     def _check_starts(self) -> None:
         """``starts``: whole minutes, each once, and not beside start/windows/stride
@@ -325,9 +305,32 @@ class CampaignSettings:
                 f"{self.stride_hours:g} h from {self.start}")
 
 
-SECTIONS = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
-            "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings,
-            "rule": RuleSettings, "scenario": ScenarioSettings, "campaign": CampaignSettings}
+def _registered() -> dict[str, Configuration]:
+    """configurations(), or a ConfigError naming the declaration that is refused."""
+    try:
+        return configurations()
+    except RegistryError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+# the sections every configuration has; the controllers' own come between solver
+# and campaign (sections())
+CORE = {"run": RunSettings, "microgrid": MicrogridParameters, "plant": PlantSettings,
+        "data": DataSettings, "forecast": ForecastSettings, "solver": SolverSettings}
+
+
+def controller_sections() -> dict[str, type]:
+    """The controllers' sections (``[rule]``, ``[scenario]``, a user's): name ->
+    settings dataclass, in the registry's order."""
+    try:
+        return {n: s.settings for n, s in registry().sections.items()}
+    except RegistryError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def sections() -> dict[str, type]:
+    """Every section of an experiment TOML, in the order it is written."""
+    return {**CORE, **controller_sections(), "campaign": CampaignSettings}
 
 
 def _load_toml(path: str | Path) -> dict[str, Any]:
@@ -355,21 +358,23 @@ class ExperimentConfig:
     data: DataSettings = field(default_factory=DataSettings)
     forecast: ForecastSettings = field(default_factory=ForecastSettings)
     solver: SolverSettings = field(default_factory=SolverSettings)
-    rule: RuleSettings = field(default_factory=RuleSettings)
-    scenario: ScenarioSettings = field(default_factory=ScenarioSettings)
     campaign: CampaignSettings = field(default_factory=CampaignSettings)
+    # the controllers' own sections, by name (controller_sections()); one not
+    # given takes its defaults
+    controllers: dict[str, Any] = field(default_factory=dict, hash=False)
     # the grid-forming units: [[microgrid.unit]] tables, or the paper's two units
     topology: Topology = field(default_factory=paper)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ExperimentConfig:
-        unknown = sorted(set(data) - set(SECTIONS))
+        every = sections()
+        unknown = sorted(set(data) - set(every))
         if unknown:
             raise ConfigError(f"unknown section(s) {', '.join(f'[{u}]' for u in unknown)}; "
-                              f"allowed: {', '.join(f'[{s}]' for s in SECTIONS)}")
+                              f"allowed: {', '.join(f'[{s}]' for s in every)}")
         parts: dict[str, Any] = {}
         tables, shorthand = None, {}
-        for name, klass in SECTIONS.items():
+        for name, klass in every.items():
             table = data.get(name, {})
             if not isinstance(table, dict):
                 raise ConfigError(f"[{name}] must be a table")
@@ -406,14 +411,27 @@ class ExperimentConfig:
                     raise ConfigError(f"[{name}] {key} must be {what}, got {value!r}")
             try:
                 parts[name] = klass(**table)
-            except (ParameterError, DataError, ConfigError) as exc:
+            except (ValueError, TypeError) as exc:  # each section's own checks
                 msg = str(exc)
                 raise ConfigError(msg if msg.startswith("[") else f"[{name}] {msg}") from None
-        return cls(**parts, topology=_topology(tables, shorthand))
+        own = {n: parts.pop(n) for n in controller_sections()}
+        return cls(**parts, controllers=own, topology=_topology(tables, shorthand))
 
     def __post_init__(self) -> None:
         """Checks across sections: everything that depends on the MPC interval dT,
         and the plant values the FMU itself would refuse."""
+        own = controller_sections()
+        given = dict(self.controllers)
+        bad = sorted(set(given) - set(own))
+        if bad:
+            raise ConfigError(f"unknown controller section(s) {', '.join(bad)}; registered: "
+                              f"{', '.join(own) or 'none'}")
+        for name, klass in own.items():
+            given.setdefault(name, klass())
+            if not isinstance(given[name], klass):
+                raise ConfigError(f"[{name}] must be a {klass.__name__}, got "
+                                  f"{type(given[name]).__name__}")
+        object.__setattr__(self, "controllers", {n: given[n] for n in own})
         mg, rs = self.microgrid, self.run
         n = rs.hours / mg.dT
         if abs(n - round(n)) > 1e-9:
@@ -430,13 +448,13 @@ class ExperimentConfig:
             raise ConfigError(f"[campaign] window_hours = {self.campaign.window_hours!r} "
                               "must be a whole number of MPC intervals ([microgrid] dT = "
                               f"{mg.dT:g} h)")
-        sc = self.scenario
-        if self.forecast.n_scenarios < sc.K:
-            raise ConfigError(f"[scenario] K = {sc.K} must not exceed the scenarios drawn, "
-                              f"[forecast] n_scenarios = {self.forecast.n_scenarios}")
-        if sc.robust_horizon > mg.J:
-            raise ConfigError(f"[scenario] robust_horizon = {sc.robust_horizon} must not "
-                              f"exceed the horizon [microgrid] J = {mg.J}")
+        every = {name: self.section(name) for name in sections()}
+        for t in registry().types:  # each controller's settings against the rest
+            if t.check is not None and t.section is not None:
+                try:
+                    t.check(self.controllers[t.section.name], every)
+                except ValueError as exc:
+                    raise ConfigError(str(exc)) from None
         if rs.fine_window > mg.interval_s:
             raise ConfigError(f"[run] fine_window = {rs.fine_window!r} must not exceed the "
                               f"{mg.interval_s:g} s MPC interval")
@@ -466,6 +484,17 @@ class ExperimentConfig:
                                      f"{var} (at least {declared.lo:g})")
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
+
+    def section(self, name: str) -> Any:
+        """The settings of the section ``name``: ``run``, ..., ``campaign``, or a
+        controller's own (``rule``, ``scenario``, a user's)."""
+        if name in CORE or name == "campaign":
+            return getattr(self, name)
+        try:
+            return self.controllers[name]
+        except KeyError:
+            raise ConfigError(f"no section [{name}]; sections: "
+                              f"{', '.join(sections())}") from None
 
     @property
     def steps(self) -> int:
@@ -513,7 +542,7 @@ class ExperimentConfig:
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every setting written out, the units as ``[[microgrid.unit]]`` tables."""
-        out = {name: asdict(getattr(self, name)) for name in SECTIONS}
+        out = {name: asdict(self.section(name)) for name in sections()}
         out["data"] = {k: v for k, v in out["data"].items() if v is not None}
         out["microgrid"]["unit"] = self.topology.to_tables()
         return out

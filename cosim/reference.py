@@ -2,9 +2,10 @@
 default, allowed range and meaning.
 
 The keys and their defaults are read from the settings dataclasses
-(:data:`cosim.config.SECTIONS` and the unit records of :data:`microgrid.KINDS`),
+(:func:`cosim.config.sections` and the unit records of :data:`microgrid.KINDS`),
 the plant's units, ranges and descriptions from the FMU's declarations
-(:mod:`plant.parameters`). What is written here is the rest: each other key's
+(:mod:`plant.parameters`), a controller's keys from its own declaration
+(:class:`controller.registry.Section`). What is written here is the rest: each other key's
 unit, its range as the checks enforce it and its meaning. ``tests/test_reference.py``
 holds the two together: the keys listed are exactly those ``droopmpc config``
 prints, and every range is probed against the checks (values just outside are
@@ -19,10 +20,11 @@ from __future__ import annotations
 
 from dataclasses import MISSING, dataclass, fields
 
+from controller.registry import registry
 from microgrid import KINDS
 from plant.parameters import LIMITS, STORAGE_PARAMETERS, UNIT_PARAMETERS, PlantDynamics
 
-from .config import CONFIGURATIONS, SECTIONS, DataSettings, ExperimentConfig
+from .config import DataSettings, ExperimentConfig, configurations, sections
 
 UNIT_SECTION = "microgrid.unit"
 # the keys of a PV file that a load file does not have
@@ -158,19 +160,6 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
                       "among the optima with the same FC commitment"),
         "options": ("-", "-", "A table of options passed to the backend, checked by it"),
     },
-    "rule": {
-        "soc_on": ("1", "[0, soc_off)", "Rule-based control: an FC that is off goes on when "
-                   "the batteries' charge falls below this share of their range "
-                   "[x_min, x_max] (or the forecast net load exceeds what they can deliver)"),
-        "soc_off": ("1", "(soc_on, 1]", "Rule-based control: an FC that is on goes off when "
-                    "the batteries' charge is back at this share; the FCs charge towards it"),
-    },
-    "scenario": {
-        "K": ("1", "[1, 1000]", "Scenario MPC: scenarios planned with, the first K of "
-              "the [forecast] draws (so at most n_scenarios)"),
-        "robust_horizon": ("1", "[1, 48]", "Scenario MPC: steps whose inputs all scenarios "
-                           "share, at most [microgrid] J; each scenario has its own after"),
-    },
     "campaign": {
         "start": ("date", "a whole minute inside the data", "Start of the first window"),
         "windows": ("1", "[1, 10000]", "Number of windows"),
@@ -178,7 +167,7 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
                          "intervals"),
         "stride_hours": ("h", "(0, 87600]", "Time from one window's start to the next, a "
                          "whole number of minutes"),
-        "configurations": ("-", "list of: " + " | ".join(CONFIGURATIONS),
+        "configurations": ("-", "list of the registered configurations",
                            "The configurations run in every window"),
         "bootstrap_seed": ("1", "[0, 9223372036854775807]", "Seed of the bootstrap "
                            "resampling of the summary's intervals"),
@@ -229,16 +218,21 @@ def keys() -> list[Key]:
     cfg = ExperimentConfig()
     out: list[Key] = []
     declared = PlantDynamics.declared()
-    for section, cls in SECTIONS.items():
-        value = getattr(cfg, section)
+    own = registry().sections
+    for section, cls in sections().items():
+        value = cfg.section(section)
         for f in fields(cls):
             if section == "data" and f.name in DataSettings.TABLES:
                 continue  # its own table, listed below
             if section == "plant":
                 d = declared[f.name]
                 unit, rng, meaning = _from_declared(d, d.description)
+            elif section in own:
+                unit, rng, meaning = own[section].keys[f.name]
             else:
                 unit, rng, meaning = _TEXT[section][f.name]
+            if (section, f.name) == ("campaign", "configurations"):
+                rng = "list of: " + " | ".join(configurations())
             out.append(Key(section, f.name, getattr(value, f.name), unit, rng, meaning))
     for name, cls in DataSettings.TABLES.items():
         section = f"data.{name}"

@@ -2,16 +2,20 @@
 
 ``{{ configuration_reference }}`` becomes every key of an experiment TOML
 (:func:`cosim.reference.markdown`); ``{{ fmu_variables }}`` becomes the
-variable table of the paper's FMU, read from its modelDescription.xml. Made at
-build time, neither can drift from the code it describes.
+variable table of the paper's FMU, read from its modelDescription.xml;
+``{{ controllers }}`` becomes the registered controllers with their
+configurations (:mod:`controller.registry`). Made at build time, none can drift
+from the code it describes.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from fmpy import read_model_description
 
+from controller.registry import registry
 from cosim.reference import markdown
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -31,9 +35,30 @@ def fmu_variables(path: Path = MODEL_DESCRIPTION) -> str:
     return "\n".join(rows) + "\n"
 
 
+def controllers() -> str:
+    """Each registered controller: where it is declared, the first paragraph of its
+    module's docstring, its configurations, decision paths and section."""
+    out = []
+    for t in registry().types:
+        module = sys.modules.get(t.origin)
+        doc = (module.__doc__ or "").strip().split("\n\n")[0] if module else ""
+        section = f"`[{t.section.name}]`" if t.section else "none"
+        out += [f"### `{t.name}`", "", f"Declared in `{t.origin}`. " + " ".join(doc.split()),
+                "", f"Decision paths: {', '.join(f'`{p}`' for p in t.paths)} (decided as "
+                f"intended: {', '.join(f'`{p}`' for p in t.decided)}). Section: {section}.",
+                "", "| configuration | gains | plans with | colour | what it is |",
+                "|---|---|---|---|---|"]
+        out += [f"| `{c.name}` | {c.gains} | {c.forecast} | `{c.colour}` | {c.summary} |"
+                for c in t.configurations]
+        out.append("")
+    return "\n".join(out)
+
+
 def on_page_markdown(markdown_text: str, **_) -> str:
     if "{{ configuration_reference }}" in markdown_text:
         markdown_text = markdown_text.replace("{{ configuration_reference }}", markdown())
     if "{{ fmu_variables }}" in markdown_text:
         markdown_text = markdown_text.replace("{{ fmu_variables }}", fmu_variables())
+    if "{{ controllers }}" in markdown_text:
+        markdown_text = markdown_text.replace("{{ controllers }}", controllers())
     return markdown_text

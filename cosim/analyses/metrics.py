@@ -17,7 +17,7 @@ import pandas as pd
 
 from ..config import ExperimentConfig
 from ..engine.folders import RunFolder
-from ..engine.schema import DECIDED, RunSchema
+from ..engine.schema import RunSchema, decided
 
 TOL = 1e-6  # pu: what counts as a limit violation in the plant
 REF_TOL = 1e-12  # pu: a reference this close to a threshold has reached it
@@ -188,7 +188,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "solve_time_max_s": float(solve.max()),
         "gap_max": float(np.nanmax(steps["gap"])) if steps["gap"].notna().any() else None,
         "paths": {str(k): int(v) for k, v in steps["path"].value_counts().items()},
-        "fallback_steps": int(np.sum(~steps["path"].isin(DECIDED))),
+        "fallback_steps": int(np.sum(~steps["path"].isin(decided()))),
         # optimal steps whose tie-break stage failed: the optimum's own plan applied
         "tie_break_failed_steps": int(np.sum(steps["tie_break"] == "failed")),
         "infeasible_steps": int(np.sum(steps["path"].isin(["soft", "shifted", "heuristic"]))),

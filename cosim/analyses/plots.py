@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from ..config import ExperimentConfig
+from ..config import ExperimentConfig, configurations
 from ..engine.folders import RunFolder
 from ..engine.schema import RunSchema
 from .windows import bootstrap_ci, end_state_valued, paired, runs_of
@@ -211,9 +211,11 @@ def plot_study(folders: dict[str, RunFolder], cfg: ExperimentConfig, out: Path) 
     return save(fig, out / "study")
 
 
-CAMPAIGN_COLOURS = {"adaptive": "#1f77b4", "adaptive_ce": "#2ca02c",
-                    "adaptive_prescient": "#9467bd", "fixed": "#ff7f0e", "rule": "#d62728",
-                    "scenario": "#8c564b", "scenario_fixed": "#e377c2"}
+def colour_of(configuration: str) -> str:
+    """The campaign figures' colour of a configuration, as its controller declares
+    it (controller.registry); grey for one no longer registered."""
+    c = configurations().get(configuration)
+    return c.colour if c is not None else "0.3"
 
 
 def plot_reliability(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
@@ -239,7 +241,7 @@ def plot_reliability(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
                                               else (v.mean(), v.mean()) for v in (fc, y))
                 ax.errorbar(fc.mean(), y.mean(), xerr=[[fc.mean() - x_lo], [x_hi - fc.mean()]],
                             yerr=[[y.mean() - y_lo], [y_hi - y.mean()]], fmt="o", ms=3,
-                            capsize=2, lw=0.8, color=CAMPAIGN_COLOURS.get(g, "0.3"),
+                            capsize=2, lw=0.8, color=colour_of(g),
                             label=f"{g} ({len(runs)} windows)")
             ax.set_xlabel("FC energy per window, end state valued (pu h)")
             ax.set_ylabel(label)
@@ -268,7 +270,7 @@ def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
             for g in confs if "fixed" in cfg.campaign.configurations else ():
                 pv, a, f = paired(outcomes, g, key)
                 if len(pv):
-                    ax.scatter(pv, a - f, s=6, color=CAMPAIGN_COLOURS.get(g, "0.3"),
+                    ax.scatter(pv, a - f, s=6, color=colour_of(g),
                                label=f"{g} − fixed ({len(pv)} windows)", lw=0)
             ax.set_ylabel(label)
         axes[-1].set_xlabel("PV available in the window (pu h)")

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from ..config import ExperimentConfig
-from ..engine.schema import PATHS
+from ..engine.schema import paths
 
 BOOTSTRAP_RESAMPLES = 10_000
 # the head of windows.csv; the flattened metrics follow
@@ -56,7 +56,7 @@ def flatten(m: dict, prefix: str = "") -> dict[str, Any]:
     for key, value in m.items():
         name = f"{prefix}{key}"
         if key == "paths" and not prefix:  # every path, so the columns never depend on luck
-            for p in PATHS:
+            for p in paths():
                 out[f"paths.{p}"] = int(value.get(p, 0))
         elif isinstance(value, dict):
             out.update(flatten(value, f"{name}."))

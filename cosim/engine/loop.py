@@ -34,15 +34,13 @@ from pathlib import Path
 
 import numpy as np
 
-from controller import MinmaxMPC
 from controller.data import MicrogridData
 from controller.forecast import Forecaster
-from controller.rule import RuleController
-from controller.scenario import ScenarioMPC
+from controller.registry import Configuration, Context, Controller, RegistryError, registry
 from plant import Plant
 from plant.build import build_fmu
 
-from ..config import CONFIGURATIONS, Configuration, ExperimentConfig, open_data
+from ..config import ExperimentConfig, configurations, open_data
 from ..errors import Interrupted, RunFolderError
 from . import policy
 from .folders import RunFolder, io_message
@@ -53,9 +51,6 @@ from .signals import Stop, stop_on_signals
 Finish = Callable[[RunFolder, ExperimentConfig], None]
 # steps whose realised PV and load are evaluated together (a week of 30-min steps)
 REALISED_BLOCK = 336
-# what decides the inputs at each step: solve(x0, delta_prev, **forecast) -> Decision,
-# plan_state() / restore_plan(state) for checkpoints
-Controller = MinmaxMPC | ScenarioMPC | RuleController
 
 
 @dataclass
@@ -96,41 +91,55 @@ class Setup:
     mpc: Controller
     fmu: Path
     grid: np.ndarray
+    configuration: Configuration
+    scenarios: int  # the forecast draws a "scenarios" configuration plans with
 
 
 def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
     """Build data, forecasts, MPC and FMU: every check of the request happens here."""
-    if gains not in CONFIGURATIONS:
-        raise RunFolderError(f"--gains must be one of {', '.join(CONFIGURATIONS)}, "
-                             f"got {gains!r}")
+    known = configurations()
+    if gains not in known:
+        raise RunFolderError(f"--gains must be one of {', '.join(known)}, got {gains!r}")
     mg = cfg.microgrid
     data = open_data(cfg.data)
     forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
     mpc = controller_of(cfg, gains)
     return Setup(cfg, gains, data, forecaster, mpc, build_fmu(topology=cfg.topology),
-                 comm_grid(cfg.run, mg.interval_s))
+                 comm_grid(cfg.run, mg.interval_s), known[gains], scenarios_of(cfg, gains))
 
 
+def _settings(cfg: ExperimentConfig, name: str):
+    """(the controller type of the configuration ``name``, its section's settings)."""
+    t = registry().type_of(name)
+    return t, (cfg.section(t.section.name) if t.section is not None else None)
 
 
 def controller_of(cfg: ExperimentConfig, name: str) -> Controller:
-    """The controller of the configuration ``name`` (cosim.config.CONFIGURATIONS)."""
-    conf = CONFIGURATIONS[name]
-    mg, topo = cfg.microgrid, cfg.topology
-    if conf.controller == "rule":
-        return RuleController(mg, topo, cfg.rule)
-    if conf.controller == "scenario":
-        return ScenarioMPC(mg, gains=conf.gains, settings=cfg.solver, topology=topo,
-                           scenario=cfg.scenario)
-    return MinmaxMPC(mg, gains=conf.gains, settings=cfg.solver, topology=topo)
+    """The controller of the configuration ``name`` (controller.registry), built by
+    its own declaration from the microgrid, the solver settings and its section."""
+    t, settings = _settings(cfg, name)
+    try:
+        return t.build(Context(registry().configuration(name), cfg.microgrid, cfg.topology,
+                               cfg.solver, settings))
+    except RegistryError as exc:
+        raise RunFolderError(str(exc)) from None
+
+
+def scenarios_of(cfg: ExperimentConfig, name: str) -> int:
+    """How many forecast draws the configuration ``name`` plans with (0 unless its
+    forecast is ``scenarios``)."""
+    t, settings = _settings(cfg, name)
+    if registry().configuration(name).forecast != "scenarios":
+        return 0
+    return int(t.scenarios(settings))
 
 
 def forecast_of(forecaster: Forecaster, k: int, conf: Configuration, K: int
                 ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
     """(what the controller's solve takes, the bounds steps.csv records) at step k:
-    the same bounds for Problem 1 and the rules; for the scenario MPC the first K
-    scenarios, and their envelope as the bounds."""
+    the configuration's bounds (:meth:`Forecaster.bounds`), or for a ``scenarios``
+    configuration the first K scenarios and their envelope as the bounds."""
     if conf.forecast != "scenarios":
         b = forecaster.bounds(k, conf.forecast)
         return b, b
@@ -186,7 +195,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                                         setup.grid)
     mg = cfg.microgrid
     K, J, L = cfg.steps, mg.J, mg.interval_s
-    conf = CONFIGURATIONS[setup.gains]
+    conf = setup.configuration
     plant: Plant | None = None
     k0 = k = 0
     topo = cfg.topology
@@ -222,7 +231,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             x_k = (dict(zip(bats, plant.get_vector(schema.soc), strict=True))
                    if plant is not None else topo.x0())
             c0 = clock()
-            f, b = forecast_of(forecaster, k, conf, cfg.scenario.K)
+            f, b = forecast_of(forecaster, k, conf, setup.scenarios)
             c1 = clock()
             d = mpc.solve(x0={n: float(v) for n, v in x_k.items()},
                           delta_prev={n: int(v) for n, v in delta_prev.items()}, **f)

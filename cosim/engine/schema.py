@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from controller.mpc import TIE_BREAK
+from controller.decision import TIE_BREAK
+from controller.registry import registry
 from microgrid import paper
 
 
@@ -111,11 +112,18 @@ def reference(name: str) -> str:
 
 
 BOUND_KEYS = ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")
-# how a step's inputs came about (controller.mpc.Decision.path): the MPC's paths,
-# then the rule-based controller's one
-PATHS = ("optimal", "time_limit", "work_limit", "soft", "shifted", "heuristic", "rule")
-# the paths of a step decided as its controller intends (no fallback, no limit hit)
-DECIDED = ("optimal", "rule")
+
+
+def paths() -> tuple[str, ...]:
+    """How a step's inputs may have come about (controller.decision.Decision.path): every
+    registered controller's paths (controller.registry), each once."""
+    return registry().paths
+
+
+def decided() -> tuple[str, ...]:
+    """The paths of a step decided as its controller intends (no fallback, no limit
+    hit)."""
+    return registry().decided
 
 
 def _paper() -> RunSchema:
@@ -168,7 +176,7 @@ def check_steps(df: pd.DataFrame, J: int, name: str = "steps.csv", *,
         row = int(np.argmax(k != np.arange(len(k))))
         raise TableError(f"{name} is damaged or mixes runs: data row {row + 1} has k = "
                          f"{k[row]:g}, expected {row}")
-    for col, allowed in (("path", PATHS), ("tie_break", TIE_BREAK)):
+    for col, allowed in (("path", paths()), ("tie_break", TIE_BREAK)):
         bad = ~df[col].isin(allowed)
         if bad.any():
             row = int(np.argmax(bad.to_numpy()))
