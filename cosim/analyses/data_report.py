@@ -21,7 +21,7 @@ from controller.forecast import window
 
 from ..config import ExperimentConfig, open_data
 from ..errors import UserError
-from .plots import COLOURS, STYLE
+from .plots import COLOURS, STYLE, save_as
 
 HOURS_PER_YEAR = 8760.0
 WEEK_H = 168.0
@@ -102,7 +102,6 @@ def report(cfg: ExperimentConfig, figure: Path) -> str:
         ax.set_ylim(0, 1.3 * max(cap, float(w_pv.max()), float(w_l.max())))
         ax.legend(loc="upper left", ncol=3)
         fig.tight_layout()
-        fig.savefig(figure)
-        plt.close(fig)
+    save_as(fig, Path(figure))
     lines.append(f"figure: {figure}")
     return "\n".join(lines)

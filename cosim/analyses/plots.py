@@ -20,7 +20,11 @@ from .windows import bootstrap_ci, end_state_valued, paired, runs_of
 
 STYLE = {"font.size": 7, "axes.titlesize": 7, "axes.labelsize": 7, "legend.fontsize": 6,
          "xtick.labelsize": 6, "ytick.labelsize": 6, "lines.linewidth": 0.8,
-         "axes.linewidth": 0.5, "legend.frameon": False, "savefig.dpi": 300}
+         "axes.linewidth": 0.5, "legend.frameon": False}
+# every figure's resolution, given to savefig itself (save_as): a style's
+# "savefig.dpi" would no longer apply once its rc_context had closed, and most
+# figures are saved after it. A 3.5-in column figure is about 1600 px wide
+DPI = 500
 REGION_COLOURS = {"I": "#e8e8e8", "II": "#fff2cc", "III": "#dcefdc"}
 COLOURS = {"F": "#1f77b4", "B": "#d62728", "PV": "#ff7f0e", "L": "#555555"}
 
@@ -151,11 +155,17 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
 
 
 def save(fig, base: Path) -> list[Path]:
-    paths = [base.with_suffix(".png"), base.with_suffix(".pdf")]
+    """Write ``fig`` as ``base``.png and ``base``.pdf (:func:`save_as`)."""
+    return save_as(fig, base.with_suffix(".png"), base.with_suffix(".pdf"))
+
+
+def save_as(fig, *paths: Path) -> list[Path]:
+    """Write ``fig`` to each path, in the format of its suffix, at :data:`DPI`, and
+    close it: every figure of droopmpc is written here."""
     for p in paths:
-        fig.savefig(p, bbox_inches="tight")
+        fig.savefig(p, dpi=DPI, bbox_inches="tight")
     plt.close(fig)
-    return paths
+    return list(paths)
 
 
 def plot_run(folder: RunFolder, cfg: ExperimentConfig) -> list[Path]:
@@ -251,9 +261,7 @@ def plot_reliability(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
         if handles:
             fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
                        ncol=min(len(handles), 4))
-        fig.savefig(path, bbox_inches="tight")
-        plt.close(fig)
-    return [path]
+    return save_as(fig, path)
 
 
 def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
@@ -281,6 +289,4 @@ def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
         if handles:  # below the axes, clear of the points
             fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0),
                        ncol=1, markerscale=2)
-        fig.savefig(path, bbox_inches="tight")
-        plt.close(fig)
-    return [path]
+    return save_as(fig, path)
