@@ -9,6 +9,8 @@ exclude_docs: |
 
 theme:
   name: material
+  # the system's fonts: no request to a font host, so a page is whole offline
+  font: false
   features:
     - navigation.sections
     - navigation.top
@@ -33,9 +35,11 @@ markdown_extensions:
       base_path: ["."]
       check_paths: true
 
+# MathJax from the site itself (scripts/docs_hooks.py copies it in from the
+# django-static-mathjax package), so the maths renders offline
 extra_javascript:
   - javascripts/mathjax.js
-  - https://cdn.jsdelivr.net/npm/mathjax@3/es5/tex-mml-chtml.js
+  - javascripts/mathjax/tex-chtml.js
 
 plugins:
   - search
@@ -44,7 +48,11 @@ plugins:
         python:
           paths: ["."]
           options:
-            docstring_style: sphinx
+            # the code's docstrings: NumPy sections, Sphinx roles in the text
+            # (scripts/griffe_roles.py makes those links or code)
+            docstring_style: numpy
+            extensions:
+              - scripts/griffe_roles.py:SphinxRoles
             show_source: false
             show_root_heading: true
             members_order: source

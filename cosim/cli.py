@@ -1,7 +1,7 @@
 """droopmpc: run, compare and inspect the adaptive-droop minmax MPC co-simulation.
 
   droopmpc study --out DIR [--hours H] [--config F] [--resume | --restart]
-  droopmpc run --gains adaptive|fixed|rule|scenario|... --out DIR [--hours H]
+  droopmpc run --gains CONFIGURATION --out DIR [--hours H]
                [--config F]
   droopmpc run --out DIR --resume [--hours H]   continue a stopped run (or extend it)
   droopmpc run --gains G --out DIR --restart    discard an incomplete run, start over
@@ -12,6 +12,8 @@
   droopmpc config                            print the default configuration (TOML)
   droopmpc build-fmu [--config F]            build the plant FMU (of F's topology), print its path
   droopmpc validate DIR                      synchronized-motion check of a saved run
+  droopmpc zoom DIR --out DIR [--intervals 1,5-8] [--window S] [--T-ramp S] [--workers N]
+                    a saved run's updates through the phasor and the detailed plant
   droopmpc sensitivity --out DIR             gain / filter / reactance sweep of the plant
   droopmpc ramps --out DIR [--quick]         how long an update's ramp (T_ramp) should be
 """

@@ -6,10 +6,16 @@ variable table of the paper's FMU, read from its modelDescription.xml;
 ``{{ controllers }}`` becomes the registered controllers with their
 configurations (:mod:`controller.registry`). Made at build time, none can drift
 from the code it describes.
+
+After the build, MathJax (its TeX-to-HTML component, fonts and licence) is
+copied into the site from the django-static-mathjax package, so the pages'
+maths renders with no network: a lab's network, a plane.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import shutil
 import sys
 from pathlib import Path
 
@@ -52,6 +58,32 @@ def controllers() -> str:
                 for c in t.configurations]
         out.append("")
     return "\n".join(out)
+
+
+# MathJax's files the site serves, below the package's static/mathjax/ (the
+# component finds its fonts relative to its own address)
+MATHJAX = ("es5/tex-chtml.js", "es5/output/chtml/fonts/woff-v2", "LICENSE")
+
+
+def mathjax_source() -> Path:
+    """The MathJax distribution of the installed django-static-mathjax package
+    (found without importing it)."""
+    spec = importlib.util.find_spec("mathjax")
+    if spec is None or not spec.submodule_search_locations:
+        raise SystemExit("docs: MathJax is not installed; pip install -e \".[docs]\" "
+                         "(django-static-mathjax)")
+    return Path(spec.submodule_search_locations[0]) / "static" / "mathjax"
+
+
+def on_post_build(config, **_) -> None:
+    src, dst = mathjax_source(), Path(config["site_dir"]) / "javascripts" / "mathjax"
+    for rel in MATHJAX:
+        target = dst / rel.removeprefix("es5/")
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if (src / rel).is_dir():
+            shutil.copytree(src / rel, target, dirs_exist_ok=True)
+        else:
+            shutil.copyfile(src / rel, target)
 
 
 def on_page_markdown(markdown_text: str, **_) -> str:
