@@ -236,11 +236,10 @@ class Registry:
         return {t.section.name: t.section for t in self.types if t.section is not None}
 
     def type_of(self, configuration: str) -> ControllerType:
-        for t in self.types:
-            if any(c.name == configuration for c in t.configurations):
-                return t
-        raise RegistryError(f"unknown configuration {configuration!r}; registered: "
-                            f"{', '.join(self.configurations)}")
+        """The controller type that declares the configuration (as
+        :meth:`configuration`, one line for an unknown name)."""
+        name = self.configuration(configuration).controller
+        return next(t for t in self.types if t.name == name)
 
     def configuration(self, name: str) -> Configuration:
         """The configuration ``name``, or one line listing the registered ones."""

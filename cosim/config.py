@@ -411,7 +411,7 @@ class ExperimentConfig:
                     raise ConfigError(f"[{name}] {key} must be {what}, got {value!r}")
             try:
                 parts[name] = klass(**table)
-            except (ValueError, TypeError) as exc:  # each section's own checks
+            except ValueError as exc:  # each section's own checks (ParameterError, ...)
                 msg = str(exc)
                 raise ConfigError(msg if msg.startswith("[") else f"[{name}] {msg}") from None
         own = {n: parts.pop(n) for n in controller_sections()}
