@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from microgrid import paper
-from plant import Plant, build_fmu
+from plant import FMUPlant, build_fmu
 from plant.parameters import PlantDynamics
 from plant.reference_ode import rhs, steady_start
 
@@ -41,7 +41,7 @@ def input_sequence(hours: float, seed: int = 1) -> list[dict]:
 
 
 def run_fmu(fmu, seq) -> tuple[float, float]:
-    with Plant(fmu, parameters={"x_0_B": 1.5}, inputs=seq[0]) as p:
+    with FMUPlant(fmu, parameters={"x_0_B": 1.5}, inputs=seq[0]) as p:
         w0, c0 = time.perf_counter(), time.process_time()
         for u in seq:
             p.set(**u)

@@ -76,7 +76,7 @@ def fmu_48h(n: int, repeats: int) -> tuple[float, int]:
     import time
 
     from controller.data import MicrogridData
-    from plant import Plant
+    from plant import FMUPlant
     from plant.build import build_fmu
 
     T = topology_of(n)
@@ -90,7 +90,7 @@ def fmu_48h(n: int, repeats: int) -> tuple[float, int]:
         t0 = time.perf_counter()
         inputs = {**{f"delta_{u.name}": True for u in T.switched},
                   **{f"chi_{u.name}": 0.5 for u in T.units}, "u_PV": 4.0 * scale}
-        with Plant(fmu, inputs={**inputs, "w_L": 0.5 * scale, "w_PV": 0.0}) as p:
+        with FMUPlant(fmu, inputs={**inputs, "w_L": 0.5 * scale, "w_PV": 0.0}) as p:
             for k in range(96):
                 times = k * 1800.0 + grid
                 w_pv, w_l = data.pv_available(times), data.load(times)

@@ -23,21 +23,16 @@ import fmpy
 
 from microgrid import Topology
 
-from . import generate
-from .parameters import DetailedDynamics, PlantDynamics
+from . import generate, models
+from .parameters import PlantDynamics
 from .resources import (
     CMAKE_LISTS,
-    DETAILED_IDENTIFIER,
     FMU_SOURCE_DIR,
     MODEL_IDENTIFIER,
-    SOLVERS,
     default_build_dir,
     description,
     sources,
 )
-
-# the models and the parameters each is generated with by default
-MODELS = {MODEL_IDENTIFIER: PlantDynamics, DETAILED_IDENTIFIER: DetailedDynamics}
 
 
 class PlantBuildError(RuntimeError):
@@ -61,10 +56,10 @@ def binary_name(identifier: str = MODEL_IDENTIFIER) -> str:
 
 
 def _model(model: str) -> str:
-    if model not in MODELS:
-        raise PlantBuildError(f"model = {model!r} is not a plant model: "
-                              f"{', '.join(MODELS)}")
-    return model
+    try:
+        return models.model(model).folder
+    except ValueError as exc:
+        raise PlantBuildError(str(exc)) from None
 
 
 def source_digest(source_dir: Path = FMU_SOURCE_DIR, model: str = MODEL_IDENTIFIER) -> str:
@@ -112,7 +107,7 @@ def _compile(source_dir: Path, unzipdir: Path, log: Path, digest: str,
                  f"-DFMI_HEADERS_DIR={fmi_headers_dir()}",
                  f"-DFMU_BINARIES_DIR={unzipdir / platform_dir()}",
                  f"-DMODEL_BUILD_ID={digest}", f"-DMODEL_IDENTIFIER={identifier}",
-                 f"-DMODEL={model}", f"-DSOLVER={SOLVERS[model]}"]
+                 f"-DMODEL={model}", f"-DSOLVER={models.model(model).solver}"]
     with open(log, "w") as out:
         for cmd in (configure, [_cmake(), "--build", str(build_dir), "--config", "Release"]):
             out.write("$ " + " ".join(cmd) + "\n")
@@ -134,7 +129,7 @@ def topology_sources(topology: Topology, dynamics: PlantDynamics | None = None,
     PlantDynamics()). Named by their digest; rewritten only when its content
     would change."""
     dynamics = dynamics or PlantDynamics()
-    model = generate.model_name(dynamics)
+    model = models.of(dynamics).folder
     src = sources(model)
     build_dir = Path(build_dir) if build_dir else default_build_dir()
     tree = build_dir / "topologies" / generate.digest(topology, dynamics)[:16]
@@ -161,8 +156,9 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
     ``DroopMicrogrid-<digest>.fmu``, from the generated sources
     (:func:`topology_sources`, the plant's default shared values), cached like the
     committed sources' ``DroopMicrogrid.fmu`` that is built without one.
-    ``model``: ``DroopMicrogrid`` (the phasor plant) or ``DroopMicrogridEMT`` (the
-    detailed plant, :class:`~plant.parameters.DetailedDynamics`).
+    ``model``: the source folder of one of :data:`plant.models.MODELS`
+    (``DroopMicrogrid``, the phasor plant; ``DroopMicrogridEMT``, the detailed
+    plant), generated with its default parameters.
     Safe to call from several processes at once (a file lock serialises builds).
     """
     build_dir = Path(build_dir) if build_dir else default_build_dir()
@@ -171,7 +167,7 @@ def build_fmu(build_dir: Path | None = None, force: bool = False,
     except OSError as exc:
         raise PlantBuildError(f"cannot create the FMU build folder {build_dir}: {exc}") from None
     name = identifier = _model(model)
-    dynamics = MODELS[model]()
+    dynamics = models.model(model).dynamics()
     if topology is not None:
         with open(build_dir / ".lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmu import Plant
+from .fmu import FMUPlant
 from .parameters import DetailedDynamics
 
 INPUTS = dict(u_F=1.0, u_B=0.0, u_PV=0.5, chi_F=0.5, chi_B=0.5, w_PV=0.5, w_L=1.2,
@@ -60,11 +60,11 @@ def convergence(detailed_fmu: Path, phasor_fmu: Path, T_ramp: float,
     for e in eps:
         D = DetailedDynamics().faster(e)
         fast = {n: getattr(D, n) for n in D.FAST}
-        with Plant(detailed_fmu, parameters={**fast, "T_ramp": T_ramp}, inputs=INPUTS) as p:
+        with FMUPlant(detailed_fmu, parameters={**fast, "T_ramp": T_ramp}, inputs=INPUTS) as p:
             V0 = p.get("V_pcc")["V_pcc"]
             p.set(**UPDATE)
             d, _ = p.sweep(t, {}, (*SIGNALS, "mu_pll", "V_pcc"))
-        with Plant(phasor_fmu, parameters={"V_0": V0, "T_ramp": T_ramp}, inputs=INPUTS) as p:
+        with FMUPlant(phasor_fmu, parameters={"V_0": V0, "T_ramp": T_ramp}, inputs=INPUTS) as p:
             p.set(**UPDATE)
             f, _ = p.sweep(t, {}, SIGNALS)
         n, mu = len(SIGNALS), SIGNALS.index("mu")

@@ -1,9 +1,10 @@
-"""Load and step the plant FMU with named signals.
+"""The plant FMU with named signals: the :class:`~plant.protocol.Plant` every study runs.
 
-:class:`Plant` wraps one persistent :class:`fmpy.fmi2.FMU2Slave`. Value
+:class:`FMUPlant` wraps one persistent :class:`fmpy.fmi2.FMU2Slave`. Value
 references are looked up once from the model description; callers use names
 (``plant.set(u_F=1.2)``, ``plant.get("p_F", "mu")``). FMI errors become
-:class:`PlantError` carrying the FMU's own log messages.
+:class:`~plant.protocol.PlantError` carrying the FMU's own log messages.
+:class:`FMUFactory` makes a run's instances of one built FMU.
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ from fmpy.fmi2 import (
     free,
 )
 
-from .build import build_fmu
+from .build import build_fmu, fmu_checksum, source_digest
+from .protocol import PlantError, check_sweep
 
 # the inputs of the paper's topology (a larger microgrid's: Plant.inputs)
 INPUTS = ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "w_PV", "w_L", "delta_F")
@@ -60,15 +62,6 @@ def _positive(name: str, value) -> None:
         raise PlantError(f"{name} = {value!r} must be a finite number > 0 (seconds)")
 
 
-class PlantError(RuntimeError):
-    """An FMI call failed; ``messages`` holds what the FMU logged."""
-
-    def __init__(self, message: str, messages: list[str] | None = None):
-        self.messages = list(messages or [])
-        detail = ("\n  " + "\n  ".join(self.messages)) if self.messages else ""
-        super().__init__(message + detail)
-
-
 @dataclass(frozen=True)
 class Variable:
     name: str
@@ -80,8 +73,9 @@ class Variable:
     description: str
 
 
-class Plant:
-    """One instance of the plant FMU, from initialisation to termination.
+class FMUPlant:
+    """One instance of the plant FMU, from initialisation to termination
+    (a :class:`~plant.protocol.Plant`).
 
     Parameters
     ----------
@@ -98,6 +92,7 @@ class Plant:
                  parameters: Mapping[str, float] | None = None,
                  inputs: Mapping[str, float] | None = None, start_time: float = 0.0,
                  instance_name: str = "plant"):
+        _check_instance_name(instance_name)
         self._open = False
         self._tmp = None
         self.fmu_path = Path(fmu_path) if fmu_path else build_fmu()
@@ -243,23 +238,15 @@ class Plant:
         step, one row each. The FMI calls are exactly those of ``set``,
         ``step_to``, ``get_vector`` and ``get_flags`` in a loop (bit for bit the
         same results), made with value-reference and value arrays built once."""
-        times = np.asarray(times, dtype=float)
-        n = len(times) - 1
-        if n < 1 or abs(times[0] - self.time) > 1e-9 * max(1.0, abs(self.time)):
-            raise PlantError(f"sweep: times must start at the plant time {self.time:g} s "
-                             "and hold at least two points")
-        if np.any(np.diff(times) <= 0):
-            raise PlantError("sweep: times must increase strictly")
         names = tuple(inputs)
         in_vr = self._vrs(names, "Real") if names else []
         for name in names:
             self._lookup(name, ("input",))
+        times = check_sweep(self, times, inputs)
+        n = len(times) - 1
         values = np.empty((n, len(names)))
         for j, name in enumerate(names):
-            v = np.asarray(inputs[name], dtype=float)
-            if v.shape[0] < n:
-                raise PlantError(f"sweep: input {name} has {v.shape[0]} values for {n} steps")
-            values[:, j] = v[:n]
+            values[:, j] = np.asarray(inputs[name], dtype=float)[:n]
         rec_vr, flag_vr = self._vrs(record, "Real"), self._vrs(flags, "Boolean") if flags else []
         vr_t, real_t, bool_t = fmi2ValueReference, fmi2Real, fmi2Boolean
         c_in_vr = (vr_t * len(in_vr))(*in_vr)
@@ -372,7 +359,7 @@ class Plant:
         if self._tmp:
             shutil.rmtree(self._tmp, ignore_errors=True)
 
-    def __enter__(self) -> Plant:
+    def __enter__(self) -> FMUPlant:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -381,3 +368,47 @@ class Plant:
     def __del__(self):
         with contextlib.suppress(Exception):
             self.close()
+
+
+def _check_instance_name(name) -> None:
+    if not isinstance(name, str) or not name:
+        raise PlantError(f"instance_name = {name!r} must be a non-empty string")
+
+
+@dataclass(frozen=True)
+class FMUFactory:
+    """The instances of one built FMU (a :class:`~plant.protocol.PlantFactory`).
+    Holds only the path, so it travels to worker processes as it is."""
+
+    path: Path
+    name: str = "fmu"
+
+    def open(self, parameters: Mapping[str, float], inputs: Mapping[str, float],
+             start_time: float = 0.0, instance_name: str = "plant") -> FMUPlant:
+        return FMUPlant(self.path, parameters=parameters, inputs=inputs,
+                        start_time=start_time, instance_name=instance_name)
+
+    @classmethod
+    def identity(cls) -> dict[str, str]:
+        # the committed sources' digest: a resumed run's saved FMU state is only
+        # valid for a build of the same C code
+        return {"fmu_source_sha256": source_digest()}
+
+    def provenance(self) -> dict:
+        return {"fmu": str(self.path), "fmu_sha256": fmu_checksum(self.path),
+                **self.identity()}
+
+    # identity and changed need no build: a resumed request is checked before the
+    # FMU is built (policy.plant_of)
+
+    @classmethod
+    def changed(cls, recorded: Mapping) -> str | None:
+        """Why a run that recorded ``recorded`` (its request) cannot continue on
+        this plant, or None."""
+        if recorded.get("plant") not in (None, "fmu"):
+            return (f"the run started on another plant ({recorded['plant']}), not the FMU "
+                    "(its saved state belongs to that one)")
+        if recorded.get("fmu_source_sha256") != source_digest():
+            return ("the FMU sources changed since the run started (its saved plant state "
+                    "belongs to the old build)")
+        return None

@@ -30,49 +30,38 @@ from pathlib import Path
 
 from microgrid import Topology, paper
 
+from . import models
 from .parameters import (
     CHI_START,
     INPUTS,
     LIMITER_ACTIVE,
     PIN_DEPTH,
     STORAGE_PARAMETERS,
-    DetailedDynamics,
     PlantDynamics,
     unit_parameters,
 )
-from .resources import DETAILED_IDENTIFIER, MODEL_IDENTIFIER
+from .resources import FMU_SOURCE_DIR, config_parts
 
 # value references: inputs 1.., parameters 100.., outputs 200.., flags from 230,
 # the step counter from 240 (or the next free ones in a larger microgrid)
+# (a model's own outputs follow from its Model.vr_outputs, or the next free one)
 VR_INPUTS, VR_PARAMETERS, VR_OUTPUTS, VR_FLAGS, VR_COUNTER = 1, 100, 200, 230, 240
-# the detailed plant's outputs (after the phasor plant's, from here or the next free);
-# per unit, in pu: the C field, the FMU variable's prefix, and what it is
-VR_DETAILED = 300
-DETAILED_PER_UNIT = (
-    ("q", "reactive power at its terminals (> 0 delivered)"),
-    ("qm", "measured (filtered) reactive power, the Q-V droop's input"),
-    ("v", "terminal (filter capacitor) voltage magnitude"),
-    ("i", "output current magnitude"),
-)
 # the generic solver's state arrays (fmu/include/solver.h SOLVER_MAX_STATES)
 MAX_STATES = 128
 
 
-def detailed(dynamics: PlantDynamics) -> bool:
-    """Whether ``dynamics`` describe the detailed plant (DroopMicrogridEMT)."""
-    return isinstance(dynamics, DetailedDynamics)
-
-
 def model_name(dynamics: PlantDynamics) -> str:
-    """``DroopMicrogrid`` or ``DroopMicrogridEMT``: the model's source folder."""
-    return DETAILED_IDENTIFIER if detailed(dynamics) else MODEL_IDENTIFIER
+    """The source folder of the model whose parameters ``dynamics`` are
+    (:func:`plant.models.of`): ``DroopMicrogrid``, ``DroopMicrogridEMT``."""
+    return models.of(dynamics).folder
 
 
 def digest(topology: Topology, dynamics: PlantDynamics) -> str:
     """SHA-256 of everything the generated sources are made from."""
     parts = [topology.to_tables(), asdict(dynamics)]
-    if detailed(dynamics):
-        parts.append(DETAILED_IDENTIFIER)
+    model = models.of(dynamics)
+    if model.tagged:
+        parts.append(model.folder)
     text = json.dumps(parts, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -225,23 +214,16 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     for (name, field, unit, description), v in zip(refs, ref_vrs, strict=True):
         t.add(name, v, "output", field, unit=unit, description=description,
               variability="continuous")
-    if detailed(dynamics):
-        vr = max(VR_DETAILED, max(r["vr"] for r in t.rows) + 1)
-        for symbol, what in DETAILED_PER_UNIT:
-            for u in units:
-                out(f"{symbol}_{u.name}", f"{symbol}[{idx[u.name]}]", "pu",
-                    f"{_label(u)} {what}")
-        out("V_pcc", "V_pcc", "pu", "PCC voltage magnitude")
-        out("q_PV", "q_PV", "pu", "PV reactive power injected at the PCC")
-        out("p_load", "p_load", "pu", "Active power the load draws at the PCC voltage")
-        out("q_load", "q_load", "pu", "Reactive power the load draws at the PCC voltage")
-        out("mu_pll", "mu_pll", "rad/s", "Frequency deviation omega_d - omega the PV "
-            "unit's PLL measures")
-        out("E_load", "E_load", "pu.h", "Load energy drawn since start")
-        out("E_loss", "E_loss", "pu.h", "Energy lost in the lines and coupling inductors "
-            "since start")
-        out("W_net", "W_net", "pu.h", "Energy stored in the network (line and coupling "
-            "inductors, PCC capacitor)")
+    model = models.of(dynamics)
+    if model.outputs:  # the model's own, after the phasor plant's
+        vr = max(model.vr_outputs, max(r["vr"] for r in t.rows) + 1)
+        for o in model.outputs:
+            for u in (units if o.per_unit else (None,)):
+                if u is None:
+                    out(o.symbol, o.symbol, o.unit, o.description)
+                else:
+                    out(f"{o.symbol}_{u.name}", f"{o.symbol}[{idx[u.name]}]", o.unit,
+                        f"{_label(u)} {o.description}")
     return t
 
 
@@ -274,11 +256,10 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
     what = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
             f"({', '.join(u.name for u in fcs)}) and {len(bats)} "
             f"batter{'ies' if len(bats) > 1 else 'y'} ({', '.join(u.name for u in bats)})")
-    name = model_name(dynamics)
-    if detailed(dynamics):
-        what += ("; averaged inverters with LC filters, inner voltage and current loops "
-                 "and P-f, Q-V droop, RL lines to the PCC")
-    solver = "rosenbrock.c" if detailed(dynamics) else "solver.c"
+    model = models.of(dynamics)
+    name = model.folder
+    what += model.summary
+    solver = f"{model.solver}.c"
     lines = ['<?xml version="1.0" encoding="UTF-8"?>', "<fmiModelDescription",
              '  fmiVersion="2.0"', f'  modelName="{name}"',
              f'  guid="{guid(topology, dynamics)}"',
@@ -298,8 +279,7 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
              '    <Unit name="pu.h"></Unit>', '    <Unit name="rad"><BaseUnit rad="1"/></Unit>',
              '    <Unit name="rad/(s.pu)"></Unit>',
              '    <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>',
-             *(['    <Unit name="rad/s2"><BaseUnit rad="1" s="-2"/></Unit>']
-               if detailed(dynamics) else []),
+             *(f"    {u}" for u in model.unit_definitions),
              '    <Unit name="s"><BaseUnit s="1"/></Unit>', "  </UnitDefinitions>",
              "  <LogCategories>",
              '    <Category name="logStatusError" description="Every call that returns '
@@ -343,14 +323,14 @@ def _c_number(v: float) -> str:
 
 # config.h with ${name} placeholders (string.Template: C braces need no escaping), one
 # for every model; what differs between the models (their states, extra outputs and
-# constants) is in templates/<model>.parts.in
+# constants) is in each model's folder, fmu/<model>/config.parts.in
 _TEMPLATES = Path(__file__).parent / "templates"
 CONFIG_TEMPLATE = string.Template((_TEMPLATES / "config.h.in").read_text())
 
 
 def _parts(model: str) -> dict[str, string.Template]:
     """The model's parts of config.h: each after its ``@@ name`` line."""
-    text = (_TEMPLATES / f"{model}.parts.in").read_text()
+    text = (FMU_SOURCE_DIR / config_parts(model)).read_text()
     chunks = text.split("\n@@ ")[1:]
     return {c.split("\n", 1)[0]: string.Template(c.split("\n", 1)[1] if "\n" in c else "")
             for c in chunks}
@@ -392,9 +372,8 @@ def n_states(topology: Topology, dynamics: PlantDynamics | None = None) -> int:
     line current in d and q, two limiter integrals, energy), per battery its SoC,
     and 14 (PV filter, PLL angle and integral, PV current, PCC voltage, the load's
     filtered voltage, six energies)."""
-    if dynamics is not None and detailed(dynamics):
-        return 16 * len(topology.units) + len(topology.storage) + 14
-    return 5 * len(topology.units) + len(topology.storage) + 5
+    model = models.of(dynamics or PlantDynamics())
+    return model.n_states(len(topology.units), len(topology.storage))
 
 
 def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
@@ -405,9 +384,12 @@ def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
     variable table, if the caller has built it already."""
     n = n_states(topology, dynamics)
     if n > MAX_STATES:
-        per = ("16 per unit, 1 per battery and 14 more: 6 units" if dynamics is not None
-               and detailed(dynamics) else "5 per unit, 1 per battery and 5 more: 24 units "
-               "with one battery, 20 if all are batteries")
+        model = models.of(dynamics or PlantDynamics())
+        u, b, o = model.states
+        one = max(k for k in range(1, MAX_STATES + 1) if model.n_states(k, 1) <= MAX_STATES)
+        every = max(k for k in range(1, MAX_STATES + 1) if model.n_states(k, k) <= MAX_STATES)
+        per = (f"{u} per unit, {b} per battery and {o} more: {one} units with one battery, "
+               f"{every} if all are batteries")
         raise ValueError(f"a plant of {len(topology.units)} units ({len(topology.switched)} "
                          f"fuel cells, {len(topology.storage)} batteries) has {n} states, "
                          f"more than the FMU's solver holds ({MAX_STATES}: {per})")
@@ -423,7 +405,7 @@ def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
 def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
     """``config.h`` of the microgrid: ``plant/templates/config.h.in`` filled in with
     its unit counts, value references, variable table, parameter fields, defaults
-    and names, and the model's own parts (``plant/templates/<model>.parts.in``)."""
+    and names, and the model's own parts (``fmu/<model>/config.parts.in``)."""
     dynamics = dynamics or PlantDynamics()
     units, fcs, bats = topology.units, topology.switched, topology.storage
     t = _variables(topology, dynamics)

@@ -15,30 +15,33 @@ import importlib.util
 import os
 from pathlib import Path
 
+from .models import DEFAULT, model
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
-MODEL_IDENTIFIER = "DroopMicrogrid"        # the phasor plant
-DETAILED_IDENTIFIER = "DroopMicrogridEMT"  # the detailed plant (inverters, RL network)
+MODEL_IDENTIFIER = DEFAULT.folder  # the phasor plant, what a run is built from
 # the source tree (fmu/): generic FMI layer and solvers apart from the models
-DESCRIPTION = f"{MODEL_IDENTIFIER}/modelDescription.xml"
 CMAKE_LISTS = "CMakeLists.txt"
-# each model's solver (src/<name>.c, CMakeLists.txt's SOLVER)
-SOLVERS = {MODEL_IDENTIFIER: "solver", DETAILED_IDENTIFIER: "rosenbrock"}
 
 
-def sources(model: str = MODEL_IDENTIFIER) -> dict[str, str]:
+def sources(model_folder: str = MODEL_IDENTIFIER) -> dict[str, str]:
     """A model's C sources: the name in the FMU's flat sources/ (so any FMI tool can
     rebuild it) against the path in fmu/."""
-    solver = SOLVERS[model]
+    solver, folder = model(model_folder).solver, model_folder
     return {"fmi2Functions.c": "src/fmi2Functions.c", f"{solver}.c": f"src/{solver}.c",
             "solver_common.c": "src/solver_common.c", "ramps.c": "src/ramps.c",
-            "model.c": f"{model}/model.c",
+            "model.c": f"{folder}/model.c",
             "model.h": "include/model.h", "ramps.h": "include/ramps.h",
-            "solver.h": "include/solver.h", "config.h": f"{model}/config.h"}
+            "solver.h": "include/solver.h", "config.h": f"{folder}/config.h"}
 
 
-def description(model: str = MODEL_IDENTIFIER) -> str:
+def description(model_folder: str = MODEL_IDENTIFIER) -> str:
     """A model's description in fmu/."""
-    return f"{model}/modelDescription.xml"
+    return f"{model_folder}/modelDescription.xml"
+
+
+def config_parts(model_folder: str) -> str:
+    """A model's parts of the generated config.h in fmu/ (plant.generate fills them in)."""
+    return f"{model_folder}/config.parts.in"
 
 
 SOURCES = sources()

@@ -1,6 +1,6 @@
 """A griffe extension for the API reference: the docstrings' Sphinx roles as links.
 
-The code's docstrings name objects as Sphinx does (``:class:`~plant.Plant```,
+The code's docstrings name objects as Sphinx does (``:class:`~plant.FMUPlant```,
 ``:func:`cosim.config.sections```) and write placeholders such as
 ``delta_<name>``. Markdown shows the first as raw text and swallows the second
 as an HTML tag. Before mkdocstrings renders a docstring, this turns a role into

@@ -73,19 +73,25 @@ def provenance() -> dict:
 
 def fmu_sequence(fmu_path: Path | None = None) -> pd.DataFrame:
     """Every output of the FMU after each 1-s step of the scripted sequence."""
-    from plant import Plant
+    from plant import FMUPlant
 
-    with Plant(fmu_path, parameters=FMU_PARAMETERS, inputs=START) as p:
+    with FMUPlant(fmu_path, parameters=FMU_PARAMETERS, inputs=START) as p:
         reals = tuple(n for n in p.outputs if p.variables[n].type == "Real")
         flags = tuple(n for n in p.outputs if p.variables[n].type == "Boolean")
-        rows, t = [], 0.0
-        changes = list(SEQUENCE)
-        while t < FMU_END:
-            if changes and t >= changes[0][0]:
-                p.set(**changes.pop(0)[1])
-            p.step_to(t + 1.0)
-            t = p.time
-            rows.append([t, *p.get_vector(reals), *p.get_flags(flags)])
+        return scripted(p, reals, flags)
+
+
+def scripted(plant, reals: tuple[str, ...], flags: tuple[str, ...]) -> pd.DataFrame:
+    """The Real outputs ``reals`` and the flags ``flags`` of any plant.protocol.Plant
+    started in START, after each 1-s step of the scripted sequence."""
+    rows, t = [], 0.0
+    changes = list(SEQUENCE)
+    while t < FMU_END:
+        if changes and t >= changes[0][0]:
+            plant.set(**changes.pop(0)[1])
+        plant.step_to(t + 1.0)
+        t = plant.time
+        rows.append([t, *plant.get_vector(reals), *plant.get_flags(flags)])
     return pd.DataFrame(rows, columns=["t", *reals, *flags])
 
 

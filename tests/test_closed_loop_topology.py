@@ -134,8 +134,8 @@ def test_build_fmu_for_a_config_builds_that_topology(tmp_path):
     path = Path(r.stdout.strip().splitlines()[-1])
     assert path.name.startswith("DroopMicrogrid-") and path.is_file()
     assert validate_fmu(str(path)) == []
-    from plant import Plant
+    from plant import FMUPlant
 
-    with Plant(path, inputs={"delta_F1": True, "w_L": 0.5, "u_B1": 0.5}) as p:
+    with FMUPlant(path, inputs={"delta_F1": True, "w_L": 0.5, "u_B1": 0.5}) as p:
         assert {"u_F2", "chi_B2", "x_B1", "x_B2"} <= set(p.variables)
         assert np.isclose(p.get("X_B2")["X_B2"], 0.15)

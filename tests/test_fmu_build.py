@@ -19,6 +19,7 @@ from plant.build import (
     fmi_headers_dir,
     platform_dir,
 )
+from plant.models import MODELS
 from plant.resources import FMU_SOURCE_DIR, SOURCES
 
 
@@ -75,19 +76,18 @@ def test_model_description_matches_c_variable_table(fmu_path):
     assert md.defaultExperiment is not None
 
 
-@pytest.mark.parametrize("model", ["DroopMicrogrid", "DroopMicrogridEMT"])
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.folder)
 def test_the_committed_config_and_model_description_are_the_generators(tmp_path, model):
     """fmu/<model>/config.h and modelDescription.xml are plant.generate's output for
     the paper's topology with the model's default parameters: regenerated, they are
     byte for byte the same."""
     from microgrid import paper
-    from plant.build import MODELS
     from plant.generate import write_sources
 
-    write_sources(tmp_path, paper(), MODELS[model]())
+    write_sources(tmp_path, paper(), model.dynamics())
     for name in ("config.h", "modelDescription.xml"):
         assert (tmp_path / name).read_text() == (
-            FMU_SOURCE_DIR / model / name).read_text(), (
+            FMU_SOURCE_DIR / model.folder / name).read_text(), (
             f"{name} is out of date: run python scripts/regenerate_fmu_sources.py")
 
 
@@ -118,11 +118,11 @@ def test_missing_source_is_a_clear_error(tmp_path):
 
 def test_declared_start_values_are_the_fmu_defaults(fmu_path):
     """What other FMI tools read as defaults is what the C code uses."""
-    from plant import Plant
+    from plant import FMUPlant
 
     md = read_model_description(str(fmu_path))
     params = [v for v in md.modelVariables if v.causality == "parameter"]
-    with Plant(fmu_path) as p:
+    with FMUPlant(fmu_path) as p:
         values = p.get(*(v.name for v in params))
     for v in params:
         assert values[v.name] == pytest.approx(float(v.start), rel=1e-15), v.name
@@ -228,10 +228,10 @@ def test_the_detailed_binary_loads_into_a_plain_c_host_and_agrees_with_fmpy(deta
     """The detailed plant in the same host: what it reads after the 1-s step is what
     fmpy reads (with no load the battery carries the lines' losses of the PCC
     capacitor's reactive current, so p_B is small but not zero)."""
-    from plant import Plant
+    from plant import FMUPlant
 
     p_F, p_B = _plain_c_host_powers(detailed_fmu, tmp_path)
-    with Plant(detailed_fmu) as p:
+    with FMUPlant(detailed_fmu) as p:
         p.step_to(1.0)
         ref = p.get("p_F", "p_B")
     assert (p_F, p_B) == (ref["p_F"], ref["p_B"])

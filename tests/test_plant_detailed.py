@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from controller import MicrogridParameters
 from cosim.config import ExperimentConfig
 from microgrid import paper
-from plant import Plant, PlantError
+from plant import FMUPlant, PlantError
 from plant.build import build_fmu
 from plant.convergence import convergence
 from plant.detailed_reference import DetailedModel, Operating
@@ -37,7 +37,7 @@ def test_the_detailed_fmu_validates(detailed_fmu):
 
 
 def test_it_has_the_phasor_plants_inputs_and_outputs_and_more(detailed_fmu, fmu_path):
-    with Plant(detailed_fmu) as d, Plant(fmu_path) as p:
+    with FMUPlant(detailed_fmu) as d, FMUPlant(fmu_path) as p:
         assert d.inputs == p.inputs
         assert set(p.outputs) < set(d.outputs)
         assert {"V_pcc", "q_F", "q_B", "v_F", "i_B", "E_loss", "W_net"} <= set(d.outputs)
@@ -50,7 +50,7 @@ def test_the_four_unit_topology_builds_validates_and_starts(tmp_path):
     assert n_states(T, DetailedDynamics()) == 16 * 4 + 2 + 14
     inputs = dict(u_F1=0.5, u_F2=0.5, u_B1=0.0, u_B2=0.0, u_PV=0.0, w_PV=0.0, w_L=1.0,
                   delta_F1=True, delta_F2=True)
-    with Plant(path, inputs=inputs) as p:
+    with FMUPlant(path, inputs=inputs) as p:
         p.step_to(5.0)
         out = p.get("p_F1", "p_F2", "p_B1", "p_B2", "E_loss", "mu")
     # droop sharing with equal gains: the deviation from the setpoint is the same
@@ -61,7 +61,7 @@ def test_the_four_unit_topology_builds_validates_and_starts(tmp_path):
 
 def test_a_bad_coupling_reactance_is_refused_in_one_line(detailed_fmu):
     with pytest.raises(PlantError) as err:
-        Plant(detailed_fmu, parameters=dict(X_B=0.01), inputs=INPUTS)
+        FMUPlant(detailed_fmu, parameters=dict(X_B=0.01), inputs=INPUTS)
     assert "X_B = 0.01 must be at least" in str(err.value)
 
 
@@ -77,7 +77,7 @@ def test_its_start_is_the_reference_models_steady_state(detailed_fmu):
     model = DetailedModel(paper())
     y = _reference_state(model)
     n = model.n
-    with Plant(detailed_fmu, inputs=INPUTS) as p:
+    with FMUPlant(detailed_fmu, inputs=INPUTS) as p:
         out = p.get("pm_F", "pm_B", "qm_F", "qm_B", "V_pcc", "mu")
     assert [out["pm_F"], out["pm_B"]] == pytest.approx(y[n:2 * n], abs=1e-9)
     assert [out["qm_F"], out["qm_B"]] == pytest.approx(y[2 * n:3 * n], abs=1e-9)
@@ -94,7 +94,7 @@ def test_a_load_step_follows_the_reference_model_and_settles_on_the_droop_law(de
     ref = solve_ivp(lambda t, y: model.rhs(y, op), (0, times[-1]), y0, method="Radau",
                     t_eval=times, rtol=1e-9, atol=1e-11)
     n = model.n
-    with Plant(detailed_fmu, inputs=INPUTS, parameters=dict(rtol=1e-8, atol=1e-10)) as p:
+    with FMUPlant(detailed_fmu, inputs=INPUTS, parameters=dict(rtol=1e-8, atol=1e-10)) as p:
         p.set(w_L=1.5)
         got = []
         for t in times:
@@ -124,7 +124,7 @@ def test_q_v_droop_shares_reactive_power_by_its_gains(detailed_fmu):
     for n_q in (0.05, 0.2, 1.0):
         q = []
         for tan_phi in (0.0, 0.5):
-            with Plant(detailed_fmu, inputs=base,
+            with FMUPlant(detailed_fmu, inputs=base,
                        parameters=dict(n_q=n_q, tan_phi_L=tan_phi)) as p:
                 p.step_to(30.0)
                 q.append(p.get("q_F", "q_B"))
@@ -138,7 +138,7 @@ def test_the_network_conserves_energy_to_solver_tolerance(detailed_fmu):
     """sum_i E_i + E_PV = E_load + E_loss + (W_net(t) - W_net(0)) through a load step,
     a gain swap and an FC start-up transient."""
     keys = ("E_F", "E_B", "E_PV", "E_load", "E_loss", "W_net")
-    with Plant(detailed_fmu, inputs=dict(INPUTS, delta_F=False, u_F=0.0),
+    with FMUPlant(detailed_fmu, inputs=dict(INPUTS, delta_F=False, u_F=0.0),
                parameters=dict(rtol=1e-9, atol=1e-12)) as p:
         w0 = p.get("W_net")["W_net"]
         p.step_to(1.0)
@@ -191,7 +191,7 @@ def test_a_breaker_opening_late_in_a_run_is_the_one_at_its_start(model, fmu_path
     dt = np.r_[np.full(20, 1e-3), np.full(10, 0.1), np.full(5, 1.0)]
     out = []
     for t0 in (0.0, 127_800.0, 3.15e7):
-        with Plant(fmu, inputs=INPUTS, start_time=t0) as p:
+        with FMUPlant(fmu, inputs=INPUTS, start_time=t0) as p:
             p.set(**off)
             rows, _ = p.sweep(t0 + np.r_[0.0, np.cumsum(dt)], {}, ("p_B", "mu"))
         out.append(rows)

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from plant import Plant, PlantError
+from plant import FMUPlant, PlantError
 
 RECORD = ("p_F", "p_B", "p_PV", "mu", "x_B", "E_F", "E_B", "pm_F", "pm_B")
 
 
 def test_nan_and_infinite_inputs_are_rejected_by_name(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         with pytest.raises(PlantError, match="w_L = nan is not a finite number"):
             p.set(w_L=math.nan)
         with pytest.raises(PlantError, match="u_B = inf is not a finite number"):
@@ -25,12 +25,12 @@ def test_nan_and_infinite_inputs_are_rejected_by_name(fmu_path, base_inputs):
 
 def test_out_of_range_input_names_the_range(fmu_path, base_inputs):
     expected = r"w_L = -1 .*\[0, 100\]"
-    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match=expected):
+    with FMUPlant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match=expected):
         p.set(w_L=-1.0)
 
 
 def test_bad_do_step_arguments(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         for t, h in [(0.0, 0.0), (0.0, -1.0), (5.0, 1.0)]:  # the FMU is at t = 0
             with pytest.raises(FMICallException, match="status 3"):
                 p.raw.doStep(currentCommunicationPoint=t, communicationStepSize=h)
@@ -41,7 +41,7 @@ def test_bad_do_step_arguments(fmu_path, base_inputs):
 
 
 def test_unknown_value_reference(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         with pytest.raises(FMICallException):
             p.raw.getReal([9999])
         assert "unknown Real value reference 9999" in "\n".join(p.messages)
@@ -50,7 +50,7 @@ def test_unknown_value_reference(fmu_path, base_inputs):
 
 
 def test_outputs_and_fixed_parameters_cannot_be_set(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         with pytest.raises(PlantError, match=r"'p_F' is an output and cannot be set here "
                                              r"\(allowed: input\)"):
             p.set(p_F=1.0)
@@ -61,13 +61,13 @@ def test_outputs_and_fixed_parameters_cannot_be_set(fmu_path, base_inputs):
 
 def test_invalid_parameters_fail_initialisation_with_a_reason(fmu_path, base_inputs):
     with pytest.raises(PlantError, match=r"x_0_B = 5 must lie in \[x_min_B, x_max_B\]"):
-        Plant(fmu_path, parameters={"x_0_B": 5.0}, inputs=base_inputs)
+        FMUPlant(fmu_path, parameters={"x_0_B": 5.0}, inputs=base_inputs)
 
 
 def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path, base_inputs):
     params = {"X_B": 1.0, "p_max_B": 5.0}  # one unit can carry at most V^2/X = 1 pu
     inputs = dict(base_inputs, delta_F=False, w_L=0.5, u_B=0.5, w_PV=0.0)
-    with Plant(fmu_path, parameters=params, inputs=inputs) as p:
+    with FMUPlant(fmu_path, parameters=params, inputs=inputs) as p:
         p.step(10.0)
         good = p.get_state()
         p.set(w_L=1.5)
@@ -87,7 +87,7 @@ def test_loss_of_synchronism_is_an_fmi_error_with_time_and_values(fmu_path, base
 
 
 def test_rollback_reproduces_the_step_bit_for_bit(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         p.advance(100.0, 10.0)
         state = p.get_state()
         p.set(w_L=2.7, u_F=1.3, chi_B=2.0)
@@ -100,12 +100,12 @@ def test_rollback_reproduces_the_step_bit_for_bit(fmu_path, base_inputs):
 
 
 def test_serialized_state_resumes_in_another_instance(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         p.advance(100.0, 10.0)
         blob, t = p.serialize(), p.time
         p.set(w_L=2.4)
         _, first = p.advance(200.0, 10.0, RECORD)
-    with Plant(fmu_path, inputs=dict(base_inputs, w_L=1.0)) as q:
+    with FMUPlant(fmu_path, inputs=dict(base_inputs, w_L=1.0)) as q:
         q.deserialize(blob, t)
         q.set(w_L=2.4)
         _, second = q.advance(200.0, 10.0, RECORD)
@@ -113,17 +113,18 @@ def test_serialized_state_resumes_in_another_instance(fmu_path, base_inputs):
 
 
 def test_garbage_serialized_state_is_rejected(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match="DeSerialize"):
+    with FMUPlant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError,
+                                                                     match="DeSerialize"):
         p.deserialize(b"not a state", 0.0)
 
 
 def test_unstable_limiter_gain_is_refused(fmu_path, base_inputs):
     with pytest.raises(PlantError, match=r"k_lim = 3 must be below 1/max\(tau_F, tau_B\) = 2"):
-        Plant(fmu_path, parameters={"k_lim": 3.0}, inputs=base_inputs)
+        FMUPlant(fmu_path, parameters={"k_lim": 3.0}, inputs=base_inputs)
 
 
 def test_a_closed_plant_raises_instead_of_crashing(fmu_path, base_inputs):
-    p = Plant(fmu_path, inputs=base_inputs)
+    p = FMUPlant(fmu_path, inputs=base_inputs)
     state = p.serialize()
     p.close()
     for call in (lambda: p.step(1.0), lambda: p.get("x_B"), lambda: p.set(w_L=1.0),
@@ -140,7 +141,7 @@ def test_a_closed_plant_raises_instead_of_crashing(fmu_path, base_inputs):
                                         ((1.0, 1e-300), "dt = 1e-300 s is 1e\\+300 steps"),
                                         ((1e9, 1e-3), "at most 1e\\+07 per call")])
 def test_bad_advance_arguments_name_the_argument(fmu_path, args, name, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match=name):
+    with FMUPlant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError, match=name):
         p.advance(*args)
 
 
@@ -148,13 +149,13 @@ def test_a_file_that_is_not_an_fmu_is_refused(tmp_path):
     bad = tmp_path / "x.fmu"
     bad.write_text("not a zip")
     with pytest.raises(PlantError, match="is not an FMU"):
-        Plant(bad)
+        FMUPlant(bad)
 
 
 def test_boolean_inputs_other_than_0_and_1_are_refused(fmu_path, base_inputs):
     import ctypes
 
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         vr = p.variables["delta_F"].vr
         raw = p.raw
         with pytest.raises(FMICallException, match="status 3"):  # fmi2Error
@@ -164,8 +165,8 @@ def test_boolean_inputs_other_than_0_and_1_are_refused(fmu_path, base_inputs):
 
 
 class RawInstance:
-    """The FMU through fmpy alone (no Plant), with its log captured: for the calls
-    and states Plant never uses."""
+    """The FMU through fmpy alone (no FMUPlant), with its log captured: for the calls
+    and states FMUPlant never uses."""
 
     def __init__(self, fmu_path, tmp_path):
         from fmpy import extract, read_model_description
@@ -266,15 +267,15 @@ def test_a_state_saved_by_another_build_is_refused(fmu_path, tmp_path, base_inpu
     model = src / SOURCES["model.c"]
     model.write_text(model.read_text() + "\n/* another build */\n")
     other = build_fmu(tmp_path / "other", source_dir=src)
-    with Plant(other, inputs=base_inputs) as p:
+    with FMUPlant(other, inputs=base_inputs) as p:
         blob = p.serialize()
-    with Plant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError,
+    with FMUPlant(fmu_path, inputs=base_inputs) as p, pytest.raises(PlantError,
                                                           match="saved by another build"):
         p.deserialize(blob, 0.0)
 
 
 def test_sweep_makes_the_same_calls_as_the_step_loop(fmu_path, base_inputs):
-    """Plant.sweep (the master's one call per interval) against set / step_to /
+    """FMUPlant.sweep (the master's one call per interval) against set / step_to /
     get_vector / get_flags in a loop: bit for bit, on a grid of fine and coarse
     steps with a load change that drives the battery and FC to their limits."""
     times = np.concatenate([np.arange(0, 2.0, 0.1), np.arange(2.0, 120.0 + 1e-9, 10.0)])
@@ -282,7 +283,7 @@ def test_sweep_makes_the_same_calls_as_the_step_loop(fmu_path, base_inputs):
     w_l = np.where(np.arange(n) < 10, 2.0, 6.0)  # a step the units cannot carry
     w_pv = np.linspace(0.0, 1.5, n)
     flags = ("lim_F", "lim_B", "lim_soc_B", "shedding")
-    with Plant(fmu_path, inputs=base_inputs) as a, Plant(fmu_path, inputs=base_inputs) as b:
+    with FMUPlant(fmu_path, inputs=base_inputs) as a, FMUPlant(fmu_path, inputs=base_inputs) as b:
         rows, fl = a.sweep(times, {"w_PV": w_pv, "w_L": w_l}, RECORD, flags)
         ref_rows, ref_fl = [], []
         for i in range(n):
@@ -297,7 +298,7 @@ def test_sweep_makes_the_same_calls_as_the_step_loop(fmu_path, base_inputs):
 
 
 def test_sweep_refuses_a_grid_it_cannot_follow(fmu_path, base_inputs):
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         with pytest.raises(PlantError, match="must start at the plant time 0 s"):
             p.sweep(np.array([1.0, 2.0]), {}, RECORD)
         with pytest.raises(PlantError, match="increase strictly"):

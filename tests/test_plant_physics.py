@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from microgrid import paper
-from plant import Plant, steady_state
+from plant import FMUPlant, steady_state
 from plant.parameters import PlantDynamics
 from plant.reference_ode import powers, rhs, steady_start
 
@@ -28,7 +28,7 @@ def test_step_response_settles_to_droop_sharing(fmu_path, chi_F, chi_B, base_inp
     # closed form, eq. (8)-(9): mu = (w_L - p_PV - u_F - u_B) / (1/chi_F + 1/chi_B)
     mu = (2.6 - 1.1 - 0.9 - 0.4) / (1 / chi_F + 1 / chi_B)
     assert ss.mu == pytest.approx(mu, abs=1e-15)
-    with Plant(fmu_path, inputs=dict(base_inputs, chi_F=chi_F, chi_B=chi_B)) as p:
+    with FMUPlant(fmu_path, inputs=dict(base_inputs, chi_F=chi_F, chi_B=chi_B)) as p:
         p.set(**new)
         p.advance(60.0, 1.0)
         out = p.get("p_F", "p_B", "p_PV", "mu", "mu_F", "mu_B", "pm_F", "pm_B")
@@ -51,7 +51,7 @@ def test_matches_radau_reference_for_any_communication_step(fmu_path, dt, base_i
     new = dict(start, w_L=2.5, u_PV=1.5, w_PV=1.2, u_B=-0.3)
     ref = solve_ivp(rhs, (0, 60), steady_start(start, T, DYN), args=(new, T, DYN),
                     method="Radau", rtol=1e-10, atol=1e-12, dense_output=True)
-    with Plant(fmu_path, inputs=start) as p:
+    with FMUPlant(fmu_path, inputs=start) as p:
         p.set(**new)
         times, data = p.advance(60.0, dt, ("p_F", "p_B", "pm_F", "pm_B", "x_B"))
     expect = np.array([[*powers(ref.sol(t), new, T, DYN), *ref.sol(t)[[2, 3, 5]]]
@@ -67,7 +67,7 @@ def test_one_long_communication_step_matches_reference(fmu_path, base_inputs):
     new = dict(start, w_L=1.7, u_B=0.5, u_F=0.6)
     ref = solve_ivp(rhs, (0, 1800), steady_start(start, T, DYN), args=(new, T, DYN),
                     method="Radau", rtol=1e-10, atol=1e-12)
-    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=start) as p:
+    with FMUPlant(fmu_path, parameters={"x_0_B": 2.0}, inputs=start) as p:
         p.set(**new)
         p.step(1800.0)
         out = p.get("p_F", "p_B", "x_B")
@@ -80,7 +80,7 @@ def test_one_long_communication_step_matches_reference(fmu_path, base_inputs):
 def test_soc_after_one_hour_at_constant_battery_power(fmu_path, base_inputs):
     """FC off, no PV: the battery carries the load alone, x(1 h) = x_0 - p_B * 1 h."""
     inputs = dict(base_inputs, delta_F=False, u_PV=0.0, w_PV=0.0, w_L=0.6, u_B=0.6)
-    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
+    with FMUPlant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
         p.advance(3600.0, 60.0)
         out = p.get("x_B", "p_B", "p_F", "E_B", "E_L", "E_F")
     assert out["p_F"] == 0.0
@@ -97,7 +97,7 @@ def test_energy_integrals_equal_integrals_of_the_powers(fmu_path, base_inputs):
     rng = np.random.default_rng(7)
     names = ("p_F", "p_B", "p_PV", "w_L")
     totals = np.zeros(4)
-    with Plant(fmu_path, inputs=dict(base_inputs, chi_F=1.2, chi_B=0.8)) as p:
+    with FMUPlant(fmu_path, inputs=dict(base_inputs, chi_F=1.2, chi_B=0.8)) as p:
         for _ in range(8):
             p.set(w_L=float(rng.uniform(1.5, 2.5)), w_PV=float(rng.uniform(0, 1.5)),
                   u_F=float(rng.uniform(0.6, 1.4)), u_B=float(rng.uniform(-0.3, 0.3)))
@@ -116,7 +116,7 @@ def test_energy_integrals_equal_integrals_of_the_powers(fmu_path, base_inputs):
 
 def test_fc_off_battery_carries_the_whole_deviation(fmu_path, base_inputs):
     inputs = dict(base_inputs, delta_F=False, chi_B=0.8, u_B=0.3, w_L=1.0, w_PV=0.5, u_PV=0.5)
-    with Plant(fmu_path, inputs=inputs) as p:
+    with FMUPlant(fmu_path, inputs=inputs) as p:
         p.set(w_L=1.3)
         p.advance(60.0, 1.0)
         out = p.get("p_F", "p_B", "mu", "mu_F")
@@ -128,7 +128,7 @@ def test_fc_off_battery_carries_the_whole_deviation(fmu_path, base_inputs):
 
 def test_fc_switched_on_mid_run_settles_to_sharing(fmu_path, base_inputs):
     inputs = dict(base_inputs, delta_F=False, chi_F=3.141, chi_B=0.314, u_B=0.5, w_L=1.4)
-    with Plant(fmu_path, inputs=inputs) as p:
+    with FMUPlant(fmu_path, inputs=inputs) as p:
         p.advance(30.0, 1.0)
         before = p.get("p_B")["p_B"]
         p.set(delta_F=True, u_F=0.8)
@@ -147,7 +147,7 @@ def test_fc_switched_on_mid_run_settles_to_sharing(fmu_path, base_inputs):
 
 def test_battery_at_x_min_stops_discharging_and_fc_picks_up(fmu_path, base_inputs):
     inputs = dict(base_inputs, u_B=0.6, u_F=0.8, w_L=1.4, w_PV=0.0, u_PV=0.0)
-    with Plant(fmu_path, parameters={"x_0_B": 0.2 + 0.6 * 60 / 3600}, inputs=inputs) as p:
+    with FMUPlant(fmu_path, parameters={"x_0_B": 0.2 + 0.6 * 60 / 3600}, inputs=inputs) as p:
         _, d = p.advance(600.0, 1.0, ("x_B", "p_B", "p_F"))
         flags = p.get("lim_B", "lim_soc_B")
     assert d[:, 0].min() >= 0.2 - 1e-6
@@ -158,7 +158,7 @@ def test_battery_at_x_min_stops_discharging_and_fc_picks_up(fmu_path, base_input
 
 def test_fc_saturates_and_battery_picks_up(fmu_path, base_inputs):
     inputs = dict(base_inputs, u_F=1.8, u_B=0.0, w_L=2.0, w_PV=0.0, u_PV=0.0)
-    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
+    with FMUPlant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
         p.set(w_L=2.8)  # sharing would put p_F = 2.2 > p_F_max = 2
         p.advance(60.0, 1.0)
         out = p.get("p_F", "p_B", "p_shed", "lim_F")
@@ -169,7 +169,7 @@ def test_fc_saturates_and_battery_picks_up(fmu_path, base_inputs):
 
 def test_both_saturated_load_shedding_closes_the_balance(fmu_path, base_inputs):
     inputs = dict(base_inputs, u_F=1.8, u_B=0.8, w_L=2.6, w_PV=0.0, u_PV=0.0)
-    with Plant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
+    with FMUPlant(fmu_path, parameters={"x_0_B": 2.0}, inputs=inputs) as p:
         p.set(w_L=3.5)
         p.advance(60.0, 1.0)
         out = p.get("p_F", "p_B", "p_PV", "p_shed", "w_L", "shedding", "lim_F", "lim_B")
@@ -183,7 +183,7 @@ def test_both_saturated_load_shedding_closes_the_balance(fmu_path, base_inputs):
 
 def test_surplus_nobody_can_absorb_is_curtailed(fmu_path, base_inputs):
     inputs = dict(base_inputs, delta_F=False, u_B=-0.5, w_L=0.5, w_PV=1.0, u_PV=1.0)
-    with Plant(fmu_path, inputs=inputs) as p:
+    with FMUPlant(fmu_path, inputs=inputs) as p:
         p.set(w_PV=3.0, u_PV=3.0)  # net surplus 2.5 > charging limit 1
         p.advance(60.0, 1.0)
         out = p.get("p_B", "p_PV", "p_curt", "w_L")
@@ -212,7 +212,7 @@ def test_soc_never_leaves_its_bounds_and_matches_the_reference(fmu_path, x0, cha
     new = dict(base_inputs, **change)
     ref = solve_ivp(rhs, (0, 1800), steady_start(start, T, DYN), args=(new, T, DYN),
                     method="DOP853", rtol=1e-11, atol=1e-12, dense_output=True)
-    with Plant(fmu_path, parameters={"x_0_B": x0}, inputs=start) as p:
+    with FMUPlant(fmu_path, parameters={"x_0_B": x0}, inputs=start) as p:
         p.set(**new)
         times, d = p.advance(1800.0, 0.5, ("x_B", "p_B"))
         held = p.get_flags(("lim_B",))[0]
@@ -233,7 +233,7 @@ def test_states_that_decay_to_zero_skip_the_subnormal_doubles(fmu_path, base_inp
     exactly 0 instead. Until then the decay is the filter's closed form
     p(t) = p(0) exp(-t / tau_PV) to the solver's tolerances."""
     tiny = np.finfo(float).tiny
-    with Plant(fmu_path, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, inputs=base_inputs) as p:
         p.set(w_PV=0.0, u_PV=0.0, w_L=1.0)
         p0, tau = p.get("p_PV")["p_PV"], p.get("tau_PV")["tau_PV"]
         t, rows = p.advance(3600.0, 10.0, record=("p_PV", "x_B"))

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 
 from cosim.studies.ramps import MOVES, TAU, case, choose, table
-from plant import Plant
+from plant import FMUPlant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from golden_cases import FMU_PARAMETERS, GOLDEN, START, fmu_sequence  # noqa: E402
@@ -41,10 +41,10 @@ def test_T_ramp_0_is_the_step_model_bit_for_bit(fmu_path):
     for c in golden.columns:
         assert np.array_equal(default[c].to_numpy(dtype=float),
                               golden[c].to_numpy(dtype=float)), c
-    with Plant(fmu_path, parameters={**FMU_PARAMETERS, "T_ramp": 0.0}, inputs=START) as p:
+    with FMUPlant(fmu_path, parameters={**FMU_PARAMETERS, "T_ramp": 0.0}, inputs=START) as p:
         p.set(u_F=1.5, u_B=-0.3, chi_F=3.141, chi_B=0.314)
         _, rows = p.advance(5.0, 1.0, record=RECORD)
-    with Plant(fmu_path, parameters=FMU_PARAMETERS, inputs=START) as q:
+    with FMUPlant(fmu_path, parameters=FMU_PARAMETERS, inputs=START) as q:
         q.set(u_F=1.5, u_B=-0.3, chi_F=3.141, chi_B=0.314)
         _, ref = q.advance(5.0, 1.0, record=RECORD)
     assert np.array_equal(rows, ref)
@@ -57,7 +57,7 @@ def test_a_ramp_follows_its_closed_form_and_the_plant_follows_the_ramp(fmu_path,
     curtailment starts at once, at the ramp's rate; 0.5 -> 1.2 ramps 0.5 -> 0.8 and
     the reference is the input 1.2 once the ramp is over."""
     T = 20.0
-    with Plant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
         p.advance(10.0, 1.0)
         p.set(u_B=-0.3, chi_B=2.0, u_PV=0.5)
         t, rows = p.advance(40.0, 0.5, record=RECORD)
@@ -83,7 +83,7 @@ def test_a_ramp_follows_its_closed_form_and_the_plant_follows_the_ramp(fmu_path,
 
 def test_a_change_in_the_middle_of_a_ramp_ramps_on_from_where_it_is(fmu_path, base_inputs):
     T = 20.0
-    with Plant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, parameters={"T_ramp": T}, inputs=base_inputs) as p:
         p.advance(10.0, 1.0)
         p.set(u_B=-0.3)
         t1, r1 = p.advance(10.0, 0.5, record=("u_ref_B",))  # to t = 20: half way
@@ -102,7 +102,7 @@ def test_switching_the_fc_on_ramps_its_setpoint_from_zero(fmu_path, base_inputs)
     T = 30.0
     runs = {}
     for t_ramp in (0.0, T):
-        with Plant(fmu_path, parameters={"T_ramp": t_ramp},
+        with FMUPlant(fmu_path, parameters={"T_ramp": t_ramp},
                    inputs={**base_inputs, "delta_F": False}) as p:
             p.advance(10.0, 1.0)
             p.set(delta_F=True, u_F=1.2, chi_F=2.0)
@@ -119,7 +119,7 @@ def test_switching_the_fc_on_ramps_its_setpoint_from_zero(fmu_path, base_inputs)
 
 
 def test_rollback_and_serialisation_in_the_middle_of_a_ramp(fmu_path, base_inputs):
-    with Plant(fmu_path, parameters={"T_ramp": 40.0}, inputs=base_inputs) as p:
+    with FMUPlant(fmu_path, parameters={"T_ramp": 40.0}, inputs=base_inputs) as p:
         p.advance(10.0, 1.0)
         p.set(u_B=-0.4, chi_B=3.0)
         p.advance(15.0, 1.0)  # in the middle of both ramps
@@ -130,7 +130,7 @@ def test_rollback_and_serialisation_in_the_middle_of_a_ramp(fmu_path, base_input
         _, again = p.advance(45.0, 0.5, record=RECORD)
         p.free_state(state)
     assert np.array_equal(first, again)
-    with Plant(fmu_path, parameters={"T_ramp": 40.0}, inputs=base_inputs) as q:
+    with FMUPlant(fmu_path, parameters={"T_ramp": 40.0}, inputs=base_inputs) as q:
         q.deserialize(blob, t_mid)
         _, restored = q.advance(45.0, 0.5, record=RECORD)
     assert np.array_equal(first, restored)
@@ -141,7 +141,7 @@ def test_a_ramp_that_ends_inside_a_communication_step(fmu_path, base_inputs):
     100-s step agrees with 0.1-s steps to the solver's tolerance."""
     out = []
     for dt in (100.0, 0.1):
-        with Plant(fmu_path, parameters={"T_ramp": 23.7}, inputs=base_inputs) as p:
+        with FMUPlant(fmu_path, parameters={"T_ramp": 23.7}, inputs=base_inputs) as p:
             p.set(u_B=-0.5, chi_B=2.5, u_F=1.4)
             p.advance(100.0, dt)
             out.append(p.get_vector(("p_F", "p_B", "x_B", "E_F", "E_B", "u_ref_B")))
@@ -195,7 +195,7 @@ def test_a_pv_ramp_under_moving_sunshine_ends_without_a_jump(fmu_path, base_inpu
     the change of w_PV over the ramp and stopped the solver with a step-size
     underflow in the year), and p_PV follows the available power afterwards."""
     T = 5.0
-    with Plant(fmu_path, parameters={"T_ramp": T},
+    with FMUPlant(fmu_path, parameters={"T_ramp": T},
                inputs={**base_inputs, "u_PV": 0.2}) as p:
         p.set(u_PV=1.2)
         t = np.round(np.arange(0.0, 20.0 + 1e-9, 0.1), 9)

@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 
 from controller.instances import scaled_topology
 from microgrid import Topology
-from plant import Plant, PlantError, droop_sharing
+from plant import FMUPlant, PlantError, droop_sharing
 from plant.build import build_fmu
 from plant.parameters import PlantDynamics
 from plant.reference_ode import powers, rhs, steady_start
@@ -48,7 +48,7 @@ def test_generated_fmus_validate_and_name_their_units(four, tmp_path):
     assert validate_fmu(str(path)) == []
     three = build_fmu(tmp_path, topology=scaled_topology(2, 1))
     assert validate_fmu(str(three)) == []
-    with Plant(path, inputs=inputs4()) as p:
+    with FMUPlant(path, inputs=inputs4()) as p:
         assert p.inputs == ("u_F1", "u_F2", "u_B1", "u_B2", "u_PV", "chi_F1", "chi_F2",
                             "chi_B1", "chi_B2", "w_PV", "w_L", "delta_F1", "delta_F2")
         for name in ("p_F2", "pm_B2", "mu_F1", "x_B1", "x_B2", "lim_soc_B2", "E_F2",
@@ -56,7 +56,7 @@ def test_generated_fmus_validate_and_name_their_units(four, tmp_path):
             assert name in p.variables, name
         assert p.get("X_F2", "tau_B2", "x_max_B2") == {"X_F2": 0.15, "tau_B2": 0.3,
                                                        "x_max_B2": 3.0 * 1.25}
-    with Plant(three, inputs=dict(u_F1=1.0, u_F2=0.5, u_B1=0.0, u_PV=0.0, w_PV=0.0, w_L=1.4,
+    with FMUPlant(three, inputs=dict(u_F1=1.0, u_F2=0.5, u_B1=0.0, u_PV=0.0, w_PV=0.0, w_L=1.4,
                                   chi_F1=0.5, chi_F2=0.5, chi_B1=0.5, delta_F1=True,
                                   delta_F2=False)) as p:
         # one battery is named like any other: no special case for the paper's one
@@ -75,7 +75,7 @@ def test_four_units_settle_to_the_synchronized_sharing(four, gains):
     # the closed form by hand: mu = (w_L - p_PV - sum u_i) / sum 1/chi_i
     assert float(mu) == pytest.approx((2.9 - 1.1 - 1.2 - 0.7 + 0.2 - 0.3) / sum(
         1 / g for g in gains), abs=1e-15)
-    with Plant(path, inputs=inputs4()) as p:
+    with FMUPlant(path, inputs=inputs4()) as p:
         p.set(**new)
         p.advance(120.0, 1.0)
         out = p.get("p_F1", "p_F2", "p_B1", "p_B2", "p_PV", "mu", "mu_F1", "mu_F2", "mu_B1",
@@ -99,7 +99,7 @@ def test_four_units_match_an_independent_radau_reference(four, dt):
                     args=(new, T, dyn), method="Radau", rtol=1e-10, atol=1e-12,
                     dense_output=True)
     names = ("p_F1", "p_F2", "p_B1", "p_B2", "pm_F1", "pm_B2", "x_B1", "x_B2")
-    with Plant(path, inputs=start) as p:
+    with FMUPlant(path, inputs=start) as p:
         p.set(**new)
         times, data = p.advance(60.0, dt, names)
     expect = []
@@ -114,7 +114,7 @@ def test_a_saturated_fc_sits_on_its_limit_and_the_others_share_the_rest(four):
     other three share the remaining load by droop among themselves (closed form)."""
     path, T, dyn = four
     new = inputs4(u_F1=3.5, w_L=3.0, w_PV=0.0, u_PV=0.0)
-    with Plant(path, inputs=inputs4()) as p:
+    with FMUPlant(path, inputs=inputs4()) as p:
         p.set(**new)
         p.advance(400.0, 5.0)
         out = p.get("p_F1", "p_F2", "p_B1", "p_B2", "lim_F1", "mu")
@@ -134,7 +134,7 @@ def test_a_full_battery_is_held_while_the_other_charges(four):
     path, T, dyn = four
     x_max = 3.0 * 1.25
     start = inputs4(u_B1=-0.3, u_B2=-0.3, u_F2=1.0, w_PV=1.5, u_PV=1.5, w_L=1.6)
-    with Plant(path, parameters={"x_0_B2": x_max}, inputs=start) as p:
+    with FMUPlant(path, parameters={"x_0_B2": x_max}, inputs=start) as p:
         times, data = p.advance(120.0, 1.0, ("p_B2", "x_B2"))
         out = p.get("p_F1", "p_F2", "p_B1", "p_B2", "mu", "mu_F1", "mu_B1", "lim_B2",
                     "lim_soc_B2")
@@ -153,7 +153,7 @@ def test_a_full_battery_is_held_while_the_other_charges(four):
 def test_an_fc_switched_on_starts_from_zero_and_joins_the_sharing(four):
     path, T, dyn = four
     start = inputs4(delta_F2=False)
-    with Plant(path, inputs=start) as p:
+    with FMUPlant(path, inputs=start) as p:
         p.step_to(10.0)
         p.set(delta_F2=True)
         p.step_to(10.001)
@@ -173,7 +173,7 @@ def test_loss_of_synchronism_is_detected_for_four_units(tmp_path):
     weak = {n: {"X": 1.5} for n in ("F1", "F2", "B1", "B2")}
     path = build_fmu(tmp_path, topology=with_plant(scaled_topology(2, 2), weak))
     start = inputs4(w_L=1.0, w_PV=0.0, u_PV=0.0, u_F1=0.3, u_F2=0.3, u_B1=0.2, u_B2=0.2)
-    with Plant(path, inputs=start) as p:
+    with FMUPlant(path, inputs=start) as p:
         p.set(w_L=3.2)
         with pytest.raises(PlantError, match=r"loss of synchronism.*4 of 4 grid-forming "
                                               r"units connected"):
@@ -183,7 +183,7 @@ def test_loss_of_synchronism_is_detected_for_four_units(tmp_path):
 def test_a_battery_parameter_out_of_range_is_named(four):
     path, _, _ = four
     with pytest.raises(PlantError, match=r"x_0_B2 = 9 must lie in \[x_min_B2, x_max_B2\]"):
-        Plant(path, parameters={"x_0_B2": 9.0}, inputs=inputs4())
+        FMUPlant(path, parameters={"x_0_B2": 9.0}, inputs=inputs4())
 
 
 @pytest.mark.parametrize("gains", [(0.5, 0.5, 0.5, 0.5), (3.141, 0.314, 0.314, 2.0)])
@@ -204,7 +204,7 @@ def test_four_unit_small_signal_model_predicts_the_fmus_transient(four, gains):
     du = np.array([0.01, 0.0, 0.0, -0.005])
     m = plant_modes(gains, tau, k)
     assert len(m.eigenvalues) == 7 and m.sigma_min > 0
-    with Plant(path, inputs=start) as p:
+    with FMUPlant(path, inputs=start) as p:
         p.set(u_F1=start["u_F1"] + du[0], u_B2=start["u_B2"] + du[3])
         times, data = p.advance(8.0, 0.05, tuple(f"p_{n}" for n in names))
     lin = step_response(gains, tau, k, du, np.asarray(times))

@@ -13,7 +13,7 @@ from cli_inprocess import droopmpc, one_error_line
 from cosim.analyses.validate import references, steady_frame, validate, validate_frames
 from cosim.engine.schema import PAPER, RunSchema, interval_hours, reference
 from cosim.errors import RunFolderError
-from plant import Plant
+from plant import FMUPlant
 
 
 def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -24,7 +24,7 @@ def _hand_run(fmu_path) -> tuple[pd.DataFrame, pd.DataFrame]:
     cols = ("p_F", "p_B", "mu", "p_shed", *PAPER.references)
     flags = ("lim_F", "lim_B", "lim_soc_B", "shedding")
     steps, frames = [], []
-    with Plant(fmu_path, parameters={"x_0_B": 1.5}, inputs=inputs) as p:
+    with FMUPlant(fmu_path, parameters={"x_0_B": 1.5}, inputs=inputs) as p:
         for k, change in enumerate([{}, {"u_F": 1.9, "u_B": 0.0, "w_L": 2.6}]):
             inputs.update(change)
             p.set(**{n: v for n, v in inputs.items()})
@@ -142,7 +142,7 @@ def test_the_fmus_references_are_the_closed_form_of_the_ramps(fmu_path):
     names = PAPER.references
     grid = np.arange(0.0, 1800.0 + 1e-9, 20.0)
     frames, steps, prev = [], [], True
-    with Plant(fmu_path, parameters={"T_ramp": T, "x_0_B": 1.5},
+    with FMUPlant(fmu_path, parameters={"T_ramp": T, "x_0_B": 1.5},
                inputs={**plan[0], "w_PV": 0.3, "w_L": 1.0}) as p:
         for k, u in enumerate(plan):
             p.set(**u)

@@ -25,6 +25,8 @@ from pathlib import Path
 
 import pytest
 
+from plant.models import MODELS
+
 REPO = Path(__file__).resolve().parent.parent
 
 
@@ -56,6 +58,8 @@ def test_the_wheel_carries_the_fmu_sources_and_the_data(wheel):
                 "plant/_fmu/src/fmi2Functions.c",
                 "plant/_fmu/include/model.h", "plant/_fmu/DroopMicrogrid/config.h",
                 "plant/_fmu/DroopMicrogrid/modelDescription.xml",
+                *(f"plant/_fmu/{m.folder}/{f}" for m in MODELS
+                  for f in ("model.c", "config.parts.in")),
                 "controller/_data/NOTICE.md", "controller/_data/nsrdb_golden_ghi_30min.csv.gz",
                 "controller/_data/simbench_h0_load_15min.csv.gz"):
         assert rel in names, rel

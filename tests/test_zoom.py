@@ -24,6 +24,7 @@ from cosim.studies.zoom import (
     zoom,
     zoom_run,
 )
+from plant import FMUFactory
 
 HOURS = 2.5  # five intervals: the start and four updates
 FOUR_UNITS = Path(__file__).parent.parent / "examples" / "four_units.toml"
@@ -39,8 +40,8 @@ def saved(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def zoomed(saved, detailed_fmu, fmu_path):
-    fmus = {"phasor": fmu_path, "detailed": detailed_fmu}
-    return zoom_run(RunFolder(saved), ZoomSettings(), workers=1, fmus=fmus)
+    plants = {"phasor": FMUFactory(fmu_path), "detailed": FMUFactory(detailed_fmu)}
+    return zoom_run(RunFolder(saved), ZoomSettings(), workers=1, plants=plants)
 
 
 def test_the_replay_points_hold_the_runs_and_refine_them():
@@ -69,7 +70,7 @@ def test_the_phasor_replay_is_the_saved_run(zoomed):
 
 def test_a_plant_compared_with_itself_differs_by_nothing(saved, fmu_path):
     z = zoom_run(RunFolder(saved), ZoomSettings(intervals=(1, 3)), workers=1,
-                 fmus={"phasor": fmu_path, "detailed": fmu_path})
+                 plants={"phasor": FMUFactory(fmu_path), "detailed": FMUFactory(fmu_path)})
     t = z.table
     for m in ("mu_peak", "unit_mu_peak", "spread", "settling", "excess"):
         np.testing.assert_array_equal(t[f"{m}_phasor"], t[f"{m}_detailed"])

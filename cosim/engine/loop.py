@@ -37,7 +37,7 @@ import numpy as np
 from controller.data import MicrogridData
 from controller.forecast import Forecaster
 from controller.registry import Configuration, Context, Controller, RegistryError, registry
-from plant import Plant
+from plant import FMUFactory, Plant, PlantFactory
 from plant.build import build_fmu
 
 from ..config import ExperimentConfig, configurations, open_data
@@ -89,14 +89,16 @@ class Setup:
     data: MicrogridData
     forecaster: Forecaster
     mpc: Controller
-    fmu: Path
+    plant: PlantFactory
     grid: np.ndarray
     configuration: Configuration
     scenarios: int  # the forecast draws a "scenarios" configuration plans with
 
 
-def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
-    """Build data, forecasts, MPC and FMU: every check of the request happens here."""
+def prepare(cfg: ExperimentConfig, gains: str | None, plant: PlantFactory | None = None
+            ) -> Setup:
+    """Build data, forecasts, MPC and plant (``plant``, by default the FMU of the
+    configuration's topology): every check of the request happens here."""
     known = configurations()
     if gains not in known:
         raise RunFolderError(f"--gains must be one of {', '.join(known)}, got {gains!r}")
@@ -105,8 +107,9 @@ def prepare(cfg: ExperimentConfig, gains: str | None) -> Setup:
     forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
     mpc = controller_of(cfg, gains)
-    return Setup(cfg, gains, data, forecaster, mpc, build_fmu(topology=cfg.topology),
-                 comm_grid(cfg.run, mg.interval_s), known[gains], scenarios_of(cfg, gains))
+    plant = plant if plant is not None else FMUFactory(build_fmu(topology=cfg.topology))
+    return Setup(cfg, gains, data, forecaster, mpc, plant, comm_grid(cfg.run, mg.interval_s),
+                 known[gains], scenarios_of(cfg, gains))
 
 
 def _settings(cfg: ExperimentConfig, name: str):
@@ -152,7 +155,8 @@ def forecast_of(forecaster: Forecaster, k: int, conf: Configuration, K: int
 def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
         resume: bool = False, restart: bool = False,
         progress: Callable[[Progress], None] | None = None, hours: float | None = None,
-        reuse_complete: bool = False, finish: Finish | None = None) -> RunFolder:
+        reuse_complete: bool = False, finish: Finish | None = None,
+        plant: PlantFactory | None = None) -> RunFolder:
     """Run one closed-loop co-simulation into the folder ``out``.
 
     A new run needs ``gains``; ``cfg`` defaults to the paper's study and ``hours``
@@ -167,6 +171,10 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
     (metrics.json, the figure: :func:`cosim.studies.closed_loop.run` passes it)
     after the last step and before the run is marked complete, so a complete
     run always has them.
+
+    ``plant`` makes the plant instances (:class:`plant.protocol.PlantFactory`);
+    by default the FMU built for the configuration's topology. A run resumes only
+    on the plant it started with (its identity is in run.json).
     """
     t_start = time.perf_counter()
     folder = RunFolder(out)
@@ -174,15 +182,15 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
     setup = None
     if not resume:
         cfg = (cfg or ExperimentConfig()).with_hours(hours)
-        setup = prepare(cfg, gains)
+        setup = prepare(cfg, gains, plant)
     with stop_on_signals() as stop, folder.locked():
         st = folder.status()
-        if reuse_complete and policy.reusable(folder, st, cfg, gains, resume):
+        if reuse_complete and policy.reusable(folder, st, cfg, gains, resume, plant):
             return folder
         if resume:
-            cfg, gains = policy.resumed(folder, st, cfg, gains, hours)
-            setup = prepare(cfg, gains)
-        verified = policy.begin(folder, st, cfg, gains, setup.fmu, resume, restart,
+            cfg, gains = policy.resumed(folder, st, cfg, gains, hours, plant)
+            setup = prepare(cfg, gains, plant)
+        verified = policy.begin(folder, st, cfg, gains, setup.plant, resume, restart,
                                 data=setup.data.summary())
         return _loop(folder, setup, verified, progress, t_start, stop, finish)
 
@@ -213,9 +221,9 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             k0, delta_prev = int(meta["k_done"]), meta["delta_prev"]
             mpc.restore_plan(mpc_state)
             # any valid start: the saved state replaces it
-            plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
-                          inputs={**{f"delta_{f}": True for f in fcs}, "w_L": 0.5,
-                                  f"u_{bats[0]}": 0.5})
+            plant = setup.plant.open(cfg.plant_parameters(),
+                                     {**{f"delta_{f}": True for f in fcs}, "w_L": 0.5,
+                                      f"u_{bats[0]}": 0.5})
             plant.deserialize(fmu_state, meta["fmu_time"])
         t_setup = clock() - t_start
         k = k0
@@ -242,8 +250,8 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
             times, w_pv, w_l = block[i], w_pv_block[i], w_l_block[i]
             inputs = d.inputs()
             if plant is None:
-                plant = Plant(setup.fmu, parameters=cfg.plant_parameters(),
-                              inputs={**inputs, "w_PV": w_pv[0], "w_L": w_l[0]})
+                plant = setup.plant.open(cfg.plant_parameters(),
+                                         {**inputs, "w_PV": w_pv[0], "w_L": w_l[0]})
             plant.set(**inputs)
             rows, flags = plant.sweep(times, {"w_PV": w_pv, "w_L": w_l}, schema.record,
                                       schema.flags)

@@ -9,7 +9,8 @@ closed loop itself (:mod:`cosim.engine.loop`) only appends steps.
 
 - **new**: an empty folder, or ``restart`` of an incomplete run of ours (a
   complete run is never discarded);
-- **resume**: the run's stored configuration, gains and FMU sources; a request
+- **resume**: the run's stored configuration, gains and plant (the FMU's
+  sources: :meth:`plant.protocol.PlantFactory.identity`); a request
   that gives any of them must equal them, except ``[run] hours``: more hours
   extend the run (also a complete one), fewer than done are refused;
 - **reuse**: a complete run of the same request is returned untouched
@@ -25,7 +26,7 @@ import platform
 import subprocess
 from pathlib import Path
 
-from plant.build import fmu_checksum, source_digest
+from plant import FMUFactory, PlantFactory
 
 from ..config import ExperimentConfig
 from ..errors import RunFolderError
@@ -36,9 +37,10 @@ RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "che
              "metrics.json", "fig3.png", "fig3.pdf")
 
 
-def provenance(cfg: ExperimentConfig, fmu: Path, gains: str, data: dict | None = None
-               ) -> dict:
-    """What a run was made with: versions, seed, FMU, git revision, configuration
+def provenance(cfg: ExperimentConfig, plant: PlantFactory, gains: str,
+               data: dict | None = None) -> dict:
+    """What a run was made with: versions, seed, plant (the FMU and its digests:
+    :meth:`~plant.protocol.PlantFactory.provenance`), git revision, configuration
     digest and, for a user's data files, what was read from each (``data``:
     :meth:`controller.data.MicrogridData.summary`: digest, span, step, zone, samples
     filled across gaps)."""
@@ -52,8 +54,7 @@ def provenance(cfg: ExperimentConfig, fmu: Path, gains: str, data: dict | None =
         dirty = code_changed() if rev else None
     except (OSError, subprocess.SubprocessError):
         rev, dirty = None, None
-    return dict(gains=gains, seed=cfg.forecast.seed, fmu=str(fmu),
-                fmu_sha256=fmu_checksum(fmu), fmu_source_sha256=source_digest(),
+    return dict(gains=gains, seed=cfg.forecast.seed, **plant.provenance(),
                 git_revision=rev, git_dirty=dirty, python=platform.python_version(),
                 platform=platform.platform(), packages=versions,
                 config_sha256=sha256_text(cfg.to_toml()), data=data or {})
@@ -84,12 +85,17 @@ def sha256_text(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def request(cfg: ExperimentConfig, gains: str) -> dict:
+def plant_of(plant: PlantFactory | None) -> PlantFactory | type[FMUFactory]:
+    """The plant a request runs on: ``plant``, or the configuration's FMU, whose
+    identity (its sources' digest) is known before it is built."""
+    return plant if plant is not None else FMUFactory
+
+
+def request(cfg: ExperimentConfig, gains: str, plant: PlantFactory | None = None) -> dict:
     """What a run folder's results depend on, as stored in run.json."""
     text = cfg.to_toml()
     return dict(gains=gains, hours=cfg.run.hours, config_sha256=sha256_text(text),
-                fmu_source_sha256=source_digest(), config=text,
-                data_sha256=cfg.data.digests())
+                **plant_of(plant).identity(), config=text, data_sha256=cfg.data.digests())
 
 
 def config_differences(old: ExperimentConfig, new: ExperimentConfig,
@@ -123,9 +129,10 @@ def _unit_differences(a: list[dict], b: list[dict], label: str) -> list[str]:
 
 
 def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
-                 gains: str | None) -> tuple[list[str], ExperimentConfig]:
+                gains: str | None, plant: PlantFactory | None = None
+                ) -> tuple[list[str], ExperimentConfig]:
     """How the run in ``folder`` differs from a request, hours aside (gains, an edited
-    config.toml, the FMU sources, every setting); and the run's own configuration."""
+    config.toml, the plant, every setting); and the run's own configuration."""
     folder.check_format(st)
     req = st.get("request") or {}
     if "config" not in req or sha256_text(req["config"]) != req.get("config_sha256"):
@@ -141,9 +148,9 @@ def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
                 "config_sha256"]:
             diff.append("config.toml was changed after the run started (SHA-256 differs "
                         "from run.json; restore it)")
-    if req.get("fmu_source_sha256") != source_digest():
-        diff.append("the FMU sources changed since the run started (its saved plant state "
-                    "belongs to the old build)")
+    why = plant_of(plant).changed(req)
+    if why:
+        diff.append(why)
     stored = req.get("data_sha256", {})
     for name, digest in old.data.digests().items():
         if name in stored and stored[name] != digest:
@@ -156,12 +163,13 @@ def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
 
 
 def resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
-             gains: str | None, hours: float | None) -> tuple[ExperimentConfig, str]:
+            gains: str | None, hours: float | None, plant: PlantFactory | None = None
+            ) -> tuple[ExperimentConfig, str]:
     """The configuration a resumed run continues with; refuses what it cannot honour."""
     path = folder.path
     if st is None:
         raise RunFolderError(f"{path} holds no run to resume; start one without --resume")
-    diff, old = differences(folder, st, cfg, gains)
+    diff, old = differences(folder, st, cfg, gains, plant)
     if diff:
         raise RunFolderError(f"the run in {path} differs from this request: "
                              f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}. A "
@@ -182,13 +190,13 @@ def resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
 
 
 def reusable(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str | None,
-             resume: bool) -> bool:
+             resume: bool, plant: PlantFactory | None = None) -> bool:
     """True if ``folder`` holds a complete run of this very request (to be returned
     untouched); RunFolderError if it holds a complete run of another request
     (unless ``resume`` asks to extend it by more hours)."""
     if st is None or st.get("status") != "complete":
         return False
-    diff, old = differences(folder, st, cfg, gains)
+    diff, old = differences(folder, st, cfg, gains, plant)
     old_hours = old.run.hours
     if not diff and old_hours == cfg.run.hours:
         return True
@@ -231,8 +239,8 @@ def check_request(folder: RunFolder, cfg: ExperimentConfig, gains: str, resume: 
         check_new(folder, st, restart)
 
 
-def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str, fmu: Path,
-          resume: bool, restart: bool, data: dict | None = None):
+def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
+          plant: PlantFactory, resume: bool, restart: bool, data: dict | None = None):
     """Claim the folder for the run (everything checked first, then touched) and
     return the verified checkpoint to continue from (None: from step 0)."""
     if resume:
@@ -250,11 +258,11 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
         folder.cut_to_checkpoint(verified[0] if verified else None)
         if cfg.run.hours != st["request"]["hours"]:
             ext = st.get("hours_history", [st["request"]["hours"]])
-            folder.set_status(request=request(cfg, gains),
+            folder.set_status(request=request(cfg, gains, plant),
                               hours_history=[*ext, cfg.run.hours])
         atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
         if not (folder.path / "provenance.json").is_file():  # killed before it was written
-            folder.write_json("provenance.json", provenance(cfg, fmu, gains, data))
+            folder.write_json("provenance.json", provenance(cfg, plant, gains, data))
         folder.set_status(status="running", error=None, steps=cfg.steps,
                           resumed_at=[*st.get("resumed_at", []),
                                       int(verified[0]["k_done"]) if verified else 0])
@@ -264,7 +272,7 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
         folder.remove_own_files()
     folder.may_write(*RUN_FILES)
     folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,
-                      request=request(cfg, gains), files=list(RUN_FILES))
+                      request=request(cfg, gains, plant), files=list(RUN_FILES))
     atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
-    folder.write_json("provenance.json", provenance(cfg, fmu, gains, data))
+    folder.write_json("provenance.json", provenance(cfg, plant, gains, data))
     return None

@@ -44,7 +44,7 @@ import numpy as np
 
 from controller import MicrogridParameters
 from microgrid import paper
-from plant import Plant, PlantError, steady_state
+from plant import FMUPlant, PlantError, steady_state
 
 from ..analyses.plots import STYLE, save
 from ..engine.cluster import check_workers
@@ -100,7 +100,7 @@ def update(T: float, a: float, b: float, X_: float, move: str, t: np.ndarray,
     before = dict(COMMON, **start, chi_F=a, chi_B=b)
     after = dict(before, **to, chi_F=b, chi_B=a)
     params = dict(T_ramp=T, X_F=X_, X_B=X_, x_0_B=1.5, p_min_F=P_F_MIN)
-    with Plant(fmu_path, parameters=params, inputs=before) as p:
+    with FMUPlant(fmu_path, parameters=params, inputs=before) as p:
         p.set(**{k: after[k] for k in ("u_F", "u_B", "chi_F", "chi_B")})
         rows, _ = p.sweep(t, {}, names)
     return before, after, rows

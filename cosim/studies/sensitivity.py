@@ -22,7 +22,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from controller import MicrogridParameters
-from plant import Plant, PlantError, steady_state
+from plant import FMUPlant, PlantError, steady_state
 from plant.build import build_fmu
 
 from ..analyses.plots import STYLE, save
@@ -83,7 +83,7 @@ def one_case(chi: float, tau: float, X_: float, horizon: float = 60.0, dt: float
         lost_sync=False,
     )
     try:
-        with Plant(fmu_path, parameters=params, inputs=inputs) as p:
+        with FMUPlant(fmu_path, parameters=params, inputs=inputs) as p:
             p.set(**new)
             t, d = p.advance(horizon, dt, ("p_F",))
     except PlantError as exc:

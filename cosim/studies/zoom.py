@@ -64,9 +64,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from plant import Plant, PlantError
+from plant import FMUFactory, PlantError, PlantFactory
 from plant.build import build_fmu
-from plant.resources import DETAILED_IDENTIFIER, MODEL_IDENTIFIER
+from plant.models import DEFAULT, named
 
 from ..analyses.metrics import TOL, TRANSIENT_S, fc_startup, limit_violations
 from ..analyses.plots import STYLE, save, subscript, unit_colours
@@ -77,7 +77,9 @@ from ..engine.folders import RunFolder, new_output_folder
 from ..engine.schema import RunSchema, interval_hours
 from ..errors import RunFolderError
 
-PLANTS = {"phasor": MODEL_IDENTIFIER, "detailed": DETAILED_IDENTIFIER}
+# the plant the runs use and the one that checks it (plant.models), by name: the
+# zoom's columns are <measure>_phasor and <measure>_detailed
+PLANTS = {m.name: m.folder for m in (DEFAULT, named("detailed"))}
 MEASURES = ("unit_mu_peak", "unit_mu_swing", "spread", "mu_peak", "mu_dev", "mu_swing",
             "outside_band", "pcc_mu_peak", "pcc_mu_swing", "excess", "settling")
 
@@ -209,7 +211,7 @@ def windows(steps: pd.DataFrame, plant: pd.DataFrame, topology, intervals: tuple
     return out
 
 
-def replay(fmu: Path, w: Window, parameters: dict, schema: RunSchema
+def replay(plant: PlantFactory, w: Window, parameters: dict, schema: RunSchema
            ) -> tuple[pd.DataFrame, dict[str, np.ndarray]]:
     """One window through one plant: a table in the run's plant format whose first
     row is the start (interval k-1's inputs, at the update's time), and per row
@@ -217,8 +219,9 @@ def replay(fmu: Path, w: Window, parameters: dict, schema: RunSchema
     phasor plant) and, where the plant has a PLL, its frequency (``mu_pll``)."""
     params = {**parameters, **{f"x_0_{b}": x for b, x in w.x_0.items()}}
     t_update = float(w.times[0])
-    with Plant(fmu, parameters=params, inputs=w.before, start_time=t_update - SETTLE_S,
-               instance_name=f"zoom{w.k}") as p:
+    p = plant.open(params, w.before, start_time=t_update - SETTLE_S,
+                   instance_name=f"zoom{w.k}")
+    try:
         detailed = all(n in p.outputs for n in DETAILED_OUTPUTS)
         record = (*schema.record, *(DETAILED_OUTPUTS if detailed else ()))
         p.step_to(t_update)
@@ -226,6 +229,8 @@ def replay(fmu: Path, w: Window, parameters: dict, schema: RunSchema
         start_flags = p.get_flags(schema.flags)
         p.set(**w.after)
         rows, flags = p.sweep(w.times, {"w_PV": w.w_PV, "w_L": w.w_L}, record, schema.flags)
+    finally:
+        p.close()
     n = len(w.times) - 1
     rec = np.vstack([start, rows])
     table = {"t": w.times, "k": np.r_[w.k - 1, np.full(n, w.k)],
@@ -335,27 +340,28 @@ def compare(w: Window, replays: dict[str, tuple[pd.DataFrame, dict]], schema: Ru
                 replay_dp=replay_dp, replay_dmu=replay_dmu)
 
 
-def window_replays(w: Window, fmus: dict[str, Path], parameters: dict, steps: pd.DataFrame,
-                   cfg: ExperimentConfig) -> tuple[dict, dict[str, tuple[pd.DataFrame, dict]]]:
-    """One update through both plants: its row of the table and the replays."""
+def window_replays(w: Window, plants: dict[str, PlantFactory], parameters: dict,
+                   steps: pd.DataFrame, cfg: ExperimentConfig
+                   ) -> tuple[dict, dict[str, tuple[pd.DataFrame, dict]]]:
+    """One update through every plant: its row of the table and the replays."""
     schema = RunSchema.of(cfg.topology)
     row: dict = dict(k=w.k, time_h=w.times[0] / 3600.0,
                      fc_switch=any(w.before[f"delta_{f}"] != w.after[f"delta_{f}"]
                                    for f in schema.switched),
                      limited_start=w.limited)
     replays = {}
-    for name, fmu in fmus.items():
+    for name, plant in plants.items():
         # a plant that fails (loses synchronism, say) is a finding of the window,
         # recorded in its row, not the end of the replay
         try:
-            replays[name] = replay(fmu, w, parameters, schema)
+            replays[name] = replay(plant, w, parameters, schema)
             row[f"error_{name}"] = ""
         except PlantError as exc:
             row[f"error_{name}"] = " ".join(str(exc).split())[-300:]
             continue
         for key, value in measures(*replays[name], steps, cfg, schema).items():
             row[f"{key}_{name}"] = value
-    if len(replays) == len(fmus):
+    if len(replays) == len(plants):
         row.update(compare(w, replays, schema,
                            as_run=parameters["T_ramp"] == cfg.plant.T_ramp))
     return row, replays
@@ -372,21 +378,22 @@ class RunZoom:
 
     table: pd.DataFrame
     windows: dict[int, Window]
-    fmus: dict[str, Path]
+    plants: dict[str, PlantFactory]
     parameters: dict
     steps: pd.DataFrame
     cfg: ExperimentConfig
 
     def replays(self, k: int) -> dict[str, tuple[pd.DataFrame, dict]]:
         """Interval k's replays (:func:`replay`) by plant, computed again."""
-        return window_replays(self.windows[k], self.fmus, self.parameters, self.steps,
+        return window_replays(self.windows[k], self.plants, self.parameters, self.steps,
                               self.cfg)[1]
 
 
 def zoom_run(folder: RunFolder, settings: ZoomSettings, workers: int = 1,
-             fmus: dict[str, Path] | None = None) -> RunZoom:
-    """Every chosen update of one saved run through both plants, on ``workers``
-    processes (:func:`cosim.engine.cluster.map_cases`)."""
+             plants: dict[str, PlantFactory] | None = None) -> RunZoom:
+    """Every chosen update of one saved run through every plant (``plants`` by the
+    names of :data:`PLANTS`, default each model's FMU for the run's topology), on
+    ``workers`` processes (:func:`cosim.engine.cluster.map_cases`)."""
     steps = folder.read_steps()
     plant = folder.read_plant(len(steps))
     cfg = ExperimentConfig.from_run_folder(folder.path)
@@ -394,11 +401,11 @@ def zoom_run(folder: RunFolder, settings: ZoomSettings, workers: int = 1,
     parameters = cfg.plant_parameters()
     if settings.T_ramp is not None:
         parameters["T_ramp"] = float(settings.T_ramp)
-    fmus = fmus or {name: build_fmu(topology=cfg.topology, model=model)
-                    for name, model in PLANTS.items()}
+    plants = plants or {name: FMUFactory(build_fmu(topology=cfg.topology, model=model))
+                        for name, model in PLANTS.items()}
     ws = windows(steps, plant, cfg.topology, intervals, settings.window)
-    rows = map_cases(window_row, [(w, fmus, parameters, steps, cfg) for w in ws], workers)
-    return RunZoom(pd.DataFrame(rows), {w.k: w for w in ws}, fmus, parameters, steps, cfg)
+    rows = map_cases(window_row, [(w, plants, parameters, steps, cfg) for w in ws], workers)
+    return RunZoom(pd.DataFrame(rows), {w.k: w for w in ws}, plants, parameters, steps, cfg)
 
 
 def summarise(table: pd.DataFrame) -> dict:
