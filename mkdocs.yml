@@ -81,6 +81,7 @@ nav:
   - The plant FMU: plant.md
   - Larger microgrids: microgrids.md
   - Adding a controller: extending.md
+  - Adding a plant: extending-plants.md
   - Runs and campaigns: runs.md
   - Data and forecasts: data.md
   - Benchmarks: benchmarks.md
