@@ -135,7 +135,8 @@ def topology_sources(topology: Topology, dynamics: PlantDynamics | None = None,
     tree = build_dir / "topologies" / generate.digest(topology, dynamics)[:16]
     files = {rel: (Path(source_dir) / rel).read_bytes()
              for rel in [CMAKE_LISTS, *src.values()] if not rel.endswith("config.h")}
-    files[src["config.h"]] = generate.config_header(topology, dynamics).encode()
+    files[src["config.h"]] = generate.config_header(topology, dynamics,
+                                                    source_dir).encode()
     files[description(model)] = generate.model_description(topology, dynamics).encode()
     for rel, data in files.items():
         path = tree / rel

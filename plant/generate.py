@@ -328,9 +328,10 @@ _TEMPLATES = Path(__file__).parent / "templates"
 CONFIG_TEMPLATE = string.Template((_TEMPLATES / "config.h.in").read_text())
 
 
-def _parts(model: str) -> dict[str, string.Template]:
-    """The model's parts of config.h: each after its ``@@ name`` line."""
-    text = (FMU_SOURCE_DIR / config_parts(model)).read_text()
+def _parts(model: str, source_dir: Path = FMU_SOURCE_DIR) -> dict[str, string.Template]:
+    """The model's parts of config.h (in the source tree ``source_dir``): each after
+    its ``@@ name`` line."""
+    text = (Path(source_dir) / config_parts(model)).read_text()
     chunks = text.split("\n@@ ")[1:]
     return {c.split("\n", 1)[0]: string.Template(c.split("\n", 1)[1] if "\n" in c else "")
             for c in chunks}
@@ -402,7 +403,8 @@ def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
         seen[row["name"]] = row["description"][:60]
 
 
-def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> str:
+def config_header(topology: Topology, dynamics: PlantDynamics | None = None,
+                  source_dir: Path = FMU_SOURCE_DIR) -> str:
     """``config.h`` of the microgrid: ``plant/templates/config.h.in`` filled in with
     its unit counts, value references, variable table, parameter fields, defaults
     and names, and the model's own parts (``fmu/<model>/config.parts.in``)."""
@@ -447,14 +449,15 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None) -> 
         names_x=_c_names(f"X_{n}" for n in names),
         tau_names=", ".join(f"tau_{n}" for n in names),
         pin_depth=_c_number(PIN_DEPTH), limiter_active=_c_number(LIMITER_ACTIVE))
-    for name, part in _parts(model_name(dynamics)).items():
+    for name, part in _parts(model_name(dynamics), source_dir).items():
         values[name] = part.substitute(values)
     return CONFIG_TEMPLATE.substitute(values)
 
 
-def write_sources(folder, topology: Topology, dynamics: PlantDynamics | None = None) -> None:
+def write_sources(folder, topology: Topology, dynamics: PlantDynamics | None = None,
+                  source_dir: Path = FMU_SOURCE_DIR) -> None:
     """Write ``config.h`` and ``modelDescription.xml`` of the microgrid into ``folder``
     (for the paper's: ``fmu/DroopMicrogrid``, by scripts/regenerate_fmu_sources.py)."""
     folder = Path(folder)
-    (folder / "config.h").write_text(config_header(topology, dynamics))
+    (folder / "config.h").write_text(config_header(topology, dynamics, source_dir))
     (folder / "modelDescription.xml").write_text(model_description(topology, dynamics))

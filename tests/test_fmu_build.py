@@ -236,3 +236,50 @@ def test_the_detailed_binary_loads_into_a_plain_c_host_and_agrees_with_fmpy(deta
         ref = p.get("p_F", "p_B")
     assert (p_F, p_B) == (ref["p_F"], ref["p_B"])
     assert p_F == 0.0 and 0.0 < p_B < 1e-2  # the FC is off by default
+
+
+@pytest.mark.slow
+def test_a_new_c_model_is_a_folder_and_one_declaration(tmp_path, monkeypatch, fmu_path,
+                                                        base_inputs):
+    """A model folder under another name (here the phasor model's model.c and
+    config parts, copied) and one Model declaration: its sources are generated,
+    it builds for the paper's and for a generated microgrid, passes fmpy's
+    validation and, holding the phasor plant's equations, steps exactly as it."""
+    from dataclasses import dataclass
+
+    import numpy as np
+
+    from microgrid import Topology, paper
+    from plant import FMUPlant, models
+    from plant.generate import write_sources
+    from plant.parameters import PlantDynamics
+
+    src = tmp_path / "fmu"
+    shutil.copytree(FMU_SOURCE_DIR, src)
+    (src / "Copy").mkdir()
+    for name in ("model.c", "config.parts.in", "readme.md"):
+        shutil.copy(src / "DroopMicrogrid" / name, src / "Copy" / name)
+
+    @dataclass(frozen=True)
+    class CopyDynamics(PlantDynamics):
+        """The copy's parameters: its own class, by which the generator knows it."""
+
+    monkeypatch.setattr(models, "MODELS", (*models.MODELS, models.Model(
+        "copy", "Copy", "solver", CopyDynamics, (5, 1, 5))))
+
+    write_sources(src / "Copy", paper(), CopyDynamics(), source_dir=src)
+    fmu = build_fmu(tmp_path / "build", source_dir=src, model="Copy")
+    assert validate_fmu(str(fmu)) == []
+    assert read_model_description(str(fmu)).coSimulation.modelIdentifier == "Copy"
+    outputs = ("p_F", "p_B", "mu", "x_B", "E_PV")
+    with FMUPlant(fmu, inputs=base_inputs) as a, FMUPlant(fmu_path, inputs=base_inputs) as b:
+        for p in (a, b):
+            p.set(u_F=1.6, chi_B=2.0)
+            p.step_to(20.0)
+        np.testing.assert_array_equal(a.get_vector(outputs), b.get_vector(outputs))
+    tables = paper().to_tables()
+    tables.append({**tables[-1], "name": "B2"})
+    bigger = build_fmu(tmp_path / "build", source_dir=src, model="Copy",
+                       topology=Topology.from_tables(tables))
+    assert read_model_description(str(bigger)).coSimulation.modelIdentifier.startswith("Copy_")
+    assert validate_fmu(str(bigger)) == []
