@@ -15,6 +15,7 @@ maths renders with no network: a lab's network, a plane.
 from __future__ import annotations
 
 import importlib.util
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -28,6 +29,11 @@ ROOT = Path(__file__).resolve().parent.parent
 MODEL_DESCRIPTION = ROOT / "fmu" / "DroopMicrogrid" / "modelDescription.xml"
 
 
+# a symbol with a subscript and a superscript in an FMU variable's description
+# (p_F^m): the model description is plain text for FMI tools, the manual typesets it
+SCRIPTED = re.compile(r"\b([A-Za-z])_([A-Za-z0-9]+)\^([A-Za-z0-9]+)\b")
+
+
 def fmu_variables(path: Path = MODEL_DESCRIPTION) -> str:
     md = read_model_description(str(path), validate=False)
     rows = ["| name | causality | variability | type | unit | start | min | max | "
@@ -36,7 +42,8 @@ def fmu_variables(path: Path = MODEL_DESCRIPTION) -> str:
         cells = [f"`{v.name}`", v.causality, v.variability, v.type,
                  v.declaredType.unit if v.declaredType is not None and not v.unit
                  else (v.unit or ""), v.start or "", v.min or "", v.max or "",
-                 (v.description or "").replace("|", "\\|")]
+                 SCRIPTED.sub(r"\\(\1_{\2}^{\3}\\)",
+                              (v.description or "").replace("|", "\\|"))]
         rows.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(rows) + "\n"
 

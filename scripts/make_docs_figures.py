@@ -32,6 +32,7 @@ import pandas as pd
 
 from cosim.config import ExperimentConfig
 from cosim.engine.policy import code_changed
+from cosim.studies.zoom import for_manual
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -269,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
             "<!-- made by scripts/make_docs_figures.py; do not edit -->\n"
             f"*Made by `droopmpc study --out STUDY` at {made_at(provenance(folders['study']))}"
             f", then `{cmd}` at {made_at(provenance(folder))}, on {args.machine}.*\n\n"
-            + (folder / "zoom.md").read_text())
+            + for_manual((folder / "zoom.md").read_text()))
         print(f"{name}: from {folder}")
     for result, folder in folders.items():
         if result not in args.only:

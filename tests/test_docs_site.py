@@ -116,3 +116,33 @@ def test_every_constant_a_page_names_is_defined():
         if names - defined:
             unknown[str(page.relative_to(REPO))] = sorted(names - defined)
     assert not unknown
+
+
+def prose_of(html: str) -> str:
+    """A page's text without its code, its typeset maths and the API reference's
+    signatures: what a reader reads as prose."""
+    html = re.sub(r"<(script|style|pre|code)\b.*?</\1>", " ", html, flags=re.S)
+    html = re.sub(r'<(span|div) class="arithmatex">.*?</\1>', " ", html, flags=re.S)
+    return re.sub(r"<[^>]+>", " ", html)
+
+
+# maths written in ASCII or Unicode stand-ins: a Greek letter or a symbol with a
+# sub- or superscript written as _ or ^ (chi_max, p_i^low, mu^sigma, dtheta/dt)
+STAND_IN = re.compile(r"[\u0370-\u03ff][_^]|\b[A-Za-z]{1,4}_[A-Za-z0-9]{1,6}\^|\^\{|"
+                      r"\b[A-Za-z]_\{")
+# LaTeX that MathJax never sees: a command or a delimiter outside the maths
+RAW_LATEX = re.compile(r"\\(?:frac|chi|mu|delta|sigma|theta|Delta|sum|in|le|ge|max|min|"
+                       r"mathrm|text|left|right|cdot|omega|tau|beta|gamma)\b|\$\$?|\\[()[\]]")
+
+
+def test_no_page_shows_raw_latex_or_ascii_maths(site):
+    found = {}
+    for page in sorted(site.rglob("*.html")):
+        if "api" in page.relative_to(site).parts:  # docstrings: code, by their own rules
+            continue
+        text = prose_of(page.read_text())
+        bad = [m.group(0) for m in (*STAND_IN.finditer(text), *RAW_LATEX.finditer(text))]
+        if bad:
+            found[str(page.relative_to(site))] = bad[:6] + ([f"... {len(bad)}"] if len(bad) > 6
+                                                           else [])
+    assert not found, found

@@ -464,6 +464,32 @@ LABELS = (("the units' droop frequencies μ_i: max \\|μ_i\\| (rad/s)", "unit_mu
           ("settling time, median interval (s)", "settling", "{:.3g}", "median"))
 
 
+# the table's labels that hold maths, as the manual typesets them (docs/results/
+# detailed.md; \lvert, \rvert: a bar would end the table's cell); the CLI and zoom.md
+# keep the plain labels, which read in a terminal
+MANUAL = {
+    "the units' droop frequencies μ_i: max \\|μ_i\\| (rad/s)":
+        r"the units' droop frequencies \(\mu_i\): max \(\lvert \mu_i \rvert\) (rad/s)",
+    "… max \\|μ_i − μ_sync\\| (rad/s)": r"… max \(\lvert \mu_i - \mu_{sync} \rvert\) (rad/s)",
+    "… max spread max_i μ_i − min_i μ_i (rad/s)":
+        r"… max spread \(\max_i \mu_i - \min_i \mu_i\) (rad/s)",
+    "max \\|μ\\| (rad/s)": r"max \(\lvert \mu \rvert\) (rad/s)",
+    "… max \\|μ − μ_ss\\| (rad/s)": r"… max \(\lvert \mu - \mu_{ss} \rvert\) (rad/s)",
+    "… max \\|μ − μ_sync\\| (rad/s)": r"… max \(\lvert \mu - \mu_{sync} \rvert\) (rad/s)",
+    "max \\|p_phasor − p_detailed\\|": r"max \(\lvert p_{phasor} - p_{detailed} \rvert\)",
+    "max \\|μ_phasor − μ_detailed\\|": r"max \(\lvert \mu_{phasor} - \mu_{detailed} \rvert\)",
+    "max \\|Δp\\| (pu) / \\|Δμ\\| (rad/s)":
+        r"max \(\lvert \Delta p \rvert\) (pu) / \(\lvert \Delta \mu \rvert\) (rad/s)",
+}
+
+
+def for_manual(table: str) -> str:
+    """:func:`table_markdown`'s text with its maths typeset for the manual."""
+    for plain, maths in MANUAL.items():
+        table = table.replace(plain, maths)
+    return table
+
+
 def _g(value, fmt: str = "{:.3g}") -> str:
     return "–" if value is None else fmt.format(value)
 
