@@ -35,6 +35,10 @@ markdown_extensions:
       base_path: ["."]
       check_paths: true
 
+# tighter table cells, and a shadow on a table that scrolls (docs/stylesheets/tables.css)
+extra_css:
+  - stylesheets/tables.css
+
 # MathJax from the site itself (scripts/docs_hooks.py copies it in from the
 # django-static-mathjax package), so the maths renders offline
 extra_javascript:
