@@ -32,10 +32,10 @@ import time
 
 import numpy as np
 
-from controller.forecast import Forecaster
 from controller.scenario import ScenarioMPC, ScenarioProblem, ScenarioSettings
 from cosim.config import ExperimentConfig, configurations, open_data
 from cosim.engine.loop import controller_of, forecast_of, scenarios_of
+from sitedata.forecast import Forecaster
 
 
 class InPlace(ScenarioProblem):

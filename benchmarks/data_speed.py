@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from controller.data import DATA_DIR, GHI_FILE, HOUSEHOLDS, LOAD_FILE, MicrogridData
-from controller.sources import Source
 from cosim.config import ExperimentConfig, open_data
 from cosim.engine.loop import comm_grid
+from sitedata.data import DATA_DIR, GHI_FILE, HOUSEHOLDS, LOAD_FILE, MicrogridData
+from sitedata.sources import Source
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -18,8 +18,8 @@ import warnings
 from statsmodels.tsa.statespace.sarimax import SARIMAX
 
 from controller import MicrogridParameters
-from controller.data import MicrogridData
-from controller.forecast import Forecaster
+from sitedata.data import MicrogridData
+from sitedata.forecast import Forecaster
 
 
 def main() -> None:

@@ -75,9 +75,9 @@ def fmu_48h(n: int, repeats: int) -> tuple[float, int]:
     """Median wall time (s) of 48 h of the N-unit FMU, and its solver steps."""
     import time
 
-    from controller.data import MicrogridData
     from plant import FMUPlant
     from plant.build import build_fmu
+    from sitedata.data import MicrogridData
 
     T = topology_of(n)
     fmu = build_fmu(topology=T)

@@ -42,7 +42,7 @@ if TYPE_CHECKING:
 
 ENTRY_POINTS = "droopmpc.controllers"
 GAIN_MODES = ("adaptive", "fixed")
-# what a configuration plans with (controller.forecast.Forecaster): the forecast
+# what a configuration plans with (sitedata.forecast.Forecaster): the forecast
 # intervals of eq. (21), the scenarios' median as both bounds, the realised values
 # (perfect foresight), or the first n_scenarios of the forecaster's draws
 FORECASTS = ("interval", "median", "prescient", "scenarios")

@@ -28,13 +28,13 @@ from typing import Any
 import pandas as pd
 
 from controller import MicrogridParameters, ParameterError, SolverSettings
-from controller.data import MicrogridData
-from controller.forecast import ForecastSettings
 from controller.registry import Configuration, RegistryError, registry
-from controller.sources import OFFSET, DataError, PVSystem, Source, check_time_zone, file_digest
 from microgrid import PAPER_KEYS, Topology, check_number, paper
 from plant.generate import check_buildable
 from plant.parameters import INPUTS, PlantDynamics, check_microgrid
+from sitedata.data import MicrogridData
+from sitedata.forecast import ForecastSettings
+from sitedata.sources import OFFSET, DataError, PVSystem, Source, check_time_zone, file_digest
 
 from .errors import ConfigError
 
@@ -96,7 +96,7 @@ class PlantSettings(PlantDynamics):
 class DataSettings:
     """``[data]``: where PV and load come from. Without ``[data.pv]`` and
     ``[data.load]`` the shipped extracts (``load_scale`` and ``p_PV_peak`` apply to
-    them); a user's file replaces either (:class:`controller.sources.Source`), and
+    them); a user's file replaces either (:class:`sitedata.sources.Source`), and
     ``[data.pv_system]`` describes the PV plant behind an irradiance file with
     ``model = "pvwatts"``."""
 

@@ -8,8 +8,8 @@ tuple of them, the controller's and the plant's included.
 from __future__ import annotations
 
 from controller import ParameterError
-from controller.data import DataError
 from plant import PlantBuildError, PlantError
+from sitedata.data import DataError
 
 
 class UserError(Exception):

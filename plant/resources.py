@@ -3,7 +3,7 @@
 In a checkout (and an editable install) they are the repository's top-level
 ``fmu/``. A wheel ships the same folder as package data of ``plant._fmu``
 (``pyproject.toml`` maps it), found with :mod:`importlib.util` (the data
-extracts likewise, by :func:`controller.data.find_data_dir`). The FMU is built
+extracts likewise, by :func:`sitedata.data.find_data_dir`). The FMU is built
 into ``build/fmu`` of a checkout, or into a per-user cache for an installed
 package, whose own folder may be read-only; ``$DROOPMPC_BUILD_DIR`` overrides
 both.

@@ -18,9 +18,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from controller import MicrogridParameters  # noqa: E402
-from controller.data import MicrogridData  # noqa: E402
-from controller.forecast import Forecaster  # noqa: E402
 from cosim.analyses.plots import COLOURS, STYLE, save  # noqa: E402
+from sitedata.data import MicrogridData  # noqa: E402
+from sitedata.forecast import Forecaster  # noqa: E402
 
 
 def main() -> None:

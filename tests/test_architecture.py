@@ -13,9 +13,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from project import PACKAGES
 
 REPO = Path(__file__).resolve().parent.parent
-PACKAGES = ("microgrid", "controller", "plant", "cosim")
 LINT = [sys.executable, "-c", "import sys; from importlinter.cli import lint_imports_command; "
         "sys.exit(lint_imports_command())"]
 
@@ -51,7 +51,7 @@ def copy(tmp_path_factory) -> Path:
     ("cosim/studies/study.py", "from ..cli import main", "Layers"),
     # the plant reading the MPC's parameters, and the MPC the plant's resources
     ("plant/generate.py", "from controller import MicrogridParameters", "Layers"),
-    ("controller/data.py", "from plant.resources import FMU_SOURCE_DIR", "Layers"),
+    ("sitedata/data.py", "from plant.resources import FMU_SOURCE_DIR", "Layers"),
     # the microgrid's description reading the MPC's or the plant's parameters
     ("microgrid/topology.py", "from controller import MicrogridParameters", "Layers"),
     ("microgrid/units.py", "from plant.parameters import PlantDynamics", "Layers"),

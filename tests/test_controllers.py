@@ -123,8 +123,8 @@ def test_bad_rule_thresholds_are_one_line(tmp_path, table, message):
 
 @pytest.fixture(scope="module")
 def forecaster():
-    from controller.forecast import Forecaster
     from cosim.config import open_data
+    from sitedata.forecast import Forecaster
 
     cfg = ExperimentConfig()
     return Forecaster(open_data(cfg.data), cfg.microgrid, hours=48, settings=cfg.forecast)

@@ -209,9 +209,9 @@ def test_config_errors_in_python_api():
 def test_baseline_configurations_run_like_any_run(tmp_path, configuration, mode):
     """The baselines are normal runs: the bounds recorded in steps.csv are the
     forecaster's degenerate ones, adaptive gains, a complete run folder that resumes."""
-    from controller.forecast import Forecaster
     from cosim.engine.loop import prepare
     from cosim.studies.closed_loop import run
+    from sitedata.forecast import Forecaster
 
     cfg = ExperimentConfig().with_hours(1.5)
     folder = run(cfg, configuration, tmp_path / configuration)

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from controller.data import DATA_DIR, GHI_FILE, LOAD_FILE, DataError, MicrogridData, check_series
+from sitedata.data import DATA_DIR, GHI_FILE, LOAD_FILE, DataError, MicrogridData, check_series
 
 ROOT = Path(__file__).resolve().parent.parent
 

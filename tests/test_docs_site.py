@@ -16,9 +16,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from project import PACKAGES
 
 REPO = Path(__file__).resolve().parent.parent
-PACKAGES = ("microgrid", "controller", "plant", "cosim")
 PAGES = sorted([*(REPO / "docs").rglob("*.md"), REPO / "README.md"])
 
 

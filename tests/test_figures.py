@@ -16,6 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
+from project import PACKAGES  # noqa: E402
 
 from cosim.analyses import plots  # noqa: E402
 
@@ -24,7 +25,7 @@ REPO = Path(__file__).resolve().parent.parent
 
 def test_savefig_is_called_in_one_place():
     calls = []
-    for folder in ("microgrid", "controller", "plant", "cosim", "scripts", "benchmarks"):
+    for folder in (*PACKAGES, "scripts", "benchmarks"):
         for path in sorted((REPO / folder).rglob("*.py")):
             for node in ast.walk(ast.parse(path.read_text(), str(path))):
                 if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)

@@ -7,8 +7,8 @@ import pytest
 from statsmodels.tsa.statespace.sarimax import SARIMAX
 
 from controller import MicrogridParameters
-from controller.data import DataError, MicrogridData
-from controller.forecast import Forecaster, ForecastSettings, SeasonalAR, coverage
+from sitedata.data import DataError, MicrogridData
+from sitedata.forecast import Forecaster, ForecastSettings, SeasonalAR, coverage
 
 P = MicrogridParameters()    # Table II: J = 6, dT = 0.5 h, p_PV_max = 4 pu
 SEASON = P.steps_per_day     # 48 intervals a day

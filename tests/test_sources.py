@@ -11,11 +11,11 @@ import pandas as pd
 import pytest
 from cli_inprocess import assert_refused_before_any_folder, droopmpc, one_error_line
 
-from controller.data import DATA_DIR, HOUSEHOLDS, LOAD_FILE, MicrogridData
-from controller.forecast import Forecaster
 from controller.parameters import MicrogridParameters
-from controller.sources import DataError, PVSystem, Source, read
 from cosim.config import ConfigError, ExperimentConfig
+from sitedata.data import DATA_DIR, HOUSEHOLDS, LOAD_FILE, MicrogridData
+from sitedata.forecast import Forecaster
+from sitedata.sources import DataError, PVSystem, Source, read
 
 GHI_FILE = "nsrdb_golden_ghi_30min.csv.gz"
 IRR = dict(quantity="irradiance", unit="W/m2", clear_sky_column="ghi_clear_W_m2")
@@ -290,7 +290,7 @@ def _pvwatts_inverter(pdc: np.ndarray, pac0: float, eta: float) -> np.ndarray:
 def test_a_horizontal_array_at_25_degrees_is_the_linear_law_through_the_inverter():
     """Tilt 0: the plane of array is the horizontal, so POA = GHI whatever the Erbs
     split; without temperature the cell is at 25 deg C: P_dc = dc_kW GHI / 1000."""
-    from controller import pvmodel
+    from sitedata import pvmodel
 
     t = pd.date_range("2013-06-01", periods=48, freq="30min", tz="-05:00")
     ghi = np.clip(900 * np.sin(np.pi * (np.arange(48) - 12) / 26), 0, None)
@@ -301,7 +301,7 @@ def test_a_horizontal_array_at_25_degrees_is_the_linear_law_through_the_inverter
 
 
 def test_a_hot_cell_makes_less_power_and_the_wind_cools_it():
-    from controller import pvmodel
+    from sitedata import pvmodel
 
     t = pd.date_range("2013-06-01 12:00", periods=3, freq="1h", tz="-05:00")
     ghi = np.full(3, 800.0)

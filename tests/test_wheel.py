@@ -60,8 +60,8 @@ def test_the_wheel_carries_the_fmu_sources_and_the_data(wheel):
                 "plant/_fmu/DroopMicrogrid/modelDescription.xml",
                 *(f"plant/_fmu/{m.folder}/{f}" for m in MODELS
                   for f in ("model.c", "config.parts.in")),
-                "controller/_data/NOTICE.md", "controller/_data/nsrdb_golden_ghi_30min.csv.gz",
-                "controller/_data/simbench_h0_load_15min.csv.gz"):
+                "sitedata/_data/NOTICE.md", "sitedata/_data/nsrdb_golden_ghi_30min.csv.gz",
+                "sitedata/_data/simbench_h0_load_15min.csv.gz"):
         assert rel in names, rel
 
 
@@ -106,7 +106,7 @@ def test_an_installed_wheel_runs_a_study_from_an_empty_folder(wheel, tmp_path):
     env = {k: v for k, v in os.environ.items()
            if k not in ("DROOPMPC_BUILD_DIR", "XDG_CACHE_HOME", "PYTHONPATH")}
     env["HOME"] = str(home)
-    where = subprocess.run([str(py), "-c", "import plant, controller.data as d, "
+    where = subprocess.run([str(py), "-c", "import plant, sitedata.data as d, "
                             "plant.build as b; print(plant.__file__); print(d.DATA_DIR); "
                             "print(b.FMU_SOURCE_DIR)"], cwd=work, env=env,
                            capture_output=True, text=True)

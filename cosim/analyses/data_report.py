@@ -16,8 +16,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from controller.data import MicrogridData, Signal, interpolant_integral, seconds
-from controller.forecast import window
+from sitedata.data import MicrogridData, Signal, interpolant_integral, seconds
+from sitedata.forecast import window
 
 from ..config import ExperimentConfig, open_data
 from ..errors import UserError

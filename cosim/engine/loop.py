@@ -34,11 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.data import MicrogridData
-from controller.forecast import Forecaster
 from controller.registry import Configuration, Context, Controller, RegistryError, registry
 from plant import FMUFactory, Plant, PlantFactory
 from plant.build import build_fmu
+from sitedata.data import MicrogridData
+from sitedata.forecast import Forecaster
 
 from ..config import ExperimentConfig, configurations, open_data
 from ..errors import Interrupted, RunFolderError

@@ -42,7 +42,7 @@ def provenance(cfg: ExperimentConfig, plant: PlantFactory, gains: str,
     """What a run was made with: versions, seed, plant (the FMU and its digests:
     :meth:`~plant.protocol.PlantFactory.provenance`), git revision, configuration
     digest and, for a user's data files, what was read from each (``data``:
-    :meth:`controller.data.MicrogridData.summary`: digest, span, step, zone, samples
+    :meth:`sitedata.data.MicrogridData.summary`: digest, span, step, zone, samples
     filled across gaps)."""
     versions = {}
     for pkg in ("numpy", "scipy", "pandas", "casadi", "pyscipopt", "fmpy", "statsmodels",

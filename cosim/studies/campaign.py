@@ -9,7 +9,7 @@ campaign's with ``[data] start`` = the window start, ``[run] hours`` =
 ``window_hours`` and ``[campaign]`` at its defaults (a single run does not read
 it), so ``droopmpc run --config DIR/runs/<c>/<w>/config.toml`` reproduces the
 task bit for bit, and the forecast seed derives from the run seed, the window
-start and k (:class:`controller.forecast.Forecaster`). Every window starts from
+start and k (:class:`sitedata.forecast.Forecaster`). Every window starts from
 the configured initial state (``[microgrid] x_0``, ``delta_F_0``): the windows
 are independent samples of the weather, not one long run.
 

@@ -1,7 +1,7 @@
 """Robust forecast intervals from ARIMA scenarios (Sec. III, eq. (21)).
 
 Irradiance: ARIMA(1,0,0)(0,1,0)_48; load: ARIMA(0,0,0)(0,1,0)_48, both on the
-30 min interval means of :mod:`controller.data` (for another MPC interval dT the
+30 min interval means of :mod:`sitedata.data` (for another MPC interval dT the
 season is the day, 24 h / dT intervals, and the means are over dT). Each model is fitted once with
 statsmodels SARIMAX on a training window before the simulated period and never
 refitted. At step k it is conditioned on every observation up to k (the
@@ -28,13 +28,26 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
 
 from .data import MicrogridData
-from .parameters import MicrogridParameters
 from .sources import DataError
+
+
+class Horizon(Protocol):
+    """What the forecaster needs of the MPC it forecasts for:
+    :class:`controller.MicrogridParameters` is one."""
+
+    J: int             # horizon, MPC intervals
+    dT: float          # MPC interval, h
+    p_PV_max: float    # PV rating, pu: the PV bounds' upper clip
+
+    @property
+    def steps_per_day(self) -> int:
+        """MPC intervals per day: the models' season."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +124,7 @@ class SeasonalAR:
         return history[len(history) - S + h - 1] + z
 
 
-def window(params: MicrogridParameters, hours: float, settings: ForecastSettings
+def window(params: Horizon, hours: float, settings: ForecastSettings
            ) -> tuple[int, int]:
     """(k0, n): the MPC intervals the forecasts of a run of ``hours`` read, from the
     first of the ``train_days`` before the start to the last the horizon reaches."""
@@ -128,7 +141,7 @@ class Forecaster:
     ``w_PV_low, w_PV_high, w_L_low, w_L_high``.
     """
 
-    def __init__(self, data: MicrogridData, params: MicrogridParameters, hours: float,
+    def __init__(self, data: MicrogridData, params: Horizon, hours: float,
                  settings: ForecastSettings | None = None):
         """Fit the models for ``hours`` of the MPC of ``params`` (its horizon J,
         interval dT and PV limit p_PV_max) from ``data``'s start."""

@@ -1,7 +1,7 @@
 """Weather to PV power with pvlib: a PVWatts-type DC and inverter model.
 
 For each instant of an irradiance series (GHI, and DNI and DHI where the file has
-them) at the site of :class:`~controller.sources.PVSystem`:
+them) at the site of :class:`~sitedata.sources.PVSystem`:
 
 1. solar position (pvlib's NREL SPA, numpy form) at the instant;
 2. GHI-only data are split into beam and diffuse by the Erbs correlation;

@@ -24,10 +24,10 @@ about 1 pu) and a 30 min peak of 2.6 pu, which FC (2 pu) and battery (1 pu)
 can still carry at night.
 
 A user's own series replace either (``[data.pv]``, ``[data.load]``:
-:class:`controller.sources.Source`), from CSV or Parquet files in any time zone
+:class:`sitedata.sources.Source`), from CSV or Parquet files in any time zone
 and at any step from 1 min to 1 h; irradiance becomes PV power by the same
 linear law or by pvlib's PVWatts model of a ``[data.pv_system]``
-(:mod:`controller.pvmodel`). Simulated time is then local standard time of the
+(:mod:`sitedata.pvmodel`). Simulated time is then local standard time of the
 PV file's zone (or ``utc_offset``); a series is read at the same instant
 (``align = "instant"``) or, like the shipped load, at the same day of year and
 time of day in its own year and local standard time (``"day_of_year"``).
@@ -50,14 +50,14 @@ from .sources import DataError, PVSystem, Samples, Source, offset_text, read, st
 def find_data_dir() -> Path:
     """The real data extracts and their NOTICE: the repository's ``data/`` in a
     checkout (and an editable install), else the package data
-    ``controller._data`` of an installed wheel (``pyproject.toml`` maps ``data/``
+    ``sitedata._data`` of an installed wheel (``pyproject.toml`` maps ``data/``
     there; a namespace package, so its folder comes from its import spec)."""
     repo = Path(__file__).resolve().parent.parent
     if (repo / "pyproject.toml").is_file() and (repo / "data").is_dir():
         return repo / "data"
-    spec = importlib.util.find_spec("controller._data")
+    spec = importlib.util.find_spec("sitedata._data")
     if spec is None or not spec.submodule_search_locations:
-        raise FileNotFoundError("the package data controller._data is missing: reinstall "
+        raise FileNotFoundError("the package data sitedata._data is missing: reinstall "
                                 "droopmpc")
     return Path(next(iter(spec.submodule_search_locations)))
 
@@ -208,7 +208,7 @@ class MicrogridData:
     p_PV_peak:
         PV rating in pu at 1000 W/m^2 (shipped irradiance).
     pv_source, load_source:
-        A user's series (:class:`controller.sources.Source`) in place of the shipped one.
+        A user's series (:class:`sitedata.sources.Source`) in place of the shipped one.
     pv_system:
         The PV plant of an irradiance source with ``model = "pvwatts"``; for a PV
         power source only its location is read (the night mask of the forecasts).

@@ -3,7 +3,7 @@
 A :class:`Source` names a file and how to read it; :func:`read` turns it into
 :class:`Samples`: strictly increasing instants, a regular step and a value per
 instant in the study's quantity (pu of power, or W/m^2 of irradiance). Every
-way a file can be unfit is refused by a :class:`~controller.data.DataError`
+way a file can be unfit is refused by a :class:`~sitedata.data.DataError`
 naming the file, the key or row, and what is allowed; nothing is guessed:
 
 - time: ISO 8601 text (or a Parquet timestamp column); with a UTC offset in the
@@ -417,7 +417,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 @dataclass(frozen=True)
 class PVSystem:
     """``[data.pv_system]``: the PV plant behind an irradiance source with
-    ``model = "pvwatts"`` (:mod:`controller.pvmodel`)."""
+    ``model = "pvwatts"`` (:mod:`sitedata.pvmodel`)."""
 
     latitude: float
     longitude: float
