@@ -1,10 +1,11 @@
 """droopmpc: run, compare and inspect the adaptive-droop minmax MPC co-simulation.
 
   droopmpc study --out DIR [--hours H] [--config F] [--resume | --restart]
-  droopmpc run --gains CONFIGURATION --out DIR [--hours H]
+  droopmpc run --configuration NAME --out DIR [--hours H]
                [--config F]
   droopmpc run --out DIR --resume [--hours H]   continue a stopped run (or extend it)
-  droopmpc run --gains G --out DIR --restart    discard an incomplete run, start over
+  droopmpc run --configuration NAME --out DIR --restart
+                                             discard an incomplete run, start over
   droopmpc campaign --out DIR [--config F] [--scheduler ADDRESS] [--workers N] [--resume]
                     [--quiet]            many windows x configurations on a Dask cluster
   droopmpc plot DIR                          redraw the plots of a run, study or campaign
@@ -83,18 +84,19 @@ def cmd_run(args) -> int:
     from .studies.closed_loop import run
 
     _check_flags(args)
-    if not args.resume and args.gains is None:
-        raise UserError("--gains is required for a new run (adaptive or fixed)")
+    if not args.resume and args.configuration is None:
+        raise UserError("--configuration is required for a new run (adaptive, fixed, ...: "
+                        "droopmpc run --help lists them)")
     _campaign_note(_config(args))
-    folder = run(_config(args), args.gains, args.out, resume=args.resume,
+    folder = run(_config(args), args.configuration, args.out, resume=args.resume,
                  restart=args.restart, progress=None if args.quiet else _bar,
                  hours=args.hours)
     if not args.quiet:
         print(file=sys.stderr)
     m = json.loads((folder.path / "metrics.json").read_text())
-    gains = (folder.status() or {}).get("gains")
-    warn_unsolved(f"{gains} run", m, folder.path)
-    print(f"{gains}: PV {m['pv_energy_puh']:.3f} pu h, FC {m['fc_energy_puh']:.3f} pu h, "
+    name = (folder.status() or {}).get("gains")  # run.json's key for the configuration
+    warn_unsolved(f"{name} run", m, folder.path)
+    print(f"{name}: PV {m['pv_energy_puh']:.3f} pu h, FC {m['fc_energy_puh']:.3f} pu h, "
           f"solve mean {m['solve_time_mean_s']:.3f} s / max {m['solve_time_max_s']:.3f} s; "
           f"results in {folder.path}")
     return 0
@@ -246,9 +248,11 @@ def make_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="one closed-loop run")
-    r.add_argument("--gains", choices=tuple(known), metavar="CONFIGURATION",
-                   help="the configuration (required for a new run; with --resume it "
-                        "must be the run's): " + "; ".join(f"{c.name}, {c.summary}"
+    r.add_argument("--configuration", "--gains", dest="configuration", choices=tuple(known),
+                   metavar="NAME",
+                   help="the configuration: a controller with its gain mode and forecast "
+                        "(required for a new run; with --resume it must be the run's; "
+                        "--gains is the same option): " + "; ".join(f"{c.name}, {c.summary}"
                                                            for c in known.values()))
     r.add_argument("--hours", type=float, default=None,
                    help="override [run] hours (with --resume: extend or shorten the run)")

@@ -40,7 +40,7 @@ from .errors import ConfigError
 
 
 def configurations() -> dict[str, Configuration]:
-    """The configurations a run can have (run.json "gains", droopmpc run --gains),
+    """The configurations a run can have (run.json "gains", droopmpc run --configuration),
     each declared by its controller's module (:mod:`controller.registry`): the
     paper's two, the baselines of Problem 1, rule-based control and the
     multi-scenario MPC, and whatever a user's package registers. Every one sees the

@@ -45,7 +45,7 @@ def assert_refused_before_any_folder(runner: Callable[..., subprocess.CompletedP
     cfg = tmp_path / "c.toml"
     cfg.write_text(toml)
     out = tmp_path / "out"
-    for cmd in (("run", "--gains", "fixed"), ("study",)):
+    for cmd in (("run", "--configuration", "fixed"), ("study",)):
         line = one_error_line(runner(*cmd, "--out", str(out), "--config", str(cfg)))
         assert message in line
         assert not out.exists()

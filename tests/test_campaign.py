@@ -128,7 +128,7 @@ def test_a_campaign_on_a_real_scheduler_is_the_runs_it_names_and_idempotent(tmp_
     # the second window's adaptive task is the run droopmpc run makes at that start
     run_cfg = tmp_path / "run.toml"
     run_cfg.write_text('[data]\nstart = "2012-05-17 12:00"\n')
-    res = cli("run", "--gains", "adaptive", "--hours", "3", "--config", str(run_cfg),
+    res = cli("run", "--configuration", "adaptive", "--hours", "3", "--config", str(run_cfg),
               "--out", str(tmp_path / "single"), "--quiet")
     assert res.returncode == 0, res.stderr
     assert_same_run(tmp_path / "single", out / "runs/adaptive/20120517T1200")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from cli_inprocess import droopmpc, one_error_line
 
-WRITERS = [("run", "--gains", "fixed", "--hours", "1"), ("study", "--hours", "1"),
+WRITERS = [("run", "--configuration", "fixed", "--hours", "1"), ("study", "--hours", "1"),
            ("campaign",), ("ramps", "--quick"), ("sensitivity", "--quick")]
 
 

@@ -55,7 +55,7 @@ def test_config_that_is_a_folder_or_binary_is_one_line(tmp_path):
     binary = tmp_path / "b.toml"
     binary.write_bytes(bytes(range(256)))
     for path, msg in ((tmp_path, "is a folder"), (binary, "is not valid TOML")):
-        line = one_error_line(droopmpc("run", "--gains", "fixed", "--out",
+        line = one_error_line(droopmpc("run", "--configuration", "fixed", "--out",
                                        str(tmp_path / "o"), "--config", str(path)))
         assert msg in line
         assert not (tmp_path / "o").exists()

@@ -113,7 +113,7 @@ def test_pv_is_curtailed_only_when_the_battery_cannot_take_the_surplus():
 def test_bad_rule_thresholds_are_one_line(tmp_path, table, message):
     cfg = tmp_path / "c.toml"
     cfg.write_text(f"[rule]\n{table}\n")
-    line = one_error_line(droopmpc("run", "--gains", "rule", "--out", str(tmp_path / "o"),
+    line = one_error_line(droopmpc("run", "--configuration", "rule", "--out", str(tmp_path / "o"),
                                    "--config", str(cfg)))
     assert message in line and not (tmp_path / "o").exists()
 
@@ -284,7 +284,7 @@ def test_the_softened_forms_agree():
 def test_bad_scenario_settings_are_one_line(tmp_path, toml, message):
     cfg = tmp_path / "c.toml"
     cfg.write_text(toml + "\n")
-    line = one_error_line(droopmpc("run", "--gains", "scenario", "--out",
+    line = one_error_line(droopmpc("run", "--configuration", "scenario", "--out",
                                    str(tmp_path / "o"), "--config", str(cfg)))
     assert message in line and not (tmp_path / "o").exists()
 
@@ -333,7 +333,7 @@ def test_the_new_controllers_make_normal_runs_that_resume_bit_for_bit(tmp_path,
 @pytest.mark.slow
 def test_a_campaign_task_of_the_new_controllers_is_the_run_droopmpc_run_makes(tmp_path):
     """rule and scenario in one campaign window: each task equals `droopmpc run
-    --gains NAME` at the window's start, bit for bit (steps but the solve time, and
+    --configuration NAME` at the window's start, bit for bit (steps but the solve time, and
     the plant table), and the summary compares them against fixed."""
     import subprocess
     import sys
@@ -354,7 +354,7 @@ def test_a_campaign_task_of_the_new_controllers_is_the_run_droopmpc_run_makes(tm
     run_cfg.write_text('[data]\nstart = "2012-05-16 06:00"\n')
     for name in ("rule", "scenario"):
         single = tmp_path / name
-        res = droopmpc("run", "--gains", name, "--hours", "2", "--config", str(run_cfg),
+        res = droopmpc("run", "--configuration", name, "--hours", "2", "--config", str(run_cfg),
                        "--out", str(single), "--quiet")
         assert res.returncode == 0, res.stderr
         task = out / "runs" / name / "20120516T0600"

@@ -131,7 +131,7 @@ def _run_cli(*args, env=None, timeout=300):
 @pytest.mark.slow
 def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
     ref, killed = tmp_path / "ref", tmp_path / "killed"
-    args = ["run", "--gains", "fixed", "--hours", "6", "--quiet"]
+    args = ["run", "--configuration", "fixed", "--hours", "6", "--quiet"]
     assert _run_cli(*args, "--out", str(ref)).returncode == 0
     proc = subprocess.Popen([*CLI, *args, "--out", str(killed)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
@@ -150,7 +150,7 @@ def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
     status = json.loads((killed / "run.json").read_text())
     assert status["status"] == "running" and 3 <= status["steps_done"] < 12
     assert not (killed / "metrics.json").exists()  # nothing presented as complete
-    res = _run_cli("run", "--gains", "fixed", "--out", str(killed), "--resume", "--quiet")
+    res = _run_cli("run", "--configuration", "fixed", "--out", str(killed), "--resume", "--quiet")
     assert res.returncode == 0, res.stderr
     a = pd.read_csv(ref / "steps.csv").drop(columns=["solve_time"])
     b = pd.read_csv(killed / "steps.csv").drop(columns=["solve_time"])
@@ -162,7 +162,7 @@ def test_resume_after_kill_reproduces_the_uninterrupted_run(tmp_path):
 def test_unwritable_output_folder(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    res = droopmpc("run", "--gains", "fixed", "--hours", "1", "--out", str(blocker / "x_B"))
+    res = droopmpc("run", "--configuration", "fixed", "--hours", "1", "--out", str(blocker / "x_B"))
     assert "cannot write to the output folder" in one_error_line(res)
 
 
@@ -170,7 +170,7 @@ def test_unwritable_output_folder(tmp_path):
 def test_missing_compiler_is_one_clear_message(tmp_path):
     env = {**os.environ, "PATH": str(Path(sys.executable).parent),
            "DROOPMPC_BUILD_DIR": str(tmp_path / "fmu"), "CC": ""}
-    res = _run_cli("run", "--gains", "fixed", "--hours", "1", "--out", str(tmp_path / "o"),
+    res = _run_cli("run", "--configuration", "fixed", "--hours", "1", "--out", str(tmp_path / "o"),
                    env=env)
     assert res.returncode == 2
     assert "no C compiler found" in res.stderr and "Traceback" not in res.stderr
@@ -179,7 +179,7 @@ def test_missing_compiler_is_one_clear_message(tmp_path):
 
 @pytest.mark.slow
 def test_existing_run_is_not_overwritten(study3):
-    res = _run_cli("run", "--gains", "fixed", "--out", str(study3 / "fixed"))
+    res = _run_cli("run", "--configuration", "fixed", "--out", str(study3 / "fixed"))
     assert res.returncode == 2 and "already holds a run" in res.stderr
 
 
@@ -234,7 +234,7 @@ def test_unknown_configuration_is_one_line_naming_the_allowed_ones():
     from cosim.engine.loop import prepare
     from cosim.errors import RunFolderError
 
-    with pytest.raises(RunFolderError, match="--gains must be one of adaptive, fixed, "
+    with pytest.raises(RunFolderError, match="--configuration must be one of adaptive, fixed, "
                                              "adaptive_ce, adaptive_prescient, rule, "
                                              "scenario, scenario_fixed, got 'ce'"):
         prepare(ExperimentConfig(), "ce")

@@ -174,7 +174,8 @@ def test_a_controller_from_another_package_runs_in_run_validate_and_campaign(
     assert "deadband" in cli(env, "run", "--help").stdout
 
     run = tmp_path / "run"
-    res = cli(env, "run", "--gains", "deadband", "--hours", "6", "--out", str(run), "--quiet")
+    res = cli(env, "run", "--configuration", "deadband", "--hours", "6", "--out", str(run),
+              "--quiet")
     assert res.returncode == 0, res.stderr
     assert "not solved" not in res.stderr  # its own path counts as decided
     steps = pd.read_csv(run / "steps.csv")
@@ -209,7 +210,7 @@ def test_a_controller_from_another_package_runs_in_run_validate_and_campaign(
     # a bad value of its own key is refused in one line before anything is written
     bad = tmp_path / "bad.toml"
     bad.write_text("[deadband]\nfc_on_above = 20.0\n")
-    res = cli(env, "run", "--gains", "deadband", "--config", str(bad), "--out",
+    res = cli(env, "run", "--configuration", "deadband", "--config", str(bad), "--out",
               str(tmp_path / "never"))
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert res.stderr.strip().splitlines() == [

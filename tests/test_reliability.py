@@ -187,8 +187,10 @@ def stopped(tmp_path, reference):
 def test_resume_refuses_what_differs_and_changes_nothing(stopped, tmp_path):
     out, _ = stopped
     before = snapshot(out)
+    # --gains: the option's other name
     line = one_error_line(cli("run", "--out", str(out), "--resume", "--gains", "adaptive"))
-    assert "--gains adaptive (the run's gains are fixed)" in line and "--restart" in line
+    assert "--configuration adaptive (the run's configuration is fixed)" in line
+    assert "--restart" in line
     cfg = tmp_path / "other.toml"
     cfg.write_text("[microgrid]\nc_B = 0.2\n")
     line = one_error_line(cli("run", "--out", str(out), "--resume", "--config", str(cfg)))

@@ -387,7 +387,7 @@ def test_a_run_on_the_shipped_data_as_files_is_the_same_run(shipped_as_files, tm
     for name, cfg in cfgs.items():
         path = tmp_path / f"{name}.toml"
         path.write_text(cfg.to_toml())
-        res = droopmpc("run", "--gains", "adaptive", "--out", str(tmp_path / name),
+        res = droopmpc("run", "--configuration", "adaptive", "--out", str(tmp_path / name),
                        "--config", str(path), "--quiet")
         assert res.returncode == 0, res.stderr
     # every column as written (text, so bit for bit) but the solver's wall-clock time
@@ -433,7 +433,7 @@ def test_a_run_on_hourly_files_stays_within_the_stated_tolerance(shipped_as_file
         cfg = ExperimentConfig.from_dict({"run": {"hours": 12.0}, **data})
         path = tmp_path / f"{name}.toml"
         path.write_text(cfg.to_toml())
-        res = droopmpc("run", "--gains", "adaptive", "--out", str(tmp_path / name),
+        res = droopmpc("run", "--configuration", "adaptive", "--out", str(tmp_path / name),
                        "--config", str(path), "--quiet")
         assert res.returncode == 0, res.stderr
         metrics[name] = json.loads((tmp_path / name / "metrics.json").read_text())

@@ -85,7 +85,7 @@ class Setup:
     """Everything a run needs, built (and so validated) before a folder is touched."""
 
     cfg: ExperimentConfig
-    gains: str
+    name: str  # the configuration's name
     data: MicrogridData
     forecaster: Forecaster
     mpc: Controller
@@ -95,21 +95,23 @@ class Setup:
     scenarios: int  # the forecast draws a "scenarios" configuration plans with
 
 
-def prepare(cfg: ExperimentConfig, gains: str | None, plant: PlantFactory | None = None
-            ) -> Setup:
+def prepare(cfg: ExperimentConfig, configuration: str | None,
+            plant: PlantFactory | None = None) -> Setup:
     """Build data, forecasts, MPC and plant (``plant``, by default the FMU of the
     configuration's topology): every check of the request happens here."""
     known = configurations()
-    if gains not in known:
-        raise RunFolderError(f"--gains must be one of {', '.join(known)}, got {gains!r}")
+    if configuration not in known:
+        raise RunFolderError(f"--configuration must be one of {', '.join(known)}, got "
+                             f"{configuration!r}")
     mg = cfg.microgrid
     data = open_data(cfg.data)
     forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
-    mpc = controller_of(cfg, gains)
+    mpc = controller_of(cfg, configuration)
     plant = plant if plant is not None else FMUFactory(build_fmu(topology=cfg.topology))
-    return Setup(cfg, gains, data, forecaster, mpc, plant, comm_grid(cfg.run, mg.interval_s),
-                 known[gains], scenarios_of(cfg, gains))
+    return Setup(cfg, configuration, data, forecaster, mpc, plant,
+                 comm_grid(cfg.run, mg.interval_s), known[configuration],
+                 scenarios_of(cfg, configuration))
 
 
 def _settings(cfg: ExperimentConfig, name: str):
@@ -152,16 +154,17 @@ def forecast_of(forecaster: Forecaster, k: int, conf: Configuration, K: int
                                        "w_L_high": load.max(axis=0)}
 
 
-def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
+def run(cfg: ExperimentConfig | None, configuration: str | None, out: str | Path,
         resume: bool = False, restart: bool = False,
         progress: Callable[[Progress], None] | None = None, hours: float | None = None,
         reuse_complete: bool = False, finish: Finish | None = None,
         plant: PlantFactory | None = None) -> RunFolder:
     """Run one closed-loop co-simulation into the folder ``out``.
 
-    A new run needs ``gains``; ``cfg`` defaults to the paper's study and ``hours``
+    A new run needs ``configuration`` (a name of :func:`cosim.config.configurations`:
+    ``adaptive``, ``fixed``, ``rule``, ...); ``cfg`` defaults to the paper's study and ``hours``
     overrides ``[run] hours``. With ``resume`` the run continues with the
-    configuration and gains it started with: a ``cfg`` or ``gains`` given must
+    settings and configuration it started with: a ``cfg`` or ``configuration`` given must
     equal them (except hours: more hours extend the run, also a complete one).
     ``restart`` discards an incomplete run of ours in ``out`` and starts again.
     ``reuse_complete`` returns a complete run for the same request untouched
@@ -182,15 +185,15 @@ def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
     setup = None
     if not resume:
         cfg = (cfg or ExperimentConfig()).with_hours(hours)
-        setup = prepare(cfg, gains, plant)
+        setup = prepare(cfg, configuration, plant)
     with stop_on_signals() as stop, folder.locked():
         st = folder.status()
-        if reuse_complete and policy.reusable(folder, st, cfg, gains, resume, plant):
+        if reuse_complete and policy.reusable(folder, st, cfg, configuration, resume, plant):
             return folder
         if resume:
-            cfg, gains = policy.resumed(folder, st, cfg, gains, hours, plant)
-            setup = prepare(cfg, gains, plant)
-        verified = policy.begin(folder, st, cfg, gains, setup.plant, resume, restart,
+            cfg, configuration = policy.resumed(folder, st, cfg, configuration, hours, plant)
+            setup = prepare(cfg, configuration, plant)
+        verified = policy.begin(folder, st, cfg, configuration, setup.plant, resume, restart,
                                 data=setup.data.summary())
         return _loop(folder, setup, verified, progress, t_start, stop, finish)
 

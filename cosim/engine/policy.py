@@ -1,6 +1,6 @@
 """What a run folder may become: the policy of new, resume, restart and reuse.
 
-A request (a configuration, gains and hours) meets a folder that is new, holds an
+A request (the settings, a configuration and hours) meets a folder that is new, holds an
 incomplete run, or a complete one. This module decides, before anything is
 written, whether the request may start, continue, extend, restart or reuse the
 run there, and refuses with one line naming what differs; then it writes the
@@ -9,7 +9,7 @@ closed loop itself (:mod:`cosim.engine.loop`) only appends steps.
 
 - **new**: an empty folder, or ``restart`` of an incomplete run of ours (a
   complete run is never discarded);
-- **resume**: the run's stored configuration, gains and plant (the FMU's
+- **resume**: the run's stored settings, configuration and plant (the FMU's
   sources: :meth:`plant.protocol.PlantFactory.identity`); a request
   that gives any of them must equal them, except ``[run] hours``: more hours
   extend the run (also a complete one), fewer than done are refused;
@@ -37,7 +37,7 @@ RUN_FILES = ("config.toml", "provenance.json", "steps.csv", "plant.csv.gz", "che
              "metrics.json", "fig3.png", "fig3.pdf")
 
 
-def provenance(cfg: ExperimentConfig, plant: PlantFactory, gains: str,
+def provenance(cfg: ExperimentConfig, plant: PlantFactory, configuration: str,
                data: dict | None = None) -> dict:
     """What a run was made with: versions, seed, plant (the FMU and its digests:
     :meth:`~plant.protocol.PlantFactory.provenance`), git revision, configuration
@@ -54,7 +54,7 @@ def provenance(cfg: ExperimentConfig, plant: PlantFactory, gains: str,
         dirty = code_changed() if rev else None
     except (OSError, subprocess.SubprocessError):
         rev, dirty = None, None
-    return dict(gains=gains, seed=cfg.forecast.seed, **plant.provenance(),
+    return dict(gains=configuration, seed=cfg.forecast.seed, **plant.provenance(),
                 git_revision=rev, git_dirty=dirty, python=platform.python_version(),
                 platform=platform.platform(), packages=versions,
                 config_sha256=sha256_text(cfg.to_toml()), data=data or {})
@@ -91,10 +91,10 @@ def plant_of(plant: PlantFactory | None) -> PlantFactory | type[FMUFactory]:
     return plant if plant is not None else FMUFactory
 
 
-def request(cfg: ExperimentConfig, gains: str, plant: PlantFactory | None = None) -> dict:
+def request(cfg: ExperimentConfig, configuration: str, plant: PlantFactory | None = None) -> dict:
     """What a run folder's results depend on, as stored in run.json."""
     text = cfg.to_toml()
-    return dict(gains=gains, hours=cfg.run.hours, config_sha256=sha256_text(text),
+    return dict(gains=configuration, hours=cfg.run.hours, config_sha256=sha256_text(text),
                 **plant_of(plant).identity(), config=text, data_sha256=cfg.data.digests())
 
 
@@ -129,9 +129,9 @@ def _unit_differences(a: list[dict], b: list[dict], label: str) -> list[str]:
 
 
 def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
-                gains: str | None, plant: PlantFactory | None = None
+                configuration: str | None, plant: PlantFactory | None = None
                 ) -> tuple[list[str], ExperimentConfig]:
-    """How the run in ``folder`` differs from a request, hours aside (gains, an edited
+    """How the run in ``folder`` differs from a request, hours aside (the configuration, an edited
     config.toml, the plant, every setting); and the run's own configuration."""
     folder.check_format(st)
     req = st.get("request") or {}
@@ -141,8 +141,10 @@ def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
                              "start over with --restart")
     old = ExperimentConfig.from_stored(req["config"])
     diff = []
-    if gains is not None and gains != st.get("gains"):
-        diff.append(f"--gains {gains} (the run's gains are {st.get('gains')})")
+    if configuration is not None and configuration != st.get("gains"):
+        # run.json keeps a run's configuration under "gains" (every run folder's format)
+        diff.append(f"--configuration {configuration} (the run's configuration is "
+                    f"{st.get('gains')})")
     with contextlib.suppress(FileNotFoundError):  # a kill before it was written: rewritten
         if sha256_text((folder.path / "config.toml").read_text(errors="replace")) != req[
                 "config_sha256"]:
@@ -163,17 +165,17 @@ def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
 
 
 def resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
-            gains: str | None, hours: float | None, plant: PlantFactory | None = None
+            configuration: str | None, hours: float | None, plant: PlantFactory | None = None
             ) -> tuple[ExperimentConfig, str]:
     """The configuration a resumed run continues with; refuses what it cannot honour."""
     path = folder.path
     if st is None:
         raise RunFolderError(f"{path} holds no run to resume; start one without --resume")
-    diff, old = differences(folder, st, cfg, gains, plant)
+    diff, old = differences(folder, st, cfg, configuration, plant)
     if diff:
         raise RunFolderError(f"the run in {path} differs from this request: "
                              f"{'; '.join(diff[:3])}{' ...' if len(diff) > 3 else ''}. A "
-                             "resumed run keeps its configuration, gains and FMU build: use "
+                             "resumed run keeps its settings, configuration and plant: use "
                              "another --out, or start over with --restart")
     if cfg is not None and hours is None and cfg.run.hours != old.run.hours:
         hours = cfg.run.hours
@@ -189,14 +191,14 @@ def resumed(folder: RunFolder, st: dict | None, cfg: ExperimentConfig | None,
     return old, st["gains"]
 
 
-def reusable(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str | None,
+def reusable(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, configuration: str | None,
              resume: bool, plant: PlantFactory | None = None) -> bool:
     """True if ``folder`` holds a complete run of this very request (to be returned
     untouched); RunFolderError if it holds a complete run of another request
     (unless ``resume`` asks to extend it by more hours)."""
     if st is None or st.get("status") != "complete":
         return False
-    diff, old = differences(folder, st, cfg, gains, plant)
+    diff, old = differences(folder, st, cfg, configuration, plant)
     old_hours = old.run.hours
     if not diff and old_hours == cfg.run.hours:
         return True
@@ -225,21 +227,21 @@ def check_new(folder: RunFolder, st: dict | None, restart: bool) -> None:
                              "never discards; use another --out")
 
 
-def check_request(folder: RunFolder, cfg: ExperimentConfig, gains: str, resume: bool,
+def check_request(folder: RunFolder, cfg: ExperimentConfig, configuration: str, resume: bool,
                   restart: bool) -> None:
     """Everything :func:`cosim.engine.loop.run` would refuse for this request before
     it runs, touching nothing: a study checks its runs so before it writes its own
     folder, and a refused request leaves both as they were."""
     st = folder.status()
-    if reusable(folder, st, cfg, gains, resume):
+    if reusable(folder, st, cfg, configuration, resume):
         return
     if resume:
-        resumed(folder, st, cfg, gains, None)  # refuses a missing run too
+        resumed(folder, st, cfg, configuration, None)  # refuses a missing run too
     else:
         check_new(folder, st, restart)
 
 
-def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
+def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, configuration: str,
           plant: PlantFactory, resume: bool, restart: bool, data: dict | None = None):
     """Claim the folder for the run (everything checked first, then touched) and
     return the verified checkpoint to continue from (None: from step 0)."""
@@ -258,11 +260,11 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
         folder.cut_to_checkpoint(verified[0] if verified else None)
         if cfg.run.hours != st["request"]["hours"]:
             ext = st.get("hours_history", [st["request"]["hours"]])
-            folder.set_status(request=request(cfg, gains, plant),
+            folder.set_status(request=request(cfg, configuration, plant),
                               hours_history=[*ext, cfg.run.hours])
         atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
         if not (folder.path / "provenance.json").is_file():  # killed before it was written
-            folder.write_json("provenance.json", provenance(cfg, plant, gains, data))
+            folder.write_json("provenance.json", provenance(cfg, plant, configuration, data))
         folder.set_status(status="running", error=None, steps=cfg.steps,
                           resumed_at=[*st.get("resumed_at", []),
                                       int(verified[0]["k_done"]) if verified else 0])
@@ -271,8 +273,8 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, gains: str,
     if st is not None:
         folder.remove_own_files()
     folder.may_write(*RUN_FILES)
-    folder.set_status(status="running", gains=gains, steps=cfg.steps, steps_done=0,
-                      request=request(cfg, gains, plant), files=list(RUN_FILES))
+    folder.set_status(status="running", gains=configuration, steps=cfg.steps, steps_done=0,
+                      request=request(cfg, configuration, plant), files=list(RUN_FILES))
     atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
-    folder.write_json("provenance.json", provenance(cfg, plant, gains, data))
+    folder.write_json("provenance.json", provenance(cfg, plant, configuration, data))
     return None

@@ -81,7 +81,7 @@ def task_config(cfg: ExperimentConfig, start) -> ExperimentConfig:
                    campaign=CampaignSettings()).with_hours(cfg.campaign.window_hours)
 
 
-def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
+def _task_state(folder: RunFolder, cfg: ExperimentConfig, configuration: str) -> str:
     """``new``, ``complete`` (the same request: reused), ``outputs`` (complete, its
     tables intact, metrics.json missing: written again from them) or
     ``incomplete`` (resumed); RunFolderError if the folder holds a run for another
@@ -90,7 +90,7 @@ def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
     st = folder.status()
     if st is None:
         return "new"
-    diff, old = differences(folder, st, cfg, gains)
+    diff, old = differences(folder, st, cfg, configuration)
     if old.run.hours != cfg.run.hours:
         diff.append(f"[run] hours (run: {old.run.hours!r}, requested: {cfg.run.hours!r})")
     if diff:
@@ -108,7 +108,7 @@ def _task_state(folder: RunFolder, cfg: ExperimentConfig, gains: str) -> str:
 
 
 # -- the task, as a worker runs it ------------------------------------------------------
-def run_task(config_toml: str, gains: str, folder: str) -> dict:
+def run_task(config_toml: str, configuration: str, folder: str) -> dict:
     """Run (or resume, or reuse) one task's run folder; never raises for a run that
     fails: returns ``{"status": "complete", "metrics": {...}}`` or
     ``{"status": "failed", "error": "..."}``. Executed on a Dask worker."""
@@ -116,16 +116,16 @@ def run_task(config_toml: str, gains: str, folder: str) -> dict:
     try:
         cfg = ExperimentConfig.from_dict(tomllib.loads(config_toml))
         f = RunFolder(folder)
-        state = _task_state(f, cfg, gains)
+        state = _task_state(f, cfg, configuration)
         if state == "incomplete":
             try:
                 f.verify_checkpoint()
             except RunFolderError:  # an unusable checkpoint: start over (never a complete run)
-                loop.run(cfg, gains, folder, restart=True, finish=write_metrics)
+                loop.run(cfg, configuration, folder, restart=True, finish=write_metrics)
             else:
-                loop.run(cfg, gains, folder, resume=True, finish=write_metrics)
+                loop.run(cfg, configuration, folder, resume=True, finish=write_metrics)
         elif state == "new":
-            loop.run(cfg, gains, folder, finish=write_metrics)
+            loop.run(cfg, configuration, folder, finish=write_metrics)
         elif state == "outputs":  # the tables are whole: their metrics again
             write_metrics(f, cfg)
         metrics = json.loads((Path(folder) / "metrics.json").read_text())

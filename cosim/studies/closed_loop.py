@@ -12,11 +12,11 @@ from ..engine import loop
 from ..engine.folders import RunFolder
 
 
-def run(cfg: ExperimentConfig | None, gains: str | None, out: str | Path,
+def run(cfg: ExperimentConfig | None, configuration: str | None, out: str | Path,
         resume: bool = False, restart: bool = False,
         progress: Callable[[loop.Progress], None] | None = None, hours: float | None = None,
         reuse_complete: bool = False) -> RunFolder:
     """:func:`cosim.engine.loop.run` (the arguments are its own) that writes
     ``metrics.json`` and ``fig3.png`` / ``.pdf`` before the run is complete."""
-    return loop.run(cfg, gains, out, resume=resume, restart=restart, progress=progress,
+    return loop.run(cfg, configuration, out, resume=resume, restart=restart, progress=progress,
                     hours=hours, reuse_complete=reuse_complete, finish=write_run_outputs)

@@ -54,7 +54,7 @@ def _die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _worker(cfg_toml: str, gains: str, out: str, resume: bool, restart: bool, parent: int,
+def _worker(cfg_toml: str, configuration: str, out: str, resume: bool, restart: bool, parent: int,
             conn) -> None:
     code = 0
     # until run() installs its own: the parent's handler (inherited through fork)
@@ -63,7 +63,7 @@ def _worker(cfg_toml: str, gains: str, out: str, resume: bool, restart: bool, pa
     signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         _die_with_parent(parent)
-        run(ExperimentConfig.from_dict(tomllib.loads(cfg_toml)), gains, out, resume=resume,
+        run(ExperimentConfig.from_dict(tomllib.loads(cfg_toml)), configuration, out, resume=resume,
             restart=restart, reuse_complete=True)
         conn.send(("ok", ""))
     except Interrupted as exc:
