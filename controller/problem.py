@@ -162,6 +162,53 @@ class Builder:
         self.ubg.append(rhs)
 
 
+@dataclass(frozen=True)
+class Bounds:
+    """The bounds Problem 1 and the scenario problem state, each said once: the
+    gains a configuration may pick, the band's slack when softened, each unit's
+    deviation d_i = p_i - u_i and each battery's state of charge."""
+
+    P: MicrogridParameters
+    topology: Topology
+    gains: str   # "adaptive" or "fixed"
+    soft: bool
+
+    @property
+    def chi_lo(self) -> float:
+        """The smallest gain (12): chi_min, or chi_fixed for fixed gains."""
+        return self.P.chi_min if self.gains == "adaptive" else self.P.chi_fixed
+
+    @property
+    def chi_hi(self) -> float:
+        return self.P.chi_max if self.gains == "adaptive" else self.P.chi_fixed
+
+    @property
+    def mu_soft(self) -> float:
+        """How far mu may leave its band when softened: mu = chi_B d_B still bounds it
+        physically, by the largest gain and the largest battery spread."""
+        return self.chi_hi * max(u.spread for u in self.topology.storage)
+
+    @property
+    def band(self) -> float:
+        """W = (mu_max - mu_min) / chi_lo: the largest difference of one unit's power
+        between two cases that the band (13) lets the gains realise."""
+        return (self.P.mu_max - self.P.mu_min) / self.chi_lo
+
+    def deviation(self, unit) -> tuple[float, float]:
+        """The bounds of d_i = p_i - u_i = mu / chi_i that (10)-(13) imply, chi_lo d_i
+        in [mu_min, mu_max], intersected with what the unit's range allows (softened:
+        the range alone)."""
+        r = unit.spread
+        if self.soft:
+            return -r, r
+        return max(self.P.mu_min / self.chi_lo, -r), min(self.P.mu_max / self.chi_lo, r)
+
+    def soc(self, unit) -> tuple[float, float]:
+        """The state of charge's bounds (3b); softened, they are rows with slacks
+        (case_rows), and the variable is free."""
+        return (-np.inf, np.inf) if self.soft else (unit.x_min, unit.x_max)
+
+
 def pv_law_rows(b: Builder, P: MicrogridParameters, u_PV, p_PV, d_PV, wpv) -> None:
     """(2): p_PV = min(u_PV, w_PV) by big-M. delta_PV = 1 forces p_PV = w_PV, so (2a)
     needs M_PV >= u_PV - w_PV, u_PV <= p_PV_max; delta_PV = 0 forces p_PV = u_PV, so
@@ -430,18 +477,8 @@ class Problem1(Program):
         w_pv = {"high": w["w_PV_high"], "low": w["w_PV_low"]}
         w_l = {"high": w["w_L_low"], "low": w["w_L_high"]}
 
-        chi_lo = P.chi_min if gains == "adaptive" else P.chi_fixed
-        chi_hi = P.chi_max if gains == "adaptive" else P.chi_fixed
-        # softened, mu may leave its band; mu = chi_B d_B still bounds it physically
-        mu_soft = chi_hi * max(u.spread for u in bats)
-        # d_i = p_i - u_i = mu / chi_i, (10)-(13): d_i in [mu_min, mu_max] / chi_lo,
-        # intersected with what the unit's range allows
-        d_rng = {u.name: u.spread for u in T.units}
-        d_lo = {i: max(P.mu_min / chi_lo, -r) for i, r in d_rng.items()}
-        d_hi = {i: min(P.mu_max / chi_lo, r) for i, r in d_rng.items()}
-        if soft:
-            d_lo = {i: -r for i, r in d_rng.items()}
-            d_hi = dict(d_rng)
+        B = Bounds(P, T, gains, soft)
+        chi_lo, chi_hi, mu_soft = B.chi_lo, B.chi_hi, B.mu_soft
 
         cost_terms, stage_costs = [], []
         x_prev = {s: dict(x0) for s in SIGMAS}
@@ -474,9 +511,7 @@ class Problem1(Program):
                      for U in fcs + bats}
                 p_PV = b.var(f"p_PV_{s}[{j}]", P.p_PV_min, P.p_PV_max)      # (1a)
                 d_PV = b.var(f"delta_PV_{s}[{j}]", 0.0, 1.0, integer=True)
-                x_next = {U.name: b.var(f"x_{U.name}_{s}[{j + 1}]",
-                                        -np.inf if soft else U.x_min,
-                                        np.inf if soft else U.x_max)        # (3b)
+                x_next = {U.name: b.var(f"x_{U.name}_{s}[{j + 1}]", *B.soc(U))  # (3b)
                           for U in bats}
                 wpv, wl = w_pv[s][j], w_l[s][j]
                 pv_law_rows(b, P, u_PV, p_PV, d_PV, wpv)                     # (2)
@@ -491,7 +526,7 @@ class Problem1(Program):
                 if shares:
                     ordered[s] = p
                 else:
-                    dev = {U.name: b.var(f"d_{U.name}_{s}[{j}]", d_lo[U.name], d_hi[U.name])
+                    dev = {U.name: b.var(f"d_{U.name}_{s}[{j}]", *B.deviation(U))
                            for U in sharing_order}
                     for U in sharing_order:
                         b.eq(dev[U.name] - (p[U.name] - u[U.name]))
@@ -513,7 +548,7 @@ class Problem1(Program):
                 # (relaxed by a big-M where unit i is an FC that is off, D_i = 0 then)
                 D = {U.name: ordered["low"][U.name] - ordered["high"][U.name]
                      for U in sharing_order}
-                W = (P.mu_max - P.mu_min) / chi_lo
+                W = B.band
                 r = chi_lo / chi_hi
                 for U in sharing_order:
                     b.ge(D[U.name])

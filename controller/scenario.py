@@ -82,6 +82,7 @@ from .decision import Decision
 from .mpc import PATHS, MinmaxMPC
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
 from .problem import (
+    Bounds,
     Builder,
     Program,
     case_rows,
@@ -165,13 +166,7 @@ class ScenarioProblem(Program):
         dprev = {u.name: ca.SX.sym(f"delta_prev_{u.name}") for u in fcs}
         w_pv, w_l = ca.SX.sym("w_PV", K * J), ca.SX.sym("w_L", K * J)
         self.p = ca.vertcat(*x0.values(), *dprev.values(), w_pv, w_l)
-        chi_lo = P.chi_min if gains == "adaptive" else P.chi_fixed
-        chi_hi = P.chi_max if gains == "adaptive" else P.chi_fixed
-        mu_soft = chi_hi * max(u.spread for u in bats)
-        d_lo = {u.name: -u.spread if soft else max(P.mu_min / chi_lo, -u.spread)
-                for u in T.units}
-        d_hi = {u.name: u.spread if soft else min(P.mu_max / chi_lo, u.spread)
-                for u in T.units}
+        B = Bounds(P, T, gains, soft)
 
         # the inputs common to all scenarios over the robust horizon
         common = []
@@ -252,9 +247,7 @@ class ScenarioProblem(Program):
                     b.le(p_PV - wpv)
                 curt = b.var(f"curt{tag}", 0.0, P.p_PV_max)
                 b.eq(curt + p_PV - wpv)
-                x_next = {U.name: b.var(f"x_{U.name}_s{s}[{j + 1}]",
-                                        -np.inf if soft else U.x_min,
-                                        np.inf if soft else U.x_max)             # (3b)
+                x_next = {U.name: b.var(f"x_{U.name}_s{s}[{j + 1}]", *B.soc(U))  # (3b)
                           for U in bats}
                 penalty, shed = case_rows(b, P, T, f"s{s}", j, p, p_PV, x_prev, x_next, dlt,
                                           wl, soft, soft_penalty, shed_penalty)  # (3a), (5a), (6a)
@@ -262,7 +255,7 @@ class ScenarioProblem(Program):
                     cost_terms.append(penalty)
                 if j < R:
                     # the scenario's own sharing of the common inputs, (10)-(13)
-                    dev = {U.name: b.var(f"d_{U.name}{tag}", d_lo[U.name], d_hi[U.name])
+                    dev = {U.name: b.var(f"d_{U.name}{tag}", *B.deviation(U))
                            for U in order}
                     for U in order:
                         b.eq(dev[U.name] - (p[U.name] - u[U.name]))
@@ -306,7 +299,7 @@ class ScenarioProblem(Program):
                         cost_terms.append(soft_band(b, P, dev, tag, soft_penalty))
                     else:
                         _, penalty = droop_rows(b, P, T, f"s{s}", j, dev, chi, dlt, soft,
-                                                mu_soft, soft_penalty)            # (10)-(13)
+                                                B.mu_soft, soft_penalty)          # (10)-(13)
                         if penalty is not None:
                             cost_terms.append(penalty)
                 l_s = stage_cost(P, T, p, dlt, sw, curt)
