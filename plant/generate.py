@@ -104,6 +104,7 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     bats = topology.storage
     idx = {u.name: i for i, u in enumerate(units)}
     bidx = {u.name: i for i, u in enumerate(bats)}
+    sidx = {u.name: i for i, u in enumerate(topology.switched)}
     t = _Table()
     vr = VR_INPUTS
 
@@ -127,7 +128,7 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     for n in ("w_PV", "w_L"):
         inp(n, n, INPUTS[n], start=0.0, description=INPUTS[n].description)
     for u in topology.switched:
-        t.add(f"delta_{u.name}", vr, "input", f"delta[{idx[u.name]}]", type_="Boolean",
+        t.add(f"delta_{u.name}", vr, "input", f"delta[{sidx[u.name]}]", type_="Boolean",
               start=False, variability="discrete",
               description=f"{_label(u)} on (true) or disconnected (false)")
         vr += 1
@@ -429,14 +430,24 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None,
         var_rows.append(f'    ENTRY(vr_{r["name"]}, "{r["name"]}", {typ}, {kind}, {r["field"]}, '
                         f'{lo}, {hi})')
     var_block = " \\\n".join(var_rows)
+    ref = units.index(bats[0])  # the first storage unit carries the absolute angle
     weights = ["1"] * count
-    weights[len(fcs)] = "0"   # the reference battery's absolute angle
+    weights[ref] = "0"   # the reference battery's absolute angle
     names = [u.name for u in units]
+    switch, store = [-1] * len(units), [-1] * len(units)
+    for f, u in enumerate(fcs):
+        switch[units.index(u)] = f
+    for b, u in enumerate(bats):
+        store[units.index(u)] = b
     parameter_fields, parameter_defaults = _parameter_fields(t)
     values = dict(
         topology=", ".join(f"{u.name}: {u.kind}" for u in units),
         guid=guid(topology, dynamics), model_identifier=model_identifier(topology, dynamics),
-        n_fc=len(fcs), n_bat=len(bats), vr_inputs=VR_INPUTS, vr_parameters=VR_PARAMETERS,
+        n_fc=len(fcs), n_bat=len(bats), ref=ref, unit_switch=", ".join(map(str, switch)),
+        unit_store=", ".join(map(str, store)),
+        switched_units=", ".join(str(units.index(u)) for u in fcs),
+        storage_units=", ".join(str(units.index(u)) for u in bats), vr_inputs=VR_INPUTS,
+        vr_parameters=VR_PARAMETERS,
         vr_outputs=VR_OUTPUTS, value_references="\n".join(enum_rows), variables=var_block,
         error_weights=", ".join(weights), parameter_fields=parameter_fields,
         parameter_defaults=parameter_defaults, default_chi=repr(float(CHI_START)),

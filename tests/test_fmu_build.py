@@ -283,3 +283,42 @@ def test_a_new_c_model_is_a_folder_and_one_declaration(tmp_path, monkeypatch, fm
                        topology=Topology.from_tables(tables))
     assert read_model_description(str(bigger)).coSimulation.modelIdentifier.startswith("Copy_")
     assert validate_fmu(str(bigger)) == []
+
+
+@pytest.mark.parametrize("model", MODELS, ids=lambda m: m.folder)
+def test_model_c_takes_each_units_role_from_its_data(model):
+    """No model.c tells a fuel cell from a battery by its position: no unit index
+    compared with or offset by N_FC, no unit loop that starts there; loops over
+    the switched units count their own index (0 .. N_FC - 1) and look the unit up
+    in the generated role tables."""
+    code = re.sub(r"/\*.*?\*/", "", (FMU_SOURCE_DIR / model.folder / "model.c").read_text(),
+                  flags=re.S)
+    for pattern in (r"-\s*N_FC\b", r"=\s*N_FC\s*;", r"\bis_fc\b",
+                    r"return\s+\w+\s*<\s*N_FC"):
+        assert not re.search(pattern, code), (model.folder, pattern)
+    assert "UNIT_SWITCH" in code and "UNIT_STORE" in code
+
+
+def test_the_role_tables_are_the_topologys():
+    """config.h's role tables for a topology: every unit has one role, the switched
+    and storage units' tables invert them, and REF is the first storage unit."""
+    from cosim.config import ExperimentConfig
+    from plant.generate import config_header
+
+    four_units = FMU_SOURCE_DIR.parent / "examples" / "four_units.toml"
+    topology = ExperimentConfig.from_toml(four_units).topology
+    text = config_header(topology)
+
+    def table(name):
+        found = re.search(rf"#define {name} \{{([^}}]*)\}}", text)
+        return [int(v) for v in found.group(1).split(",")]
+    switch, store = table("UNIT_SWITCH"), table("UNIT_STORE")
+    units = topology.units
+    assert [s >= 0 for s in switch] == [u.switched for u in units]
+    assert [s >= 0 for s in store] == [u.stores for u in units]
+    assert [units[i].name for i in table("SWITCHED_UNITS")] == [u.name for u in topology.switched]
+    assert [units[i].name for i in table("STORAGE_UNITS")] == [u.name for u in topology.storage]
+    assert all(switch[i] == f for f, i in enumerate(table("SWITCHED_UNITS")))
+    assert all(store[i] == b for b, i in enumerate(table("STORAGE_UNITS")))
+    ref = int(re.search(r"#define REF (\d+)", text).group(1))
+    assert units[ref] is topology.storage[0]

@@ -3,8 +3,9 @@
  * topology, the variable table and every constant live in config.h, the FMI
  * layer in src/).
  *
- * N_FC fuel cells and N_BAT batteries, the grid-forming droop units i (unit
- * index: the FCs, then the batteries), each behind its own coupling reactance
+ * N_FC fuel cells and N_BAT batteries, the grid-forming droop units i (in the
+ * topology's order; each unit's role, switched or storage, is data: config.h's
+ * UNIT_SWITCH and UNIT_STORE), each behind its own coupling reactance
  * X_i, feed the point of common coupling (PCC), where the grid-following PV
  * unit and the load connect (droop law (7a), filter (7b)). Angles live in a
  * frame rotating at the reference frequency omega_d, so the frequency
@@ -61,8 +62,16 @@ const double model_error_weights[N_STATES] = ERROR_WEIGHTS;
 
 const size_t model_n_variables = sizeof(model_variables) / sizeof(model_variables[0]);
 
-static int is_fc(int i) { return i < N_FC; }
-static int connected(const ModelData *m, int i) { return !is_fc(i) || m->fc_on[i]; }
+/* Each unit's role is data of the topology (config.h), not its position: the
+ * index of its on/off bit among the switched units and of its state of charge
+ * among the storage units (-1: it has none), and the unit of each of those. */
+static const int unit_switch[N_UNITS] = UNIT_SWITCH, unit_store[N_UNITS] = UNIT_STORE;
+static const int switched_unit[N_FC] = SWITCHED_UNITS, storage_unit[N_BAT] = STORAGE_UNITS;
+static int switched(int i) { return unit_switch[i] >= 0; }
+static int stores(int i) { return unit_store[i] >= 0; }
+static int connected(const ModelData *m, int i) {
+    return !switched(i) || m->fc_on[unit_switch[i]];
+}
 
 /* The references the droop follows are ramped (T_ramp): src/ramps.c. */
 
@@ -128,11 +137,11 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
         a->a[i] = connected(m, i) ? m->V[i] * m->V_0 / m->X[i] : 0.0;
         a->dpmax[i] = a->dpmin[i] = 0.0;
         ramp_lo[i] = ramp_hi[i] = 2.0;  /* FCs: outside any SoC band */
-        if (is_fc(i)) {
-            a->pmax[i] = m->fc_on[i] ? m->p_max[i] : 0.0;
-            a->pmin[i] = m->fc_on[i] ? m->p_min[i] : 0.0;
+        if (switched(i)) {
+            a->pmax[i] = m->fc_on[unit_switch[i]] ? m->p_max[i] : 0.0;
+            a->pmin[i] = m->fc_on[unit_switch[i]] ? m->p_min[i] : 0.0;
         } else {
-            const int b = i - N_FC;
+            const int b = unit_store[i];
             ramp_lo[i] = (s[S_X + b] - m->x_min[b]) / m->x_band;
             ramp_hi[i] = (m->x_max[b] - s[S_X + b]) / m->x_band;
             a->pmax[i] = m->p_max[i] * clamp01(ramp_lo[i]);
@@ -201,7 +210,7 @@ static int algebra(const ModelData *m, const Refs *r, const double *s, const dou
         double held = 0.0, Pr, Wr = 0.0, Wi = 0.0, Rr;
         int n_free = 0, k = -1, changed = 0;
         for (i = 0; i < N_UNITS; i++) {
-            if (is_fc(i) || a->pinned[i]) continue;
+            if (!stores(i) || a->pinned[i]) continue;  /* only storage is held */
             if ((ramp_hi[i] < 1.0 && a->p[i] < a->pmin[i]) ||
                 (ramp_lo[i] < 1.0 && a->p[i] > a->pmax[i])) {
                 int others = 0, j;
@@ -323,7 +332,7 @@ static int evaluate(const ModelData *m, const Refs *r, const double *s, double *
         }
     }
     ds[S_PV] = (fmin(r->v[R_U_PV], m->w_PV) - s[S_PV]) / m->tau_PV;
-    for (i = N_FC; i < N_UNITS; i++) ds[S_X + i - N_FC] = -a->p[i] / 3600.0;
+    for (i = 0; i < N_BAT; i++) ds[S_X + i] = -a->p[storage_unit[i]] / 3600.0;
     for (i = 0; i < N_UNITS; i++) ds[S_E + i] = a->p[i] / 3600.0;
     ds[S_E_PV] = (s[S_PV] - a->p_curt) / 3600.0;
     ds[S_E_L] = m->w_L / 3600.0;
@@ -455,17 +464,19 @@ void model_event(ModelData *m, double t) {
         refs_at(m, t, &r);
         ok = algebra(m, &r, m->s, NULL, &a) == MODEL_OK;
         for (i = 0; i < N_FC; i++) {
+            const int u = switched_unit[i];
             if (!(m->delta[i] && !m->fc_on[i])) continue;
-            if (ok) m->s[S_ANG + i] = atan2(a.sin_t0, a.cos_t0);
-            m->s[S_PM + i] = 0.0; m->s[S_XI + 2 * i] = 0.0; m->s[S_XI + 2 * i + 1] = 0.0;
+            if (ok) m->s[S_ANG + u] = atan2(a.sin_t0, a.cos_t0);
+            m->s[S_PM + u] = 0.0; m->s[S_XI + 2 * u] = 0.0; m->s[S_XI + 2 * u + 1] = 0.0;
             m->fc_on[i] = 1;
-            ramps_start_up(m, i, t);
+            ramps_start_up(m, u, t);
         }
     }
     for (i = 0; i < N_FC; i++)
         if (!m->delta[i] && m->fc_on[i]) {
+            const int u = switched_unit[i];
             m->fc_on[i] = 0;
-            m->s[S_PM + i] = 0.0; m->s[S_XI + 2 * i] = 0.0; m->s[S_XI + 2 * i + 1] = 0.0;
+            m->s[S_PM + u] = 0.0; m->s[S_XI + 2 * u] = 0.0; m->s[S_XI + 2 * u + 1] = 0.0;
         }
 }
 
@@ -499,8 +510,8 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
                  "power limiters to be stable", m->k_lim, TAU_NAMES, 1.0 / tau_max);
         return MODEL_BAD_PARAMETERS;
     }
-    for (i = 0; i < N_FC; i++)
-        if (!(m->p_min[i] <= m->p_max[i])) {
+    for (i = 0; i < N_UNITS; i++)
+        if (switched(i) && !(m->p_min[i] <= m->p_max[i])) {
             snprintf(msg, len, "%s = %g must not exceed %s = %g", n_p_min[i], m->p_min[i],
                      n_p_max[i], m->p_max[i]);
             return MODEL_BAD_PARAMETERS;
@@ -514,8 +525,8 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
     /* synchronized steady state, eq. (8)-(9): mu = (P - sum u_i) / sum 1/chi_i
      * over the connected units (the reference battery's terms first) */
     P = m->w_L - m->s[S_PV];
-    for (i = 0; i < N_FC; i++)
-        if (m->fc_on[i] && !(m->chi[i] > 0.0)) {
+    for (i = 0; i < N_UNITS; i++)
+        if (switched(i) && m->fc_on[unit_switch[i]] && !(m->chi[i] > 0.0)) {
             snprintf(msg, len, "%s = %g must be positive while the FC is on", n_chi[i],
                      m->chi[i]);
             return MODEL_BAD_PARAMETERS;

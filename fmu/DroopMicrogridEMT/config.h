@@ -26,12 +26,20 @@
 #define MODEL_BUILD_ID MODEL_GUID
 #endif
 
-/* The grid-forming units, index i: the fuel cells, then the batteries. The
- * first battery (REF) is always connected and carries the absolute angle. */
+/* The grid-forming units, index i, in the topology's order. Each unit's role is
+ * data: UNIT_SWITCH gives each unit the index of its on/off bit among the N_FC
+ * switched units (the fuel cells), UNIT_STORE that of its state of charge among
+ * the N_BAT storage units (the batteries), -1 where it has none; SWITCHED_UNITS
+ * and STORAGE_UNITS name the unit of each. The first storage unit (REF) is
+ * always connected and carries the absolute angle. */
 #define N_FC 1
 #define N_BAT 1
 #define N_UNITS (N_FC + N_BAT)
-#define REF N_FC
+#define REF 1
+#define UNIT_SWITCH {0, -1}
+#define UNIT_STORE {-1, 0}
+#define SWITCHED_UNITS {0}
+#define STORAGE_UNITS {1}
 
 /* Value references. Inputs 1.., parameters 100.., outputs 200.. */
 typedef enum {

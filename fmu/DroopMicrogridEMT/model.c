@@ -65,8 +65,15 @@ const size_t model_n_variables = sizeof(model_variables) / sizeof(model_variable
  * unbounded currents) */
 #define V_LOW 0.5
 
-static int is_fc(int i) { return i < N_FC; }
-static int connected(const ModelData *m, int i) { return !is_fc(i) || m->fc_on[i]; }
+/* Each unit's role is data of the topology (config.h), not its position: the
+ * index of its on/off bit among the switched units and of its state of charge
+ * among the storage units (-1: it has none), and the unit of each of those. */
+static const int unit_switch[N_UNITS] = UNIT_SWITCH, unit_store[N_UNITS] = UNIT_STORE;
+static const int switched_unit[N_FC] = SWITCHED_UNITS, storage_unit[N_BAT] = STORAGE_UNITS;
+static int switched(int i) { return unit_switch[i] >= 0; }
+static int connected(const ModelData *m, int i) {
+    return !switched(i) || m->fc_on[unit_switch[i]];
+}
 static double clamp01(double v) { return v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : v); }
 
 /* A unit's inverter rating in pu of the base: its largest power (at least 0.1). */
@@ -116,11 +123,11 @@ static void limits(const ModelData *m, const double *s, Algebra *a) {
     double cap_max = 0.0, cap_min = 0.0;
     int i;
     for (i = 0; i < N_UNITS; i++) {
-        if (is_fc(i)) {
-            a->pmax[i] = m->fc_on[i] ? m->p_max[i] : 0.0;
-            a->pmin[i] = m->fc_on[i] ? m->p_min[i] : 0.0;
+        if (switched(i)) {
+            a->pmax[i] = m->fc_on[unit_switch[i]] ? m->p_max[i] : 0.0;
+            a->pmin[i] = m->fc_on[unit_switch[i]] ? m->p_min[i] : 0.0;
         } else {
-            const int b = i - N_FC;
+            const int b = unit_store[i];
             a->pmax[i] = m->p_max[i] * clamp01((s[S_X + b] - m->x_min[b]) / m->x_band);
             a->pmin[i] = m->p_min[i] * clamp01((m->x_max[b] - s[S_X + b]) / m->x_band);
         }
@@ -201,7 +208,7 @@ static int evaluate(const ModelData *m, const Refs *r, const double *s, double *
         a->p_loss += v.r_k * (ID * ID + IQ * IQ);
         ds[S_E + i] = a->p[i] / 3600.0;
     }
-    for (i = N_FC; i < N_UNITS; i++) ds[S_X + i - N_FC] = -a->p[i] / 3600.0;
+    for (i = 0; i < N_BAT; i++) ds[S_X + i] = -a->p[storage_unit[i]] / 3600.0;
 
     /* PV: power reference, PLL, current loop */
     {
@@ -362,19 +369,20 @@ void model_event(ModelData *m, double t) {
     m->s[S_ANG + REF] -= 6.283185307179586 * floor(m->s[S_ANG + REF] / 6.283185307179586 + 0.5);
     ramps_follow_inputs(m, t);
     for (i = 0; i < N_FC; i++) {
+        const int u = switched_unit[i];
         if (m->delta[i] && !m->fc_on[i]) {
             const double VD = m->s[S_V], VQ = m->s[S_V + 1];
-            m->s[S_ANG + i] = atan2(VQ, VD);
-            m->s[S_IO + 2 * i] = m->s[S_IO + 2 * i + 1] = 0.0;
-            unit_steady(m, i, sqrt(VD * VD + VQ * VQ), 0.0, 0.0, 0.0);
-            m->s[S_PM + i] = m->s[S_QM + i] = 0.0;
+            m->s[S_ANG + u] = atan2(VQ, VD);
+            m->s[S_IO + 2 * u] = m->s[S_IO + 2 * u + 1] = 0.0;
+            unit_steady(m, u, sqrt(VD * VD + VQ * VQ), 0.0, 0.0, 0.0);
+            m->s[S_PM + u] = m->s[S_QM + u] = 0.0;
             m->fc_on[i] = 1;
-            ramps_start_up(m, i, t);
+            ramps_start_up(m, u, t);
         } else if (!m->delta[i] && m->fc_on[i]) {
             m->fc_on[i] = 0;
-            m->s[S_IO + 2 * i] = m->s[S_IO + 2 * i + 1] = 0.0;
-            m->s[S_PM + i] = m->s[S_QM + i] = 0.0;
-            m->s[S_XI + 2 * i] = m->s[S_XI + 2 * i + 1] = 0.0;
+            m->s[S_IO + 2 * u] = m->s[S_IO + 2 * u + 1] = 0.0;
+            m->s[S_PM + u] = m->s[S_QM + u] = 0.0;
+            m->s[S_XI + 2 * u] = m->s[S_XI + 2 * u + 1] = 0.0;
         }
     }
 }
@@ -416,13 +424,14 @@ static int check_parameters(const ModelData *m, char *msg, size_t len) {
                  "power limiters to be stable", m->k_lim, TAU_NAMES, 1.0 / tau_max);
         return MODEL_BAD_PARAMETERS;
     }
-    for (i = 0; i < N_FC; i++) {
+    for (i = 0; i < N_UNITS; i++) {
+        if (!switched(i)) continue;
         if (!(m->p_min[i] <= m->p_max[i])) {
             snprintf(msg, len, "%s = %g must not exceed %s = %g", n_p_min[i], m->p_min[i],
                      n_p_max[i], m->p_max[i]);
             return MODEL_BAD_PARAMETERS;
         }
-        if (m->delta[i] && !(m->chi[i] > 0.0)) {
+        if (m->delta[unit_switch[i]] && !(m->chi[i] > 0.0)) {
             snprintf(msg, len, "%s = %g must be positive while the FC is on", n_chi[i],
                      m->chi[i]);
             return MODEL_BAD_PARAMETERS;

@@ -18,8 +18,8 @@ void ramps_settle(ModelData *m);
 /* At a communication point t: a changed input starts a new ramp from where its
  * reference is now. */
 void ramps_follow_inputs(ModelData *m, double t);
-/* FC i switched on at t: its setpoint ramps from 0 (its power starts at 0, a
- * start-up), its gain takes the new value at once. */
+/* Unit i (an FC) switched on at t: its setpoint ramps from 0 (its power starts
+ * at 0, a start-up), its gain takes the new value at once. */
 void ramps_start_up(ModelData *m, int i, double t);
 
 #endif

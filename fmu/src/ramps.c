@@ -68,7 +68,7 @@ void ramps_follow_inputs(ModelData *m, double t) {
 }
 
 void ramps_start_up(ModelData *m, int i, double t) {
-    if (i < 0 || i >= N_FC) return;          /* only an FC starts up */
+    if (i < 0 || i >= N_UNITS) return;      /* unit i: model_event starts up FCs only */
     ramp_start(m, R_U + i, 0.0, t);          /* start-up from 0 */
     ramp_start(m, R_CHI + i, m->chi[i], t);  /* the gain at once */
 }
