@@ -240,7 +240,7 @@ def case_rows(b: Builder, P: MicrogridParameters, T: Topology, case: str, j: int
     for U in fcs:
         b.le(dlt[U.name] * U.p_min - p[U.name])                              # (5a)
         b.le(p[U.name] - U.p_max * dlt[U.name])
-    supply = left_sum([p[U.name] for U in fcs + bats] + [p_PV])
+    supply = left_sum([p[U.name] for U in T.units] + [p_PV])
     if not soft:
         b.eq(supply - wl)                                                    # (6a)
         return None, None
@@ -464,8 +464,7 @@ class Problem1(Program):
         self.persistent = self.convex  # Program.persistent says why
         P, J = params, params.J
         fcs, bats = T.switched, T.storage
-        # the sharing rows run over the batteries first (always connected), then the FCs
-        sharing_order = bats + fcs
+        sharing_order = T.sharing_order
         b = Builder()
 
         # parameters: x(k) of every battery, delta(k-1) of every FC, forecast bounds
@@ -486,13 +485,13 @@ class Problem1(Program):
         for j in range(J):
             u, chi, dlt, sw = {}, {}, {}, {}
             if not shares:  # "shares": the setpoints are recovered after the solve
-                for U in fcs + bats:
+                for U in T.units:
                     u[U.name] = b.var(f"u_{U.name}[{j}]", U.p_lo, U.p_max)   # (4b)
             u_PV = b.var(f"u_PV[{j}]", P.p_PV_min, P.p_PV_max)              # (1b)
             for U in fcs:
                 dlt[U.name] = b.var(f"delta_{U.name}[{j}]", 0.0, 1.0, integer=True)
             if not shares:  # "shares": the gains are recovered after the solve
-                for U in fcs + bats:
+                for U in T.units:
                     chi[U.name] = (P.chi_fixed if gains == "fixed" else
                                    b.var(f"chi_{U.name}[{j}]", P.chi_min, P.chi_max))  # (12)
             for U in fcs:
@@ -508,7 +507,7 @@ class Problem1(Program):
             ordered = {}
             for s in SIGMAS:
                 p = {U.name: b.var(f"p_{U.name}_{s}[{j}]", U.p_lo, U.p_max)  # (4a), (5a)
-                     for U in fcs + bats}
+                     for U in T.units}
                 p_PV = b.var(f"p_PV_{s}[{j}]", P.p_PV_min, P.p_PV_max)      # (1a)
                 d_PV = b.var(f"delta_PV_{s}[{j}]", 0.0, 1.0, integer=True)
                 x_next = {U.name: b.var(f"x_{U.name}_{s}[{j + 1}]", *B.soc(U))  # (3b)
@@ -732,7 +731,7 @@ def recover_setpoints(P: MicrogridParameters, T: Topology, tr: dict[str, np.ndar
     """Setpoints u_i, gains chi_i, deviations d_i^s and mu^s that realise the case
     powers of a "shares" solution (docs/controller.md, Derivations), for every
     unit i."""
-    order = T.storage + T.switched          # the sharing rows' order (Problem1)
+    order = T.sharing_order
     J = P.J
     connected = np.array([tr[f"delta_{U.name}"] > 0.5 if U.switched else
                           np.ones(J, dtype=bool) for U in order])

@@ -159,7 +159,7 @@ class ScenarioProblem(Program):
         # benchmarks/controller_speed.py --levers times the rebuild
         self.persistent = self.convex
         fcs, bats = T.switched, T.storage
-        order = bats + fcs          # the sharing rows' order, as in Problem1
+        order = T.sharing_order     # the sharing rows' order, as in Problem1
         delta_form = soft and soft_sharing == "delta"
         b = Builder()
         x0 = {u.name: ca.SX.sym(f"x0_{u.name}") for u in bats}
@@ -346,7 +346,7 @@ class ScenarioProblem(Program):
         on = {U.name: np.round(common(f"delta_{U.name}")) > 0.5 for U in T.switched}
         for U in T.switched:
             tr[f"delta_{U.name}"] = on[U.name].astype(float)
-        order = T.storage + T.switched
+        order = T.sharing_order
         connected = np.array([on[U.name] if U.switched else np.ones(J, dtype=bool)
                               for U in order])
         if self.gains == "fixed":

@@ -109,6 +109,13 @@ class Topology:
         """The units with a state of charge x_<name> (the batteries), in order."""
         return tuple(u for u in self.units if u.stores)
 
+    @property
+    def sharing_order(self) -> tuple[Unit, ...]:
+        """The units in the order the MPC's sharing rows run over them: the ones that
+        are always connected (the storage units) first, then the switched ones, so
+        that the first is always connected (the common frequency is read off it)."""
+        return tuple(u for u in self.units if not u.switched) + self.switched
+
     def unit(self, name: str) -> Unit:
         for u in self.units:
             if u.name == name:

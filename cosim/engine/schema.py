@@ -37,7 +37,8 @@ class RunSchema:
     def of(cls, topology) -> RunSchema:
         fcs = tuple(u.name for u in topology.switched)
         bats = tuple(u.name for u in topology.storage)
-        return cls(fcs + bats, fcs, bats, tuple(f"x_{b}" for b in bats),
+        return cls(tuple(u.name for u in topology.units), fcs, bats,
+                   tuple(f"x_{b}" for b in bats),
                    tuple(f"lim_soc_{b}" for b in bats))
 
     @property
