@@ -91,22 +91,22 @@ MODELS: tuple[Model, ...] = (
 DEFAULT = MODELS[0]
 
 
+def _find(key: str, value: str, option: str) -> Model:
+    for m in MODELS:
+        if getattr(m, key) == value:
+            return m
+    raise ValueError(f"{option} = {value!r} is not a plant model: "
+                     f"{', '.join(getattr(m, key) for m in MODELS)}")
+
+
 def model(folder: str) -> Model:
     """The model whose source folder is ``folder``; a one-line refusal otherwise."""
-    for m in MODELS:
-        if m.folder == folder:
-            return m
-    raise ValueError(f"model = {folder!r} is not a plant model: "
-                     f"{', '.join(m.folder for m in MODELS)}")
+    return _find("folder", folder, "model")
 
 
 def named(name: str) -> Model:
     """The model called ``name`` (``phasor``, ``detailed``)."""
-    for m in MODELS:
-        if m.name == name:
-            return m
-    raise ValueError(f"plant = {name!r} is not a plant model: "
-                     f"{', '.join(m.name for m in MODELS)}")
+    return _find("name", name, "plant")
 
 
 def of(dynamics: PlantDynamics) -> Model:
