@@ -77,6 +77,25 @@ def test_a_plant_compared_with_itself_differs_by_nothing(saved, fmu_path):
     assert (t["dp_max"] == 0).all() and (t["dmu_max"] == 0).all()
 
 
+@pytest.mark.slow
+def test_the_zoom_replays_through_any_plant_of_the_protocol(saved, fmu_path):
+    """The zoom speaks only to the Plant protocol: the Python reference plant in
+    the detailed plant's place replays an update as the FMU does, to the FMU's
+    integration error."""
+    from microgrid import paper
+    from plant.reference_plant import ReferenceFactory
+
+    cfg = ExperimentConfig.from_run_folder(saved)
+    z = zoom_run(RunFolder(saved), ZoomSettings(intervals=(1,)), workers=1,
+                 plants={"phasor": FMUFactory(fmu_path),
+                         "detailed": ReferenceFactory(paper(), cfg.plant)})
+    t = z.table
+    assert (t["error_detailed"] == "").all()
+    assert t["dp_max"].max() < 1e-5 and t["dmu_max"].max() < 1e-5
+    np.testing.assert_allclose(t["unit_mu_peak_detailed"], t["unit_mu_peak_phasor"],
+                               atol=1e-5)
+
+
 def test_the_detailed_droop_follows_the_phasor_droop(zoomed):
     """The inner loops settle in milliseconds, the droop in seconds: after a ramped
     update the units' droop frequencies of both plants agree, and so do their
