@@ -209,6 +209,37 @@ class Bounds:
         return (-np.inf, np.inf) if self.soft else (unit.x_min, unit.x_max)
 
 
+def setpoint_rows(b: Builder, U, u: dict, dlt: dict) -> None:
+    """(5b): an FC's setpoint is 0 while it is off and in [p_min, p_max] while on."""
+    b.le(dlt[U.name] * U.p_min - u[U.name])
+    b.le(u[U.name] - U.p_max * dlt[U.name])
+
+
+def switching_rows(b: Builder, U, sw: dict, dlt: dict, prev: dict) -> None:
+    """(15), linear: s >= +-(delta(k) - delta(k-1)), which is the switch at the
+    optimum (its cost is positive)."""
+    b.ge(sw[U.name] - (dlt[U.name] - prev[U.name]))
+    b.ge(sw[U.name] - (prev[U.name] - dlt[U.name]))
+
+
+def curtailment(b: Builder, P: MicrogridParameters, suffix: str, p_PV, wpv):
+    """The curtailed PV w_PV - p_PV (>= 0 by (2)) as a variable ``curt<suffix>``: the
+    forecast then enters linear rows only, and the quadratic cost rows are
+    constant."""
+    curt = b.var(f"curt{suffix}", 0.0, P.p_PV_max)
+    b.eq(curt + p_PV - wpv)
+    return curt
+
+
+def deviations(b: Builder, B: Bounds, units, suffix: str, p: dict, u: dict) -> dict:
+    """The deviations d_i = p_i - u_i of ``units`` (variables ``d_<unit><suffix>``
+    with :meth:`Bounds.deviation`), in that order, then their defining rows."""
+    dev = {U.name: b.var(f"d_{U.name}{suffix}", *B.deviation(U)) for U in units}
+    for U in units:
+        b.eq(dev[U.name] - (p[U.name] - u[U.name]))
+    return dev
+
+
 def pv_law_rows(b: Builder, P: MicrogridParameters, u_PV, p_PV, d_PV, wpv) -> None:
     """(2): p_PV = min(u_PV, w_PV) by big-M. delta_PV = 1 forces p_PV = w_PV, so (2a)
     needs M_PV >= u_PV - w_PV, u_PV <= p_PV_max; delta_PV = 0 forces p_PV = u_PV, so
@@ -498,12 +529,9 @@ class Problem1(Program):
                 sw[U.name] = b.var(f"switch_{U.name}[{j}]", 0.0, 1.0)
             t = b.var(f"t[{j}]", 0.0, np.inf)
             for U in fcs:
-                n = U.name
                 if not shares:
-                    b.le(dlt[n] * U.p_min - u[n])                            # (5b)
-                    b.le(u[n] - U.p_max * dlt[n])
-                b.ge(sw[n] - (dlt[n] - delta_prev[n]))                       # (15), linear
-                b.ge(sw[n] - (delta_prev[n] - dlt[n]))
+                    setpoint_rows(b, U, u, dlt)                              # (5b)
+                switching_rows(b, U, sw, dlt, delta_prev)                    # (15)
             ordered = {}
             for s in SIGMAS:
                 p = {U.name: b.var(f"p_{U.name}_{s}[{j}]", U.p_lo, U.p_max)  # (4a), (5a)
@@ -514,10 +542,7 @@ class Problem1(Program):
                           for U in bats}
                 wpv, wl = w_pv[s][j], w_l[s][j]
                 pv_law_rows(b, P, u_PV, p_PV, d_PV, wpv)                     # (2)
-                # curtailed PV w_PV - p_PV (>= 0 by (2)) as a variable: the forecast
-                # then enters linear rows only, the quadratic cost rows are constant
-                curt = b.var(f"curt_{s}[{j}]", 0.0, P.p_PV_max)
-                b.eq(curt + p_PV - wpv)
+                curt = curtailment(b, P, f"_{s}[{j}]", p_PV, wpv)
                 penalty, _ = case_rows(b, P, T, s, j, p, p_PV, x_prev[s], x_next, dlt, wl, soft,
                                     soft_penalty, shed_penalty)              # (3a), (5a), (6a)
                 if penalty is not None:
@@ -525,10 +550,7 @@ class Problem1(Program):
                 if shares:
                     ordered[s] = p
                 else:
-                    dev = {U.name: b.var(f"d_{U.name}_{s}[{j}]", *B.deviation(U))
-                           for U in sharing_order}
-                    for U in sharing_order:
-                        b.eq(dev[U.name] - (p[U.name] - u[U.name]))
+                    dev = deviations(b, B, sharing_order, f"_{s}[{j}]", p, u)
                     mu, penalty = droop_rows(b, P, T, s, j, dev, chi, dlt, soft, mu_soft,
                                              soft_penalty)                   # (10)-(13)
                     if penalty is not None:

@@ -86,11 +86,15 @@ from .problem import (
     Builder,
     Program,
     case_rows,
+    curtailment,
+    deviations,
     droop_rows,
     left_sum,
     pv_law_rows,
     recover_gains,
+    setpoint_rows,
     stage_cost,
+    switching_rows,
 )
 from .registry import Configuration, ControllerType, Section
 
@@ -207,11 +211,8 @@ class ScenarioProblem(Program):
                             b.ge(row)
             sw = {U.name: b.var(f"switch_{U.name}[{j}]", 0.0, 1.0) for U in fcs}
             for U in fcs:
-                n = U.name
-                b.le(dlt[n] * U.p_min - u[n])                                     # (5b)
-                b.le(u[n] - U.p_max * dlt[n])
-                b.ge(sw[n] - (dlt[n] - before[n]))                                # (15)
-                b.ge(sw[n] - (before[n] - dlt[n]))
+                setpoint_rows(b, U, u, dlt)                                       # (5b)
+                switching_rows(b, U, sw, dlt, before)                             # (15)
             common.append((u, u_PV, dlt, chi, sw))
             before = dlt
 
@@ -234,9 +235,7 @@ class ScenarioProblem(Program):
                            for U in fcs}
                     sw = {U.name: b.var(f"switch_{U.name}{tag}", 0.0, 1.0) for U in fcs}
                     for U in fcs:
-                        n = U.name
-                        b.ge(sw[n] - (dlt[n] - prev[n]))                          # (15)
-                        b.ge(sw[n] - (prev[n] - dlt[n]))
+                        switching_rows(b, U, sw, dlt, prev)                       # (15)
                 p = {U.name: b.var(f"p_{U.name}{tag}", U.p_lo, U.p_max) for U in order}
                 p_PV = b.var(f"p_PV{tag}", P.p_PV_min, P.p_PV_max)                # (1a)
                 if j < R:
@@ -245,8 +244,7 @@ class ScenarioProblem(Program):
                 else:
                     # the scenario's own u_PV: any p_PV <= w_PV (module docstring)
                     b.le(p_PV - wpv)
-                curt = b.var(f"curt{tag}", 0.0, P.p_PV_max)
-                b.eq(curt + p_PV - wpv)
+                curt = curtailment(b, P, tag, p_PV, wpv)
                 x_next = {U.name: b.var(f"x_{U.name}_s{s}[{j + 1}]", *B.soc(U))  # (3b)
                           for U in bats}
                 penalty, shed = case_rows(b, P, T, f"s{s}", j, p, p_PV, x_prev, x_next, dlt,
@@ -255,10 +253,7 @@ class ScenarioProblem(Program):
                     cost_terms.append(penalty)
                 if j < R:
                     # the scenario's own sharing of the common inputs, (10)-(13)
-                    dev = {U.name: b.var(f"d_{U.name}{tag}", *B.deviation(U))
-                           for U in order}
-                    for U in order:
-                        b.eq(dev[U.name] - (p[U.name] - u[U.name]))
+                    dev = deviations(b, B, order, tag, p, u)
                     if gains == "adaptive" and not delta_form:
                         # d_i^s = beta_i (w_L^s - shed^s - p_PV^s - U), p_PV^s = w_PV^s
                         # where delta_PV^s = 1 and u_PV where 0: with v_i^s = delta_PV^s
