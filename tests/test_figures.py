@@ -12,6 +12,7 @@ import ast
 from pathlib import Path
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
@@ -61,3 +62,14 @@ def test_a_figure_saved_after_its_style_closed_is_at_full_resolution(tmp_path):
 def test_a_figure_saved_to_a_named_file_is_at_full_resolution(tmp_path):
     (path,) = plots.save_as(column_figure(), tmp_path / "one.png")
     assert mpimg.imread(path).shape[1] >= 1500
+
+
+@pytest.mark.parametrize("png", sorted((REPO / "docs" / "figures").glob("*.png")),
+                         ids=lambda p: p.name)
+def test_every_figure_of_the_manual_is_at_full_resolution(png):
+    """What a reader sees: each figure the manual shows is at least 1500 px wide
+    (read from the PNG's header)."""
+    from PIL import Image
+
+    with Image.open(png) as im:
+        assert im.size[0] >= 1500, im.size
