@@ -14,6 +14,7 @@ the decisions are the FMU run's.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -166,3 +167,41 @@ def _without_times(text: str) -> list[list[str]]:
     rows = [r.split(",") for r in text.splitlines()]
     j = rows[0].index("solve_time")
     return [r[:j] + r[j + 1:] for r in rows]
+
+
+@pytest.mark.slow
+def test_the_reference_agrees_with_a_generated_four_unit_fmu(tmp_path):
+    """Any topology: the four-unit FMU plant.generate makes, through both FCs
+    switching, shedding, curtailment and a battery filling up, is the reference
+    to the FMU's integration error."""
+    from plant import build_fmu
+
+    topology = ExperimentConfig.from_toml(
+        Path(__file__).parent.parent / "examples" / "four_units.toml").topology
+    start = dict(u_F1=1.0, u_F2=0.3, u_B1=0.2, u_B2=0.1, u_PV=1.0, chi_F1=0.5, chi_F2=0.5,
+                 chi_B1=0.5, chi_B2=0.5, w_PV=0.8, w_L=2.5, delta_F1=True, delta_F2=False)
+    changes = {60: dict(delta_F2=True, u_F2=0.6, chi_B1=2.0), 120: dict(delta_F1=False),
+               200: dict(w_L=4.5, w_PV=0.0),   # shedding
+               260: dict(delta_F1=True, w_L=0.1, w_PV=4.0, u_PV=4.0, u_B1=-1.0, u_B2=-0.5),
+               400: dict(delta_F2=False)}
+    params = {"T_ramp": 3.0, "x_0_B1": 2.98}  # B1 charges into its upper SoC band
+    fmu = FMUPlant(build_fmu(tmp_path, topology=topology), parameters=params, inputs=start)
+    ref = ReferencePlant(topology, parameters=params, inputs=start)
+    names = tuple(n for n in ref.outputs if not n.startswith("lim") and n != "shedding"
+                  and n != "theta_0")
+    flags = tuple(n for n in ref.outputs if n.startswith("lim") or n == "shedding")
+    seen = {"shed": 0.0, "curt": 0.0, "held": 0}
+    with fmu, ref:
+        for k in range(600):
+            for p in (fmu, ref):
+                if k in changes:
+                    p.set(**changes[k])
+                p.step_to(k + 1.0)
+            np.testing.assert_allclose(fmu.get_vector(names), ref.get_vector(names),
+                                       atol=1e-5, err_msg=f"t = {k + 1} s")
+            np.testing.assert_array_equal(fmu.get_flags(flags), ref.get_flags(flags))
+            out = dict(zip(names, ref.get_vector(names), strict=True))
+            seen["shed"] = max(seen["shed"], out["p_shed"])
+            seen["curt"] = max(seen["curt"], out["p_curt"])
+            seen["held"] += int(out["x_B1"] > 3.0 - 0.01)  # inside B1's upper SoC band
+    assert seen["shed"] > 0.1 and seen["curt"] > 0.1 and seen["held"] > 0, seen
