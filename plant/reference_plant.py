@@ -4,8 +4,10 @@ checks the FMU and the master.
 :class:`ReferencePlant` states the equations of ``fmu/DroopMicrogrid/model.c``
 (readme.md there; eq. (7a)-(7b) with the network, the limiters, the SoC bands,
 the held batteries, load shedding and extra curtailment, the FC breaker and the
-ramped references) a second time. It shares no code with the FMU and writes
-them differently: absolute angles and complex phasors where model.c has angles
+ramped references) a second time; the network and the balance at one instant
+are :func:`plant.reference_ode.algebra`, which the Radau reference's
+right-hand side uses too. It shares no code with the FMU and writes them
+differently: absolute angles and complex phasors where model.c has angles
 relative to the first battery; the PCC frequency by a central difference of the
 PCC angle along the state's motion where model.c differentiates it in closed
 form; scipy's DOP853 at tighter tolerances (rtol 1e-10) where the FMU has its
@@ -13,7 +15,8 @@ own Dormand-Prince 5(4). Where both agree, to the FMU's error, neither holds a
 mistake the other lacks. ``tests/test_reference_plant.py`` compares them on a
 scripted sequence and in the closed loop.
 
-It is a reference, not a replacement: about 50 times slower than the FMU, and
+It is a reference, not a replacement: far slower than the FMU (4 s against
+0.07 s for the 900 one-second steps of scripts/compare_reference_plant.py), and
 no study runs it. ``droopmpc`` commands always run the FMU; only
 :func:`cosim.engine.loop.run` takes another plant, through its ``plant``
 argument.
@@ -21,7 +24,6 @@ argument.
 
 from __future__ import annotations
 
-import cmath
 import hashlib
 import json
 import math
@@ -42,6 +44,7 @@ from .parameters import (
     unit_parameters,
 )
 from .protocol import PlantError, Sweeps
+from .reference_ode import Algebra, LossOfSynchronismError, algebra
 
 # the integrator's tolerances: two orders below the FMU's defaults (rtol 1e-8, atol
 # 1e-10), so a difference between the two is the FMU's error
@@ -50,25 +53,6 @@ RTOL, ATOL = 1e-10, 1e-12
 FD_STEP = 1e-6
 # a serialized state starts with this tag, then its length in float64 words
 TAG = b"droopmpc-reference-plant-1\n"
-
-
-class _LostSyncError(ArithmeticError):
-    """The network cannot carry the power asked of it."""
-
-
-@dataclass
-class _Algebra:
-    p: np.ndarray        # the units' powers
-    p_net: np.ndarray    # what the network alone would give a held battery
-    held: np.ndarray     # -1 / +1: held on its charge / discharge limit, 0: free
-    leader: int          # the first unit not held
-    theta_0: float       # PCC angle
-    P: float             # what the grid-forming units carry
-    p_shed: float
-    p_curt: float
-    R: float
-    pmax: np.ndarray     # the effective power limits
-    pmin: np.ndarray
 
 
 class ReferencePlant(Sweeps):
@@ -240,90 +224,18 @@ class ReferencePlant(Sweeps):
                                np.zeros(4)])
 
     # -- the network and the balance ---------------------------------------------
-    def _limits(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The effective power limits of every unit, and each battery's position in
-        its lower and upper SoC band (< 1: inside it)."""
-        band = self._dyn["x_band"]
-        lo_band, hi_band = (x - self._xmin) / band, (self._xmax - x) / band
-        pmax, pmin = self._pmax_on.copy(), self._pmin_on.copy()
-        bats = self._bats
-        pmax[bats] *= np.minimum(np.maximum(lo_band, 0.0), 1.0)
-        pmin[bats] *= np.minimum(np.maximum(hi_band, 0.0), 1.0)
-        return pmax, pmin, lo_band, hi_band
-
-    def _algebra(self, s: np.ndarray, refs: np.ndarray) -> _Algebra:
+    def _algebra(self, s: np.ndarray) -> Algebra:
+        """The network and the balance of the state ``s`` (reference_ode.algebra,
+        with this plant's connected units and limits)."""
         n, nb = self._n, len(self._bats)
-        th, p_pv, x = s[:n], s[2 * n], s[2 * n + 1:2 * n + 1 + nb]
-        on = self._on
-        a = self._a
-        pmax, pmin, lo_band, hi_band = self._limits(x)
-        cap_max, cap_min = pmax.sum(), pmin.sum()
-        demand = self._w_l - p_pv
-        p_shed = p_curt = 0.0
-        if demand > cap_max:
-            p_shed, P = demand - cap_max, cap_max
-        elif demand < cap_min:
-            p_curt = cap_min - demand
-            if p_curt < p_pv:
-                P = cap_min
-            else:  # no PV left to curtail: the units are pushed below their minimum
-                p_curt = max(p_pv, 0.0)
-                P = demand + p_curt
-        else:
-            P = demand
-        z = a * np.exp(1j * th)
-        Z = z.sum()
-        R = abs(Z)
-        if not abs(P) < R:
-            raise _LostSyncError(P, R)
-        theta_0 = cmath.phase(Z) - math.asin(P / R)
-        p = a * np.sin(th - theta_0)
-        p_net = p
-        held = np.zeros(n, dtype=int)
-        leader = -1
-        # hold every battery past an energy limit inside its band; holding one moves
-        # the angle, so look again until none is past
-        while min(lo_band.min(), hi_band.min()) < 1:
-            changed = False
-            for b, i in enumerate(self._bats):
-                if held[i]:
-                    continue
-                if (hi_band[b] < 1 and p[i] < pmin[i]) or (lo_band[b] < 1 and p[i] > pmax[i]):
-                    if np.sum(on & (held == 0)) - 1 == 0:  # no other free unit is connected
-                        continue
-                    held[i] = -1 if p[i] < pmin[i] else 1
-                    changed = True
-            if not changed:
-                break
-            free = on & (held == 0)
-            p = np.where(held < 0, pmin, np.where(held > 0, pmax, p))
-            rest = P - p[held != 0].sum()
-            leader = int(np.flatnonzero(free)[0])
-            w = z[free].sum()
-            if not abs(rest) < abs(w):
-                raise _LostSyncError(rest, abs(w))
-            theta_0 = cmath.phase(w) - math.asin(rest / abs(w))
-            p[free] = a[free] * np.sin(th[free] - theta_0)
-            p_net = np.where(held != 0, p_net, p)
-        if np.sum(held != 0) > 1:  # each held battery alone free, the others held
-            p_net = p_net.copy()
-            for i in np.flatnonzero(held):
-                free = on & ((held == 0) | (np.arange(n) == i))
-                rest = P - p[(held != 0) & (np.arange(n) != i)].sum()
-                w = z[free].sum()
-                if abs(rest) < abs(w):
-                    p_net[i] = a[i] * math.sin(th[i] - (cmath.phase(w) -
-                                                        math.asin(rest / abs(w))))
-                else:
-                    p_net[i] = p[i]
-        return _Algebra(p, p_net, held, leader, float(theta_0), P, p_shed, p_curt, R,
-                        pmax, pmin)
+        return algebra(s[:n], s[2 * n], s[2 * n + 1:2 * n + 1 + nb], self._w_l, self._on,
+                       self._a, self._pmax_on, self._pmin_on, self._bats, self._xmin,
+                       self._xmax, self._dyn["x_band"])
 
     def _rhs(self, t: float, s: np.ndarray) -> np.ndarray:
-        refs = self._refs(t)
-        return self._derivatives(s, refs, self._algebra(s, refs))
+        return self._derivatives(s, self._refs(t), self._algebra(s))
 
-    def _derivatives(self, s: np.ndarray, refs: np.ndarray, alg: _Algebra) -> np.ndarray:
+    def _derivatives(self, s: np.ndarray, refs: np.ndarray, alg: Algebra) -> np.ndarray:
         n, nb = self._n, len(self._bats)
         pm, p_pv = s[n:2 * n], s[2 * n]
         xi_up, xi_lo = s[2 * n + 1 + nb:4 * n + 1 + nb:2], s[2 * n + 2 + nb:4 * n + 1 + nb:2]
@@ -351,12 +263,12 @@ class ReferencePlant(Sweeps):
         refs = self._refs(t)
         s = self._s
         try:
-            alg = self._algebra(s, refs)
-        except _LostSyncError as exc:
+            alg = self._algebra(s)
+        except LossOfSynchronismError as exc:
             raise self._lost(exc, t) from None
         ds = self._derivatives(s, refs, alg)
         n = self._n
-        th, pm, p_pv, x, xi = self._split(s)
+        _, pm, p_pv, x, xi = self._split(s)
         # the PCC frequency -d theta_0/dt: a central difference of the PCC angle
         # along the state's motion, the angles taken relative to one unit so that
         # the difference sees only O(1) numbers
@@ -366,7 +278,7 @@ class ReferencePlant(Sweeps):
         def pcc_angle(state):
             rel = state.copy()
             rel[th_idx] -= state[ref]
-            return self._algebra(rel, refs).theta_0
+            return self._algebra(rel).theta_0
         h = FD_STEP
         d_rel = (pcc_angle(s + h * ds) - pcc_angle(s - h * ds)) / (2 * h)
         mu = -(ds[ref] + d_rel)
@@ -396,7 +308,7 @@ class ReferencePlant(Sweeps):
                    shedding=float(alg.p_shed > 0 or alg.p_curt > 0))
         return out
 
-    def _lost(self, exc: _LostSyncError, t: float) -> PlantError:
+    def _lost(self, exc: LossOfSynchronismError, t: float) -> PlantError:
         P, R = exc.args
         return PlantError(f"loss of synchronism at t = {t:.6g} s: the units must carry "
                           f"|P| = {abs(P):.6g} pu but the network can transfer at most "
@@ -420,8 +332,8 @@ class ReferencePlant(Sweeps):
         connecting = [i for i in self._fcs if self._delta[i] and not self._on[i]]
         if connecting:
             try:
-                theta_0 = self._algebra(self._s, self._refs(t)).theta_0
-            except _LostSyncError:
+                theta_0 = self._algebra(self._s).theta_0
+            except LossOfSynchronismError:
                 theta_0 = None
             for i in connecting:
                 if theta_0 is not None:
@@ -454,7 +366,7 @@ class ReferencePlant(Sweeps):
                 sol = solve_ivp(self._rhs, (start, end), self._s, method="DOP853",
                                 rtol=RTOL, atol=ATOL,
                                 first_step=min(self._h, end - start) if self._h else None)
-            except _LostSyncError as exc:
+            except LossOfSynchronismError as exc:
                 self._open = False
                 raise self._lost(exc, start) from None
             if not sol.success:
