@@ -378,7 +378,9 @@ def _check_instance_name(name) -> None:
 @dataclass(frozen=True)
 class FMUFactory:
     """The instances of one built FMU (a :class:`~plant.protocol.PlantFactory`).
-    Holds only the path, so it travels to worker processes as it is."""
+    Holds only the path, so it travels to worker processes as it is. Its identity
+    and :meth:`changed` need no build (class methods): a resumed request is
+    checked before the FMU is built (:func:`cosim.engine.policy.plant_of`)."""
 
     path: Path
     name: str = "fmu"
@@ -397,9 +399,6 @@ class FMUFactory:
     def provenance(self) -> dict:
         return {"fmu": str(self.path), "fmu_sha256": fmu_checksum(self.path),
                 **self.identity()}
-
-    # identity and changed need no build: a resumed request is checked before the
-    # FMU is built (policy.plant_of)
 
     @classmethod
     def changed(cls, recorded: Mapping) -> str | None:
