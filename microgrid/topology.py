@@ -53,6 +53,7 @@ from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from .checks import ParameterError
+from .roles import ROLES, STORAGE, SWITCHED, Role
 from .units import KINDS, PLANT_FIELDS, Battery, FuelCell, Unit, required
 
 # the paper's names of its two units' values: (unit, field) of each
@@ -89,9 +90,10 @@ class Topology:
                            + tuple(u for u in units if not u.switched))
         if not self.switched or not self.storage:
             raise ParameterError(
-                f"the microgrid has {len(self.switched)} fuel cell(s) and "
-                f"{len(self.storage)} batter(y/ies): it needs at least one of each (a "
-                "battery keeps a grid-forming unit connected while every FC is off)")
+                f"the microgrid has {len(self.switched)} switched unit(s) (FCs, diesel "
+                f"sets) and {len(self.storage)} batter(y/ies): it needs at least one of "
+                "each (a battery keeps a grid-forming unit connected while every switched "
+                "unit is off)")
         seen: set[str] = set()
         for u in self.units:
             if u.name in seen:
@@ -99,15 +101,30 @@ class Topology:
                                      "be unique")
             seen.add(u.name)
 
+    def having(self, role: Role) -> tuple[Unit, ...]:
+        """The units that have ``role`` (:mod:`microgrid.roles`), in order."""
+        return tuple(u for u in self.units if u.has(role))
+
+    @property
+    def roles(self) -> tuple[Role, ...]:
+        """The roles some unit of this microgrid has, in :data:`microgrid.roles.ROLES`
+        order."""
+        return tuple(r for r in ROLES if self.having(r))
+
     @property
     def switched(self) -> tuple[Unit, ...]:
-        """The units with an on/off bit delta_<name> (the fuel cells), in order."""
-        return tuple(u for u in self.units if u.switched)
+        """The units with an on/off bit delta_<name> (FCs, diesel sets), in order."""
+        return self.having(SWITCHED)
 
     @property
     def storage(self) -> tuple[Unit, ...]:
         """The units with a state of charge x_<name> (the batteries), in order."""
-        return tuple(u for u in self.units if u.stores)
+        return self.having(STORAGE)
+
+    def initial(self, role: Role) -> dict[str, Any]:
+        """The role's state before the first step (its ``State.initial`` field) by
+        name of the units that have it."""
+        return {u.name: getattr(u, role.state.initial) for u in self.having(role)}
 
     @property
     def sharing_order(self) -> tuple[Unit, ...]:
@@ -168,11 +185,11 @@ class Topology:
 
     def x0(self) -> dict[str, float]:
         """Initial states of charge by storage unit name."""
-        return {b.name: b.x_0 for b in self.storage}
+        return self.initial(STORAGE)
 
     def delta0(self) -> dict[str, int]:
         """On/off bits before the first step by switched unit name."""
-        return {f.name: f.delta_0 for f in self.switched}
+        return self.initial(SWITCHED)
 
     def per_unit(self, field: str, value: Any, units: Sequence[Unit]) -> list[Any]:
         """``value`` for each of ``units`` (e.g. :attr:`storage`), in order: one

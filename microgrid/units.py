@@ -9,26 +9,27 @@ default to the paper's plant. What the
 rest of the code needs to know of a kind is declared on its type, never found
 by comparing kind names:
 
-- ``switched``: the unit has an on/off bit ``delta_<name>`` (a fuel cell): it
-  may be disconnected, its power is 0 or in [p_min, p_max] (5a);
-- ``stores``: the unit has a state of charge ``x_<name>`` (a battery), always
-  connected, its power in [p_min, p_max] with p_min < 0 (4a), (3);
+- ``roles``: what the unit does, each a declaration of :mod:`microgrid.roles`
+  (an FC is switched, a battery stores energy, a diesel set is switched and has
+  a minimum up time); ``switched`` and ``stores`` say whether it has the first
+  two;
 - :meth:`cost`: its stage cost in Problem 1, (15)-(17);
 - ``p_lo``, ``spread``: its lowest power and the largest difference of its power
   between two cases, for the big-M bounds of the sharing.
 
-A third kind (a diesel set, an electrolyser) is a new record type here, listed
-in :data:`KINDS`, plus the constraints of its own in the MPC (controller/problem.py)
-and, if its plant behaviour is not one of these two, in the plant's model.c.
+A new kind with existing roles is a new record type here, listed in
+:data:`KINDS`. A new role is a declaration in :mod:`microgrid.roles` and its
+entries in the controller's, the plant's and the metrics' tables of roles.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any, ClassVar
 
 from .checks import ParameterError, check_interval, check_number
+from .roles import STORAGE, SWITCHED, UP_TIME, Role
 
 NAME_RE = re.compile(r"[A-Za-z][A-Za-z0-9]{0,15}")
 RESERVED_NAMES = ("PV", "L")
@@ -42,6 +43,26 @@ class GridForming:
     tau: float = 0.5  # s, power measurement filter (7b)
     X: float = 0.1    # pu, coupling reactance to the point of common coupling
     V: float = 1.0    # pu, voltage magnitude
+
+    roles: ClassVar[tuple[Role, ...]] = ()
+    switched: ClassVar[bool] = False
+    stores: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kw) -> None:
+        # read off the roles once, on the class, so that a record type (as
+        # cosim.reference reads it) and its records answer alike
+        super().__init_subclass__(**kw)
+        cls.switched = SWITCHED in cls.roles
+        cls.stores = STORAGE in cls.roles
+        names = {r.name for r in cls.roles}
+        for r in cls.roles:
+            missing = set(r.needs) - names
+            if missing:
+                raise TypeError(f"{cls.__name__}: role {r.name} needs {', '.join(missing)}")
+
+    def has(self, role: Role) -> bool:
+        """Whether the unit has the role (:mod:`microgrid.roles`)."""
+        return role in self.roles
 
 
 # the plant's fields of every unit; the rest of a record is the MPC's
@@ -62,8 +83,7 @@ class FuelCell(GridForming):
 
     kind: ClassVar[str] = "fc"
     label: ClassVar[str] = "FC"
-    switched: ClassVar[bool] = True
-    stores: ClassVar[bool] = False
+    roles: ClassVar[tuple[Role, ...]] = (SWITCHED,)
 
     def __post_init__(self) -> None:
         where = _check_unit(self)
@@ -103,8 +123,7 @@ class Battery(GridForming):
 
     kind: ClassVar[str] = "battery"
     label: ClassVar[str] = "Battery"
-    switched: ClassVar[bool] = False
-    stores: ClassVar[bool] = True
+    roles: ClassVar[tuple[Role, ...]] = (STORAGE,)
 
     def __post_init__(self) -> None:
         where = _check_unit(self)
@@ -129,9 +148,33 @@ class Battery(GridForming):
         return self.c_B * p**2
 
 
-Unit = FuelCell | Battery
+@dataclass(frozen=True)
+class Diesel(FuelCell):
+    """A diesel set: on/off with the FC's power range and cost form (15)-(16),
+    grid-forming and droop-controlled while on, and a minimum up time: once
+    started it runs for at least ``up_time`` hours (its own controller keeps it on
+    against an earlier stop command, the plant's ``held_<name>``)."""
+
+    up_time: float = field(kw_only=True)           # h, minimum time on once started
+    on_time_0: float = field(default=0.0, kw_only=True)  # h on before the first step
+
+    kind: ClassVar[str] = "diesel"
+    label: ClassVar[str] = "Diesel"
+    roles: ClassVar[tuple[Role, ...]] = (SWITCHED, UP_TIME)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        where = f"unit {self.name}"
+        check_number(f"{where} up_time", self.up_time, 0.0, 24.0, lo_open=True)
+        check_number(f"{where} on_time_0", self.on_time_0, 0.0, 1000.0)
+        if self.on_time_0 > 0 and self.delta_0 == 0:
+            raise ParameterError(f"{where} on_time_0 = {self.on_time_0!r} must be 0 while "
+                                 "delta_0 = 0 (the unit is off before the first step)")
+
+
+Unit = FuelCell | Battery | Diesel
 # every kind of unit, by the name a configuration's ``kind`` gives it
-KINDS: dict[str, type] = {"fc": FuelCell, "battery": Battery}
+KINDS: dict[str, type] = {"fc": FuelCell, "battery": Battery, "diesel": Diesel}
 
 
 def required(kind: type) -> list[str]:

@@ -9,6 +9,7 @@ the units does not matter)."""
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import ClassVar  # at module level: dataclasses resolves the string annotations here
 
 import numpy as np
 import pytest
@@ -33,12 +34,13 @@ BAT = dict(name="B1", kind="battery", p_min=-1.0, p_max=1.0, x_min=0.2, x_max=3.
 
 
 @pytest.mark.parametrize("tables, match", [
-    ([FC], r"1 fuel cell\(s\) and 0 batter.*at least one of each"),
-    ([BAT], r"0 fuel cell\(s\) and 1 batter"),
+    ([FC], r"1 switched unit\(s\) \(FCs, diesel sets\) and 0 batter.*at least one of each"),
+    ([BAT], r"0 switched unit\(s\) .*and 1 batter"),
     ([FC, dict(BAT, name="F1")], r"unit name = 'F1' is used twice"),
     ([dict(FC, name="PV"), BAT], r"unit name = 'PV' is taken"),
     ([dict(FC, name="F_1"), BAT], r"unit name = 'F_1' must be a letter followed by"),
-    ([dict(FC, kind="diesel"), BAT], r"unit F1: kind = 'diesel' must be one of 'fc', 'battery'"),
+    ([dict(FC, kind="engine"), BAT],
+     r"unit F1: kind = 'engine' must be one of 'fc', 'battery', 'diesel'"),
     ([dict(FC, x_0=0.3), BAT], r"unit F1: unknown key\(s\) x_0; allowed for kind = 'fc'"),
     ([{k: v for k, v in FC.items() if k != "c_Fsw"}, BAT], r"unit F1: missing key\(s\) c_Fsw"),
     ([dict(FC, p_min=3.0), BAT], r"unit F1 p: the interval \[3, 2\] is empty"),
@@ -303,28 +305,28 @@ def test_four_unit_tie_break_keeps_the_optimum():
 
 
 def test_a_third_kind_of_unit_is_a_record_type_and_nothing_else(monkeypatch):
-    """A kind of unit is one record type declaring its role and its stage cost: a
-    diesel set (switched on/off like an FC, its own fuel and start costs) plans and
-    gets its FMU variables without a branch on its kind anywhere else."""
+    """A kind of unit with a role the code has is one record type declaring its
+    roles and its stage cost: a gas engine (switched on/off like an FC, its own fuel
+    and start costs) plans and gets its FMU variables without a branch on its kind
+    anywhere else."""
     from dataclasses import dataclass
-    from typing import ClassVar
 
     from microgrid import KINDS
+    from microgrid.roles import SWITCHED
     from microgrid.units import GridForming
     from plant.generate import model_description
 
     @dataclass(frozen=True)
-    class Diesel(GridForming):
+    class Engine(GridForming):
         name: str
         p_min: float
         p_max: float
         c_fuel: float    # per pu
         c_start: float   # per switch
         delta_0: int = 1
-        kind: ClassVar[str] = "diesel"
-        label: ClassVar[str] = "Diesel"
-        switched: ClassVar[bool] = True
-        stores: ClassVar[bool] = False
+        kind: ClassVar[str] = "engine"
+        label: ClassVar[str] = "Engine"
+        roles: ClassVar[tuple] = (SWITCHED,)
         p_lo: ClassVar[float] = 0.0
 
         @property
@@ -334,8 +336,8 @@ def test_a_third_kind_of_unit_is_a_record_type_and_nothing_else(monkeypatch):
         def cost(self, p, on, switch):
             return self.c_fuel * p + self.c_start * switch
 
-    monkeypatch.setitem(KINDS, "diesel", Diesel)
-    T = Topology.from_tables([dict(name="D", kind="diesel", p_min=0.3, p_max=2.0, c_fuel=2.0,
+    monkeypatch.setitem(KINDS, "engine", Engine)
+    T = Topology.from_tables([dict(name="D", kind="engine", p_min=0.3, p_max=2.0, c_fuel=2.0,
                                    c_start=0.5), BAT])
     assert T.switched == (T.unit("D"),) and Topology.from_tables(T.to_tables()) == T
     mpc = MinmaxMPC(P, "adaptive", settings=EXACT, topology=T)
@@ -344,10 +346,10 @@ def test_a_third_kind_of_unit_is_a_record_type_and_nothing_else(monkeypatch):
     assert d.path == "optimal" and set(d.inputs()) == {"u_D", "u_B1", "u_PV", "delta_D",
                                                        "chi_D", "chi_B1"}
     on = d.trajectories["delta_D"] > 0.5
-    for s in ("high", "low"):   # (5a) with the diesel's own limits
+    for s in ("high", "low"):   # (5a) with the engine's own limits
         p = d.trajectories[f"p_D_{s}"]
         assert np.all(p[on] >= 0.3 - 1e-6) and np.all(np.abs(p[~on]) <= 1e-6)
     xml = model_description(T)
     for name in ("delta_D", "u_D", "chi_D", "p_min_D", "tau_D", "u_ref_D", "x_B1"):
         assert f'name="{name}"' in xml, name
-    assert "Diesel D" in xml
+    assert "Engine D" in xml
