@@ -25,11 +25,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from microgrid import Topology, paper
 
+from . import roles
 from .backends import APPLICABLE, BackendUnavailable, RawResult, make_backend
 from .decision import Decision
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
@@ -66,23 +68,13 @@ def _vector(name: str, value, J: int, lo: float = 0.0) -> np.ndarray:
     return arr
 
 
-def checked_state(T: Topology, x0, delta_prev) -> tuple[dict[str, float], dict[str, int]]:
-    """The measured state as mappings by unit name, each value checked (a bad one
-    raises ParameterError naming it): the batteries' states of charge ``x0``
-    (pu h) and the FCs' previous on/off bits ``delta_prev``."""
-    x0s = T.per_unit("x0", x0, T.storage)
-    dps = T.per_unit("delta_prev", delta_prev, T.switched)
-    for U, v in zip(T.storage, x0s, strict=True):
-        if not (isinstance(v, int | float | np.floating) and math.isfinite(v) and v >= 0):
-            name = "x0" if len(T.storage) == 1 else f"x0[{U.name}]"
-            raise ParameterError(f"{name} = {v!r} must be a finite number >= 0 pu h")
-    for U, v in zip(T.switched, dps, strict=True):
-        if v not in (0, 1, True, False):
-            name = "delta_prev" if len(T.switched) == 1 else f"delta_prev[{U.name}]"
-            raise ParameterError(f"{name} = {v!r} must be 0 or 1")
-    x0 = dict(zip([U.name for U in T.storage], map(float, x0s), strict=True))
-    delta_prev = dict(zip([U.name for U in T.switched], map(int, dps), strict=True))
-    return x0, delta_prev
+def checked_state(T: Topology, x0, delta_prev, **state) -> dict[str, dict[str, Any]]:
+    """The measured state as mappings by unit name, by its role's keyword, each value
+    checked (a bad one raises ParameterError naming it): the batteries' states of
+    charge ``x0`` (pu h), the switched units' previous on/off bits ``delta_prev``
+    and every other role's (``on_time``, h, of a unit with a minimum up time):
+    :func:`controller.roles.checked_state`."""
+    return roles.checked_state(T, dict(x0=x0, delta_prev=delta_prev, **state))
 
 
 class MinmaxMPC:
@@ -186,14 +178,16 @@ class MinmaxMPC:
         self._last = Decision.from_arrays(state, "last.") if "last.path" in state else None
 
     # -- the step ----------------------------------------------------------------------
-    def solve(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low, w_L_high) -> Decision:
+    def solve(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low, w_L_high,
+              **state) -> Decision:
         """Solve Problem 1 at one step for the forecast intervals of the J steps.
 
-        ``x0``: the batteries' states of charge (pu h), ``delta_prev``: the FCs'
-        on/off bits of the previous step; a number each for the paper's topology,
-        else mappings by unit name."""
+        ``x0``: the batteries' states of charge (pu h), ``delta_prev``: the switched
+        units' on/off bits of the previous step; a number each for the paper's
+        topology, else mappings by unit name. ``state``: the other roles' states
+        (``on_time`` of a unit with a minimum up time, :mod:`microgrid.roles`)."""
         return self.solve_vector(self.instance_vector(x0, delta_prev, w_PV_low, w_PV_high,
-                                                      w_L_low, w_L_high))
+                                                      w_L_low, w_L_high, **state))
 
     def solve_vector(self, pvec: np.ndarray) -> Decision:
         """One step for the instance with parameter vector ``pvec`` of
@@ -221,17 +215,17 @@ class MinmaxMPC:
             self._last, self._shift = d, 0
         return d
 
-    def checked_state(self, x0, delta_prev) -> tuple[dict[str, float], dict[str, int]]:
+    def checked_state(self, x0, delta_prev, **state) -> dict[str, dict[str, Any]]:
         """:func:`checked_state` for this controller's microgrid."""
-        return checked_state(self.topology, x0, delta_prev)
+        return checked_state(self.topology, x0, delta_prev, **state)
 
     def instance_vector(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low,
-                        w_L_high) -> np.ndarray:
+                        w_L_high, **state) -> np.ndarray:
         """The parameter vector of Problem 1 that :meth:`solve` solves for these
         arguments: each checked (a bad one raises ParameterError naming it), the PV
         bounds clipped to p_PV_max."""
         J, P = self.params.J, self.params
-        x0, delta_prev = self.checked_state(x0, delta_prev)
+        state = self.checked_state(x0, delta_prev, **state)
         w = {n: _vector(n, v, J) for n, v in (("w_PV_low", w_PV_low), ("w_PV_high", w_PV_high),
                                               ("w_L_low", w_L_low), ("w_L_high", w_L_high))}
         for kind in ("PV", "L"):
@@ -243,8 +237,9 @@ class MinmaxMPC:
         # PV availability beyond the unit's rating cannot be used: clip to p_PV_max
         for n in ("w_PV_low", "w_PV_high"):
             w[n] = np.minimum(w[n], P.p_PV_max)
-        return self.problem.parameter_vector(x0, delta_prev, w["w_PV_low"], w["w_PV_high"],
-                                             w["w_L_low"], w["w_L_high"])
+        return self.problem.parameter_vector(w_PV_low=w["w_PV_low"], w_PV_high=w["w_PV_high"],
+                                             w_L_low=w["w_L_low"], w_L_high=w["w_L_high"],
+                                             **state)
 
     def _attempt(self, problem: Program, pvec, warm, messages) -> RawResult | None:
         try:
@@ -399,4 +394,5 @@ CONTROLLER = ControllerType(
         Configuration("adaptive_prescient", "adaptive", "prescient", "#9467bd",
                       "adaptive gains planning for the realised values"),
     ),
+    roles=("storage", "switched", "up_time"),
     paths=PATHS, decided=("optimal",))

@@ -59,7 +59,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from microgrid import Topology, paper
+from microgrid.roles import STORAGE, SWITCHED
 
+from . import roles
 from .parameters import FORMULATIONS, MicrogridParameters
 
 SIGMAS = ("high", "low")
@@ -498,12 +500,13 @@ class Problem1(Program):
         sharing_order = T.sharing_order
         b = Builder()
 
-        # parameters: x(k) of every battery, delta(k-1) of every FC, forecast bounds
-        x0 = {u.name: ca.SX.sym(f"x0_{u.name}") for u in bats}
-        dprev = {u.name: ca.SX.sym(f"delta_prev_{u.name}") for u in fcs}
+        # parameters: every role's state (x(k) of every battery, delta(k-1) of every
+        # switched unit, ...: controller.roles), then the forecast bounds
+        par = roles.parameters(T, P)
+        x0, dprev = par[STORAGE.name], par[SWITCHED.name]
         w = {n: ca.SX.sym(n, J) for n in ("w_PV_low", "w_PV_high", "w_L_low", "w_L_high")}
-        self.p = ca.vertcat(*x0.values(), *dprev.values(), w["w_PV_low"], w["w_PV_high"],
-                            w["w_L_low"], w["w_L_high"])
+        self.p = ca.vertcat(*(v for r in par.values() for v in r.values()), w["w_PV_low"],
+                            w["w_PV_high"], w["w_L_low"], w["w_L_high"])
         w_pv = {"high": w["w_PV_high"], "low": w["w_PV_low"]}
         w_l = {"high": w["w_L_low"], "low": w["w_L_high"]}
 
@@ -513,6 +516,7 @@ class Problem1(Program):
         cost_terms, stage_costs = [], []
         x_prev = {s: dict(x0) for s in SIGMAS}
         delta_prev = dict(dprev)
+        bits: list[dict] = []   # the on/off bits of every step so far
         for j in range(J):
             u, chi, dlt, sw = {}, {}, {}, {}
             if not shares:  # "shares": the setpoints are recovered after the solve
@@ -532,6 +536,8 @@ class Problem1(Program):
                 if not shares:
                     setpoint_rows(b, U, u, dlt)                              # (5b)
                 switching_rows(b, U, sw, dlt, delta_prev)                    # (15)
+            bits.append(dlt)
+            roles.commitment_rows(b, T, P, j, bits, dprev, par)              # e.g. up time
             ordered = {}
             for s in SIGMAS:
                 p = {U.name: b.var(f"p_{U.name}_{s}[{j}]", U.p_lo, U.p_max)  # (4a), (5a)
@@ -688,13 +694,14 @@ class Problem1(Program):
         return {s: float(v) for s, v in zip(SIGMAS, self._case_fun(x, pvec), strict=True)}
 
     def parameter_vector(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low,
-                         w_L_high) -> np.ndarray:
-        """The parameters of an instance: the batteries' states of charge ``x0`` and the
-        FCs' previous on/off bits ``delta_prev`` (a number each where the microgrid
-        has one such unit, else mappings by unit name), then the forecast bounds."""
-        T = self.topology
-        return np.concatenate([T.per_unit("x0", x0, T.storage),
-                               T.per_unit("delta_prev", delta_prev, T.switched),
+                         w_L_high, **state) -> np.ndarray:
+        """The parameters of an instance: every role's state (the batteries' states
+        of charge ``x0``, the switched units' previous on/off bits ``delta_prev``,
+        a diesel set's ``on_time``: a number each where the microgrid has one such
+        unit, else mappings by unit name), then the forecast bounds."""
+        state = roles.checked_state(self.topology, dict(x0=x0, delta_prev=delta_prev,
+                                                        **state))
+        return np.concatenate([roles.parameter_values(self.topology, self.params, state),
                                w_PV_low, w_PV_high, w_L_low, w_L_high]).astype(float)
 
 

@@ -33,6 +33,8 @@ from functools import cache
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
+from microgrid.roles import ROLES
+
 from .parameters import MicrogridParameters, SolverSettings
 
 if TYPE_CHECKING:
@@ -59,13 +61,15 @@ class RegistryError(ValueError):
 class Controller(Protocol):
     """What the closed loop asks of a controller at every MPC step k.
 
-    ``solve`` is given the battery's measured state of charge ``x0`` (pu h, a map
-    from each storage unit's name), the FCs' on/off bits of the step before
-    (``delta_prev``, by unit) and the forecast of its configuration as keyword
-    arguments: ``w_PV_low``, ``w_PV_high``, ``w_L_low``, ``w_L_high`` (length J,
-    pu) for the bounds forecasts, or ``w_PV`` and ``w_L`` (n_scenarios x J) for
-    ``scenarios``. It returns a :class:`controller.decision.Decision`: the first step's
-    setpoints, FC bits and gains by unit, and what the step's row of ``steps.csv``
+    ``solve`` is given, as keyword arguments, the state of every unit role the
+    microgrid has (:mod:`microgrid.roles`, each a map by unit name): the batteries'
+    measured states of charge ``x0`` (pu h), the switched units' on/off bits of the
+    step before ``delta_prev`` and, with a diesel set, its time on ``on_time`` (h);
+    and the forecast of its configuration: ``w_PV_low``, ``w_PV_high``, ``w_L_low``,
+    ``w_L_high`` (length J, pu) for the bounds forecasts, or ``w_PV`` and ``w_L``
+    (n_scenarios x J) for ``scenarios``. It returns a
+    :class:`controller.decision.Decision`: the first step's setpoints, on/off bits
+    and gains by unit, and what the step's row of ``steps.csv``
     records of how they came about (objective, gap, solve time, path, status,
     the first-step predictions in ``trajectories``).
 
@@ -130,7 +134,9 @@ class ControllerType:
     rest of the configuration (``sections`` maps a section's name to its settings,
     ``microgrid`` and ``forecast`` among them) by raising ValueError with one line;
     ``scenarios(settings)`` is how many forecast draws a ``scenarios``
-    configuration plans with."""
+    configuration plans with. ``roles`` are the unit roles (:mod:`microgrid.roles`)
+    it plans for: its ``solve`` is given each one's state, and a microgrid with a
+    unit of another role is refused before a run starts (:meth:`refuses`)."""
 
     name: str
     build: Callable[[Context], Controller]
@@ -140,7 +146,17 @@ class ControllerType:
     section: Section | None = None
     check: Callable[[Any, Mapping[str, Any]], None] | None = None
     scenarios: Callable[[Any], int] | None = None
+    roles: tuple[str, ...] = ("storage", "switched")
     origin: str = field(default="", compare=False)  # where it was declared
+
+    def refuses(self, topology: Topology) -> str | None:
+        """Why this controller cannot run the microgrid (one line), or None."""
+        for r in topology.roles:
+            if r.name not in self.roles:
+                units = ", ".join(u.name for u in topology.having(r))
+                return (f"controller {self.name!r} does not plan for units with the role "
+                        f"{r.name} ({units}); it plans for {', '.join(self.roles)}")
+        return None
 
     def validate(self) -> None:
         """Refuse a declaration the rest of droopmpc could not use, in one line."""
@@ -148,6 +164,10 @@ class ControllerType:
         if not isinstance(self.name, str) or not NAME.match(self.name):
             raise RegistryError(f"{where}: its name must be 1-32 lower-case letters, digits "
                                 "or _, starting with a letter")
+        unknown = [r for r in self.roles if r not in {x.name for x in ROLES}]
+        if unknown:
+            raise RegistryError(f"{where}: roles {', '.join(map(repr, unknown))} are not "
+                                f"unit roles ({', '.join(x.name for x in ROLES)})")
         if not callable(self.build):
             raise RegistryError(f"{where}: build must be callable")
         if not self.configurations:

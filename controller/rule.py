@@ -84,7 +84,8 @@ class RuleController:
     def solve(self, x0, delta_prev, w_PV_low, w_PV_high, w_L_low, w_L_high) -> Decision:
         t0 = time.perf_counter()
         P, T, R = self.params, self.topology, self.rule
-        x0, delta_prev = checked_state(T, x0, delta_prev)
+        state = checked_state(T, x0, delta_prev)
+        x0, delta_prev = state["x0"], state["delta_prev"]
         forecast = {}
         for name, lo, hi in (("PV", w_PV_low, w_PV_high), ("L", w_L_low, w_L_high)):
             a, b = float(np.ravel(lo)[0]), float(np.ravel(hi)[0])

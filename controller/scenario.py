@@ -77,7 +77,9 @@ import casadi as ca
 import numpy as np
 
 from microgrid import Topology, check_number, paper
+from microgrid.roles import STORAGE, SWITCHED
 
+from . import roles
 from .decision import Decision
 from .mpc import PATHS, MinmaxMPC
 from .parameters import MicrogridParameters, ParameterError, SolverSettings
@@ -166,10 +168,10 @@ class ScenarioProblem(Program):
         order = T.sharing_order     # the sharing rows' order, as in Problem1
         delta_form = soft and soft_sharing == "delta"
         b = Builder()
-        x0 = {u.name: ca.SX.sym(f"x0_{u.name}") for u in bats}
-        dprev = {u.name: ca.SX.sym(f"delta_prev_{u.name}") for u in fcs}
+        par = roles.parameters(T, P)   # every role's state, as in Problem1
+        x0, dprev = par[STORAGE.name], par[SWITCHED.name]
         w_pv, w_l = ca.SX.sym("w_PV", K * J), ca.SX.sym("w_L", K * J)
-        self.p = ca.vertcat(*x0.values(), *dprev.values(), w_pv, w_l)
+        self.p = ca.vertcat(*(v for r in par.values() for v in r.values()), w_pv, w_l)
         B = Bounds(P, T, gains, soft)
 
         # the inputs common to all scenarios over the robust horizon
@@ -213,6 +215,7 @@ class ScenarioProblem(Program):
             for U in fcs:
                 setpoint_rows(b, U, u, dlt)                                       # (5b)
                 switching_rows(b, U, sw, dlt, before)                             # (15)
+            roles.commitment_rows(b, T, P, j, [c[2] for c in common] + [dlt], dprev, par)
             common.append((u, u_PV, dlt, chi, sw))
             before = dlt
 
@@ -223,6 +226,7 @@ class ScenarioProblem(Program):
         for s in range(K):
             x_prev = dict(x0)
             delta_prev: dict = {}
+            bits = [c[2] for c in common]  # the scenario's on/off bits, common ones first
             for j in range(J):
                 wpv, wl = w_pv[s * J + j], w_l[s * J + j]
                 tag = f"_s{s}[{j}]"
@@ -236,6 +240,8 @@ class ScenarioProblem(Program):
                     sw = {U.name: b.var(f"switch_{U.name}{tag}", 0.0, 1.0) for U in fcs}
                     for U in fcs:
                         switching_rows(b, U, sw, dlt, prev)                       # (15)
+                    bits.append(dlt)
+                    roles.commitment_rows(b, T, P, j, bits, dprev, par)
                 p = {U.name: b.var(f"p_{U.name}{tag}", U.p_lo, U.p_max) for U in order}
                 p_PV = b.var(f"p_PV{tag}", P.p_PV_min, P.p_PV_max)                # (1a)
                 if j < R:
@@ -307,13 +313,14 @@ class ScenarioProblem(Program):
                 x_prev, delta_prev = x_next, dlt
         self.store_graph(b, ca.sum1(ca.vertcat(*cost_terms)))
 
-    def parameter_vector(self, x0: dict, delta_prev: dict, w_PV: np.ndarray,
-                         w_L: np.ndarray) -> np.ndarray:
-        """The parameters of an instance: states by unit name, then the K x J
-        scenarios of PV availability and of load, row by row."""
-        T = self.topology
-        return np.concatenate([[x0[U.name] for U in T.storage],
-                               [delta_prev[U.name] for U in T.switched],
+    def parameter_vector(self, x0, delta_prev, w_PV: np.ndarray, w_L: np.ndarray,
+                         **state) -> np.ndarray:
+        """The parameters of an instance: every role's state by unit name (as
+        :meth:`Problem1.parameter_vector <controller.problem.Problem1.parameter_vector>`),
+        then the K x J scenarios of PV availability and of load, row by row."""
+        state = roles.checked_state(self.topology, dict(x0=x0, delta_prev=delta_prev,
+                                                        **state))
+        return np.concatenate([roles.parameter_values(self.topology, self.params, state),
                                np.asarray(w_PV, dtype=float).ravel(),
                                np.asarray(w_L, dtype=float).ravel()]).astype(float)
 
@@ -427,14 +434,15 @@ class ScenarioMPC(MinmaxMPC):
     def make_tie_break(self) -> None:
         return None  # the mean leaves no scenario's cost free (module docstring)
 
-    def solve(self, x0, delta_prev, w_PV, w_L) -> Decision:
-        """One step for the K scenarios ``w_PV``, ``w_L`` (K x J, pu)."""
-        return self.solve_vector(self.instance_vector(x0, delta_prev, w_PV, w_L))
+    def solve(self, x0, delta_prev, w_PV, w_L, **state) -> Decision:
+        """One step for the K scenarios ``w_PV``, ``w_L`` (K x J, pu); ``state`` as
+        :meth:`MinmaxMPC.solve <controller.mpc.MinmaxMPC.solve>`."""
+        return self.solve_vector(self.instance_vector(x0, delta_prev, w_PV, w_L, **state))
 
-    def instance_vector(self, x0, delta_prev, w_PV, w_L) -> np.ndarray:
+    def instance_vector(self, x0, delta_prev, w_PV, w_L, **state) -> np.ndarray:
         """The parameter vector for these arguments, each checked (a bad one raises
         ParameterError naming it), PV clipped to p_PV_max."""
-        x0, delta_prev = self.checked_state(x0, delta_prev)
+        state = self.checked_state(x0, delta_prev, **state)
         shape = (self.scenario.K, self.params.J)
         w = {}
         for name, v in (("w_PV", w_PV), ("w_L", w_L)):
@@ -448,9 +456,8 @@ class ScenarioMPC(MinmaxMPC):
             if not np.all(np.isfinite(a)) or np.any(a < -1e-12):
                 raise ParameterError(f"{name} must be finite and >= 0")
             w[name] = np.maximum(a, 0.0)
-        return self.problem.parameter_vector(x0, delta_prev,
-                                             np.minimum(w["w_PV"], self.params.p_PV_max),
-                                             w["w_L"])
+        return self.problem.parameter_vector(w_PV=np.minimum(w["w_PV"], self.params.p_PV_max),
+                                             w_L=w["w_L"], **state)
 
 
 def _check(sc: ScenarioSettings, sections) -> None:
@@ -475,6 +482,7 @@ CONTROLLER = ControllerType(
                       "the multi-scenario MPC with fixed gains"),
     ),
     # the same backends and fallbacks as Problem 1's MPC
+    roles=("storage", "switched", "up_time"),
     paths=PATHS, decided=("optimal",),
     section=Section("scenario", ScenarioSettings, {
         "K": ("1", "[1, 1000]", "Scenario MPC: scenarios planned with, the first K of "
