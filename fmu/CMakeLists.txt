@@ -25,7 +25,8 @@ if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
   message(FATAL_ERROR "FMI_HEADERS_DIR must name a folder holding fmi2Functions.h")
 endif()
 
-add_library(${MODEL_IDENTIFIER} SHARED src/fmi2Functions.c src/ramps.c src/${SOLVER}.c
+add_library(${MODEL_IDENTIFIER} SHARED src/fmi2Functions.c src/ramps.c src/uptime.c
+            src/${SOLVER}.c
             src/solver_common.c ${MODEL}/model.c)
 # Only the FMI functions are exported (fmi2Functions.h declares them with default
 # visibility); the model's and the solver's functions stay inside the binary, so

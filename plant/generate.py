@@ -29,6 +29,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from microgrid import Topology, paper
+from microgrid.roles import role
 
 from . import models
 from .parameters import (
@@ -36,8 +37,10 @@ from .parameters import (
     INPUTS,
     LIMITER_ACTIVE,
     PIN_DEPTH,
-    STORAGE_PARAMETERS,
+    ROLE_PLANT,
+    UP_TIME_TOL,
     PlantDynamics,
+    role_of_parameter,
     unit_parameters,
 )
 from .resources import FMU_SOURCE_DIR, config_parts
@@ -105,6 +108,8 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
     idx = {u.name: i for i, u in enumerate(units)}
     bidx = {u.name: i for i, u in enumerate(bats)}
     sidx = {u.name: i for i, u in enumerate(topology.switched)}
+    # each unit's index among the units of each role (a role's own arrays)
+    ridx = {r: {u.name: i for i, u in enumerate(topology.having(role(r)))} for r in ROLE_PLANT}
     t = _Table()
     vr = VR_INPUTS
 
@@ -141,7 +146,8 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
         for name, d in unit_parameters(u).items():
             fields_of_units.setdefault(name, []).append((u, d))
     for name, rows in fields_of_units.items():
-        index = bidx if name in STORAGE_PARAMETERS else idx
+        owner = role_of_parameter(name)
+        index = ridx[owner] if owner else idx
         for u, d in rows:
             t.add(f"{name}_{u.name}", vr, "parameter", f"{name}[{index[u.name]}]",
                   unit=d.unit, lo=d.lo, hi=d.hi, start=getattr(u, name),
@@ -225,6 +231,15 @@ def _variables(topology: Topology, dynamics: PlantDynamics) -> _Table:
                 else:
                     out(f"{o.symbol}_{u.name}", f"{o.symbol}[{idx[u.name]}]", o.unit,
                         f"{_label(u)} {o.description}")
+    # each role's own outputs, after everything else, for the units that have it
+    roles = [r for r in topology.roles if ROLE_PLANT[r.name].outputs]
+    if roles:
+        vr = max(r["vr"] for r in t.rows) + 1
+    for r in roles:
+        for symbol, unit, type_, description in ROLE_PLANT[r.name].outputs:
+            for u in topology.having(r):
+                out(f"{symbol}_{u.name}", f"{symbol}[{ridx[r.name][u.name]}]", unit,
+                    description.format(unit=_label(u)), type_=type_)
     return t
 
 
@@ -254,8 +269,13 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
     dynamics = dynamics or PlantDynamics()
     t = _variables(topology, dynamics)
     fcs, bats = topology.switched, topology.storage
-    what = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
-            f"({', '.join(u.name for u in fcs)}) and {len(bats)} "
+    if all(u.kind == "fc" for u in fcs):
+        switched = (f"{len(fcs)} droop-controlled fuel cell{'s' if len(fcs) > 1 else ''} "
+                    f"({', '.join(u.name for u in fcs)})")
+    else:
+        switched = (f"{len(fcs)} droop-controlled switched unit{'s' if len(fcs) > 1 else ''} "
+                    f"({', '.join(_label(u) for u in fcs)})")
+    what = (f"{switched} and {len(bats)} "
             f"batter{'ies' if len(bats) > 1 else 'y'} ({', '.join(u.name for u in bats)})")
     model = models.of(dynamics)
     name = model.folder
@@ -274,6 +294,7 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
              '    canNotUseMemoryManagementFunctions="false">', "    <SourceFiles>",
              '      <File name="model.c"/>', f'      <File name="{solver}"/>',
              '      <File name="solver_common.c"/>', '      <File name="ramps.c"/>',
+             '      <File name="uptime.c"/>',
              '      <File name="fmi2Functions.c"/>', "    </SourceFiles>", "  </CoSimulation>",
              "  <UnitDefinitions>", '    <Unit name="1"></Unit>',
              '    <Unit name="1/s"><BaseUnit s="-1"/></Unit>', '    <Unit name="pu"></Unit>',
@@ -281,6 +302,8 @@ def model_description(topology: Topology, dynamics: PlantDynamics | None = None)
              '    <Unit name="rad/(s.pu)"></Unit>',
              '    <Unit name="rad/s"><BaseUnit rad="1" s="-1"/></Unit>',
              *(f"    {u}" for u in model.unit_definitions),
+             *(['    <Unit name="h"><BaseUnit s="1" factor="3600"/></Unit>']
+               if any(r["unit"] == "h" for r in t.rows) else []),
              '    <Unit name="s"><BaseUnit s="1"/></Unit>', "  </UnitDefinitions>",
              "  <LogCategories>",
              '    <Category name="logStatusError" description="Every call that returns '
@@ -357,12 +380,16 @@ def _parameter_fields(t: _Table) -> tuple[str, str]:
         else:
             scalars.append(base)
         sets.append(f"(m)->{r['field']} = {_start(r['start'])};")
-    size = {n: "N_BAT" if n in STORAGE_PARAMETERS else "N_UNITS" for n in arrays}
-    per_unit = ", ".join(f"{n}[{size[n]}]" for n in arrays if size[n] == "N_UNITS")
-    per_bat = ", ".join(f"{n}[{size[n]}]" for n in arrays if size[n] == "N_BAT")
-    lines = ["    /* per unit, in unit order */", f"    double {per_unit};",
-             "    /* per battery */", f"    double {per_bat};",
-             "    /* the microgrid's */", f"    double {', '.join(scalars)};"]
+    per_unit = ", ".join(f"{n}[N_UNITS]" for n in arrays if role_of_parameter(n) is None)
+    lines = ["    /* per unit, in unit order */", f"    double {per_unit};"]
+    # a role's own arrays, declared whether or not a unit has the role (model.c
+    # loops over none then), with at least one entry
+    for r, d in ROLE_PLANT.items():
+        if d.parameters:
+            size = d.count if r == "storage" else f"{d.count}_ARR"
+            lines += [f"    /* per unit with the role {r} */",
+                      f"    double {', '.join(f'{n}[{size}]' for n in d.parameters)};"]
+    lines += ["    /* the microgrid's */", f"    double {', '.join(scalars)};"]
     return "\n".join(lines), " \\\n".join(f"    {x}" for x in sets)
 
 
@@ -446,7 +473,11 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None,
         n_fc=len(fcs), n_bat=len(bats), ref=ref, unit_switch=", ".join(map(str, switch)),
         unit_store=", ".join(map(str, store)),
         switched_units=", ".join(str(units.index(u)) for u in fcs),
-        storage_units=", ".join(str(units.index(u)) for u in bats), vr_inputs=VR_INPUTS,
+        storage_units=", ".join(str(units.index(u)) for u in bats),
+        n_up=len(topology.having(role("up_time"))),
+        n_up_arr=max(1, len(topology.having(role("up_time")))),
+        up_time_units=", ".join(str(fcs.index(u)) for u in topology.having(role("up_time")))
+        or "-1", vr_inputs=VR_INPUTS,
         vr_parameters=VR_PARAMETERS,
         vr_outputs=VR_OUTPUTS, value_references="\n".join(enum_rows), variables=var_block,
         error_weights=", ".join(weights), parameter_fields=parameter_fields,
@@ -459,7 +490,8 @@ def config_header(topology: Topology, dynamics: PlantDynamics | None = None,
         names_x_max=_c_names(f"x_max_{b.name}" for b in bats),
         names_x=_c_names(f"X_{n}" for n in names),
         tau_names=", ".join(f"tau_{n}" for n in names),
-        pin_depth=_c_number(PIN_DEPTH), limiter_active=_c_number(LIMITER_ACTIVE))
+        pin_depth=_c_number(PIN_DEPTH), limiter_active=_c_number(LIMITER_ACTIVE),
+        up_time_tol=_c_number(UP_TIME_TOL))
     for name, part in _parts(model_name(dynamics), source_dir).items():
         values[name] = part.substitute(values)
     return CONFIG_TEMPLATE.substitute(values)

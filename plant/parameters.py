@@ -206,11 +206,62 @@ INPUTS = {
 }
 
 
+# per unit with a minimum up time (microgrid.roles.UP_TIME): the time its own
+# controller keeps it on once started, and how long it has been on at the start
+UP_TIME_PARAMETERS = {
+    "up_time": Declared("h", 0, 24, "Minimum up time of {unit}: once switched on it "
+                        "stays on at least this long"),
+    "on_time_0": Declared("h", 0, 1000, "Time {unit} has been on at the start "
+                          "(0: it has just been started, if on)"),
+}
+
+
+# s: a stop this close to the end of a minimum up time counts as on time (the host's
+# communication points and the controller's steps meet at the same instants, up to
+# rounding); config.h's UP_TIME_TOL
+UP_TIME_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class RolePlant:
+    """What a unit role (:mod:`microgrid.roles`) adds to the FMU: the ranges of its
+    power limits (in the per-unit arrays), its own parameters (arrays over the
+    units that have the role), the C macro that counts those units in the
+    generated ``config.h``, and its outputs (``<symbol>_<unit>``: symbol, unit,
+    type, description)."""
+
+    limits: dict[str, Declared]
+    parameters: dict[str, Declared]
+    count: str
+    outputs: tuple[tuple[str, str | None, str, str], ...] = ()
+
+
+# every role's part of the FMU, by role name; model.c implements each role's
+# behaviour from the tables of config.h (UNIT_SWITCH, UNIT_STORE, UP_TIME_UNITS)
+ROLE_PLANT: dict[str, RolePlant] = {
+    "storage": RolePlant(LIMITS["storage"], STORAGE_PARAMETERS, "N_BAT"),
+    "switched": RolePlant(LIMITS["switched"], {}, "N_FC"),
+    "up_time": RolePlant({}, UP_TIME_PARAMETERS, "N_UP", outputs=(
+        ("t_on", "s", "Real", "{unit} time on since it was last switched on (0 while off)"),
+        ("early", None, "Boolean", "{unit} stopped before its minimum up time (until it "
+         "is next switched on)"))),
+}
+
+
 def unit_parameters(unit) -> dict[str, Declared]:
-    """Every FMU parameter of one unit, by its record's field: the plant's own, the
-    limits, and a storage unit's energy range."""
-    role = "switched" if unit.switched else "storage"
-    return {**UNIT_PARAMETERS, **LIMITS[role], **(STORAGE_PARAMETERS if unit.stores else {})}
+    """Every FMU parameter of one unit, by its record's field: the plant's own, then
+    each of its roles' limits and parameters (:data:`ROLE_PLANT`)."""
+    out = dict(UNIT_PARAMETERS)
+    for r in unit.roles:
+        out.update(ROLE_PLANT[r.name].limits)
+        out.update(ROLE_PLANT[r.name].parameters)
+    return out
+
+
+def role_of_parameter(name: str) -> str | None:
+    """The role whose own parameter ``name`` is (an array over its units), or None
+    for a per-unit parameter."""
+    return next((r for r, d in ROLE_PLANT.items() if name in d.parameters), None)
 
 
 def check_microgrid(topology: Topology, dynamics: PlantDynamics) -> None:

@@ -34,12 +34,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from microgrid import Topology
+from microgrid.roles import UP_TIME
 
 from .parameters import (
     CHI_START,
     INPUTS,
     LIMITER_ACTIVE,
     PIN_DEPTH,
+    UP_TIME_TOL,
     PlantDynamics,
     unit_parameters,
 )
@@ -92,6 +94,13 @@ class ReferencePlant(Sweeps):
         self._pmin0, self._pmax0 = per_unit("p_min"), per_unit("p_max")
         self._xmin = np.array([values[f"x_min_{units[i].name}"] for i in self._bats])
         self._xmax = np.array([values[f"x_max_{units[i].name}"] for i in self._bats])
+        # the units with a minimum up time (microgrid.roles.UP_TIME, src/uptime.c)
+        self._up = np.array([self._names.index(u.name) for u in topology.having(UP_TIME)],
+                            dtype=int)
+        self._up_time = np.array([values[f"up_time_{self._names[i]}"] for i in self._up])
+        self._on_since = -3600.0 * np.array([values[f"on_time_0_{self._names[i]}"]
+                                             for i in self._up])
+        self._early = np.zeros(len(self._up), dtype=bool)
         self._check_parameters()
         self.inputs = (*(f"u_{m}" for m in self._names), "u_PV",
                        *(f"chi_{m}" for m in self._names), "w_PV", "w_L",
@@ -104,7 +113,8 @@ class ReferencePlant(Sweeps):
             *(f"u_ref_{m}" for m in self._names), "u_ref_PV",
             *(f"chi_ref_{m}" for m in self._names),
             *(f"lim_{m}" for m in self._names), *(f"lim_soc_{self._names[i]}" for i in self._bats),
-            "shedding")
+            "shedding", *(f"t_on_{self._names[i]}" for i in self._up),
+            *(f"early_{self._names[i]}" for i in self._up))
         # inputs: setpoints and gains per unit, the PV limit, the realised PV and
         # load, the FCs' bits (their defaults are the FMU's)
         self._u = np.zeros(n)
@@ -306,6 +316,9 @@ class ReferencePlant(Sweeps):
                    p_shed=float(alg.p_shed), p_curt=float(alg.p_curt),
                    theta_0=float(alg.theta_0), u_ref_PV=float(refs[n]),
                    shedding=float(alg.p_shed > 0 or alg.p_curt > 0))
+        for k, i in enumerate(self._up):
+            out[f"t_on_{names[i]}"] = float(t - self._on_since[k]) if self._on[i] else 0.0
+            out[f"early_{names[i]}"] = float(self._early[k])
         return out
 
     def _lost(self, exc: LossOfSynchronismError, t: float) -> PlantError:
@@ -329,6 +342,11 @@ class ReferencePlant(Sweeps):
         for j in range(2 * n + 1):
             if aims[j] != self._ramp_to[j]:
                 self._ramp_start(j, now[j], t)
+        for k, i in enumerate(self._up):   # src/uptime.c: the run timers
+            if self._delta[i] and not self._on[i]:
+                self._on_since[k], self._early[k] = t, False
+            elif not self._delta[i] and self._on[i]:
+                self._early[k] = t - self._on_since[k] < 3600.0 * self._up_time[k] - UP_TIME_TOL
         connecting = [i for i in self._fcs if self._delta[i] and not self._on[i]]
         if connecting:
             try:
@@ -414,23 +432,26 @@ class ReferencePlant(Sweeps):
         self._check_open("serialize")
         words = np.concatenate([self._s, self._ramp_from, self._ramp_to, self._ramp_t0,
                                 self._on, self._u, self._chi, self._delta,
-                                [self._u_pv, self._w_pv, self._w_l, self._h]])
+                                [self._u_pv, self._w_pv, self._w_l, self._h],
+                                self._on_since, self._early])
         return TAG + self._layout() + np.uint64(len(words)).tobytes() + words.tobytes()
 
     def deserialize(self, data: bytes, time: float) -> None:
         self._check_open("deserialize")
         head = len(TAG) + 32 + 8
         n, ns, nr = self._n, len(self._s), 2 * self._n + 1
-        size = ns + 3 * nr + 4 * n + 4
+        nu = len(self._up)
+        size = ns + 3 * nr + 4 * n + 4 + 2 * nu
         if (not data.startswith(TAG) or data[len(TAG):len(TAG) + 32] != self._layout()
                 or len(data) != head + 8 * size
                 or int(np.frombuffer(data[head - 8:head], np.uint64)[0]) != size):
             raise PlantError("deserialize: the state is not one of this reference plant's "
                              "(another topology, other parameters, or not a state)")
         w = np.frombuffer(data[head:], dtype=float)
-        parts = np.split(w, np.cumsum([ns, nr, nr, nr, n, n, n, n]))
+        parts = np.split(w, np.cumsum([ns, nr, nr, nr, n, n, n, n, 4, nu]))
         (self._s, self._ramp_from, self._ramp_to, self._ramp_t0, on, self._u, self._chi,
-         delta, rest) = (p.copy() for p in parts)
+         delta, rest, self._on_since, early) = (p.copy() for p in parts)
+        self._early = early.astype(bool)
         self._connect(on.astype(bool))
         self._delta = delta.astype(bool)
         self._u_pv, self._w_pv, self._w_l, self._h = (float(v) for v in rest)

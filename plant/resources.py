@@ -29,8 +29,9 @@ def sources(model_folder: str = MODEL_IDENTIFIER) -> dict[str, str]:
     solver, folder = model(model_folder).solver, model_folder
     return {"fmi2Functions.c": "src/fmi2Functions.c", f"{solver}.c": f"src/{solver}.c",
             "solver_common.c": "src/solver_common.c", "ramps.c": "src/ramps.c",
-            "model.c": f"{folder}/model.c",
+            "uptime.c": "src/uptime.c", "model.c": f"{folder}/model.c",
             "model.h": "include/model.h", "ramps.h": "include/ramps.h",
+            "uptime.h": "include/uptime.h",
             "solver.h": "include/solver.h", "config.h": f"{folder}/config.h"}
 
 

@@ -36,6 +36,12 @@
 #define UNIT_STORE {-1, 0}
 #define SWITCHED_UNITS {0}
 #define STORAGE_UNITS {1}
+/* The switched units with a minimum up time (a diesel set): N_UP of them, each
+ * by its index among the switched units in UP_TIME_UNITS; the arrays over them
+ * have N_UP_ARR >= 1 entries (C has no empty arrays). */
+#define N_UP 0
+#define N_UP_ARR 1
+#define UP_TIME_UNITS {-1}
 
 /* Value references. Inputs 1.., parameters 100.., outputs 200.. */
 typedef enum {
@@ -183,8 +189,10 @@ typedef struct {
      * moves linearly to a new input over T_ramp) */
     /* per unit, in unit order */
     double tau[N_UNITS], X[N_UNITS], V[N_UNITS], p_min[N_UNITS], p_max[N_UNITS];
-    /* per battery */
+    /* per unit with the role storage */
     double x_0[N_BAT], x_min[N_BAT], x_max[N_BAT];
+    /* per unit with the role up_time */
+    double up_time[N_UP_ARR], on_time_0[N_UP_ARR];
     /* the microgrid's */
     double tau_PV, V_0, x_band, k_lim, rtol, atol, h_max, T_ramp;
     /* inputs */
@@ -192,6 +200,10 @@ typedef struct {
     int delta[N_FC];
     /* discrete state: FC connected to the PCC */
     int fc_on[N_FC];
+    /* discrete state of the units with a minimum up time (src/uptime.c): when
+     * each was last switched on (s), and whether it stopped before its up time */
+    double on_since[N_UP_ARR];
+    int early[N_UP_ARR];
     /* discrete state: the ramps of the references, each from ramp_from at
      * ramp_t0 to ramp_to (the input as last seen) at ramp_t0 + T_ramp; the
      * PV limit ramps to min(ramp_to, w_PV) (src/ramps.c) */
@@ -201,7 +213,7 @@ typedef struct {
     /* outputs (algebraic, evaluated after every step) */
     double p[N_UNITS], pm[N_UNITS], mu_unit[N_UNITS], E[N_UNITS];
     double p_PV, mu, p_shed, p_curt, theta_0, x[N_BAT], E_PV, E_L, E_shed, E_curt;
-    double u_ref[N_UNITS], chi_ref[N_UNITS], u_PV_ref;
+    double u_ref[N_UNITS], chi_ref[N_UNITS], u_PV_ref, t_on[N_UP_ARR];
     int lim[N_UNITS], lim_soc[N_BAT], shedding, n_steps;
 } ModelData;
 
@@ -246,5 +258,8 @@ typedef struct {
 #define PIN_DEPTH 0.01
 /* limiter states below this magnitude count as inactive for the limit flags */
 #define LIMITER_ACTIVE 1e-9
+/* s: a stop this close to the end of a minimum up time counts as on time
+ * (src/uptime.c) */
+#define UP_TIME_TOL 1e-6
 
 #endif

@@ -45,6 +45,7 @@
  */
 #include "model.h"
 #include "ramps.h"
+#include "uptime.h"
 
 #include <float.h>
 #include <math.h>
@@ -443,6 +444,7 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     m->E_shed = s[S_E_SHED]; m->E_curt = s[S_E_CURT];
     m->u_PV_ref = r.v[R_U_PV];
     m->shedding = a.p_shed > 0.0 || a.p_curt > 0.0;
+    uptime_outputs(m, t);
     return MODEL_OK;
 }
 
@@ -456,6 +458,7 @@ void model_event(ModelData *m, double t) {
     /* theta_REF only carries the absolute phase: keep it near zero */
     m->s[S_ANG + REF] -= 6.283185307179586 * floor(m->s[S_ANG + REF] / 6.283185307179586 + 0.5);
     ramps_follow_inputs(m, t);
+    uptime_event(m, t);  /* before the switched units change */
     for (i = 0; i < N_FC; i++) connecting += m->delta[i] && !m->fc_on[i];
     if (connecting) {
         Algebra a;
@@ -520,6 +523,7 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
     for (i = 0; i < N_BAT; i++) m->s[S_X + i] = m->x_0[i];
     m->s[S_PV] = fmin(m->u_PV, m->w_PV);
     for (i = 0; i < N_FC; i++) m->fc_on[i] = m->delta[i];
+    uptime_initialize(m);
     ramps_settle(m);  /* the start is a synchronized steady state: no ramp */
 
     /* synchronized steady state, eq. (8)-(9): mu = (P - sum u_i) / sum 1/chi_i

@@ -18,6 +18,7 @@
       <File name="solver.c"/>
       <File name="solver_common.c"/>
       <File name="ramps.c"/>
+      <File name="uptime.c"/>
       <File name="fmi2Functions.c"/>
     </SourceFiles>
   </CoSimulation>

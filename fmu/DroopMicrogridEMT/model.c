@@ -42,6 +42,7 @@
  */
 #include "model.h"
 #include "ramps.h"
+#include "uptime.h"
 #include "solver.h"
 
 #include <float.h>
@@ -333,6 +334,7 @@ int model_outputs(ModelData *m, double t, char *msg, size_t len) {
     m->W_net = network_energy(m, s);
     m->u_PV_ref = r.v[R_U_PV];
     m->shedding = a.p_shed > 0.0 || a.p_curt > 0.0;
+    uptime_outputs(m, t);
     return MODEL_OK;
 }
 
@@ -368,6 +370,7 @@ void model_event(ModelData *m, double t) {
     int i;
     m->s[S_ANG + REF] -= 6.283185307179586 * floor(m->s[S_ANG + REF] / 6.283185307179586 + 0.5);
     ramps_follow_inputs(m, t);
+    uptime_event(m, t);  /* before the switched units change */
     for (i = 0; i < N_FC; i++) {
         const int u = switched_unit[i];
         if (m->delta[i] && !m->fc_on[i]) {
@@ -454,6 +457,7 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
     for (i = 0; i < N_STATES; i++) m->s[i] = 0.0;
     for (i = 0; i < N_BAT; i++) m->s[S_X + i] = m->x_0[i];
     for (i = 0; i < N_FC; i++) m->fc_on[i] = m->delta[i];
+    uptime_initialize(m);
     ramps_settle(m);
     m->s[S_PV] = fmin(m->u_PV, m->w_PV);
 
