@@ -448,6 +448,10 @@ class ExperimentConfig:
             raise ConfigError(f"[campaign] window_hours = {self.campaign.window_hours!r} "
                               "must be a whole number of MPC intervals ([microgrid] dT = "
                               f"{mg.dT:g} h)")
+        for name in self.campaign.configurations:   # each plans for every unit's role
+            why = registry().type_of(name).refuses(self.topology)
+            if why:
+                raise ConfigError(f"[campaign] configurations names {name!r}: {why}")
         every = {name: self.section(name) for name in sections()}
         for t in registry().types:  # each controller's settings against the rest
             if t.check is not None and t.section is not None:

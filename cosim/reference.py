@@ -22,7 +22,7 @@ from dataclasses import MISSING, dataclass, fields
 
 from controller.registry import registry
 from microgrid import KINDS
-from plant.parameters import LIMITS, STORAGE_PARAMETERS, UNIT_PARAMETERS, PlantDynamics
+from plant.parameters import PlantDynamics, unit_parameters
 
 from .config import DataSettings, ExperimentConfig, configurations, sections
 
@@ -189,6 +189,9 @@ _UNITS: dict[str, tuple[str, str, str]] = {
 _UNIT_RANGES = {
     ("fc", "p_min"): "(0, p_max)",
     ("fc", "p_max"): "(p_min, 10]",
+    ("diesel", "p_min"): "(0, p_max)",
+    ("diesel", "p_max"): "(p_min, 10]",
+    ("diesel", "up_time"): "(0, 24]",
     ("battery", "p_min"): "[-10, 0)",
     ("battery", "p_max"): "(0, 10]",
     ("battery", "x_min"): "(0, x_max)",
@@ -204,9 +207,7 @@ def _from_declared(d, meaning: str) -> tuple[str, str, str]:
 
 def _plant_unit(kind: type, name: str) -> tuple[str, str, str] | None:
     """Unit, range and meaning of a unit table's key as the FMU declares it."""
-    role = "storage" if kind.stores else "switched"
-    d = (UNIT_PARAMETERS.get(name) or LIMITS[role].get(name)
-         or (STORAGE_PARAMETERS.get(name) if kind.stores else None))
+    d = unit_parameters(kind).get(name)
     if d is None:
         return None
     text = d.description.replace("{unit}", "the unit").replace("{name}", "<name>")

@@ -13,9 +13,17 @@ from cli_inprocess import droopmpc
 
 from cosim.config import ConfigError, DataSettings, ExperimentConfig
 from cosim.reference import LOAD_SKIPS, Key, keys, markdown
+from microgrid import KINDS, Diesel, Topology, paper
 
 PRINTED = tomllib.loads(droopmpc("config").stdout)
 UNITS = {u["kind"]: u for u in PRINTED["microgrid"].pop("unit")}
+# a kind the default microgrid has no unit of: an example unit's table, every field
+# written out as droopmpc config writes a unit's
+EXAMPLES = {"diesel": Topology((Diesel("D", p_min=0.1, p_max=1.0, c_Fru=0.05, c_Fru_lin=1.9,
+                                       c_Fsw=0.4, up_time=2.0),
+                                paper().unit("B"))).to_tables()[0]}
+UNITS.update({k: v for k, v in EXAMPLES.items() if k not in UNITS})
+assert set(UNITS) == set(KINDS), "every kind of unit needs an example table here"
 RANGE = re.compile(r"^([\[(])(.+), (.+)([\])])$")
 
 
@@ -38,6 +46,9 @@ def test_the_reference_lists_exactly_the_keys_droopmpc_config_prints():
         listed.setdefault(k.section, set()).add(k.name)
     printed = {s: set(t) for s, t in PRINTED.items()}
     printed |= {f"microgrid.unit ({kind})": set(t) for kind, t in UNITS.items()}
+    for kind in EXAMPLES:   # not printed by default: the record's fields
+        assert printed[f"microgrid.unit ({kind})"] == {"kind", *(f.name for f in
+                                                                 fields(KINDS[kind]))}
     assert {s: v for s, v in listed.items() if s not in OPTIONAL} == printed
     assert {s: v for s, v in listed.items() if s in OPTIONAL} == OPTIONAL
     # a configuration that sets them prints them as its tables

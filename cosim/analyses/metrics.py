@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from microgrid import KINDS
+
 from ..config import ExperimentConfig
 from ..engine.folders import RunFolder
 from ..engine.schema import RunSchema, decided
@@ -124,6 +126,45 @@ def ordered_sum(values):
     return total
 
 
+def switched_metrics(u, steps: pd.DataFrame, plant: pd.DataFrame, dT: float) -> dict:
+    """A switched unit's starts and hours on, from the decisions."""
+    delta = steps[f"delta_{u.name}"].to_numpy()
+    prev = np.concatenate([[steps[f"delta_prev_{u.name}"].iloc[0]], delta[:-1]])
+    return {"starts": int(np.sum((delta == 1) & (prev == 0))),
+            "on_hours": float(np.sum(delta) * dT)}
+
+
+def storage_metrics(u, steps: pd.DataFrame, plant: pd.DataFrame, dT: float) -> dict:
+    """A storage unit's lowest, highest and final state of charge."""
+    x = plant[f"x_{u.name}"]
+    return {"soc_min": float(x.min()), "soc_max": float(x.max()),
+            "soc_final": float(x.iloc[-1])}
+
+
+def up_time_metrics(u, steps: pd.DataFrame, plant: pd.DataFrame, dT: float) -> dict:
+    """A unit with a minimum up time: its stops before the up time as the plant
+    flagged them (rising edges of ``early_<unit>``) and its shortest run that
+    ended in the run (hours on from a start, or from the run's start, to a stop;
+    None if no run ended)."""
+    early = plant[f"early_{u.name}"].to_numpy() > 0.5
+    rises = int(np.sum(early[1:] & ~early[:-1]) + early[0])
+    delta = steps[f"delta_{u.name}"].to_numpy()
+    on0 = int(steps[f"delta_prev_{u.name}"].iloc[0])
+    lengths, run = [], (u.on_time_0 / dT if on0 else 0.0)
+    for b in delta:
+        if b:
+            run += 1
+        elif run:
+            lengths.append(run * dT)
+            run = 0.0
+    return {"short_runs": rises, "shortest_run_h": float(min(lengths)) if lengths else None}
+
+
+# what the metrics count of each unit role (microgrid.roles), by role name
+ROLE_METRICS = {"switched": switched_metrics, "storage": storage_metrics,
+                "up_time": up_time_metrics}
+
+
 def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     """The run's metrics: totals over the units (FC energy of every FC, SoC of the
     stored energy of every battery, ...) and, under ``units``, each unit's own."""
@@ -137,16 +178,10 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     # available PV over the run: integral of the held w_PV, limited by the rating
     pv_avail = float(np.sum(np.minimum(plant["w_PV"], mg.p_PV_max) * dt) / 3600)
     units: dict[str, dict] = {}
-    for f, prev_col in zip(T.switched, schema.previous, strict=True):
-        delta = steps[f"delta_{f.name}"].to_numpy()
-        prev = np.concatenate([[steps[prev_col].iloc[0]], delta[:-1]])
-        units[f.name] = {"kind": "fc", "energy_puh": float(last[f"E_{f.name}"]),
-                         "starts": int(np.sum((delta == 1) & (prev == 0))),
-                         "on_hours": float(np.sum(delta) * mg.dT)}
-    for b, col in zip(T.storage, schema.soc, strict=True):
-        units[b.name] = {"kind": "battery", "energy_puh": float(last[f"E_{b.name}"]),
-                         "soc_min": float(plant[col].min()), "soc_max": float(plant[col].max()),
-                         "soc_final": float(last[col])}
+    for u in T.units:   # each unit's energy, then what each of its roles counts
+        units[u.name] = {"kind": u.kind, "energy_puh": float(last[f"E_{u.name}"])}
+        for r in u.roles:
+            units[u.name].update(ROLE_METRICS[r.name](u, steps, plant, mg.dT))
     stored = ordered_sum(plant[col] for col in schema.soc)
     mu = plant["mu"].to_numpy()
     band = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
@@ -160,7 +195,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     viol = limit_violations(plant, cfg, startups)
     for name, u in units.items():
         u["limit_violations"] = viol[f"p_{name}"]["count"]
-        if u["kind"] == "fc":
+        if name in startups:
             u["startup_s"] = float(np.sum(dt[startups[name]]))
     transient = update_transient(plant, band, mg.interval_s)
     worst = int(np.argmax(np.abs(mu)))  # the sample of the largest |mu|
@@ -177,9 +212,8 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "curtailment_share": float(1 - last["E_PV"] / pv_avail) if pv_avail > 0 else 0.0,
         "extra_curtailment_puh": float(last["E_curt"]),
         "shed_energy_puh": float(last["E_shed"]),
-        "fc_starts": sum(u["starts"] for u in units.values() if u["kind"] == "fc"),
-        "fc_on_hours": float(ordered_sum(u["on_hours"] for u in units.values()
-                                    if u["kind"] == "fc")),
+        "fc_starts": sum(units[n]["starts"] for n in schema.switched),
+        "fc_on_hours": float(ordered_sum(units[n]["on_hours"] for n in schema.switched)),
         "soc_min": float(stored.min()),
         "soc_max": float(stored.max()),
         "soc_final": float(stored.iloc[-1]),
@@ -294,16 +328,26 @@ def _units_table(a: dict, f: dict) -> str:
                  f"{f['curtailment_share']:.1%} | |")
     for name, ua in a["units"].items():
         uf = f["units"][name]
-        if ua["kind"] == "fc":
-            lines.append(f"| FC {name}: energy (pu h) | {ua['energy_puh']:.3f} | "
-                         f"{uf['energy_puh']:.3f} | {rel(ua['energy_puh'], uf['energy_puh'])} |")
-            lines.append(f"| FC {name}: starts / on-hours | {ua['starts']} / "
-                         f"{ua['on_hours']:.1f} | {uf['starts']} / {uf['on_hours']:.1f} | |")
-        else:
-            lines.append(f"| battery {name}: energy delivered (pu h) | {ua['energy_puh']:.3f} | "
+        label = KINDS[ua["kind"]].label
+        unit = f"{label if label.isupper() else label.lower()} {name}"
+        # each role's rows, by the metrics its ROLE_METRICS entry gave the unit
+        if "soc_min" in ua:
+            lines.append(f"| {unit}: energy delivered (pu h) | {ua['energy_puh']:.3f} | "
                          f"{uf['energy_puh']:.3f} | |")
-            lines.append(f"| battery {name}: SoC range (pu h) | {ua['soc_min']:.3f} – "
+            lines.append(f"| {unit}: SoC range (pu h) | {ua['soc_min']:.3f} – "
                          f"{ua['soc_max']:.3f} | {uf['soc_min']:.3f} – {uf['soc_max']:.3f} | |")
+        else:
+            lines.append(f"| {unit}: energy (pu h) | {ua['energy_puh']:.3f} | "
+                         f"{uf['energy_puh']:.3f} | {rel(ua['energy_puh'], uf['energy_puh'])} |")
+        if "starts" in ua:
+            lines.append(f"| {unit}: starts / on-hours | {ua['starts']} / "
+                         f"{ua['on_hours']:.1f} | {uf['starts']} / {uf['on_hours']:.1f} | |")
+        if "short_runs" in ua:
+            def runs(m: dict) -> str:
+                shortest = "–" if m["shortest_run_h"] is None else f"{m['shortest_run_h']:g}"
+                return f"{shortest} / {m['short_runs']}"
+            lines.append(f"| {unit}: shortest run (h) / early stops | {runs(ua)} | "
+                         f"{runs(uf)} | |")
     for label, key, fmt in (("Mean / max solve time (s)", None, None),
                             ("Steps not solved to optimality", "fallback_steps", "{}"),
                             ("Steps whose tie-break stage failed", "tie_break_failed_steps",

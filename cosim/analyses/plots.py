@@ -60,8 +60,8 @@ def _coarse(plant: pd.DataFrame, every_s: float = 60.0) -> pd.DataFrame:
 
 
 def unit_colours(topology) -> dict[str, str]:
-    """A colour per unit: blues for the fuel cells, reds for the batteries (the
-    paper's two units keep F blue, B red)."""
+    """A colour per unit: blues for the switched units (FCs, diesel sets), reds for
+    the batteries (the paper's two units keep F blue, B red)."""
     blues = ["#1f77b4", "#17becf", "#393b79", "#6baed6", "#08519c", "#9ecae1"]
     reds = ["#d62728", "#ff9896", "#8c2d04", "#e377c2", "#a50f15", "#fcae91"]
     out = {}
@@ -101,7 +101,9 @@ def run_figure(steps: pd.DataFrame, plant: pd.DataFrame, cfg: ExperimentConfig,
         ax.plot(th, p["w_L"], color=COLOURS["L"], lw=0.6, label="$w_L$")
         ax.set_ylabel("PV, load (pu)")
         ax.legend(ncol=4, loc="upper left")
-        for ax, units, label in ((axes[1], T.switched, "FC (pu)"),
+        # the switched units' panel, named by their kinds ("FC", "FC, Diesel")
+        switched = ", ".join(dict.fromkeys(u.label for u in T.switched))
+        for ax, units, label in ((axes[1], T.switched, f"{switched} (pu)"),
                                  (axes[2], T.storage, "battery (pu)")):
             _shade(ax, regs)
             for u in units:

@@ -124,6 +124,9 @@ def controller_of(cfg: ExperimentConfig, name: str) -> Controller:
     """The controller of the configuration ``name`` (controller.registry), built by
     its own declaration from the microgrid, the solver settings and its section."""
     t, settings = _settings(cfg, name)
+    why = t.refuses(cfg.topology)
+    if why:
+        raise RunFolderError(f"--configuration {name}: {why}")
     try:
         return t.build(Context(registry().configuration(name), cfg.microgrid, cfg.topology,
                                cfg.solver, settings))
@@ -241,11 +244,12 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                 w_l_block = data.load(block.ravel()).reshape(block.shape)
             x_k = (dict(zip(bats, plant.get_vector(schema.soc), strict=True))
                    if plant is not None else topo.x0())
+            state = measured_state(schema, plant, topo)
             c0 = clock()
             f, b = forecast_of(forecaster, k, conf, setup.scenarios)
             c1 = clock()
             d = mpc.solve(x0={n: float(v) for n, v in x_k.items()},
-                          delta_prev={n: int(v) for n, v in delta_prev.items()}, **f)
+                          delta_prev={n: int(v) for n, v in delta_prev.items()}, **state, **f)
             c2 = clock()
             timing["forecast"] += c1 - c0
             timing["mpc"] += c2 - c1
@@ -265,7 +269,7 @@ def _loop(folder: RunFolder, setup: Setup, verified, progress, t_start: float,
                      **{name: flags[:, j] for j, name in enumerate(schema.flags)}}
             folder.append_plant(table, len(grid) - 1)
             folder.append_step(step_row(k, x_k, delta_prev, d, b, forecaster.realised(k), J,
-                                        mg.dT, schema), columns)
+                                        mg.dT, schema, state), columns)
             delta_prev = dict(d.delta)
             folder.save_checkpoint(k + 1, plant.serialize(), plant.time, mpc.plan_state(),
                                    {"delta_prev": delta_prev})
@@ -306,15 +310,38 @@ def _mark(folder: RunFolder, status: str, error: str) -> None:
         folder.set_status(status=status, error=error)
 
 
+def measured_state(schema: RunSchema, plant: Plant | None, topology) -> dict[str, dict]:
+    """Every role state but the SoC that the controller is given, by its keyword and
+    unit (``on_time`` of a diesel set, h): read off the plant, or before the plant
+    is opened (step 0) the topology's initial values."""
+    out: dict[str, dict] = {}
+    if not schema.states:
+        return out
+    values = (plant.get_vector(tuple(src for _, src, *_ in schema.states)) if plant is not None
+              else None)
+    for n, (_, _, keyword, unit, scale) in enumerate(schema.states):
+        if values is not None:
+            v = float(values[n]) * scale
+        else:
+            v = float(next(getattr(u, r.state.initial) for r in topology.roles
+                           if r.state.keyword == keyword for u in topology.having(r)
+                           if u.name == unit))
+        out.setdefault(keyword, {})[unit] = v
+    return out
+
+
 def step_row(k: int, x_k: dict, delta_prev: dict, d, b: dict, real: dict, J: int,
-             dT: float, schema: RunSchema) -> dict:
-    """One row of ``steps.csv`` (columns: ``schema.step_columns(J)``)."""
+             dT: float, schema: RunSchema, state: dict | None = None) -> dict:
+    """One row of ``steps.csv`` (columns: ``schema.step_columns(J)``); ``state``:
+    :func:`measured_state`."""
     tr = d.trajectories
+    state = state or {}
     row = dict(k=k, time_h=k * dT,
                **{c: float(x_k[n]) for c, n in zip(schema.measured, schema.storage,
                                                     strict=True)},
                **{c: int(delta_prev[n]) for c, n in zip(schema.previous, schema.switched,
                                                         strict=True)},
+               **{c: state[kw][unit] for c, _, kw, unit, _ in schema.states},
                **d.inputs(), objective=d.objective, gap=d.gap, solve_time=d.solve_time,
                path=d.path, tie_break=d.tie_break, status=d.status,
                relaxation=max(d.relaxation.values()) if d.relaxation else 0.0,

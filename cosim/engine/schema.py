@@ -18,6 +18,7 @@ import pandas as pd
 from controller.decision import TIE_BREAK
 from controller.registry import registry
 from microgrid import paper
+from plant.parameters import ROLE_PLANT
 
 
 @dataclass(frozen=True)
@@ -32,14 +33,31 @@ class RunSchema:
     storage: tuple[str, ...]        # the units with a state of charge (batteries)
     soc: tuple[str, ...]            # their state-of-charge columns
     soc_flags: tuple[str, ...]
+    # every other role's state a controller is given, measured from the plant
+    # (microgrid.roles.State): (steps.csv column, plant output, solve keyword, unit,
+    # scale from the output to the state), in the roles' order
+    states: tuple[tuple[str, str, str, str, float], ...] = ()
+    # the roles' own plant outputs (plant.parameters.ROLE_PLANT), Real and Boolean
+    role_record: tuple[str, ...] = ()
+    role_flags: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, topology) -> RunSchema:
         fcs = tuple(u.name for u in topology.switched)
         bats = tuple(u.name for u in topology.storage)
+        states, record, flags = [], [], []
+        for r in topology.roles:
+            st = r.state
+            if st.source is not None and r.name != "storage":   # the SoC: soc, measured
+                states += [(f"{st.column}_{u.name}", f"{st.source}_{u.name}", st.keyword,
+                            u.name, st.scale) for u in topology.having(r)]
+            for symbol, _, type_, _ in ROLE_PLANT[r.name].outputs:
+                names = [f"{symbol}_{u.name}" for u in topology.having(r)]
+                (flags if type_ == "Boolean" else record).extend(names)
         return cls(tuple(u.name for u in topology.units), fcs, bats,
                    tuple(f"x_{b}" for b in bats),
-                   tuple(f"lim_soc_{b}" for b in bats))
+                   tuple(f"lim_soc_{b}" for b in bats), tuple(states), tuple(record),
+                   tuple(flags))
 
     @property
     def ramped(self) -> tuple[str, ...]:
@@ -61,12 +79,13 @@ class RunSchema:
         u = self.units
         return (*(f"p_{n}" for n in u), "p_PV", *(f"pm_{n}" for n in u), "mu",
                 *(f"mu_{n}" for n in u), *self.soc, *(f"E_{n}" for n in u), "E_PV", "E_L",
-                "E_shed", "E_curt", "p_shed", "p_curt", *self.references)
+                "E_shed", "E_curt", "p_shed", "p_curt", *self.references, *self.role_record)
 
     @property
     def flags(self) -> tuple[str, ...]:
         """Plant flags recorded after every communication step (Boolean)."""
-        return (*(f"lim_{n}" for n in self.units), *self.soc_flags, "shedding")
+        return (*(f"lim_{n}" for n in self.units), *self.soc_flags, "shedding",
+                *self.role_flags)
 
     @property
     def applied(self) -> tuple[str, ...]:
@@ -99,7 +118,8 @@ class RunSchema:
     def step_columns(self, J: int) -> tuple[str, ...]:
         """Columns of ``steps.csv`` for horizon J, in the order they are written."""
         bounds = tuple(f"{key}_{j}" for key in BOUND_KEYS for j in range(J))
-        head = ("k", "time_h", *self.measured, *self.previous, *self.applied, "objective",
+        head = ("k", "time_h", *self.measured, *self.previous,
+                *(c for c, *_ in self.states), *self.applied, "objective",
                 "gap", "solve_time", "path", "tie_break", "status", "relaxation", "w_PV_real",
                 "w_L_real")
         return (*head, *bounds, *self.predicted, "message")
