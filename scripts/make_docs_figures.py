@@ -33,6 +33,7 @@ import pandas as pd
 from cosim.config import ExperimentConfig
 from cosim.engine.policy import code_changed
 from cosim.studies.zoom import for_manual
+from microgrid.roles import UP_TIME
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -49,6 +50,9 @@ RESULTS = {
     "four_units": (["study", "--config", "examples/four_units.toml"],
                    {"study.png": "four_units_study.png",
                     "adaptive/fig3.png": "four_units_fig3_adaptive.png"}),
+    "diesel": (["study", "--config", "examples/diesel.toml"],
+               {"study.png": "diesel_study.png",
+                "adaptive/fig3.png": "diesel_fig3_adaptive.png"}),
     "sensitivity": (["sensitivity"], {"sensitivity_tau.png": "sensitivity_tau.png",
                                       "sensitivity_X.png": "sensitivity_X.png"}),
     "ramps": (["ramps"], {"ramps.png": "ramps.png", "ramps_update.png": "ramps_update.png"}),
@@ -71,9 +75,10 @@ ZOOMS = {"zoom": ([], {"zoom_adaptive.png": "zoom_adaptive.png"}),
 DRAWN = {"forecast_day": [],
          "second_site_week": ["data", "--config", "examples/greensboro.toml", "--figure"]}
 # results whose figures and tables include `droopmpc validate FOLDER`'s
-TABLES_OF_VALIDATE = ("study", "four_units", "second_site")
+TABLES_OF_VALIDATE = ("study", "four_units", "diesel", "second_site")
 # result -> tables its folder writes, copied into docs/generated/<result>_<name>
 TABLES = {"study": ("table.md", "validation.md"), "four_units": ("table.md", "validation.md"),
+          "diesel": ("table.md", "validation.md"),
           "ramps": ("ramps.md",), "year": ("summary.md",),
           "second_site": ("table.md", "validation.md"), "second_site_campaign": ("summary.md",),
           "controllers": ("summary.md",)}
@@ -149,6 +154,34 @@ def gains_table(run: Path) -> str:
         rows.append(f"| {n} | {c.sum()} of {len(steps)} | "
                     f"{np.isclose(chi[c], mg.chi_min, rtol=1e-6).sum()} | "
                     f"{np.isclose(chi[c], mg.chi_max, rtol=1e-6).sum()} | {share:.1%} |")
+    return "\n".join(rows) + "\n"
+
+
+def runs_table(folder: Path) -> str:
+    """The runs of every unit with a minimum up time, per configuration of a study,
+    from each run's steps.csv and metrics.json: starts, hours on, the runs as their
+    lengths in hours, the shortest one that ended, and the stops the plant flagged
+    as before the up time."""
+    rows = ["| configuration | unit | up time (h) | starts | hours on | runs (h) | "
+            "shortest ended run (h) | early stops (plant) |", "|---|---|---|---|---|---|---|---|"]
+    for run in sorted(p for p in folder.iterdir() if (p / "metrics.json").is_file()):
+        cfg = ExperimentConfig.from_toml(run / "config.toml")
+        steps = pd.read_csv(run / "steps.csv")
+        units = json.loads((run / "metrics.json").read_text())["units"]
+        for u in cfg.topology.having(UP_TIME):
+            bits = steps[f"delta_{u.name}"].astype(int).tolist()
+            lengths, n = [], 0
+            for b in [*bits, 0]:
+                if b:
+                    n += 1
+                elif n:
+                    lengths.append(n * cfg.microgrid.dT)
+                    n = 0
+            m = units[u.name]
+            shortest = "-" if m["shortest_run_h"] is None else f"{m['shortest_run_h']:g}"
+            rows.append(f"| {run.name} | {u.name} | {u.up_time:g} | {m['starts']} | "
+                        f"{m['on_hours']:g} | {', '.join(f'{x:g}' for x in lengths)} | "
+                        f"{shortest} | {m['short_runs']} |")
     return "\n".join(rows) + "\n"
 
 
@@ -284,9 +317,11 @@ def main(argv: list[str] | None = None) -> int:
                 header(result, folder, args.machine, table) + text)
         if result == "year":
             (GENERATED / "year_facts.md").write_text(head + year_facts(folder))
-        if result in ("study", "four_units", "second_site"):
+        if result in ("study", "four_units", "diesel", "second_site"):
             (GENERATED / f"{result}_gains.md").write_text(
                 head + gains_table(folder / "adaptive"))
+        if result == "diesel":
+            (GENERATED / "diesel_runs.md").write_text(head + runs_table(folder))
         print(f"{result}: from {folder}")
     if "second_site_week" in args.only:  # droopmpc data's figure, from the data alone
         out = CACHE / "second_site_week.png"
