@@ -316,8 +316,12 @@ def _units_table(a: dict, f: dict) -> str:
         return f"{x / y - 1:+.1%}" if abs(y) > 1e-9 else "n/a"
 
     lines = ["| | Adaptive | Fixed | adaptive vs fixed |", "|---|---|---|---|"]
+    # fc_energy_puh is every switched unit's: named by their kinds where not all FCs
+    kinds = list(dict.fromkeys(u["kind"] for u in a["units"].values() if "starts" in u))
+    switched = ("FC energy, all FCs (pu h)" if kinds == ["fc"] else
+                f"{', '.join(KINDS[k].label for k in kinds)} energy, all switched units (pu h)")
     for label, key in (("PV energy (pu h)", "pv_energy_puh"),
-                       ("FC energy, all FCs (pu h)", "fc_energy_puh"),
+                       (switched, "fc_energy_puh"),
                        ("Battery energy delivered, all (pu h)", "battery_energy_puh")):
         # what the batteries deliver is a net of charge and discharge, near zero over
         # a run: its difference in pu h, where a ratio would only magnify the noise
