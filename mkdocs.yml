@@ -79,6 +79,7 @@ nav:
       - Across a year: results/year.md
       - Ramped updates: results/ramps.md
       - Four units: results/four-units.md
+      - A diesel set: results/diesel.md
       - A second site: results/second-site.md
       - Against other controllers: results/controllers.md
   - The controller: controller.md
@@ -86,6 +87,7 @@ nav:
   - Larger microgrids: microgrids.md
   - Adding a controller: extending.md
   - Adding a plant: extending-plants.md
+  - Adding a unit role: extending-roles.md
   - Runs and campaigns: runs.md
   - Data and forecasts: data.md
   - Benchmarks: benchmarks.md

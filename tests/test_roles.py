@@ -210,6 +210,7 @@ def test_a_diesel_fmu_is_valid_and_declares_its_role(model):
     assert "Diesel D" in md["p_D"].description
 
 
+@pytest.mark.slow
 def test_a_diesel_runs_its_minimum_up_time_in_the_closed_loop(tmp_path):
     """12 h of the adaptive MPC on examples/diesel.toml: every run of D that ends
     lasts at least its up time, the plant flags no early stop, the steps record the
