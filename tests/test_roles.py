@@ -236,3 +236,21 @@ def test_a_diesel_runs_its_minimum_up_time_in_the_closed_loop(tmp_path):
         "controller 'rule' does not plan for units with the role up_time (D); it plans "
         "for storage, switched")
     assert "Traceback" not in refused.stderr
+
+
+@pytest.mark.slow
+def test_a_diesel_run_resumed_is_the_uninterrupted_run_bit_for_bit(tmp_path):
+    """1.5 h, then extended to 3 h by --resume: the measured on_time comes from the
+    restored plant, and the tables are the 3-h run's."""
+    from cosim.config import ExperimentConfig
+    from cosim.studies.closed_loop import run
+
+    cfg = ExperimentConfig.from_toml("examples/diesel.toml").with_hours(3.0)
+    whole = run(cfg, "adaptive", tmp_path / "whole")
+    part = run(cfg.with_hours(1.5), "adaptive", tmp_path / "part")
+    part = run(None, None, part.path, resume=True, hours=3.0)
+    steps = part.read_steps()
+    assert list(steps["on_time_measured_D"]) == pytest.approx(0.5 * np.arange(6))
+    cols = [c for c in whole.read_steps().columns if c != "solve_time"]
+    pd.testing.assert_frame_equal(steps[cols], whole.read_steps()[cols])
+    pd.testing.assert_frame_equal(part.read_plant(), whole.read_plant())
