@@ -28,9 +28,9 @@ endif()
 add_library(${MODEL_IDENTIFIER} SHARED src/fmi2Functions.c src/ramps.c src/uptime.c
             src/${SOLVER}.c
             src/solver_common.c ${MODEL}/model.c)
-# Only the FMI functions are exported (fmi2Functions.h declares them with default
-# visibility); the model's and the solver's functions stay inside the binary, so
-# two FMUs loaded into one process never call each other's.
+# Only the FMI functions are exported: the sources themselves declare everything
+# else hidden (include/internal.h), so a host's own build of the FMU's sources/
+# hides them too; the preset here says the same for any file without it.
 set_target_properties(${MODEL_IDENTIFIER} PROPERTIES
   PREFIX ""
   C_VISIBILITY_PRESET hidden

@@ -31,7 +31,7 @@ def sources(model_folder: str = MODEL_IDENTIFIER) -> dict[str, str]:
             "solver_common.c": "src/solver_common.c", "ramps.c": "src/ramps.c",
             "uptime.c": "src/uptime.c", "model.c": f"{folder}/model.c",
             "model.h": "include/model.h", "ramps.h": "include/ramps.h",
-            "uptime.h": "include/uptime.h",
+            "uptime.h": "include/uptime.h", "internal.h": "include/internal.h",
             "solver.h": "include/solver.h", "config.h": f"{folder}/config.h"}
 
 

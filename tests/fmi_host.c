@@ -12,7 +12,17 @@
  *   fmi_host two     LIB_A GUID_A VR_A LIB_B GUID_B VR_B
  *                                               two FMUs loaded RTLD_GLOBAL into one
  *                                               process, stepped interleaved
+ *   fmi_host null    LIB GUID                   NULL arrays, status pointers and
+ *                                               instances, a double fmi2FreeInstance
+ *   fmi_host tiny    LIB GUID VR_OUT            steps of 1e-13 s and 1e-15 s; a NaN
+ *                                               communication point is refused
+ *   fmi_host foreign LIB_A GUID_A LIB_B GUID_B  B's state, a freed state and a
+ *                                               buffer are refused by A
+ *   fmi_host stack   LIB GUID KIB               a run with states on a thread whose
+ *                                               stack is KIB KiB
  */
+#include <math.h>  /* NAN only: the host links no libm, an FMU must bring its own */
+#include <pthread.h>
 #include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -21,6 +31,9 @@
 #include "fmi2Functions.h"
 
 static int n_messages = 0;
+
+static double absval(double x) { return x < 0.0 ? -x : x; }
+static double larger(double x, double y) { return x > y ? x : y; }
 
 static void logger(fmi2ComponentEnvironment e, fmi2String name, fmi2Status s, fmi2String cat,
                    fmi2String msg, ...) {
@@ -53,6 +66,18 @@ typedef struct {
     fmi2SerializedFMUstateSizeTYPE *state_size;
     fmi2SerializeFMUstateTYPE *serialize;
     fmi2DeSerializeFMUstateTYPE *deserialize;
+    fmi2SetRealTYPE *set_real;
+    fmi2GetIntegerTYPE *get_integer;
+    fmi2SetIntegerTYPE *set_integer;
+    fmi2GetBooleanTYPE *get_boolean;
+    fmi2SetBooleanTYPE *set_boolean;
+    fmi2GetStringTYPE *get_string;
+    fmi2SetStringTYPE *set_string;
+    fmi2GetStatusTYPE *get_status;
+    fmi2GetRealStatusTYPE *get_real_status;
+    fmi2GetIntegerStatusTYPE *get_integer_status;
+    fmi2GetBooleanStatusTYPE *get_boolean_status;
+    fmi2GetStringStatusTYPE *get_string_status;
 } Api;
 
 #define LOAD(field, name) \
@@ -70,6 +95,13 @@ static void load(Api *a, const char *path, int flags) {
     LOAD(set_state, fmi2SetFMUstate) LOAD(free_state, fmi2FreeFMUstate)
     LOAD(state_size, fmi2SerializedFMUstateSize) LOAD(serialize, fmi2SerializeFMUstate)
     LOAD(deserialize, fmi2DeSerializeFMUstate)
+    LOAD(set_real, fmi2SetReal) LOAD(get_integer, fmi2GetInteger)
+    LOAD(set_integer, fmi2SetInteger) LOAD(get_boolean, fmi2GetBoolean)
+    LOAD(set_boolean, fmi2SetBoolean) LOAD(get_string, fmi2GetString)
+    LOAD(set_string, fmi2SetString) LOAD(get_status, fmi2GetStatus)
+    LOAD(get_real_status, fmi2GetRealStatus) LOAD(get_integer_status, fmi2GetIntegerStatus)
+    LOAD(get_boolean_status, fmi2GetBooleanStatus)
+    LOAD(get_string_status, fmi2GetStringStatus)
 }
 
 static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
@@ -229,9 +261,180 @@ static int mode_two(const char *lib_a, const char *guid_a, fmi2ValueReference vr
     return 0;
 }
 
+/* Every pointer argument is checked: NULL arrays with n > 0, NULL status
+ * pointers, and instances that are not live are fmi2Error, never a crash. */
+static int mode_null(Api *a, const char *guid) {
+    fmi2Component c = start(a, guid), freed;
+    fmi2ValueReference vr = 0;
+    fmi2Real r = 0.0;
+    fmi2Integer i = 0;
+    fmi2Boolean b = fmi2False;
+    fmi2String str = NULL;
+    fmi2Status st;
+    initialize(a, c);
+    CHECK(a->do_step(c, 0.0, 1.0, fmi2True) == fmi2OK, 80, "a step");
+    n_messages = 0;
+    CHECK(a->get_real(c, NULL, 1, &r) == fmi2Error, 81, "fmi2GetReal, NULL value references");
+    CHECK(a->get_real(c, &vr, 1, NULL) == fmi2Error, 81, "fmi2GetReal, NULL values");
+    CHECK(a->set_real(c, NULL, 1, &r) == fmi2Error, 82, "fmi2SetReal, NULL value references");
+    CHECK(a->set_real(c, &vr, 1, NULL) == fmi2Error, 82, "fmi2SetReal, NULL values");
+    CHECK(a->get_integer(c, NULL, 1, &i) == fmi2Error, 83, "fmi2GetInteger, NULL");
+    CHECK(a->set_integer(c, &vr, 1, NULL) == fmi2Error, 83, "fmi2SetInteger, NULL");
+    CHECK(a->get_boolean(c, &vr, 1, NULL) == fmi2Error, 84, "fmi2GetBoolean, NULL");
+    CHECK(a->set_boolean(c, NULL, 1, &b) == fmi2Error, 84, "fmi2SetBoolean, NULL");
+    CHECK(a->get_string(c, NULL, 1, &str) == fmi2Error, 85, "fmi2GetString, NULL");
+    CHECK(a->set_string(c, NULL, 1, &str) == fmi2Error, 85, "fmi2SetString, NULL");
+    CHECK(n_messages == 10, 86, "each NULL array is named in the log");
+    CHECK(a->get_real(c, NULL, 0, NULL) == fmi2OK, 87, "n = 0 needs no arrays");
+    CHECK(a->get_status(c, fmi2DoStepStatus, NULL) == fmi2Error, 88, "fmi2GetStatus, NULL");
+    CHECK(a->get_real_status(c, fmi2LastSuccessfulTime, NULL) == fmi2Error, 88,
+          "fmi2GetRealStatus, NULL");
+    CHECK(a->get_integer_status(c, fmi2DoStepStatus, NULL) == fmi2Error, 88,
+          "fmi2GetIntegerStatus, NULL");
+    CHECK(a->get_boolean_status(c, fmi2Terminated, NULL) == fmi2Error, 88,
+          "fmi2GetBooleanStatus, NULL");
+    CHECK(a->get_string_status(c, fmi2PendingStatus, NULL) == fmi2Error, 88,
+          "fmi2GetStringStatus, NULL");
+    CHECK(a->get_status(c, fmi2DoStepStatus, &st) == fmi2OK && st == fmi2OK, 89,
+          "the instance still answers");
+    CHECK(a->do_step(NULL, 1.0, 1.0, fmi2True) == fmi2Error, 90, "a NULL instance");
+    freed = start(a, guid);
+    a->free_instance(freed);
+    a->free_instance(freed);  /* twice: must not free anything again */
+    CHECK(a->do_step(freed, 0.0, 1.0, fmi2True) == fmi2Error, 91, "a freed instance");
+    CHECK(a->get_real(freed, &vr, 1, &r) == fmi2Error, 91, "a freed instance's values");
+    CHECK(a->do_step(c, 1.0, 1.0, fmi2True) == fmi2OK, 92, "the live one steps on");
+    printf("NULL pointers and freed instances refused\n");
+    a->free_instance(c);
+    return 0;
+}
+
+/* A step far below the solver's smallest step is still a step; a communication
+ * point that is not a number is refused without harm. */
+static int mode_tiny(Api *a, const char *guid, fmi2ValueReference vr) {
+    fmi2Component c = start(a, guid);
+    fmi2Real t = 0.0, x0, x1, last;
+    initialize(a, c);
+    CHECK(a->do_step(c, t, 1.0, fmi2True) == fmi2OK, 100, "a step");
+    t = 1.0;
+    CHECK(a->get_real(c, &vr, 1, &x0) == fmi2OK, 101, "read");
+    CHECK(a->do_step(c, t, 1e-13, fmi2True) == fmi2OK, 102, "a step of 1e-13 s");
+    t += 1e-13;
+    CHECK(a->do_step(c, t, 1e-15, fmi2True) == fmi2OK, 103, "a step of 1e-15 s");
+    t += 1e-15;
+    CHECK(a->get_real(c, &vr, 1, &x1) == fmi2OK, 104, "read");
+    CHECK(absval(x1 - x0) <= 1e-12 * larger(1.0, absval(x0)), 105, "a tiny step changes little");
+    n_messages = 0;
+    CHECK(a->do_step(c, NAN, 1.0, fmi2True) == fmi2Error && n_messages == 1, 106,
+          "a NaN communication point is refused, saying why");
+    CHECK(a->do_step(c, t, 1.0, fmi2True) == fmi2OK, 107, "and the instance steps on");
+    CHECK(a->get_real_status(c, fmi2LastSuccessfulTime, &last) == fmi2OK &&
+          absval(last - (t + 1.0)) < 1e-12, 108, "to the time it was asked");
+    printf("tiny steps taken, x %.17g -> %.17g; NaN refused\n", x0, x1);
+    a->free_instance(c);
+    return 0;
+}
+
+/* FMU states are checked before they are read: another FMU's state, a freed
+ * one, and bytes of another FMU are refused. */
+static int mode_foreign(Api *a, Api *b, const char *guid_a, const char *guid_b) {
+    fmi2Component ca = start(a, guid_a), cb = start(b, guid_b);
+    fmi2FMUstate sa = NULL, sb = NULL, gone = NULL;
+    size_t size_b = 0;
+    fmi2Byte *bytes_b;
+    initialize(a, ca);
+    initialize(b, cb);
+    CHECK(a->get_state(ca, &sa) == fmi2OK && b->get_state(cb, &sb) == fmi2OK, 110, "states");
+    n_messages = 0;
+    CHECK(a->set_state(ca, sb) == fmi2Error && n_messages == 1, 111,
+          "another FMU's state is refused, saying why");
+    CHECK(a->free_state(ca, &sb) == fmi2Error && sb != NULL, 112,
+          "and not freed by this one");
+    CHECK(a->get_state(ca, &gone) == fmi2OK && a->free_state(ca, &gone) == fmi2OK, 113,
+          "a state saved and freed");
+    CHECK(b->state_size(cb, sb, &size_b) == fmi2OK, 114, "B's serialized size");
+    bytes_b = (fmi2Byte *)calloc(1, size_b);
+    CHECK(b->serialize(cb, sb, bytes_b, size_b) == fmi2OK, 115, "B serialized");
+    {
+        fmi2FMUstate t = NULL;
+        fmi2Status st = a->deserialize(ca, bytes_b, size_b, &t);
+        CHECK(st == fmi2Error && t == NULL, 116, "A refuses B's bytes");
+    }
+    CHECK(a->set_state(ca, sa) == fmi2OK, 117, "its own state is taken");
+    CHECK(a->do_step(ca, 0.0, 1.0, fmi2True) == fmi2OK, 118, "and it steps on");
+    printf("foreign and freed states refused\n");
+    a->free_state(ca, &sa);
+    b->free_state(cb, &sb);
+    free(bytes_b);
+    a->free_instance(ca);
+    b->free_instance(cb);
+    return 0;
+}
+
+typedef struct { Api *a; const char *guid; int result; } Job;
+
+static void *run_job(void *arg) {
+    Job *j = (Job *)arg;
+    Api *a = j->a;
+    fmi2Component c = start(a, j->guid), d;
+    fmi2FMUstate s = NULL, t = NULL;
+    fmi2Byte *bytes;
+    size_t size = 0;
+    int k;
+    j->result = 120;
+    if (a->setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) != fmi2OK) return NULL;
+    if (a->enter_init(c) != fmi2OK || a->exit_init(c) != fmi2OK) return NULL;
+    j->result = 121;
+    for (k = 0; k < 3; k++)
+        if (a->do_step(c, k, 1.0, fmi2True) != fmi2OK) return NULL;
+    j->result = 122;
+    if (a->get_state(c, &s) != fmi2OK || a->state_size(c, s, &size) != fmi2OK) return NULL;
+    bytes = (fmi2Byte *)malloc(size);
+    j->result = 123;
+    if (a->serialize(c, s, bytes, size) != fmi2OK) return NULL;
+    d = start(a, j->guid);
+    if (a->deserialize(d, bytes, size, &t) != fmi2OK || a->set_state(d, t) != fmi2OK)
+        return NULL;
+    j->result = 124;
+    if (a->do_step(d, 3.0, 1.0, fmi2True) != fmi2OK) return NULL;
+    a->free_state(c, &s);
+    a->free_state(d, &t);
+    free(bytes);
+    a->free_instance(c);
+    a->free_instance(d);
+    j->result = 0;
+    return NULL;
+}
+
+/* Hosts run FMUs on worker threads with small stacks. */
+static int mode_stack(Api *a, const char *guid, long kib) {
+    pthread_t th;
+    pthread_attr_t attr;
+    Job j;
+    j.a = a; j.guid = guid; j.result = -1;
+    pthread_attr_init(&attr);
+    CHECK(pthread_attr_setstacksize(&attr, (size_t)kib * 1024) == 0, 125, "stack size");
+    CHECK(pthread_create(&th, &attr, run_job, &j) == 0, 126, "thread");
+    pthread_join(th, NULL);
+    pthread_attr_destroy(&attr);
+    if (j.result) fprintf(stderr, "check failed on the thread at %d\n", j.result);
+    CHECK(j.result == 0, j.result, "a run with states on a small stack");
+    printf("ran on a %ld KiB stack\n", kib);
+    return 0;
+}
+
 int main(int argc, char **argv) {
     Api a;
+    Api b;
     if (argc >= 4 && strcmp(argv[1], "two") != 0) load(&a, argv[2], RTLD_LOCAL);
+    if (argc == 4 && strcmp(argv[1], "null") == 0) return mode_null(&a, argv[3]);
+    if (argc == 5 && strcmp(argv[1], "tiny") == 0)
+        return mode_tiny(&a, argv[3], (fmi2ValueReference)atol(argv[4]));
+    if (argc == 6 && strcmp(argv[1], "foreign") == 0) {
+        load(&b, argv[4], RTLD_LOCAL);
+        return mode_foreign(&a, &b, argv[3], argv[5]);
+    }
+    if (argc == 5 && strcmp(argv[1], "stack") == 0) return mode_stack(&a, argv[3], atol(argv[4]));
     if (argc == 6 && strcmp(argv[1], "init") == 0)
         return mode_init(&a, argv[3], (fmi2ValueReference)atol(argv[4]), atof(argv[5]));
     if (argc == 4 && strcmp(argv[1], "stop") == 0) return mode_stop(&a, argv[3]);

@@ -240,3 +240,46 @@ def test_after_a_stepped_update_the_power_error_floors_at_the_pcc_voltage(
     assert np.all((end_orders > 0.95) & (end_orders < 1.05)), end_orders
     assert c.dV[-1] > 1e-3  # the floor does not vanish with eps
     assert c.errors[-1, :2].max() < c.p_peak * c.dV[-1]
+
+
+LIGHT = dict(u_F=0.05, u_B=0.05, u_PV=0.0, chi_F=0.5, chi_B=0.5, w_PV=0.0, w_L=0.1,
+             delta_F=True)
+
+
+@pytest.mark.parametrize("plant", ["phasor", "detailed"])
+@pytest.mark.parametrize("X, held", [(0.1, True), (1.0, False)])
+def test_a_load_step_beyond_the_synchronism_limit_is_an_fmi_error_in_both_plants(
+        fmu_path, detailed_fmu, plant, X, held):
+    """w_L 0.1 -> 2.5 with X = 1 pu: the phasor plant's network cannot carry it (R = 2
+    pu), the detailed plant's voltages diverge; both end in fmi2Error with the time
+    and values, on the first 10-ms step (the detailed plant's step returns: its
+    voltages are bounded). With X = 0.1 pu both ride through (docs/plant.md maps
+    the limits)."""
+    fmu = fmu_path if plant == "phasor" else detailed_fmu
+    with FMUPlant(fmu, parameters=dict(X_F=X, X_B=X), inputs=LIGHT) as p:
+        p.step_to(1.0)
+        p.set(w_L=2.5)
+        if held:
+            for _ in range(100):
+                p.step(0.01)
+            out = p.get(*(("V_pcc",) if plant == "detailed" else ()), "p_F", "p_B")
+            assert out["p_F"] + out["p_B"] > 2.4
+            assert plant == "phasor" or 0.9 < out["V_pcc"] < 1.1
+            return
+        with pytest.raises(PlantError, match=r"loss of synchronism at t = 1(\.00\d*)? s") as err:
+            p.step(0.01)
+    text = str(err.value)
+    if plant == "detailed":
+        assert "bound 2 pu" in text and "w_L = 2.5" in text and "V_pcc = " in text
+    else:
+        assert "R = " in text and "w_L = 2.5" in text
+
+
+def test_the_detailed_plant_is_unstable_beyond_its_design_reactance(detailed_fmu):
+    """X = 0.5 pu, started in its steady state at light load: the inner loops'
+    virtual impedance (X - x_k) is beyond what the design holds, the voltages grow
+    and the FMU says so within 0.1 s instead of stepping on."""
+    with (FMUPlant(detailed_fmu, parameters=dict(X_F=0.5, X_B=0.5), inputs=LIGHT) as p,
+          pytest.raises(PlantError, match="loss of synchronism at t = 0.0")):
+        for _ in range(100):
+            p.step(0.001)

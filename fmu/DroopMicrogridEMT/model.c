@@ -48,6 +48,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #define VAR(vr, name, type, kind, field, lo, hi) \
@@ -65,6 +66,13 @@ const size_t model_n_variables = sizeof(model_variables) / sizeof(model_variable
  * reference are taken at this voltage (so a collapsing voltage does not ask for
  * unbounded currents) */
 #define V_LOW 0.5
+
+/* A voltage magnitude (pu) at the PCC or at an inverter's terminals above which
+ * the plant has lost synchronism: twice nominal is far beyond where an
+ * inverter's protection trips (1.1-1.2 pu) and beyond any transient of a
+ * synchronized microgrid of this model; past it the states grow without bound
+ * (readme.md, "Loss of synchronism"). */
+#define V_DIVERGED 2.0
 
 /* Each unit's role is data of the topology (config.h), not its position: the
  * index of its on/off bit among the switched units and of its state of charge
@@ -146,7 +154,7 @@ static int evaluate(const ModelData *m, const Refs *r, const double *s, double *
     double sum_ID = 0.0, sum_IQ = 0.0;
     int i;
 
-    if (!(V2 > 0.0) || !isfinite(V2)) return MODEL_LOSS_OF_SYNC;
+    if (!(V2 > 0.0) || !(V2 <= V_DIVERGED * V_DIVERGED)) return MODEL_LOSS_OF_SYNC;
     for (i = 0; i < N_STATES; i++) ds[i] = 0.0;
     limits(m, s, a);
     for (i = 0; i < N_UNITS; i++)
@@ -171,6 +179,7 @@ static int evaluate(const ModelData *m, const Refs *r, const double *s, double *
         iod = ID * c + IQ * sn;
         ioq = -ID * sn + IQ * c;
         vod = s[S_VO + d]; voq = s[S_VO + q];
+        if (!(vod * vod + voq * voq <= V_DIVERGED * V_DIVERGED)) return MODEL_LOSS_OF_SYNC;
         ild = s[S_IL + d]; ilq = s[S_IL + q];
         a->iod[i] = iod; a->ioq[i] = ioq;
         a->p[i] = vod * iod + voq * ioq;
@@ -261,17 +270,28 @@ int model_derivatives(void *m, double t, const double *s, double *ds) {
 }
 
 int model_explain(const ModelData *m, double t, const double *s, char *msg, size_t len) {
-    double ds[N_STATES];
+    static const char *const n_p[N_UNITS] = NAMES_P;  /* "p_F": the unit is "F" */
+    double ds[N_STATES], v_max = 0.0;
+    const double V = sqrt(s[S_V] * s[S_V] + s[S_V + 1] * s[S_V + 1]);
     Algebra a;
     Refs r;
-    int status;
+    int status, i, worst = 0, finite = 1;
     refs_at(m, t, &r);
     status = evaluate(m, &r, s, ds, &a);
-    if (status != MODEL_OK)
-        snprintf(msg, len, "the detailed plant has no solution at t = %.6g s: the PCC "
-                 "voltage collapsed or a state diverged (|V| = %.6g pu, w_L = %.6g, "
-                 "p_PV = %.6g): loss of synchronism", t,
-                 sqrt(s[S_V] * s[S_V] + s[S_V + 1] * s[S_V + 1]), m->w_L, s[S_PV]);
+    for (i = 0; i < N_STATES; i++) finite = finite && isfinite(s[i]);
+    for (i = 0; i < N_UNITS; i++) {
+        const double vo = sqrt(s[S_VO + 2 * i] * s[S_VO + 2 * i] +
+                               s[S_VO + 2 * i + 1] * s[S_VO + 2 * i + 1]);
+        if (connected(m, i) && vo > v_max) { v_max = vo; worst = i; }
+    }
+    snprintf(msg, len, "loss of synchronism at t = %.6g s: %s (V_pcc = %.6g pu, the largest "
+             "terminal voltage v_%s = %.6g pu, bound %g pu; w_L = %.6g, p_PV = %.6g)", t,
+             !finite ? "a state is not a finite number"
+             : !(V > 0.0) ? "the PCC voltage collapsed"
+             : V > V_DIVERGED || v_max > V_DIVERGED ? "the voltages diverge"
+             : status == MODEL_OK ? "the voltages reach their bound"
+             : "the derivatives are not finite",
+             V, n_p[worst] + 2, v_max, V_DIVERGED, m->w_L, s[S_PV]);
     return status;
 }
 
@@ -451,7 +471,7 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
     static const char *const n_p[N_UNITS] = NAMES_P;
     double inv_sum = 0.0, mu = 0.0, p[N_UNITS], th[N_UNITS];
     int unknowns[N_STATES], n_unknowns = 0, i, status;
-    Solver work;
+    Solver *work;
 
     if ((status = check_parameters(m, msg, len)) != MODEL_OK) return status;
     for (i = 0; i < N_STATES; i++) m->s[i] = 0.0;
@@ -512,9 +532,16 @@ int model_initialize(ModelData *m, char *msg, size_t len) {
         if (unit >= 0 && !connected(m, unit)) continue;
         unknowns[n_unknowns++] = i;
     }
-    /* work: only the Newton iteration's scratch space */
-    status = solver_steady_state(&work, model_derivatives, m, 0.0, m->s, unknowns, n_unknowns,
+    /* work: only the Newton iteration's scratch space, on the heap: with its
+     * 128 x 128 matrix it is larger than a host's worker thread may have as a
+     * stack */
+    if (!(work = (Solver *)malloc(sizeof *work))) {
+        snprintf(msg, len, "out of memory for the steady state's Newton iteration");
+        return MODEL_BAD_PARAMETERS;
+    }
+    status = solver_steady_state(work, model_derivatives, m, 0.0, m->s, unknowns, n_unknowns,
                                  1e-10, 50);
+    free(work);
     if (status != 0) {
         snprintf(msg, len, "no steady state of the detailed plant for these inputs and "
                  "parameters (Newton from the synchronized steady state of the droop law "

@@ -10,6 +10,9 @@
 #include <stddef.h>
 
 #include "config.h"
+#include "internal.h"
+
+INTERNAL_BEGIN
 
 typedef enum { T_REAL, T_BOOLEAN, T_INTEGER } VarType;
 typedef enum { K_INPUT, K_PARAMETER, K_OUTPUT } VarKind;
@@ -43,9 +46,13 @@ void model_event(ModelData *m, double t);
 double model_next_kink(const ModelData *m, double t, double t1);
 /* State derivatives; the solver's right-hand side. */
 int model_derivatives(void *m, double t, const double *s, double *ds);
-/* Why the model cannot be evaluated at state s (0 if it can). */
+/* Why the model cannot be evaluated at state s, or near it (the solver failed
+ * at a neighbour, a difference quotient's); returns the model's error code at s
+ * (0 if it can be evaluated there, msg then written or left as it was). */
 int model_explain(const ModelData *m, double t, const double *s, char *msg, size_t len);
 /* Algebraic outputs from the current states; explains a failure in msg. */
 int model_outputs(ModelData *m, double t, char *msg, size_t len);
+
+INTERNAL_END
 
 #endif

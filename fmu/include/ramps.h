@@ -8,6 +8,9 @@
 #define FMU_RAMPS_H
 
 #include "model.h"
+#include "internal.h"
+
+INTERNAL_BEGIN
 
 typedef struct { double v[N_RAMPED]; } Refs;
 
@@ -21,5 +24,7 @@ void ramps_follow_inputs(ModelData *m, double t);
 /* Unit i (an FC) switched on at t: its setpoint ramps from 0 (its power starts
  * at 0, a start-up), its gain takes the new value at once. */
 void ramps_start_up(ModelData *m, int i, double t);
+
+INTERNAL_END
 
 #endif

@@ -9,7 +9,11 @@
 #ifndef DROOP_SOLVER_H
 #define DROOP_SOLVER_H
 
+#include "internal.h"
+
 #define SOLVER_MAX_STATES 128
+
+INTERNAL_BEGIN
 
 /* Right-hand side: returns 0 on success, the model's error code otherwise. */
 typedef int (*SolverRhs)(void *ctx, double t, const double *y, double *dy);
@@ -50,11 +54,26 @@ void solver_init(Solver *s, int n, double rtol, double atol, double h_max,
 void solver_accept(Solver *s, double *y, double *f, const double *f_new, double h,
                    double fac, int last);
 
+/* What solver_integrate returns besides 0 and the rhs's error codes. */
+enum { SOLVER_UNDERFLOW = -1, SOLVER_NO_PROGRESS = -2 };
+
 /* Advance y from t0 to t1 exactly (the last step is shortened to land on t1).
  * Returns 0; the rhs error code when the right-hand side keeps failing as the
- * step shrinks (y_new then holds the state it failed at, t the time); or -1
- * when the step size underflows. */
+ * step shrinks (y_new then holds the state it failed at, t the time);
+ * SOLVER_UNDERFLOW when the step size underflows; or SOLVER_NO_PROGRESS when
+ * the call has taken more steps (accepted and rejected) than
+ * solver_work_bound allows for its span, t then the time it reached.
+ * A span below solver_floor is one explicit Euler step: shorter than any step
+ * the error control could take, and exact to far below the tolerance there. */
 int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, double *y);
+
+/* The shortest span solver_integrate integrates with its own method at t0. */
+double solver_floor(double t0);
+/* The most steps one call may take for a span (s): a base for transients
+ * plus a mean step of 1 us, far below what a synchronized plant needs. */
+long solver_work_bound(double span);
+/* One explicit Euler step from t0 to t1 (the short spans), y_new as scratch. */
+int solver_euler(Solver *s, SolverRhs f, void *ctx, double t0, double t1, double *y);
 
 #ifdef SOLVER_ROSENBROCK
 /* Newton's method for a steady state: the m states listed in `unknowns` of y
@@ -66,5 +85,7 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
 int solver_steady_state(Solver *s, SolverRhs f, void *ctx, double t, double *y,
                         const int *unknowns, int m, double tol, int max_iter);
 #endif
+
+INTERNAL_END
 
 #endif

@@ -6,6 +6,9 @@
 #define FMU_UPTIME_H
 
 #include "model.h"
+#include "internal.h"
+
+INTERNAL_BEGIN
 
 /* At the start: a unit that is on has been on for on_time_0 h. */
 void uptime_initialize(ModelData *m);
@@ -15,5 +18,7 @@ void uptime_initialize(ModelData *m);
 void uptime_event(ModelData *m, double t);
 /* The outputs at time t: each unit's time on. */
 void uptime_outputs(ModelData *m, double t);
+
+INTERNAL_END
 
 #endif

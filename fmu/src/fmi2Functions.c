@@ -21,9 +21,17 @@
  * switches categories on and off as the standard says (n = 0: all of them) and
  * refuses a category the FMU does not declare.
  *
- * Only the FMI functions are exported: everything else has hidden visibility
- * (CMakeLists.txt), so two FMUs in one process, or a host with functions of the
- * same names, never call each other's model_* or solver_*.
+ * Pointers from the host are checked before use: an instance is used only if
+ * it is one this binary made and has not freed (a registry of live instances,
+ * so a freed or foreign pointer gives fmi2Error instead of a crash), an FMU
+ * state likewise only if this binary made it and has not freed it, serialized
+ * bytes only with this build's tag and size, and an array argument of a call
+ * with n > 0 only if it is not NULL.
+ *
+ * Only the FMI functions are exported: the internal headers declare everything
+ * else with hidden visibility (include/internal.h), so two FMUs in one process,
+ * or a host with functions of the same names, never call each other's model_*
+ * or solver_*, however the sources are built.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -72,8 +80,9 @@ typedef struct {
 static const char *const log_categories[] = {"logStatusError"};
 #define N_LOG_CATEGORIES (sizeof log_categories / sizeof log_categories[0])
 
-typedef struct {
+typedef struct Instance {
     Snapshot now;
+    struct Instance *next_live;  /* the registry of live instances */
     fmi2CallbackFunctions cb;
     char name[128];
     int log_on[N_LOG_CATEGORIES];
@@ -87,12 +96,103 @@ typedef struct {
 #define SNAPSHOT_MAGIC 0x444d5043u /* "DMPC" */
 #define BUILD_ID_LEN 80
 
+/* An FMU state serialized: a header that tells a state of this build from any
+ * other bytes (another FMU's or another build's state, a buffer of another
+ * size), then the snapshot. */
 typedef struct {
     unsigned magic;
-    unsigned size;
+    unsigned size;             /* sizeof(Snapshot) */
     char build[BUILD_ID_LEN];  /* MODEL_BUILD_ID of the build that saved it */
+} StateHeader;
+
+#define SERIALIZED_SIZE (sizeof(StateHeader) + sizeof(Snapshot))
+
+/* An FMU state in memory; only boxes in the registry of live states (below)
+ * are ever read, so another FMU's state or a freed one is refused unread. */
+typedef struct StateBox {
+    struct StateBox *next_live;
     Snapshot snap;
-} Serialized;
+} StateBox;
+
+/* ---- live instances --------------------------------------------------------
+ * Instances this binary made and has not freed. A host's fmi2Component is only
+ * dereferenced once found here; the list is short (a host has a few instances)
+ * and guarded by a spin lock, as hosts call different instances from different
+ * threads. */
+static Instance *live_instances = NULL;
+static StateBox *live_states = NULL;
+#if defined(_MSC_VER)
+#include <intrin.h>
+static volatile long live_lock = 0;
+#define LIVE_LOCK() while (_InterlockedExchange(&live_lock, 1)) {}
+#define LIVE_UNLOCK() _InterlockedExchange(&live_lock, 0)
+#else
+static volatile char live_lock = 0;
+#define LIVE_LOCK() while (__atomic_test_and_set(&live_lock, __ATOMIC_ACQUIRE)) {}
+#define LIVE_UNLOCK() __atomic_clear(&live_lock, __ATOMIC_RELEASE)
+#endif
+
+static void register_instance(Instance *c) {
+    LIVE_LOCK();
+    c->next_live = live_instances;
+    live_instances = c;
+    LIVE_UNLOCK();
+}
+
+/* Removes c from the registry; 0 if it was not there (freed already, foreign). */
+static int unregister_instance(const void *comp) {
+    Instance **p;
+    int found = 0;
+    LIVE_LOCK();
+    for (p = &live_instances; *p; p = &(*p)->next_live)
+        if ((const void *)*p == comp) {
+            *p = (*p)->next_live;
+            found = 1;
+            break;
+        }
+    LIVE_UNLOCK();
+    return found;
+}
+
+static void register_state(StateBox *b) {
+    LIVE_LOCK();
+    b->next_live = live_states;
+    live_states = b;
+    LIVE_UNLOCK();
+}
+
+/* Removes b from the registry of states; 0 if it was not there. */
+static int unregister_state(const void *b) {
+    StateBox **p;
+    int found = 0;
+    LIVE_LOCK();
+    for (p = &live_states; *p; p = &(*p)->next_live)
+        if ((const void *)*p == b) {
+            *p = (*p)->next_live;
+            found = 1;
+            break;
+        }
+    LIVE_UNLOCK();
+    return found;
+}
+
+static int is_live_state(const void *b) {
+    const StateBox *x;
+    LIVE_LOCK();
+    for (x = live_states; x && (const void *)x != b; x = x->next_live) {}
+    LIVE_UNLOCK();
+    return x != NULL;
+}
+
+/* The instance behind a host's pointer, or NULL if it is not a live one. */
+static Instance *live(fmi2Component comp) {
+    Instance *c;
+    if (!comp) return NULL;
+    LIVE_LOCK();
+    for (c = live_instances; c && (void *)c != comp; c = c->next_live) {}
+    LIVE_UNLOCK();
+    return c;
+}
 
 static int category_index(const char *category) {
     size_t i;
@@ -135,6 +235,15 @@ static fmi2Status bad_vr(Instance *c, const char *fn, unsigned vr, VarType t) {
     return fmi2Error;
 }
 
+/* An array argument of a call with n > 0 elements must not be NULL. */
+static fmi2Status check_arrays(Instance *c, const char *fn, size_t n, const void *vr,
+                               const void *value) {
+    if (n == 0 || (vr && value)) return fmi2OK;
+    logf_(c, fmi2Error, "logStatusError", "%s: %lu values but the %s array is NULL", fn,
+          (unsigned long)n, vr ? "value" : "value reference");
+    return fmi2Error;
+}
+
 static fmi2Status check_phase(Instance *c, const char *fn, int allowed_mask) {
     if (!c) return fmi2Error;
     if (!(IN(c->now.phase) & allowed_mask)) {
@@ -151,7 +260,7 @@ const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean on, size_t n, const fmi2String cats[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (!c) return fmi2Error;
     if (n > 0 && !cats) {
@@ -198,17 +307,20 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     model_set_defaults(&c->now.m);
     c->now.time = 0.0;
     c->now.phase = ST_INSTANTIATED;
+    register_instance(c);
     return c;
 }
 
+/* Freeing an instance that is not live (freed already, or not made here) does
+ * nothing: the function returns void, and there is no live logger to tell. */
 void fmi2FreeInstance(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
-    if (c) c->cb.freeMemory(c);
+    Instance *c = live(comp);
+    if (c && unregister_instance(c)) c->cb.freeMemory(c);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tol_defined, fmi2Real tol,
                                fmi2Real t0, fmi2Boolean stop_defined, fmi2Real t_stop) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2SetupExperiment", MASK_fmi2SetupExperiment)) return fmi2Error;
     if (!isfinite(t0)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2SetupExperiment: start time %g is not finite",
@@ -238,7 +350,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tol_defined, fmi2
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2EnterInitializationMode", MASK_fmi2EnterInitializationMode))
         return fmi2Error;
     c->now.phase = ST_INIT;
@@ -257,7 +369,7 @@ static int start_model(const Instance *c, ModelData *m, char *msg, size_t len) {
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     char msg[512];
     if (check_phase(c, "fmi2ExitInitializationMode", MASK_fmi2ExitInitializationMode))
         return fmi2Error;
@@ -273,14 +385,14 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component comp) {
 }
 
 fmi2Status fmi2Terminate(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2Terminate", MASK_fmi2Terminate)) return fmi2Error;
     c->now.phase = ST_TERMINATED;
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2Reset", MASK_fmi2Reset)) return fmi2Error;
     memset(&c->now, 0, sizeof c->now);
     c->tolerance_set = c->tolerance_vr_set = 0;
@@ -316,12 +428,13 @@ static fmi2Status source_of(Instance *c, const char *fn, const VarInfo *v, Model
 }
 
 fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     ModelData scratch;
     const ModelData *m;
     int ready = 0;
     size_t i;
     if (check_phase(c, "fmi2GetReal", MASK_fmi2GetValue)) return fmi2Error;
+    if (check_arrays(c, "fmi2GetReal", n, vr, value)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], T_REAL);
         if (!v) return bad_vr(c, "fmi2GetReal", vr[i], T_REAL);
@@ -338,6 +451,7 @@ static fmi2Status get_int(Instance *c, const char *fn, VarType t, const fmi2Valu
     int ready = 0;
     size_t i;
     if (check_phase(c, fn, MASK_fmi2GetValue)) return fmi2Error;
+    if (check_arrays(c, fn, n, vr, value)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], t);
         if (!v) return bad_vr(c, fn, vr[i], t);
@@ -348,17 +462,18 @@ static fmi2Status get_int(Instance *c, const char *fn, VarType t, const fmi2Valu
 }
 
 fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Integer value[]) {
-    return get_int((Instance *)comp, "fmi2GetInteger", T_INTEGER, vr, n, value);
+    return get_int(live(comp), "fmi2GetInteger", T_INTEGER, vr, n, value);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Boolean value[]) {
-    return get_int((Instance *)comp, "fmi2GetBoolean", T_BOOLEAN, vr, n, value);
+    return get_int(live(comp), "fmi2GetBoolean", T_BOOLEAN, vr, n, value);
 }
 
 static fmi2Status no_strings(Instance *c, const char *fn, const fmi2ValueReference vr[],
                              size_t n, int mask) {
     if (check_phase(c, fn, mask)) return fmi2Error;
     if (n == 0) return fmi2OK;
+    if (!vr) return check_arrays(c, fn, n, vr, vr);
     logf_(c, fmi2Error, "logStatusError",
           "%s: unknown String value reference %u (this model has no String variables)", fn,
           vr[0]);
@@ -367,7 +482,7 @@ static fmi2Status no_strings(Instance *c, const char *fn, const fmi2ValueReferen
 
 fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
     (void)value;
-    return no_strings((Instance *)comp, "fmi2GetString", vr, n, MASK_fmi2GetValue);
+    return no_strings(live(comp), "fmi2GetString", vr, n, MASK_fmi2GetValue);
 }
 
 /* Whether a variable may be set now: inputs after instantiation, parameters
@@ -386,9 +501,10 @@ static fmi2Status check_settable(Instance *c, const char *fn, const VarInfo *v) 
 }
 
 fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Real value[]) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     size_t i;
     if (check_phase(c, "fmi2SetReal", MASK_fmi2SetValue)) return fmi2Error;
+    if (check_arrays(c, "fmi2SetReal", n, vr, value)) return fmi2Error;
     /* validate all first, so a rejected call changes nothing */
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], T_REAL);
@@ -417,6 +533,7 @@ static fmi2Status set_int(Instance *c, const char *fn, VarType t, const fmi2Valu
                           size_t n, const int value[]) {
     size_t i;
     if (check_phase(c, fn, MASK_fmi2SetValue)) return fmi2Error;
+    if (check_arrays(c, fn, n, vr, value)) return fmi2Error;
     for (i = 0; i < n; i++) {
         const VarInfo *v = find(vr[i], t);
         if (!v) return bad_vr(c, fn, vr[i], t);
@@ -435,127 +552,155 @@ static fmi2Status set_int(Instance *c, const char *fn, VarType t, const fmi2Valu
 }
 
 fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]) {
-    return set_int((Instance *)comp, "fmi2SetInteger", T_INTEGER, vr, n, value);
+    return set_int(live(comp), "fmi2SetInteger", T_INTEGER, vr, n, value);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[]) {
-    return set_int((Instance *)comp, "fmi2SetBoolean", T_BOOLEAN, vr, n, value);
+    return set_int(live(comp), "fmi2SetBoolean", T_BOOLEAN, vr, n, value);
 }
 
 fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[], size_t n, const fmi2String value[]) {
     (void)value;
-    return no_strings((Instance *)comp, "fmi2SetString", vr, n, MASK_fmi2SetValue);
+    return no_strings(live(comp), "fmi2SetString", vr, n, MASK_fmi2SetValue);
 }
 
-/* ---- FMU states ----------------------------------------------------------- */
+/* ---- FMU states -----------------------------------------------------------
+ * A state is a StateBox this binary allocated (the host's allocateMemory) and
+ * has not freed; the serialized form is a StateHeader and the snapshot. Boxes
+ * are never copied through the stack: a snapshot of the detailed plant is over
+ * 128 KiB, more than a host's worker thread may have. */
+
+static fmi2Status check_state(Instance *c, const char *fn, fmi2FMUstate state) {
+    if (!state) {
+        logf_(c, fmi2Error, "logStatusError", "%s: NULL state", fn);
+        return fmi2Error;
+    }
+    if (!is_live_state(state)) {
+        logf_(c, fmi2Error, "logStatusError",
+              "%s: refused: not a state of this FMU (another FMU's, or freed)", fn);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+/* *state, a box of this FMU to overwrite, or a new one. */
+static StateBox *box_for(Instance *c, const char *fn, fmi2FMUstate *state) {
+    StateBox *box;
+    if (*state) {
+        if (check_state(c, fn, *state)) return NULL;
+        return (StateBox *)*state;
+    }
+    box = (StateBox *)c->cb.allocateMemory(1, sizeof(StateBox));
+    if (!box) {
+        logf_(c, fmi2Error, "logStatusError", "%s: out of memory", fn);
+        return NULL;
+    }
+    register_state(box);
+    *state = box;
+    return box;
+}
 
 fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
+    StateBox *box;
     if (check_phase(c, "fmi2GetFMUstate", MASK_fmi2GetFMUstate)) return fmi2Error;
     if (!state) {
         logf_(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: NULL pointer to the state");
         return fmi2Error;
     }
-    if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
-    if (!*state) {
-        logf_(c, fmi2Error, "logStatusError", "fmi2GetFMUstate: out of memory");
-        return fmi2Error;
-    }
-    memcpy(*state, &c->now, sizeof(Snapshot));
+    if (!(box = box_for(c, "fmi2GetFMUstate", state))) return fmi2Error;
+    memcpy(&box->snap, &c->now, sizeof(Snapshot));
     return fmi2OK;
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2SetFMUstate", MASK_fmi2SetFMUstate)) return fmi2Error;
-    if (!state) {
-        logf_(c, fmi2Error, "logStatusError", "fmi2SetFMUstate: NULL state");
-        return fmi2Error;
-    }
-    memcpy(&c->now, state, sizeof(Snapshot));
+    if (check_state(c, "fmi2SetFMUstate", state)) return fmi2Error;
+    memcpy(&c->now, &((const StateBox *)state)->snap, sizeof(Snapshot));
     return fmi2OK;
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!c) return fmi2Error;
     if (!state) {
         logf_(c, fmi2Error, "logStatusError", "fmi2FreeFMUstate: NULL pointer to the state");
         return fmi2Error;
     }
-    if (*state) c->cb.freeMemory(*state);
+    if (!*state) return fmi2OK;  /* freeing NULL is allowed */
+    if (!unregister_state(*state)) return check_state(c, "fmi2FreeFMUstate", *state);
+    c->cb.freeMemory(*state);
     *state = NULL;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate state, size_t *size) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!c) return fmi2Error;
-    if (!state || !size) {
-        logf_(c, fmi2Error, "logStatusError", "fmi2SerializedFMUstateSize: NULL %s",
-              state ? "size" : "state");
+    if (!size) {
+        logf_(c, fmi2Error, "logStatusError", "fmi2SerializedFMUstateSize: NULL size");
         return fmi2Error;
     }
-    *size = sizeof(Serialized);
+    if (check_state(c, "fmi2SerializedFMUstateSize", state)) return fmi2Error;
+    *size = SERIALIZED_SIZE;
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
-    Instance *c = (Instance *)comp;
-    Serialized s;
+    Instance *c = live(comp);
+    StateHeader head;
     if (check_phase(c, "fmi2SerializeFMUstate", MASK_fmi2SerializeFMUstate)) return fmi2Error;
     if (!state || !bytes) {
         logf_(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: NULL %s",
               state ? "buffer" : "state");
         return fmi2Error;
     }
-    if (size < sizeof(Serialized)) {
+    if (check_state(c, "fmi2SerializeFMUstate", state)) return fmi2Error;
+    if (size < SERIALIZED_SIZE) {
         logf_(c, fmi2Error, "logStatusError", "fmi2SerializeFMUstate: buffer of %lu bytes is too small",
               (unsigned long)size);
         return fmi2Error;
     }
-    memset(&s, 0, sizeof s);
-    s.magic = SNAPSHOT_MAGIC;
-    s.size = (unsigned)sizeof(Snapshot);
-    snprintf(s.build, sizeof s.build, "%s", MODEL_BUILD_ID);
-    memcpy(&s.snap, state, sizeof(Snapshot));
-    memcpy(bytes, &s, sizeof s);
+    memset(&head, 0, sizeof head);
+    head.magic = SNAPSHOT_MAGIC;
+    head.size = (unsigned)sizeof(Snapshot);
+    snprintf(head.build, sizeof head.build, "%s", MODEL_BUILD_ID);
+    memcpy(bytes, &head, sizeof head);
+    memcpy(bytes + sizeof head, &((const StateBox *)state)->snap, sizeof(Snapshot));
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
-    Instance *c = (Instance *)comp;
-    Serialized s;
+    Instance *c = live(comp);
+    StateHeader head;
+    StateBox *box;
     if (check_phase(c, "fmi2DeSerializeFMUstate", MASK_ANY)) return fmi2Error;
     if (!state || !bytes) {
         logf_(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: NULL %s",
               state ? "buffer" : "pointer to the state");
         return fmi2Error;
     }
-    if (size != sizeof(Serialized)) {
+    if (size != SERIALIZED_SIZE) {
         logf_(c, fmi2Error, "logStatusError",
               "fmi2DeSerializeFMUstate: %lu bytes given, a state of this FMU has %lu",
-              (unsigned long)size, (unsigned long)sizeof(Serialized));
+              (unsigned long)size, (unsigned long)SERIALIZED_SIZE);
         return fmi2Error;
     }
-    memcpy(&s, bytes, sizeof s);
-    if (s.magic != SNAPSHOT_MAGIC || s.size != sizeof(Snapshot)) {
+    memcpy(&head, bytes, sizeof head);  /* the buffer need not be aligned */
+    if (head.magic != SNAPSHOT_MAGIC || head.size != sizeof(Snapshot)) {
         logf_(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: not a state of this FMU");
         return fmi2Error;
     }
-    s.build[BUILD_ID_LEN - 1] = '\0';
-    if (strcmp(s.build, MODEL_BUILD_ID) != 0) {
+    head.build[BUILD_ID_LEN - 1] = '\0';
+    if (strcmp(head.build, MODEL_BUILD_ID) != 0) {
         logf_(c, fmi2Error, "logStatusError",
               "fmi2DeSerializeFMUstate: the state was saved by another build of the model "
-              "(build %s; this is build %s)", s.build, MODEL_BUILD_ID);
+              "(build %s; this is build %s)", head.build, MODEL_BUILD_ID);
         return fmi2Error;
     }
-    if (!*state) *state = c->cb.allocateMemory(1, sizeof(Snapshot));
-    if (!*state) {
-        logf_(c, fmi2Error, "logStatusError", "fmi2DeSerializeFMUstate: out of memory");
-        return fmi2Error;
-    }
-    memcpy(*state, &s.snap, sizeof(Snapshot));
+    if (!(box = box_for(c, "fmi2DeSerializeFMUstate", state))) return fmi2Error;
+    memcpy(&box->snap, bytes + sizeof head, sizeof(Snapshot));
     return fmi2OK;
 }
 
@@ -563,7 +708,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
                                         const fmi2ValueReference z[], size_t nz,
                                         const fmi2Real dv[], fmi2Real dz[]) {
     (void)u; (void)nu; (void)z; (void)nz; (void)dv; (void)dz;
-    logf_((Instance *)comp, fmi2Error, "logStatusError",
+    logf_(live(comp), fmi2Error, "logStatusError",
           "fmi2GetDirectionalDerivative is not provided by this FMU");
     return fmi2Error;
 }
@@ -573,22 +718,23 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp, const fmi2ValueRefer
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real value[]) {
     (void)vr; (void)n; (void)order; (void)value;
-    logf_((Instance *)comp, fmi2Error, "logStatusError", "input derivatives are not supported");
+    logf_(live(comp), fmi2Error, "logStatusError", "input derivatives are not supported");
     return fmi2Error;
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real value[]) {
     (void)vr; (void)n; (void)order; (void)value;
-    logf_((Instance *)comp, fmi2Error, "logStatusError", "output derivatives are not supported");
+    logf_(live(comp), fmi2Error, "logStatusError", "output derivatives are not supported");
     return fmi2Error;
 }
 
 fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no_prior) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     Snapshot *s;
     char msg[768];
     int status;
+    long n_steps0, n_rejected0;
     (void)no_prior;
     if (!c) return fmi2Error;
     s = &c->now;
@@ -602,7 +748,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
         logf_(c, fmi2Error, "logStatusError", "fmi2DoStep: communication step size %g must be positive", h);
         return fmi2Error;
     }
-    if (fabs(t - s->time) > 1e-9 * fmax(1.0, fabs(s->time))) {
+    if (!isfinite(t) || fabs(t - s->time) > 1e-9 * fmax(1.0, fabs(s->time))) {
         logf_(c, fmi2Error, "logStatusError",
               "fmi2DoStep: communication point %.17g does not match the FMU time %.17g", t, s->time);
         return fmi2Error;
@@ -614,6 +760,8 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
         return fmi2Error;
     }
     model_event(&s->m, s->time);
+    n_steps0 = s->solver.n_steps;
+    n_rejected0 = s->solver.n_rejected;
     /* in pieces that end where the right-hand side has a kink (a ramp ends), so
      * the error control never steps across one */
     {
@@ -626,8 +774,22 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
         } while (status == 0 && to < end);
     }
     if (status == 0) status = model_outputs(&s->m, s->time + h, msg, sizeof msg);
-    else if (status > 0) model_explain(&s->m, s->solver.t, s->solver.y_new, msg, sizeof msg);
-    else snprintf(msg, sizeof msg, "step size underflow at t = %.9g s", s->solver.t);
+    else if (status > 0) {
+        msg[0] = '\0';
+        model_explain(&s->m, s->solver.t, s->solver.y_new, msg, sizeof msg);
+        if (!msg[0])  /* the model has no words for the state next to y_new that failed */
+            snprintf(msg, sizeof msg, "the model cannot be evaluated next to the state at "
+                     "t = %.9g s (model error %d: %s)", s->solver.t, status,
+                     status == MODEL_LOSS_OF_SYNC ? "loss of synchronism" : "bad parameters");
+    }
+    else if (status == SOLVER_UNDERFLOW)
+        snprintf(msg, sizeof msg, "step size underflow at t = %.9g s", s->solver.t);
+    else
+        snprintf(msg, sizeof msg, "the solver made no progress: %ld steps (%ld rejected) "
+                 "reached only t = %.9g s, beyond the work bound of a step of this "
+                 "length; the state is diverging or too stiff for the solver",
+                 s->solver.n_steps - n_steps0 + s->solver.n_rejected - n_rejected0,
+                 s->solver.n_rejected - n_rejected0, s->solver.t);
     s->m.n_steps = (int)(s->solver.n_steps & 0x7fffffff);
     if (status != 0) {
         logf_(c, fmi2Error, "logStatusError", "fmi2DoStep from t = %.9g s, h = %g s: %s", t, h, msg);
@@ -639,7 +801,7 @@ fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean no
 }
 
 fmi2Status fmi2CancelStep(fmi2Component comp) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (!c) return fmi2Error;
     logf_(c, fmi2Error, "logStatusError",
           "fmi2CancelStep: fmi2DoStep is synchronous, there is no pending step to cancel");
@@ -649,16 +811,18 @@ fmi2Status fmi2CancelStep(fmi2Component comp) {
 /* doStep is synchronous, so fmi2DoStepStatus and fmi2PendingStatus never have
  * anything to report; fmi2LastSuccessfulTime and fmi2Terminated do. */
 fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Status *value) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2GetStatus", MASK_fmi2GetStatus)) return fmi2Error;
+    if (check_arrays(c, "fmi2GetStatus", 1, value, value)) return fmi2Error;
     if (k != fmi2DoStepStatus) return fmi2Discard;
     *value = c->now.phase == ST_FAILED ? fmi2Error : fmi2OK;
     return fmi2OK;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Real *value) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2GetRealStatus", MASK_fmi2GetStatus)) return fmi2Error;
+    if (check_arrays(c, "fmi2GetRealStatus", 1, value, value)) return fmi2Error;
     if (k == fmi2LastSuccessfulTime) {
         *value = c->now.time;
         return fmi2OK;
@@ -667,13 +831,17 @@ fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Rea
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Integer *value) {
-    (void)comp; (void)k; (void)value;
-    return fmi2Discard;
+    Instance *c = live(comp);
+    (void)k;
+    if (check_phase(c, "fmi2GetIntegerStatus", MASK_fmi2GetStatus)) return fmi2Error;
+    if (check_arrays(c, "fmi2GetIntegerStatus", 1, value, value)) return fmi2Error;
+    return fmi2Discard;  /* no integer status is defined for co-simulation */
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind k, fmi2Boolean *value) {
-    Instance *c = (Instance *)comp;
+    Instance *c = live(comp);
     if (check_phase(c, "fmi2GetBooleanStatus", MASK_fmi2GetStatus)) return fmi2Error;
+    if (check_arrays(c, "fmi2GetBooleanStatus", 1, value, value)) return fmi2Error;
     if (k == fmi2Terminated) {  /* the slave never asks to end the simulation */
         *value = fmi2False;
         return fmi2OK;
@@ -682,6 +850,9 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind k, fmi2
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind k, fmi2String *value) {
-    (void)comp; (void)k; (void)value;
-    return fmi2Discard;
+    Instance *c = live(comp);
+    (void)k;
+    if (check_phase(c, "fmi2GetStringStatus", MASK_fmi2GetStatus)) return fmi2Error;
+    if (check_arrays(c, "fmi2GetStringStatus", 1, value, value)) return fmi2Error;
+    return fmi2Discard;  /* fmi2PendingStatus: doStep is synchronous, nothing pends */
 }

@@ -92,9 +92,12 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
      * microsecond steps a breaker's transient needs. The model sees t0 + tau. */
     const double span = t1 - t0;
     const int n = s->n;
+    const long budget = solver_work_bound(span);
     double tau = 0.0;
+    long work = 0;
     int i, status;
 
+    if (span < solver_floor(t0)) return solver_euler(s, f, ctx, t0, t1, y);
     s->t = t0;
     for (i = 0; i < n; i++) s->y_new[i] = y[i];
     if ((status = f(ctx, t0, y, s->f0))) return status;
@@ -113,11 +116,12 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         int last = 0;
         t = t0 + tau;
         s->t = t;
+        if (++work > budget) return SOLVER_NO_PROGRESS;
         if (tau + h >= span || tau + 1.01 * h >= span) {
             h = span - tau;
             last = 1;
         }
-        if (h < 1e-12 * fmax(1.0, span)) return status ? status : -1;
+        if (h < 1e-12 * fmax(1.0, span)) return status ? status : SOLVER_UNDERFLOW;
 
         /* T = df/dt by a difference that stays inside [t0, t1], where the
          * right-hand side is smooth in t (the FMI layer cuts at ramp ends and
@@ -126,6 +130,9 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         dt = fmax(sqrt(DBL_EPSILON) * fmax(h, 1.0), 64.0 * DBL_EPSILON * fabs(t));
         if (tau + dt > span) dt = tau >= dt ? -dt : span - tau >= tau ? span - tau : -tau;
         dt = (t + dt) - t;
+        /* a failure of the difference quotients below is one next to y: y_new
+         * holds y, the state to explain if the failure persists */
+        for (i = 0; i < n; i++) s->y_new[i] = y[i];
         if ((status = f(ctx, t + dt, y, s->ft))) { s->h = 0.25 * h; s->n_rejected++; continue; }
         for (i = 0; i < n; i++) s->ft[i] = (s->ft[i] - s->f0[i]) / dt;
 

@@ -37,9 +37,12 @@ static int stage(Solver *s, SolverRhs f, void *ctx, double t, const double *y, d
 int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, double *y) {
     const double A2[] = {a21}, A3[] = {a31, a32}, A4[] = {a41, a42, a43},
                  A5[] = {a51, a52, a53, a54}, A6[] = {a61, a62, a63, a64, a65};
+    const long budget = solver_work_bound(t1 - t0);
     double t = t0;
+    long work = 0;
     int i, status, n = s->n;
 
+    if (t1 - t0 < solver_floor(t0)) return solver_euler(s, f, ctx, t0, t1, y);
     s->t = t0;
     for (i = 0; i < n; i++) s->y_new[i] = y[i];
     status = f(ctx, t, y, s->k[0]);
@@ -58,6 +61,7 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         double h = fmin(s->h, s->h_max), err = 0.0, fac;
         int last = 0;
         s->t = t;
+        if (++work > budget) return SOLVER_NO_PROGRESS;
         if (t + h >= t1 || t + 1.01 * h >= t1) {
             h = t1 - t;
             last = 1;
@@ -65,7 +69,8 @@ int solver_integrate(Solver *s, SolverRhs f, void *ctx, double t0, double t1, do
         /* too small a step: below 1e-10 s, or 32 ulps of t, where t + h rounds
          * too coarsely for the stages (a floor relative to t alone would forbid
          * late in a run the steps a breaker's transient needs early in it) */
-        if (h < fmax(1e-10, 32.0 * DBL_EPSILON * fabs(t))) return status ? status : -1;
+        if (h < fmax(1e-10, 32.0 * DBL_EPSILON * fabs(t)))
+            return status ? status : SOLVER_UNDERFLOW;
 
         /* A stage the model cannot evaluate (outside its domain) rejects the
          * step; only a failure that persists down to a tiny step is reported,

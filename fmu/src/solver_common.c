@@ -36,3 +36,23 @@ void solver_accept(Solver *s, double *y, double *f, const double *f_new, double 
     /* keep the proposal of the last full step, not of a shortened one */
     if (!last || h >= s->h) s->h = fmin(h * fac, s->h_max);
 }
+
+/* Above the floors of both methods (DOPRI: 1e-10 s or 32 ulps of t; Rosenbrock:
+ * 1e-12 of the span), so every span the methods are given they can step. */
+double solver_floor(double t0) { return fmax(1e-9, 64.0 * DBL_EPSILON * fabs(t0)); }
+
+long solver_work_bound(double span) { return 100000L + (long)fmin(span * 1e6, 1e12); }
+
+int solver_euler(Solver *s, SolverRhs f, void *ctx, double t0, double t1, double *y) {
+    int i, status;
+    s->t = t0;
+    if ((status = f(ctx, t0, y, s->y_new))) {
+        for (i = 0; i < s->n; i++) s->y_new[i] = y[i];  /* the state it failed at */
+        return status;
+    }
+    for (i = 0; i < s->n; i++) y[i] += (t1 - t0) * s->y_new[i];
+    for (i = 0; i < s->n; i++) s->y_new[i] = y[i];
+    s->n_steps++;
+    s->t = t1;
+    return 0;
+}
