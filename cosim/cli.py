@@ -11,7 +11,7 @@
   droopmpc plot DIR                          redraw the plots of a run, study or campaign
   droopmpc data [--config F] [--figure PNG]  PV and load a run would be fed, and one week
   droopmpc config                            print the default configuration (TOML)
-  droopmpc build-fmu [--config F]            build the plant FMU (of F's topology), print its path
+  droopmpc build-fmu [--config F] [--plant P] build the plant FMU (of F's topology), print its path
   droopmpc validate DIR                      synchronized-motion check of a saved run
   droopmpc zoom DIR --out DIR [--intervals 1,5-8] [--window S] [--T-ramp S] [--workers N]
                     a saved run's updates through the phasor and the detailed plant
@@ -189,11 +189,14 @@ def cmd_config(args) -> int:
 
 def cmd_build_fmu(args) -> int:
     from plant.build import build_fmu
-
-    from .config import ExperimentConfig
+    from plant.models import named
 
     cfg = _config(args)
-    print(build_fmu(force=args.force, topology=(cfg or ExperimentConfig()).topology))
+    # without --config: the committed sources of the paper's microgrid,
+    # build/fmu/<model>.fmu; with it: the generated sources of its topology,
+    # build/fmu/<model>-<digest>.fmu
+    print(build_fmu(force=args.force, topology=cfg.topology if cfg else None,
+                    model=named(args.plant).folder))
     return 0
 
 
@@ -239,6 +242,8 @@ def cmd_ramps(args) -> int:
 
 
 def make_parser() -> argparse.ArgumentParser:
+    from plant.models import MODELS
+
     from .config import configurations
 
     known = configurations()
@@ -305,6 +310,8 @@ def make_parser() -> argparse.ArgumentParser:
     b.add_argument("--force", action="store_true")
     b.add_argument("--config", help="experiment TOML: the FMU of its [[microgrid.unit]] "
                                     "topology (default: the paper's)")
+    b.add_argument("--plant", choices=[m.name for m in MODELS], default=MODELS[0].name,
+                   help="which plant model (default: %(default)s)")
     b.set_defaults(func=cmd_build_fmu)
 
     v = sub.add_parser("validate", help="synchronized-motion validation of a saved run")

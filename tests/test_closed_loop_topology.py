@@ -139,3 +139,17 @@ def test_build_fmu_for_a_config_builds_that_topology(tmp_path):
     with FMUPlant(path, inputs={"delta_F1": True, "w_L": 0.5, "u_B1": 0.5}) as p:
         assert {"u_F2", "chi_B2", "x_B1", "x_B2"} <= set(p.variables)
         assert np.isclose(p.get("X_B2")["X_B2"], 0.15)
+
+
+@pytest.mark.parametrize("plant, name", [("phasor", "DroopMicrogrid.fmu"),
+                                         ("detailed", "DroopMicrogridEMT.fmu")])
+def test_build_fmu_builds_either_plant_of_the_papers_microgrid(tmp_path, plant, name):
+    import os
+
+    env = {**os.environ, "DROOPMPC_BUILD_DIR": str(tmp_path)}
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "build-fmu", "--plant", plant],
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 0, r.stderr
+    path = Path(r.stdout.strip().splitlines()[-1])
+    assert path == tmp_path / name and path.is_file()
+    assert validate_fmu(str(path)) == []
