@@ -87,6 +87,15 @@ def _quiet_fd():
             os.close(saved)
 
 
+# SCIP settings that crash the process (a segmentation fault inside
+# Model.optimize, found with PySCIPOpt 6.3 / SCIP 10.0), refused before a run
+# starts: parameter -> (the values that crash, what happens)
+SCIP_CRASHES = {
+    "presolving/maxrounds": ((0,), "SCIP crashes (segmentation fault) solving the "
+                             "tie-break's bilinear problem without presolving; use 1 or more"),
+}
+
+
 class ScipBackend:
     name = "scip"
 
@@ -99,6 +108,9 @@ class ScipBackend:
         probe = Model()  # refuse unknown options now, not at every step of a run
         probe.hideOutput()
         for k, v in settings.options.items():
+            crashes, why = SCIP_CRASHES.get(k, ((), ""))
+            if not isinstance(v, bool) and v in crashes:
+                raise ParameterError(f"[solver] options: {k} = {v!r} is refused: {why}")
             try:
                 probe.setParam(k, v)
             except (LookupError, ValueError, TypeError) as exc:

@@ -9,7 +9,7 @@
   droopmpc campaign --out DIR [--config F] [--scheduler ADDRESS] [--workers N] [--resume]
                     [--quiet]            many windows x configurations on a Dask cluster
   droopmpc plot DIR                          redraw the plots of a run, study or campaign
-  droopmpc data [--config F] [--figure PNG]  PV and load a run would be fed, and one week
+  droopmpc data [--config F] [--figure PNG]  PV and load a run would be fed [and one week]
   droopmpc config                            print the default configuration (TOML)
   droopmpc build-fmu [--config F] [--plant P] build the plant FMU (of F's topology), print its path
   droopmpc validate DIR                      synchronized-motion check of a saved run
@@ -205,7 +205,7 @@ def cmd_data(args) -> int:
     from .config import ExperimentConfig
 
     cfg = _config(args) or ExperimentConfig()
-    print(report(cfg, Path(args.figure)))
+    print(report(cfg, Path(args.figure) if args.figure else None))
     return 0
 
 
@@ -298,9 +298,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     da = sub.add_parser("data", help="what the plant will be fed: spans, energies, a week")
     da.add_argument("--config", help="experiment TOML (default: the shipped data)")
-    da.add_argument("--figure", default="data_week.png",
-                    help="the one-week figure to write (never overwritten; default "
-                         "data_week.png)")
+    da.add_argument("--figure", help="also draw the week from the run's start into this "
+                                     "new .png, .pdf or .svg (never overwritten)")
     da.set_defaults(func=cmd_data)
 
     c = sub.add_parser("config", help="print the default experiment configuration")
@@ -358,13 +357,25 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as exc:
         print(f"\ndroopmpc: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        # the file system refused (read-only, immutable, full, a name too long):
+        # one line naming the file; what was finished before stays as it was
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"\ndroopmpc: error: cannot write or read{where}: {exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
     except Interrupted as exc:
-        print(f"\ndroopmpc: interrupted by signal {exc.signum}; continue with --resume",
+        print(f"\ndroopmpc: interrupted by signal {exc.signum}{_how_to_continue(args)}",
               file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("\ndroopmpc: interrupted; continue with --resume", file=sys.stderr)
+        print(f"\ndroopmpc: interrupted{_how_to_continue(args)}", file=sys.stderr)
         return 130
+
+
+def _how_to_continue(args) -> str:
+    """Only a command that can resume is told to."""
+    return "; continue with --resume" if hasattr(args, "resume") else ""
 
 
 if __name__ == "__main__":

@@ -158,7 +158,9 @@ _TEXT: dict[str, dict[str, tuple[str, str, str]]] = {
                        "as a partial start"),
         "tie_break": ("-", "choice: true | false", "Apply a Pareto robustly optimal plan "
                       "among the optima with the same FC commitment"),
-        "options": ("-", "-", "A table of options passed to the backend, checked by it"),
+        "options": ("-", "-", "A table of options passed to the backend, checked by it; "
+                    "settings known to crash SCIP are refused "
+                    "(controller.backends.SCIP_CRASHES: presolving/maxrounds = 0)"),
     },
     "campaign": {
         "start": ("date", "a whole minute inside the data", "Start of the first window"),

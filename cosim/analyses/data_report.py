@@ -11,6 +11,7 @@ horizon after it) as a run would, and draws the week from the run's start.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -53,15 +54,28 @@ def _origin(data: MicrogridData, name: str) -> tuple[str, str, int, int]:
     return src.file, s.time_zone, s.filled, s.clipped
 
 
-def report(cfg: ExperimentConfig, figure: Path) -> str:
-    """The summary as text; the one-week figure written to ``figure`` (refused if
-    it exists), everything checked before the figure is written."""
-    if figure.exists():
-        raise UserError(f"{figure} exists; it is never overwritten: name another --figure")
-    if not figure.parent.is_dir():
-        raise UserError(f"--figure {figure}: the folder {figure.parent} does not exist")
+def check_figure(figure: Path) -> None:
+    """Refuse a figure path that exists (never overwritten), lies in no folder or
+    one that cannot be written, or names no figure format: before any work."""
+    try:
+        if figure.exists():
+            raise UserError(f"{figure} exists; it is never overwritten: name another --figure")
+        if not figure.parent.is_dir():
+            raise UserError(f"--figure {figure}: the folder {figure.parent} does not exist")
+    except OSError as exc:
+        raise UserError(f"--figure {figure}: {exc.strerror or exc}") from None
     if figure.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise UserError(f"--figure {figure} must end in .png, .pdf or .svg")
+    if not os.access(figure.parent, os.W_OK | os.X_OK):
+        raise UserError(f"--figure {figure}: cannot write in {figure.parent} "
+                        "(permission denied)")
+
+
+def report(cfg: ExperimentConfig, figure: Path | None = None) -> str:
+    """The summary as text; with ``figure``, the one-week figure written there
+    (refused if it exists), everything checked before the figure is written."""
+    if figure is not None:
+        check_figure(figure)
     data = open_data(cfg.data)
     mg = cfg.microgrid
     data.interval_means(*window(mg, cfg.run.hours, cfg.forecast), mg.dT)  # as a run reads
@@ -89,6 +103,8 @@ def report(cfg: ExperimentConfig, figure: Path) -> str:
     hours = min([WEEK_H] + [(sig.t[-1] - seconds(data.timestamp(0.0))[0]) / 3600.0
                             for sig in (data.pv_signal, data.load_signal)
                             if sig.year0 is None])
+    if figure is None:
+        return "\n".join(lines)
     t = np.arange(0.0, hours * 3600.0 + 1.0, 300.0)
     w_pv, w_l = data.pv_available(t), data.load(t)
     with plt.rc_context(STYLE):
@@ -102,6 +118,10 @@ def report(cfg: ExperimentConfig, figure: Path) -> str:
         ax.set_ylim(0, 1.3 * max(cap, float(w_pv.max()), float(w_l.max())))
         ax.legend(loc="upper left", ncol=3)
         fig.tight_layout()
-    save_as(fig, Path(figure))
+    try:
+        save_as(fig, Path(figure))
+    except OSError as exc:
+        raise UserError(f"--figure {figure}: cannot be written: {exc.strerror or exc}"
+                        ) from None
     lines.append(f"figure: {figure}")
     return "\n".join(lines)

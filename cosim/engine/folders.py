@@ -42,6 +42,7 @@ import io
 import json
 import os
 import re
+import tempfile
 import zipfile
 import zlib
 from collections.abc import Iterator
@@ -156,9 +157,34 @@ def new_output_folder(path: str | Path, what: str) -> Path:
     except OSError as exc:
         raise RunFolderError(io_message(exc, f"cannot write to the output folder {path}")
                              ) from None
-    if not os.access(path, os.W_OK | os.X_OK):
-        raise RunFolderError(f"cannot write to the output folder {path}: permission denied")
+    probe_writable(path)
     return path
+
+
+def probe_writable(folder: Path) -> None:
+    """Refuse a folder no file can be written in, by writing one: permissions do
+    not tell for root, an immutable folder or a read-only mount."""
+    probe = folder / f".droopmpc-probe-{os.getpid()}"
+    try:
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise RunFolderError(io_message(exc, f"cannot write to the output folder {folder}")
+                             ) from None
+
+
+def save_results(out: Path, name: str, data: bytes) -> None:
+    """Write the result file ``out/name`` of a sweep. If the folder stopped taking
+    files while the sweep ran, the results are kept in a new file of the system's
+    temporary folder, which the one-line error names, instead of being lost."""
+    try:
+        atomic_write(out / name, data)
+    except OSError as exc:
+        fd, kept = tempfile.mkstemp(prefix="droopmpc-", suffix=f"-{name}")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        raise RunFolderError(io_message(exc, f"cannot write {out / name}") +
+                             f"; the results are kept in {kept}") from None
 
 
 class OwnedFolder:
@@ -215,6 +241,7 @@ class OwnedFolder:
             if not os.access(parent, os.W_OK | os.X_OK):
                 raise RunFolderError(f"cannot write to the output folder {self.path}: "
                                      f"permission denied in {parent}")
+            probe_writable(parent)
             return
         if not self.path.is_dir():
             raise RunFolderError(f"cannot write to the output folder {self.path}: "

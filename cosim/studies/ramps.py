@@ -48,7 +48,7 @@ from plant import FMUPlant, PlantError, steady_state
 
 from ..analyses.plots import STYLE, save
 from ..engine.cluster import check_workers
-from ..engine.folders import new_output_folder
+from ..engine.folders import new_output_folder, save_results
 from .sensitivity import sweep as sweep_cases
 
 PAPER = MicrogridParameters()  # Table II: the band, the gain range, dT
@@ -273,9 +273,9 @@ def ramps(out: Path, quick: bool = False, workers: int | None = None,
     cases = [(T, a, b, X_, m) for m in MOVES for X_ in xs for T in Ts for a in gains
              for b in gains]
     results = sweep(cases, workers, fmu_path)
-    (out / "ramps.json").write_text(json.dumps(results, indent=1, default=float))
+    save_results(out, "ramps.json", json.dumps(results, indent=1, default=float).encode())
     text = table(results)
-    (out / "ramps.md").write_text(text)
+    save_results(out, "ramps.md", text.encode())
     plot(results, out)
     update_figure(out, fmu_path=fmu_path)
     return text + f"\nresults in {out} (ramps.json, ramps.md, ramps.png, ramps_update.png)"

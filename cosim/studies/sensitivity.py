@@ -35,7 +35,7 @@ from ..analyses.smallsignal import (
     step_response,
 )
 from ..engine.cluster import check_workers, map_cases
-from ..engine.folders import new_output_folder
+from ..engine.folders import new_output_folder, save_results
 
 STEP = 1.0  # pu of setpoint moved from the battery to the FC
 BASE = dict(u_F=0.8, u_B=0.2, u_PV=0.0, w_PV=0.0, w_L=1.0, delta_F=True)
@@ -174,7 +174,7 @@ def sensitivity(out: Path, quick: bool = False, workers: int | None = None,
         {(c, t, 0.1) for c in chis for t in taus} | {(c, 0.5, x) for c in chis for x in xs}
     )
     results = sweep(cases, workers, fmu_path)
-    (out / "sensitivity.json").write_text(json.dumps(results, indent=1, default=float))
+    save_results(out, "sensitivity.json", json.dumps(results, indent=1, default=float).encode())
     plot(results, out)
     ok = [r for r in results if not r["lost_sync"] and np.isfinite(r["zeta"]) and r["zeta"] < 0.9]
     dz = [abs(r["zeta"] / r["zeta_lin"] - 1) for r in ok]

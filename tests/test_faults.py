@@ -1,0 +1,116 @@
+"""Faults a user's setting, data or file system can cause, found from outside: each
+is refused before any work in one line naming what is wrong, or, where it arises
+while a command runs, ends in one line that keeps what was computed."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from cli_inprocess import droopmpc, one_error_line
+
+ROOT = Path(__file__).parent.parent
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+# -- settings that crash a solver ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("cmd", [("run", "--configuration", "adaptive", "--hours", "1"),
+                                 ("campaign",)])
+def test_a_scip_setting_known_to_crash_it_is_refused_before_a_folder_exists(tmp_path, cmd):
+    cfg = _write(tmp_path / "c.toml", '[solver]\noptions = {"presolving/maxrounds" = 0}\n')
+    out = tmp_path / "out"
+    line = one_error_line(droopmpc(*cmd, "--config", str(cfg), "--out", str(out)))
+    assert "presolving/maxrounds = 0 is refused: SCIP crashes" in line
+    assert not out.exists()
+
+
+def test_other_presolving_rounds_are_taken(tmp_path):
+    from controller import MinmaxMPC
+    from controller.parameters import SolverSettings
+
+    MinmaxMPC(settings=SolverSettings(options={"presolving/maxrounds": 1}))
+
+
+# -- the file system -----------------------------------------------------------------------
+
+
+WRITERS = [("run", "--configuration", "fixed", "--hours", "1"), ("study", "--hours", "1"),
+           ("campaign",), ("ramps", "--quick"), ("sensitivity", "--quick")]
+
+
+@pytest.mark.parametrize("cmd", WRITERS, ids=[c[0] for c in WRITERS])
+def test_an_output_name_too_long_for_the_file_system_is_one_line(tmp_path, cmd):
+    line = one_error_line(droopmpc(*cmd, "--out", str(tmp_path / ("x" * 300))))
+    assert "File name too long" in line
+
+
+def _immutable(folder: Path) -> bool:
+    return shutil.which("chattr") is not None and subprocess.run(
+        ["chattr", "+i", str(folder)], capture_output=True).returncode == 0
+
+
+@pytest.mark.parametrize("cmd", WRITERS, ids=[c[0] for c in WRITERS])
+def test_an_immutable_output_folder_is_refused_before_any_work(tmp_path, cmd):
+    """Permissions do not tell (root may write anywhere): a file is written to see."""
+    parent = tmp_path / "locked"
+    parent.mkdir()
+    if not _immutable(parent):
+        pytest.skip("chattr +i is not available here")
+    try:
+        line = one_error_line(droopmpc(*cmd, "--out", str(parent / "out")))
+        assert "cannot write to the output folder" in line, line
+        assert "not permitted" in line or "permission denied" in line, line
+    finally:
+        subprocess.run(["chattr", "-i", str(parent)])
+
+
+def test_a_sweep_whose_folder_stops_taking_files_keeps_its_results(tmp_path, monkeypatch):
+    from cosim.studies import ramps as module
+
+    out = tmp_path / "R"
+    real = module.sweep
+
+    def sweep_then_lock(*args, **kwargs):
+        results = real(*args, **kwargs)
+        if not _immutable(out):
+            pytest.skip("chattr +i is not available here")
+        return results
+
+    monkeypatch.setattr(module, "sweep", sweep_then_lock)
+    try:
+        line = one_error_line(droopmpc("ramps", "--quick", "--out", str(out)))
+    finally:
+        subprocess.run(["chattr", "-i", str(out)])
+    assert f"cannot write {out / 'ramps.json'}" in line and "results are kept in" in line
+    kept = Path(line.split("results are kept in ")[1].strip())
+    assert len(json.loads(kept.read_text())) > 0
+    kept.unlink()
+
+
+def test_droopmpc_data_runs_again_and_writes_no_figure_unasked(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        res = droopmpc("data")
+        assert res.returncode == 0, res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_droopmpc_data_into_an_immutable_folder_is_one_line(tmp_path):
+    folder = tmp_path / "figs"
+    folder.mkdir()
+    if not _immutable(folder):
+        pytest.skip("chattr +i is not available here")
+    try:
+        line = one_error_line(droopmpc("data", "--figure", str(folder / "w.png")))
+    finally:
+        subprocess.run(["chattr", "-i", str(folder)])
+    assert "--figure" in line and ("not permitted" in line or "permission denied" in line)
