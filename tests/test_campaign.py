@@ -199,7 +199,7 @@ def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_pa
     out = tmp_path / "camp"
     proc = subprocess.Popen([*CLI, "campaign", "--out", str(out), "--config", str(cfg_file),
                              "--workers", "2", "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline, busy = time.time() + 300, None
     while time.time() < deadline and busy is None:
         for f in out.glob("runs/*/*/run.json"):
@@ -209,10 +209,11 @@ def test_ctrl_c_stops_the_campaign_and_its_workers_and_resume_finishes_it(tmp_pa
                     busy = f.parent
         time.sleep(0.02)
     assert busy is not None, "no task was seen running"
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole group
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted by signal 2; continue with --resume" in err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert json.loads((out / "campaign.json").read_text())["status"] == "interrupted"
     st = json.loads((busy / "run.json").read_text())
     assert st["status"] == "running" and st["steps_done"] < 96  # stopped mid-run

@@ -177,3 +177,51 @@ def test_a_four_unit_run_is_zoomed_like_the_papers(tmp_path):
     assert t["replay_dp"].max() < 1e-5 and t["replay_dmu"].max() < 1e-5
     peak_p, peak_d = t["unit_mu_peak_phasor"], t["unit_mu_peak_detailed"]
     assert np.all(np.abs(peak_d - peak_p) <= 0.01 + 0.05 * peak_p)
+
+
+@pytest.mark.slow
+def test_ctrl_c_of_a_zoom_on_workers_is_one_line_without_resume_advice(saved, tmp_path):
+    """A terminal's Ctrl-C reaches the zoom and its Dask workers: one line, no worker
+    tracebacks, and no advice to use --resume, which zoom does not have."""
+    import contextlib
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "z"
+    # 600-s windows: the replays take long enough to be interrupted at work
+    proc = subprocess.Popen([sys.executable, "-m", "cosim.cli", "zoom", str(saved), "--out",
+                             str(out), "--workers", "2", "--window", "600"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+    def ignores_sigint(pid: int) -> bool:
+        ign = next(ln for ln in Path(f"/proc/{pid}/status").read_text().splitlines()
+                   if ln.startswith("SigIgn"))
+        return bool(int(ign.split()[1], 16) & (1 << (signal.SIGINT - 1)))
+
+    def workers() -> list[int]:
+        found = []
+        for d in Path("/proc").iterdir():
+            with contextlib.suppress(OSError):
+                if d.name.isdigit() and os.getsid(int(d.name)) == proc.pid and \
+                        b"multiprocessing" in (d / "cmdline").read_bytes():
+                    found.append(int(d.name))
+        return found
+
+    # at work: its workers running, and itself taking SIGINT again (it ignores the
+    # signal while it starts its workers)
+    deadline = time.time() + 60
+    while time.time() < deadline and proc.poll() is None and not (
+            len(workers()) >= 2 and not ignores_sigint(proc.pid)):
+        time.sleep(0.02)
+    time.sleep(2.0)  # the replays under way
+    assert proc.poll() is None, "the zoom ended before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines == ["droopmpc: interrupted"], err

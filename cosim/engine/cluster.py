@@ -14,6 +14,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -63,10 +65,39 @@ def connect(scheduler: str | None, workers: int | None):
     # A worker whose task raises, or whose heartbeat races the cluster's close,
     # logs a traceback at ERROR; what went wrong reaches the caller (gather
     # raises, a campaign records the task), so only CRITICAL is let through
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           silence_logs=logging.CRITICAL)
+    with _sigint_ignored():  # the workers ignore it from their start
+        # preload: a worker the nanny restarts later runs dask_setup (below)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                               silence_logs=logging.CRITICAL, preload=[__name__])
     return Client(cluster), cluster
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """SIGINT ignored while the block runs: a process started meanwhile inherits
+    SIG_IGN, which Python keeps, so a worker ignores a terminal's Ctrl-C from its
+    first instruction on. A Ctrl-C in these seconds of start-up is lost; the next
+    one stops the command."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def dask_setup(worker) -> None:
+    """Run by every worker process of a LocalCluster at its start (Dask's preload):
+    it ignores SIGINT, also in a worker the nanny restarts later. A Ctrl-C in a
+    terminal reaches the whole process group; the parent stops the run and closes
+    the cluster, which ends the workers, so a worker's own KeyboardInterrupt would
+    only print a traceback over the one line the parent prints."""
+    del worker
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def close(client, cluster) -> None:
@@ -83,6 +114,12 @@ def local(workers: int | None) -> Iterator[Any]:
     client, cluster = connect(None, workers)
     try:
         yield client
+    except BaseException:
+        # the command ends (an interruption, an error its caller reports): the
+        # gathers it leaves behind end in AllExit as the client closes, which
+        # asyncio would log as tracebacks of tasks nobody awaits any more
+        logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+        raise
     finally:
         close(client, cluster)
 
