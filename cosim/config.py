@@ -30,7 +30,7 @@ import pandas as pd
 from controller import MicrogridParameters, ParameterError, SolverSettings
 from controller.registry import Configuration, RegistryError, registry
 from microgrid import PAPER_KEYS, Topology, check_number, paper
-from plant.generate import check_buildable
+from plant.generate import check_buildable, check_names
 from plant.parameters import INPUTS, PlantDynamics, check_microgrid
 from sitedata.data import MicrogridData
 from sitedata.forecast import ForecastSettings
@@ -471,6 +471,7 @@ class ExperimentConfig:
         try:
             check_microgrid(self.topology, self.plant)
             check_buildable(self.topology, self.plant)
+            check_names(self.topology)
             # the MPC's gains and setpoints must be inputs the FMU accepts
             # (key, value, declared input range, input, the end of the range it reaches)
             limits = [("[microgrid] chi_max", mg.chi_max, INPUTS["chi_storage"], "chi_<unit>",

@@ -405,14 +405,26 @@ def n_states(topology: Topology, dynamics: PlantDynamics | None = None) -> int:
     return model.n_states(len(topology.units), len(topology.storage))
 
 
+def check_names(topology: Topology) -> None:
+    """Refuse, in one line, a unit whose signal names collide with another signal's
+    in any plant model (a unit named ``shed`` would make a second ``E_shed``,
+    ``pll`` a second ``mu_pll`` in the detailed plant): a run's names must do for
+    every plant that may replay it."""
+    for m in models.MODELS:
+        try:
+            check_buildable(topology, m.dynamics(), states=False)
+        except ValueError as exc:
+            raise ValueError(f"{exc} (in the {m.name} plant)") from None
+
+
 def check_buildable(topology: Topology, dynamics: PlantDynamics | None = None,
-                    table: _Table | None = None) -> None:
+                    table: _Table | None = None, states: bool = True) -> None:
     """Refuse, in one line, a microgrid whose FMU cannot be generated: more states
-    than the solver holds, or a unit whose signal names collide with another
-    signal's (a unit named ``shed`` would make a second ``p_shed``). ``table``: its
-    variable table, if the caller has built it already."""
+    than the solver holds (unless ``states`` is false), or a unit whose signal names
+    collide with another signal's (a unit named ``shed`` would make a second
+    ``E_shed``). ``table``: its variable table, if the caller has built it already."""
     n = n_states(topology, dynamics)
-    if n > MAX_STATES:
+    if states and n > MAX_STATES:
         model = models.of(dynamics or PlantDynamics())
         u, b, o = model.states
         one = max(k for k in range(1, MAX_STATES + 1) if model.n_states(k, 1) <= MAX_STATES)

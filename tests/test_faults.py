@@ -114,3 +114,54 @@ def test_droopmpc_data_into_an_immutable_folder_is_one_line(tmp_path):
     finally:
         subprocess.run(["chattr", "-i", str(folder)])
     assert "--figure" in line and ("not permitted" in line or "permission denied" in line)
+
+
+# -- microgrids one plant can build and another cannot -------------------------------------
+
+
+def _toml(topology) -> str:
+    from cosim.config import _toml_value
+
+    lines = []
+    for unit in topology.to_tables():
+        lines.append("[[microgrid.unit]]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in unit.items()]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("name", ["pll", "load", "loss", "pcc", "shed"])
+def test_a_unit_name_that_collides_in_either_plant_is_refused_before_a_run(tmp_path, name):
+    """The detailed plant has mu_pll, p_load, E_loss and V_pcc: a battery named so
+    would declare them twice, which a run on the phasor plant did not notice and the
+    zoom then could not build."""
+    from microgrid import paper
+
+    T = paper()
+    B = T.storage[0]
+    from dataclasses import replace
+
+    renamed = type(T)(units=tuple(replace(u, name=name) if u is B else u for u in T.units))
+    cfg = _write(tmp_path / "c.toml", _toml(renamed))
+    out = tmp_path / "run"
+    line = one_error_line(droopmpc("run", "--configuration", "fixed", "--hours", "1",
+                                   "--config", str(cfg), "--out", str(out)))
+    assert "would be declared twice" in line and "rename the unit" in line
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_run_too_large_for_the_detailed_plant_is_refused_by_zoom_in_one_line(tmp_path):
+    """Seven units, three of them batteries: 129 states in the detailed plant, one more
+    than its solver holds; the phasor plant runs it."""
+    from controller.instances import scaled_topology
+
+    cfg = _write(tmp_path / "c.toml", _toml(scaled_topology(4, 3)))
+    run = tmp_path / "run"
+    res = droopmpc("run", "--configuration", "fixed", "--hours", "1", "--config", str(cfg),
+                   "--out", str(run))
+    assert res.returncode == 0, res.stderr
+    out = tmp_path / "z"
+    line = one_error_line(droopmpc("zoom", str(run), "--out", str(out)))
+    assert "the detailed plant of its microgrid cannot be built" in line
+    assert "129 states, more than the FMU's solver holds (128" in line
+    assert not out.exists()

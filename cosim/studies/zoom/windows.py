@@ -9,6 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from plant.generate import check_buildable
+from plant.models import MODELS
+
 from ...analyses.metrics import TRANSIENT_S
 from ...config import ExperimentConfig
 from ...engine.schema import RunSchema, interval_hours
@@ -28,6 +31,12 @@ class ZoomSettings:
         """The intervals to replay, after every check of the settings against the
         run (one line naming the option and its allowed range)."""
         L = cfg.microgrid.interval_s
+        for m in MODELS:  # the zoom replays through every plant model
+            try:
+                check_buildable(cfg.topology, m.dynamics())
+            except ValueError as exc:
+                raise RunFolderError(f"the run cannot be zoomed: the {m.name} plant of its "
+                                     f"microgrid cannot be built: {exc}") from None
         if not (isinstance(self.window, int | float) and 0.0 < self.window <= L):
             raise RunFolderError(f"--window = {self.window!r} must lie in (0, {L:g}] s "
                                  "(the run's MPC interval)")
