@@ -20,6 +20,8 @@ local standard time (a clear day followed by a cloudy one in the NSRDB data).
 
 from __future__ import annotations
 
+import hashlib
+import json
 import tomllib
 from dataclasses import MISSING, asdict, dataclass, field, fields
 from pathlib import Path
@@ -536,8 +538,22 @@ class ExperimentConfig:
 
     @classmethod
     def from_run_folder(cls, path: str | Path) -> ExperimentConfig:
-        """:meth:`from_stored` of the ``config.toml`` in the run folder ``path``."""
-        return cls.from_dict(_load_toml(Path(path) / "config.toml"))
+        """:meth:`from_stored` of the ``config.toml`` in the run folder ``path``,
+        refused if it is not the configuration the run was made with (the SHA-256
+        its ``run.json`` records): every reader of a run reads what made it."""
+        path = Path(path)
+        recorded = _recorded_config_digest(path)
+        if recorded is not None:
+            try:
+                text = (path / "config.toml").read_text(errors="replace")
+            except OSError as exc:
+                raise ConfigError(f"cannot read {path / 'config.toml'}: "
+                                  f"{exc.strerror or exc}") from None
+            if hashlib.sha256(text.encode()).hexdigest() != recorded:
+                raise ConfigError(f"{path / 'config.toml'} was changed after the run was "
+                                  "made (its SHA-256 differs from the one run.json records):"
+                                  " restore it")
+        return cls.from_dict(_load_toml(path / "config.toml"))
 
     def with_hours(self, hours: float | None) -> ExperimentConfig:
         if hours is None:
@@ -568,6 +584,18 @@ class ExperimentConfig:
                 lines.append("\n[[microgrid.unit]]")
                 lines += [f"{k} = {_toml_value(v)}" for k, v in unit.items()]
         return "\n".join(lines) + "\n"
+
+
+def _recorded_config_digest(folder: Path) -> str | None:
+    """The SHA-256 of the configuration a run folder's ``run.json`` records for its
+    run, or None where it records none (a run killed before it wrote one)."""
+    try:
+        st = json.loads((folder / "run.json").read_text())
+    except (OSError, ValueError):
+        return None
+    req = st.get("request") if isinstance(st, dict) else None
+    digest = req.get("config_sha256") if isinstance(req, dict) else None
+    return digest if isinstance(digest, str) else None
 
 
 def _topology(tables: Any, shorthand: dict[str, dict[str, Any]]) -> Topology:

@@ -165,3 +165,47 @@ def test_a_run_too_large_for_the_detailed_plant_is_refused_by_zoom_in_one_line(t
     assert "the detailed plant of its microgrid cannot be built" in line
     assert "129 states, more than the FMU's solver holds (128" in line
     assert not out.exists()
+
+
+# -- a finished run's folder, changed or still being written -------------------------------
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("finished") / "run"
+    res = droopmpc("run", "--configuration", "fixed", "--hours", "1", "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def _copy(run: Path, to: Path) -> Path:
+    shutil.copytree(run, to, ignore=shutil.ignore_patterns(".lock"))
+    return to
+
+
+@pytest.mark.parametrize("cmd", ["zoom", "validate", "plot"])
+def test_every_reader_refuses_a_run_whose_config_was_edited_after_it(finished, tmp_path, cmd):
+    run = _copy(finished, tmp_path / "run")
+    cfg = run / "config.toml"
+    cfg.write_text(cfg.read_text().replace("T_ramp = 5.0", "T_ramp = 0.0"))
+    before = sorted(p.name for p in run.iterdir())
+    args = (cmd, str(run), "--out", str(tmp_path / "z")) if cmd == "zoom" else (cmd, str(run))
+    line = one_error_line(droopmpc(*args))
+    assert "config.toml was changed after the run was made" in line
+    assert sorted(p.name for p in run.iterdir()) == before and not (tmp_path / "z").exists()
+
+
+@pytest.mark.parametrize("cmd", ["zoom", "validate"])
+def test_a_run_still_being_written_is_refused_by_every_reader(finished, tmp_path, cmd):
+    import fcntl
+    import os
+
+    run = _copy(finished, tmp_path / "run")
+    with open(run / ".lock", "a+") as fh:  # a writer at work
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        fh.write(str(os.getpid()))
+        fh.flush()
+        args = ((cmd, str(run), "--out", str(tmp_path / "z")) if cmd == "zoom"
+                else (cmd, str(run)))
+        line = one_error_line(droopmpc(*args))
+    assert f"is in use by PID {os.getpid()}" in line

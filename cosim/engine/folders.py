@@ -283,6 +283,26 @@ class OwnedFolder:
         (self.path / self.MARKER).unlink(missing_ok=True)
 
     # -- the lock --------------------------------------------------------------------
+    def check_not_in_use(self) -> None:
+        """Refuse to read a folder a droopmpc process is writing (it holds the lock),
+        as a writer is refused: a reader would see a run half made. Takes the lock
+        shared for a moment; creates nothing."""
+        try:
+            fh = open(self.path / LOCK)  # noqa: SIM115 (closed below)
+        except FileNotFoundError:
+            return
+        except OSError as exc:
+            raise RunFolderError(io_message(exc, f"cannot read {self.path / LOCK}")) from None
+        with fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+            except BlockingIOError:
+                pid = fh.read().strip() or "?"
+                raise RunFolderError(f"{self.path} is in use by PID {pid} (another droopmpc "
+                                     "process is writing it); wait for it or stop it"
+                                     ) from None
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
     @contextlib.contextmanager
     def locked(self) -> Iterator[OwnedFolder]:
         """Hold the folder's exclusive lock (creating the folder if needed)."""

@@ -190,6 +190,7 @@ def zoom(run: Path, out: Path, settings: ZoomSettings | None = None,
     check_workers(workers)
     folders, _ = runs_in(Path(run))
     for f in folders.values():  # every check before anything is computed or written
+        f.check_not_in_use()
         steps = len(f.read_steps())
         settings.check(ExperimentConfig.from_run_folder(f.path), steps)
     out = new_output_folder(out, "zoom")
