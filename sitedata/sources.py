@@ -25,6 +25,7 @@ naming the file, the key or row, and what is allowed; nothing is guessed:
 from __future__ import annotations
 
 import hashlib
+import io
 import re
 import zoneinfo
 from dataclasses import dataclass, fields
@@ -184,18 +185,31 @@ def file_digest(path: Path) -> str:
     return h.hexdigest()
 
 
-def _table(path: Path, name: str) -> pd.DataFrame:
+# what pandas infers from a file name, for the bytes read from it
+COMPRESSION = {".gz": "gzip", ".bz2": "bz2", ".zip": "zip", ".xz": "xz", ".zst": "zstd"}
+
+
+def _table(path: Path, name: str) -> tuple[pd.DataFrame, str]:
+    """The table of ``path`` and the SHA-256 of exactly the bytes it was parsed
+    from (read once: a file rewritten meanwhile cannot give a digest of one
+    version and values of another)."""
     if not path.is_file():
         raise DataError(f"{name} file {path} does not exist" if not path.exists()
                         else f"{name} file {path} is not a file")
-    if path.stat().st_size == 0:
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise DataError(f"{name} file {path} cannot be read ({exc.strerror or exc})") from None
+    if not raw:
         raise DataError(f"{name} file {path} is empty")
+    digest = hashlib.sha256(raw).hexdigest()
     parquet = path.suffix.lower() in (".parquet", ".pq")
     try:
         if parquet:
-            df = pd.read_parquet(path)
+            df = pd.read_parquet(io.BytesIO(raw))
         else:
-            df = pd.read_csv(path, dtype=str, keep_default_na=False)
+            df = pd.read_csv(io.BytesIO(raw), dtype=str, keep_default_na=False,
+                             compression=COMPRESSION.get(path.suffix.lower()))
     except (UnicodeDecodeError, pd.errors.ParserError, EOFError, OSError) as exc:
         kind = "Parquet" if parquet else "CSV (or gzip-compressed CSV)"
         raise DataError(f"{name} file {path} is not a readable {kind} file "
@@ -211,7 +225,7 @@ def _table(path: Path, name: str) -> pd.DataFrame:
         raise DataError(f"{name} file {path} has a header but no rows")
     if len(df) < 2:
         raise DataError(f"{name} file {path} has one row; a series needs two or more")
-    return df
+    return df, digest
 
 
 def _times(col: pd.Series, src: Source, name: str, path: Path) -> tuple[pd.DatetimeIndex, str]:
@@ -318,7 +332,7 @@ def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -
     path = Path(src.file)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path
-    df = _table(path, name)
+    df, digest = _table(path, name)
     cols = [src.time_column, src.value_column, *src.extra_columns.values()]
     missing = [c for c in cols if c not in df.columns]
     if missing:
@@ -403,7 +417,7 @@ def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -
     shift = {"instant": 0, "start": 1, "end": -1}[src.stamp]
     if shift:
         grid = grid + shift * step / 2
-    return Samples(grid, values, extra_full, step, zone, filled, clipped, file_digest(path))
+    return Samples(grid, values, extra_full, step, zone, filled, clipped, digest)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

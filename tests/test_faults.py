@@ -209,3 +209,66 @@ def test_a_run_still_being_written_is_refused_by_every_reader(finished, tmp_path
                 else (cmd, str(run)))
         line = one_error_line(droopmpc(*args))
     assert f"is in use by PID {os.getpid()}" in line
+
+
+# -- a data file that changes while a campaign runs ----------------------------------------
+
+
+@pytest.mark.slow
+def test_a_data_file_rewritten_during_a_campaign_is_never_mixed_into_it(tmp_path):
+    """The load file is rewritten once the first task is done: no later task runs on
+    the new file (they fail naming it), every complete run records the first file's
+    digest, --resume refuses until the file is restored, then finishes."""
+    import gzip
+    import sys
+    import time
+
+    import pandas as pd
+
+    load = tmp_path / "load.csv"
+    original = gzip.decompress((ROOT / "data" / "simbench_l0_load_15min.csv.gz").read_bytes())
+    load.write_bytes(original)
+    cfg = _write(tmp_path / "c.toml", f"""[campaign]
+start = "2012-05-16 06:00"
+windows = 2
+window_hours = 1.5
+stride_hours = 30.0
+configurations = ["adaptive", "fixed"]
+
+[data.load]
+file = "{load}"
+time_column = "time"
+time_zone = "Europe/Berlin"
+value_column = "L0-A"
+scale = 2.7
+align = "day_of_year"
+""")
+    out = tmp_path / "camp"
+    cmd = [sys.executable, "-m", "cosim.cli", "campaign", "--config", str(cfg), "--out",
+           str(out), "--workers", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not any(
+            json.loads(f.read_text()).get("status") == "complete"
+            for f in out.glob("runs/*/*/run.json")):
+        time.sleep(0.05)
+    df = pd.read_csv(load, dtype=str)
+    df["L0-A"] = (df["L0-A"].astype(float) * 1.15).map(repr)
+    df.to_csv(load, index=False)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 1, err  # tasks failed, named
+    first = json.loads((out / "campaign.json").read_text())["request"]["data_sha256"]
+    runs = [json.loads(f.read_text()) for f in out.glob("runs/*/*/run.json")]
+    complete = [r for r in runs if r.get("status") == "complete"]
+    assert complete and all(r["request"]["data_sha256"] == first for r in complete)
+    win = pd.read_csv(out / "windows.csv")
+    failed = win[win["status"] != "complete"]
+    assert len(failed) >= 1
+    assert failed["error"].str.contains("changed since the campaign started").all()
+    line = one_error_line(droopmpc("campaign", "--out", str(out), "--resume", "--workers", "1",
+                                   "--quiet"))
+    assert f"the [data.load] file {load} changed since the campaign started" in line
+    load.write_bytes(original)
+    res = droopmpc("campaign", "--out", str(out), "--resume", "--workers", "1", "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert (pd.read_csv(out / "windows.csv")["status"] == "complete").all()

@@ -51,7 +51,8 @@ def _origin(data: MicrogridData, name: str) -> tuple[str, str, int, int]:
         zone = {"[data.pv]": "UTC-07:00", "[data.load]": "UTC+01:00 (day of year)"}[name]
         return shipped, zone, 0, 0
     src = data.pv_source if name == "[data.pv]" else data.load_source
-    return src.file, s.time_zone, s.filled, s.clipped
+    # the digest a run records of the bytes it read (run.json's data_sha256)
+    return f"{src.file} (SHA-256 {s.sha256[:16]})", s.time_zone, s.filled, s.clipped
 
 
 def check_figure(figure: Path) -> None:

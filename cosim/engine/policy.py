@@ -91,11 +91,19 @@ def plant_of(plant: PlantFactory | None) -> PlantFactory | type[FMUFactory]:
     return plant if plant is not None else FMUFactory
 
 
-def request(cfg: ExperimentConfig, configuration: str, plant: PlantFactory | None = None) -> dict:
-    """What a run folder's results depend on, as stored in run.json."""
+def request(cfg: ExperimentConfig, configuration: str, plant: PlantFactory | None = None,
+            read: dict | None = None) -> dict:
+    """What a run folder's results depend on, as stored in run.json. ``read``: what
+    the run read of its data files (:meth:`sitedata.data.MicrogridData.summary`),
+    whose digests are of the very bytes its series came from; without it, the
+    files' digests now."""
     text = cfg.to_toml()
+    digests = cfg.data.digests()
+    if read:
+        digests = {name: read[name]["sha256"] if name in read else d
+                   for name, d in digests.items()}
     return dict(gains=configuration, hours=cfg.run.hours, config_sha256=sha256_text(text),
-                **plant_of(plant).identity(), config=text, data_sha256=cfg.data.digests())
+                **plant_of(plant).identity(), config=text, data_sha256=digests)
 
 
 def config_differences(old: ExperimentConfig, new: ExperimentConfig,
@@ -260,7 +268,7 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, configurati
         folder.cut_to_checkpoint(verified[0] if verified else None)
         if cfg.run.hours != st["request"]["hours"]:
             ext = st.get("hours_history", [st["request"]["hours"]])
-            folder.set_status(request=request(cfg, configuration, plant),
+            folder.set_status(request=request(cfg, configuration, plant, data),
                               hours_history=[*ext, cfg.run.hours])
         atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
         if not (folder.path / "provenance.json").is_file():  # killed before it was written
@@ -274,7 +282,7 @@ def begin(folder: RunFolder, st: dict | None, cfg: ExperimentConfig, configurati
         folder.remove_own_files()
     folder.may_write(*RUN_FILES)
     folder.set_status(status="running", gains=configuration, steps=cfg.steps, steps_done=0,
-                      request=request(cfg, configuration, plant), files=list(RUN_FILES))
+                      request=request(cfg, configuration, plant, data), files=list(RUN_FILES))
     atomic_write(folder.path / "config.toml", cfg.to_toml().encode())
     folder.write_json("provenance.json", provenance(cfg, plant, configuration, data))
     return None

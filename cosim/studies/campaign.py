@@ -44,6 +44,8 @@ from pathlib import Path
 
 import matplotlib
 
+from sitedata.sources import DataError
+
 from ..analyses.plots import plot_campaign, plot_reliability
 from ..analyses.report import write_metrics
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
@@ -108,13 +110,19 @@ def _task_state(folder: RunFolder, cfg: ExperimentConfig, configuration: str) ->
 
 
 # -- the task, as a worker runs it ------------------------------------------------------
-def run_task(config_toml: str, configuration: str, folder: str) -> dict:
+def run_task(config_toml: str, configuration: str, folder: str,
+             data_sha256: dict[str, str] | None = None) -> dict:
     """Run (or resume, or reuse) one task's run folder; never raises for a run that
     fails: returns ``{"status": "complete", "metrics": {...}}`` or
-    ``{"status": "failed", "error": "..."}``. Executed on a Dask worker."""
+    ``{"status": "failed", "error": "..."}``. Executed on a Dask worker.
+    ``data_sha256``: the data files' digests the campaign started with; a task
+    whose files differ, before its run or in what its run read, fails naming
+    the file, so a campaign never mixes two versions of a file."""
     matplotlib.use("Agg")
     try:
         cfg = ExperimentConfig.from_dict(tomllib.loads(config_toml))
+        if data_sha256 is not None:
+            check_data_unchanged(data_sha256, cfg.data.digests(), cfg)
         f = RunFolder(folder)
         state = _task_state(f, cfg, configuration)
         if state == "incomplete":
@@ -128,11 +136,28 @@ def run_task(config_toml: str, configuration: str, folder: str) -> dict:
             loop.run(cfg, configuration, folder, finish=write_metrics)
         elif state == "outputs":  # the tables are whole: their metrics again
             write_metrics(f, cfg)
+        if data_sha256 is not None:  # what the run itself read
+            read = ((f.status() or {}).get("request") or {}).get("data_sha256") or {}
+            check_data_unchanged(data_sha256, read, cfg)
         metrics = json.loads((Path(folder) / "metrics.json").read_text())
         return {"status": "complete", "metrics": metrics, "error": ""}
     except Exception as exc:  # noqa: BLE001 (recorded in windows.csv; the others go on)
         msg = str(exc) if isinstance(exc, USER_ERRORS) else f"{type(exc).__name__}: {exc}"
         return {"status": "failed", "metrics": None, "error": " ".join(msg.split())[:500]}
+
+
+def check_data_unchanged(started: dict[str, str], now: dict[str, str],
+                         cfg: ExperimentConfig) -> None:
+    """Refuse data files whose digests differ from those the campaign started with
+    (one line naming the first)."""
+    for name, digest in started.items():
+        if name in now and now[name] != digest:
+            path = cfg.data.files().get(name, name)
+            state = "is missing" if now[name] == "missing" else "changed"
+            raise DataError(f"the {name} file {path} {state} since the campaign started "
+                            "(SHA-256 differs from campaign.json): a campaign never mixes "
+                            "two versions of a file; restore it and --resume, or start "
+                            "another campaign")
 
 
 # -- the campaign, as the client runs it ----------------------------------------------
@@ -169,6 +194,9 @@ def _check_request(cfg: ExperimentConfig, folder: CampaignFolder, resume: bool
                              f"{st.get('status')}); continue or re-check it with --resume, "
                              "or use another --out")
     old = stored_config(folder, st)
+    recorded = (st.get("request") or {}).get("data_sha256")
+    if isinstance(recorded, dict):
+        check_data_unchanged(recorded, old.data.digests(), old)
     diff = config_differences(old, cfg, label="campaign", ignore=(
         *(f"campaign.{k}" for k in MAY_CHANGE), *NOT_USED))
     if diff:
@@ -219,9 +247,12 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
             stop.check()
             with folder.locked():
                 folder.may_write(*CAMPAIGN_FILES)
+                started = (((st or {}).get("request") or {}).get("data_sha256")
+                           or cfg.data.digests())
                 folder.set_status(status="running", error=None, files=list(CAMPAIGN_FILES),
                                   request={"config": cfg.to_toml(),
-                                           "config_sha256": sha256_text(cfg.to_toml())},
+                                           "config_sha256": sha256_text(cfg.to_toml()),
+                                           "data_sha256": started},
                                   tasks=len(todo))
                 outcomes: dict[Task, dict] = {}
                 for t in todo:  # complete for the same request: read, never recomputed
@@ -293,11 +324,13 @@ def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dic
             f"lost the Dask scheduler (the client is {client.status}); every finished run "
             "is kept: start a scheduler and continue with --resume")
 
+    started = (json.loads((root / "campaign.json").read_text()).get("request") or {}
+               ).get("data_sha256")
     try:
         for t in pending:
             key = f"droopmpc-{t.configuration}-{t.stamp}-{sha256_text(texts[t.start])[:12]}"
             futures[client.submit(run_task, texts[t.start], t.configuration,
-                                  str(root / t.folder), key=key, pure=False)] = t
+                                  str(root / t.folder), started, key=key, pure=False)] = t
         done_before = total - len(pending)
         t_run = time.perf_counter()
         n_done, shown = 0, (-1, 0.0)
