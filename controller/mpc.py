@@ -55,6 +55,9 @@ PATHS = ("optimal", "time_limit", "work_limit", "soft", "shifted", "heuristic")
 
 
 def _vector(name: str, value, J: int, lo: float = 0.0) -> np.ndarray:
+    given = np.asarray(value, dtype=object).ravel()
+    if any(isinstance(v, bool | np.bool_) for v in given):  # a bound is no True
+        raise ParameterError(f"{name} must be a sequence of {J} numbers, not booleans")
     try:
         arr = np.asarray(value, dtype=float).ravel()
     except (TypeError, ValueError):

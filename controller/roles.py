@@ -162,8 +162,9 @@ def checked_state(T: Topology, state: Mapping[str, Any]) -> dict[str, dict[str, 
             if s.integer:
                 if v not in (0, 1, True, False):
                     raise ParameterError(f"{name} = {v!r} must be 0 or 1")
-            elif not (isinstance(v, int | float | np.floating) and math.isfinite(v)
-                      and v >= s.lo and (s.hi is None or v <= s.hi)):
+            elif isinstance(v, bool | np.bool_) or not (
+                    isinstance(v, int | float | np.floating) and math.isfinite(v)
+                    and v >= s.lo and (s.hi is None or v <= s.hi)):  # True is no SoC
                 hi = "" if s.hi is None else f" and <= {s.hi:g}"
                 raise ParameterError(f"{name} = {v!r} must be a finite number >= {s.lo:g}"
                                      f"{hi} {s.unit}")

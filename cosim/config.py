@@ -137,6 +137,16 @@ class DataSettings:
             for name, cls in self.TABLES.items():
                 object.__setattr__(self, name, _table(f"data.{name}", cls,
                                                       getattr(self, name)))
+            if self.pv_system is not None and self.pv is not None and not (
+                    self.pv.quantity == "irradiance" and self.pv.model == "pvwatts"):
+                # a PV power file: only where the plant is (the forecasts' night mask)
+                unused = [f.name for f in fields(PVSystem) if f.default is not MISSING
+                          and f.name != "altitude"
+                          and getattr(self.pv_system, f.name) != f.default]
+                if unused:
+                    raise DataError(f"[data.pv_system] {', '.join(unused)}: read only for "
+                                    "irradiance with model = \"pvwatts\"; for [data.pv] "
+                                    "power only latitude, longitude and altitude are read")
         except DataError as exc:
             raise ConfigError(str(exc)) from None
         # the shipped series' own factors would be ignored beside a user's series
@@ -167,10 +177,15 @@ class DataSettings:
 
 
 def open_data(d: DataSettings) -> MicrogridData:
-    """The series of ``[data]``, read and checked (files are opened here)."""
-    return MicrogridData(start=d.start, load_scale=d.load_scale, p_PV_peak=d.p_PV_peak,
+    """The series of ``[data]``, read and checked (files are opened here): also that
+    every value is one the plant's inputs take, so that no run starts to fail in
+    the FMU hours later."""
+    data = MicrogridData(start=d.start, load_scale=d.load_scale, p_PV_peak=d.p_PV_peak,
                          pv_source=d.pv, load_source=d.load, pv_system=d.pv_system,
                          base_kW=d.base_kW, utc_offset=d.utc_offset)
+    data.check_peak(data.pv_signal, INPUTS["w_PV"].hi, "the available PV power w_PV")
+    data.check_peak(data.load_signal, INPUTS["w_L"].hi, "the load w_L")
+    return data
 
 
 def _table(where: str, cls: type, value: Any) -> Any:

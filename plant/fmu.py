@@ -172,8 +172,7 @@ class FMUPlant:
             var = self._lookup(name, allowed)
             vrs, vals = by_type.setdefault(var.type, ([], []))
             vrs.append(var.vr)
-            vals.append(bool(value) if var.type == "Boolean" else
-                        int(value) if var.type == "Integer" else float(value))
+            vals.append(_value(name, var.type, value))
         for typ, (vrs, vals) in by_type.items():
             setter = getattr(self._fmu, f"set{typ}")
             self._call(f"fmi2Set{typ}", setter, vrs, vals)
@@ -368,6 +367,24 @@ class FMUPlant:
     def __del__(self):
         with contextlib.suppress(Exception):
             self.close()
+
+
+def _value(name: str, typ: str, value):
+    """``value`` as the FMI type of the variable ``name``; refused (PlantError, one
+    line) where it is not one: a Boolean takes True, False, 0 or 1 (bool("off") is
+    True), a Real or an Integer no boolean (True is not a power of 1 pu)."""
+    if typ == "Boolean":
+        if isinstance(value, bool | np.bool_) or (isinstance(value, int | float | np.number)
+                                                  and value in (0, 1)):  # a table's 1.0
+            return bool(value)
+        raise PlantError(f"{name} = {value!r} must be True or False (or 0 or 1)")
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
+        raise PlantError(f"{name} = {value!r} must be a number")
+    if typ == "Integer":
+        if float(value) != int(value):
+            raise PlantError(f"{name} = {value!r} must be an integer")
+        return int(value)
+    return float(value)
 
 
 def _check_instance_name(name) -> None:

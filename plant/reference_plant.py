@@ -171,6 +171,8 @@ class ReferencePlant(Sweeps):
                 (self._u if symbol == "u" else self._chi)[i] = v
             elif symbol == "delta" and unit in self._names and self._switch[
                     self._names.index(unit)]:
+                if not (isinstance(value, bool | np.bool_) or value in (0, 1)):
+                    raise PlantError(f"{name} = {value!r} must be True or False (or 0 or 1)")
                 self._delta[self._names.index(unit)] = bool(value)
             else:
                 raise PlantError(f"the plant has no input {name!r}; inputs are "

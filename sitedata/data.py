@@ -268,6 +268,25 @@ class MicrogridData:
         else:
             self.load_signal = self._signal(load_samples, self.load_source, "[data.load]")
 
+    def check_peak(self, signal: Signal, limit: float, what: str) -> None:
+        """Refuse a series whose largest value in pu exceeds ``limit`` (what the plant
+        accepts as ``what``), naming the file, its row and the likely causes."""
+        pu = signal.to_pu(signal.y)
+        i = int(np.argmax(pu))
+        if not pu[i] > limit:
+            return
+        when = pd.Timestamp(signal.t[i], unit="s")
+        s = self.sources.get(signal.name)
+        src = self.pv_source if signal.name == "[data.pv]" else self.load_source
+        if s is not None and s.rows is not None and s.rows[i] >= 0 and src is not None:
+            where = f"{Path(src.file).name} row {int(s.rows[i]) + 1} ({when:%Y-%m-%d %H:%M})"
+        else:
+            where = f"{when:%Y-%m-%d %H:%M}"
+        raise DataError(f"{signal.name}: {where} is {pu[i]:.6g} pu after its unit, scale "
+                        f"and [data] base_kW = {self.base_kW:g}; the plant takes {what} in "
+                        f"[0, {limit:g}] pu. Is the file's unit right (a file in W declared "
+                        "kW is 1000 times too large), and base_kW the study's base power?")
+
     # -- the series ---------------------------------------------------------------------
     def _shipped_pv(self) -> None:
         g = _read(Path(self.data_dir) / GHI_FILE, ("ghi_W_m2", "ghi_clear_W_m2"))
@@ -329,6 +348,10 @@ class MicrogridData:
 
     def _user_pv(self, s: Samples) -> None:
         src, name = self.pv_source, "[data.pv]"
+        if self.pv_system is not None:  # the file's own values against the sun there
+            why = pvmodel.sun_mismatch(s.times, s.values, self.pv_system)
+            if why:
+                raise DataError(f"{name}: {Path(src.file).name}: {why}")
         if src.quantity == "irradiance" and src.model == "pvwatts":
             if self.pv_system is None:
                 raise DataError("[data.pv] model = \"pvwatts\" needs a [data.pv_system] "
@@ -338,7 +361,7 @@ class MicrogridData:
                                      ex.get("temperature"), ex.get("wind"), ex.get("dni"),
                                      ex.get("dhi"))
             s = Samples(s.times, power, ex, s.step, s.time_zone, s.filled, s.clipped,
-                        s.sha256)
+                        s.sha256, s.rows)
         self.pv_signal = self._signal(s, src, name)
         mask = None
         if "clear_sky" in s.extra:

@@ -87,3 +87,46 @@ def sun_up(times: pd.DatetimeIndex, system: PVSystem) -> np.ndarray:
     PV series without clear-sky irradiance (the forecasts set PV to zero where it is 0)."""
     zenith, _ = solar_zenith(times, system)
     return np.maximum(np.cos(np.radians(zenith)), 0.0)
+
+
+def sun_mismatch(times: pd.DatetimeIndex, values: np.ndarray, system: PVSystem) -> str | None:
+    """Why a PV series (irradiance or power) cannot belong to the site of ``system``
+    at ``times``, or None: more than NIGHT_SHARE of its energy falls while the sun
+    is below the horizon there. The message names the shift of its daily profile
+    against the sun's and what it most likely is: timestamps in another zone than
+    they say, or a longitude of the wrong sign."""
+    zenith, _ = solar_zenith(times, system)
+    y = np.nan_to_num(np.maximum(np.asarray(values, dtype=float), 0.0))
+    total = y.sum()
+    if not total > 0:
+        return None
+    night = float(y[zenith > 92.0].sum() / total)  # below -2 deg: no twilight doubt
+    if night <= NIGHT_SHARE:
+        return None
+    # the shift of the series' daily profile against the sun's: the difference of
+    # their centres on the 24-h circle (weighted by energy and by cos zenith)
+    utc = times.tz_convert("UTC")
+    angle = 2.0 * np.pi * (utc.hour + utc.minute / 60.0).to_numpy() / 24.0
+    sun = np.maximum(np.cos(np.radians(zenith)), 0.0)
+    centre = np.angle(np.sum(y * np.exp(1j * angle)))
+    sun_centre = np.angle(np.sum(sun * np.exp(1j * angle)))
+    shift = float(np.angle(np.exp(1j * (centre - sun_centre)))) * 24.0 / (2.0 * np.pi)
+    lon_shift = 2.0 * system.longitude / 15.0  # the shift a longitude of the wrong sign gives
+    lon_shift = (lon_shift + 12.0) % 24.0 - 12.0
+    if abs(shift - lon_shift) <= 1.0 and abs(lon_shift) >= 2.0:
+        likely = (f"the longitude {system.longitude:g} has the wrong sign? "
+                  f"({-system.longitude:g} puts the sun where the series has it)")
+    else:
+        likely = ("its timestamps are in another zone than they say? (local times stamped "
+                  "UTC, or the wrong time_zone)")
+    return (f"{night:.0%} of its energy falls while the sun is below the horizon at "
+            f"latitude {system.latitude:g}, longitude {system.longitude:g}; its daily "
+            f"profile is {abs(shift):.1f} h {'later' if shift > 0 else 'earlier'} than the "
+            "sun's "
+            f"there: {likely}")
+
+
+# the share of a PV series' energy that may fall while the sun is down (a stamp at
+# an interval's start or end, a sensor's offset): far below what a wrong zone or a
+# wrong longitude gives (a third or more)
+NIGHT_SHARE = 0.05

@@ -139,13 +139,17 @@ class Source:
                f"must be one of {', '.join(ALIGNS)}")
         _check(self.model in PV_MODELS, where, "model", self.model,
                f"must be one of {', '.join(PV_MODELS)}")
-        irr_only = ("model", "clear_sky_column", "temperature_column", "wind_column",
-                    "dni_column", "dhi_column")
+        irr_only = ("model", "p_peak", "clear_sky_column", "temperature_column",
+                    "wind_column", "dni_column", "dhi_column")
         if self.quantity != "irradiance":
             for key in irr_only:
                 v, d = getattr(self, key), next(f.default for f in fields(self) if f.name == key)
                 _check(v == d, where, key, v, "applies to irradiance only "
                        "(quantity = \"irradiance\")")
+        if self.quantity == "irradiance" and self.model != "linear" and self.p_peak != 4.0:
+            raise DataError(f"[{where}] p_peak = {self.p_peak!r} is read by model = "
+                            "\"linear\" only (the PV rating at 1000 W/m^2); model = "
+                            f"{self.model!r} takes the plant's [data.pv_system]: remove it")
         if self.model != "pvwatts":
             for key in ("temperature_column", "wind_column", "dni_column", "dhi_column"):
                 _check(getattr(self, key) == "", where, key, getattr(self, key),
@@ -175,6 +179,7 @@ class Samples:
     filled: int             # samples filled across gaps (NaN cells and missing rows)
     clipped: int            # PV values below zero set to zero
     sha256: str
+    rows: np.ndarray | None = None  # the file's data row (0: the first) of each sample, -1: filled
 
 
 def file_digest(path: Path) -> str:
@@ -327,6 +332,31 @@ def _numbers(col: pd.Series, name: str, path: Path, column: str) -> np.ndarray:
     return vals.to_numpy(dtype=float)
 
 
+# what weather can be, with some room (records: 1.4 kW/m^2 of GHI under cloud
+# enhancement, -89 and +57 deg C, 113 m/s gusts): a value beyond is a unit or a
+# column mistake, not weather
+PHYSICAL = {
+    "ghi": (-50.0, 1600.0, "W/m2", "a global horizontal irradiance"),
+    "clear_sky": (0.0, 1600.0, "W/m2", "a clear-sky irradiance"),
+    "dni": (-50.0, 1600.0, "W/m2", "a beam irradiance"),
+    "dhi": (-50.0, 1000.0, "W/m2", "a diffuse irradiance"),
+    "temperature": (-90.0, 70.0, "deg C", "an air temperature"),
+    "wind": (0.0, 100.0, "m/s", "a wind speed"),
+}
+
+
+def _physical(values: np.ndarray, role: str, name: str, path: Path, column: str) -> None:
+    lo, hi, unit, what = PHYSICAL[role]
+    bad = np.flatnonzero(np.isfinite(values) & ((values < lo) | (values > hi)))
+    if len(bad):
+        i = int(bad[0])
+        hint = {"temperature": " (in tenths of a degree, as TMY2 stores it, or in kelvin?)",
+                "ghi": " (in another unit than W/m2?)", "wind": " (in km/h?)"}.get(role, "")
+        raise DataError(f"{name}: {path.name} column {column!r} row {i + 1} holds "
+                        f"{values[i]:g} {unit}, outside [{lo:g}, {hi:g}] {unit}, the range of "
+                        f"{what}{hint}; {len(bad)} value(s) are outside it")
+
+
 def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -> Samples:
     """The checked samples of ``src`` (``name``: ``[data.pv]`` or ``[data.load]``)."""
     path = Path(src.file)
@@ -342,6 +372,10 @@ def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -
     times, zone = _times(df[src.time_column], src, name, path)
     y = _numbers(df[src.value_column], name, path, src.value_column)
     extra = {r: _numbers(df[c], name, path, c) for r, c in src.extra_columns.items()}
+    if src.quantity == "irradiance":
+        _physical(y, "ghi", name, path, src.value_column)
+    for role, col in src.extra_columns.items():
+        _physical(extra[role], role, name, path, col)
     for arr, col in ((y, src.value_column), *((extra[r], c) for r, c in
                                                src.extra_columns.items())):
         if np.isinf(arr).any():
@@ -373,6 +407,8 @@ def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -
     n = int(k[-1]) + 1
     full = np.full(n, np.nan)
     full[k] = y
+    rows = np.full(n, -1)
+    rows[k] = np.arange(len(k))
     extra_full = {}
     for r, arr in extra.items():
         extra_full[r] = np.full(n, np.nan)
@@ -384,7 +420,7 @@ def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -
         raise DataError(f"{name}: {path.name} column {src.value_column!r} has no values")
     first, last = int(ok.argmax()), n - 1 - int(ok[::-1].argmax())
     sl = slice(first, last + 1)
-    full, ok = full[sl], ok[sl]
+    full, ok, rows = full[sl], ok[sl], rows[sl]
     extra_full = {r: a[sl] for r, a in extra_full.items()}
     grid = pd.DatetimeIndex(pd.to_datetime(ns[0] + (first + np.arange(len(full))) * step_ns,
                                            unit="ns", utc=True)).tz_convert(times.tz)
@@ -417,7 +453,7 @@ def read(src: Source, name: str, base_kW: float, base_dir: Path | None = None) -
     shift = {"instant": 0, "start": 1, "end": -1}[src.stamp]
     if shift:
         grid = grid + shift * step / 2
-    return Samples(grid, values, extra_full, step, zone, filled, clipped, digest)
+    return Samples(grid, values, extra_full, step, zone, filled, clipped, digest, rows)
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

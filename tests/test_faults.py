@@ -272,3 +272,154 @@ align = "day_of_year"
     res = droopmpc("campaign", "--out", str(out), "--resume", "--workers", "1", "--quiet")
     assert res.returncode == 0, res.stderr
     assert (pd.read_csv(out / "windows.csv")["status"] == "complete").all()
+
+
+# -- data no one would mean ------------------------------------------------------------------
+
+GREENSBORO = ROOT / "examples" / "greensboro.toml"
+TMY = ROOT / "data" / "tmy3_greensboro_hourly.csv.gz"
+
+
+def _site(tmp_path: Path, table: str | None = None, replace: dict | None = None) -> Path:
+    """examples/greensboro.toml with its files absolute, ``replace``'s texts swapped
+    and the weather ``table`` (a CSV text) in place of the TMY3 file."""
+    text = _without_campaign(GREENSBORO.read_text().replace('"../data/', f'"{ROOT / "data"}/'))
+    if table is not None:
+        (tmp_path / "weather.csv").write_text(table)
+        text = text.replace(str(TMY), str(tmp_path / "weather.csv"))
+    for a, b in (replace or {}).items():
+        assert a in text, a
+        text = text.replace(a, b)
+    return _write(tmp_path / "site.toml", text)
+
+
+def _without_campaign(text: str) -> str:
+    """The example's [campaign] table dropped: run and data would note it is unused."""
+    out, skip = [], False
+    for line in text.splitlines(keepends=True):
+        if line.startswith("["):
+            skip = line.strip() == "[campaign]"
+        if not skip:
+            out.append(line)
+    return "".join(out)
+
+
+def _weather(edit) -> str:
+    import gzip
+    import io
+
+    import pandas as pd
+
+    df = pd.read_csv(io.BytesIO(gzip.decompress(TMY.read_bytes())), dtype=str)
+    edit(df)
+    return df.to_csv(index=False)
+
+
+def _refused_before_a_run(tmp_path: Path, cfg: Path) -> str:
+    out = tmp_path / "run"
+    line = one_error_line(droopmpc("run", "--configuration", "fixed", "--hours", "1",
+                                   "--config", str(cfg), "--out", str(out)))
+    assert not out.exists()
+    assert one_error_line(droopmpc("data", "--config", str(cfg))) == line
+    return line
+
+
+def test_the_sites_own_weather_passes_the_sun_check(tmp_path):
+    res = droopmpc("data", "--config", str(_site(tmp_path)))
+    assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.parametrize("hours", [5, 7])
+def test_weather_stamped_utc_that_is_local_time_is_refused_naming_the_zone(tmp_path, hours):
+    """Local standard time (UTC-5) written as UTC, or shifted by two more hours (a
+    UTC-7 site's file): the sun would set while the file has its noon."""
+    import pandas as pd
+
+    def restamp(df):
+        t = pd.to_datetime(df["time"]).dt.tz_convert("UTC") - pd.Timedelta(hours=hours)
+        df["time"] = t.dt.strftime("%Y-%m-%dT%H:%M:%S+00:00")
+
+    line = _refused_before_a_run(tmp_path, _site(tmp_path, _weather(restamp)))
+    assert "falls while the sun is below the horizon" in line
+    assert f"{hours:.1f} h earlier than the sun's" in line and "another zone" in line
+
+
+def test_a_longitude_of_the_wrong_sign_is_refused_naming_it(tmp_path):
+    cfg = _site(tmp_path, replace={"longitude = -79.95": "longitude = 79.95"})
+    line = _refused_before_a_run(tmp_path, cfg)
+    assert "the longitude 79.95 has the wrong sign? (-79.95 puts the sun" in line
+
+
+@pytest.mark.parametrize("column, value, expected", [
+    ("temp_air_C", "339", "339 deg C, outside [-90, 70] deg C, the range of an air "
+                          "temperature (in tenths of a degree"),
+    ("temp_air_C", "1000", "1000 deg C, outside [-90, 70]"),
+    ("ghi_W_m2", "2500", "2500 W/m2, outside [-50, 1600] W/m2, the range of a global"),
+    ("wind_m_s", "150", "150 m/s, outside [0, 100] m/s, the range of a wind speed"),
+])
+def test_weather_outside_what_weather_can_be_is_refused_with_its_row(tmp_path, column, value,
+                                                                      expected):
+    def spoil(df):
+        df.loc[4000, column] = value
+
+    line = _refused_before_a_run(tmp_path, _site(tmp_path, _weather(spoil)))
+    assert f"weather.csv column {column!r} row 4001 holds {expected}" in line
+
+
+@pytest.mark.parametrize("table, extra, key", [
+    ("data.load", "p_peak = 2.0\n", "p_peak"),
+    ("data.pv", "p_peak = 2.0\n", "p_peak"),
+])
+def test_a_key_the_source_does_not_read_is_refused(tmp_path, table, extra, key):
+    """p_peak rates a linear irradiance model: on a load or a pvwatts source it was
+    read by nothing."""
+    text = _without_campaign(GREENSBORO.read_text().replace('"../data/', f'"{ROOT / "data"}/'))
+    text = text.replace(f"[{table}]\n", f"[{table}]\n{extra}", 1)
+    line = _refused_before_a_run(tmp_path, _write(tmp_path / "c.toml", text))
+    assert f"[{table}] {key} = 2.0" in line and ("irradiance" in line or "linear" in line)
+
+
+def test_a_load_the_plant_cannot_take_is_refused_naming_the_file_and_row(tmp_path):
+    import gzip
+    import io
+
+    import pandas as pd
+
+    raw = gzip.decompress((ROOT / "data" / "simbench_l0_load_15min.csv.gz").read_bytes())
+    df = pd.read_csv(io.BytesIO(raw), dtype=str)
+    df.loc[100, "L0-A"] = "1e6"
+    df.to_csv(tmp_path / "load.csv", index=False)
+    cfg = _write(tmp_path / "c.toml", f"""[data.load]
+file = "{tmp_path / 'load.csv'}"
+time_column = "time"
+time_zone = "Europe/Berlin"
+value_column = "L0-A"
+scale = 2.7
+align = "day_of_year"
+""")
+    line = _refused_before_a_run(tmp_path, cfg)
+    assert "load.csv row 101" in line and "the plant takes the load w_L in [0, 100] pu" in line
+
+
+def test_a_base_power_that_makes_pv_unrunnable_is_refused(tmp_path):
+    cfg = _site(tmp_path, replace={"[data]\n": "[data]\nbase_kW = 0.001\n"})
+    line = _refused_before_a_run(tmp_path, cfg)
+    assert "base_kW = 0.001" in line and "w_PV in [0, 100] pu" in line
+
+
+def test_booleans_are_no_numbers_in_the_python_api(fmu_path):
+    import numpy as np
+
+    from controller import MinmaxMPC, ParameterError
+    from plant import FMUPlant, PlantError
+
+    bounds = dict(w_PV_low=np.zeros(6), w_PV_high=np.ones(6), w_L_low=np.ones(6),
+                  w_L_high=np.ones(6))
+    with pytest.raises(ParameterError, match="x0 = True must be a finite number"):
+        MinmaxMPC().solve(x0=True, delta_prev=1, **bounds)
+    with pytest.raises(ParameterError, match="w_L_high must be a sequence of 6 numbers, not"):
+        MinmaxMPC().solve(x0=1.0, delta_prev=1, **{**bounds, "w_L_high": [True] * 6})
+    with pytest.raises(PlantError, match="w_L = True must be a number"):
+        FMUPlant(fmu_path, inputs=dict(w_L=True))
+    with pytest.raises(PlantError, match="delta_F = 'off' must be True or False"):
+        FMUPlant(fmu_path, inputs=dict(delta_F="off"))
