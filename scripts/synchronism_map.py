@@ -20,6 +20,7 @@ with the command, commit, date and machine, as docs/plant.md shows it.
 from __future__ import annotations
 
 import datetime
+import os
 import platform
 import subprocess
 import sys
@@ -69,8 +70,8 @@ def main() -> int:
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip() or "unknown"
     print(f"Made by `python scripts/synchronism_map.py` at {commit}, "
-          f"{datetime.date.today()}, on {platform.machine()} {platform.system()} "
-          f"({platform.processor() or 'cpu'}).\n")
+          f"{datetime.date.today()}, on {platform.machine()} {platform.system()}, "
+          f"{os.cpu_count()} cores.\n")
     print("| X (pu) | phasor, started | phasor, stepped | detailed, started | "
           "detailed, stepped |")
     print("|---:|---:|---:|---:|---:|")
