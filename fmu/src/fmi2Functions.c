@@ -68,6 +68,12 @@ static const char *const phase_names[] = {"instantiated", "initialization mode",
 #define MASK_fmi2DoStep IN(ST_STEP)
 #define MASK_fmi2GetStatus (IN(ST_STEP) | IN(ST_FAILED) | IN(ST_TERMINATED))
 
+/* The link of a registry of live objects (instances, FMU states; below): the
+ * first member of what it holds, so a pointer to the object is one to its link. */
+typedef struct Live {
+    struct Live *next;
+} Live;
+
 /* Everything that defines the instance's evolution: copied for FMU states. */
 typedef struct {
     ModelData m;
@@ -80,9 +86,9 @@ typedef struct {
 static const char *const log_categories[] = {"logStatusError"};
 #define N_LOG_CATEGORIES (sizeof log_categories / sizeof log_categories[0])
 
-typedef struct Instance {
+typedef struct {
+    Live link;  /* first: the registry of live instances */
     Snapshot now;
-    struct Instance *next_live;  /* the registry of live instances */
     fmi2CallbackFunctions cb;
     char name[128];
     int log_on[N_LOG_CATEGORIES];
@@ -109,18 +115,17 @@ typedef struct {
 
 /* An FMU state in memory; only boxes in the registry of live states (below)
  * are ever read, so another FMU's state or a freed one is refused unread. */
-typedef struct StateBox {
-    struct StateBox *next_live;
+typedef struct {
+    Live link;  /* first: the registry of live states */
     Snapshot snap;
 } StateBox;
 
-/* ---- live instances --------------------------------------------------------
- * Instances this binary made and has not freed. A host's fmi2Component is only
- * dereferenced once found here; the list is short (a host has a few instances)
- * and guarded by a spin lock, as hosts call different instances from different
- * threads. */
-static Instance *live_instances = NULL;
-static StateBox *live_states = NULL;
+/* ---- live instances and states ---------------------------------------------
+ * What this binary made and has not freed. A host's fmi2Component or
+ * fmi2FMUstate is only dereferenced once found here; the lists are short (a host
+ * has a few instances and states) and guarded by a spin lock, as hosts call
+ * different instances from different threads. */
+static Live *live_instances = NULL, *live_states = NULL;
 #if defined(_MSC_VER)
 #include <intrin.h>
 static volatile long live_lock = 0;
@@ -132,21 +137,21 @@ static volatile char live_lock = 0;
 #define LIVE_UNLOCK() __atomic_clear(&live_lock, __ATOMIC_RELEASE)
 #endif
 
-static void register_instance(Instance *c) {
+static void enlist(Live **list, Live *x) {
     LIVE_LOCK();
-    c->next_live = live_instances;
-    live_instances = c;
+    x->next = *list;
+    *list = x;
     LIVE_UNLOCK();
 }
 
-/* Removes c from the registry; 0 if it was not there (freed already, foreign). */
-static int unregister_instance(const void *comp) {
-    Instance **p;
+/* Removes x from the list; 0 if it was not there (freed already, or foreign). */
+static int delist(Live **list, const void *x) {
+    Live **p;
     int found = 0;
     LIVE_LOCK();
-    for (p = &live_instances; *p; p = &(*p)->next_live)
-        if ((const void *)*p == comp) {
-            *p = (*p)->next_live;
+    for (p = list; *p; p = &(*p)->next)
+        if ((const void *)*p == x) {
+            *p = (*p)->next;
             found = 1;
             break;
         }
@@ -154,44 +159,17 @@ static int unregister_instance(const void *comp) {
     return found;
 }
 
-static void register_state(StateBox *b) {
+static int listed(Live *const *list, const void *x) {
+    const Live *p;
     LIVE_LOCK();
-    b->next_live = live_states;
-    live_states = b;
+    for (p = *list; p && (const void *)p != x; p = p->next) {}
     LIVE_UNLOCK();
-}
-
-/* Removes b from the registry of states; 0 if it was not there. */
-static int unregister_state(const void *b) {
-    StateBox **p;
-    int found = 0;
-    LIVE_LOCK();
-    for (p = &live_states; *p; p = &(*p)->next_live)
-        if ((const void *)*p == b) {
-            *p = (*p)->next_live;
-            found = 1;
-            break;
-        }
-    LIVE_UNLOCK();
-    return found;
-}
-
-static int is_live_state(const void *b) {
-    const StateBox *x;
-    LIVE_LOCK();
-    for (x = live_states; x && (const void *)x != b; x = x->next_live) {}
-    LIVE_UNLOCK();
-    return x != NULL;
+    return p != NULL;
 }
 
 /* The instance behind a host's pointer, or NULL if it is not a live one. */
 static Instance *live(fmi2Component comp) {
-    Instance *c;
-    if (!comp) return NULL;
-    LIVE_LOCK();
-    for (c = live_instances; c && (void *)c != comp; c = c->next_live) {}
-    LIVE_UNLOCK();
-    return c;
+    return comp && listed(&live_instances, comp) ? (Instance *)comp : NULL;
 }
 
 static int category_index(const char *category) {
@@ -307,7 +285,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     model_set_defaults(&c->now.m);
     c->now.time = 0.0;
     c->now.phase = ST_INSTANTIATED;
-    register_instance(c);
+    enlist(&live_instances, &c->link);
     return c;
 }
 
@@ -315,7 +293,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
  * nothing: the function returns void, and there is no live logger to tell. */
 void fmi2FreeInstance(fmi2Component comp) {
     Instance *c = live(comp);
-    if (c && unregister_instance(c)) c->cb.freeMemory(c);
+    if (c && delist(&live_instances, c)) c->cb.freeMemory(c);
 }
 
 fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean tol_defined, fmi2Real tol,
@@ -575,7 +553,7 @@ static fmi2Status check_state(Instance *c, const char *fn, fmi2FMUstate state) {
         logf_(c, fmi2Error, "logStatusError", "%s: NULL state", fn);
         return fmi2Error;
     }
-    if (!is_live_state(state)) {
+    if (!listed(&live_states, state)) {
         logf_(c, fmi2Error, "logStatusError",
               "%s: refused: not a state of this FMU (another FMU's, or freed)", fn);
         return fmi2Error;
@@ -595,7 +573,7 @@ static StateBox *box_for(Instance *c, const char *fn, fmi2FMUstate *state) {
         logf_(c, fmi2Error, "logStatusError", "%s: out of memory", fn);
         return NULL;
     }
-    register_state(box);
+    enlist(&live_states, &box->link);
     *state = box;
     return box;
 }
@@ -629,7 +607,7 @@ fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *state) {
         return fmi2Error;
     }
     if (!*state) return fmi2OK;  /* freeing NULL is allowed */
-    if (!unregister_state(*state)) return check_state(c, "fmi2FreeFMUstate", *state);
+    if (!delist(&live_states, *state)) return check_state(c, "fmi2FreeFMUstate", *state);
     c->cb.freeMemory(*state);
     *state = NULL;
     return fmi2OK;
