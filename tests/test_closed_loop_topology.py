@@ -141,6 +141,7 @@ def test_build_fmu_for_a_config_builds_that_topology(tmp_path):
         assert np.isclose(p.get("X_B2")["X_B2"], 0.15)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant, name", [("phasor", "DroopMicrogrid.fmu"),
                                          ("detailed", "DroopMicrogridEMT.fmu")])
 def test_build_fmu_builds_either_plant_of_the_papers_microgrid(tmp_path, plant, name):

@@ -73,6 +73,7 @@ def test_an_immutable_output_folder_is_refused_before_any_work(tmp_path, cmd):
         subprocess.run(["chattr", "-i", str(parent)])
 
 
+@pytest.mark.slow
 def test_a_sweep_whose_folder_stops_taking_files_keeps_its_results(tmp_path, monkeypatch):
     from cosim.studies import ramps as module
 
