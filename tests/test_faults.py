@@ -133,8 +133,8 @@ def _toml(topology) -> str:
 @pytest.mark.parametrize("name", ["pll", "load", "loss", "pcc", "shed"])
 def test_a_unit_name_that_collides_in_either_plant_is_refused_before_a_run(tmp_path, name):
     """The detailed plant has mu_pll, p_load, E_loss and V_pcc: a battery named so
-    would declare them twice, which a run on the phasor plant did not notice and the
-    zoom then could not build."""
+    would declare them twice there. Refused when the configuration is read, so that
+    every run on the phasor plant can also be zoomed."""
     from microgrid import paper
 
     T = paper()
@@ -372,8 +372,8 @@ def test_weather_outside_what_weather_can_be_is_refused_with_its_row(tmp_path, c
     ("data.pv", "p_peak = 2.0\n", "p_peak"),
 ])
 def test_a_key_the_source_does_not_read_is_refused(tmp_path, table, extra, key):
-    """p_peak rates a linear irradiance model: on a load or a pvwatts source it was
-    read by nothing."""
+    """p_peak rates a linear irradiance model: on a load or a pvwatts source nothing
+    reads it."""
     text = _without_campaign(GREENSBORO.read_text().replace('"../data/', f'"{ROOT / "data"}/'))
     text = text.replace(f"[{table}]\n", f"[{table}]\n{extra}", 1)
     line = _refused_before_a_run(tmp_path, _write(tmp_path / "c.toml", text))
