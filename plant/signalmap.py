@@ -266,8 +266,8 @@ def _register(i: int, t: dict) -> Register:
 
 def _fits(r: Register, n: Need) -> None:
     if n.access == "write" and r.kind not in WRITABLE:
-        raise SignalMapError(f"{r.name} is written by the controller, but a {r.kind} "
-                             f"{'input' if r.kind == 'discrete' else 'register'} is "
+        what = {"input": "an input register", "discrete": "a discrete input"}[r.kind]
+        raise SignalMapError(f"{r.name} is written by the controller, but {what} is "
                              f"read-only: use one of {', '.join(WRITABLE)}")
     if r.dtype == "bool":
         if (n.lo, n.hi) != (0.0, 1.0):

@@ -87,7 +87,7 @@ def _with(tmp_path, old: str, new: str) -> Path:
     ("scale = 0.001", "scale = 0", "[[signal]] 1 (p_F): scale = 0 must be a nonzero number"),
     ("scale = 0.0001", "scale = 0.00001", "x_B: uint16 at scale 1e-05 and offset 0 holds "
                                           "[0, 0.65535] pu.h; it must hold [0, 3] pu.h"),
-    ('kind = "holding"', 'kind = "input"', "u_F is written by the controller, but a input "
+    ('kind = "holding"', 'kind = "input"', "u_F is written by the controller, but an input "
                                            "register is read-only"),
     ('address = 1\n', 'address = 0\n', "overlap"),
     ('dtype = "int16"', 'dtype = "int32"', "overlap"),
