@@ -136,6 +136,20 @@ def _unit_differences(a: list[dict], b: list[dict], label: str) -> list[str]:
             for ta, tb in zip(a, b, strict=True) for k in ta if ta[k] != tb[k]]
 
 
+def data_changes(recorded: dict[str, str], now: dict[str, str], cfg: ExperimentConfig,
+                 since: str) -> list[str]:
+    """``the <name> file <path> is missing`` or ``... changed since <since> (SHA-256
+    differs)`` for each data file of ``cfg`` whose digest ``now`` is not the one
+    ``recorded`` (:meth:`~cosim.config.DataSettings.digests` of both)."""
+    out = []
+    for name, digest in now.items():
+        if name in recorded and recorded[name] != digest:
+            out.append(f"the {name} file {cfg.data.files().get(name, name)} " +
+                       ("is missing" if digest == "missing"
+                        else f"changed since {since} (SHA-256 differs)"))
+    return out
+
+
 def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
                 configuration: str | None, plant: PlantFactory | None = None
                 ) -> tuple[list[str], ExperimentConfig]:
@@ -161,12 +175,8 @@ def differences(folder: RunFolder, st: dict, cfg: ExperimentConfig | None,
     why = plant_of(plant).changed(req)
     if why:
         diff.append(why)
-    stored = req.get("data_sha256", {})
-    for name, digest in old.data.digests().items():
-        if name in stored and stored[name] != digest:
-            path = old.data.files()[name]
-            diff.append(f"the {name} file {path} " + ("is missing" if digest == "missing"
-                        else "changed since the run started (SHA-256 differs)"))
+    diff += data_changes(req.get("data_sha256", {}), old.data.digests(), old,
+                         "the run started")
     if cfg is not None:
         diff += config_differences(old, cfg, ignore=("run.hours",))
     return diff, old

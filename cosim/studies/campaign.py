@@ -53,7 +53,7 @@ from ..config import CampaignSettings, DataSettings, ExperimentConfig
 from ..engine import loop
 from ..engine.cluster import check_scheduler, check_workers, close, connect
 from ..engine.folders import OwnedFolder, RunFolder, atomic_write, io_message
-from ..engine.policy import config_differences, differences, sha256_text
+from ..engine.policy import config_differences, data_changes, differences, sha256_text
 from ..engine.signals import stop_on_signals
 from ..errors import USER_ERRORS, ConfigError, RunFolderError
 
@@ -150,14 +150,10 @@ def check_data_unchanged(started: dict[str, str], now: dict[str, str],
                          cfg: ExperimentConfig) -> None:
     """Refuse data files whose digests differ from those the campaign started with
     (one line naming the first)."""
-    for name, digest in started.items():
-        if name in now and now[name] != digest:
-            path = cfg.data.files().get(name, name)
-            state = "is missing" if now[name] == "missing" else "changed"
-            raise DataError(f"the {name} file {path} {state} since the campaign started "
-                            "(SHA-256 differs from campaign.json): a campaign never mixes "
-                            "two versions of a file; restore it and --resume, or start "
-                            "another campaign")
+    why = data_changes(started, now, cfg, "the campaign started")
+    if why:
+        raise DataError(f"{why[0]}: a campaign never mixes two versions of a file; restore "
+                        "it and --resume, or start another campaign")
 
 
 # -- the campaign, as the client runs it ----------------------------------------------
@@ -262,7 +258,7 @@ def campaign(cfg: ExperimentConfig | None, out: str | Path, scheduler: str | Non
                 try:
                     if pending:
                         _execute(client, pending, texts, folder.path, outcomes, quiet,
-                                 len(todo), t0, stop)
+                                 len(todo), t0, stop, started)
                 except BaseException as exc:
                     status = "interrupted" if not isinstance(exc, Exception) else "failed"
                     with contextlib.suppress(OSError):
@@ -308,7 +304,7 @@ def _finished(root: Path, t: Task, text: str) -> dict | None:
 
 
 def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dict,
-             quiet: bool, total: int, t0: float, stop) -> None:
+             quiet: bool, total: int, t0: float, stop, started: dict[str, str]) -> None:
     from distributed import CancelledError
 
     futures = {}
@@ -324,8 +320,6 @@ def _execute(client, pending: list[Task], texts: dict, root: Path, outcomes: dic
             f"lost the Dask scheduler (the client is {client.status}); every finished run "
             "is kept: start a scheduler and continue with --resume")
 
-    started = (json.loads((root / "campaign.json").read_text()).get("request") or {}
-               ).get("data_sha256")
     try:
         for t in pending:
             key = f"droopmpc-{t.configuration}-{t.stamp}-{sha256_text(texts[t.start])[:12]}"
