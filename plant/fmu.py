@@ -36,7 +36,7 @@ from fmpy.fmi2 import (
 )
 
 from .build import build_fmu, fmu_checksum, source_digest
-from .protocol import PlantError, check_sweep
+from .protocol import PlantError, check_sweep, on_off
 
 # the inputs of the paper's topology (a larger microgrid's: Plant.inputs)
 INPUTS = ("u_F", "u_B", "u_PV", "chi_F", "chi_B", "w_PV", "w_L", "delta_F")
@@ -371,13 +371,10 @@ class FMUPlant:
 
 def _value(name: str, typ: str, value):
     """``value`` as the FMI type of the variable ``name``; refused (PlantError, one
-    line) where it is not one: a Boolean takes True, False, 0 or 1 (bool("off") is
-    True), a Real or an Integer no boolean (True is not a power of 1 pu)."""
+    line) where it is not one: a Boolean as :func:`~plant.protocol.on_off`, a Real
+    or an Integer no boolean (True is not a power of 1 pu)."""
     if typ == "Boolean":
-        if isinstance(value, bool | np.bool_) or (isinstance(value, int | float | np.number)
-                                                  and value in (0, 1)):  # a table's 1.0
-            return bool(value)
-        raise PlantError(f"{name} = {value!r} must be True or False (or 0 or 1)")
+        return on_off(name, value)
     if isinstance(value, bool | np.bool_) or not isinstance(value, int | float | np.number):
         raise PlantError(f"{name} = {value!r} must be a number")
     if typ == "Integer":

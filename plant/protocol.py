@@ -103,6 +103,15 @@ class Sweeps:
         return out, out_flags
 
 
+def on_off(name: str, value) -> bool:
+    """An on/off input of any plant: True, False, 0 or 1 (a table's 1.0 too); a
+    string or another number is refused (PlantError), since bool("off") is True."""
+    if isinstance(value, bool | np.bool_) or (isinstance(value, int | float | np.number)
+                                              and value in (0, 1)):
+        return bool(value)
+    raise PlantError(f"{name} = {value!r} must be True or False (or 0 or 1)")
+
+
 def check_sweep(plant: Plant, times, inputs: Mapping[str, np.ndarray]) -> np.ndarray:
     """``times`` as an array, refused with a :class:`PlantError` unless it starts at
     the plant's time, has two points or more and increases strictly, and every

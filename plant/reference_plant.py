@@ -45,7 +45,7 @@ from .parameters import (
     PlantDynamics,
     unit_parameters,
 )
-from .protocol import PlantError, Sweeps
+from .protocol import PlantError, Sweeps, on_off
 from .reference_ode import Algebra, LossOfSynchronismError, algebra
 
 # the integrator's tolerances: two orders below the FMU's defaults (rtol 1e-8, atol
@@ -171,9 +171,7 @@ class ReferencePlant(Sweeps):
                 (self._u if symbol == "u" else self._chi)[i] = v
             elif symbol == "delta" and unit in self._names and self._switch[
                     self._names.index(unit)]:
-                if not (isinstance(value, bool | np.bool_) or value in (0, 1)):
-                    raise PlantError(f"{name} = {value!r} must be True or False (or 0 or 1)")
-                self._delta[self._names.index(unit)] = bool(value)
+                self._delta[self._names.index(unit)] = on_off(name, value)
             else:
                 raise PlantError(f"the plant has no input {name!r}; inputs are "
                                  f"{', '.join(self.inputs)}")
