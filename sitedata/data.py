@@ -348,8 +348,11 @@ class MicrogridData:
 
     def _user_pv(self, s: Samples) -> None:
         src, name = self.pv_source, "[data.pv]"
-        if self.pv_system is not None:  # the file's own values against the sun there
-            why = pvmodel.sun_mismatch(s.times, s.values, self.pv_system)
+        # the sun's position at the samples, for the check, PVWatts and the night mask
+        sun = (pvmodel.solar_zenith(s.times, self.pv_system) if self.pv_system is not None
+               else None)
+        if sun is not None:  # the file's own values against the sun there
+            why = pvmodel.sun_mismatch(s.times, s.values, self.pv_system, sun)
             if why:
                 raise DataError(f"{name}: {Path(src.file).name}: {why}")
         if src.quantity == "irradiance" and src.model == "pvwatts":
@@ -359,7 +362,7 @@ class MicrogridData:
             ex = s.extra
             power = pvmodel.ac_power(s.times, s.values, self.pv_system, self.base_kW,
                                      ex.get("temperature"), ex.get("wind"), ex.get("dni"),
-                                     ex.get("dhi"))
+                                     ex.get("dhi"), sun)
             s = Samples(s.times, power, ex, s.step, s.time_zone, s.filled, s.clipped,
                         s.sha256, s.rows)
         self.pv_signal = self._signal(s, src, name)
@@ -367,7 +370,7 @@ class MicrogridData:
         if "clear_sky" in s.extra:
             mask = s.extra["clear_sky"]
         elif self.pv_system is not None:
-            mask = pvmodel.sun_up(s.times, self.pv_system)
+            mask = pvmodel.sun_up(s.times, self.pv_system, sun)
         self.clear_signal = (None if mask is None else
                              replace(self.pv_signal, y=mask, to_pu=lambda x: x))
 

@@ -46,11 +46,13 @@ def solar_zenith(times: pd.DatetimeIndex, system: PVSystem) -> tuple[np.ndarray,
 
 def ac_power(times: pd.DatetimeIndex, ghi: np.ndarray, system: PVSystem, base_kW: float,
              temp_air: np.ndarray | None = None, wind: np.ndarray | None = None,
-             dni: np.ndarray | None = None, dhi: np.ndarray | None = None) -> np.ndarray:
-    """PV AC power in pu at ``times`` from irradiance in W/m^2 (steps 1-6 above)."""
+             dni: np.ndarray | None = None, dhi: np.ndarray | None = None,
+             sun: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """PV AC power in pu at ``times`` from irradiance in W/m^2 (steps 1-6 above).
+    ``sun``: :func:`solar_zenith` at ``times``, where the caller has it already."""
     import pvlib
 
-    zenith, azimuth = solar_zenith(times, system)
+    zenith, azimuth = sun if sun is not None else solar_zenith(times, system)
     ghi = np.maximum(np.asarray(ghi, dtype=float), 0.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
@@ -82,20 +84,24 @@ def ac_power(times: pd.DatetimeIndex, ghi: np.ndarray, system: PVSystem, base_kW
     return pac / base_kW
 
 
-def sun_up(times: pd.DatetimeIndex, system: PVSystem) -> np.ndarray:
+def sun_up(times: pd.DatetimeIndex, system: PVSystem,
+           sun: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """cos of the apparent zenith where the sun is up, else 0: the night mask of a
-    PV series without clear-sky irradiance (the forecasts set PV to zero where it is 0)."""
-    zenith, _ = solar_zenith(times, system)
+    PV series without clear-sky irradiance (the forecasts set PV to zero where it is
+    0). ``sun``: :func:`solar_zenith` at ``times``, where the caller has it already."""
+    zenith, _ = sun if sun is not None else solar_zenith(times, system)
     return np.maximum(np.cos(np.radians(zenith)), 0.0)
 
 
-def sun_mismatch(times: pd.DatetimeIndex, values: np.ndarray, system: PVSystem) -> str | None:
+def sun_mismatch(times: pd.DatetimeIndex, values: np.ndarray, system: PVSystem,
+                 sun: tuple[np.ndarray, np.ndarray] | None = None) -> str | None:
     """Why a PV series (irradiance or power) cannot belong to the site of ``system``
     at ``times``, or None: more than NIGHT_SHARE of its energy falls while the sun
     is below the horizon there. The message names the shift of its daily profile
     against the sun's and what it most likely is: timestamps in another zone than
-    they say, or a longitude of the wrong sign."""
-    zenith, _ = solar_zenith(times, system)
+    they say, or a longitude of the wrong sign. ``sun``: :func:`solar_zenith` at
+    ``times``, where the caller has it already."""
+    zenith, _ = sun if sun is not None else solar_zenith(times, system)
     y = np.nan_to_num(np.maximum(np.asarray(values, dtype=float), 0.0))
     total = y.sum()
     if not total > 0:
@@ -107,9 +113,9 @@ def sun_mismatch(times: pd.DatetimeIndex, values: np.ndarray, system: PVSystem) 
     # their centres on the 24-h circle (weighted by energy and by cos zenith)
     utc = times.tz_convert("UTC")
     angle = 2.0 * np.pi * (utc.hour + utc.minute / 60.0).to_numpy() / 24.0
-    sun = np.maximum(np.cos(np.radians(zenith)), 0.0)
+    up = np.maximum(np.cos(np.radians(zenith)), 0.0)
     centre = np.angle(np.sum(y * np.exp(1j * angle)))
-    sun_centre = np.angle(np.sum(sun * np.exp(1j * angle)))
+    sun_centre = np.angle(np.sum(up * np.exp(1j * angle)))
     shift = float(np.angle(np.exp(1j * (centre - sun_centre)))) * 24.0 / (2.0 * np.pi)
     lon_shift = 2.0 * system.longitude / 15.0  # the shift a longitude of the wrong sign gives
     lon_shift = (lon_shift + 12.0) % 24.0 - 12.0
