@@ -141,12 +141,13 @@ class Source:
                f"must be one of {', '.join(PV_MODELS)}")
         irr_only = ("model", "p_peak", "clear_sky_column", "temperature_column",
                     "wind_column", "dni_column", "dhi_column")
+        default = {f.name: f.default for f in fields(self)}
         if self.quantity != "irradiance":
             for key in irr_only:
-                v, d = getattr(self, key), next(f.default for f in fields(self) if f.name == key)
-                _check(v == d, where, key, v, "applies to irradiance only "
-                       "(quantity = \"irradiance\")")
-        if self.quantity == "irradiance" and self.model != "linear" and self.p_peak != 4.0:
+                _check(getattr(self, key) == default[key], where, key, getattr(self, key),
+                       "applies to irradiance only (quantity = \"irradiance\")")
+        if (self.quantity == "irradiance" and self.model != "linear"
+                and self.p_peak != default["p_peak"]):
             raise DataError(f"[{where}] p_peak = {self.p_peak!r} is read by model = "
                             "\"linear\" only (the PV rating at 1000 W/m^2); model = "
                             f"{self.model!r} takes the plant's [data.pv_system]: remove it")
