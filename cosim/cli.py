@@ -17,6 +17,11 @@
                     a saved run's updates through the phasor and the detailed plant
   droopmpc sensitivity --out DIR             gain / filter / reactance sweep of the plant
   droopmpc ramps --out DIR [--quick]         how long an update's ramp (T_ramp) should be
+  droopmpc plant-serve --config F --bench B [--protocol P] [--port N] [--speed S] [--hold S]
+                    [--model M] [--faults F] [--out DIR]
+                    the virtual lab: the plant FMU on the wall clock behind Modbus or OPC UA
+  droopmpc serve --configuration NAME --bench B --out DIR [--config F] [--protocol P]
+                 [--port N] [--speed S]    the controller on the wall clock, over the bench
 """
 
 from __future__ import annotations
@@ -241,6 +246,62 @@ def cmd_ramps(args) -> int:
     return 0
 
 
+def _bench(args, cfg):
+    from plant.bench import Bench, BenchError
+
+    if args.speed is not None and not (args.speed == args.speed and 1e-3 <= args.speed <= 1e5):
+        raise UserError(f"--speed = {args.speed!r} must be in [0.001, 100000] plant seconds "
+                        "per wall second")
+    try:
+        bench = Bench.load(args.bench, cfg.topology, protocol=args.protocol, port=args.port)
+        if args.speed is not None:
+            from dataclasses import replace
+
+            bench = replace(bench, serve=replace(bench.serve, speed=args.speed))
+    except BenchError as exc:
+        raise UserError(str(exc)) from None
+    return bench
+
+
+def cmd_plant_serve(args) -> int:
+    from .bench.lab import Lab
+    from .config import ExperimentConfig
+
+    cfg = _config(args) or ExperimentConfig().with_hours(args.hours)
+    bench = _bench(args, cfg)
+    if args.hold != args.hold or not 0.0 <= args.hold <= 3600.0:
+        raise UserError(f"--hold = {args.hold!r} must be in [0, 3600] wall seconds")
+    lab = Lab(cfg, bench, speed=bench.serve.speed, hold=args.hold, model=args.model,
+              faults=args.faults, out=args.out, quiet=args.quiet)
+    print(f"plant-serve: {lab.run()}")
+    return 0
+
+
+def cmd_serve(args) -> int:
+    from .bench.serve import serve
+    from .config import ExperimentConfig
+
+    cfg = _config(args) or ExperimentConfig().with_hours(args.hours)
+    bench = _bench(args, cfg)
+    print(f"serve: {serve(cfg, args.configuration, bench, args.out, quiet=args.quiet)}")
+    return 0
+
+
+def _bench_options(parser) -> None:
+    parser.add_argument("--config", help="experiment TOML (default: the paper's study)")
+    parser.add_argument("--hours", type=float, default=None, help="override [run] hours")
+    parser.add_argument("--bench", required=True,
+                        help="bench file: the signal map with optional [link] and [serve] "
+                             "(examples/bench/paper.toml)")
+    parser.add_argument("--protocol", choices=("modbus", "opcua"), default=None,
+                        help="override [link] protocol")
+    parser.add_argument("--port", type=int, default=None, help="override [link] port")
+    parser.add_argument("--speed", type=float, default=None,
+                        help="plant seconds per wall second (override [serve] speed; 1800: "
+                             "one 30-min interval per second)")
+    parser.add_argument("--quiet", action="store_true", help="no event lines")
+
+
 def make_parser() -> argparse.ArgumentParser:
     from plant.models import MODELS
 
@@ -343,6 +404,28 @@ def make_parser() -> argparse.ArgumentParser:
     ra.add_argument("--quick", action="store_true", help="a coarse grid (for tests)")
     ra.add_argument("--workers", type=int, default=None)
     ra.set_defaults(func=cmd_ramps)
+
+    ps = sub.add_parser("plant-serve", help="the virtual lab: the plant FMU on the wall "
+                                            "clock behind a Modbus TCP or OPC UA server")
+    _bench_options(ps)
+    ps.add_argument("--hold", type=float, default=0.0,
+                    help="wall seconds to wait at each interval boundary for the "
+                         "controller's step (default 0: never, as a real plant)")
+    ps.add_argument("--model", choices=[m.name for m in MODELS], default=MODELS[0].name,
+                    help="which plant model (default: %(default)s)")
+    ps.add_argument("--faults", help="a fault file: what the lab gets wrong and when")
+    ps.add_argument("--out", default=None, help="keep the lab's record here (and continue "
+                                               "from it after a kill)")
+    ps.set_defaults(func=cmd_plant_serve)
+
+    sv = sub.add_parser("serve", help="a configured controller on the wall clock, driving "
+                                      "a plant over the bench link")
+    _bench_options(sv)
+    sv.add_argument("--configuration", required=True, choices=tuple(known), metavar="NAME",
+                    help="the configuration: " + ", ".join(known))
+    sv.add_argument("--out", required=True, help="the served run's folder (started again "
+                                                 "on it, serve continues the run)")
+    sv.set_defaults(func=cmd_serve)
     return p
 
 

@@ -73,6 +73,7 @@ class Need:
     hi: float
     unit: str
     meaning: str
+    required: bool = True   # False: used where the bench has it (the plant's clock)
 
 
 def needs(topology: Topology) -> dict[str, Need]:
@@ -105,6 +106,12 @@ def needs(topology: Topology) -> dict[str, Need]:
     add("w_PV", "read", 0.0, pv.hi, "pu", "the available PV power")
     add("w_L", "read", 0.0, INPUTS["w_L"].hi, "pu", "the load")
     add("u_PV", "write", 0.0, INPUTS["u_PV"].hi, "pu", "the PV curtailment setpoint")
+    # a real-time simulator's clock and the controller's commit counter: with both,
+    # the controller steps on the plant's time and a virtual lab can hold each
+    # interval's boundary until the step's writes are complete (cosim.bench)
+    out["t"] = Need("t", "read", 0.0, 4.0e8, "s", "the plant's clock", False)
+    out["step"] = Need("step", "write", 0.0, 1.0e6, "-",
+                       "the number of steps the controller has committed", False)
     return out
 
 
@@ -120,6 +127,12 @@ class Register:
     offset: float = 0.0
     byte_order: str = "big"
     word_order: str = "big"
+    node: str = ""        # its OPC UA node id; "" is the virtual lab's ns=2;s=<name>
+
+    @property
+    def node_id(self) -> str:
+        """The OPC UA node id of the signal."""
+        return self.node or f"ns=2;s={self.name}"
 
     @property
     def words(self) -> int:
@@ -195,9 +208,15 @@ class SignalMap:
         except SignalMapError as exc:
             raise SignalMapError(f"signal map {path}: {exc}") from None
 
+    def has(self, name: str) -> bool:
+        return name in self.registers
+
     @classmethod
-    def from_dict(cls, data: dict, topology: Topology) -> SignalMap:
-        extra = sorted(set(data) - {"signal"})
+    def from_dict(cls, data: dict, topology: Topology, other: tuple[str, ...] = ()
+                  ) -> SignalMap:
+        """The map of a parsed TOML file's ``[[signal]]`` tables; ``other``: the
+        file's other tables, which belong to its reader (plant.bench)."""
+        extra = sorted(set(data) - {"signal", *other})
         if extra:
             raise SignalMapError(f"unknown key(s) {', '.join(extra)}; a map holds "
                                  "[[signal]] tables")
@@ -213,6 +232,8 @@ class SignalMap:
         want = needs(topology)
         for n in want.values():
             r = by_name.get(n.name)
+            if r is None and not n.required:
+                continue
             if r is None:
                 raise SignalMapError(f"lacks {n.name}, {n.meaning} ({n.unit}), which the "
                                      f"controller {'reads' if n.access == 'read' else 'writes'}")
@@ -236,7 +257,7 @@ def _register(i: int, t: dict) -> Register:
         if key not in t:
             raise SignalMapError(f"{where} needs {key}")
     for key, v in t.items():
-        text = key in ("name", "kind", "dtype", "byte_order", "word_order")
+        text = key in ("name", "kind", "dtype", "byte_order", "word_order", "node")
         ok = isinstance(v, str) if text else (isinstance(v, int | float)
                                               and not isinstance(v, bool))
         if not ok:

@@ -1,0 +1,300 @@
+"""The bench link, in one process: the virtual lab's Modbus and OPC UA servers
+against the clients the controller uses (pymodbus, asyncua), the bench file's
+refusals, the rules for faulty readings, the fallback plan and the safe state.
+Every server listens on 127.0.0.1 on a port the OS hands out."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import socket
+import struct
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymodbus.client import ModbusTcpClient
+
+from controller.decision import Decision
+from cosim.bench.bank import Bank, Fault, Faults
+from cosim.bench.faults import Judge, plan_step
+from cosim.bench.modbus_server import NOT_IMPLEMENTED, ModbusServer, served_words
+from cosim.bench.opcua_server import OpcUaServer
+from cosim.bench.safe import safe_inputs
+from cosim.config import ExperimentConfig
+from cosim.engine.schema import RunSchema
+from cosim.errors import ConfigError
+from microgrid import paper
+from plant.bench import Bench, BenchError
+from plant.link import LinkError, Reading
+from plant.modbus import ModbusLink, blocks, runs
+from plant.opcua import OpcUaLink
+from plant.signalmap import Register, needs
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER_BENCH = ROOT / "examples" / "bench" / "paper.toml"
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def serving(make):
+    """Run the server ``make()`` gives in its own event loop thread."""
+    loop = asyncio.new_event_loop()
+    server = make()
+    ready = threading.Event()
+
+    def main():
+        asyncio.set_event_loop(loop)
+        loop.run_until_complete(server.start())
+        ready.set()
+        loop.run_forever()
+
+    th = threading.Thread(target=main, daemon=True)
+    th.start()
+    assert ready.wait(30)
+    try:
+        yield server
+    finally:
+        asyncio.run_coroutine_threadsafe(server.stop(), loop).result(10)
+        loop.call_soon_threadsafe(loop.stop)
+        th.join(10)
+
+
+def bench(**link) -> Bench:
+    return Bench.load(PAPER_BENCH, paper(), **link)
+
+
+def bank_of(b: Bench, faults: Faults | None = None) -> Bank:
+    values = {}
+    for name, n in needs(paper()).items():
+        if name in b.map.registers:
+            values[name] = 0.5 * (max(n.lo, -1.0) + min(n.hi, 2.0))
+    return Bank(values, faults)
+
+
+# -- the Modbus server against pymodbus' client ---------------------------------------------
+def test_modbus_reads_and_writes_round_trip_through_the_map():
+    port = free_port()
+    b = bench(port=port)
+    bank = bank_of(b)
+    bank.publish({"x_B": 0.2345, "p_F": -1.234, "mu": -0.37, "t": 123456.7}, 10.0)
+    with serving(lambda: ModbusServer(bank, b.map, "127.0.0.1", port)):
+        link = ModbusLink(b.map, "127.0.0.1", port, timeout=2)
+        got = link.read(("x_B", "p_F", "mu", "t", "u_F", "delta_F"))
+        # the decoded value is the bank's, to the register's step (half of it: rounding)
+        for name, want in (("x_B", 0.2345), ("p_F", -1.234), ("mu", -0.37), ("t", 123456.7)):
+            step = b.map.registers[name].scale
+            assert abs(got[name].value - want) <= 0.5 * step + 1e-12, name
+            assert got[name].raw == b.map.registers[name].encode(want)
+        link.write({"u_F": 1.2345, "chi_B": 3.1415, "delta_F": 0.0, "step": 7.0})
+        vals = bank.get(("u_F", "chi_B", "delta_F", "step"))
+        assert vals["u_F"] == pytest.approx(1.234, abs=1e-12)   # 1234 * 0.001
+        assert vals["chi_B"] == pytest.approx(3.142, abs=1e-12)  # 1571 * 0.002
+        assert vals["delta_F"] == 0.0 and vals["step"] == 7.0
+        back = link.read(("u_F", "chi_B", "delta_F"))
+        assert back["u_F"].value == vals["u_F"] and back["delta_F"].value == 0.0
+        link.close()
+
+
+def test_modbus_refuses_what_a_device_refuses():
+    port = free_port()
+    b = bench(port=port)
+    bank = bank_of(b)
+    with serving(lambda: ModbusServer(bank, b.map, "127.0.0.1", port)):
+        c = ModbusTcpClient("127.0.0.1", port=port, timeout=2, retries=0)
+        assert c.connect()
+        # no signal at holding register 150: a write there is an illegal data address
+        r = c.write_register(150, 1, device_id=1)
+        assert r.isError() and r.exception_code == 2
+        # half of the 32-bit step counter (holding 105-106)
+        r = c.write_register(106, 1, device_id=1)
+        assert r.isError() and r.exception_code == 2
+        # unmapped addresses read as 0 between mapped ones
+        r = c.read_input_registers(0, count=20, device_id=1)
+        assert not r.isError() and r.registers[10:] == [0] * 10
+        c.close()
+        # an unknown function code: illegal function (01), over a raw socket
+        with socket.create_connection(("127.0.0.1", port), timeout=2) as s:
+            s.sendall(struct.pack(">HHHBB", 1, 0, 2, 1, 0x41))
+            reply = s.recv(64)
+        assert reply[7:] == bytes([0x41 | 0x80, 1])
+
+
+def test_a_value_a_register_cannot_hold_is_served_as_a_device_does():
+    r = Register("p_F", 0, "input", "int16", 0.001)
+    assert r.decode(served_words(r, 1e9)) == pytest.approx(32.767)   # saturated
+    assert r.decode(served_words(r, -1e9)) == pytest.approx(-32.768)
+    assert served_words(r, math.nan) == NOT_IMPLEMENTED["int16"]
+    u = Register("x_B", 0, "input", "uint16", 1e-4)
+    assert served_words(u, math.nan) == (0xFFFF,)
+    f = Register("w_L", 0, "input", "float32")
+    assert math.isnan(f.decode(served_words(f, math.nan)))
+
+
+def test_reads_are_grouped_and_writes_touch_only_mapped_registers():
+    b = bench()
+    regs = list(b.map.registers.values())
+    inputs = [r for r in regs if r.kind == "input"]
+    # the paper's measurements (input registers 0-7) are one request
+    assert len(blocks(inputs, 125)) == 1
+    holding = [r for r in regs if r.kind == "holding"]
+    assert [[r.address for r in run] for run in runs(holding)] == [[100, 101, 102, 103, 104,
+                                                                    105]]
+    spread = [Register("a", 0, "input", "uint16"), Register("b", 40, "input", "uint16"),
+              Register("c", 200, "input", "uint16")]
+    assert [(a, n) for a, n, _ in blocks(spread, 125)] == [(0, 1), (40, 1), (200, 1)]
+    near = [Register("a", 0, "input", "uint16"), Register("b", 10, "input", "int32")]
+    assert [(a, n) for a, n, _ in blocks(near, 125)] == [(0, 12)]
+
+
+def test_a_dropped_request_is_a_timeout_and_the_link_recovers():
+    port = free_port()
+    b = bench(port=port)
+    faults = Faults((Fault("drop", 0.0, 100.0, (), 1.0),))
+    bank = bank_of(b, faults)
+    with serving(lambda: ModbusServer(bank, b.map, "127.0.0.1", port)):
+        link = ModbusLink(b.map, "127.0.0.1", port, timeout=0.2)
+        t0 = time.monotonic()
+        with pytest.raises(LinkError, match="read input"):
+            link.read(("x_B",))
+        assert time.monotonic() - t0 < 2.0
+        bank.publish({}, 200.0)   # the fault's window is over
+        assert link.read(("x_B",))["x_B"].finite
+        link.close()
+
+
+# -- OPC UA ---------------------------------------------------------------------------------
+def test_opcua_carries_doubles_bit_for_bit_with_their_timestamps():
+    port = free_port()
+    b = bench(protocol="opcua", port=port)
+    faults = Faults((Fault("ignore_write", 0.0, 1e9, ("chi_B",)),))
+    bank = bank_of(b, faults)
+    x = 0.1 + 0.2   # 0.30000000000000004: no register would keep it
+    bank.publish({"x_B": x}, 5.0)
+    writable = [n for n, w in needs(paper()).items() if w.access == "write"]
+    with serving(lambda: OpcUaServer(bank, b.map, "127.0.0.1", port, writable)):
+        link = OpcUaLink(b.map, f"opc.tcp://127.0.0.1:{port}/droopmpc/", timeout=5)
+        got = link.read(("x_B", "p_F"))
+        assert got["x_B"].value == x
+        assert got["x_B"].source == pytest.approx(bank.stamps["x_B"], abs=1e-3)
+        link.write({"u_F": 1 / 3, "chi_B": 2.0})
+        assert bank.get(("u_F",))["u_F"] == 1 / 3
+        back = link.read(("u_F", "chi_B"))
+        assert back["u_F"].value == 1 / 3
+        # the write the lab ignores reads back as what the plant holds
+        assert back["chi_B"].value == bank.get(("chi_B",))["chi_B"] != 2.0
+        link.close()
+
+
+def test_an_opcua_link_to_nothing_fails_in_one_line():
+    b = bench(protocol="opcua", port=free_port())
+    link = b.open()
+    with pytest.raises(LinkError, match="cannot connect"):
+        link.read(("x_B",))
+    link.close()
+
+
+# -- the bench file -------------------------------------------------------------------------
+@pytest.mark.parametrize("text, message", [
+    ('[link]\nprotocol = "profibus"\n', "protocol = 'profibus' must be one of modbus, opcua"),
+    ("[link]\nport = 70000\n", r"port = 70000 must be an integer in \[1, 65535\]"),
+    ("[link]\ntimeout_s = 0\n", r"timeout_s = 0 must be a number in \[0.001, 60\]"),
+    ("[serve]\ndeadline = 1.5\n", r"deadline = 1.5 must be a number in \[0.01, 0.9\]"),
+    ("[serve]\nsped = 2\n", "unknown key.* sped; allowed: speed"),
+    ("[serve]\nspeed = true\n", "speed = True must be a number"),
+])
+def test_a_bad_bench_file_is_refused_in_one_line(tmp_path, text, message):
+    f = tmp_path / "bench.toml"
+    f.write_text(text + PAPER_BENCH.read_text())
+    with pytest.raises(BenchError, match=message) as err:
+        Bench.load(f, paper())
+    assert "\n" not in str(err.value) and str(f) in str(err.value)
+
+
+def test_a_bad_fault_file_is_refused_in_one_line(tmp_path):
+    f = tmp_path / "faults.toml"
+    for text, message in (('[[fault]]\nkind = "gremlin"\n', "kind = 'gremlin' must be one of"),
+                          ('[[fault]]\nkind = "nan"\nsignals = ["x_Q"]\n',
+                           "x_Q is not a signal"),
+                          ('[[fault]]\nkind = "drop"\nvalue = 2\n', r"must be in \[0, 1\]"),
+                          ('[[fault]]\nkind = "nan"\nfrom_s = 5\nto_s = 5\n',
+                           "must be below to_s")):
+        f.write_text(text)
+        with pytest.raises(ConfigError, match=message):
+            Faults.load(f, ("x_B", "p_F"))
+
+
+# -- the rules for readings -----------------------------------------------------------------
+def test_each_faulty_reading_gets_its_verdict():
+    b = bench()
+    j = Judge(b, needs(paper()), interval=1800.0, soc_rate={"x_B": 0.6})
+    now = time.time()
+    ok = {"x_B": Reading(0.5, now, None, (5000,)), "p_F": Reading(0.3, now, None, (300,))}
+    assert {n: v.kind for n, v in j.all(ok, 0.0).items()} == {"x_B": "ok", "p_F": "ok"}
+    assert j.one("p_F", Reading(math.nan, now, None), now).kind == "no_value"
+    assert j.one("x_B", Reading(6.5535, now, None, (0xFFFF,)), now).kind == "no_value"
+    assert j.one("x_B", Reading(3.5, now, None, (35000,)), now).kind == "out_of_range"
+    old = now - b.serve.max_age_s - 1
+    assert j.one("x_B", Reading(0.5, now, old), now).kind == "stale"
+    # a jump of the SoC beyond what one interval allows is refused once (a garbled
+    # word); the true value after it is consistent with the last accepted one
+    assert j.one("x_B", Reading(1.5, now, None), now, 1800.0).kind == "implausible"
+    assert j.one("x_B", Reading(0.9, now, None), now, 3600.0).kind == "ok"
+    # a jump that persists (a bench reset) is followed at the next reading
+    j1 = Judge(b, needs(paper()), interval=1800.0, soc_rate={"x_B": 0.6})
+    j1.all({"x_B": Reading(0.5, now, None)}, 0.0)
+    assert j1.one("x_B", Reading(2.5, now, None), now, 1800.0).kind == "implausible"
+    assert j1.one("x_B", Reading(2.55, now, None), now, 3600.0).kind == "ok"
+    # after a long outage the allowance grows with the plant time between readings
+    j2 = Judge(b, needs(paper()), interval=1800.0, soc_rate={"x_B": 0.6})
+    j2.all({"x_B": Reading(0.5, now, None)}, 0.0)
+    assert j2.one("x_B", Reading(2.0, now, None), now, 3 * 1800.0).kind == "ok"
+    # a read-back within one register step is the value written
+    assert j.same("u_F", 0.5566, 0.557) and not j.same("u_F", 0.5566, 0.559)
+    assert not j.same("u_F", 0.5, math.nan)
+
+
+def _plan(J=6) -> Decision:
+    tr = {"u_F": np.linspace(0.5, 1.0, J), "u_B": np.linspace(0.1, -0.1, J),
+          "u_PV": np.full(J, 2.0), "delta_F": np.array([1, 1, 1, 0, 0, 0]),
+          "chi_F": np.full(J, 0.314), "chi_B": np.full(J, 3.141)}
+    return Decision(u={"F": 0.5, "B": 0.1}, u_PV=2.0, delta={"F": 1},
+                    chi={"F": 0.314, "B": 3.141}, objective=1.0, status="optimal", gap=0.0,
+                    solve_time=0.1, path="optimal", trajectories=tr)
+
+
+def test_a_step_without_a_decision_takes_the_plans_next_step_then_the_safe_state():
+    cfg = ExperimentConfig()
+    schema, safe = RunSchema.of(cfg.topology), safe_inputs(cfg.topology, cfg.microgrid)
+    plan = _plan()
+    for age in range(1, 6):
+        d = plan_step(plan, age, schema, safe, cfg.microgrid)
+        assert d.path == "shifted"
+        assert d.u_PV == 2.0 and d.chi == {"F": 0.314, "B": 3.141}
+        assert d.delta["F"] == plan.trajectories["delta_F"][age]
+        # an FC the plan switches off gets no setpoint, as in a solved step
+        want_u = plan.trajectories["u_F"][age] if d.delta["F"] else 0.0
+        assert d.u["F"] == want_u and d.u["B"] == plan.trajectories["u_B"][age]
+    for last, age in ((plan, 6), (plan, 9), (None, 1)):
+        d = plan_step(last, age, schema, safe, cfg.microgrid)
+        assert d.path == "heuristic" and d.inputs() == {
+            "u_F": 0.2, "u_B": 0.0, "u_PV": cfg.microgrid.p_PV_max, "delta_F": 1,
+            "chi_F": cfg.microgrid.chi_fixed, "chi_B": cfg.microgrid.chi_fixed}
+
+
+def test_the_safe_state_gives_every_unit_a_setpoint_within_its_range():
+    cfg = ExperimentConfig.from_toml(ROOT / "examples" / "four_units.toml")
+    safe = safe_inputs(cfg.topology, cfg.microgrid)
+    want = {n for n, w in needs(cfg.topology).items() if w.access == "write" and w.required}
+    assert set(safe) == want
+    for n, v in safe.items():
+        w = needs(cfg.topology)[n]
+        assert w.lo <= v <= w.hi, n
