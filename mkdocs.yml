@@ -89,6 +89,7 @@ nav:
   - Adding a plant: extending-plants.md
   - Adding a unit role: extending-roles.md
   - Runs and campaigns: runs.md
+  - On a bench: bench.md
   - Data and forecasts: data.md
   - Benchmarks: benchmarks.md
   - Our readings of the paper: paper.md

@@ -18,10 +18,12 @@
   droopmpc sensitivity --out DIR             gain / filter / reactance sweep of the plant
   droopmpc ramps --out DIR [--quick]         how long an update's ramp (T_ramp) should be
   droopmpc plant-serve --config F --bench B [--protocol P] [--port N] [--speed S] [--hold S]
-                    [--model M] [--faults F] [--out DIR]
+                    [--start-wait S] [--model M] [--faults F] [--out DIR]
                     the virtual lab: the plant FMU on the wall clock behind Modbus or OPC UA
   droopmpc serve --configuration NAME --bench B --out DIR [--config F] [--protocol P]
                  [--port N] [--speed S]    the controller on the wall clock, over the bench
+  droopmpc link-study --bench B --out DIR [--quick]
+                    energy and reliability against the link's delay and loss
 """
 
 from __future__ import annotations
@@ -271,9 +273,24 @@ def cmd_plant_serve(args) -> int:
     bench = _bench(args, cfg)
     if args.hold != args.hold or not 0.0 <= args.hold <= 3600.0:
         raise UserError(f"--hold = {args.hold!r} must be in [0, 3600] wall seconds")
+    if args.start_wait != args.start_wait or not 0.0 <= args.start_wait <= 3600.0:
+        raise UserError(f"--start-wait = {args.start_wait!r} must be in [0, 3600] wall seconds")
     lab = Lab(cfg, bench, speed=bench.serve.speed, hold=args.hold, model=args.model,
-              faults=args.faults, out=args.out, quiet=args.quiet)
+              faults=args.faults, out=args.out, quiet=args.quiet, start_wait=args.start_wait)
     print(f"plant-serve: {lab.run()}")
+    return 0
+
+
+def cmd_link_study(args) -> int:
+    from plant.bench import BenchError
+
+    from .studies.links import link_study
+
+    try:
+        print(link_study(Path(args.out), Path(args.bench), _config(args),
+                         configuration=args.configuration, quick=args.quick))
+    except BenchError as exc:
+        raise UserError(str(exc)) from None
     return 0
 
 
@@ -411,6 +428,9 @@ def make_parser() -> argparse.ArgumentParser:
     ps.add_argument("--hold", type=float, default=0.0,
                     help="wall seconds to wait at each interval boundary for the "
                          "controller's step (default 0: never, as a real plant)")
+    ps.add_argument("--start-wait", dest="start_wait", type=float, default=0.0,
+                    help="wall seconds to wait at the start for the controller's first step "
+                         "(default 0)")
     ps.add_argument("--model", choices=[m.name for m in MODELS], default=MODELS[0].name,
                     help="which plant model (default: %(default)s)")
     ps.add_argument("--faults", help="a fault file: what the lab gets wrong and when")
@@ -426,6 +446,17 @@ def make_parser() -> argparse.ArgumentParser:
     sv.add_argument("--out", required=True, help="the served run's folder (started again "
                                                  "on it, serve continues the run)")
     sv.set_defaults(func=cmd_serve)
+
+    ls = sub.add_parser("link-study", help="the closed loop against the bench link's delay "
+                                           "and loss, each case a lab and a served run")
+    ls.add_argument("--out", required=True, help="a new or empty folder")
+    ls.add_argument("--bench", required=True, help="bench file whose Modbus map the cases "
+                                                   "use (examples/bench/paper.toml)")
+    ls.add_argument("--config", help="experiment TOML (default: the paper's study)")
+    ls.add_argument("--configuration", choices=tuple(known), default="adaptive",
+                    metavar="NAME", help="the configuration served (default: adaptive)")
+    ls.add_argument("--quick", action="store_true", help="2 h and four cases (for tests)")
+    ls.set_defaults(func=cmd_link_study)
     return p
 
 

@@ -16,6 +16,7 @@ with two optional tables, each key with the default shown:
     max_age_s = 60.0        # plant seconds: an older measurement is stale
     poll_s = 0.005          # wall seconds between reads of the plant's clock
     readback_tol = 1.0      # a read-back more register steps off is a mismatch
+    clock_tolerance_s = 60.0  # plant s a clock reading may run ahead of the wall clock
 
 :func:`open_link` connects to it by the protocol named (``LINKS``: one class per
 protocol). Everything is refused in one line before anything connects.
@@ -83,11 +84,12 @@ class ServeSettings:
     max_age_s: float = 60.0
     poll_s: float = 0.005
     readback_tol: float = 1.0
+    clock_tolerance_s: float = 60.0
 
     def __post_init__(self) -> None:
         _check(self, {"speed": (1e-3, 1e5), "deadline": (0.01, 0.9),
                       "max_age_s": (0.0, 1e6), "poll_s": (1e-4, 10.0),
-                      "readback_tol": (0.0, 1e3)})
+                      "readback_tol": (0.0, 1e3), "clock_tolerance_s": (0.0, 1e5)})
 
 
 @dataclass(frozen=True)

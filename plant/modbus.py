@@ -10,6 +10,7 @@ consecutive ones go in one request, and no gap between them is ever written.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Mapping
 
@@ -18,6 +19,9 @@ from pymodbus.exceptions import ModbusException
 
 from .link import LinkError, Reading
 from .signalmap import BIT_KINDS, Register, SignalMap
+
+# pymodbus logs every timeout itself; a LinkError carries it to whoever decides
+logging.getLogger("pymodbus").setLevel(logging.CRITICAL)
 
 # the most a request carries (Modbus application protocol 1.1b3, 6.1-6.4)
 MAX_REGISTERS, MAX_BITS = 125, 2000

@@ -56,6 +56,7 @@ RESULTS = {
     "sensitivity": (["sensitivity"], {"sensitivity_tau.png": "sensitivity_tau.png",
                                       "sensitivity_X.png": "sensitivity_X.png"}),
     "ramps": (["ramps"], {"ramps.png": "ramps.png", "ramps_update.png": "ramps_update.png"}),
+    "links": (["link-study", "--bench", "examples/bench/paper.toml"], {"links.png": "links.png"}),
     "year": (["campaign"], {"campaign.png": "campaign.png"}),
     "second_site": (["study", "--config", "examples/greensboro.toml"],
                     {"study.png": "second_site_study.png",
@@ -79,7 +80,7 @@ TABLES_OF_VALIDATE = ("study", "four_units", "diesel", "second_site")
 # result -> tables its folder writes, copied into docs/generated/<result>_<name>
 TABLES = {"study": ("table.md", "validation.md"), "four_units": ("table.md", "validation.md"),
           "diesel": ("table.md", "validation.md"),
-          "ramps": ("ramps.md",), "year": ("summary.md",),
+          "ramps": ("ramps.md",), "links": ("links.md",), "year": ("summary.md",),
           "second_site": ("table.md", "validation.md"), "second_site_campaign": ("summary.md",),
           "controllers": ("summary.md",)}
 # the marker a result's folder writes when it is complete (by its command)

@@ -298,3 +298,95 @@ def test_the_safe_state_gives_every_unit_a_setpoint_within_its_range():
     for n, v in safe.items():
         w = needs(cfg.topology)[n]
         assert w.lo <= v <= w.hi, n
+
+
+# -- one served step against a link that misbehaves on cue -----------------------------------
+class FakeLink:
+    """A link to a plant that holds ``values``; ``fail_writes`` writes raise, then
+    writes land (a link lost during a write and restored); ``hold_writes`` names
+    signals whose writes the plant does not apply."""
+
+    protocol, address = "fake", "fake://"
+
+    def __init__(self, values, fail_writes=0, hold_writes=()):
+        self.values, self.fail_writes, self.hold = dict(values), fail_writes, set(hold_writes)
+        self.writes: list[dict] = []
+
+    def read(self, names):
+        now = time.time()
+        return {n: Reading(self.values[n], now, None) for n in names}
+
+    def write(self, values):
+        if self.fail_writes > 0:
+            self.fail_writes -= 1
+            raise LinkError("fake://: write: connection reset")
+        self.writes.append(dict(values))
+        self.values.update({n: v for n, v in values.items() if n not in self.hold})
+
+    def close(self):
+        pass
+
+
+def _server(tmp_path, speed=1800.0, **serve):
+    from dataclasses import replace
+
+    from cosim.bench.serve import Server
+
+    cfg = ExperimentConfig().with_hours(2)
+    b = bench()
+    b = replace(b, serve=replace(b.serve, speed=speed, **serve))
+    s = Server(cfg, "adaptive", b, tmp_path / "served", quiet=True)
+    s._events, s.delta_prev, s.last_plan, s.plan_age, s.last_written = [], {"F": 1}, None, 0, None
+    import concurrent.futures
+
+    s.pool = concurrent.futures.ThreadPoolExecutor(1)
+    (tmp_path / "served").mkdir()
+    values = {"p_F": 0.5, "p_B": 0.1, "x_B": 0.3, "mu": 0.0, "w_PV": 0.0, "w_L": 0.8, "t": 0.0,
+              "u_F": 0.2, "u_B": 0.0, "u_PV": 4.0, "delta_F": 1.0, "chi_F": 0.5, "chi_B": 0.5,
+              "step": 0.0}
+    return s, values
+
+
+def test_a_solve_past_its_deadline_is_replaced_by_the_plan_or_the_safe_state(tmp_path):
+    # 1 % of an interval at 1e5x: 0.18 ms of wall time, which no solve fits in
+    s, values = _server(tmp_path, speed=1e5, deadline=0.01)
+    link = FakeLink(values)
+    s.step(link, 0, 0.0, time.monotonic())
+    kinds = [e["kind"] for e in s._events]
+    assert kinds == ["deadline", "fallback"]
+    # no plan yet: the safe state is what was written, and committed
+    assert link.writes == [{"u_F": 0.2, "u_B": 0.0, "u_PV": 4.0, "chi_F": 0.5, "chi_B": 0.5},
+                           {"delta_F": 1}, {"step": 1.0}]
+    s.pool.shutdown()
+
+
+def test_a_write_lost_and_restored_within_the_deadline_lands_once(tmp_path):
+    s, values = _server(tmp_path, deadline=0.9)
+    link = FakeLink(values, fail_writes=2)
+    s.step(link, 0, 0.0, time.monotonic())
+    assert [e["kind"] for e in s._events] == []       # retried until it landed
+    assert len(link.writes) == 3 and link.writes[2] == {"step": 1.0}
+    assert link.values["u_F"] == link.writes[0]["u_F"]
+    s.pool.shutdown()
+
+
+def test_a_write_the_plant_does_not_apply_is_a_readback_mismatch(tmp_path):
+    s, values = _server(tmp_path, deadline=0.9)
+    link = FakeLink(values, hold_writes=("chi_B",))
+    s.step(link, 0, 0.0, time.monotonic())
+    (e,) = s._events
+    assert e["kind"] == "readback" and e["detail"].startswith("chi_B wrote")
+    s.pool.shutdown()
+
+
+def test_writes_are_ordered_so_no_unit_passes_through_an_invalid_state(tmp_path):
+    """An FC switched off gets its bit before its setpoint of 0 (on, at 0, it would
+    sit below p_min); one switched on gets its setpoint before its bit."""
+    s, _ = _server(tmp_path)
+    s.delta_prev = {"F": 1}
+    off = s._in_order({"u_F": 0.0, "chi_F": 0.0, "delta_F": 0, "u_B": 0.5})
+    assert off == [{"delta_F": 0}, {"u_F": 0.0, "chi_F": 0.0, "u_B": 0.5}]
+    s.delta_prev = {"F": 0}
+    on = s._in_order({"u_F": 1.2, "chi_F": 0.3, "delta_F": 1, "u_B": 0.5})
+    assert on == [{"u_F": 1.2, "chi_F": 0.3, "u_B": 0.5}, {"delta_F": 1}]
+    s.pool.shutdown()

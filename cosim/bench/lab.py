@@ -10,8 +10,10 @@ what arrives late is applied late, as on a bench.
 
 With ``hold`` > 0 the lab waits at each interval boundary until the controller
 has committed the step (the map's ``step`` counter) or ``hold`` wall seconds have
-passed. A real plant never waits; the hold is what lets a served run reproduce
-``droopmpc run`` step for step on an accelerated clock. Before the first commit
+passed; ``start_wait`` does the same at the start only, so a free-running lab's
+first interval begins with its controller's first step. A real plant never
+waits; the hold is what lets a served run reproduce ``droopmpc run`` step for
+step on an accelerated clock. Before the first commit
 the plant is not started: it starts, as in ``droopmpc run``, in the synchronized
 steady state of the first setpoints it receives (after a hold that runs out, of
 the safe state's).
@@ -79,8 +81,9 @@ class Lab:
 
     def __init__(self, cfg: ExperimentConfig, bench: Bench, speed: float, hold: float,
                  model: str = "phasor", faults: str | None = None, out: str | None = None,
-                 quiet: bool = False):
+                 quiet: bool = False, start_wait: float = 0.0):
         self.cfg, self.bench, self.speed, self.hold = cfg, bench, speed, hold
+        self.start_wait = start_wait
         self.quiet = quiet
         topo = cfg.topology
         self.schema = RunSchema.of(topo)
@@ -114,8 +117,8 @@ class Lab:
         got = self.bank.get(self.writes)
         return {n: (bool(v >= 0.5) if n.startswith("delta_") else v) for n, v in got.items()}
 
-    def _wait_commit(self, k: int, stop) -> None:
-        end = time.monotonic() + self.hold
+    def _wait_commit(self, k: int, stop, hold: float) -> None:
+        end = time.monotonic() + hold
         while time.monotonic() < end:
             stop.check()
             if self.bank.get(("step",)).get("step", 0.0) >= k + 1:
@@ -211,8 +214,9 @@ class Lab:
         """Interval k: the hold, the inputs, the plant's start (at k = 0), the steps."""
         cfg, grid = self.cfg, self.grid
         t_k = k * cfg.microgrid.interval_s
-        if self.hold > 0:
-            self._wait_commit(k, stop)
+        hold = max(self.hold, self.start_wait) if k == 0 else self.hold
+        if hold > 0:
+            self._wait_commit(k, stop, hold)
         inputs = self._inputs()
         times = t_k + grid
         w_pv, w_l = self._realised(times)

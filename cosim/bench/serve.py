@@ -28,7 +28,6 @@ import hashlib
 import io
 import json
 import math
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,6 +43,7 @@ from sitedata.forecast import Forecaster
 from ..config import ExperimentConfig, configurations, open_data
 from ..engine.folders import OwnedFolder, atomic_write, io_message
 from ..engine.loop import controller_of, forecast_of, scenarios_of, step_row
+from ..engine.policy import made_with
 from ..engine.schema import RunSchema
 from ..engine.signals import stop_on_signals
 from ..errors import Interrupted, RunFolderError
@@ -195,11 +195,15 @@ class Server:
         self.L = mg.interval_s
         s = bench.serve
         self.deadline_wall = s.deadline * self.L / s.speed
-        self.clock = Clock(s.speed, slack=max(2 * s.poll_s * s.speed, 1.0))
+        # a device updates its clock register in steps of its own: a reading may be
+        # that much old, so the next one runs ahead of the estimate by as much
+        self.clock = Clock(s.speed, slack=max(2 * s.poll_s * s.speed, s.clock_tolerance_s))
         self.counts: dict[str, int] = {}
-        self.down_since: float | None = None      # when the link was lost (monotonic)
+        self.down_since: float | None = None      # since when requests fail (monotonic)
+        self.announced = False                    # link_lost said for this outage
         self.still: tuple[float, float] = (math.nan, 0.0)  # (clock reading, since when)
         self.clock_stale = False
+        self.requests = 0                          # every request sent, answered or not
         self._lost = ""                            # the last read error, for the record
 
     # -- the record ----------------------------------------------------------------------
@@ -215,10 +219,12 @@ class Server:
     def _read(self, link: Link, names, until: float) -> dict[str, Reading] | None:
         last = None
         while True:
+            self.requests += 1
             try:
                 return link.read(names)
             except LinkError as exc:
                 last = exc
+                self.counts["requests_lost"] = self.counts.get("requests_lost", 0) + 1
             if time.monotonic() >= until:
                 self._lost = str(last)
                 return None
@@ -227,11 +233,13 @@ class Server:
     def _write(self, link: Link, values: dict, until: float) -> str | None:
         """None when written; else the last error."""
         while True:
+            self.requests += 1
             try:
                 link.write(values)
                 return None
             except LinkError as exc:
                 err = str(exc)
+                self.counts["requests_lost"] = self.counts.get("requests_lost", 0) + 1
             if time.monotonic() >= until:
                 return err
             time.sleep(self.bench.serve.poll_s)
@@ -249,22 +257,33 @@ class Server:
                 return max(k, int(math.floor(t / self.L + 1e-9))), t
             time.sleep(self.bench.serve.poll_s)
 
+    def _request_lost(self, k: int, exc: LinkError) -> None:
+        """A failed request: counted; two timeouts' worth in a row is a lost link."""
+        self.counts["requests_lost"] = self.counts.get("requests_lost", 0) + 1
+        now = time.monotonic()
+        if self.down_since is None:
+            self.down_since = now
+        if not self.announced and now - self.down_since >= 2 * self.bench.link.timeout_s:
+            self.announced = True
+            self.event(k, "link_lost", f"no answer for {now - self.down_since:.2f} s: {exc}")
+
     def _plant_time(self, link: Link, k: int, reported: set) -> float | None:
         """The plant time the controller goes by: a trusted reading of the plant's
         clock or its own estimate; None while there is none (each fault said once)."""
         s = self.bench.serve
         if "t" not in self.bench.map.registers:
             return self.clock.estimate()
+        self.requests += 1
         try:
             t = link.read(("t",))["t"].value
         except LinkError as exc:
-            if self.down_since is None:
-                self.down_since = time.monotonic()
-                self.event(k, "link_lost", f"waiting for boundary {k}: {exc}")
+            self._request_lost(k, exc)
             return None
         if self.down_since is not None:
-            self.event(k, "link_restored", f"after {time.monotonic() - self.down_since:.2f} s")
-            self.down_since = None
+            if self.announced:
+                self.event(k, "link_restored",
+                           f"after {time.monotonic() - self.down_since:.2f} s")
+            self.down_since, self.announced = None, False
         if not math.isfinite(t):
             if "clock_bad" not in reported:
                 reported.add("clock_bad")
@@ -356,7 +375,11 @@ class Server:
             d = plan_step(self.last_plan, self.plan_age, self.schema, self.safe, cfg.microgrid)
             self.event(k, "fallback", d.message, t)
         inputs = d.inputs()
-        wrote = self._write(link, {**inputs}, end + self.deadline_wall)
+        wrote = None
+        for part in self._in_order(inputs):
+            wrote = self._write(link, part, end + self.deadline_wall)
+            if wrote is not None:
+                break
         w_rows = []
         if wrote is not None:
             self.event(k, "write_lost", wrote, t)
@@ -389,6 +412,17 @@ class Server:
                                                   cfg.microgrid.J, cfg.microgrid.dT, schema,
                                                   st)], schema.step_columns(cfg.microgrid.J))
         self.delta_prev = {n: int(v) for n, v in d.delta.items()}
+
+    def _in_order(self, inputs: dict[str, float]) -> list[dict[str, float]]:
+        """The step's writes in an order whose every intermediate state is valid: the
+        on/off bits of units switched off first (an FC off ignores its setpoint),
+        then setpoints and gains, then the bits of units switched on (an FC comes
+        on at its new setpoint, never at the 0 an off FC had)."""
+        off = {n: v for n, v in inputs.items() if n.startswith("delta_") and not v
+               and self.delta_prev.get(n[len("delta_"):], 1)}
+        rest = {n: v for n, v in inputs.items() if not n.startswith("delta_")}
+        on = {n: v for n, v in inputs.items() if n.startswith("delta_") and n not in off}
+        return [part for part in (off, rest, on) if part]
 
     def _commit_value(self, k: int) -> dict[str, float]:
         """The step counter's write that commits step ``k`` (none without one)."""
@@ -461,6 +495,7 @@ class Server:
     def _commit(self, k_done: int) -> None:
         self._flush_events()
         extra = {"delta_prev": self.delta_prev, "counts": self.counts,
+                 "requests": self.requests,
                  "plan_age": self.plan_age, "last_written": self.last_written}
         state = self.mpc.plan_state()
         if self.last_plan is not None:
@@ -496,6 +531,7 @@ class Server:
         meta, plan = point
         self.delta_prev = {n: int(v) for n, v in meta["delta_prev"].items()}
         self.counts = dict(meta.get("counts", {}))
+        self.requests = int(meta.get("requests", 0))
         self.plan_age = int(meta.get("plan_age", 0))
         lw = meta.get("last_written")
         self.last_written = (int(lw[0]), dict(lw[1])) if lw else None
@@ -508,24 +544,19 @@ class Server:
         return int(meta["k_done"])
 
     def _provenance(self) -> None:
-        import importlib.metadata as md
-
-        versions = {}
-        for pkg in ("droopmpc", "pymodbus", "asyncua", "pyscipopt", "numpy"):
-            try:
-                versions[pkg] = md.version(pkg)
-            except md.PackageNotFoundError:
-                versions[pkg] = None
         atomic_write(self.folder.path / "provenance.json", json.dumps(
-            {"bench": self.bench.describe(), "configuration": self.name,
-             "python": platform.python_version(), "machine": platform.machine(),
-             "versions": versions}, indent=1).encode())
+            {"bench": self.bench.describe(), "gains": self.name,
+             "seed": self.cfg.forecast.seed,
+             **made_with(("pymodbus", "asyncua")),
+             "config_sha256": hashlib.sha256(self.cfg.to_toml().encode()).hexdigest()},
+            indent=1).encode())
 
     def _finish(self) -> None:
         self._flush_events()
         steps = self.cfg.steps
         atomic_write(self.folder.path / "metrics.json", json.dumps(
-            {"steps": steps, "faults": self.counts}, indent=1).encode())
+            {"steps": steps, "faults": self.counts, "requests": self.requests},
+            indent=1).encode())
         self.folder.set_status(status="complete", steps_done=steps)
 
 

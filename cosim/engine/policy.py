@@ -44,9 +44,16 @@ def provenance(cfg: ExperimentConfig, plant: PlantFactory, configuration: str,
     digest and, for a user's data files, what was read from each (``data``:
     :meth:`sitedata.data.MicrogridData.summary`: digest, span, step, zone, samples
     filled across gaps)."""
+    return dict(gains=configuration, seed=cfg.forecast.seed, **plant.provenance(),
+                **made_with(), config_sha256=sha256_text(cfg.to_toml()), data=data or {})
+
+
+def made_with(packages: tuple[str, ...] = ()) -> dict:
+    """The code a result was made with: git revision, whether the checkout differed
+    from it, Python, platform and package versions (``packages`` beside the usual)."""
     versions = {}
     for pkg in ("numpy", "scipy", "pandas", "casadi", "pyscipopt", "fmpy", "statsmodels",
-                "matplotlib", "gurobipy"):
+                "matplotlib", "gurobipy", *packages):
         with contextlib.suppress(importlib.metadata.PackageNotFoundError):
             versions[pkg] = importlib.metadata.version(pkg)
     try:
@@ -54,10 +61,8 @@ def provenance(cfg: ExperimentConfig, plant: PlantFactory, configuration: str,
         dirty = code_changed() if rev else None
     except (OSError, subprocess.SubprocessError):
         rev, dirty = None, None
-    return dict(gains=configuration, seed=cfg.forecast.seed, **plant.provenance(),
-                git_revision=rev, git_dirty=dirty, python=platform.python_version(),
-                platform=platform.platform(), packages=versions,
-                config_sha256=sha256_text(cfg.to_toml()), data=data or {})
+    return dict(git_revision=rev, git_dirty=dirty, python=platform.python_version(),
+                platform=platform.platform(), packages=versions)
 
 
 # untracked files that could be code the run imported or built: a results folder
