@@ -8,11 +8,11 @@
                                              discard an incomplete run, start over
   droopmpc campaign --out DIR [--config F] [--scheduler ADDRESS] [--workers N] [--resume]
                     [--quiet]            many windows x configurations on a Dask cluster
-  droopmpc plot DIR                          redraw the plots of a run, study or campaign
+  droopmpc plot DIR [--plant TABLE]          redraw the plots of a run, study or campaign
   droopmpc data [--config F] [--figure PNG]  PV and load a run would be fed [and one week]
   droopmpc config                            print the default configuration (TOML)
   droopmpc build-fmu [--config F] [--plant P] build the plant FMU (of F's topology), print its path
-  droopmpc validate DIR                      synchronized-motion check of a saved run
+  droopmpc validate DIR [--plant TABLE]      synchronized-motion check of a saved run
   droopmpc zoom DIR --out DIR [--intervals 1,5-8] [--window S] [--T-ramp S] [--workers N]
                     a saved run's updates through the phasor and the detailed plant
   droopmpc sensitivity --out DIR             gain / filter / reactance sweep of the plant
@@ -168,7 +168,13 @@ def cmd_plot(args) -> int:
     from .engine.folders import RunFolder
 
     path = Path(args.dir)
-    if (path / "campaign.json").is_file():
+    from .bench.report import is_served, plot_served
+
+    if is_served(path):
+        made = plot_served(path, args.plant)
+    elif args.plant is not None:
+        raise UserError(f"--plant is for a served run's folder; {path} is not one")
+    elif (path / "campaign.json").is_file():
         from .studies.campaign import CampaignFolder, replot
 
         made = replot(CampaignFolder(path))
@@ -218,8 +224,14 @@ def cmd_data(args) -> int:
 
 def cmd_validate(args) -> int:
     from .analyses.validate import validate
+    from .bench.report import is_served, validate_served
 
-    summary = validate(Path(args.dir))
+    if is_served(Path(args.dir)):
+        summary = validate_served(Path(args.dir), args.plant)
+    elif args.plant is not None:
+        raise UserError(f"--plant is for a served run's folder; {args.dir} is not one")
+    else:
+        summary = validate(Path(args.dir))
     print(summary)
     return 0
 
@@ -372,6 +384,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser("plot", help="redraw plots from saved results")
     pl.add_argument("dir")
+    pl.add_argument("--plant", type=Path, default=None,
+                    help="for a served run: the plant's record (the lab's plant.csv.gz)")
     pl.set_defaults(func=cmd_plot)
 
     da = sub.add_parser("data", help="what the plant will be fed: spans, energies, a week")
@@ -393,6 +407,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("validate", help="synchronized-motion validation of a saved run")
     v.add_argument("dir")
+    v.add_argument("--plant", type=Path, default=None,
+                   help="for a served run: the plant's record (the lab's plant.csv.gz)")
     v.set_defaults(func=cmd_validate)
 
     z = sub.add_parser("zoom", help="replay a saved run's updates through the phasor and "

@@ -308,11 +308,15 @@ class FakeLink:
 
     protocol, address = "fake", "fake://"
 
-    def __init__(self, values, fail_writes=0, hold_writes=()):
+    def __init__(self, values, fail_writes=0, hold_writes=(), fail_reads=0):
         self.values, self.fail_writes, self.hold = dict(values), fail_writes, set(hold_writes)
+        self.fail_reads = fail_reads
         self.writes: list[dict] = []
 
     def read(self, names):
+        if self.fail_reads > 0:
+            self.fail_reads -= 1
+            raise LinkError("fake://: read: timed out")
         now = time.time()
         return {n: Reading(self.values[n], now, None) for n in names}
 
@@ -389,4 +393,21 @@ def test_writes_are_ordered_so_no_unit_passes_through_an_invalid_state(tmp_path)
     s.delta_prev = {"F": 0}
     on = s._in_order({"u_F": 1.2, "chi_F": 0.3, "delta_F": 1, "u_B": 0.5})
     assert on == [{"u_F": 1.2, "chi_F": 0.3, "u_B": 0.5}, {"delta_F": 1}]
+    s.pool.shutdown()
+
+
+def test_measurements_missing_past_the_deadline_give_the_plans_next_step(tmp_path):
+    s, values = _server(tmp_path, deadline=0.9)
+    link = FakeLink(values)
+    s.step(link, 0, 0.0, time.monotonic())           # a solved step: the plan
+    plan = s.last_plan
+    assert plan.path == "optimal"
+    link.fail_reads = 10**6                           # nothing answers any more
+    s.deadline_wall = 0.05
+    link.writes.clear()
+    s.step(link, 1, 1800.0, time.monotonic())
+    kinds = [e["kind"] for e in s._events]
+    assert kinds[:2] == ["missing", "fallback"]
+    # the plan's step 1, written (writes still land), then the read-back is missing
+    assert link.writes[0]["u_B"] == plan.trajectories["u_B"][1]
     s.pool.shutdown()

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from cli_inprocess import droopmpc
 
 from cosim.config import ExperimentConfig
 from cosim.studies.closed_loop import run
@@ -133,6 +134,17 @@ def test_served_runs_make_the_decisions_of_run(tmp_path, reference):
         assert abs(lab_plant[e].iloc[-1] - plant[e].iloc[-1]) <= 2.5e-3, e
     sv = json.loads((tmp_path / "served-modbus" / "metrics.json").read_text())
     assert sv["faults"] == {}
+    # with the lab's record, the served run is a run: its figure, and the
+    # synchronized-motion check, which over OPC UA equals the simulated run's
+    served = tmp_path / "served-opcua"
+    lab_table = str(tmp_path / "lab-opcua" / "plant.csv.gz")
+    assert droopmpc("plot", str(served), "--plant", lab_table).returncode == 0
+    assert (served / "fig3.png").is_file()
+    assert droopmpc("validate", str(served), "--plant", lab_table).returncode == 0
+    assert droopmpc("validate", str(reference)).returncode == 0
+    assert (served / "validation.md").read_text() == (reference / "validation.md").read_text()
+    bare = droopmpc("validate", str(served))
+    assert bare.returncode == 2 and "give the plant's own record with --plant" in bare.stderr
 
 
 def _steps_done(folder: Path) -> int:

@@ -334,20 +334,8 @@ def runs_in(path: Path) -> tuple[dict[str, RunFolder], OwnedFolder]:
     raise RunFolderError(f"{path} is not a run or study folder")
 
 
-def validate(path: Path) -> str:
-    """Validate a saved run or study; write the tables and figures into it."""
-    path = Path(path)
-    folders, top = runs_in(path)
-    runs, summary, ramps, topologies = {}, {}, {}, {}
-    for g, f in folders.items():  # read and check everything before writing anything
-        steps = f.read_steps()
-        plant = f.read_plant(len(steps))
-        cfg = ExperimentConfig.from_run_folder(f.path)
-        topologies[g] = cfg.topology
-        ramps[g] = cfg.plant.T_ramp
-        runs[g] = (steps, plant, validate_frames(steps, plant, f.schema))
-        summary[g] = summarise(runs[g][2])
-        summary[g]["run_status"] = (f.status() or {}).get("status")
+def summary_table(summary: dict[str, dict]) -> str:
+    """validation.md: one column per run of :func:`summarise`'s measures."""
     lines = ["| | " + " | ".join(summary) + " |", "|---|" + "---|" * len(summary)]
     labels = [
         ("intervals (flagged: saturation / FC switch / shed)", None),
@@ -386,7 +374,24 @@ def validate(path: Path) -> str:
                 cells.append(" / ".join("–" if v is None else f"{v:.3g}"
                                         for v in (s[keys[0]], s[keys[1]])))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    table = "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n"
+
+
+def validate(path: Path) -> str:
+    """Validate a saved run or study; write the tables and figures into it."""
+    path = Path(path)
+    folders, top = runs_in(path)
+    runs, summary, ramps, topologies = {}, {}, {}, {}
+    for g, f in folders.items():  # read and check everything before writing anything
+        steps = f.read_steps()
+        plant = f.read_plant(len(steps))
+        cfg = ExperimentConfig.from_run_folder(f.path)
+        topologies[g] = cfg.topology
+        ramps[g] = cfg.plant.T_ramp
+        runs[g] = (steps, plant, validate_frames(steps, plant, f.schema))
+        summary[g] = summarise(runs[g][2])
+        summary[g]["run_status"] = (f.status() or {}).get("status")
+    table = summary_table(summary)
     with contextlib.ExitStack() as stack:
         for f in {id(x): x for x in [top, *folders.values()]}.values():
             if f.status() is not None:  # a folder of runs made one by one has no marker

@@ -86,6 +86,27 @@ def _faults(delay: float, loss: float, speed: float) -> str:
     return text
 
 
+def latencies(plant: pd.DataFrame, writes: Path, interval_s: float,
+              signal: str = "u_B") -> np.ndarray:
+    """Per step whose ``signal`` changed, the plant seconds from its boundary until
+    the plant held the new value (what the plant read back, so the register's
+    rounding is the plant's own): when the setpoints landed."""
+    if not writes.is_file():
+        return np.array([])
+    w = pd.read_csv(writes)
+    w = w[(w["name"] == signal) & (w["verdict"] == "ok")]
+    out = []
+    prev = None
+    for k, value in zip(w["k"], w["read_back"], strict=True):
+        rows = plant[plant["k"] == k]
+        if prev is not None and value != prev and len(rows):
+            hit = rows["t"][np.isclose(rows[signal], value, rtol=0, atol=1e-12)]
+            if len(hit):
+                out.append(float(hit.iloc[0]) - k * interval_s)
+        prev = value
+    return np.array(out)
+
+
 def case_metrics(case: Path, cfg: ExperimentConfig) -> dict:
     """One case's energies and reliability, from its lab's plant table and its
     served run's steps, events and metrics."""
@@ -104,7 +125,10 @@ def case_metrics(case: Path, cfg: ExperimentConfig) -> dict:
     mf = case / "served" / "metrics.json"
     served = json.loads(mf.read_text()) if mf.is_file() else {}
     counts = served.get("faults", {})
-    return {"pv_puh": float(last["E_PV"]), "fc_puh": float(sum(last[f"E_{f}"] for f in fcs)),
+    lat = latencies(plant, case / "served" / "writes.csv", mg.interval_s)
+    return {"latency_median_s": float(np.median(lat)) if len(lat) else float("nan"),
+            "latency_max_s": float(np.max(lat)) if len(lat) else float("nan"),
+            "pv_puh": float(last["E_PV"]), "fc_puh": float(sum(last[f"E_{f}"] for f in fcs)),
             "shed_puh": float(last["E_shed"]),
             "limit_violations": int(sum(v["count"] for v in viol.values())),
             "band_s": float(np.sum(dt[band])), "mu_max": float(np.max(np.abs(mu))),
@@ -185,15 +209,19 @@ def table(rows: list[dict], hours: float, speed: float) -> str:
             f"Modbus TCP, each answer delayed and a share of requests lost (times as a "
             f"real-time bench sees them; run at {speed:g}x). Differences are against the "
             "case with neither.\n\n"
-            "| delay (s) | loss | PV (pu h) | FC (pu h) | shed (pu h) | limit viol. | "
-            "band (s) | max abs mu (rad/s) | fell back | missed | deadline | requests lost |"
-            "\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
+            "The setpoints land (median / largest, plant seconds after the boundary) "
+            "when the plant first holds a step's new battery setpoint.\n\n"
+            "| delay (s) | loss | setpoints land (s) | PV (pu h) | FC (pu h) | shed (pu h) | "
+            "limit viol. | band (s) | max abs mu (rad/s) | fell back | missed | deadline | "
+            "requests lost |\n"
+            "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n")
     lines = []
     for r in rows:
         def d(key, fmt=".4f", r=r):
             v = r[key] - base[key]
             return f"{r[key]:{fmt}}" + ("" if r is base else f" ({v:+{fmt}})")
-        lines.append(f"| {r['delay_s']:g} | {100 * r['loss']:.0f} % | {d('pv_puh')} | "
+        lines.append(f"| {r['delay_s']:g} | {100 * r['loss']:.0f} % | "
+                     f"{r['latency_median_s']:.0f} / {r['latency_max_s']:.0f} | {d('pv_puh')} | "
                      f"{d('fc_puh')} | {d('shed_puh')} | {r['limit_violations']} | "
                      f"{r['band_s']:.0f} | {r['mu_max']:.3f} | {r['fallback_steps']} of "
                      f"{r['steps']} | {r['missed']} | {r['deadline']} | "
@@ -209,11 +237,12 @@ def plot(rows: list[dict], out: Path) -> None:
         for loss, g in df.groupby("loss"):
             g = g.sort_values("delay_s")
             label = f"{100 * loss:.0f} % lost"
-            ax[0].plot(g.delay_s, 1e3 * (g.fc_puh - base.fc_puh), "o-", label=label)
-            ax[1].plot(g.delay_s, g.fallback_steps + g.missed, "o-", label=label)
-        ax[0].set(xlabel="delay per answer (s)", ylabel="FC energy - no-fault case (mpu h)")
-        ax[1].set(xlabel="delay per answer (s)",
-                  ylabel="steps fallen back or missed")
-        ax[1].legend(frameon=False)
+            line, = ax[0].plot(g.delay_s, g.latency_median_s, "o-", label=label)
+            ax[0].plot(g.delay_s, g.latency_max_s, "o:", color=line.get_color())
+            ax[1].plot(g.delay_s, 1e3 * (g.pv_puh - base.pv_puh), "o-", label=label)
+        ax[0].set(xlabel="delay per answer (s)",
+                  ylabel="setpoints land after the boundary (s)\nmedian (solid), largest (dotted)")
+        ax[1].set(xlabel="delay per answer (s)", ylabel="PV energy - no-fault case (mpu h)")
+        ax[0].legend(frameon=False)
         fig.tight_layout()
         save(fig, out / "links")
