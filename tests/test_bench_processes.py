@@ -55,10 +55,11 @@ def bench_file(tmp: Path, **serve) -> Path:
 
 
 def lab(bench: Path, protocol: str, port: int, out: Path | None = None, hold: float = 20.0,
-        faults: Path | None = None) -> subprocess.Popen:
+        faults: Path | None = None, hours: float = HOURS, model: str = "phasor"
+        ) -> subprocess.Popen:
     args = [*CLI, "plant-serve", "--bench", str(bench), "--protocol", protocol, "--port",
-            str(port), "--hours", str(HOURS), "--speed", str(SPEED), "--hold", str(hold),
-            "--quiet"]
+            str(port), "--hours", str(hours), "--speed", str(SPEED), "--hold", str(hold),
+            "--model", model, "--quiet"]
     if out is not None:
         args += ["--out", str(out)]
     if faults is not None:
@@ -76,9 +77,10 @@ def lab(bench: Path, protocol: str, port: int, out: Path | None = None, hold: fl
     raise AssertionError("plant-serve did not start listening")
 
 
-def serve(bench: Path, protocol: str, port: int, out: Path) -> subprocess.Popen:
+def serve(bench: Path, protocol: str, port: int, out: Path, hours: float = HOURS
+          ) -> subprocess.Popen:
     return subprocess.Popen([*CLI, "serve", "--bench", str(bench), "--protocol", protocol,
-                             "--port", str(port), "--hours", str(HOURS), "--speed",
+                             "--port", str(port), "--hours", str(hours), "--speed",
                              str(SPEED), "--configuration", "adaptive", "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
@@ -268,3 +270,20 @@ def test_each_fault_gives_its_behaviour_and_no_unit_is_left_without_a_setpoint(t
     for name, w in needs(topo).items():
         if w.access == "write" and w.required:
             assert plant[name].notna().all() and plant[name].between(w.lo, w.hi).all(), name
+
+
+def test_the_detailed_plant_as_the_lab_slower_than_its_clock(tmp_path):
+    """The detailed plant cannot keep 3600x: the lab runs slow, never fast to catch
+    up, says so, and the served controller follows its clock without a fault."""
+    bench, port = bench_file(tmp_path), free_port()
+    the_lab = lab(bench, "opcua", port, tmp_path / "lab", hold=60.0, hours=1.0,
+                  model="detailed")
+    s = serve(bench, "opcua", port, tmp_path / "served", hours=1.0)
+    (code, o, e), (lcode, lo, le) = finish(s, the_lab)
+    assert code == 0 and lcode == 0 and "Traceback" not in e + le, (o, e, le)
+    m = json.loads((tmp_path / "served" / "metrics.json").read_text())
+    assert m["faults"] == {}
+    steps = pd.read_csv(tmp_path / "served" / "steps.csv")
+    assert list(steps["path"]) == ["optimal", "optimal"]
+    plant = pd.read_csv(tmp_path / "lab" / "plant.csv.gz")
+    assert plant["t"].iloc[-1] == 3600.0 and plant[["p_F", "p_B", "mu"]].notna().all().all()

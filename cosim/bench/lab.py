@@ -58,6 +58,7 @@ from .safe import safe_inputs
 SERVERS = {"modbus": lambda bank, b, w: ModbusServer(bank, b.map, b.link.host, b.link.port),
            "opcua": lambda bank, b, w: OpcUaServer(bank, b.map, b.link.host, b.link.port, w)}
 TICK = 0.002      # wall s between the plant loop's looks at the clock and the bank
+CHUNK = 32        # communication points stepped at most between two publications
 LINGER = 2.0      # wall s the servers stay up after the last interval (a last read-back)
 
 
@@ -84,6 +85,7 @@ class Lab:
                  quiet: bool = False, start_wait: float = 0.0):
         self.cfg, self.bench, self.speed, self.hold = cfg, bench, speed, hold
         self.start_wait = start_wait
+        self.slowest: float | None = None   # the slowest rate an interval ran at, x
         self.quiet = quiet
         topo = cfg.topology
         self.schema = RunSchema.of(topo)
@@ -247,6 +249,7 @@ class Lab:
         applied = {name: np.empty(n) for name in inputs}
         plant.set(**inputs)
         wall0, t0 = time.monotonic(), times[0]
+        started = wall0
         i = 0
         while i < n:
             stop.check()
@@ -255,7 +258,13 @@ class Lab:
             if j <= i:
                 time.sleep(min(TICK, max(0.0, (times[i + 1] - due) / self.speed)))
                 continue
-            j = min(j, n)
+            # a plant slower than its clock (the detailed one at a high --speed) still
+            # publishes its state and takes writes every CHUNK points, and runs slow
+            # rather than fast to catch up: its clock is what it has simulated, and
+            # never runs ahead of the speed it was given
+            j = min(j, n, i + CHUNK)
+            if j < n and due > times[j + 1]:
+                wall0 = time.monotonic() - (times[j] - t0) / self.speed
             new = self._inputs()
             if new != inputs:   # a write that arrived while the interval ran
                 inputs = new
@@ -267,6 +276,11 @@ class Lab:
             rows[i:j], flags[i:j] = r, f
             self._publish(plant, float(times[j]), float(w_pv[j]), float(w_l[j]))
             i = j
+        rate = (times[-1] - times[0]) / max(time.monotonic() - started, 1e-9)
+        if rate < 0.9 * self.speed and (self.slowest is None or rate < 0.9 * self.slowest):
+            self.slowest = rate
+            self._say(f"the plant ran interval {k} at {rate:.0f}x, not {self.speed:g}x: its "
+                      "steps take longer than the clock allows")
         return {"t": times[1:], "k": k, "w_PV": w_pv[:-1], "w_L": w_l[:-1],
                 **{name: rows[:, c] for c, name in enumerate(schema.record)},
                 **{name: applied[name] for name in schema.applied},

@@ -153,11 +153,14 @@ class Clock:
         return self.t + (time.monotonic() - self.wall) * self.speed
 
     def trust(self, reading: float) -> bool:
-        """Take a reading of the plant's clock; False if it is a forward jump."""
+        """Take a reading of the plant's clock; False if it is a forward jump. The
+        estimate runs from when a value was first seen: a clock that has not moved
+        since was at that value then, not now."""
         est = self.estimate()
         if est is not None and reading > est + self.slack:
             return False
-        self.t, self.wall = reading, time.monotonic()
+        if reading != self.t:
+            self.t, self.wall = reading, time.monotonic()
         return True
 
 
@@ -458,6 +461,9 @@ class Server:
                     self.clock.wall = time.monotonic()
                 if st is not None and st.get("status") == "complete":
                     return f"the served run in {self.folder.path} is complete"
+                if k0 < K:
+                    self._warm_up(k0)
+                    self.folder.set_status(warm_up_s=round(self.warm_up_s, 4))
                 reported: set = set()
                 k = k0
                 while k < K:
@@ -487,6 +493,20 @@ class Server:
         finally:
             link.close()
             self.pool.shutdown(wait=True)
+
+    def _warm_up(self, k: int) -> None:
+        """One solve before the first boundary, from the topology's initial state, and
+        the plan state put back: a first solve pays for loading and setting up the
+        solver once (several times a later one's), which the first deadline need
+        not. Plans do not depend on an earlier solve beyond the plan state."""
+        state = self.mpc.plan_state()
+        f, _ = forecast_of(self.forecaster, k, self.conf, self.K_scen)
+        x0 = self.cfg.topology.x0()
+        roles = {kw: dict.fromkeys(units, 0.0) for kw, units in self._state_template().items()}
+        t = time.perf_counter()
+        self.mpc.solve(x0=x0, delta_prev=dict(self.delta_prev), **roles, **f)
+        self.warm_up_s = time.perf_counter() - t
+        self.mpc.restore_plan(state)
 
     def _flush_events(self) -> None:
         self.folder.append("events.csv", self._events, TABLES["events.csv"])
