@@ -452,7 +452,8 @@ def make_parser() -> argparse.ArgumentParser:
     ps.add_argument("--faults", help="a fault file: what the lab gets wrong and when")
     ps.add_argument("--out", default=None, help="keep the lab's record here (and continue "
                                                "from it after a kill)")
-    ps.set_defaults(func=cmd_plant_serve)
+    ps.set_defaults(func=cmd_plant_serve,
+                    to_continue="; with --out, start it again on the same folder to continue")
 
     sv = sub.add_parser("serve", help="a configured controller on the wall clock, driving "
                                       "a plant over the bench link")
@@ -461,7 +462,7 @@ def make_parser() -> argparse.ArgumentParser:
                     help="the configuration: " + ", ".join(known))
     sv.add_argument("--out", required=True, help="the served run's folder (started again "
                                                  "on it, serve continues the run)")
-    sv.set_defaults(func=cmd_serve)
+    sv.set_defaults(func=cmd_serve, to_continue="; start it again on the same --out to continue")
 
     ls = sub.add_parser("link-study", help="the closed loop against the bench link's delay "
                                            "and loss, each case a lab and a served run")
@@ -504,8 +505,10 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _how_to_continue(args) -> str:
-    """Only a command that can resume is told to."""
-    return "; continue with --resume" if hasattr(args, "resume") else ""
+    """Only a command that can resume is told to, and how."""
+    if hasattr(args, "resume"):
+        return "; continue with --resume"
+    return getattr(args, "to_continue", "")
 
 
 if __name__ == "__main__":

@@ -411,3 +411,28 @@ def test_measurements_missing_past_the_deadline_give_the_plans_next_step(tmp_pat
     # the plan's step 1, written (writes still land), then the read-back is missing
     assert link.writes[0]["u_B"] == plan.trajectories["u_B"][1]
     s.pool.shutdown()
+
+
+def test_a_plant_restarted_behind_the_controller_gets_the_lost_step_again(tmp_path):
+    """The plant's clock goes back (a lab restarted from its last checkpoint): the
+    controller steps nothing twice, and at the boundary of the step it last wrote
+    it writes that step again, with its commit."""
+    s, values = _server(tmp_path)
+    link = FakeLink(values)
+    inputs = {"u_F": 0.7, "u_B": -0.2, "u_PV": 1.0, "delta_F": 1, "chi_F": 0.314,
+              "chi_B": 3.141}
+    s.last_written = (3, inputs)
+    reported: set = set()
+    link.values["t"] = 4 * 1800.0          # at boundary 4, which the controller awaits
+    assert s._plant_time(link, 4, reported) == 7200.0
+    assert link.writes == []
+    link.values["t"] = 3 * 1800.0 + 20.0   # restarted from boundary 3
+    assert s._plant_time(link, 4, reported) == 5420.0
+    kinds = [e["kind"] for e in s._events]
+    assert kinds == ["clock_back", "recommit"]
+    assert link.writes == [{**inputs, "step": 4.0}]
+    # once per outage: the next reading writes nothing more
+    link.values["t"] = 5430.0
+    s._plant_time(link, 4, reported)
+    assert len(link.writes) == 1
+    s.pool.shutdown()

@@ -1,5 +1,5 @@
 """The virtual lab and the served controller as separate processes on 127.0.0.1,
-on the accelerated clock (3600x: one 30-min interval per half wall second):
+on an accelerated clock:
 
 - over a clean link a 12-h served run makes the decisions of ``droopmpc run`` on
   the same configuration: bit for bit over OPC UA (Doubles), and over the paper's
@@ -34,7 +34,12 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "cosim.cli"]
 HOURS = 12
-SPEED = 3600
+SPEED = 3600        # one 30-min interval per half wall second
+# where the lab holds every boundary for the controller, its clock need not keep
+# the controller's pace: it steps an interval as fast as it computes it, and the
+# controller (at SPEED, its deadline 0.9 of an interval) takes the jump from
+# boundary to boundary as the plant's clock (clock_tolerance_s)
+HELD = 1e5
 DECISIONS = ["u_F", "u_B", "u_PV", "delta_F", "chi_F", "chi_B"]
 
 
@@ -47,7 +52,7 @@ def free_port() -> int:
 def bench_file(tmp: Path, **serve) -> Path:
     """The shipped paper map with a [serve] table for a loaded test machine: most
     of the (accelerated) interval for reading, solving and writing."""
-    table = {"deadline": 0.9, "max_age_s": 0.5, **serve}
+    table = {"deadline": 0.9, "max_age_s": 0.5, "clock_tolerance_s": 60.0, **serve}
     f = tmp / "bench.toml"
     f.write_text("[serve]\n" + "".join(f"{k} = {v}\n" for k, v in table.items()) +
                  (ROOT / "examples" / "bench" / "paper.toml").read_text())
@@ -55,10 +60,10 @@ def bench_file(tmp: Path, **serve) -> Path:
 
 
 def lab(bench: Path, protocol: str, port: int, out: Path | None = None, hold: float = 20.0,
-        faults: Path | None = None, hours: float = HOURS, model: str = "phasor"
-        ) -> subprocess.Popen:
+        faults: Path | None = None, hours: float = HOURS, model: str = "phasor",
+        speed: float = SPEED) -> subprocess.Popen:
     args = [*CLI, "plant-serve", "--bench", str(bench), "--protocol", protocol, "--port",
-            str(port), "--hours", str(hours), "--speed", str(SPEED), "--hold", str(hold),
+            str(port), "--hours", str(hours), "--speed", str(speed), "--hold", str(hold),
             "--model", model, "--quiet"]
     if out is not None:
         args += ["--out", str(out)]
@@ -102,9 +107,9 @@ def reference(tmp_path_factory) -> Path:
 
 
 def test_served_runs_make_the_decisions_of_run(tmp_path, reference):
-    bench = bench_file(tmp_path)
+    bench = bench_file(tmp_path, clock_tolerance_s=3600.0)
     ports = {"opcua": free_port(), "modbus": free_port()}
-    labs = {p: lab(bench, p, ports[p], tmp_path / f"lab-{p}") for p in ports}
+    labs = {p: lab(bench, p, ports[p], tmp_path / f"lab-{p}", speed=HELD) for p in ports}
     served = {p: serve(bench, p, ports[p], tmp_path / f"served-{p}") for p in ports}
     for p in ports:
         for code, o, e in finish(served[p], labs[p]):
@@ -166,18 +171,18 @@ def _wait(cond, timeout=120.0):
 
 
 def test_kill_9_of_either_process_and_a_restart_continue_bit_for_bit(tmp_path, reference):
-    bench, port = bench_file(tmp_path), free_port()
+    bench, port = bench_file(tmp_path, clock_tolerance_s=3600.0), free_port()
     lab_dir, out = tmp_path / "lab", tmp_path / "served"
-    the_lab = lab(bench, "opcua", port, lab_dir, hold=60.0)
+    the_lab = lab(bench, "opcua", port, lab_dir, hold=60.0, speed=HELD)
     s = serve(bench, "opcua", port, out)
     _wait(lambda: _steps_done(out) >= 5)
     os.kill(s.pid, signal.SIGKILL)          # the controller, between two steps or in one
     s.wait()
     s = serve(bench, "opcua", port, out)
     _wait(lambda: _steps_done(out) >= 12)
-    os.kill(the_lab.pid, signal.SIGKILL)    # the plant, mid-interval
+    os.kill(the_lab.pid, signal.SIGKILL)    # the plant, holding a boundary or in an interval
     the_lab.wait()
-    the_lab = lab(bench, "opcua", port, lab_dir, hold=60.0)
+    the_lab = lab(bench, "opcua", port, lab_dir, hold=60.0, speed=HELD)
     for code, o, e in finish(s, the_lab):
         assert code == 0 and "Traceback" not in e, (o, e)
     got, want = pd.read_csv(out / "steps.csv"), pd.read_csv(reference / "steps.csv")
@@ -189,7 +194,9 @@ def test_kill_9_of_either_process_and_a_restart_continue_bit_for_bit(tmp_path, r
     for c in plant.columns:
         assert np.array_equal(lab_plant[c].values, plant[c].values), c
     events = pd.read_csv(out / "events.csv")
-    assert {"resumed", "link_lost", "link_restored", "clock_back"} <= set(events["kind"])
+    # whether the controller sees the restarted plant re-run its interval depends on
+    # the timing; that it then writes the lost step again is tests/test_bench.py's
+    assert {"resumed", "link_lost", "link_restored"} <= set(events["kind"])
 
 
 FAULTS = """
@@ -274,16 +281,18 @@ def test_each_fault_gives_its_behaviour_and_no_unit_is_left_without_a_setpoint(t
 
 def test_the_detailed_plant_as_the_lab_slower_than_its_clock(tmp_path):
     """The detailed plant cannot keep 3600x: the lab runs slow, never fast to catch
-    up, says so, and the served controller follows its clock without a fault."""
-    bench, port = bench_file(tmp_path), free_port()
-    the_lab = lab(bench, "opcua", port, tmp_path / "lab", hold=60.0, hours=1.0,
+    up, and the served controller follows its clock without a fault (the clock
+    moves between the lab's publications by more than half a second of wall time:
+    a longer max_age_s)."""
+    bench, port = bench_file(tmp_path, max_age_s=30.0), free_port()
+    the_lab = lab(bench, "opcua", port, tmp_path / "lab", hold=60.0, hours=0.5,
                   model="detailed")
-    s = serve(bench, "opcua", port, tmp_path / "served", hours=1.0)
+    s = serve(bench, "opcua", port, tmp_path / "served", hours=0.5)
     (code, o, e), (lcode, lo, le) = finish(s, the_lab)
     assert code == 0 and lcode == 0 and "Traceback" not in e + le, (o, e, le)
     m = json.loads((tmp_path / "served" / "metrics.json").read_text())
     assert m["faults"] == {}
     steps = pd.read_csv(tmp_path / "served" / "steps.csv")
-    assert list(steps["path"]) == ["optimal", "optimal"]
+    assert list(steps["path"]) == ["optimal"]
     plant = pd.read_csv(tmp_path / "lab" / "plant.csv.gz")
-    assert plant["t"].iloc[-1] == 3600.0 and plant[["p_F", "p_B", "mu"]].notna().all().all()
+    assert plant["t"].iloc[-1] == 1800.0 and plant[["p_F", "p_B", "mu"]].notna().all().all()

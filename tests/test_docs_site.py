@@ -98,7 +98,8 @@ def test_every_file_and_name_a_page_cites_exists(page):
 
 # constants the pages name that are not droopmpc's: CMake's options of fmu/, the
 # dynamic loader's flags, the licence file, a unit's generated parameter name
-NOT_OURS = {"MODEL", "SOLVER", "RTLD_GLOBAL", "RTLD_NOW", "LICENSE", "X_F2"}
+NOT_OURS = {"MODEL", "SOLVER", "RTLD_GLOBAL", "RTLD_NOW", "LICENSE", "X_F2",
+            "W_SF"}  # SunSpec's name of a register (docs/bench.md)
 
 
 def test_every_constant_a_page_names_is_defined():
