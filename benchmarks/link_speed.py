@@ -15,13 +15,12 @@ the medians (ms) and each protocol's ratio to the baseline.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import statistics
-import threading
 import time
 from pathlib import Path
 
 from cosim.bench.bank import Bank
+from cosim.bench.lab import serving
 from cosim.bench.modbus_server import ModbusServer
 from cosim.bench.opcua_server import OpcUaServer
 from cosim.config import ExperimentConfig
@@ -43,21 +42,6 @@ def timed(fn, repeat: int) -> float:
         fn()
         out.append(time.perf_counter() - t)
     return 1e3 * statistics.median(out)
-
-
-def serving(server):
-    loop = asyncio.new_event_loop()
-    ready = threading.Event()
-
-    def main():
-        asyncio.set_event_loop(loop)
-        loop.run_until_complete(server.start())
-        ready.set()
-        loop.run_forever()
-
-    threading.Thread(target=main, daemon=True).start()
-    ready.wait()
-    return loop
 
 
 def over(link, reads, inputs, repeat: int) -> tuple[float, float, float]:
@@ -102,10 +86,8 @@ def main() -> None:
         bank = Bank({n: 0.5 for n in bench.map.registers})
         server = (ModbusServer(bank, bench.map, "127.0.0.1", port) if protocol == "modbus"
                   else OpcUaServer(bank, bench.map, "127.0.0.1", port, [*SETPOINTS, "step"]))
-        loop = serving(server)
-        rows[f"{protocol}, 127.0.0.1"] = over(bench.open(), reads, inputs, args.repeat)
-        asyncio.run_coroutine_threadsafe(server.stop(), loop).result(10)
-        loop.call_soon_threadsafe(loop.stop)
+        with serving(server):
+            rows[f"{protocol}, 127.0.0.1"] = over(bench.open(), reads, inputs, args.repeat)
 
     base = sum(rows["FMU, in process"])
     print(f"medians of {args.repeat} calls, ms: measurements ({len(reads)} signals), "

@@ -25,7 +25,6 @@ protocol). Everything is refused in one line before anything connects.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
@@ -34,7 +33,7 @@ from microgrid import Topology
 from .link import Link
 from .modbus import ModbusLink
 from .opcua import OpcUaLink
-from .signalmap import SignalMap, SignalMapError
+from .signalmap import SignalMap, SignalMapError, read_toml
 
 LINKS = {"modbus": lambda m, s: ModbusLink(m, s.host, s.port, s.device_id, s.timeout_s),
          "opcua": lambda m, s: OpcUaLink(m, f"opc.tcp://{s.host}:{s.port}/droopmpc/",
@@ -106,12 +105,7 @@ class Bench:
         """The bench file ``path`` for ``topology``; ``link`` overrides keys of
         ``[link]`` (the command line's --protocol, --port)."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except OSError as exc:
-            raise BenchError(f"bench file {path}: {exc.strerror or exc}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise BenchError(f"bench file {path} is not TOML: {exc}") from None
+        data = read_toml(path, "bench file", BenchError)
         try:
             parts = {}
             for name, kind in (("link", LinkSettings), ("serve", ServeSettings)):

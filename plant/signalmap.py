@@ -62,6 +62,17 @@ class SignalMapError(ValueError):
     """A map a controller cannot work with; the message names the file and signal."""
 
 
+def read_toml(path: Path, what: str, error: type[Exception]) -> dict:
+    """The TOML file ``path`` (a ``what``: "signal map", "bench file", ...), or
+    ``error`` in one line naming it when it cannot be read or is not TOML."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise error(f"{what} {path}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{what} {path} is not TOML: {exc}") from None
+
+
 @dataclass(frozen=True)
 class Need:
     """A signal the closed loop needs of the plant: read or written, and the range
@@ -197,12 +208,7 @@ class SignalMap:
         """The map of the TOML file ``path`` for ``topology``, checked (module
         docstring); SignalMapError in one line naming the file otherwise."""
         path = Path(path)
-        try:
-            data = tomllib.loads(path.read_text())
-        except OSError as exc:
-            raise SignalMapError(f"signal map {path}: {exc.strerror or exc}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise SignalMapError(f"signal map {path} is not TOML: {exc}") from None
+        data = read_toml(path, "signal map", SignalMapError)
         try:
             return cls.from_dict(data, topology)
         except SignalMapError as exc:

@@ -5,12 +5,9 @@ Every server listens on 127.0.0.1 on a port the OS hands out."""
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import math
 import socket
 import struct
-import threading
 import time
 from pathlib import Path
 
@@ -21,6 +18,7 @@ from pymodbus.client import ModbusTcpClient
 from controller.decision import Decision
 from cosim.bench.bank import Bank, Fault, Faults
 from cosim.bench.faults import Judge, plan_step
+from cosim.bench.lab import serving as lab_serving
 from cosim.bench.modbus_server import NOT_IMPLEMENTED, ModbusServer, served_words
 from cosim.bench.opcua_server import OpcUaServer
 from cosim.bench.safe import safe_inputs
@@ -44,28 +42,9 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@contextlib.contextmanager
 def serving(make):
-    """Run the server ``make()`` gives in its own event loop thread."""
-    loop = asyncio.new_event_loop()
-    server = make()
-    ready = threading.Event()
-
-    def main():
-        asyncio.set_event_loop(loop)
-        loop.run_until_complete(server.start())
-        ready.set()
-        loop.run_forever()
-
-    th = threading.Thread(target=main, daemon=True)
-    th.start()
-    assert ready.wait(30)
-    try:
-        yield server
-    finally:
-        asyncio.run_coroutine_threadsafe(server.stop(), loop).result(10)
-        loop.call_soon_threadsafe(loop.stop)
-        th.join(10)
+    """The server ``make()`` gives, running in its own event loop thread."""
+    return lab_serving(make())
 
 
 def bench(**link) -> Bench:

@@ -25,9 +25,10 @@ import math
 import random
 import threading
 import time
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from plant.signalmap import read_toml
 
 from ..errors import ConfigError
 
@@ -68,12 +69,7 @@ class Faults:
         if path is None:
             return cls()
         where = f"fault file {path}"
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except OSError as exc:
-            raise ConfigError(f"{where}: {exc.strerror or exc}") from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{where} is not TOML: {exc}") from None
+        data = read_toml(Path(path), "fault file", ConfigError)
         extra = sorted(set(data) - {"fault", "seed"})
         if extra:
             raise ConfigError(f"{where}: unknown key(s) {', '.join(extra)}; a fault file "

@@ -32,6 +32,7 @@ import gzip
 import hashlib
 import io
 import json
+import socket
 import threading
 import time
 from dataclasses import dataclass
@@ -60,6 +61,39 @@ SERVERS = {"modbus": lambda bank, b, w: ModbusServer(bank, b.map, b.link.host, b
 TICK = 0.002      # wall s between the plant loop's looks at the clock and the bank
 CHUNK = 32        # communication points stepped at most between two publications
 LINGER = 2.0      # wall s the servers stay up after the last interval (a last read-back)
+
+
+@contextlib.contextmanager
+def serving(server, what: str = "the server"):
+    """Run a lab server (``start()``/``stop()`` coroutines) in its own thread's event
+    loop for the block; RunFolderError in one line if it cannot start."""
+    loop = asyncio.new_event_loop()
+    started = threading.Event()
+    failed: list[BaseException] = []
+
+    def main() -> None:
+        asyncio.set_event_loop(loop)
+        try:
+            loop.run_until_complete(server.start())
+        except BaseException as exc:  # noqa: BLE001 - reported by the caller's thread
+            failed.append(exc)
+            started.set()
+            return
+        started.set()
+        loop.run_forever()
+
+    th = threading.Thread(target=main, name="lab-server", daemon=True)
+    th.start()
+    started.wait()
+    if failed:
+        exc = failed[0]
+        raise RunFolderError(f"cannot serve {what}: {getattr(exc, 'strerror', None) or exc}")
+    try:
+        yield server
+    finally:
+        asyncio.run_coroutine_threadsafe(server.stop(), loop).result(timeout=10)
+        loop.call_soon_threadsafe(loop.stop)
+        th.join(timeout=10)
 
 
 class LabFolder(OwnedFolder):
@@ -130,45 +164,32 @@ class Lab:
 
     def run(self) -> str:
         """Serve until the last interval of ``[run] hours`` is stepped; the summary."""
+        self._probe()
         if self.folder is None:
             with stop_on_signals() as stop:
                 return self._loop(stop, None)
         with stop_on_signals() as stop, self.folder.locked():
             return self._loop(stop, self.folder)
 
+    def _probe(self) -> None:
+        """Refuse a port another process holds before the folder is touched (the
+        server itself starts only after a restarted lab has its checkpoint back)."""
+        b = self.bench.link
+        with socket.socket() as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                s.bind((b.host, b.port))
+            except OSError as exc:
+                raise RunFolderError(f"cannot serve {b.protocol} on {b.host}:{b.port}: "
+                                     f"{exc.strerror or exc}") from None
+
     @contextlib.contextmanager
     def _serving(self):
-        """The protocol server, in its own thread's event loop, for the block."""
-        loop = asyncio.new_event_loop()
         server = SERVERS[self.bench.link.protocol](self.bank, self.bench,
                                                    (*self.writes, "step"))
-        started = threading.Event()
-        failed: list[BaseException] = []
-
-        def serve() -> None:
-            asyncio.set_event_loop(loop)
-            try:
-                loop.run_until_complete(server.start())
-            except BaseException as exc:  # noqa: BLE001 - reported by the main thread
-                failed.append(exc)
-                started.set()
-                return
-            started.set()
-            loop.run_forever()
-
-        th = threading.Thread(target=serve, name="lab-server", daemon=True)
-        th.start()
-        started.wait()
-        if failed:
-            b, exc = self.bench.link, failed[0]
-            raise RunFolderError(f"cannot serve {b.protocol} on {b.host}:{b.port}: "
-                                 f"{getattr(exc, 'strerror', None) or exc}")
-        try:
+        b = self.bench.link
+        with serving(server, f"{b.protocol} on {b.host}:{b.port}"):
             yield
-        finally:
-            asyncio.run_coroutine_threadsafe(server.stop(), loop).result(timeout=10)
-            loop.call_soon_threadsafe(loop.stop)
-            th.join(timeout=10)
 
     def _say(self, text: str) -> None:
         if not self.quiet:
