@@ -5,6 +5,7 @@ Every server listens on 127.0.0.1 on a port the OS hands out."""
 
 from __future__ import annotations
 
+import json
 import math
 import socket
 import struct
@@ -12,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from pymodbus.client import ModbusTcpClient
 
@@ -415,3 +417,54 @@ def test_a_plant_restarted_behind_the_controller_gets_the_lost_step_again(tmp_pa
     s._plant_time(link, 4, reported)
     assert len(link.writes) == 1
     s.pool.shutdown()
+
+
+def test_without_a_plant_clock_the_controller_steps_on_its_own_wall_clock(tmp_path,
+                                                                         monkeypatch):
+    """A bench whose map has neither ``t`` nor ``step`` (most devices): the served
+    run steps at its own boundaries, from its first start, and completes."""
+    from cosim.bench.serve import serve
+
+    text = PAPER_BENCH.read_text()
+    cut = text.index("# The plant's clock and the controller's commit counter")
+    f = tmp_path / "no_clock.toml"
+    f.write_text("[serve]\nspeed = 3600.0\ndeadline = 0.9\n" + text[:cut])
+    b = Bench.load(f, paper())
+    assert not b.map.has("t") and not b.map.has("step")
+    values = {"p_F": 0.5, "p_B": 0.1, "x_B": 0.3, "mu": 0.0, "w_PV": 0.0, "w_L": 0.8,
+              "u_F": 0.2, "u_B": 0.0, "u_PV": 4.0, "delta_F": 1.0, "chi_F": 0.5, "chi_B": 0.5}
+    link = FakeLink(values)
+    monkeypatch.setattr(Bench, "open", lambda self: link)
+    t0 = time.monotonic()
+    serve(ExperimentConfig().with_hours(1.5), "adaptive", b, tmp_path / "served", quiet=True)
+    wall = time.monotonic() - t0
+    steps = pd.read_csv(tmp_path / "served" / "steps.csv")
+    assert list(steps["k"]) == [0, 1, 2] and set(steps["path"]) == {"optimal"}
+    # the third boundary is 2 intervals = 1 s of wall time after the first
+    assert 1.0 <= wall < 10.0
+    # every step wrote its decision, in the safe order, and nothing else
+    assert len(link.writes) == 3 * 2 and all("step" not in w for w in link.writes)
+    m = json.loads((tmp_path / "served" / "metrics.json").read_text())
+    assert m["faults"] == {} and m["steps"] == m["intervals"] == 3
+
+
+def test_intervals_that_passed_without_the_controller_are_missed_not_stepped(tmp_path,
+                                                                            monkeypatch):
+    """The plant is already in the run's last interval when the controller starts:
+    the intervals before are recorded as missed, and only the last is stepped."""
+    from cosim.bench.serve import serve
+
+    f = tmp_path / "bench.toml"
+    f.write_text("[serve]\ndeadline = 0.9\n" + PAPER_BENCH.read_text())
+    b = Bench.load(f, paper())
+    values = {"p_F": 0.5, "p_B": 0.1, "x_B": 0.3, "mu": 0.0, "w_PV": 0.0, "w_L": 0.8,
+              "t": 2 * 1800.0 + 5.0, "u_F": 0.2, "u_B": 0.0, "u_PV": 4.0, "delta_F": 1.0,
+              "chi_F": 0.5, "chi_B": 0.5, "step": 0.0}
+    monkeypatch.setattr(Bench, "open", lambda self: FakeLink(values))
+    serve(ExperimentConfig().with_hours(1.5), "adaptive", b, tmp_path / "served", quiet=True)
+    steps = pd.read_csv(tmp_path / "served" / "steps.csv")
+    assert list(steps["k"]) == [2]
+    events = pd.read_csv(tmp_path / "served" / "events.csv")
+    assert list(events["kind"]) == ["missed"] and "intervals 0..1" in events["detail"][0]
+    m = json.loads((tmp_path / "served" / "metrics.json").read_text())
+    assert (m["intervals"], m["steps"], m["faults"]) == (3, 1, {"missed": 1})

@@ -572,12 +572,15 @@ class Server:
             indent=1).encode())
 
     def _finish(self) -> None:
+        """metrics.json: the intervals of the run, those this controller stepped (the
+        rest passed while it could not reach the plant: ``missed``), the faults."""
         self._flush_events()
-        steps = self.cfg.steps
+        f = self.folder.path / "steps.csv"
+        stepped = max(f.read_bytes().count(b"\n") - 1, 0) if f.exists() else 0
         atomic_write(self.folder.path / "metrics.json", json.dumps(
-            {"steps": steps, "faults": self.counts, "requests": self.requests},
-            indent=1).encode())
-        self.folder.set_status(status="complete", steps_done=steps)
+            {"intervals": self.cfg.steps, "steps": stepped, "faults": self.counts,
+             "requests": self.requests}, indent=1).encode())
+        self.folder.set_status(status="complete", steps_done=stepped)
 
 
 def serve(cfg: ExperimentConfig, configuration: str, bench: Bench, out: str | Path,
