@@ -20,15 +20,11 @@ from microgrid import KINDS
 from ..config import ExperimentConfig
 from ..engine.folders import RunFolder
 from ..engine.schema import RunSchema, decided
+from .box import box_statistics, durations
 
 TOL = 1e-6  # pu: what counts as a limit violation in the plant
 REF_TOL = 1e-12  # pu: a reference this close to a threshold has reached it
 TRANSIENT_S = 60.0  # s after an MPC update: its transient (frequency band split)
-
-
-def _durations(plant: pd.DataFrame) -> np.ndarray:
-    t = plant["t"].to_numpy()
-    return np.diff(np.concatenate([[t[0] - (t[1] - t[0]) if len(t) > 1 else 0.0], t]))
 
 
 def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig, fc=None) -> np.ndarray:
@@ -64,12 +60,10 @@ def fc_startup(plant: pd.DataFrame, cfg: ExperimentConfig, fc=None) -> np.ndarra
     return mask
 
 
-def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
-                     startup: dict | np.ndarray | None = None) -> dict:
-    """Samples where the plant left a limit by more than TOL, and the largest excess,
-    per unit power (``p_<unit>``) and state of charge (``x``, or ``x_<battery>``).
-    FC start-up samples (``startup``: a mask per FC name, see :func:`fc_startup`)
-    are not counted below the FC's p_min."""
+def limit_excess(plant: pd.DataFrame, cfg: ExperimentConfig,
+                 startup: dict | np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Per unit power (``p_<unit>``) and state of charge, how far each sample is
+    beyond its limit (<= 0 within it); :func:`limit_violations` counts them."""
     T = cfg.topology
     schema = RunSchema.of(T)
     if startup is not None and not isinstance(startup, dict):  # one mask for every FC
@@ -87,6 +81,16 @@ def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
         excess[f"p_{b.name}"] = np.maximum(p - b.p_max, b.p_min - p)
     for b, col in zip(T.storage, schema.soc, strict=True):
         excess[col] = np.maximum(plant[col] - b.x_max, b.x_min - plant[col])
+    return {name: np.asarray(e, dtype=float) for name, e in excess.items()}
+
+
+def limit_violations(plant: pd.DataFrame, cfg: ExperimentConfig,
+                     startup: dict | np.ndarray | None = None) -> dict:
+    """Samples where the plant left a limit by more than TOL, and the largest excess,
+    per unit power (``p_<unit>``) and state of charge (``x``, or ``x_<battery>``).
+    FC start-up samples (``startup``: a mask per FC name, see :func:`fc_startup`)
+    are not counted below the FC's p_min."""
+    excess = limit_excess(plant, cfg, startup)
     out = {}
     t = plant["t"].to_numpy()
     for name, e in excess.items():
@@ -174,7 +178,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     T = cfg.topology
     schema = RunSchema.of(T)
     last = plant.iloc[-1]
-    dt = _durations(plant)
+    dt = durations(plant)
     # available PV over the run: integral of the held w_PV, limited by the rating
     pv_avail = float(np.sum(np.minimum(plant["w_PV"], mg.p_PV_max) * dt) / 3600)
     units: dict[str, dict] = {}
@@ -193,6 +197,7 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
     startups = {f.name: fc_startup(plant, cfg, f) for f in T.switched}
     startup = np.logical_or.reduce(list(startups.values()))
     viol = limit_violations(plant, cfg, startups)
+    over = {n: e > TOL for n, e in limit_excess(plant, cfg, startups).items()}
     for name, u in units.items():
         u["limit_violations"] = viol[f"p_{name}"]["count"]
         if name in startups:
@@ -241,6 +246,8 @@ def compute_metrics(folder: RunFolder, cfg: ExperimentConfig) -> dict:
         "forecast_coverage": {"pv": cov["PV"], "load": cov["L"]},
         "energy_balance_error_puh": float(e_units + last["E_PV"]
                                           - (last["E_L"] - last["E_shed"])),
+        # where the realised PV and load left the planned box (cosim.analyses.box)
+        "box": box_statistics(steps, plant, mg.p_PV_max, mg.J, over, band),
         "units": units,
     }
 
