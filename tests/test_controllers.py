@@ -350,6 +350,19 @@ def test_a_campaign_task_of_the_new_controllers_is_the_run_droopmpc_run_makes(tm
     summary = (out / "summary.md").read_text()
     assert "| rule | 1 |" in summary and "| scenario | 1 |" in summary
     assert (out / "reliability.png").stat().st_size > 0
+    # the forecast box: the summary's share is the runs' own, its figure drawn, and
+    # windows.csv holds every horizon step's coverage in a column of its own
+    assert (out / "box.png").stat().st_size > 0
+    import json
+
+    for name in ("fixed", "rule", "scenario"):
+        share = json.loads((out / "runs" / name / "20120516T0600" / "metrics.json"
+                            ).read_text())["box"]["outside_share"]
+        row = next(r for r in summary.splitlines()
+                   if r.startswith("| Time outside the box"))
+        assert f"{share:.1%}" in row
+    head = (out / "windows.csv").read_text().splitlines()[0].split(",")
+    assert "box.sample_coverage.load.0" in head and "box.outside_share" in head
     run_cfg = tmp_path / "run.toml"
     run_cfg.write_text('[data]\nstart = "2012-05-16 06:00"\n')
     for name in ("rule", "scenario"):

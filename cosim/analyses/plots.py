@@ -266,6 +266,46 @@ def plot_reliability(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
     return save_as(fig, path)
 
 
+def plot_box(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
+    """Per configuration: the share of time the realised load and PV were above or
+    below the box it planned for (means over its windows), and its limit-violation
+    seconds and time outside the frequency band, inside and outside the box
+    (summed): how much of what went wrong happened where the plan did not reach."""
+    confs = [g for g in cfg.campaign.configurations
+             if runs_of(outcomes, g) and all("box" in m for m in runs_of(outcomes, g))]
+    parts = (("load", "above", "load above", "#555555"), ("load", "below", "load below",
+                                                          "#aaaaaa"),
+             ("pv", "above", "PV above", "#ff7f0e"), ("pv", "below", "PV below", "#ffc080"))
+    y = np.arange(len(confs))
+    with plt.rc_context(STYLE):
+        # constrained layout: it makes room for the legends below the axes
+        fig, axes = plt.subplots(1, 3, figsize=(7.0, 1.6 + 0.3 * max(len(confs), 2)),
+                                 sharey=True, layout="constrained")
+        left = np.zeros(len(confs))
+        for sig, side, label, shade in parts:
+            share = np.array([100 * np.mean([m["box"][sig][f"{side}_share"]
+                                             for m in runs_of(outcomes, g)]) for g in confs])
+            axes[0].barh(y, share, left=left, color=shade, label=label, height=0.6)
+            left += share
+        axes[0].set_xlabel("time outside the planned box (%)")
+        for ax, key, label, colour in ((axes[1], "limit_violation_s", "limit violations (s)",
+                                        "#d62728"),
+                                       (axes[2], "band_s", "outside the band (s)", "#1f77b4")):
+            for j, (where, alpha) in enumerate((("inside", 1.0), ("outside", 0.45))):
+                v = [sum(m["box"][f"{key}_{where}"] for m in runs_of(outcomes, g))
+                     for g in confs]
+                ax.barh(y + (j - 0.5) * 0.36, v, height=0.36, color=colour, alpha=alpha,
+                        label=f"{where} the box")
+            ax.set_xlabel(f"{label}, all windows")
+        axes[0].set_yticks(y, confs)
+        axes[0].invert_yaxis()
+        for ax in axes:
+            ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=2, fontsize=5,
+                      frameon=False)
+        fig.suptitle(cfg.campaign.describe(), fontsize=7)
+    return save_as(fig, path)
+
+
 def plot_campaign(outcomes, cfg: ExperimentConfig, path: Path) -> list[Path]:
     """Per-window PV and FC energy of every configuration minus fixed gains, against
     the window's available PV (the paper's claim: adaptivity helps most when PV

@@ -60,6 +60,8 @@ def flatten(m: dict, prefix: str = "") -> dict[str, Any]:
                 out[f"paths.{p}"] = int(value.get(p, 0))
         elif isinstance(value, dict):
             out.update(flatten(value, f"{name}."))
+        elif isinstance(value, list):   # per horizon step: one column each
+            out.update({f"{name}.{i}": v for i, v in enumerate(value)})
         else:
             out[name] = value
     return out
@@ -220,6 +222,7 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
               "which, when |", "|---|---|---|---|---|"]
     for g in confs:
         lines.append(worst_events(g, [o for o in ok if o.task.configuration == g]))
+    lines += box_section(ok, confs)
     for base, title in (("fixed", "fixed gains"),
                         ("adaptive_prescient", "perfect foresight (adaptive_prescient)")):
         others = [g for g in confs if g != base]
@@ -239,6 +242,49 @@ def summary_markdown(outcomes: list[Outcome], cfg: ExperimentConfig) -> str:
               "and the FC percentage and the thirds use it. The thirds split the windows "
               "by their available PV."]
     return "\n".join(lines) + "\n"
+
+
+def box_section(ok: list[Outcome], confs: list[str]) -> list[str]:
+    """summary.md's lines on the forecast box (:mod:`cosim.analyses.box`): per
+    configuration, the mean over its windows of the time outside the box it
+    planned for, and totals of what happened inside and outside it."""
+    runs = {g: runs_of(ok, g) for g in confs}
+    if not any(runs.values()):
+        return []
+
+    def mean(g, get, fmt):
+        vals = [get(m["box"]) for m in runs[g] if "box" in m]
+        return format(float(np.mean(vals)), fmt) if vals and len(vals) == len(runs[g]) \
+            else "–"
+
+    def tot(g, key, fmt):
+        vals = [m["box"][key] for m in runs[g] if "box" in m]
+        return format(float(np.sum(vals)), fmt) if vals and len(vals) == len(runs[g]) \
+            else "–"
+
+    rows = [("Time outside the box (either signal)", lambda g: mean(
+                g, lambda b: b["outside_share"], ".1%")),
+            ("… load above / below", lambda g: " / ".join(mean(
+                g, lambda b, s=s: b["load"][f"{s}_share"], ".1%") for s in ("above", "below"))),
+            ("… PV above / below", lambda g: " / ".join(mean(
+                g, lambda b, s=s: b["pv"][f"{s}_share"], ".1%") for s in ("above", "below"))),
+            ("Limit violations inside / outside the box (samples)", lambda g: " / ".join(
+                tot(g, f"limit_violations_{w}", ".0f") for w in ("inside", "outside"))),
+            ("Limit violations inside / outside the box (s)", lambda g: " / ".join(
+                tot(g, f"limit_violation_s_{w}", ".0f") for w in ("inside", "outside"))),
+            ("Time outside the band, inside / outside the box (s)", lambda g: " / ".join(
+                tot(g, f"band_s_{w}", ".1f") for w in ("inside", "outside"))),
+            ("First step's coverage of the realised samples, PV / load", lambda g: " / ".join(
+                mean(g, lambda b, s=s: b["sample_coverage"][s][0], ".1%")
+                for s in ("pv", "load")))]
+    lines = ["", "## The forecast box", "",
+             "Each sample of the realised PV availability and load against the box its "
+             "interval's step planned for (means over the windows; violations and band "
+             "time summed).", "",
+             "| | " + " | ".join(confs) + " |", "|---|" + "---|" * len(confs)]
+    for label, fn in rows:
+        lines.append(f"| {label} | " + " | ".join(fn(g) for g in confs) + " |")
+    return lines
 
 
 def worst_events(conf: str, done: list[Outcome]) -> str:

@@ -46,7 +46,7 @@ import matplotlib
 
 from sitedata.sources import DataError
 
-from ..analyses.plots import plot_campaign, plot_reliability
+from ..analyses.plots import plot_box, plot_campaign, plot_reliability
 from ..analyses.report import write_metrics
 from ..analyses.windows import Outcome, Task, summary_markdown, windows_csv
 from ..config import CampaignSettings, DataSettings, ExperimentConfig
@@ -57,7 +57,8 @@ from ..engine.policy import config_differences, data_changes, differences, sha25
 from ..engine.signals import stop_on_signals
 from ..errors import USER_ERRORS, ConfigError, RunFolderError
 
-CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png", "reliability.png")
+CAMPAIGN_FILES = ("runs", "windows.csv", "summary.md", "campaign.png", "reliability.png",
+                  "box.png")
 # [campaign] keys a resumed campaign may change: they add or drop tasks, or only
 # change how the summary resamples; the others would change what a task is
 MAY_CHANGE = ("windows", "starts", "configurations", "bootstrap_seed")
@@ -381,7 +382,7 @@ def _progress(done: int, total: int, n_done: int, left: int, elapsed: float,
 
 def write_outputs(outcomes: list[Outcome], cfg: ExperimentConfig, root: Path) -> None:
     """windows.csv (only if its bytes change), summary.md, campaign.png and
-    reliability.png."""
+    reliability.png and box.png."""
     text = windows_csv(outcomes)
     f = root / "windows.csv"
     if not f.is_file() or f.read_text() != text:
@@ -389,13 +390,14 @@ def write_outputs(outcomes: list[Outcome], cfg: ExperimentConfig, root: Path) ->
     atomic_write(root / "summary.md", summary_markdown(outcomes, cfg).encode())
     plot_campaign(outcomes, cfg, root / "campaign.png")
     plot_reliability(outcomes, cfg, root / "reliability.png")
+    plot_box(outcomes, cfg, root / "box.png")
 
 
 def replot(folder: CampaignFolder) -> list[Path]:
-    """Redraw ``campaign.png`` and ``reliability.png`` from the task folders
+    """Redraw ``campaign.png``, ``reliability.png`` and ``box.png`` from the task folders
     (``droopmpc plot DIR``)."""
     cfg = stored_config(folder, folder.status() or {})
-    folder.may_write("campaign.png", "reliability.png")
+    folder.may_write("campaign.png", "reliability.png", "box.png")
     outcomes = []
     for t in tasks(cfg):
         f = folder.path / t.folder / "metrics.json"
@@ -403,8 +405,11 @@ def replot(folder: CampaignFolder) -> list[Path]:
         ok = run_st is not None and run_st.get("status") == "complete"
         outcomes.append(Outcome(t, {"status": "complete" if ok else "missing",
                                     "metrics": json.loads(f.read_text()) if ok else None}))
-    return (plot_campaign(outcomes, cfg, folder.path / "campaign.png")
-            + plot_reliability(outcomes, cfg, folder.path / "reliability.png"))
+    made = (plot_campaign(outcomes, cfg, folder.path / "campaign.png")
+            + plot_reliability(outcomes, cfg, folder.path / "reliability.png")
+            + plot_box(outcomes, cfg, folder.path / "box.png"))
+    folder.wrote("box.png")   # a campaign made before it had this figure claims it now
+    return made
 
 
 __all__ = ["CampaignFolder", "campaign", "replot", "run_task", "stored_config", "task_config",
