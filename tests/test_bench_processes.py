@@ -254,7 +254,7 @@ def test_each_fault_gives_its_behaviour_and_no_unit_is_left_without_a_setpoint(t
     bench, port = bench_file(tmp_path), free_port()
     faults = tmp_path / "faults.toml"
     faults.write_text(FAULTS)
-    the_lab = lab(bench, "modbus", port, tmp_path / "lab", hold=2.0, faults=faults)
+    the_lab = lab(bench, "modbus", port, tmp_path / "lab", hold=1.0, faults=faults)
     s = serve(bench, "modbus", port, tmp_path / "served")
     (code, o, e), (lcode, lo, le) = finish(s, the_lab)
     assert code == 0 and lcode == 0 and "Traceback" not in e + le, (o, e, le)

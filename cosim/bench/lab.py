@@ -60,7 +60,7 @@ SERVERS = {"modbus": lambda bank, b, w: ModbusServer(bank, b.map, b.link.host, b
            "opcua": lambda bank, b, w: OpcUaServer(bank, b.map, b.link.host, b.link.port, w)}
 TICK = 0.002      # wall s between the plant loop's looks at the clock and the bank
 CHUNK = 32        # communication points stepped at most between two publications
-LINGER = 2.0      # wall s the servers stay up after the last interval (a last read-back)
+LINGER = 0.5      # wall s the servers stay up after the last interval (a last read-back)
 
 
 @contextlib.contextmanager
