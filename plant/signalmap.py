@@ -217,6 +217,13 @@ class SignalMap:
     def has(self, name: str) -> bool:
         return name in self.registers
 
+    def mapped(self, topology: Topology, access: str) -> tuple[str, ...]:
+        """The signals of ``topology`` the map holds that the controller reads
+        (``access = "read"``) or writes (``"write"``), the commit counter ``step``
+        apart: the plant's own inputs and outputs."""
+        return tuple(n for n, w in needs(topology).items()
+                     if w.access == access and n in self.registers and n != "step")
+
     @classmethod
     def from_dict(cls, data: dict, topology: Topology, other: tuple[str, ...] = ()
                   ) -> SignalMap:

@@ -28,9 +28,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import gzip
 import hashlib
-import io
 import json
 import socket
 import threading
@@ -43,10 +41,9 @@ from plant import FMUFactory
 from plant.bench import Bench
 from plant.build import build_fmu
 from plant.models import named
-from plant.signalmap import needs
 
 from ..config import ExperimentConfig, open_data
-from ..engine.folders import OwnedFolder, atomic_write, csv_text, io_message
+from ..engine.folders import OwnedFolder, atomic_write, io_message, plant_member
 from ..engine.loop import comm_grid
 from ..engine.schema import RunSchema
 from ..engine.signals import stop_on_signals
@@ -123,11 +120,10 @@ class Lab:
         self.quiet = quiet
         topo = cfg.topology
         self.schema = RunSchema.of(topo)
-        want = needs(topo)
         mapped = bench.map.registers
-        self.reads = tuple(n for n, w in want.items() if w.access == "read" and n in mapped)
-        self.writes = tuple(n for n, w in want.items() if w.access == "write" and n in mapped
-                            and n != "step")
+        self.reads, self.writes = bench.map.mapped(topo, "read"), bench.map.mapped(topo, "write")
+        # what the plant itself measures (the clock and the data are the lab's)
+        self.measured = tuple(n for n in self.reads if n not in ("t", "w_PV", "w_L"))
         self.faults = Faults.load(faults, tuple(mapped))
         self.data = open_data(cfg.data)
         self.grid = comm_grid(cfg.run, cfg.microgrid.interval_s)
@@ -144,7 +140,7 @@ class Lab:
 
     # -- the plant's clock -------------------------------------------------------------
     def _publish(self, plant, t: float, w_pv: float, w_l: float) -> None:
-        names = tuple(n for n in self.reads if n not in ("t", "w_PV", "w_L"))
+        names = self.measured
         vals = dict(zip(names, plant.get_vector(names), strict=True)) if names else {}
         vals.update(t=t, w_PV=w_pv, w_L=w_l)
         self.bank.publish({n: v for n, v in vals.items() if n in self.bank.values}, t)
@@ -251,8 +247,7 @@ class Lab:
             self._checkpoint(folder, k, plant, h)
         table = self._interval(plant, k, times, w_pv, w_l, inputs, stop)
         if folder is not None:
-            text = csv_text(table, len(grid) - 1, header=k == 0)
-            data = gzip.compress(text.encode(), compresslevel=1, mtime=0)
+            data = plant_member(table, len(grid) - 1, header=k == 0)
             with open(folder.path / "plant.csv.gz", "ab") as fh:
                 fh.write(data)
             h.update(data)
@@ -354,10 +349,9 @@ class Lab:
         atomic_write(d / f"plant_{k}.bin", plant.serialize())
         written = self.bank.get((*self.writes, "step")) if "step" in self.bank.values else \
             self.bank.get(self.writes)
-        buf = io.BytesIO(json.dumps({"k": k, "time": plant.time, "written": written,
-                                     "plant_bytes": size,
-                                     "plant_sha256": h.hexdigest()}).encode())
-        atomic_write(d / "checkpoint.json", buf.getvalue())
+        atomic_write(d / "checkpoint.json", json.dumps(
+            {"k": k, "time": plant.time, "written": written, "plant_bytes": size,
+             "plant_sha256": h.hexdigest()}).encode())
         for old in d.glob("plant_*.bin"):
             if old.name != f"plant_{k}.bin":
                 old.unlink(missing_ok=True)

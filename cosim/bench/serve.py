@@ -23,7 +23,6 @@ measured state.
 from __future__ import annotations
 
 import concurrent.futures
-import csv
 import hashlib
 import io
 import json
@@ -41,9 +40,9 @@ from plant.signalmap import needs
 from sitedata.forecast import Forecaster
 
 from ..config import ExperimentConfig, configurations, open_data
-from ..engine.folders import OwnedFolder, atomic_write, io_message
+from ..engine.folders import OwnedFolder, atomic_write, csv_bytes, io_message
 from ..engine.loop import controller_of, forecast_of, scenarios_of, step_row
-from ..engine.policy import made_with
+from ..engine.policy import made_with, sha256_text
 from ..engine.schema import RunSchema
 from ..engine.signals import stop_on_signals
 from ..errors import Interrupted, RunFolderError
@@ -57,15 +56,6 @@ TABLES = {
     "events.csv": ("k", "wall", "t_plant", "kind", "detail"),
 }
 FORMAT = 1
-
-
-def _csv(rows: list[dict], columns: tuple[str, ...], header: bool) -> bytes:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n")
-    if header:
-        w.writeheader()
-    w.writerows(rows)
-    return buf.getvalue().encode()
 
 
 class ServeFolder(OwnedFolder):
@@ -83,7 +73,7 @@ class ServeFolder(OwnedFolder):
         if not rows:
             return
         f = self.path / name
-        data = _csv(rows, columns, header=not f.exists() or f.stat().st_size == 0)
+        data = csv_bytes(rows, columns, header=not f.exists() or f.stat().st_size == 0)
         with open(f, "ab") as fh:
             fh.write(data)
         self.hash[name].update(data)
@@ -184,9 +174,7 @@ class Server:
         self.K_scen = scenarios_of(cfg, configuration)
         want = needs(topo)
         mapped = bench.map.registers
-        self.reads = tuple(n for n, w in want.items() if w.access == "read" and n in mapped)
-        self.writes = tuple(n for n, w in want.items() if w.access == "write" and n in mapped
-                            and n != "step")
+        self.reads, self.writes = bench.map.mapped(topo, "read"), bench.map.mapped(topo, "write")
         # a state of charge moves at most by its largest power over one interval
         # (a quarter more for the efficiencies, two register steps for the rounding)
         rate = {f"x_{U.name}": 1.25 * max(abs(U.p_min), abs(U.p_max)) * mg.dT
@@ -210,8 +198,11 @@ class Server:
         self._lost = ""                            # the last read error, for the record
 
     # -- the record ----------------------------------------------------------------------
-    def event(self, k: int, kind: str, detail: str, t: float | None = None) -> None:
+    def _tally(self, kind: str) -> None:
         self.counts[kind] = self.counts.get(kind, 0) + 1
+
+    def event(self, k: int, kind: str, detail: str, t: float | None = None) -> None:
+        self._tally(kind)
         self._events.append({"k": k, "wall": f"{time.time():.6f}", "t_plant":
                              "" if t is None else repr(float(t)), "kind": kind,
                              "detail": detail})
@@ -219,33 +210,30 @@ class Server:
             print(f"serve: k = {k}: {kind}: {detail}", flush=True)
 
     # -- the link, with retries until a wall-clock end -----------------------------------
-    def _read(self, link: Link, names, until: float) -> dict[str, Reading] | None:
-        last = None
+    def _until(self, call, until: float):
+        """``call()`` again every poll until it answers or the wall-clock ``until``
+        passes: (its answer, None), or (None, the last error). Every request and
+        every failed one is counted."""
         while True:
             self.requests += 1
             try:
-                return link.read(names)
+                return call(), None
             except LinkError as exc:
-                last = exc
-                self.counts["requests_lost"] = self.counts.get("requests_lost", 0) + 1
+                err = str(exc)
+                self._tally("requests_lost")
             if time.monotonic() >= until:
-                self._lost = str(last)
-                return None
+                return None, err
             time.sleep(self.bench.serve.poll_s)
+
+    def _read(self, link: Link, names, until: float) -> dict[str, Reading] | None:
+        readings, err = self._until(lambda: link.read(names), until)
+        if readings is None:
+            self._lost = err
+        return readings
 
     def _write(self, link: Link, values: dict, until: float) -> str | None:
         """None when written; else the last error."""
-        while True:
-            self.requests += 1
-            try:
-                link.write(values)
-                return None
-            except LinkError as exc:
-                err = str(exc)
-                self.counts["requests_lost"] = self.counts.get("requests_lost", 0) + 1
-            if time.monotonic() >= until:
-                return err
-            time.sleep(self.bench.serve.poll_s)
+        return self._until(lambda: link.write(values), until)[1]
 
     def _boundary(self, link: Link, k: int, stop, reported: set) -> tuple[int, float]:
         """Wait for boundary ``k`` (or a later one); (the interval the plant is in, t).
@@ -262,7 +250,7 @@ class Server:
 
     def _request_lost(self, k: int, exc: LinkError) -> None:
         """A failed request: counted; two timeouts' worth in a row is a lost link."""
-        self.counts["requests_lost"] = self.counts.get("requests_lost", 0) + 1
+        self._tally("requests_lost")
         now = time.monotonic()
         if self.down_since is None:
             self.down_since = now
@@ -568,7 +556,7 @@ class Server:
             {"bench": self.bench.describe(), "gains": self.name,
              "seed": self.cfg.forecast.seed,
              **made_with(("pymodbus", "asyncua")),
-             "config_sha256": hashlib.sha256(self.cfg.to_toml().encode()).hexdigest()},
+             "config_sha256": sha256_text(self.cfg.to_toml())},
             indent=1).encode())
 
     def _finish(self) -> None:

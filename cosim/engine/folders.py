@@ -89,7 +89,9 @@ def atomic_write(path: Path, data: bytes) -> None:
         raise
 
 
-def _csv_bytes(rows: list[dict[str, Any]], columns: tuple[str, ...], header: bool) -> bytes:
+def csv_bytes(rows: list[dict[str, Any]], columns: tuple[str, ...], header: bool) -> bytes:
+    """CSV of ``rows`` in ``columns`` (a row with another key is refused), with the
+    header line if ``header``: an appended table's next part."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n", extrasaction="raise")
     if header:
@@ -129,6 +131,12 @@ def csv_text(table: dict[str, Any], n_rows: int, header: bool) -> str:
             raise ValueError(f"column {name} has dtype {a.dtype}, not a number")
     head = ",".join(table) + "\n" if header else ""
     return head + "".join(",".join(row) + "\n" for row in zip(*cells, strict=True))
+
+
+def plant_member(table: dict[str, Any], n_rows: int, header: bool) -> bytes:
+    """One interval of a plant table (:func:`csv_text`) as one gzip member, the unit
+    ``plant.csv.gz`` grows by and is cut back to."""
+    return gzip.compress(csv_text(table, n_rows, header).encode(), compresslevel=1, mtime=0)
 
 
 def _gzip_members_end(data: bytes) -> list[int]:
@@ -387,7 +395,7 @@ class RunFolder(OwnedFolder):
 
     def append_step(self, row: dict[str, Any], columns: tuple[str, ...]) -> None:
         new = not self.steps_file.exists() or self.steps_file.stat().st_size == 0
-        self._append("steps.csv", _csv_bytes([row], columns, header=new))
+        self._append("steps.csv", csv_bytes([row], columns, header=new))
 
     def append_plant(self, table: dict[str, Any], n_rows: int) -> None:
         """Append one interval's plant rows: ``table`` maps every column of the run's
@@ -396,8 +404,7 @@ class RunFolder(OwnedFolder):
         if tuple(table) != self.schema.plant_columns:
             raise ValueError("plant table columns differ from the run's schema")
         new = not self.plant_file.exists() or self.plant_file.stat().st_size == 0
-        text = csv_text(table, n_rows, header=new)
-        self._append("plant.csv.gz", gzip.compress(text.encode(), compresslevel=1, mtime=0))
+        self._append("plant.csv.gz", plant_member(table, n_rows, header=new))
 
     # -- checkpoint ----------------------------------------------------------------
     def save_checkpoint(self, k_done: int, fmu_state: bytes, fmu_time: float,

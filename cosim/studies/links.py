@@ -33,6 +33,7 @@ import pandas as pd
 
 from plant.bench import Bench
 
+from ..analyses.box import durations
 from ..analyses.metrics import limit_violations
 from ..analyses.plots import STYLE, save
 from ..bench.lab import Lab
@@ -116,7 +117,7 @@ def case_metrics(case: Path, cfg: ExperimentConfig) -> dict:
     events = pd.read_csv(case / "served" / "events.csv") if (
         case / "served" / "events.csv").is_file() else pd.DataFrame({"kind": []})
     mg, last = cfg.microgrid, plant.iloc[-1]
-    dt = np.diff(np.concatenate([[0.0], plant["t"].to_numpy()]))
+    dt = durations(plant)
     mu = plant["mu"].to_numpy()
     band = (mu < mg.mu_min - 1e-9) | (mu > mg.mu_max + 1e-9)
     viol = limit_violations(plant, cfg)
