@@ -468,3 +468,26 @@ def test_intervals_that_passed_without_the_controller_are_missed_not_stepped(tmp
     assert list(events["kind"]) == ["missed"] and "intervals 0..1" in events["detail"][0]
     m = json.loads((tmp_path / "served" / "metrics.json").read_text())
     assert (m["intervals"], m["steps"], m["faults"]) == (3, 1, {"missed": 1})
+
+
+def test_a_hold_without_a_step_counter_in_the_map_is_refused_in_one_line(tmp_path):
+    """The lab's hold waits for the controller's commit counter; a map without one
+    cannot hold, and says so before the lab starts."""
+    from cosim.bench.lab import Lab
+
+    text = PAPER_BENCH.read_text()
+    f = tmp_path / "no_clock.toml"
+    f.write_text(text[:text.index("# The plant's clock and the controller's commit counter")])
+    b = Bench.load(f, paper())
+    for kw in ({"hold": 1.0}, {"hold": 0.0, "start_wait": 5.0}):
+        with pytest.raises(ConfigError, match="maps no signal 'step'") as err:
+            Lab(ExperimentConfig(), b, speed=1800.0, out=str(tmp_path / "lab"), **kw)
+        assert "\n" not in str(err.value)
+    assert not (tmp_path / "lab").exists()
+    # the link study's labs wait for their controllers' first step: refused alike
+    from cli_inprocess import droopmpc
+
+    res = droopmpc("link-study", "--bench", str(f), "--out", str(tmp_path / "study"),
+                   "--quick")
+    assert res.returncode == 2 and "the map has no signal 'step'" in res.stderr
+    assert not (tmp_path / "study").exists()

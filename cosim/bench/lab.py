@@ -47,7 +47,7 @@ from ..engine.folders import OwnedFolder, atomic_write, io_message, plant_member
 from ..engine.loop import comm_grid
 from ..engine.schema import RunSchema
 from ..engine.signals import stop_on_signals
-from ..errors import RunFolderError
+from ..errors import ConfigError, RunFolderError
 from .bank import Bank, Faults
 from .modbus_server import ModbusServer
 from .opcua_server import OpcUaServer
@@ -114,6 +114,10 @@ class Lab:
     def __init__(self, cfg: ExperimentConfig, bench: Bench, speed: float, hold: float,
                  model: str = "phasor", faults: str | None = None, out: str | None = None,
                  quiet: bool = False, start_wait: float = 0.0):
+        if (hold > 0 or start_wait > 0) and not bench.map.has("step"):
+            raise ConfigError(f"--hold and --start-wait wait for the controller's step "
+                              f"counter, and bench file {bench.path} maps no signal 'step' "
+                              "(give it a holding register, or serve with neither)")
         self.cfg, self.bench, self.speed, self.hold = cfg, bench, speed, hold
         self.start_wait = start_wait
         self.slowest: float | None = None   # the slowest rate an interval ran at, x

@@ -31,7 +31,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from plant.bench import Bench
+from plant.bench import Bench, BenchError
 
 from ..analyses.box import durations
 from ..analyses.metrics import limit_violations
@@ -148,7 +148,11 @@ def link_study(out: Path, bench: Path, cfg: ExperimentConfig | None = None,
     """Run every (delay, loss) case over the Modbus map of the bench file ``bench``
     into the new or empty folder ``out``; the table."""
     cfg = (cfg or ExperimentConfig()).with_hours(2.0 if quick else HOURS)
-    _bench(cfg, str(bench), 5020, speed)   # refused in one line before any folder
+    # refused in one line before any folder: a bad file, or one whose map lacks the
+    # step counter the cases' labs wait for at their start
+    if not _bench(cfg, str(bench), 5020, speed).map.has("step"):
+        raise BenchError(f"--bench {bench}: the link study's labs start with their "
+                         "controllers' first step, and the map has no signal 'step'")
     out = new_output_folder(out, "link study")
     delays, losses = ((0.0, 2.0), (0.0, 0.2)) if quick else (DELAYS, LOSSES)
     cases = [(d, loss) for d in delays for loss in losses]
