@@ -37,11 +37,10 @@ from controller.decision import Decision
 from plant.bench import Bench
 from plant.link import Link, LinkError, Reading
 from plant.signalmap import needs
-from sitedata.forecast import Forecaster
 
-from ..config import ExperimentConfig, configurations, open_data
+from ..config import ExperimentConfig
 from ..engine.folders import OwnedFolder, atomic_write, csv_bytes, io_message
-from ..engine.loop import controller_of, forecast_of, scenarios_of, step_row
+from ..engine.loop import forecast_of, prepare_controller, step_row
 from ..engine.policy import made_with, sha256_text
 from ..engine.schema import RunSchema
 from ..engine.signals import stop_on_signals
@@ -159,19 +158,12 @@ class Server:
 
     def __init__(self, cfg: ExperimentConfig, configuration: str, bench: Bench,
                  out: str | Path, quiet: bool = False):
-        known = configurations()
-        if configuration not in known:
-            raise RunFolderError(f"--configuration must be one of {', '.join(known)}, got "
-                                 f"{configuration!r}")
+        c = prepare_controller(cfg, configuration)
         self.cfg, self.name, self.bench, self.quiet = cfg, configuration, bench, quiet
-        self.conf = known[configuration]
+        self.conf, self.data, self.forecaster = c.configuration, c.data, c.forecaster
+        self.mpc, self.K_scen = c.mpc, c.scenarios
         mg, topo = cfg.microgrid, cfg.topology
         self.schema = RunSchema.of(topo)
-        self.data = open_data(cfg.data)
-        self.forecaster = Forecaster(self.data, mg, hours=cfg.run.hours,
-                                     settings=cfg.forecast)
-        self.mpc = controller_of(cfg, configuration)
-        self.K_scen = scenarios_of(cfg, configuration)
         want = needs(topo)
         mapped = bench.map.registers
         self.reads, self.writes = bench.map.mapped(topo, "read"), bench.map.mapped(topo, "write")

@@ -95,10 +95,21 @@ class Setup:
     scenarios: int  # the forecast draws a "scenarios" configuration plans with
 
 
-def prepare(cfg: ExperimentConfig, configuration: str | None,
-            plant: PlantFactory | None = None) -> Setup:
-    """Build data, forecasts, MPC and plant (``plant``, by default the FMU of the
-    configuration's topology): every check of the request happens here."""
+@dataclass
+class ControllerSetup:
+    """What a configuration's controller needs beside its plant: the data, the
+    forecaster, the controller, its declaration and its scenario count."""
+
+    data: MicrogridData
+    forecaster: Forecaster
+    mpc: Controller
+    configuration: Configuration
+    scenarios: int
+
+
+def prepare_controller(cfg: ExperimentConfig, configuration: str | None) -> ControllerSetup:
+    """Build the data, forecasts and controller of ``configuration``, checking the
+    request (the closed loop's and a served run's alike)."""
     known = configurations()
     if configuration not in known:
         raise RunFolderError(f"--configuration must be one of {', '.join(known)}, got "
@@ -107,11 +118,18 @@ def prepare(cfg: ExperimentConfig, configuration: str | None,
     data = open_data(cfg.data)
     forecaster = Forecaster(data, mg, hours=cfg.run.hours, settings=cfg.forecast)
     data.pv_available(np.array([0.0, cfg.steps * mg.interval_s]))  # the plant's window
-    mpc = controller_of(cfg, configuration)
+    return ControllerSetup(data, forecaster, controller_of(cfg, configuration),
+                           known[configuration], scenarios_of(cfg, configuration))
+
+
+def prepare(cfg: ExperimentConfig, configuration: str | None,
+            plant: PlantFactory | None = None) -> Setup:
+    """Build data, forecasts, MPC and plant (``plant``, by default the FMU of the
+    configuration's topology): every check of the request happens here."""
+    c = prepare_controller(cfg, configuration)
     plant = plant if plant is not None else FMUFactory(build_fmu(topology=cfg.topology))
-    return Setup(cfg, configuration, data, forecaster, mpc, plant,
-                 comm_grid(cfg.run, mg.interval_s), known[configuration],
-                 scenarios_of(cfg, configuration))
+    return Setup(cfg, configuration, c.data, c.forecaster, c.mpc, plant,
+                 comm_grid(cfg.run, cfg.microgrid.interval_s), c.configuration, c.scenarios)
 
 
 def _settings(cfg: ExperimentConfig, name: str):
